@@ -1,0 +1,1 @@
+"""Everything behind the page: control, plants, runtime, recordings, hardware, tasks."""

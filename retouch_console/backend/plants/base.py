@@ -1,0 +1,63 @@
+"""The one interface every unit implements: a simulated arm, a Dynamixel arm, a recording.
+
+A tick, from the runtime's side::
+
+    reading = plant.read()          # what the unit's sensors say now
+    ...controller computes torque_ref from the readings of all units...
+    plant.apply(torque_ref)         # command the motors and advance one control period
+
+A simulated plant steps its physics inside :meth:`Plant.apply`; a hardware plant writes goal
+currents (time passes in the real world); a recorded leader ignores the torque and moves to its
+next row. Arrays have shape ``(n_joints,)`` in the robot's joint order.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class UnitReading:
+    """One unit's sensor values at one tick.
+
+    angle: joint angles [rad], as the sensor reports them (quantized on encoders).
+    velocity: joint velocities [rad/s] where the device measures them, else None (the
+        controller's pseudo-differentiator makes them from the angle).
+    motor_torque: the motor's own torque [N·m] (present current × torque constant) where the
+        device measures it, else None.
+    reaction_torque: the reaction torque τ_res [N·m] where it is known without an observer (a
+        recording stores it), else None (the controller's reaction force observer estimates it).
+    """
+
+    angle: np.ndarray
+    velocity: np.ndarray | None = None
+    motor_torque: np.ndarray | None = None
+    reaction_torque: np.ndarray | None = None
+
+
+class Plant(ABC):
+    """A unit of the multilateral system. Subclasses implement :meth:`read` and :meth:`apply`."""
+
+    #: Number of controlled joints.
+    n_joints: int = 8
+    #: Control period [s] this plant advances per :meth:`apply`.
+    period: float = 0.002
+
+    @abstractmethod
+    def read(self) -> UnitReading:
+        """The unit's sensor values now."""
+
+    @abstractmethod
+    def apply(self, torque_ref: np.ndarray) -> None:
+        """Command joint torques [N·m] for the next control period, and advance by it."""
+
+    def torque_off(self) -> None:
+        """Remove all motor torque (safe stop, exit). Default: nothing to switch off."""
+        return None
+
+    def close(self) -> None:
+        """Release the device. Default: switch torque off."""
+        self.torque_off()

@@ -1,0 +1,51 @@
+"""The one entry point: ``retouch-console [COMMAND]``.
+
+Each command lives in its own module under :mod:`retouch_console.commands` and exposes
+``register(subparsers)``, which adds its sub-parser and sets ``func`` (taking the parsed args,
+returning an exit status). A :class:`RetouchError` anywhere ends as one ``error:`` line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from retouch_console import __version__
+from retouch_console.errors import RetouchError
+
+# One module per job; each registers its own sub-commands. The first is the default.
+COMMAND_MODULES = [
+    "retouch_console.commands.demo",
+    "retouch_console.commands.info",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="retouch-console",
+        description="Edit four-channel bilateral recordings by Motion ReTouch, in the browser.",
+    )
+    parser.add_argument("--version", action="version", version=f"retouch-console {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args([*(argv or []), "demo"] if argv is not None else ["demo"])
+    try:
+        return int(args.func(args) or 0)
+    except RetouchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Sub-commands of ``retouch-console``, one module per job (see :mod:`retouch_console.cli`)."""

@@ -1,0 +1,415 @@
+"""The robot's configuration: ``robots/<name>/robot.toml``, read once into typed objects.
+
+This file is the single source of every number about the robot (kinematics, inertials, limits,
+servos, gains, safety, simulated-plant extras). The URDF and the MuJoCo model are generated from
+it (:mod:`retouch_console.robot.description`). Errors name the file and the problem in one line.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retouch_console.errors import ConfigError
+from retouch_console.robot.paths import robot_dir
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """One Dynamixel servo. torque_constant [N·m/A], current_limit [A]."""
+
+    id: int
+    model: str
+    torque_constant: float
+    current_limit: float
+    servo_sign: int
+    tick_min: int
+    tick_max: int
+
+
+@dataclass(frozen=True)
+class MimicConfig:
+    """A joint that follows another: q = multiplier · q_source + offset [rad]."""
+
+    joint: str
+    multiplier: float
+    offset: float
+
+
+@dataclass(frozen=True)
+class SimJointConfig:
+    """Simulated-plant extras: damping [N·m·s/rad], armature [kg·m²], frictionloss [N·m]."""
+
+    damping: float
+    armature: float
+    frictionloss: float
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """A revolute joint. origin [m] in the parent frame, axis in the child frame, limits [rad]."""
+
+    name: str
+    parent: str
+    child: str
+    origin: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+    sim: SimJointConfig
+    servo: ServoConfig | None = None
+    mimic: MimicConfig | None = None
+
+
+@dataclass(frozen=True)
+class GeometryConfig:
+    """A primitive shape: box ``size`` = full extents [m]; cylinder ``radius``, ``length`` [m]."""
+
+    shape: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+    color: str
+    size: tuple[float, float, float] | None = None
+    radius: float | None = None
+    length: float | None = None
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """A link. mass [kg], com [m] and inertia [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] about the COM."""
+
+    name: str
+    fixed_parent: str | None
+    fixed_origin: tuple[float, float, float]
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+    geometry: tuple[GeometryConfig, ...]
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Controller parameters. period [s], kp [1/s²], kd [1/s], kf [-], cutoff [rad/s]."""
+
+    period: float
+    kp: float
+    kd: float
+    kf: float
+    alpha: float
+    cutoff: np.ndarray
+    inertia_floor: float
+    profile: str
+    gravity: float
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety monitor limits (angles in rad, velocities in rad/s, times in s)."""
+
+    joint_limit_margin: float
+    velocity_limit: float
+    start_pose_margin: float
+    missed_deadlines_trip: int
+    damping_gain: float
+    damping_seconds: float
+    ease_in_seconds: float
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """MuJoCo plant: timestep [s], encoder ticks per revolution, angle noise std [rad]."""
+
+    timestep: float
+    encoder_ticks: int
+    noise_std: float
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Everything ``robot.toml`` says, with the 8 controlled joints in the software's order."""
+
+    name: str
+    description: str
+    directory: Path
+    base_link: str
+    hand_link: str
+    joints: tuple[JointConfig, ...]
+    all_joints: tuple[JointConfig, ...]
+    links: tuple[LinkConfig, ...]
+    colors: dict[str, tuple[float, float, float, float]]
+    control: ControlConfig
+    safety: SafetyConfig
+    simulation: SimulationConfig
+    raw: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of controlled joints (8 on the CRANE-X7: 7 arm + gripper finger A)."""
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower position limits [rad], shape (n_joints,)."""
+        return np.array([j.lower for j in self.joints])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper position limits [rad], shape (n_joints,)."""
+        return np.array([j.upper for j in self.joints])
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Velocity limits [rad/s], shape (n_joints,)."""
+        return np.array([j.velocity for j in self.joints])
+
+    @property
+    def torque_limit(self) -> np.ndarray:
+        """Torque the controller may ask for [N·m]: the joint's effort, capped by its servo."""
+        limits = []
+        for j in self.joints:
+            cap = j.effort
+            if j.servo is not None:
+                cap = min(cap, j.servo.torque_constant * j.servo.current_limit)
+            limits.append(cap)
+        return np.array(limits)
+
+    @property
+    def urdf_path(self) -> Path:
+        return self.directory / f"{self.name}.urdf"
+
+    def profile_path(self, name: str | None = None) -> Path:
+        return self.directory / "profiles" / f"{name or self.control.profile}.toml"
+
+    def load_profile(self, name: str | None = None) -> dict[str, Any]:
+        """The raw tables of a plant profile (nominal-model parameters) as a dict."""
+        return read_toml(self.profile_path(name))
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Read a TOML file or raise a one-line :class:`ConfigError` naming it."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+class _Reader:
+    """Typed look-ups in one TOML table, with errors that name the file and the key."""
+
+    def __init__(self, path: Path, table: Any, where: str) -> None:
+        self.path, self.where = path, where
+        if not isinstance(table, dict):
+            self.fail(f"[{where}] must be a table")
+        self.table: dict[str, Any] = table
+
+    def fail(self, problem: str) -> None:
+        raise ConfigError(f"{self.path}: {problem}")
+
+    def get(self, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
+        if key not in self.table:
+            if default is ...:
+                self.fail(f"[{self.where}] lacks '{key}'")
+            return default
+        value = self.table[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kinds) or isinstance(value, bool) and bool not in kinds:
+            self.fail(f"[{self.where}] '{key}' must be {'/'.join(k.__name__ for k in kinds)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            self.fail(f"[{self.where}] '{key}' must be finite")
+        return value
+
+    def vector(self, key: str, length: int, default: Any = ...) -> tuple[float, ...]:
+        value = self.get(key, list, default)
+        if value is default and default is not ...:
+            return default
+        if len(value) != length or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            self.fail(f"[{self.where}] '{key}' must be {length} finite numbers")
+        return tuple(float(v) for v in value)
+
+    def sub(self, key: str, default: Any = ...) -> _Reader | None:
+        if key not in self.table and default is not ...:
+            return default
+        return _Reader(self.path, self.get(key, dict), f"{self.where}.{key}")
+
+
+def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotConfig:
+    """Load ``robot.toml`` of the named robot (or of ``directory``) and check it."""
+    directory = Path(directory) if directory is not None else robot_dir(name)
+    path = directory / "robot.toml"
+    root = _Reader(path, read_toml(path), "root")
+    robot = root.sub("robot")
+    colors_table = root.sub("colors")
+    colors = {key: colors_table.vector(key, 4) for key in colors_table.table}
+
+    all_joints = tuple(_joint(path, i, t) for i, t in enumerate(root.get("joint", list)))
+    links = tuple(_link(path, i, t, colors) for i, t in enumerate(root.get("link", list)))
+    by_name = {j.name: j for j in all_joints}
+    link_names = {link.name for link in links}
+    for j in all_joints:
+        for end in (j.parent, j.child):
+            if end not in link_names:
+                raise ConfigError(f"{path}: joint '{j.name}' names unknown link '{end}'")
+        if j.mimic is not None and j.mimic.joint not in by_name:
+            raise ConfigError(f"{path}: joint '{j.name}' mimics unknown joint '{j.mimic.joint}'")
+
+    controlled = robot.get("controlled_joints", list)
+    for joint_name in controlled:
+        if joint_name not in by_name:
+            raise ConfigError(f"{path}: controlled joint '{joint_name}' has no [[joint]] entry")
+        if by_name[joint_name].servo is None:
+            raise ConfigError(f"{path}: controlled joint '{joint_name}' has no servo")
+    joints = tuple(by_name[n] for n in controlled)
+    n = len(joints)
+
+    c = root.sub("control")
+    control = ControlConfig(
+        period=c.get("period", float),
+        kp=c.get("kp", float),
+        kd=c.get("kd", float),
+        kf=c.get("kf", float),
+        alpha=c.get("alpha", float),
+        cutoff=np.array(c.vector("cutoff", n)),
+        inertia_floor=c.get("inertia_floor", float),
+        profile=c.get("profile", str),
+        gravity=c.get("gravity", float),
+    )
+    if control.period <= 0 or not 0.0 <= control.alpha <= 1.0:
+        raise ConfigError(f"{path}: [control] needs period > 0 and 0 <= alpha <= 1")
+    s = root.sub("safety")
+    safety = SafetyConfig(
+        joint_limit_margin=math.radians(s.get("joint_limit_margin_deg", float)),
+        velocity_limit=s.get("velocity_limit", float),
+        start_pose_margin=math.radians(s.get("start_pose_margin_deg", float)),
+        missed_deadlines_trip=s.get("missed_deadlines_trip", int),
+        damping_gain=s.get("damping_gain", float),
+        damping_seconds=s.get("damping_seconds", float),
+        ease_in_seconds=s.get("ease_in_seconds", float),
+    )
+    m = root.sub("simulation")
+    simulation = SimulationConfig(
+        timestep=m.get("timestep", float),
+        encoder_ticks=m.get("encoder_ticks", int),
+        noise_std=m.get("noise_std", float),
+    )
+    return RobotConfig(
+        name=robot.get("name", str),
+        description=robot.get("description", str, ""),
+        directory=directory,
+        base_link=robot.get("base_link", str),
+        hand_link=robot.get("hand_link", str),
+        joints=joints,
+        all_joints=all_joints,
+        links=links,
+        colors=colors,
+        control=control,
+        safety=safety,
+        simulation=simulation,
+        raw=root.table,
+    )
+
+
+def _joint(path: Path, index: int, table: Any) -> JointConfig:
+    r = _Reader(path, table, f"joint #{index + 1}")
+    name = r.get("name", str)
+    r.where = f"joint '{name}'"
+    lower, upper = math.radians(r.get("lower_deg", float)), math.radians(r.get("upper_deg", float))
+    if lower >= upper:
+        r.fail(f"[{r.where}] lower_deg must be below upper_deg")
+    sim = r.sub("sim")
+    servo = r.sub("servo", None)
+    mimic = r.sub("mimic", None)
+    return JointConfig(
+        name=name,
+        parent=r.get("parent", str),
+        child=r.get("child", str),
+        origin=r.vector("origin", 3),
+        axis=r.vector("axis", 3),
+        lower=lower,
+        upper=upper,
+        effort=r.get("effort", float),
+        velocity=r.get("velocity", float),
+        sim=SimJointConfig(
+            damping=sim.get("damping", float),
+            armature=sim.get("armature", float),
+            frictionloss=sim.get("frictionloss", float),
+        ),
+        servo=None
+        if servo is None
+        else ServoConfig(
+            id=servo.get("id", int),
+            model=servo.get("model", str),
+            torque_constant=servo.get("torque_constant", float),
+            current_limit=servo.get("current_limit", float),
+            servo_sign=servo.get("servo_sign", int),
+            tick_min=servo.get("tick_min", int),
+            tick_max=servo.get("tick_max", int),
+        ),
+        mimic=None
+        if mimic is None
+        else MimicConfig(
+            joint=mimic.get("joint", str),
+            multiplier=mimic.get("multiplier", float),
+            offset=mimic.get("offset", float),
+        ),
+    )
+
+
+def _link(path: Path, index: int, table: Any, colors: dict) -> LinkConfig:
+    r = _Reader(path, table, f"link #{index + 1}")
+    name = r.get("name", str)
+    r.where = f"link '{name}'"
+    shapes = []
+    for k, g in enumerate(r.get("geometry", list, [])):
+        gr = _Reader(path, g, f"link '{name}' geometry #{k + 1}")
+        shape = gr.get("shape", str)
+        color = gr.get("color", str)
+        if color not in colors:
+            gr.fail(f"[{gr.where}] unknown color '{color}'")
+        common = dict(
+            shape=shape,
+            xyz=gr.vector("xyz", 3),
+            rpy=gr.vector("rpy", 3, (0.0, 0.0, 0.0)),
+            rgba=colors[color],
+            color=color,
+        )
+        if shape == "box":
+            shapes.append(GeometryConfig(size=gr.vector("size", 3), **common))
+        elif shape == "cylinder":
+            shapes.append(
+                GeometryConfig(radius=gr.get("radius", float), length=gr.get("length", float), **common)
+            )
+        else:
+            gr.fail(f"[{gr.where}] shape must be 'box' or 'cylinder', not '{shape}'")
+    mass = r.get("mass", float, 0.0)
+    if mass < 0:
+        r.fail(f"[{r.where}] mass must not be negative")
+    return LinkConfig(
+        name=name,
+        fixed_parent=r.get("fixed_parent", str, None),
+        fixed_origin=r.vector("fixed_origin", 3, (0.0, 0.0, 0.0)),
+        mass=mass,
+        com=r.vector("com", 3, (0.0, 0.0, 0.0)),
+        inertia=r.vector("inertia", 6, (0.0,) * 6),
+        geometry=tuple(shapes),
+    )
