@@ -18,6 +18,7 @@ from retouch_console.errors import RetouchError
 COMMAND_MODULES = [
     "retouch_console.commands.demo",
     "retouch_console.commands.info",
+    "retouch_console.commands.bench",
 ]
 
 
