@@ -1,0 +1,201 @@
+"""A simulated CRANE-X7 arm (MuJoCo) behind the :class:`Plant` interface.
+
+The arm is either the bare arm (leader and editor: free arms that touch nothing but the
+operator's hand) or an arm inside a scene (the follower on its desk, with racks and a tube). In a
+scene its joints, actuators and hand site carry the ``prefix`` they were attached with.
+
+Sensor realism: :meth:`SimArm.read` reports angles quantized to the encoder's ticks per
+revolution ([simulation].encoder_ticks), with optional seeded Gaussian noise added before the
+quantization, as a real encoder would see it. Velocity and reaction torque are left to the
+controller's observers. Physics substeps (period / [simulation].timestep) run inside
+:meth:`SimArm.apply`; callables registered with :meth:`SimArm.add_substep_hook` run before each
+substep, which is how the virtual hand pushes the arm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from retouch_console.backend.plants.base import Plant, UnitReading
+from retouch_console.errors import ConfigError
+from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import build_arm_spec
+
+SubstepHook = Callable[["SimArm"], None]
+
+
+def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
+    """Round angles [rad] to the nearest encoder tick (2π / ticks_per_revolution rad)."""
+    step = 2.0 * math.pi / ticks_per_revolution
+    return np.round(angle / step) * step
+
+
+class SimArm(Plant):
+    """One simulated arm. ``model``/``data`` are the MuJoCo objects (shared with its scene).
+
+    config: the robot; spec: an MjSpec that already contains the arm (None = the bare arm);
+    prefix: the names' prefix of the arm inside ``spec``; seed: noise seed; noise_std: angle
+    noise [rad] (None = [simulation].noise_std); period: control period [s] (None =
+    [control].period), a whole number of physics timesteps.
+    """
+
+    def __init__(
+        self,
+        config: RobotConfig,
+        spec: mujoco.MjSpec | None = None,
+        *,
+        prefix: str = "",
+        seed: int | None = None,
+        noise_std: float | None = None,
+        period: float | None = None,
+    ) -> None:
+        self.config = config
+        self.n_joints = config.n_joints
+        self.prefix = prefix
+        self.spec = spec if spec is not None else build_arm_spec(config)
+        try:
+            self.model = self.spec.compile()
+        except ValueError as exc:
+            raise ConfigError(
+                f"simulated arm '{prefix or config.name}': model does not compile ({exc})"
+            ) from None
+        self.data = mujoco.MjData(self.model)
+        self.period = float(period if period is not None else config.control.period)
+        steps = self.period / self.model.opt.timestep
+        self.substeps = int(round(steps))
+        if self.substeps < 1 or abs(steps - self.substeps) > 1e-6:
+            raise ConfigError(
+                f"control period {self.period} s is not a whole number of physics timesteps "
+                f"({self.model.opt.timestep} s)"
+            )
+        self.ticks = config.simulation.encoder_ticks
+        self.noise_std = float(config.simulation.noise_std if noise_std is None else noise_std)
+        self._rng = np.random.default_rng(seed)
+
+        def lookup(kind: mujoco.mjtObj, name: str) -> int:
+            index = mujoco.mj_name2id(self.model, kind, prefix + name)
+            if index < 0:
+                raise ConfigError(
+                    f"simulated arm: the scene has no {kind.name[6:].lower()} '{prefix + name}'"
+                )
+            return index
+
+        joint_ids = [lookup(mujoco.mjtObj.mjOBJ_JOINT, n) for n in config.joint_names]
+        self.qpos_adr = np.array([self.model.jnt_qposadr[j] for j in joint_ids])
+        self.dof_adr = np.array([self.model.jnt_dofadr[j] for j in joint_ids])
+        self.actuator_ids = np.array([lookup(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in config.joint_names])
+        # Mimic joints (finger B) follow their source when angles are set directly.
+        self._mimics = [
+            (
+                self.model.jnt_qposadr[lookup(mujoco.mjtObj.mjOBJ_JOINT, j.name)],
+                self.model.jnt_qposadr[lookup(mujoco.mjtObj.mjOBJ_JOINT, j.mimic.joint)],
+                j.mimic.multiplier,
+                j.mimic.offset,
+            )
+            for j in config.all_joints
+            if j.mimic is not None
+        ]
+        self.hand_site = lookup(mujoco.mjtObj.mjOBJ_SITE, "hand")
+        self.hand_body = int(self.model.site_bodyid[self.hand_site])
+        self.link_bodies = np.array([lookup(mujoco.mjtObj.mjOBJ_BODY, link.name) for link in config.links])
+        self.link_names = tuple(link.name for link in config.links)
+        self.torque_limit = config.torque_limit
+        self._hooks: list[SubstepHook] = []
+        self._torque = np.zeros(self.n_joints)
+        mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------ Plant interface
+
+    def read(self) -> UnitReading:
+        """Quantized (and, if configured, noisy) joint angles [rad]; motor torque [N·m] applied."""
+        angle = self.data.qpos[self.qpos_adr]
+        if self.noise_std > 0.0:
+            angle = angle + self._rng.normal(0.0, self.noise_std, self.n_joints)
+        return UnitReading(angle=quantize(angle, self.ticks), motor_torque=self._torque.copy())
+
+    def apply(self, torque_ref: np.ndarray) -> None:
+        """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
+        self._torque = np.clip(torque_ref, -self.torque_limit, self.torque_limit)
+        self.data.ctrl[self.actuator_ids] = self._torque
+        for _ in range(self.substeps):
+            for hook in self._hooks:
+                hook(self)
+            mujoco.mj_step(self.model, self.data)
+        # Keep kinematics (link poses, the hand site) current for readers and the next hook.
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def torque_off(self) -> None:
+        """Zero every actuator of this arm (the arm goes limp)."""
+        self._torque = np.zeros(self.n_joints)
+        self.data.ctrl[self.actuator_ids] = 0.0
+
+    # ------------------------------------------------------------------ simulation extras
+
+    @property
+    def angle(self) -> np.ndarray:
+        """True (unquantized) joint angles [rad]."""
+        return self.data.qpos[self.qpos_adr].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """True joint velocities [rad/s]."""
+        return self.data.qvel[self.dof_adr].copy()
+
+    def set_angles(self, angle: np.ndarray) -> None:
+        """Place the arm at joint angles [rad] at rest (mimic joints follow), and update kinematics."""
+        angle = np.asarray(angle, dtype=float)
+        if angle.shape != (self.n_joints,) or not np.all(np.isfinite(angle)):
+            raise ConfigError(f"set_angles needs {self.n_joints} finite angles")
+        self.data.qpos[self.qpos_adr] = angle
+        for qpos, source, multiplier, offset in self._mimics:
+            self.data.qpos[qpos] = multiplier * self.data.qpos[source] + offset
+        self.data.qvel[self.dof_adr] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def add_substep_hook(self, hook: SubstepHook) -> None:
+        """Call ``hook(arm)`` before every physics substep (external forces, scripted pushes)."""
+        self._hooks.append(hook)
+
+    def remove_substep_hook(self, hook: SubstepHook) -> None:
+        if hook in self._hooks:
+            self._hooks.remove(hook)
+
+    def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hand site's position [m] (3,) and rotation matrix (3, 3) in the world frame."""
+        return self.data.site_xpos[self.hand_site].copy(), self.data.site_xmat[self.hand_site].reshape(
+            3, 3
+        ).copy()
+
+    def hand_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hand site's linear [m/s] and angular [rad/s] velocity (3,) each, world frame."""
+        jacp = np.zeros((3, self.model.nv))
+        jacr = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.hand_site)
+        return jacp @ self.data.qvel, jacr @ self.data.qvel
+
+    def set_hand_wrench(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Apply a force [N] at the hand site and a torque [N·m] on the hand body (world frame).
+
+        MuJoCo applies ``xfrc_applied`` at the body's centre of mass, so the moment of the force
+        about that point is added. The wrench stays until changed (``set_hand_wrench(0, 0)``).
+        """
+        offset = self.data.site_xpos[self.hand_site] - self.data.xipos[self.hand_body]
+        self.data.xfrc_applied[self.hand_body, :3] = force
+        self.data.xfrc_applied[self.hand_body, 3:] = np.asarray(torque) + np.cross(offset, force)
+
+    def set_joint_force(self, force: np.ndarray) -> None:
+        """Add generalized forces [N·m] (n_joints,) on the controlled joints (an external push)."""
+        self.data.qfrc_applied[self.dof_adr] = force
+
+    def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every link's position [m] (n_links, 3) and quaternion (w, x, y, z) (n_links, 4)."""
+        return self.data.xpos[self.link_bodies].copy(), self.data.xquat[self.link_bodies].copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
