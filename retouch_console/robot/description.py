@@ -13,6 +13,9 @@ from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
+import yourdfpy
+
+from retouch_console.errors import ConfigError
 
 from retouch_console.robot.config import GeometryConfig, JointConfig, LinkConfig, RobotConfig
 
@@ -114,6 +117,21 @@ def urdf_string(config: RobotConfig) -> str:
         out.append("  </joint>")
     out.append("</robot>")
     return "\n".join(out) + "\n"
+
+
+def load_urdf(config: RobotConfig) -> yourdfpy.URDF:
+    """The robot's URDF file parsed by yourdfpy; a missing or broken file is a one-line error."""
+    path = config.urdf_path
+    if not path.is_file():
+        raise ConfigError(f"{path}: file not found (run 'retouch-console describe --write')")
+    try:
+        urdf = yourdfpy.URDF.load(str(path))
+    except Exception as exc:  # yourdfpy raises lxml, KeyError, ValueError... for a bad file
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"{path}: not a valid URDF ({reason})") from None
+    if urdf.actuated_joint_names != config.joint_names:
+        raise ConfigError(f"{path}: joints {urdf.actuated_joint_names} differ from robot.toml's")
+    return urdf
 
 
 def write_urdf(config: RobotConfig) -> None:
@@ -220,6 +238,16 @@ def arm_model(config: RobotConfig) -> mujoco.MjModel:
 def showcase_spec(config: RobotConfig) -> mujoco.MjSpec:
     """The arm on a desk-coloured floor, lit, for pictures and the headless demo."""
     spec = build_arm_spec(config)
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.85, 0.88, 0.92],
+        rgb2=[0.45, 0.5, 0.58],
+        width=256,
+        height=256,
+    )
     spec.worldbody.add_geom(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
