@@ -16,7 +16,6 @@ import numpy as np
 import yourdfpy
 
 from retouch_console.errors import ConfigError
-
 from retouch_console.robot.config import GeometryConfig, JointConfig, LinkConfig, RobotConfig
 
 # Collision masks: the arm collides with the world but not with itself (its simple shapes
