@@ -1,0 +1,229 @@
+"""The 3D view: the follower solid, the recorded leader and the editor as translucent ghosts.
+
+All three arms are drawn at the same base pose (the follower's), so a difference of pose reads
+at a glance. Each arm is two batched meshes (boxes, cylinders) whose instance poses are set
+from :class:`ArmKinematics`; an arm whose angles did not change sends nothing. The world of the
+task (desk, racks, tube) is drawn from the follower's MuJoCo model when one is given: static
+geoms once, free bodies (the tube) moved by :meth:`ConsoleScene.set_body_pose`. A transform
+control at the hand of the leader (Record) or the editor (ReTouch) is the operator's drag handle.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import viser
+
+from retouch_console.robot.config import RobotConfig
+from retouch_console.ui import theme
+from retouch_console.ui.arm_geometry import BOX, CYLINDER, ArmKinematics, unit_box, unit_cylinder
+
+UNITS = ("follower", "leader", "editor")
+BASE_NODE = "/arm_base"
+HANDLE_NODE = f"{BASE_NODE}/hand_handle"
+
+#: A drag callback: (position (3,) [m], wxyz (4,), client id) in the arm's base frame.
+HandleCallback = Callable[[np.ndarray, np.ndarray, int | None], None]
+
+
+def ghost_colors(dark: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
+    """One colour per shape for a ghost arm: ``rgb``, its dark parts shaded. (N, 3) uint8."""
+    base = np.array(rgb, dtype=float)
+    shade = np.where(dark, theme.GHOST_DARK_SHADE, 1.0)[:, None]
+    return np.clip(np.round(base * shade), 0, 255).astype(np.uint8)
+
+
+class ArmView:
+    """One drawn arm: two batched meshes under ``/arm_base/<unit>``."""
+
+    def __init__(
+        self, scene: viser.SceneApi, kin: ArmKinematics, unit: str, rgb: tuple[int, int, int] | None
+    ) -> None:
+        self.unit = unit
+        self.kin = kin
+        self.angles: np.ndarray | None = None
+        self.handles = {}
+        meshes = {BOX: unit_box(), CYLINDER: unit_cylinder()}
+        rest = kin.shape_poses(np.zeros(kin.config.n_joints))
+        for kind, shapes in kin.shapes.items():
+            vertices, faces = meshes[kind]
+            positions, wxyzs = rest[kind]
+            colors = shapes.colors if rgb is None else ghost_colors(shapes.dark, rgb)
+            self.handles[kind] = scene.add_batched_meshes_simple(
+                f"{BASE_NODE}/{unit}/{kind}",
+                vertices,
+                faces,
+                batched_wxyzs=wxyzs,
+                batched_positions=positions,
+                batched_scales=shapes.scales,
+                batched_colors=colors,
+                opacity=None if rgb is None else theme.GHOST_OPACITY,
+                flat_shading=kind == BOX,
+                cast_shadow=rgb is None,
+                receive_shadow=rgb is None,
+                lod="off",
+            )
+
+    def set_angles(self, angles: np.ndarray) -> bool:
+        """Pose the arm at joint angles [rad]; False (nothing sent) when they did not change."""
+        angles = np.asarray(angles, dtype=float)
+        if self.angles is not None and np.array_equal(angles, self.angles):
+            return False
+        poses = self.kin.shape_poses(angles)
+        for kind, handle in self.handles.items():
+            positions, wxyzs = poses[kind]
+            handle.batched_positions = positions
+            handle.batched_wxyzs = wxyzs
+        self.angles = angles.copy()
+        return True
+
+    @property
+    def visible(self) -> bool:
+        return next(iter(self.handles.values())).visible
+
+    @visible.setter
+    def visible(self, visible: bool) -> None:
+        for handle in self.handles.values():
+            handle.visible = visible
+
+
+class ConsoleScene:
+    """The console's 3D scene; every method may be called from any thread.
+
+    ``base_position`` [m] and ``base_wxyz`` place the follower's base in the world; the leader
+    and editor ghosts are overlaid there too.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        config: RobotConfig,
+        *,
+        base_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        base_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
+    ) -> None:
+        self.server = server
+        self.config = config
+        self.scene = server.scene
+        self._lock = threading.Lock()
+        self.updates = 0  # arm poses sent (one per arm that changed), for the benchmark
+        self.kin = ArmKinematics(config)
+        self.scene.set_up_direction("+z")
+        self.scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        self.base = self.scene.add_frame(
+            BASE_NODE, show_axes=False, position=tuple(base_position), wxyz=tuple(base_wxyz)
+        )
+        colours = {"follower": None, "leader": theme.LEADER_RGB, "editor": theme.EDITOR_RGB}
+        self.arms = {unit: ArmView(self.scene, self.kin, unit, colours[unit]) for unit in UNITS}
+        self.bodies: dict[str, viser.FrameHandle] = {}
+        self.handle_unit: str | None = None
+        self._handle_callbacks: list[HandleCallback] = []
+        self.handle = self.scene.add_transform_controls(
+            HANDLE_NODE, scale=0.12, line_width=3.0, depth_test=False, visible=False
+        )
+        self.handle.on_update(self._on_handle)
+
+    # ----------------------------------------------------------------------------- arms
+    def set_arm(self, unit: str, angles: np.ndarray | None) -> None:
+        """Pose one arm at joint angles [rad]; None leaves it where it is."""
+        if angles is None:
+            return
+        with self._lock:
+            if self.arms[unit].set_angles(angles):
+                self.updates += 1
+
+    def set_visible(self, unit: str, visible: bool) -> None:
+        """Show or hide one arm."""
+        with self._lock:
+            self.arms[unit].visible = visible
+
+    # ------------------------------------------------------------------------- the handle
+    def on_handle_move(self, callback: HandleCallback) -> None:
+        """Call ``callback(position, wxyz, client_id)`` whenever the operator drags the handle."""
+        self._handle_callbacks.append(callback)
+
+    def show_handle(self, unit: str | None) -> None:
+        """Put the drag handle at ``unit``'s hand (its current pose), or hide it (None)."""
+        with self._lock:
+            self.handle_unit = unit
+            if unit is None:
+                self.handle.visible = False
+                return
+            angles = self.arms[unit].angles
+            if angles is None:
+                angles = np.zeros(self.config.n_joints)
+            position, wxyz = self.kin.hand_pose(angles)
+            self.handle.position = position
+            self.handle.wxyz = wxyz
+            self.handle.visible = True
+
+    def move_handle(self, position: np.ndarray, wxyz: np.ndarray, client_id: int | None = None) -> None:
+        """Move the handle as a drag would (base frame, [m]); runs the drag callbacks."""
+        self.handle.position = np.asarray(position, dtype=float)
+        self.handle.wxyz = np.asarray(wxyz, dtype=float)
+        for callback in self._handle_callbacks:
+            callback(self.handle.position.copy(), self.handle.wxyz.copy(), client_id)
+
+    def _on_handle(self, event: viser.TransformControlsEvent) -> None:
+        for callback in self._handle_callbacks:
+            callback(event.target.position.copy(), event.target.wxyz.copy(), event.client_id)
+
+    # ---------------------------------------------------------------------------- the world
+    def add_world(self, model: mujoco.MjModel, data: mujoco.MjData, skip_bodies: set[int]) -> None:
+        """Draw a MuJoCo world: geoms of static bodies once, each free body as a movable frame.
+
+        ``skip_bodies`` are the ids of bodies drawn otherwise (the follower arm's links).
+        Poses come from ``data`` (after a forward pass); world coordinates.
+        """
+        for body in range(model.nbody):
+            if body in skip_bodies:
+                continue
+            free = model.body_jntnum[body] == 1 and (
+                model.jnt_type[model.body_jntadr[body]] == mujoco.mjtJoint.mjJNT_FREE
+            )
+            if not free and body != 0 and model.body_weldid[body] != 0:
+                continue  # part of an articulated body we do not draw
+            geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+            if not geoms:
+                continue
+            name = model.body(body).name or f"body{body}"
+            node = f"/world/{name}"
+            frame = self.scene.add_frame(
+                node, show_axes=False, position=data.xpos[body], wxyz=data.xquat[body]
+            )
+            if free:
+                self.bodies[name] = frame
+            for g in geoms:
+                self._add_geom(f"{node}/g{g}", model, g)
+
+    def _add_geom(self, node: str, model: mujoco.MjModel, g: int) -> None:
+        rgba = model.geom_rgba[g]
+        if model.geom_matid[g] >= 0:
+            rgba = model.mat_rgba[model.geom_matid[g]]
+        if rgba[3] == 0.0:
+            return
+        color = tuple(int(round(c * 255)) for c in rgba[:3])
+        opacity = None if rgba[3] >= 1.0 else float(rgba[3])
+        size, pos, quat = model.geom_size[g], model.geom_pos[g], model.geom_quat[g]
+        kind = model.geom_type[g]
+        common = dict(color=color, opacity=opacity, position=pos, wxyz=quat)
+        if kind == mujoco.mjtGeom.mjGEOM_BOX:
+            self.scene.add_box(node, dimensions=2.0 * size, **common)
+        elif kind in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+            # viser's cylinder runs along its z axis, as MuJoCo's does; a capsule drawn as one.
+            self.scene.add_cylinder(node, radius=size[0], height=2.0 * size[1], **common)
+        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            self.scene.add_icosphere(node, radius=size[0], **common)
+        elif kind == mujoco.mjtGeom.mjGEOM_PLANE:
+            extent = [2.0 * s if s > 0 else 2.0 for s in size[:2]]
+            self.scene.add_box(node, dimensions=(*extent, 0.002), **common)
+
+    def set_body_pose(self, name: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+        """Move a free body of the world (world frame, [m])."""
+        frame = self.bodies.get(name)
+        if frame is not None:
+            frame.position = position
+            frame.wxyz = wxyz
