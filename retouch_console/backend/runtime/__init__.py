@@ -1,0 +1,49 @@
+"""The runtime: the control loop, its process boundary and shared state, the safety monitor.
+
+The console talks to the loop only through this door (:class:`Runtime`): commands in
+(:mod:`.commands`), state snapshots out (:mod:`.state`). Headless commands and tests may run the
+same loop in their own process with :class:`~retouch_console.backend.runtime.engine.Engine`.
+"""
+
+from retouch_console.backend.runtime.commands import (
+    MODES,
+    EmergencyStop,
+    ResetSafety,
+    SelectRecording,
+    SetAlpha,
+    SetHandTarget,
+    SetMode,
+    SetSpeed,
+    Stop,
+)
+from retouch_console.backend.runtime.door import Runtime, RuntimeOptions
+from retouch_console.backend.runtime.state import (
+    CommandState,
+    HandTarget,
+    LoopStats,
+    Reply,
+    SafetyState,
+    StateSnapshot,
+    UnitState,
+)
+
+__all__ = [
+    "MODES",
+    "CommandState",
+    "EmergencyStop",
+    "HandTarget",
+    "LoopStats",
+    "Reply",
+    "ResetSafety",
+    "Runtime",
+    "RuntimeOptions",
+    "SafetyState",
+    "SelectRecording",
+    "SetAlpha",
+    "SetHandTarget",
+    "SetMode",
+    "SetSpeed",
+    "StateSnapshot",
+    "Stop",
+    "UnitState",
+]

@@ -1,0 +1,109 @@
+"""The commands the runtime accepts (from the console or a script), as small frozen dataclasses.
+
+A command is sent through :meth:`retouch_console.backend.runtime.Runtime.send`; the loop applies
+it between two ticks, so a change (α, a hand target) takes effect at the next tick. A command
+that cannot be done now (Play while recording, α outside [0, 1]) is refused as a whole with a
+one-line reason (:class:`~retouch_console.errors.RefusedError` on the sender's side).
+
+Modes:
+
+- ``idle``: every unit holds its pose (the simulated arms stay where they are).
+- ``record``: four-channel bilateral control of leader and follower; the take is written through
+  the store and saved when the mode ends (``Stop``). Refused when the units' poses differ by
+  more than [safety].start_pose_margin_deg.
+- ``play``: motion copying of the selected recording (sped up by the current speed factor); the
+  follower first eases into the recording's first pose ([safety].ease_in_seconds).
+- ``retouch``: Motion ReTouch of the selected recording with the follower and the editor at the
+  current α; follower and editor first ease into the first pose; the follower's command values
+  are saved as a new recording whose parent is the edited one.
+- ``home``: every simulated unit eases to the home pose (to align leader and follower).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+Mode = Literal["idle", "record", "play", "retouch", "home"]
+MODES: tuple[str, ...] = ("idle", "record", "play", "retouch", "home")
+HandUnit = Literal["leader", "editor"]
+
+
+@dataclass(frozen=True)
+class SetMode:
+    """Start a mode (see the module's docstring). Refused unless the runtime is idle (or homing)."""
+
+    mode: Mode
+
+
+@dataclass(frozen=True)
+class Stop:
+    """End the running mode: save the take (record, retouch), hold the pose, go idle."""
+
+
+@dataclass(frozen=True)
+class SetAlpha:
+    """ReTouch's internal-division ratio α, 0 <= alpha <= 1; live within one tick in ReTouch."""
+
+    alpha: float
+
+
+@dataclass(frozen=True)
+class SetSpeed:
+    """Speed-up factor k >= 1 of the recording for the next ``play`` or ``retouch``."""
+
+    speed: float
+
+
+@dataclass(frozen=True)
+class SelectRecording:
+    """Choose the store's recording ``name`` for ``play`` and ``retouch`` (loaded and checked now)."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class SetHandTarget:
+    """Move the virtual hand of a simulated unit (the console's drag handle).
+
+    position: target of the hand site [m] (3,) in the world frame; rotation: target orientation
+    as a quaternion (w, x, y, z) or None to leave orientation free; gripper: 0 = open .. 1 =
+    closed, or None to leave the gripper free. ``SetHandTarget(unit, None)`` lets go.
+    """
+
+    unit: HandUnit
+    position: tuple[float, float, float] | None
+    rotation: tuple[float, float, float, float] | None = None
+    gripper: float | None = None
+
+    def __post_init__(self) -> None:
+        # Tuples keep commands hashable and cheap to pickle; accept arrays from callers.
+        for name in ("position", "rotation"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, tuple(float(v) for v in np.asarray(value).ravel()))
+
+
+@dataclass(frozen=True)
+class EmergencyStop:
+    """Software e-stop: a safe stop (damping, then torque off) from any mode, at once."""
+
+    reason: str = "emergency stop"
+
+
+@dataclass(frozen=True)
+class ResetSafety:
+    """Clear a finished safe stop: units are re-initialised and hold their poses (idle)."""
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A command with the sender's sequence number, so its reply can be matched."""
+
+    id: int
+    command: object = field(default=None)
+
+
+Command = SetMode | Stop | SetAlpha | SetSpeed | SelectRecording | SetHandTarget | EmergencyStop | ResetSafety

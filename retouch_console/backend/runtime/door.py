@@ -1,0 +1,162 @@
+"""The runtime's door: start the control loop, send it commands, read its latest state, stop it.
+
+This is the only thing the console imports from the backend besides the store::
+
+    from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetMode, SetHandTarget
+
+    with Runtime(RuntimeOptions()) as runtime:     # spawns the loop process (simulation)
+        runtime.send(SetMode("record"))            # raises RefusedError if it cannot be done now
+        runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
+        state = runtime.state()                    # StateSnapshot, never blocks the loop
+        runtime.send(Stop())                       # saves the take; state.last_saved names it
+
+The loop runs in its own process (``spawn``), so the console's Python work never shares an
+interpreter lock with it. State comes through a seqlocked shared-memory board
+(:mod:`.state`); commands go through a queue the loop drains between ticks (:mod:`.commands`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+
+from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
+from retouch_console.errors import RefusedError, RetouchError
+from retouch_console.robot import load_robot
+
+
+@dataclass(frozen=True)
+class RuntimeOptions:
+    """How to run the loop (all picklable: they cross into the loop's process).
+
+    robot: robot name (robots/<name>/robot.toml). data_root: the recording store's folder (None
+    = the store's default). rate: loop rate [Hz] (None = 1 / [control].period). paced: hold real
+    time (else as fast as possible). scene: "module:function" building the follower's scene,
+    ``function(config) -> (mujoco.MjSpec, prefix)`` with the arm attached under ``prefix``
+    (None = the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
+    seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
+    realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
+    """
+
+    robot: str = "crane_x7"
+    data_root: str | None = None
+    rate: float | None = None
+    paced: bool = True
+    scene: str | None = None
+    profile: str | None = None
+    seed: int | None = None
+    noise_std: float | None = None
+    realtime_priority: bool = True
+
+
+class Runtime:
+    """Handle on the control loop's process. Not thread-safe for ``send``; ``state`` is."""
+
+    def __init__(self, options: RuntimeOptions | None = None) -> None:
+        self.options = options or RuntimeOptions()
+        config = load_robot(self.options.robot)
+        self._n_joints, self._n_links = config.n_joints, len(config.links)
+        self._board: StateBoard | None = None
+        self._process: mp.process.BaseProcess | None = None
+        self._commands: mp.Queue | None = None
+        self._ids = itertools.count(1)
+
+    def start(self, timeout: float = 60.0) -> None:
+        """Spawn the loop process; return once it publishes its first state.
+
+        Raises :class:`RetouchError` with the loop's own message if it fails to start.
+        """
+        if self.running:
+            raise RefusedError("the runtime is already running")
+        from retouch_console.backend.runtime.worker import run_worker
+
+        ctx = mp.get_context("spawn")
+        self._board = StateBoard(self._n_joints, self._n_links, create=True)
+        self._commands = ctx.Queue()
+        parent_end, child_end = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(
+            target=run_worker,
+            args=(self.options, self._board.name, self._commands, child_end),
+            name="retouch-runtime",
+            daemon=True,
+        )
+        self._process.start()
+        child_end.close()
+        ok = parent_end.poll(timeout)
+        message = parent_end.recv() if ok else f"runtime did not start within {timeout:g} s"
+        parent_end.close()
+        if message != "ok":
+            self._shutdown(timeout=2.0)
+            raise RetouchError(str(message))
+
+    @property
+    def running(self) -> bool:
+        """True while the loop's process is alive."""
+        return self._process is not None and self._process.is_alive()
+
+    def send(self, command: object, *, wait: bool = True, timeout: float = 2.0) -> Reply | None:
+        """Queue a command for the loop (applied between two ticks).
+
+        wait: block until the loop answers (at most ``timeout`` s) and raise
+        :class:`RefusedError` with its reason if it refused; else return None at once (for
+        frequent commands such as hand targets).
+        """
+        if self._commands is None or not self.running:
+            raise RefusedError("the runtime is not running")
+        from retouch_console.backend.runtime.commands import Envelope
+
+        ident = next(self._ids)
+        self._commands.put(Envelope(ident, command))
+        if not wait:
+            return None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for reply in self.state().replies:
+                if reply.id == ident:
+                    if not reply.ok:
+                        raise RefusedError(reply.message)
+                    return reply
+            if not self.running:
+                break
+            time.sleep(0.001)
+        raise RefusedError(f"the runtime did not answer {type(command).__name__} within {timeout:g} s")
+
+    def state(self) -> StateSnapshot:
+        """The latest published state (a consistent copy; never makes the loop wait)."""
+        if self._board is None:
+            raise RefusedError("the runtime was not started")
+        arrays, text = self._board.read_raw()
+        return snapshot(arrays, text, self.running)
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """End the loop: the running mode ends as with ``Stop`` (a take is saved), torque off, exit."""
+        if self._process is None:
+            return
+        if self.running and self._commands is not None:
+            self._commands.put(None)  # the loop's sentinel: finish and exit
+        self._shutdown(timeout)
+
+    def _shutdown(self, timeout: float) -> None:
+        if self._process is not None:
+            self._process.join(timeout)
+            if self._process.is_alive():
+                self._process.terminate()
+                self._process.join(2.0)
+            self._process = None
+        if self._commands is not None:
+            self._commands.close()
+            self._commands.join_thread()
+            self._commands = None
+        if self._board is not None:
+            self._board.close()
+            self._board.unlink()
+            self._board = None
+
+    def __enter__(self) -> Runtime:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,321 @@
+"""The runtime's published state: a typed snapshot, and the shared-memory board that carries it.
+
+The loop writes the board once per tick; a reader (the console, another process) copies it out
+at any time without ever making the loop wait. The board is a seqlock: a counter that is odd
+while the writer is inside a write. A reader copies the whole board and retries if the counter
+was odd or changed meanwhile. Writes are plain stores in order, which x86-64 keeps in order.
+
+Layout: one uint64 counter, a float64 region of named fields (shapes fixed by the robot: joint
+count, link count), and a JSON region for text (mode, safety reason, messages, command replies)
+that is rewritten only when it changes.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from multiprocessing import shared_memory
+
+import numpy as np
+
+UNITS: tuple[str, ...] = ("leader", "follower", "editor")
+HAND_UNITS: tuple[str, ...] = ("leader", "editor")
+MAX_OBJECTS = 4
+TEXT_BYTES = 16384
+
+
+@dataclass(frozen=True)
+class UnitState:
+    """One unit's latest values, (n_joints,) each: angle [rad], velocity [rad/s],
+    reaction_torque τ_res [N·m] (observer estimate or recorded), torque_ref [N·m] (commanded)."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    reaction_torque: np.ndarray
+    torque_ref: np.ndarray
+
+
+@dataclass(frozen=True)
+class CommandState:
+    """The follower's command values θ_cmd [rad], θ̇_cmd [rad/s], τ_cmd [N·m], (n_joints,) each."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    torque: np.ndarray
+
+
+@dataclass(frozen=True)
+class HandTarget:
+    """A virtual hand's target: position [m] (3,), quaternion (w, x, y, z) or None, gripper 0..1 or None."""
+
+    position: np.ndarray
+    rotation: np.ndarray | None
+    gripper: float | None
+
+
+@dataclass(frozen=True)
+class LoopStats:
+    """Measured loop timing. Period error = |interval between tick starts − T| [ms].
+
+    window_*: over the last ``window`` ticks; total_*: since the loop started (histogram with
+    1 µs bins). misses: ticks that ended after the next tick's start time. compute: time inside
+    a tick [ms]. paced: real-time pacing (else as fast as possible); scheduler: "fifo" when the
+    loop got a real-time priority, else "normal".
+    """
+
+    rate_hz: float
+    period_error_p50_ms: float
+    period_error_p99_ms: float
+    period_error_max_ms: float
+    total_p50_ms: float
+    total_p99_ms: float
+    total_max_ms: float
+    misses: int
+    compute_mean_ms: float
+    compute_max_ms: float
+    ticks: int
+    paced: bool
+    scheduler: str
+
+
+@dataclass(frozen=True)
+class SafetyState:
+    """state: "ok", "stopping" (damping), "off" (torque off); reason of the last trip or None."""
+
+    state: str
+    reason: str | None
+
+
+@dataclass(frozen=True)
+class Reply:
+    """The runtime's answer to a command: ok, and a one-line message (the reason if refused)."""
+
+    id: int
+    ok: bool
+    message: str
+
+
+@dataclass(frozen=True)
+class StateSnapshot:
+    """Everything the console shows, at one tick.
+
+    running: the loop is alive. mode: idle / record / play / retouch / home; phase: "ease-in"
+    while a unit eases into a recording's first pose, "run" while the mode's motion runs, "" when
+    idle. time [s]: since the loop started; mode_time [s]: since the mode started. recording:
+    the selected recording's name; recording_time / recording_duration [s]: position in it.
+    units: present units' :class:`UnitState`. command: the follower's command values.
+    link_names: the links in order; link_poses[unit] = (positions (n_links, 3) [m],
+    quaternions (n_links, 4)) for every simulated unit, world frame. hands[unit]: the hand
+    site's position [m]; hand_targets[unit]: the virtual hand's target or None. objects[name] =
+    (position (3,), quaternion (4,)) of free bodies in the follower's scene (the tube).
+    """
+
+    running: bool
+    backend: str
+    mode: str
+    phase: str
+    time: float
+    mode_time: float
+    recording: str | None
+    recording_time: float
+    recording_duration: float
+    alpha: float
+    speed: float
+    units: dict[str, UnitState]
+    command: CommandState
+    link_names: tuple[str, ...]
+    link_poses: dict[str, tuple[np.ndarray, np.ndarray]]
+    hands: dict[str, np.ndarray]
+    hand_targets: dict[str, HandTarget | None]
+    objects: dict[str, tuple[np.ndarray, np.ndarray]]
+    stats: LoopStats
+    safety: SafetyState
+    message: str | None
+    last_saved: str | None
+    replies: tuple[Reply, ...]
+
+
+def board_fields(n_joints: int, n_links: int) -> dict[str, tuple[int, ...]]:
+    """Name -> shape of every float64 field of the board."""
+    fields: dict[str, tuple[int, ...]] = {
+        "scalars": (16,),
+        "stats": (16,),
+        "command": (3, n_joints),
+        "objects_pos": (MAX_OBJECTS, 3),
+        "objects_quat": (MAX_OBJECTS, 4),
+    }
+    for unit in UNITS:
+        fields[f"{unit}/present"] = (2,)  # [unit present, links present]
+        fields[f"{unit}/values"] = (4, n_joints)  # angle, velocity, reaction torque, torque_ref
+        fields[f"{unit}/links_pos"] = (n_links, 3)
+        fields[f"{unit}/links_quat"] = (n_links, 4)
+        fields[f"{unit}/hand"] = (3,)
+    for unit in HAND_UNITS:
+        fields[f"{unit}/target"] = (9,)  # active, position 3, rotation 4 (nan = free), gripper
+    return fields
+
+
+# Indices into the "scalars" and "stats" fields.
+SCALARS = ("time", "mode_time", "recording_time", "recording_duration", "alpha", "speed", "tick")
+STATS = (
+    "rate_hz",
+    "p50",
+    "p99",
+    "max",
+    "total_p50",
+    "total_p99",
+    "total_max",
+    "misses",
+    "compute_mean",
+    "compute_max",
+    "ticks",
+    "paced",
+    "fifo",
+)
+
+
+class StateBoard:
+    """A seqlocked block of shared memory. The loop's process creates it; readers attach by name."""
+
+    def __init__(self, n_joints: int, n_links: int, name: str | None = None, create: bool = False) -> None:
+        self.fields = board_fields(n_joints, n_links)
+        self.n_joints, self.n_links = n_joints, n_links
+        n_floats = sum(int(np.prod(s)) for s in self.fields.values())
+        size = 8 + 8 * n_floats + 4 + TEXT_BYTES
+        self.shm = shared_memory.SharedMemory(name=name, create=create, size=size if create else 0)
+        buf = self.shm.buf
+        self._seq = np.ndarray((1,), np.uint64, buf, 0)
+        self._floats = np.ndarray((n_floats,), np.float64, buf, 8)
+        self._text_len = np.ndarray((1,), np.uint32, buf, 8 + 8 * n_floats)
+        self._text = np.ndarray((TEXT_BYTES,), np.uint8, buf, 8 + 8 * n_floats + 4)
+        self.views: dict[str, np.ndarray] = {}
+        self._slices: dict[str, tuple[slice, tuple[int, ...]]] = {}
+        offset = 0
+        for key, shape in self.fields.items():
+            count = int(np.prod(shape))
+            self._slices[key] = (slice(offset, offset + count), shape)
+            self.views[key] = self._floats[offset : offset + count].reshape(shape)
+            offset += count
+        if create:
+            self._seq[0] = 0
+            self._floats[:] = 0.0
+            self._text_len[0] = 0
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    # ------------------------------------------------------------------ writer side
+
+    def begin(self) -> None:
+        """Start a write: the counter becomes odd (readers retry)."""
+        self._seq[0] += 1
+
+    def end(self) -> None:
+        """End a write: the counter becomes even again."""
+        self._seq[0] += 1
+
+    def write_text(self, payload: dict) -> None:
+        """Replace the JSON region (call between :meth:`begin` and :meth:`end`)."""
+        data = json.dumps(payload, separators=(",", ":")).encode()
+        if len(data) > TEXT_BYTES:
+            data = json.dumps({**payload, "replies": [], "message": "(state text truncated)"}).encode()[
+                :TEXT_BYTES
+            ]
+        self._text[: len(data)] = np.frombuffer(data, np.uint8)
+        self._text_len[0] = len(data)
+
+    # ------------------------------------------------------------------ reader side
+
+    def read_raw(self, timeout: float = 0.5) -> tuple[dict[str, np.ndarray], dict]:
+        """A consistent copy: (field name -> array, text dict). Never blocks the writer."""
+        deadline = time.monotonic() + timeout
+        while True:
+            before = int(self._seq[0])
+            if before % 2 == 0:
+                floats = self._floats.copy()
+                length = int(self._text_len[0])
+                text = bytes(self._text[: min(length, TEXT_BYTES)])
+                if int(self._seq[0]) == before:
+                    break
+            if time.monotonic() > deadline:
+                raise TimeoutError("runtime state board stayed busy")
+            time.sleep(0)
+        arrays = {key: floats[s].reshape(shape) for key, (s, shape) in self._slices.items()}
+        return arrays, (json.loads(text) if text else {})
+
+    def close(self) -> None:
+        # Views into the buffer must go before the mapping can close.
+        self.views.clear()
+        self._seq = self._floats = self._text_len = self._text = None  # type: ignore[assignment]
+        self.shm.close()
+
+    def unlink(self) -> None:
+        self.shm.unlink()
+
+
+def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateSnapshot:
+    """Build the typed :class:`StateSnapshot` from a board copy."""
+    sc = dict(zip(SCALARS, arrays["scalars"]))
+    st = dict(zip(STATS, arrays["stats"]))
+    units, link_poses, hands = {}, {}, {}
+    for unit in UNITS:
+        present, links_present = arrays[f"{unit}/present"]
+        if present:
+            a, v, r, t = arrays[f"{unit}/values"]
+            units[unit] = UnitState(a, v, r, t)
+            hands[unit] = arrays[f"{unit}/hand"]
+        if links_present:
+            link_poses[unit] = (arrays[f"{unit}/links_pos"], arrays[f"{unit}/links_quat"])
+    targets: dict[str, HandTarget | None] = {}
+    for unit in HAND_UNITS:
+        row = arrays[f"{unit}/target"]
+        if row[0]:
+            rotation = None if np.isnan(row[4]) else row[4:8]
+            gripper = None if np.isnan(row[8]) else float(row[8])
+            targets[unit] = HandTarget(row[1:4], rotation, gripper)
+        else:
+            targets[unit] = None
+    names = text.get("objects", [])
+    objects = {n: (arrays["objects_pos"][i], arrays["objects_quat"][i]) for i, n in enumerate(names)}
+    command = arrays["command"]
+    return StateSnapshot(
+        running=running,
+        backend=text.get("backend", "simulation"),
+        mode=text.get("mode", "idle"),
+        phase=text.get("phase", ""),
+        time=float(sc["time"]),
+        mode_time=float(sc["mode_time"]),
+        recording=text.get("recording"),
+        recording_time=float(sc["recording_time"]),
+        recording_duration=float(sc["recording_duration"]),
+        alpha=float(sc["alpha"]),
+        speed=float(sc["speed"]),
+        units=units,
+        command=CommandState(command[0], command[1], command[2]),
+        link_names=tuple(text.get("link_names", ())),
+        link_poses=link_poses,
+        hands=hands,
+        hand_targets=targets,
+        objects=objects,
+        stats=LoopStats(
+            rate_hz=float(st["rate_hz"]),
+            period_error_p50_ms=float(st["p50"]),
+            period_error_p99_ms=float(st["p99"]),
+            period_error_max_ms=float(st["max"]),
+            total_p50_ms=float(st["total_p50"]),
+            total_p99_ms=float(st["total_p99"]),
+            total_max_ms=float(st["total_max"]),
+            misses=int(st["misses"]),
+            compute_mean_ms=float(st["compute_mean"]),
+            compute_max_ms=float(st["compute_max"]),
+            ticks=int(st["ticks"]),
+            paced=bool(st["paced"]),
+            scheduler="fifo" if st["fifo"] else "normal",
+        ),
+        safety=SafetyState(text.get("safety", "ok"), text.get("reason")),
+        message=text.get("message"),
+        last_saved=text.get("last_saved"),
+        replies=tuple(Reply(int(i), bool(ok), str(m)) for i, ok, m in text.get("replies", [])),
+    )
