@@ -1,0 +1,199 @@
+"""Plots (uPlot): angle and reaction torque of one chosen joint, recorded and live, with a cursor.
+
+Each data update resends the arrays, so the plots are sent as decimated windows (at most
+``max_points`` samples of the recording) and only when something changed. The time cursor is
+a series of its own: two samples at the cursor time, at the bottom and the top of the data,
+drawn as a vertical line (the other series are interpolated there so their lines stay whole).
+Samples a series does not have (live data ahead of now) are NaN, which uPlot leaves undrawn.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+import viser
+import viser.uplot
+
+from retouch_console.ui import theme
+
+MAX_POINTS = 400
+
+
+def stride_indices(n: int, max_points: int) -> np.ndarray:
+    """Indices of at most ``max_points`` evenly strided samples of ``n``, first and last kept."""
+    if n <= max_points:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
+
+
+def on_grid(grid: np.ndarray, time: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` (M,) at ``time`` (M,) [s] interpolated onto ``grid`` [s]; NaN outside its span."""
+    out = np.full(grid.shape, np.nan)
+    if len(time) == 0:
+        return out
+    inside = (grid >= time[0]) & (grid <= time[-1])
+    out[inside] = np.interp(grid[inside], time, values)
+    return out
+
+
+def with_cursor(grid: np.ndarray, series: list[np.ndarray], cursor: float | None) -> tuple[np.ndarray, ...]:
+    """uPlot arrays ``(x, *series, cursor_series)``: the cursor inserted as a vertical segment.
+
+    ``series`` are on ``grid``; the cursor series is NaN except at two samples at ``cursor``
+    [s], placed at the lowest and highest finite value of all series.
+    """
+    if cursor is None or len(grid) == 0:
+        return (grid, *series, np.full(grid.shape, np.nan))
+    finite = np.concatenate([s[np.isfinite(s)] for s in series] + [np.zeros(0)])
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
+    if high - low < 1e-9:
+        low, high = low - 0.5, high + 0.5
+    at = int(np.searchsorted(grid, cursor))
+    x = np.insert(grid, [at, at], [cursor, cursor])
+    out = [x]
+    for s in series:
+        finite_s = np.isfinite(s)
+        value = np.interp(cursor, grid[finite_s], s[finite_s]) if finite_s.any() else np.nan
+        if finite_s.any() and not grid[finite_s][0] <= cursor <= grid[finite_s][-1]:
+            value = np.nan
+        out.append(np.insert(s, [at, at], [value, value]))
+    line = np.full(x.shape, np.nan)
+    line[at], line[at + 1] = low, high
+    out.append(line)
+    return tuple(out)
+
+
+@dataclass
+class LiveTrace:
+    """Live samples collected by the console while a motion runs: time [s] and (n,) per sample."""
+
+    time: list[float] = field(default_factory=list)
+    angle: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    torque: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+    def append(self, t: float, angles: dict[str, np.ndarray], torques: dict[str, np.ndarray]) -> None:
+        if self.time and t <= self.time[-1]:
+            return  # the same or an older state: nothing new
+        self.time.append(t)
+        for unit, value in angles.items():
+            self.angle.setdefault(unit, []).append(np.asarray(value, dtype=float))
+        for unit, value in torques.items():
+            self.torque.setdefault(unit, []).append(np.asarray(value, dtype=float))
+
+    def column(self, signal: str, unit: str, joint: int) -> np.ndarray:
+        rows = getattr(self, signal).get(unit, [])
+        return np.array([r[joint] for r in rows]) if rows else np.zeros(0)
+
+
+LIVE_UNITS = (("follower", theme.FOLLOWER_RGB), ("editor", theme.EDITOR_RGB))
+
+
+def _series(quantity: str) -> tuple[viser.uplot.Series, ...]:
+    return (
+        viser.uplot.Series(label="t [s]"),
+        viser.uplot.Series(label=f"recorded {quantity}", stroke=theme.hex_rgb(theme.LEADER_RGB), width=2),
+        *(
+            viser.uplot.Series(label=f"{unit} {quantity}", stroke=theme.hex_rgb(rgb), width=1.5)
+            for unit, rgb in LIVE_UNITS
+        ),
+        viser.uplot.Series(
+            label="now", stroke=theme.hex_rgb(theme.CURSOR_RGB), width=2, points={"show": False}
+        ),
+    )
+
+
+class PlotPanel:
+    """Two uPlot charts (angle [rad], reaction torque [N·m]) of one joint; thread-safe."""
+
+    SIGNALS = (("angle", "angle [rad]"), ("torque", "τ_res [N·m]"))
+
+    def __init__(self, gui: viser.GuiApi, joint_names: list[str], max_points: int = MAX_POINTS) -> None:
+        self.joint_names = joint_names
+        self.max_points = max_points
+        self.joint = 0
+        self._lock = threading.Lock()
+        self._recorded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.live = LiveTrace()
+        self.cursor: float | None = None
+        self._dirty = True
+        self.sends = 0
+        empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(4)))
+        self.handles = {
+            signal: gui.add_uplot(
+                data=empty,
+                series=_series(label.split(" ")[0]),
+                title=label,
+                scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(auto=True)},
+                axes=(viser.uplot.Axis(label="t [s]"), viser.uplot.Axis(label=label, size=56)),
+                legend=viser.uplot.Legend(show=True),
+                aspect=2.0,
+            )
+            for signal, label in self.SIGNALS
+        }
+
+    def set_recording(
+        self, time: np.ndarray | None, angle: np.ndarray | None, torque: np.ndarray | None
+    ) -> None:
+        """The recorded traces: time (N,) [s], angle and torque (N, n) (None clears them)."""
+        with self._lock:
+            if time is None:
+                self._recorded = None
+            else:
+                self._recorded = (np.asarray(time), np.asarray(angle), np.asarray(torque))
+            self._dirty = True
+
+    def set_joint(self, joint: int) -> None:
+        with self._lock:
+            self.joint = int(joint)
+            self._dirty = True
+
+    def clear_live(self) -> None:
+        with self._lock:
+            self.live = LiveTrace()
+            self._dirty = True
+
+    def add_live(self, t: float, angles: dict[str, np.ndarray], torques: dict[str, np.ndarray]) -> None:
+        with self._lock:
+            self.live.append(t, angles, torques)
+            self._dirty = True
+
+    def set_cursor(self, t: float | None) -> None:
+        with self._lock:
+            if t != self.cursor:
+                self.cursor = t
+                self._dirty = True
+
+    def arrays(self, signal: str) -> tuple[np.ndarray, ...]:
+        """What the ``signal`` chart shows now: (x, recorded, follower, editor, cursor)."""
+        j = self.joint
+        live_t = np.asarray(self.live.time)
+        if self._recorded is not None and len(self._recorded[0]):
+            rec_t, rec_angle, rec_torque = self._recorded
+            idx = stride_indices(len(rec_t), self.max_points)
+            grid = rec_t[idx]
+            if len(live_t) and live_t[-1] > grid[-1]:
+                extra = live_t[live_t > grid[-1]]
+                grid = np.concatenate([grid, extra[stride_indices(len(extra), self.max_points // 4)]])
+            values = (rec_angle if signal == "angle" else rec_torque)[:, j]
+            recorded = on_grid(grid, rec_t, values)
+        else:
+            grid = live_t[stride_indices(len(live_t), self.max_points)] if len(live_t) else np.zeros(0)
+            recorded = np.full(grid.shape, np.nan)
+        live = [on_grid(grid, live_t, self.live.column(signal, unit, j)) for unit, _ in LIVE_UNITS]
+        if len(grid) < 2:
+            return (np.zeros(2), *(np.full(2, np.nan) for _ in range(4)))
+        return with_cursor(grid, [recorded, *live], self.cursor)
+
+    def refresh(self) -> bool:
+        """Send the charts if anything changed since the last send; True when sent."""
+        with self._lock:
+            if not self._dirty:
+                return False
+            self._dirty = False
+            data = {signal: self.arrays(signal) for signal, _ in self.SIGNALS}
+        for signal, handle in self.handles.items():
+            handle.data = data[signal]
+        self.sends += 1
+        return True
