@@ -102,7 +102,7 @@ def test_hand_wrench_pushes_the_hand_along_the_force(config):
     q[3] = -1.0
     arm.set_angles(q)
     start, _ = arm.hand_pose()
-    arm.add_substep_hook(lambda a: a.set_hand_wrench(np.array([0.0, 2.0, 0.0]), np.zeros(3)))
+    arm.add_hook(lambda a: a.add_hand_wrench(np.array([0.0, 2.0, 0.0]), np.zeros(3)))
     for _ in range(20):
         arm.apply(np.zeros(config.n_joints))
     end, _ = arm.hand_pose()

@@ -8,8 +8,8 @@ Sensor realism: :meth:`SimArm.read` reports angles quantized to the encoder's ti
 revolution ([simulation].encoder_ticks), with optional seeded Gaussian noise added before the
 quantization, as a real encoder would see it. Velocity and reaction torque are left to the
 controller's observers. Physics substeps (period / [simulation].timestep) run inside
-:meth:`SimArm.apply`; callables registered with :meth:`SimArm.add_substep_hook` run before each
-substep, which is how the virtual hand pushes the arm.
+:meth:`SimArm.apply`; callables registered with :meth:`SimArm.add_hook` run at the start of each
+tick and add external forces (held over the tick), which is how the virtual hand pushes the arm.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import build_arm_spec
 
-SubstepHook = Callable[["SimArm"], None]
+Hook = Callable[["SimArm"], None]
 
 
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
@@ -104,7 +104,7 @@ class SimArm(Plant):
         self.link_bodies = np.array([lookup(mujoco.mjtObj.mjOBJ_BODY, link.name) for link in config.links])
         self.link_names = tuple(link.name for link in config.links)
         self.torque_limit = config.torque_limit
-        self._hooks: list[SubstepHook] = []
+        self._hooks: list[Hook] = []
         self._torque = np.zeros(self.n_joints)
         mujoco.mj_forward(self.model, self.data)
 
@@ -121,9 +121,14 @@ class SimArm(Plant):
         """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
         self._torque = np.clip(torque_ref, -self.torque_limit, self.torque_limit)
         self.data.ctrl[self.actuator_ids] = self._torque
-        for _ in range(self.substeps):
+        if self._hooks:
+            # External pushes are re-added by the hooks at every tick (a hand is far slower
+            # than the control rate, so its force is held over the tick's substeps).
+            self.data.xfrc_applied[self.hand_body] = 0.0
+            self.data.qfrc_applied[self.dof_adr] = 0.0
             for hook in self._hooks:
                 hook(self)
+        for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
         # Keep kinematics (link poses, the hand site) current for readers and the next hook.
         mujoco.mj_kinematics(self.model, self.data)
@@ -156,11 +161,11 @@ class SimArm(Plant):
         self.data.qvel[self.dof_adr] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
-    def add_substep_hook(self, hook: SubstepHook) -> None:
-        """Call ``hook(arm)`` before every physics substep (external forces, scripted pushes)."""
+    def add_hook(self, hook: Hook) -> None:
+        """Call ``hook(arm)`` at the start of every :meth:`apply` (external forces, pushes)."""
         self._hooks.append(hook)
 
-    def remove_substep_hook(self, hook: SubstepHook) -> None:
+    def remove_hook(self, hook: Hook) -> None:
         if hook in self._hooks:
             self._hooks.remove(hook)
 
@@ -177,19 +182,27 @@ class SimArm(Plant):
         mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.hand_site)
         return jacp @ self.data.qvel, jacr @ self.data.qvel
 
-    def set_hand_wrench(self, force: np.ndarray, torque: np.ndarray) -> None:
-        """Apply a force [N] at the hand site and a torque [N·m] on the hand body (world frame).
+    def add_hand_wrench(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Add a force [N] at the hand site and a torque [N·m] on the hand body (world frame).
 
-        MuJoCo applies ``xfrc_applied`` at the body's centre of mass, so the moment of the force
-        about that point is added. The wrench stays until changed (``set_hand_wrench(0, 0)``).
+        For hooks: external pushes are cleared before the hooks run at each tick, so every hook
+        adds its own. MuJoCo applies ``xfrc_applied`` at the body's centre of mass, so the
+        moment of the force about that point is added too.
         """
         offset = self.data.site_xpos[self.hand_site] - self.data.xipos[self.hand_body]
-        self.data.xfrc_applied[self.hand_body, :3] = force
-        self.data.xfrc_applied[self.hand_body, 3:] = np.asarray(torque) + np.cross(offset, force)
+        self.data.xfrc_applied[self.hand_body, :3] += force
+        self.data.xfrc_applied[self.hand_body, 3:] += np.asarray(torque) + np.cross(offset, force)
 
-    def set_joint_force(self, force: np.ndarray) -> None:
-        """Add generalized forces [N·m] (n_joints,) on the controlled joints (an external push)."""
-        self.data.qfrc_applied[self.dof_adr] = force
+    def add_joint_force(self, force: np.ndarray) -> None:
+        """Add generalized forces [N·m] (n_joints,) on the controlled joints (for hooks)."""
+        self.data.qfrc_applied[self.dof_adr] += force
+
+    def hand_jacobian(self) -> np.ndarray:
+        """(6, n_joints): hand-site linear [m/rad] and angular [1] velocity per controlled joint."""
+        jacp = np.zeros((3, self.model.nv))
+        jacr = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.hand_site)
+        return np.vstack([jacp[:, self.dof_adr], jacr[:, self.dof_adr]])
 
     def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Every link's position [m] (n_links, 3) and quaternion (w, x, y, z) (n_links, 4)."""

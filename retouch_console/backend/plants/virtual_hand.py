@@ -1,0 +1,274 @@
+"""The operator's hand in the simulation: a spring-damper that pulls a simulated arm's hand.
+
+A target pose of the gripper (position, optionally orientation) and a gripper command (0 open ..
+1 closed) come from a live target (the console's drag handle) or from a :class:`WaypointScript`
+(time-parameterized waypoints). Each tick the hand computes a bounded force and torque from the
+pose error and the hand site's velocity and adds them to the arm as an external wrench (and a
+joint-space spring on the gripper joint). The controllers never see the hand: only its effect,
+through their observers, as they would see a human. Gains: [virtual_hand] in robot.toml.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from retouch_console.backend.plants.sim_arm import SimArm
+from retouch_console.errors import ConfigError
+from retouch_console.robot.config import RobotConfig
+
+GAIN_KEYS = (
+    "stiffness",
+    "damping",
+    "rotation_stiffness",
+    "rotation_damping",
+    "max_force",
+    "max_torque",
+    "gripper_stiffness",
+    "gripper_damping",
+    "gripper_open_deg",
+    "gripper_closed_deg",
+)
+
+
+@dataclass(frozen=True)
+class HandGains:
+    """stiffness [N/m], damping [N·s/m], rotation_stiffness [N·m/rad], rotation_damping
+    [N·m·s/rad], max_force [N], max_torque [N·m], gripper_stiffness [N·m/rad], gripper_damping
+    [N·m·s/rad], gripper_open / gripper_closed: gripper angles [rad] for commands 0 and 1."""
+
+    stiffness: float
+    damping: float
+    rotation_stiffness: float
+    rotation_damping: float
+    max_force: float
+    max_torque: float
+    gripper_stiffness: float
+    gripper_damping: float
+    gripper_open: float
+    gripper_closed: float
+
+    @classmethod
+    def from_config(cls, config: RobotConfig) -> HandGains:
+        table = config.raw.get("virtual_hand")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{config.directory / 'robot.toml'}: lacks the [virtual_hand] table")
+        values = {}
+        for key in GAIN_KEYS:
+            value = table.get(key)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ConfigError(
+                    f"{config.directory / 'robot.toml'}: [virtual_hand] '{key}' must be a number"
+                )
+            values[key] = float(value)
+        values["gripper_open"] = math.radians(values.pop("gripper_open_deg"))
+        values["gripper_closed"] = math.radians(values.pop("gripper_closed_deg"))
+        return cls(**values)
+
+
+def _unit_quat(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    norm = np.linalg.norm(q)
+    if q.shape != (4,) or not np.isfinite(norm) or norm < 1e-9:
+        raise ConfigError("a hand orientation must be a non-zero quaternion (w, x, y, z)")
+    return q / norm
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
+    """Spherical interpolation between unit quaternions (w, x, y, z), 0 <= s <= 1."""
+    dot = float(np.dot(q0, q1))
+    if dot < 0.0:  # the shorter way round
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        q = q0 + s * (q1 - q0)
+        return q / np.linalg.norm(q)
+    theta = math.acos(dot)
+    return (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+
+
+def min_jerk(s: float) -> float:
+    """Minimum-jerk blend 0 -> 1 over s in [0, 1] (zero velocity and acceleration at both ends)."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+@dataclass(frozen=True)
+class HandTarget:
+    """position [m] (3,), world frame; rotation: quaternion (w, x, y, z) or None (orientation
+    free); gripper: 0 open .. 1 closed, or None (gripper free)."""
+
+    position: np.ndarray
+    rotation: np.ndarray | None = None
+    gripper: float | None = None
+
+
+class WaypointScript:
+    """Time-parameterized hand targets: waypoint k is reached at ``times[k]`` [s] (increasing).
+
+    Between waypoints the target moves by a minimum-jerk blend (positions; quaternions by slerp;
+    the gripper linearly in the blend); before the first time it is the first waypoint, after
+    the last the last. positions (K, 3) [m]; rotations (K, 4) or None; grippers (K,) or None.
+    """
+
+    def __init__(
+        self,
+        times: np.ndarray,
+        positions: np.ndarray,
+        rotations: np.ndarray | None = None,
+        grippers: np.ndarray | None = None,
+    ) -> None:
+        self.times = np.asarray(times, dtype=float)
+        self.positions = np.asarray(positions, dtype=float)
+        k = self.times.shape[0]
+        if self.times.ndim != 1 or k == 0 or np.any(np.diff(self.times) <= 0):
+            raise ConfigError("a hand script needs increasing waypoint times")
+        if self.positions.shape != (k, 3) or not np.all(np.isfinite(self.positions)):
+            raise ConfigError(f"a hand script needs {k} finite 3D positions")
+        self.rotations = None if rotations is None else np.array([_unit_quat(q) for q in rotations])
+        if self.rotations is not None and self.rotations.shape != (k, 4):
+            raise ConfigError(f"a hand script needs {k} quaternions")
+        self.grippers = None if grippers is None else np.clip(np.asarray(grippers, dtype=float), 0.0, 1.0)
+        if self.grippers is not None and self.grippers.shape != (k,):
+            raise ConfigError(f"a hand script needs {k} gripper commands")
+
+    @property
+    def duration(self) -> float:
+        """Time of the last waypoint [s]."""
+        return float(self.times[-1])
+
+    def at(self, t: float) -> HandTarget:
+        """The target at script time t [s]."""
+        i = int(np.searchsorted(self.times, t, side="right"))
+        if i == 0 or i == len(self.times):
+            j = 0 if i == 0 else len(self.times) - 1
+            return HandTarget(
+                self.positions[j],
+                None if self.rotations is None else self.rotations[j],
+                None if self.grippers is None else float(self.grippers[j]),
+            )
+        t0, t1 = self.times[i - 1], self.times[i]
+        s = min_jerk((t - t0) / (t1 - t0))
+        position = self.positions[i - 1] + s * (self.positions[i] - self.positions[i - 1])
+        rotation = None if self.rotations is None else slerp(self.rotations[i - 1], self.rotations[i], s)
+        gripper = None
+        if self.grippers is not None:
+            gripper = float(self.grippers[i - 1] + s * (self.grippers[i] - self.grippers[i - 1]))
+        return HandTarget(position, rotation, gripper)
+
+
+class VirtualHand:
+    """A hand acting on one :class:`SimArm` (registers itself as the arm's hook).
+
+    The hand holds nothing until given a target (:meth:`set_target`) or a script
+    (:meth:`follow`); :meth:`release` lets go. ``force`` [N] and ``torque`` [N·m] are the
+    wrench it applied at the last tick, ``joint_torque`` [N·m] (n_joints,) the same wrench as
+    joint torques (Jᵀ·wrench, plus the gripper spring): what the arm's reaction force observers
+    should see, with the opposite sign (τ_res = −h).
+    """
+
+    def __init__(self, arm: SimArm, gains: HandGains | None = None) -> None:
+        self.arm = arm
+        self.gains = gains or HandGains.from_config(arm.config)
+        self.target: HandTarget | None = None
+        self.script: WaypointScript | None = None
+        self._script_start = 0.0
+        self.force = np.zeros(3)
+        self.torque = np.zeros(3)
+        self.joint_torque = np.zeros(arm.n_joints)
+        self._error_quat = np.zeros(4)
+        self._rotvec = np.zeros(3)
+        self._current_quat = np.zeros(4)
+        arm.add_hook(self._push)
+
+    # ------------------------------------------------------------------ targets
+
+    def set_target(
+        self,
+        position: np.ndarray,
+        rotation: np.ndarray | None = None,
+        gripper: float | None = None,
+    ) -> None:
+        """Hold the hand at a pose: position [m] (3,), quaternion (w, x, y, z) or None, gripper 0..1."""
+        position = np.asarray(position, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ConfigError("a hand target needs a finite 3D position")
+        if gripper is not None and not (math.isfinite(gripper) and 0.0 <= gripper <= 1.0):
+            raise ConfigError("a gripper command must be between 0 (open) and 1 (closed)")
+        self.script = None
+        self.target = HandTarget(position, None if rotation is None else _unit_quat(rotation), gripper)
+
+    def follow(self, script: WaypointScript, start_time: float | None = None) -> None:
+        """Follow a script; its time 0 is the arm's simulated time ``start_time`` [s] (None = now)."""
+        self.script = script
+        self._script_start = self.arm.time if start_time is None else start_time
+        self.target = script.at(0.0)
+
+    def release(self) -> None:
+        """Let go of the arm (no force, no torque)."""
+        self.script = None
+        self.target = None
+
+    @property
+    def script_done(self) -> bool:
+        """True once a followed script has passed its last waypoint."""
+        return self.script is not None and self.arm.time - self._script_start >= self.script.duration
+
+    def hold_here(self, gripper: float | None = None) -> None:
+        """Target the hand's current pose (grab the arm where it is)."""
+        position, rotation = self.arm.hand_pose()
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rotation.ravel())
+        self.set_target(position, quat, gripper)
+
+    # ------------------------------------------------------------------ the push
+
+    def wrench(self, target: HandTarget, jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Force [N], torque [N·m] at the hand and gripper torque [N·m] for a target, now.
+
+        jacobian: the arm's :meth:`SimArm.hand_jacobian` at this state (6, n_joints).
+        """
+        g, arm = self.gains, self.arm
+        position, rotation = arm.hand_pose()
+        twist = jacobian @ arm.data.qvel[arm.dof_adr]
+        linear, angular = twist[:3], twist[3:]
+        force = g.stiffness * (target.position - position) - g.damping * linear
+        norm = np.linalg.norm(force)
+        if norm > g.max_force:
+            force *= g.max_force / norm
+        torque = np.zeros(3)
+        if target.rotation is not None:
+            mujoco.mju_mat2Quat(self._current_quat, rotation.ravel())
+            mujoco.mju_negQuat(self._error_quat, self._current_quat)
+            mujoco.mju_mulQuat(self._error_quat, target.rotation, self._error_quat)
+            mujoco.mju_quat2Vel(self._rotvec, self._error_quat, 1.0)
+            torque = g.rotation_stiffness * self._rotvec - g.rotation_damping * angular
+            norm = np.linalg.norm(torque)
+            if norm > g.max_torque:
+                torque *= g.max_torque / norm
+        gripper = 0.0
+        if target.gripper is not None:
+            goal = g.gripper_open + target.gripper * (g.gripper_closed - g.gripper_open)
+            angle, speed = arm.data.qpos[arm.qpos_adr[-1]], arm.data.qvel[arm.dof_adr[-1]]
+            gripper = g.gripper_stiffness * (goal - angle) - g.gripper_damping * speed
+            gripper = float(np.clip(gripper, -g.max_torque, g.max_torque))
+        return force, torque, gripper
+
+    def _push(self, arm: SimArm) -> None:
+        if self.script is not None:
+            self.target = self.script.at(arm.time - self._script_start)
+        if self.target is None:
+            self.force[:] = 0.0
+            self.torque[:] = 0.0
+            self.joint_torque[:] = 0.0
+            return
+        jacobian = arm.hand_jacobian()
+        force, torque, gripper = self.wrench(self.target, jacobian)
+        arm.add_hand_wrench(force, torque)
+        extra = np.zeros(arm.n_joints)
+        extra[-1] = gripper
+        arm.add_joint_force(extra)
+        self.force, self.torque = force, torque
+        self.joint_torque = jacobian.T @ np.concatenate([force, torque]) + extra
