@@ -1,0 +1,295 @@
+"""One recording as one HDF5 file (layout: ``docs/recording-format.md``).
+
+The follower's data sits under the ALOHA/ACT episode keys (``/observations/qpos``, ``qvel``,
+``effort``, ``/action``) as hard links to the full bilateral data (``/units/<unit>/<signal>``,
+``/command/<signal>``, ``/time``), so an imitation-learning loader and this software read the
+same bytes. Metadata are attributes of the root; controller parameters are attributes of
+``/params``. Every failure to read is a one-line :class:`RecordingError` naming the file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from retouch_console.backend.store.recording import (
+    COMMAND_SIGNALS,
+    UNIT_SIGNALS,
+    UNITS,
+    CommandTrack,
+    Recording,
+    RecordingMeta,
+    UnitTrack,
+)
+from retouch_console.backend.store.validate import check_rate, check_recording, fail
+from retouch_console.errors import RecordingError
+
+FORMAT_NAME = "retouch-console recording"
+#: Bump when a change would make an older reader misread a file; older readers then refuse it.
+FORMAT_VERSION = 1
+#: The ALOHA/ACT episode keys and the datasets they link to.
+ALOHA_LINKS = {
+    "observations/qpos": "units/follower/angle",
+    "observations/qvel": "units/follower/velocity",
+    "observations/effort": "units/follower/reaction_torque",
+    "action": "command/angle",
+}
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+# Optional metadata that is simply absent from the file when None.
+_OPTIONAL_META = ("alpha", "parent", "outcome")
+
+
+def write_h5(path: Path, rec: Recording) -> None:
+    """Write ``rec`` to ``path`` (which must not exist). Contiguous float64, no compression:
+    fastest to write and read, and readable by every HDF5 tool. The name is not stored: a
+    recording's name is its file's stem."""
+    with h5py.File(path, "w-", track_order=True) as f:
+        meta = rec.meta
+        f.attrs["format"] = FORMAT_NAME
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["rate"] = float(rec.rate)
+        f.attrs["joint_names"] = list(rec.joint_names)
+        f.attrs["units"] = [u for u in UNITS if u in rec.units]
+        f.attrs["sim"] = meta.backend == "simulation"  # ALOHA's flag
+        for key in ("robot", "backend", "controller", "operation", "created", "software_version"):
+            f.attrs[key] = str(getattr(meta, key))
+        f.attrs["speed_factor"] = float(meta.speed_factor)
+        f.attrs["incomplete"] = bool(meta.incomplete)
+        if meta.alpha is not None:
+            f.attrs["alpha"] = float(meta.alpha)
+        for key in ("parent", "outcome"):
+            if getattr(meta, key) is not None:
+                f.attrs[key] = str(getattr(meta, key))
+        params = f.create_group("params", track_order=True)
+        for key, value in meta.params.items():
+            params.attrs[key] = _encode_param(path, key, value)
+        for key, values in rec.arrays().items():
+            f.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
+        for alias, target in ALOHA_LINKS.items():
+            f[alias] = f[target]
+
+
+def _encode_param(path: Path, key: str, value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        return value
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise fail(str(path), f"parameter '{key}' must be a number, string or list of numbers") from None
+    if array.ndim != 1:
+        raise fail(str(path), f"parameter '{key}' must be a flat list of numbers")
+    return array
+
+
+def _decode(value: Any) -> Any:
+    """An attribute as a plain Python value (str, float, int, bool or list of floats)."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, np.ndarray):
+        return [_decode(v) for v in value.tolist()]
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _open(path: Path) -> h5py.File:
+    """Open for reading, telling 'missing', 'not HDF5' and 'truncated' apart."""
+    where = str(path)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_HDF5_SIGNATURE))
+    except FileNotFoundError:
+        raise fail(where, "file not found") from None
+    except OSError as exc:
+        raise fail(where, f"cannot read ({exc.strerror})") from None
+    if head != _HDF5_SIGNATURE:
+        raise fail(where, "empty file, not an HDF5 file" if not head else "not an HDF5 file")
+    try:
+        return h5py.File(path, "r")
+    except Exception as exc:  # h5py raises OSError and others for broken files
+        if "truncated" in str(exc):
+            raise fail(
+                where, f"truncated (only {os.path.getsize(path)} bytes of the file are there)"
+            ) from None
+        raise fail(where, f"not a readable HDF5 file ({_first_line(exc)})") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"[:200]
+
+
+def _attr(f: h5py.File, where: str, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
+    if key not in f.attrs:
+        if default is ...:
+            raise fail(where, f"missing attribute '{key}'")
+        return default
+    value = _decode(f.attrs[key])
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+        raise fail(where, f"attribute '{key}' must be {'/'.join(k.__name__ for k in kinds)}")
+    return value
+
+
+def _check_version(f: h5py.File, where: str) -> None:
+    if "format_version" not in f.attrs:
+        raise fail(where, "not a retouch-console recording (missing attribute 'format_version')")
+    version = _decode(f.attrs["format_version"])
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise fail(where, f"attribute 'format_version' must be a positive integer, not {version!r}")
+    if version > FORMAT_VERSION:
+        raise fail(
+            where,
+            f"format version {version} is newer than this software reads ({FORMAT_VERSION}):"
+            " upgrade retouch-console to open it",
+        )
+
+
+def _meta(f: h5py.File, where: str, name: str | None) -> RecordingMeta:
+    params: dict[str, Any] = {}
+    if "params" in f:
+        group = f["params"]
+        if not isinstance(group, h5py.Group):
+            raise fail(where, "'params' must be a group")
+        params = {key: _decode(group.attrs[key]) for key in group.attrs}
+    alpha = _attr(f, where, "alpha", float, None)
+    if alpha is not None and not math.isfinite(alpha):
+        raise fail(where, "attribute 'alpha' must be finite")
+    speed = _attr(f, where, "speed_factor", float)
+    if not (math.isfinite(speed) and speed > 0):
+        raise fail(where, f"attribute 'speed_factor' must be positive and finite, not {speed}")
+    return RecordingMeta(
+        robot=_attr(f, where, "robot", str),
+        backend=_attr(f, where, "backend", str),
+        controller=_attr(f, where, "controller", str),
+        params=params,
+        alpha=alpha,
+        speed_factor=speed,
+        parent=_attr(f, where, "parent", str, None),
+        operation=_attr(f, where, "operation", str),
+        created=_attr(f, where, "created", str),
+        software_version=_attr(f, where, "software_version", str),
+        outcome=_attr(f, where, "outcome", str, None),
+        incomplete=_attr(f, where, "incomplete", bool),
+        name=name,
+    )
+
+
+def _joint_names(f: h5py.File, where: str) -> tuple[str, ...]:
+    names = _attr(f, where, "joint_names", (list, str))
+    names = [names] if isinstance(names, str) else names
+    if not names or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+        raise fail(where, "attribute 'joint_names' must list distinct non-empty names")
+    return tuple(names)
+
+
+def _units(f: h5py.File, where: str) -> list[str]:
+    units = _attr(f, where, "units", (list, str))
+    units = [units] if isinstance(units, str) else units
+    if "follower" not in units or not set(units) <= set(UNITS) or len(set(units)) != len(units):
+        raise fail(
+            where, f"attribute 'units' must name the follower and only {', '.join(UNITS)}, not {units}"
+        )
+    return units
+
+
+def _dataset(f: h5py.File, where: str, key: str) -> h5py.Dataset:
+    try:
+        ds = f.get(key)
+    except Exception as exc:
+        raise fail(where, f"cannot open '/{key}' ({_first_line(exc)})") from None
+    if ds is None:
+        raise fail(where, f"missing dataset '/{key}'")
+    if not isinstance(ds, h5py.Dataset):
+        raise fail(where, f"'/{key}' must be a dataset")
+    return ds
+
+
+def _n_samples(f: h5py.File, where: str) -> int:
+    shape = _dataset(f, where, "time").shape
+    if shape is None or len(shape) != 1:
+        raise fail(where, f"'/time' has shape {shape}, expected (N,)")
+    return int(shape[0])
+
+
+def read_header(
+    path: Path, name: str | None = None
+) -> tuple[RecordingMeta, float, tuple[str, ...], list[str], int]:
+    """Metadata, rate [Hz], joint names, units and sample count, read from attributes and dataset
+    shapes only: no array is read (listing stays cheap however long the recordings are)."""
+    where = str(path)
+    f = _open(path)
+    try:
+        with f:
+            _check_version(f, where)
+            rate = check_rate(where, _decode(f.attrs.get("rate", "missing")))
+            return _meta(f, where, name), rate, _joint_names(f, where), _units(f, where), _n_samples(f, where)
+    except RecordingError:
+        raise
+    except Exception as exc:  # corrupt metadata deep in the file: still one line, still ours
+        raise fail(where, f"unreadable ({_first_line(exc)})") from None
+
+
+def read_h5(path: Path, name: str | None = None) -> Recording:
+    """Read and validate a whole recording."""
+    where = str(path)
+    size = os.path.getsize(path) if os.path.exists(path) else 0
+    f = _open(path)
+    try:
+        with f:
+            _check_version(f, where)
+            if "rate" not in f.attrs:
+                raise fail(where, "missing attribute 'rate'")
+            rate = check_rate(where, _decode(f.attrs["rate"]))
+            joint_names = _joint_names(f, where)
+            units = _units(f, where)
+            meta = _meta(f, where, name)
+            n = _n_samples(f, where)
+            shape = (n, len(joint_names))
+            # A corrupt header can claim any size: never allocate more than the file could hold.
+            budget = 64 * size + (1 << 20)
+
+            def read(key: str, expect: tuple[int, ...]) -> np.ndarray:
+                ds = _dataset(f, where, key)
+                if ds.shape != expect:
+                    if len(expect) == 2 and ds.shape is not None and len(ds.shape) == 2 and ds.shape[0] == n:
+                        raise fail(where, f"'/{key}' has {ds.shape[1]} joints, expected {expect[1]}")
+                    raise fail(where, f"'/{key}' has shape {ds.shape}, expected {expect}")
+                if ds.dtype.kind not in "fiu":
+                    raise fail(where, f"'/{key}' has dtype {ds.dtype}, expected float64")
+                if math.prod(expect) * 8 > budget:
+                    raise fail(where, f"'/{key}' claims more data than the file holds")
+                try:
+                    return np.asarray(ds[()], dtype=np.float64)
+                except Exception as exc:
+                    raise fail(where, f"cannot read '/{key}' ({_first_line(exc)})") from None
+
+            time = read("time", (n,))
+            tracks = {u: UnitTrack(**{s: read(f"units/{u}/{s}", shape) for s in UNIT_SIGNALS}) for u in units}
+            command = CommandTrack(**{s: read(f"command/{s}", shape) for s in COMMAND_SIGNALS})
+            for alias, target in ALOHA_LINKS.items():
+                ds = _dataset(f, where, alias)
+                if ds.id != f[target].id and not np.array_equal(read(alias, shape), read(target, shape)):
+                    raise fail(where, f"'/{alias}' disagrees with '/{target}'")
+        rec = Recording(time, rate, joint_names, tracks, command, meta)
+        check_recording(rec, where)
+        return rec
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise fail(where, f"unreadable ({_first_line(exc)})") from None

@@ -1,0 +1,369 @@
+"""The journal of a take in progress: what survives a kill -9 of the control-loop process.
+
+File layout (little-endian), ``<data folder>/.takes/<id>.take``::
+
+    header   b"RTTAKE01" | uint32 n | n bytes of UTF-8 JSON | uint32 crc32(JSON)
+    block*   b"RTB1" | uint32 rows | uint32 crc32(payload) | uint64 first_row | payload
+
+The header (metadata, units, joint names, rate, row width) is written to a temporary file, fsync'd
+and renamed into place before the first tick, so it is never torn. Each block's payload is
+``rows`` × ``width`` float64: one row per tick, ``[time, per unit (angle, velocity,
+reaction_torque, torque_ref), command (angle, velocity, torque)]``, each group ``n_joints`` wide.
+Blocks are only appended; reading stops at the first block that is short, has a bad magic, a bad
+CRC or the wrong first_row, so a torn last block costs that block and nothing before it.
+
+:meth:`TakeWriter.append` only copies one row into a preallocated buffer (a few µs, no I/O). A full
+block, or one older than :data:`FLUSH_INTERVAL` of wall time, is handed to a background thread
+that writes it and fsyncs, so a kill -9 loses at most the rows not yet handed over plus those in
+the queue (≤ 2 × FLUSH_INTERVAL at the loop's rate). The writer holds an exclusive ``flock`` on
+the journal, so recovery never touches a take that is still being written.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import queue
+import struct
+import threading
+import time as _time
+import zlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retouch_console.backend.store.atomic import fsync_path
+from retouch_console.backend.store.recording import (
+    COMMAND_SIGNALS,
+    UNIT_SIGNALS,
+    UNITS,
+    CommandTrack,
+    Recording,
+    RecordingMeta,
+    UnitTrack,
+)
+from retouch_console.backend.store.validate import check_rate, fail
+from retouch_console.errors import RecordingError, RefusedError
+
+JOURNAL_MAGIC = b"RTTAKE01"
+BLOCK_MAGIC = b"RTB1"
+JOURNAL_SUFFIX = ".take"
+_BLOCK = struct.Struct("<4sIIQ")
+_U32 = struct.Struct("<I")
+#: Wall time [s] after which a partly filled block is handed to the writer thread.
+FLUSH_INTERVAL = 0.25
+
+
+@dataclass(frozen=True)
+class TakeLayout:
+    """Which units a take holds and how wide its rows are."""
+
+    units: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    rate: float
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def width(self) -> int:
+        """Floats per row: time, 4 signals per unit, 3 command signals."""
+        return 1 + (len(UNIT_SIGNALS) * len(self.units) + len(COMMAND_SIGNALS)) * self.n_joints
+
+    def to_recording(self, rows: np.ndarray, meta: RecordingMeta) -> Recording:
+        """Rows (N, width) as a Recording (arrays copied, contiguous)."""
+        n = self.n_joints
+        columns = iter(range(1, self.width, n))
+
+        def take() -> np.ndarray:
+            start = next(columns)
+            return np.ascontiguousarray(rows[:, start : start + n])
+
+        units = {u: UnitTrack(**{s: take() for s in UNIT_SIGNALS}) for u in self.units}
+        command = CommandTrack(**{s: take() for s in COMMAND_SIGNALS})
+        return Recording(np.ascontiguousarray(rows[:, 0]), self.rate, self.joint_names, units, command, meta)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__} in a journal header")
+
+
+def encode_header(meta: RecordingMeta, layout: TakeLayout) -> bytes:
+    body = json.dumps(
+        {
+            "format": "retouch-console take journal",
+            "version": 1,
+            "meta": asdict(meta),
+            "units": list(layout.units),
+            "joint_names": list(layout.joint_names),
+            "rate": layout.rate,
+            "width": layout.width,
+        },
+        default=_json_default,
+    ).encode()
+    return JOURNAL_MAGIC + _U32.pack(len(body)) + body + _U32.pack(zlib.crc32(body))
+
+
+def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, int]:
+    """Metadata, layout and the offset of the first block; RecordingError if the header is bad."""
+    if data[: len(JOURNAL_MAGIC)] != JOURNAL_MAGIC:
+        raise fail(where, "not a take journal")
+    start = len(JOURNAL_MAGIC) + _U32.size
+    if len(data) < start:
+        raise fail(where, "journal header is truncated")
+    (length,) = _U32.unpack_from(data, len(JOURNAL_MAGIC))
+    end = start + length + _U32.size
+    if len(data) < end:
+        raise fail(where, "journal header is truncated")
+    body = data[start : start + length]
+    if _U32.unpack_from(data, start + length)[0] != zlib.crc32(body):
+        raise fail(where, "journal header fails its checksum")
+    try:
+        doc = json.loads(body)
+        meta = RecordingMeta(**doc["meta"])
+        layout = TakeLayout(tuple(doc["units"]), tuple(doc["joint_names"]), float(doc["rate"]))
+    except (ValueError, TypeError, KeyError) as exc:
+        raise fail(where, f"journal header is malformed ({exc})") from None
+    if doc.get("width") != layout.width:
+        raise fail(where, "journal header's row width does not match its units and joints")
+    return meta, layout, end
+
+
+def read_journal(path: Path) -> tuple[RecordingMeta, TakeLayout, np.ndarray, bool]:
+    """Everything a journal holds: metadata, layout, the rows of every intact block (N, width),
+    and whether anything after them was discarded (a torn or corrupt tail)."""
+    where = str(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise fail(where, f"cannot read ({exc.strerror})") from None
+    meta, layout, offset = decode_header(data, where)
+    row_bytes = layout.width * 8
+    blocks, n_rows = [], 0
+    while offset + _BLOCK.size <= len(data):
+        magic, rows, crc, first = _BLOCK.unpack_from(data, offset)
+        payload_end = offset + _BLOCK.size + rows * row_bytes
+        if magic != BLOCK_MAGIC or first != n_rows or payload_end > len(data):
+            break
+        payload = data[offset + _BLOCK.size : payload_end]
+        if zlib.crc32(payload) != crc:
+            break
+        blocks.append(np.frombuffer(payload, dtype="<f8").reshape(rows, layout.width))
+        n_rows += rows
+        offset = payload_end
+    rows = np.concatenate(blocks) if blocks else np.empty((0, layout.width))
+    return meta, layout, rows, offset != len(data)
+
+
+def valid_prefix(rows: np.ndarray) -> int:
+    """How many leading rows are usable: finite, with strictly increasing time."""
+    bad = ~np.isfinite(rows).all(axis=1)
+    if rows.shape[0] > 1:
+        bad[1:] |= np.diff(rows[:, 0]) <= 0
+    return int(np.argmax(bad)) if bad.any() else rows.shape[0]
+
+
+def journal_to_recording(path: Path) -> tuple[Recording | None, bool]:
+    """The recording a journal holds (its valid prefix; None when empty) and whether it is cut
+    short (torn tail, a non-finite row, time going backwards)."""
+    meta, layout, rows, torn = read_journal(path)
+    keep = valid_prefix(rows)
+    cut = torn or keep < rows.shape[0]
+    if keep == 0:
+        return None, cut
+    return layout.to_recording(rows[:keep], meta), cut
+
+
+class TakeWriter:
+    """Journals one take, tick by tick, then publishes it as a recording (see module docs).
+
+    Made by :meth:`RecordingStore.begin_take`. Call :meth:`append` (or :meth:`append_tick`) once
+    per control tick from the loop, then :meth:`finish` (save, returns the name) or
+    :meth:`abort` (discard). Not thread-safe: one caller appends.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        meta: RecordingMeta,
+        layout: TakeLayout,
+        publish: Callable[[Recording], str],
+        *,
+        flush_interval: float = FLUSH_INTERVAL,
+    ) -> None:
+        unknown = [u for u in layout.units if u not in UNITS]
+        if unknown or "follower" not in layout.units or len(set(layout.units)) != len(layout.units):
+            raise RecordingError(f"take units {list(layout.units)} must include the follower, from {UNITS}")
+        check_rate(str(path), layout.rate)
+        if layout.n_joints == 0:
+            raise RecordingError(f"{path}: a take needs joint names")
+        self.path, self.meta, self.layout = path, meta, layout
+        self._publish = publish
+        self._flush_interval = flush_interval
+        self._capacity = max(1, int(np.ceil(flush_interval * layout.rate)))
+        self._fd = self._create(path, encode_header(meta, layout))
+        self._zeros = np.zeros(layout.n_joints)
+        self._free: queue.SimpleQueue[np.ndarray] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[tuple[np.ndarray, int] | None] = queue.SimpleQueue()
+        self._buf = self._new_buffer()
+        self._fill = 0
+        self._rows = 0
+        self._block_started = _time.monotonic()
+        self._error: BaseException | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._write_loop, name="take-journal", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _create(path: Path, header: bytes) -> int:
+        """Write the header to a locked temporary file, fsync, rename into place; return the fd
+        (the lock stays with it, so no recovery can take the journal from the first instant)."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            os.write(fd, header)
+            os.fsync(fd)
+            os.rename(tmp, path)
+            fsync_path(path.parent)
+        except BaseException:
+            os.close(fd)
+            tmp.unlink(missing_ok=True)
+            raise
+        return fd
+
+    def _new_buffer(self) -> np.ndarray:
+        try:
+            return self._free.get_nowait()
+        except queue.Empty:
+            return np.empty((self._capacity, self.layout.width))
+
+    @property
+    def n_rows(self) -> int:
+        """Ticks appended so far."""
+        return self._rows + self._fill
+
+    def append(
+        self,
+        time: float,
+        units: Mapping[str, Sequence[np.ndarray]],
+        command: Sequence[np.ndarray],
+    ) -> None:
+        """One tick: ``time`` [s]; ``units[u]`` = (angle, velocity, reaction_torque, torque_ref)
+        for every unit of the take; ``command`` = (angle, velocity, torque); each (n_joints,).
+        Copies into memory only; raises RecordingError if the journal cannot be written."""
+        if self._closed:
+            raise RefusedError(f"{self.path.name}: take already finished")
+        row = self._buf[self._fill]
+        row[0] = time
+        parts: list[np.ndarray] = []
+        for unit in self.layout.units:
+            parts.extend(units[unit])
+        parts.extend(command)
+        np.concatenate(parts, out=row[1:])
+        self._fill += 1
+        if self._fill == self._capacity or _time.monotonic() - self._block_started >= self._flush_interval:
+            self._hand_over()
+
+    def append_tick(self, time: float, result: Any) -> None:
+        """One tick from a controller's ``TickResult`` (its ``responses``, ``torque_ref`` and
+        ``command``). A unit with no torque reference (a recording) stores zeros."""
+        torque_ref = result.torque_ref
+        units = {}
+        for unit in self.layout.units:
+            r = result.responses[unit]
+            units[unit] = (r.angle, r.velocity, r.reaction_torque, torque_ref.get(unit, self._zeros))
+        c = result.command
+        self.append(time, units, (c.angle, c.velocity, c.torque))
+
+    def _hand_over(self) -> None:
+        if self._fill:
+            self._queue.put((self._buf, self._fill))
+            self._rows += self._fill
+            self._buf, self._fill = self._new_buffer(), 0
+        self._block_started = _time.monotonic()
+        if self._error is not None:
+            raise fail(str(self.path), f"journal cannot be written ({self._error})")
+
+    def _write_loop(self) -> None:
+        """Background: write handed-over blocks, then fsync once per batch."""
+        first_row = 0
+        while True:
+            item = self._queue.get()
+            batch = [item]
+            while True:
+                try:
+                    batch.append(self._queue.get_nowait())
+                except queue.Empty:
+                    break
+            stop = False
+            for entry in batch:
+                if entry is None:
+                    stop = True
+                    continue
+                buf, rows = entry
+                if self._error is None:
+                    try:
+                        payload = buf[:rows].astype("<f8", copy=False).tobytes()
+                        head = _BLOCK.pack(BLOCK_MAGIC, rows, zlib.crc32(payload), first_row)
+                        os.write(self._fd, head + payload)
+                        first_row += rows
+                    except OSError as exc:
+                        self._error = exc
+                self._free.put(buf)
+            if self._error is None:
+                try:
+                    os.fsync(self._fd)
+                except OSError as exc:
+                    self._error = exc
+            if stop:
+                return
+
+    def _stop(self) -> None:
+        if self._closed:
+            raise RefusedError(f"{self.path.name}: take already finished")
+        self._closed = True
+        if self._fill:
+            self._queue.put((self._buf, self._fill))
+            self._rows += self._fill
+            self._fill = 0
+        self._queue.put(None)
+        self._thread.join()
+
+    def finish(self) -> str:
+        """Write out the last rows and save the take as a recording; return its name.
+
+        The journal is read back (the same path a recovery takes), cut at the first unusable
+        row (non-finite, time not increasing; marked incomplete then), saved atomically, and only
+        then removed. If saving fails the journal stays for ``recover``.
+        """
+        self._stop()
+        try:
+            if self._error is not None:
+                raise fail(str(self.path), f"journal could not be written ({self._error})")
+            rec, cut = journal_to_recording(self.path)
+            if rec is None:
+                self.path.unlink(missing_ok=True)
+                raise RecordingError(f"{self.path.name}: take has no usable samples; nothing saved")
+            name = self._publish(rec.with_meta(incomplete=rec.meta.incomplete or cut))
+            self.path.unlink(missing_ok=True)
+            fsync_path(self.path.parent)
+            return name
+        finally:
+            os.close(self._fd)
+
+    def abort(self) -> None:
+        """Discard the take: stop the writer and delete the journal."""
+        self._stop()
+        self.path.unlink(missing_ok=True)
+        os.close(self._fd)

@@ -1,0 +1,134 @@
+"""A recording in memory: the time vector, every unit's four signals, the command values, metadata.
+
+All arrays are float64. ``time`` has shape (N,) [s]; every track array has shape (N, n_joints)
+in the order of ``joint_names``. Angles [rad], velocities [rad/s], torques [N·m].
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from retouch_console import __version__
+
+#: Units a recording may hold, in the order they are stored and shown.
+UNITS = ("leader", "follower", "editor")
+#: Signals of one unit, as stored under ``/units/<unit>/``.
+UNIT_SIGNALS = ("angle", "velocity", "reaction_torque", "torque_ref")
+#: The follower's command values, as stored under ``/command/``.
+COMMAND_SIGNALS = ("angle", "velocity", "torque")
+#: How a recording came to be.
+OPERATIONS = ("recorded", "sped-up", "retouched", "imported")
+
+
+def now_iso() -> str:
+    """The current UTC time as ISO 8601 with seconds, e.g. ``2025-05-01T12:00:00+00:00``."""
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+
+
+@dataclass(frozen=True, eq=False)
+class UnitTrack:
+    """One unit over a recording: angle [rad], velocity [rad/s], estimated reaction torque τ_res
+    [N·m] and torque reference τ_ref [N·m], each (N, n_joints). A unit that is itself a recording
+    (the leader in ReTouch) has no motor: its torque_ref is stored as zeros."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    reaction_torque: np.ndarray
+    torque_ref: np.ndarray
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in UNIT_SIGNALS}
+
+
+@dataclass(frozen=True, eq=False)
+class CommandTrack:
+    """The follower's command values θ_cmd [rad], θ̇_cmd [rad/s], τ_cmd [N·m], each (N, n_joints).
+    Motion copying this recording makes the follower track θ_cmd and drive τ_f → −τ_cmd."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    torque: np.ndarray
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in COMMAND_SIGNALS}
+
+
+@dataclass(frozen=True)
+class RecordingMeta:
+    """What a recording is and where it came from (its lineage).
+
+    robot: robot name (``robot.toml``); backend: "simulation" or "hardware" (or "unknown" for an
+    import); controller: the controller that ran (e.g. "bilateral", "retouch"); params: its
+    parameters (gains, cutoffs [rad/s], period [s] ...), values float, int, str, bool or lists of
+    floats; alpha: the ReTouch ratio when one was used; speed_factor: × relative to the first
+    recording of the lineage; parent: the name of the recording this one was made from;
+    operation: one of :data:`OPERATIONS`; created: ISO 8601 time; outcome: the task's result when
+    known ("success" or the reason it failed); incomplete: True when a take was cut short (a crash,
+    a fault); name: the recording's name in its store (the file's stem, set on save and load).
+    """
+
+    robot: str
+    backend: str
+    controller: str
+    params: dict[str, Any] = field(default_factory=dict)
+    alpha: float | None = None
+    speed_factor: float = 1.0
+    parent: str | None = None
+    operation: str = "recorded"
+    created: str = field(default_factory=now_iso)
+    software_version: str = __version__
+    outcome: str | None = None
+    incomplete: bool = False
+    name: str | None = None
+
+    def with_(self, **changes: Any) -> RecordingMeta:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """A whole recording. ``rate`` [Hz] is the control rate the rows were taken at."""
+
+    time: np.ndarray
+    rate: float
+    joint_names: tuple[str, ...]
+    units: dict[str, UnitTrack]
+    command: CommandTrack
+    meta: RecordingMeta
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Length [s]: samples × period, so a one-sample recording lasts one tick."""
+        return self.n_samples / self.rate
+
+    @property
+    def follower(self) -> UnitTrack:
+        return self.units["follower"]
+
+    def with_meta(self, **changes: Any) -> Recording:
+        return replace(self, meta=self.meta.with_(**changes))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by its HDF5 path (``time``, ``units/<unit>/<signal>``, ``command/<signal>``)."""
+        out = {"time": self.time}
+        for unit in UNITS:
+            if unit in self.units:
+                for signal, values in self.units[unit].signals().items():
+                    out[f"units/{unit}/{signal}"] = values
+        for signal, values in self.command.signals().items():
+            out[f"command/{signal}"] = values
+        return out
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of array data held [B]."""
+        return sum(a.nbytes for a in self.arrays().values())

@@ -1,0 +1,267 @@
+"""The data folder of recordings: list, inspect, load, save, derive, journal takes, recover.
+
+Nothing here modifies an existing recording: every operation that makes data writes a new file
+atomically under a new name (:mod:`retouch_console.backend.store.atomic`).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+import os
+import secrets
+import time as _time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from retouch_console.backend.store import csv_io
+from retouch_console.backend.store.atomic import write_new
+from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
+from retouch_console.backend.store.info import RecordingInfo, summary_lines
+from retouch_console.backend.store.journal import JOURNAL_SUFFIX, TakeLayout, TakeWriter, journal_to_recording
+from retouch_console.backend.store.paths import SUFFIX, check_name, recording_path, resolve_data_dir
+from retouch_console.backend.store.recording import (
+    UNITS,
+    CommandTrack,
+    Recording,
+    RecordingMeta,
+    UnitTrack,
+    now_iso,
+)
+from retouch_console.backend.store.validate import check_recording, fail
+from retouch_console.errors import RecordingError
+
+log = logging.getLogger(__name__)
+
+#: Sub-folder of the data folder holding journals of takes in progress.
+JOURNAL_DIR = ".takes"
+# A leftover journal header that never got renamed (a crash inside begin_take) is removed
+# once it is older than this [s]; younger ones may belong to a take starting right now.
+_STALE_TMP_SECONDS = 60.0
+
+
+class RecordingStore:
+    """Recordings in one folder (``root``; None = :func:`resolve_data_dir`'s choice).
+
+    Opening a store recovers the journals of takes that were killed (``recover=False`` skips it);
+    the names recovered are in :attr:`recovered`, journals that could not be recovered are
+    described in :attr:`problems` (and renamed ``*.broken``, never deleted).
+    """
+
+    def __init__(self, root: str | os.PathLike | None = None, *, recover: bool = True) -> None:
+        self.root = resolve_data_dir(root)
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RecordingError(f"{self.root}: cannot create the data folder ({exc.strerror})") from None
+        if not self.root.is_dir():
+            raise RecordingError(f"{self.root}: not a folder")
+        self.journal_dir = self.root / JOURNAL_DIR
+        self.problems: list[str] = []
+        self.recovered: list[str] = self.recover() if recover else []
+
+    # ---- reading -------------------------------------------------------------------------
+
+    def path(self, name: str) -> Path:
+        """The file of recording ``name`` (checked to lie in the data folder)."""
+        return recording_path(self.root, name)
+
+    def names(self) -> list[str]:
+        """Names of all recordings, sorted (auto names start with their date, so: oldest first)."""
+        return sorted(
+            p.name[: -len(SUFFIX)]
+            for p in self.root.iterdir()
+            if p.name.endswith(SUFFIX) and not p.name.startswith(".") and p.is_file()
+        )
+
+    def exists(self, name: str) -> bool:
+        return self.path(name).exists()
+
+    def info(self, name: str) -> RecordingInfo:
+        """Metadata of one recording, from attributes and shapes only; errors end up in ``error``."""
+        path = self.path(name)
+        stem = check_name(name)
+        try:
+            size = path.stat().st_size
+        except OSError:
+            size = 0
+        try:
+            meta, rate, joints, units, n = read_header(path, stem)
+        except RecordingError as exc:
+            return RecordingInfo(stem, path, size, error=str(exc))
+        return RecordingInfo(stem, path, size, meta, rate, n, tuple(units), joints)
+
+    def list(self) -> list[RecordingInfo]:
+        """Every recording's metadata, without reading any array (cheap for thousands of files)."""
+        return [self.info(name) for name in self.names()]
+
+    def load(self, name: str, joint_names: Sequence[str] | None = None) -> Recording:
+        """Read and validate a recording; with ``joint_names``, also check it is for those joints."""
+        path = self.path(name)
+        rec = read_h5(path, check_name(name))
+        if joint_names is not None and tuple(joint_names) != rec.joint_names:
+            raise fail(str(path), f"recorded for joints {list(rec.joint_names)}, not {list(joint_names)}")
+        return rec
+
+    def inspect(self, name: str) -> list[str]:
+        """A human summary (lines) of a validated recording."""
+        return summary_lines(self.load(name), self.path(name))
+
+    # ---- writing -------------------------------------------------------------------------
+
+    def save(self, rec: Recording, name: str | None = None) -> str:
+        """Write ``rec`` as a new recording and return its name. With ``name``, that exact name
+        (RecordingError if it exists: nothing is overwritten); without, a fresh one from the
+        creation time and operation (``20250501-120000-recorded``, then ``...-2``)."""
+        if name is not None:
+            stem = check_name(name)
+            if self.path(stem).exists():
+                raise RecordingError(f"{self.path(stem)}: already exists; nothing was overwritten")
+            return self._save(rec, stem, strict=True)
+        return self._save(rec, _auto_stem(rec.meta), strict=False)
+
+    def _save(self, rec: Recording, stem: str, *, strict: bool) -> str:
+        check_recording(rec, stem)
+        stem = check_name(stem)
+
+        def candidates() -> Iterator[Path]:
+            yield self.path(stem)
+            if not strict:
+                for i in range(2, 10_000):
+                    yield self.path(f"{stem}-{i}")
+
+        def write(tmp: Path) -> None:
+            write_h5(tmp, rec)
+
+        taken = f"{self.path(stem)}: already exists; nothing was overwritten"
+        final = write_new(self.root, stem, candidates(), write, taken)
+        return final.name[: -len(SUFFIX)]
+
+    def speed_up(self, name: str, k: float) -> str:
+        """A new recording: ``name`` played ×k faster (every k-th tick, velocities × k, same tick
+        period; non-integer k by resampling, see :mod:`retouch_console.backend.control.transforms`).
+        Lineage: parent = name, speed factor multiplied by k. The original is untouched."""
+        from retouch_console.backend.control.transforms import speed_up, speed_up_time
+
+        parent = self.load(name)
+
+        def fast(values: np.ndarray, velocity: bool = False) -> np.ndarray:
+            return np.ascontiguousarray(speed_up(values, k, velocity=velocity), dtype=np.float64)
+
+        units = {
+            u: UnitTrack(fast(t.angle), fast(t.velocity, True), fast(t.reaction_torque), fast(t.torque_ref))
+            for u, t in parent.units.items()
+        }
+        c = parent.command
+        command = CommandTrack(fast(c.angle), fast(c.velocity, True), fast(c.torque))
+        time = np.ascontiguousarray(speed_up_time(parent.time, k), dtype=np.float64)
+        meta = parent.meta.with_(
+            operation="sped-up",
+            parent=parent.meta.name,
+            speed_factor=parent.meta.speed_factor * float(k),
+            created=now_iso(),
+            outcome=None,
+            name=None,
+        )
+        rec = Recording(time, parent.rate, parent.joint_names, units, command, meta)
+        return self._save(rec, f"{parent.meta.name}-x{float(k):g}", strict=False)
+
+    # ---- CSV ------------------------------------------------------------------------------
+
+    def export_csv(self, name: str, path: str | os.PathLike) -> Path:
+        """Write recording ``name`` as CSV to ``path`` (a file outside the store, the user's)."""
+        out = Path(path)
+        csv_io.write_csv(self.load(name), out)
+        return out
+
+    def import_csv(self, path: str | os.PathLike, name: str | None = None, **meta: str | float | None) -> str:
+        """Import a CSV (see :mod:`csv_io`) as a new recording; returns its name."""
+        source = Path(path)
+        rec = csv_io.read_csv(source, **meta)
+        if name is None:
+            return self._save(rec, check_name_from(source.stem), strict=False)
+        return self.save(rec, name)
+
+    # ---- takes ---------------------------------------------------------------------------
+
+    def begin_take(
+        self, meta: RecordingMeta, units: Sequence[str], joint_names: Sequence[str], rate: float
+    ) -> TakeWriter:
+        """Start journaling a take. ``units`` in :data:`UNITS` order is how rows are laid out;
+        ``rate`` [Hz] is the control rate. Finish with :meth:`TakeWriter.finish` (saves under
+        ``meta.name``, or a fresh name if that is unset or taken) or :meth:`TakeWriter.abort`."""
+        ordered = tuple(u for u in UNITS if u in units)
+        if len(ordered) != len(tuple(units)):
+            raise RecordingError(f"take units {list(units)} must be distinct and among {', '.join(UNITS)}")
+        stem = _auto_stem(meta)
+        path = self.journal_dir / f"{stem}-{os.getpid()}-{secrets.token_hex(3)}{JOURNAL_SUFFIX}"
+        layout = TakeLayout(ordered, tuple(joint_names), float(rate))
+        return TakeWriter(path, meta, layout, lambda rec: self._save(rec, _auto_stem(rec.meta), strict=False))
+
+    def recover(self) -> list[str]:
+        """Save every journal left by a killed take as a recording marked incomplete; returns the
+        names made. Journals of live takes (locked by their writer) are left alone."""
+        if not self.journal_dir.is_dir():
+            return []
+        names = []
+        for path in sorted(self.journal_dir.glob(f"*{JOURNAL_SUFFIX}")):
+            try:
+                name = self._recover_one(path)
+            except RecordingError as exc:
+                problem = f"could not recover {path.name}: {exc}"
+                log.warning(problem)
+                self.problems.append(problem)
+                path.rename(path.with_name(path.name + ".broken"))
+                continue
+            if name is not None:
+                log.warning("recovered an interrupted take as '%s' (marked incomplete)", name)
+                names.append(name)
+        for tmp in self.journal_dir.glob(f"*{JOURNAL_SUFFIX}.tmp"):
+            try:
+                if _time.time() - tmp.stat().st_mtime > _STALE_TMP_SECONDS:
+                    tmp.unlink()
+            except OSError:
+                pass
+        return names
+
+    def _recover_one(self, path: Path) -> str | None:
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except FileNotFoundError:
+            return None  # finished meanwhile
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return None  # a live take
+            try:
+                if os.fstat(fd).st_ino != os.stat(path).st_ino:
+                    return None
+            except FileNotFoundError:
+                return None  # its writer finished and removed it while we waited
+            rec, _ = journal_to_recording(path)
+            if rec is None:
+                path.unlink()
+                return None
+            name = self._save(rec.with_meta(incomplete=True), _auto_stem(rec.meta), strict=False)
+            path.unlink()
+            return name
+        finally:
+            os.close(fd)
+
+
+def _auto_stem(meta: RecordingMeta) -> str:
+    """``meta.name`` if set, else ``<created as YYYYmmdd-HHMMSS>-<operation>``."""
+    if meta.name:
+        return check_name(meta.name)
+    digits = "".join(ch for ch in meta.created[:19] if ch.isdigit())
+    stamp = f"{digits[:8]}-{digits[8:14]}" if len(digits) >= 14 else "recording"
+    return f"{stamp}-{meta.operation}"
+
+
+def check_name_from(stem: str) -> str:
+    """A valid recording name made from a foreign file's stem (odd characters become '-')."""
+    cleaned = "".join(ch if ch.isalnum() and ch.isascii() or ch in "._-" else "-" for ch in stem).strip(".-_")
+    return check_name(cleaned[:100] or "imported")

@@ -1,0 +1,96 @@
+"""Checks every recording passes before it is written and after it is read.
+
+Each failure is a one-line :class:`RecordingError` that starts with ``where`` (the file, or the
+recording's name) and names the problem.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from retouch_console.backend.store.recording import OPERATIONS, UNITS, Recording
+from retouch_console.errors import RecordingError
+
+#: How far the mean period of the time vector may stray from 1/rate (relative). Loose enough for
+#: a hardware loop that timestamps with its clock, tight enough to catch a wrong rate.
+RATE_TOLERANCE = 0.05
+
+
+def fail(where: str, problem: str) -> RecordingError:
+    """The error to raise: ``<where>: <problem>`` on one line."""
+    return RecordingError(f"{where}: {' '.join(problem.split())}")
+
+
+def check_rate(where: str, rate: object) -> float:
+    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
+        raise fail(where, f"rate must be a number, not {type(rate).__name__}")
+    rate = float(rate)
+    if not math.isfinite(rate) or rate <= 0:
+        raise fail(where, f"rate {rate} Hz must be positive and finite")
+    return rate
+
+
+def check_array(where: str, key: str, values: np.ndarray, shape: tuple[int, ...]) -> None:
+    """Shape, numeric dtype and finiteness of one array."""
+    if values.shape != shape:
+        if len(shape) == 2 and values.ndim == 2 and values.shape[0] == shape[0]:
+            raise fail(where, f"'{key}' has {values.shape[1]} joints, expected {shape[1]}")
+        raise fail(where, f"'{key}' has shape {values.shape}, expected {shape}")
+    if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
+        raise fail(where, f"'{key}' has dtype {values.dtype}, expected float64")
+    finite = np.isfinite(values)
+    if not finite.all():
+        tick, *joint = np.argwhere(~finite)[0]
+        at = f"tick {tick}" + (f", joint {joint[0] + 1}" if joint else "")
+        raise fail(where, f"'{key}' contains NaN or inf (first at {at})")
+
+
+def check_time(where: str, time: np.ndarray, rate: float) -> None:
+    """Strictly increasing, and its mean period within :data:`RATE_TOLERANCE` of 1/rate."""
+    if time.shape[0] == 0:
+        raise fail(where, "recording has no samples")
+    steps = np.diff(time)
+    if (steps <= 0).any():
+        tick = int(np.argmax(steps <= 0)) + 1
+        raise fail(
+            where, f"time is not increasing (at tick {tick}: {time[tick - 1]!r} then {time[tick]!r} s)"
+        )
+    if time.shape[0] >= 2:
+        period = (time[-1] - time[0]) / (time.shape[0] - 1)
+        if abs(period * rate - 1.0) > RATE_TOLERANCE:
+            raise fail(
+                where,
+                f"rate {rate:g} Hz is inconsistent with the time vector (mean period {period * 1e3:.4g} ms,"
+                f" expected {1e3 / rate:.4g} ms)",
+            )
+
+
+def check_recording(rec: Recording, where: str) -> None:
+    """Everything :func:`check_array` and :func:`check_time` check, plus names and metadata."""
+    rate = check_rate(where, rec.rate)
+    names = rec.joint_names
+    if len(names) == 0 or len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
+        raise fail(where, f"joint names must be distinct non-empty strings, not {list(names)}")
+    if "follower" not in rec.units:
+        raise fail(where, "has no follower unit")
+    unknown = set(rec.units) - set(UNITS)
+    if unknown:
+        raise fail(where, f"unknown unit(s) {sorted(unknown)} (known: {', '.join(UNITS)})")
+    time = np.asarray(rec.time)
+    if time.ndim != 1:
+        raise fail(where, f"'time' has shape {time.shape}, expected (N,)")
+    check_array(where, "time", time, time.shape)
+    shape = (time.shape[0], len(names))
+    for key, values in rec.arrays().items():
+        if key != "time":
+            check_array(where, key, np.asarray(values), shape)
+    check_time(where, time, rate)
+    meta = rec.meta
+    if meta.operation not in OPERATIONS:
+        raise fail(where, f"operation '{meta.operation}' is not one of {', '.join(OPERATIONS)}")
+    if not (math.isfinite(meta.speed_factor) and meta.speed_factor > 0):
+        raise fail(where, f"speed factor {meta.speed_factor} must be positive and finite")
+    if meta.alpha is not None and not 0.0 <= meta.alpha <= 1.0:
+        raise fail(where, f"alpha {meta.alpha} must be within [0, 1]")
