@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "retouch_console.commands.demo",
     "retouch_console.commands.info",
     "retouch_console.commands.bench",
+    "retouch_console.commands.recordings",
 ]
 
 

@@ -1,0 +1,108 @@
+"""Recordings from the command line: ``list``, ``inspect``, ``recover``, ``speed-up``,
+``export-csv`` and ``import-csv``. Each takes ``--data-dir`` (else ``RETOUCH_DATA_DIR``, else the
+default folder); a bad file or name ends as one ``error:`` line with exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from retouch_console.backend.store import RecordingStore, add_data_dir_argument
+from retouch_console.backend.store.info import LIST_HEADER, list_line
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("list", help="list the recordings in the data folder (metadata only)")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_list)
+
+    p = subparsers.add_parser("inspect", help="validate one recording and print its summary")
+    p.add_argument("name", help="recording name (the file's name without .h5)")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_inspect)
+
+    p = subparsers.add_parser("recover", help="save interrupted takes as recordings marked incomplete")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_recover)
+
+    p = subparsers.add_parser("speed-up", help="make a new recording played k times faster")
+    p.add_argument("name", help="recording to speed up (left unchanged)")
+    p.add_argument("k", type=float, help="speed factor, e.g. 3 (non-integer k resamples)")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_speed_up)
+
+    p = subparsers.add_parser("export-csv", help="write a recording as CSV (one row per tick)")
+    p.add_argument("name", help="recording name")
+    p.add_argument("output", nargs="?", help="CSV file to write (default: NAME.csv here)")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_export_csv)
+
+    p = subparsers.add_parser("import-csv", help="import a CSV (columns as export-csv writes) as a recording")
+    p.add_argument("file", help="CSV file")
+    p.add_argument("--name", default=None, help="recording name (default: from the file's name)")
+    p.add_argument(
+        "--rate", type=float, default=None, help="control rate [Hz] (default: from the time column)"
+    )
+    p.add_argument("--robot", default="unknown", help="robot the data is from")
+    p.add_argument("--backend", default="unknown", choices=["simulation", "hardware", "unknown"])
+    p.add_argument("--controller", default="unknown", help="controller that recorded it")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_import_csv)
+
+
+def _open(args: argparse.Namespace) -> RecordingStore:
+    store = RecordingStore(args.data_dir)
+    for name in store.recovered:
+        print(f"recovered an interrupted take as '{name}' (marked incomplete)", file=sys.stderr)
+    for problem in store.problems:
+        print(f"warning: {problem}", file=sys.stderr)
+    return store
+
+
+def run_list(args: argparse.Namespace) -> int:
+    store = _open(args)
+    infos = store.list()
+    if infos:
+        print(LIST_HEADER)
+        for info in infos:
+            print(list_line(info))
+    bad = sum(info.error is not None for info in infos)
+    print(f"{len(infos)} recordings in {store.root}" + (f", {bad} unreadable" if bad else ""))
+    return 0
+
+
+def run_inspect(args: argparse.Namespace) -> int:
+    for line in _open(args).inspect(args.name):
+        print(line)
+    return 0
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    store = RecordingStore(args.data_dir, recover=False)
+    names = store.recover()
+    for name in names:
+        print(f"recovered '{name}' (marked incomplete)")
+    for problem in store.problems:
+        print(f"warning: {problem}", file=sys.stderr)
+    print(f"{len(names)} take(s) recovered in {store.root}")
+    return 1 if store.problems else 0
+
+
+def run_speed_up(args: argparse.Namespace) -> int:
+    name = _open(args).speed_up(args.name, args.k)
+    print(f"wrote '{name}' (×{args.k:g} of '{args.name}')")
+    return 0
+
+
+def run_export_csv(args: argparse.Namespace) -> int:
+    out = _open(args).export_csv(args.name, args.output or f"{args.name}.csv")
+    print(f"wrote {out}")
+    return 0
+
+
+def run_import_csv(args: argparse.Namespace) -> int:
+    store = _open(args)
+    meta = {"rate": args.rate, "robot": args.robot, "backend": args.backend, "controller": args.controller}
+    name = store.import_csv(args.file, args.name, **meta)
+    print(f"imported {args.file} as '{name}'")
+    return 0
