@@ -1,0 +1,331 @@
+"""The controller's nominal model of one arm: inertia J(θ), friction, gravity g(θ), per joint.
+
+Plant model per joint (paper, "Robot system"): ``J θ̈ = τ_ref − τ_res − D θ̇ − g(θ)``; J and D are
+diagonal. Parameters belong to a *plant profile* (``robots/<robot>/profiles/<name>.toml``):
+
+- ``structure = "paper"``: the paper's physical parameters (m2, m3, m4, c2, c3, c4, l24, ix2, ix3,
+  iy2, J4..J8, D1..D8) put into the paper's formulas for J1..J3 and g2..g4.
+- ``structure = "extended"``: the same formulas written as linear combinations of their
+  trigonometric terms with free (identified) coefficients, plus documented extensions the paper
+  leaves out: a constant term in J3, Coulomb friction, and the rigid-body gravity of the whole
+  chain (:class:`ChainGravity`, which adds the wrist terms g5..g7). See ``retouch-console
+  identify``.
+
+Joint sign mapping. The paper's formulas are written in the paper's joint convention; ``sign``
+(+1/−1 per joint) maps ours onto it: θ_paper = sign·θ and τ = sign·τ_paper. What was found by
+comparing the paper's g2..g4 with MuJoCo's gravity torques (``qfrc_bias`` at rest) at random
+poses of our arm (its zero pose is the arm straight up, joints 2 and 4 turn about −y): no choice
+of angle signs makes the paper's g2..g4 match as they stand, because the paper's g2 = +A·sin θ2
+pulls the arm *towards* θ2 = 0 (the paper's zero pose hangs, or its gravity term is defined with
+the opposite sign), while our arm falls *away* from θ2 = 0. With the coefficients fitted (their
+signs free) the paper's structure fits our arm for the mapping ``sign = +1`` on every joint
+(residual ≈ 0.03 N·m rms on joint 2); the fitted coefficients carry the sign: A < 0 and the
+joint-4 moment terms flip (see ``identify``'s printout and ``docs/control.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from retouch_console.errors import ConfigError
+from retouch_console.robot.config import RobotConfig
+
+# Number of coefficients of each formula (see the functions below).
+N_J1, N_J2, N_J3, N_GRAVITY_PAPER = 6, 3, 2, 6
+
+
+@dataclass(frozen=True)
+class ChainGravity:
+    """Rigid-body gravity of a serial chain with principal joint axes, linear in its parameters.
+
+    The potential is ``U = g Σ_j e_zᵀ R_j(θ) w_j`` (plus a constant), where R_j is the rotation of
+    the frame after joint j and w_j [kg·m] the first mass moment carried by that frame (its links'
+    m·c plus the joint offset to the next joint times all mass beyond). The holding torque is
+    ``τ_i = ∂U/∂θ_i = g (e_zᵀ R_i)·(a_i × W_i)`` with ``W_i = w_i + Rot_{i+1} W_{i+1}`` (backward).
+    The paper's g2..g4 are this formula for lumped point masses on links 2 and 4.
+
+    axes: (n,) index of each joint's principal axis (0 x, 1 y, 2 z); axis_sign: (n,) ±1;
+    moments: (n, 3) w_j [kg·m]; gravity [m/s²].
+    """
+
+    axes: tuple[int, ...]
+    axis_sign: tuple[float, ...]
+    moments: np.ndarray
+    gravity: float
+
+    @staticmethod
+    def principal_axes(config: RobotConfig, count: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        """The first ``count`` controlled joints' axes as (index, sign); other axes are refused."""
+        axes, signs = [], []
+        for joint in config.joints[:count]:
+            nonzero = [k for k, v in enumerate(joint.axis) if v != 0.0]
+            if len(nonzero) != 1 or abs(abs(joint.axis[nonzero[0]]) - 1.0) > 1e-9:
+                raise ConfigError(f"joint '{joint.name}': chain gravity needs a unit principal axis")
+            axes.append(nonzero[0])
+            signs.append(math.copysign(1.0, joint.axis[nonzero[0]]))
+        return tuple(axes), tuple(signs)
+
+    def torques(self, angle: list[float]) -> list[float]:
+        """Holding torques [N·m] of the chain's joints at ``angle`` [rad] (Python floats, fast)."""
+        n = len(self.axes)
+        rows = []
+        r = [0.0, 0.0, 1.0]  # e_zᵀ R_0 (the base frame is the world frame)
+        for i in range(n):
+            r = _rotate(r, self.axes[i], -self.axis_sign[i] * angle[i])  # row vector: r Rot = Rotᵀ r
+            rows.append(r)
+        out = [0.0] * n
+        w = self.moments
+        big_w = [0.0, 0.0, 0.0]
+        for i in range(n - 1, -1, -1):
+            if i < n - 1:
+                big_w = _rotate(big_w, self.axes[i + 1], self.axis_sign[i + 1] * angle[i + 1])
+            big_w = [big_w[0] + w[i][0], big_w[1] + w[i][1], big_w[2] + w[i][2]]
+            a, s, row = self.axes[i], self.axis_sign[i], rows[i]
+            # row · (s e_a × W): e_x×W = (0, −Wz, Wy), e_y×W = (Wz, 0, −Wx), e_z×W = (−Wy, Wx, 0)
+            if a == 0:
+                dot = -row[1] * big_w[2] + row[2] * big_w[1]
+            elif a == 1:
+                dot = row[0] * big_w[2] - row[2] * big_w[0]
+            else:
+                dot = -row[0] * big_w[1] + row[1] * big_w[0]
+            out[i] = self.gravity * s * dot
+        return out
+
+
+def _rotate(v: list[float], axis: int, angle: float) -> list[float]:
+    """Rotate the 3-vector ``v`` by ``angle`` [rad] about principal axis ``axis``."""
+    c, s = math.cos(angle), math.sin(angle)
+    x, y, z = v
+    if axis == 0:
+        return [x, c * y - s * z, s * y + c * z]
+    if axis == 1:
+        return [c * x + s * z, y, -s * x + c * z]
+    return [c * x - s * y, s * x + c * y, z]
+
+
+def j1_terms(
+    s2: float, c2: float, s3: float, c3: float, s4: float, c4: float, t2: float, t3: float, t4: float
+):
+    """The paper's J1 as 6 terms: 1, s2², Q, s2²s3²s4² − 2s2²s4² + s4², s2² cos θ4, s2 c2 s4 c3.
+
+    Q = cos(−2θ2+θ3+2θ4) − cos(2θ2−θ3+2θ4) + cos(2θ2+θ3−2θ4) − cos(2θ2+θ3+2θ4).
+    """
+    q = (
+        math.cos(-2 * t2 + t3 + 2 * t4)
+        - math.cos(2 * t2 - t3 + 2 * t4)
+        + math.cos(2 * t2 + t3 - 2 * t4)
+        - math.cos(2 * t2 + t3 + 2 * t4)
+    )
+    s2s, s4s = s2 * s2, s4 * s4
+    return (1.0, s2s, q, s2s * s3 * s3 * s4s - 2 * s2s * s4s + s4s, s2s * c4, s2 * c2 * s4 * c3)
+
+
+def paper_coefficients(model: dict[str, Any], gravity: float) -> dict[str, np.ndarray]:
+    """The paper's physical parameters turned into the coefficients of the formulas' terms."""
+    m2, m3, m4 = model["m2"], model["m3"], model["m4"]
+    c2, c3, c4, l2 = model["c2"], model["c3"], model["c4"], model["l24"]
+    ix2, ix3, iy2 = model["ix2"], model["ix3"], model["iy2"]
+    sq = c2 * c2 * m2 + c3 * c3 * m3 + 2 * c3 * l2 * m3 + ix2 + ix3 + l2 * l2 * m3 + l2 * l2 * m4
+    k4 = c4 * c4 * m4
+    j1 = [iy2, sq + k4 - iy2, -k4 / 8, k4, -2 * c4 * l2 * m4, 2 * c4 * l2 * m4]
+    j2 = [sq + k4, -k4, -2 * c4 * l2 * m4]
+    j3 = [0.0, k4]
+    moment4 = gravity * m4 * c4
+    g = [gravity * (c2 * m2 + m3 * (c3 + l2) + m4 * l2), moment4, -moment4, -moment4, moment4, -moment4]
+    return {"j1": np.array(j1), "j2": np.array(j2), "j3": np.array(j3), "gravity_paper": np.array(g)}
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """Nominal model of one arm. Arrays are per controlled joint (n,) unless noted.
+
+    sign: joint sign mapping to the paper's convention (±1). j1 (6,), j2 (3,), j3 (2,): the
+    coefficients [kg·m²] of the terms of J1..J3 (:func:`j1_terms`; J2 = j2·[1, s3²s4², cos θ4];
+    J3 = j3·[1, s4²]); j_const (n−3,): J4..Jn [kg·m²]; floor [kg·m²]: lower bound of every J_i.
+    viscous [N·m·s/rad], coulomb [N·m], coulomb_velocity [rad/s]: friction
+    ``D θ̇ + F_c tanh(θ̇ / v_c)``. gravity_paper (6,) [N·m]: g2 = p0 s2 + p1 s4c2c3 + p2 cos4 s2,
+    g3 = p3 s2s3s4, g4 = p4 s2c3cos4 + p5 s4c2 (paper's convention). chain: optional
+    :class:`ChainGravity` (our convention), added to the paper's terms.
+    """
+
+    name: str
+    structure: str
+    sign: np.ndarray
+    j1: np.ndarray
+    j2: np.ndarray
+    j3: np.ndarray
+    j_const: np.ndarray
+    floor: float
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    coulomb_velocity: float
+    gravity_paper: np.ndarray
+    chain: ChainGravity | None = None
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.viscous)
+
+    # ------------------------------------------------------------------ evaluation
+
+    def inertia(self, angle: np.ndarray) -> np.ndarray:
+        """Nominal inertia J_i(θ) [kg·m²], (n,), floored at ``floor``."""
+        out = np.empty(self.n_joints)
+        self.inertia_into(np.asarray(angle, dtype=float).tolist(), out)
+        return out
+
+    def inertia_into(self, angle: list[float], out: np.ndarray) -> None:
+        """Write J(θ) [kg·m²] into ``out`` (n,); ``angle`` as a list of floats (the hot path)."""
+        sg = self._sign_list
+        t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
+        s2, c2, s3, c3, s4, c4 = (
+            math.sin(t2),
+            math.cos(t2),
+            math.sin(t3),
+            math.cos(t3),
+            math.sin(t4),
+            math.cos(t4),
+        )
+        terms = j1_terms(s2, c2, s3, c3, s4, c4, t2, t3, t4)
+        k1, k2, k3 = self._j_lists
+        j1 = sum(k * t for k, t in zip(k1, terms))
+        j2 = k2[0] + k2[1] * s3 * s3 * s4 * s4 + k2[2] * c4
+        j3 = k3[0] + k3[1] * s4 * s4
+        out[0], out[1], out[2] = j1, j2, j3
+        out[3:] = self.j_const
+        np.maximum(out, self.floor, out=out)
+
+    def friction(self, velocity: np.ndarray) -> np.ndarray:
+        """Modelled friction torque D θ̇ + F_c tanh(θ̇/v_c) [N·m] at ``velocity`` [rad/s]."""
+        velocity = np.asarray(velocity, dtype=float)
+        out = self.viscous * velocity
+        if self._has_coulomb:
+            out += self.coulomb * np.tanh(velocity / self.coulomb_velocity)
+        return out
+
+    def gravity(self, angle: np.ndarray) -> np.ndarray:
+        """Modelled gravity (holding) torque g(θ) [N·m], (n,)."""
+        out = np.empty(self.n_joints)
+        self.gravity_into(np.asarray(angle, dtype=float).tolist(), out)
+        return out
+
+    def gravity_into(self, angle: list[float], out: np.ndarray) -> None:
+        """Write g(θ) [N·m] into ``out`` (n,); ``angle`` as a list of floats (the hot path)."""
+        out[:] = 0.0
+        p = self._gp_list
+        if p is not None:
+            sg = self._sign_list
+            t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
+            s2, c2, s3, c3, s4, c4 = (
+                math.sin(t2),
+                math.cos(t2),
+                math.sin(t3),
+                math.cos(t3),
+                math.sin(t4),
+                math.cos(t4),
+            )
+            out[1] = sg[1] * (p[0] * s2 + p[1] * s4 * c2 * c3 + p[2] * c4 * s2)
+            out[2] = sg[2] * p[3] * s2 * s3 * s4
+            out[3] = sg[3] * (p[4] * s2 * c3 * c4 + p[5] * s4 * c2)
+        if self.chain is not None:
+            chain = self.chain.torques(angle)
+            out[: len(chain)] += chain
+
+    # ------------------------------------------------------------------ cached lists
+
+    def __post_init__(self) -> None:
+        # Python-float copies for the per-tick math (indexing numpy scalars is slow).
+        object.__setattr__(self, "_sign_list", [float(v) for v in self.sign])
+        object.__setattr__(self, "_j_lists", (self.j1.tolist(), self.j2.tolist(), self.j3.tolist()))
+        gp = self.gravity_paper
+        object.__setattr__(self, "_gp_list", gp.tolist() if np.any(gp != 0.0) else None)
+        object.__setattr__(self, "_has_coulomb", bool(np.any(self.coulomb != 0.0)))
+
+    # ------------------------------------------------------------------ loading
+
+    @classmethod
+    def from_profile(cls, config: RobotConfig, name: str | None = None) -> NominalModel:
+        """Load the plant profile ``name`` (default: [control].profile) of the robot.
+
+        A missing or malformed profile raises a one-line :class:`ConfigError` that names the file.
+        """
+        path = config.profile_path(name)
+        if not path.exists():
+            hint = " (run 'retouch-console identify --sim' to make it)" if path.stem == "sim" else ""
+            raise ConfigError(f"{path}: plant profile not found{hint}")
+        raw = config.load_profile(name)
+        return cls.from_tables(config, raw, str(path))
+
+    @classmethod
+    def from_tables(cls, config: RobotConfig, raw: dict[str, Any], where: str = "profile") -> NominalModel:
+        """Build from a profile's parsed TOML tables (see the module docstring for the layout)."""
+        n = config.n_joints
+        try:
+            info = raw.get("profile", {})
+            structure = info.get("structure", "paper")
+            name = info.get("name", "unnamed")
+            floor = config.control.inertia_floor
+            sign = _vector(raw.get("sign", {}).get("angle", [1.0] * n), n, "sign.angle")
+            if structure == "paper":
+                model = raw["model"]
+                coeffs = paper_coefficients(model, config.control.gravity)
+                return cls(
+                    name=name,
+                    structure=structure,
+                    sign=sign,
+                    j1=coeffs["j1"],
+                    j2=coeffs["j2"],
+                    j3=coeffs["j3"],
+                    j_const=_vector(model["j_const"], n - 3, "model.j_const"),
+                    floor=floor,
+                    viscous=_vector(model["d"], n, "model.d"),
+                    coulomb=np.zeros(n),
+                    coulomb_velocity=1.0,
+                    gravity_paper=coeffs["gravity_paper"],
+                )
+            if structure != "extended":
+                raise ConfigError(f"{where}: [profile] structure must be 'paper' or 'extended'")
+            inertia, friction, gravity = raw["inertia"], raw["friction"], raw["gravity"]
+            chain = None
+            if "chain" in gravity:
+                moments = np.array(gravity["chain"], dtype=float)
+                if moments.ndim != 2 or moments.shape[1] != 3 or not np.all(np.isfinite(moments)):
+                    raise ConfigError(f"{where}: [gravity] chain must be rows of 3 finite numbers")
+                axes, signs = ChainGravity.principal_axes(config, len(moments))
+                chain = ChainGravity(axes, signs, moments, config.control.gravity)
+            return cls(
+                name=name,
+                structure=structure,
+                sign=sign,
+                j1=_vector(inertia["j1"], N_J1, "inertia.j1"),
+                j2=_vector(inertia["j2"], N_J2, "inertia.j2"),
+                j3=_vector(inertia["j3"], N_J3, "inertia.j3"),
+                j_const=_vector(inertia["j_const"], n - 3, "inertia.j_const"),
+                floor=floor,
+                viscous=_vector(friction["viscous"], n, "friction.viscous"),
+                coulomb=_vector(friction.get("coulomb", [0.0] * n), n, "friction.coulomb"),
+                coulomb_velocity=float(friction.get("coulomb_velocity", 0.01)),
+                gravity_paper=_vector(
+                    gravity.get("paper", [0.0] * N_GRAVITY_PAPER), N_GRAVITY_PAPER, "gravity.paper"
+                ),
+                chain=chain,
+            )
+        except KeyError as exc:
+            raise ConfigError(f"{where}: missing key {exc}") from None
+        except ValueError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+
+def _vector(value: Any, length: int, key: str) -> np.ndarray:
+    """A finite float vector of ``length`` or a ValueError naming ``key``."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"'{key}' must be {length} numbers") from None
+    if arr.shape != (length,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"'{key}' must be {length} finite numbers")
+    return arr

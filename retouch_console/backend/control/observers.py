@@ -1,0 +1,56 @@
+"""Disturbance observer (DOB) and reaction force observer (RFOB), one step for all joints.
+
+DOB (paper; spec "Building blocks" 2): ``τ̂_dis = g/(s+g)·(τ_ref + J_n g θ̇) − J_n g θ̇``, the
+low-pass of ``τ_ref − J_n θ̈`` written without a second derivative. ``τ_ref`` is the torque that
+was applied over the last period (the current one is not known yet when the observer runs), and
+J_n = J_n(θ) of the current step. Discretization: the low-pass is the exact zero-order-hold one
+(:mod:`.filters`), and the ``g`` of the feed term ``J_n g θ̇`` is its discrete equivalent
+``g_d = (1 − a)/(a T)`` (→ g as gT → 0), which makes the estimate exactly the discrete low-pass of
+``τ_ref − J_n Δθ̇/T``: a step disturbance is then estimated as ``1 − a^k`` after k ticks at any T.
+RFOB: ``τ̂_res = τ̂_dis − D θ̇ − g(θ)`` (modelled friction and
+gravity removed). Sign: τ_res is the torque the robot exerts on what it touches.
+
+Fed with the plant's exact velocity, the estimate of a step disturbance follows it with the time
+constant 1/g. Fed with the pseudo-differentiated velocity (same cutoff g), the estimate of an
+*open-loop* step is ``(g/(s+g))²`` and, with the estimate fed back into τ_ref, the disturbance is
+rejected as ``g²/(s² + g s + g²)`` (ω = g, ζ = 0.5): see ``docs/control.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def feed_gain(pole: np.ndarray, period: float) -> np.ndarray:
+    """The discrete equivalent g_d = (1 − a)/(a T) [rad/s] of the cutoff, for the DOB's feed term."""
+    return (1.0 - pole) / (pole * period)
+
+
+def dob_step(
+    state: np.ndarray,
+    torque_applied: np.ndarray,
+    inertia: np.ndarray,
+    velocity: np.ndarray,
+    gain: np.ndarray,
+    pole: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One DOB step. Returns (new low-pass state [N·m], τ̂_dis [N·m]).
+
+    state: the low-pass state; torque_applied: τ_ref over the last period [N·m]; inertia J_n
+    [kg·m²]; velocity θ̇ [rad/s]; gain g_d [rad/s] (:func:`feed_gain`); pole exp(−g T).
+    """
+    feed = inertia * gain * velocity
+    new_state = pole * state + (1.0 - pole) * (torque_applied + feed)
+    return new_state, new_state - feed
+
+
+def dob_state_for(
+    estimate: np.ndarray, inertia: np.ndarray, velocity: np.ndarray, gain: np.ndarray
+) -> np.ndarray:
+    """The DOB state that makes τ̂_dis equal ``estimate`` [N·m] now (observer initialisation)."""
+    return estimate + inertia * gain * velocity
+
+
+def rfob(disturbance: np.ndarray, friction: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+    """Reaction torque estimate τ̂_res = τ̂_dis − friction − gravity [N·m]."""
+    return disturbance - friction - gravity

@@ -1,0 +1,54 @@
+"""The values that flow out of a control tick.
+
+All arrays have shape ``(n_joints,)`` in the robot's joint order. Units: rad, rad/s, N·m.
+``slots`` dataclasses (not frozen) keep the per-tick cost of building a result small.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(slots=True)
+class UnitResponse:
+    """One unit's responses at one tick: angle [rad], velocity [rad/s], reaction torque [N·m].
+
+    For a driven unit the velocity is pseudo-differentiated and the reaction torque is the
+    reaction force observer's estimate; for a recording they are the recorded values.
+    """
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    reaction_torque: np.ndarray
+
+
+@dataclass(slots=True)
+class CommandValues:
+    """The follower's command values θ_cmd [rad], θ̇_cmd [rad/s], τ_cmd [N·m].
+
+    Convention of a recording: the follower tracks θ_cmd, θ̇_cmd and drives its reaction torque
+    towards −τ_cmd. In bilateral control these are the leader's responses; in ReTouch they are
+    α θ_e + (1−α) θ_l, α θ̇_e + (1−α) θ̇_l and τ_l + τ_e (see :mod:`.transforms`).
+    """
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    torque: np.ndarray
+
+
+@dataclass(slots=True)
+class TickResult:
+    """What one controller step produced.
+
+    torque_ref: unit name -> torque reference [N·m] for every driven unit (clamped, finite).
+    responses: unit name -> :class:`UnitResponse` for every unit of the controller.
+    command: the follower's command values of this tick (what a recording stores).
+    fault: None, or a one-line reason when an input was not finite (torques are then zero).
+    """
+
+    torque_ref: dict[str, np.ndarray]
+    responses: dict[str, UnitResponse]
+    command: CommandValues
+    fault: str | None = None

@@ -1,0 +1,83 @@
+"""DOB and RFOB on a nominal plant, at T = 2 ms and one other T."""
+
+import numpy as np
+from control_plants import NominalPlant
+
+from retouch_console.backend.control.filters import lowpass_pole, pseudo_differentiate
+from retouch_console.backend.control.observers import dob_state_for, dob_step, feed_gain, rfob
+
+POSE = np.array([0.2, 0.4, 0.3, -1.2, 0.1, -0.4, 0.2, 0.3])
+
+
+def run_dob(params, plant, seconds, external, true_velocity=True):
+    """Compensate the plant by the DOB only (acceleration reference 0); record τ̂_dis, τ̂_res.
+
+    The plant: a double integrator per joint, J fixed (the nominal plant J θ̈ = τ − τ_dis).
+    """
+    period = params.period
+    pole = lowpass_pole(params.cutoff, period)
+    gain = feed_gain(pole, period)
+    start = np.zeros(8)  # the plant is at rest and nothing acts on it yet
+    state = dob_state_for(start, plant.inertia(plant.angle), np.zeros(8), gain)
+    torque, previous, v_pseudo = start.copy(), plant.angle.copy(), np.zeros(8)
+    estimates, reactions = [], []
+    plant.external = external
+    for _ in range(int(round(seconds / period))):
+        plant.apply(torque)
+        v_pseudo = pseudo_differentiate(v_pseudo, plant.angle, previous, pole, period)
+        previous = plant.angle.copy()
+        v = plant.velocity if true_velocity else v_pseudo
+        state, dis = dob_step(state, torque, plant.inertia(plant.angle), v, gain, pole)
+        estimates.append(dis)
+        reactions.append(rfob(dis, np.zeros(8), np.zeros(8)))  # the plant has no friction, no gravity
+        torque = dis
+    return np.array(estimates), np.array(reactions)
+
+
+def test_step_disturbance_is_rejected_with_time_constant_one_over_g(paper_params, period):
+    params = paper_params.with_period(period)
+    plant = NominalPlant(params.model, period, POSE, friction=False, gravity=False, fixed_inertia=True)
+    step = np.full(8, 0.5)
+    _, reaction = run_dob(params, plant, 1.0, step)
+    error = np.abs(step - reaction)  # decays as exp(−t/τ)
+    t = (np.arange(len(error)) + 1) * period
+    g = params.cutoff
+    for j in range(8):
+        window = (t > 1 / g[j]) & (t < 4 / g[j])
+        slope = np.polyfit(t[window], np.log(error[window, j]), 1)[0]
+        assert abs(-1 / slope * g[j] - 1) < 0.10, (j, -1 / slope * g[j])
+    # rejected: the acceleration has died out, leaving the velocity ∫(τ − d)/J dt = −d/(J g)
+    np.testing.assert_allclose(plant.velocity, -step / (plant.inertia(POSE) * g), rtol=0.10)
+
+
+def test_rfob_estimates_a_constant_external_torque_within_1_percent_after_5_over_g(paper_params, period):
+    params = paper_params.with_period(period)
+    external = np.linspace(-0.8, 0.8, 8)
+    plant = NominalPlant(params.model, period, POSE, friction=False, gravity=False, fixed_inertia=True)
+    _, reaction = run_dob(params, plant, 0.6, external)
+    g = params.cutoff
+    for j in range(8):
+        k = int(np.ceil(5 / g[j] / period)) - 1
+        assert abs(reaction[k, j] - external[j]) <= 0.01 * abs(external[j]), (j, reaction[k, j])
+
+
+def test_pseudo_differentiated_velocity_gives_the_squared_lowpass_open_loop(paper_params, period):
+    """(g/(s+g))² step response 1 − e^(−gt)(1 + gt): the observer and the differentiator in series."""
+    params = paper_params.with_period(period)
+    plant = NominalPlant(params.model, period, POSE, friction=False, gravity=False, fixed_inertia=True)
+    pole = lowpass_pole(params.cutoff, period)
+    gain = feed_gain(pole, period)
+    external = np.full(8, 0.2)
+    plant.external = external
+    state, v, previous, out = np.zeros(8), np.zeros(8), plant.angle.copy(), []
+    for _ in range(int(round(0.5 / period))):
+        plant.apply(np.zeros(8))  # open loop: nothing fed back
+        v = pseudo_differentiate(v, plant.angle, previous, pole, period)
+        previous = plant.angle.copy()
+        state, dis = dob_step(state, np.zeros(8), plant.inertia(plant.angle), v, gain, pole)
+        out.append(dis)
+    t = (np.arange(len(out)) + 1) * period
+    g = params.cutoff
+    expected = external * (1 - np.exp(-np.outer(t, g)) * (1 + np.outer(t, g)))
+    # tolerance: a sample and a half of delay at the sharpest slope (peak of g² t e^(−gt) = g/e)
+    assert np.all(np.abs(np.array(out) - expected) <= external * (g / np.e) * 1.5 * period + 1e-3)
