@@ -213,7 +213,7 @@ class TakeWriter:
         self._fd = self._create(path, encode_header(meta, layout))
         self._zeros = np.zeros(layout.n_joints)
         self._free: queue.SimpleQueue[np.ndarray] = queue.SimpleQueue()
-        self._queue: queue.SimpleQueue[tuple[np.ndarray, int] | None] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[tuple[np.ndarray, int] | threading.Event | None] = queue.SimpleQueue()
         self._buf = self._new_buffer()
         self._fill = 0
         self._rows = 0
@@ -295,6 +295,19 @@ class TakeWriter:
         if self._error is not None:
             raise fail(str(self.path), f"journal cannot be written ({self._error})")
 
+    def flush(self, timeout: float = 10.0) -> None:
+        """Hand over every row appended so far and wait [s] until it is written and fsync'd
+        (for a pause, or a test; the loop never needs it)."""
+        if self._closed:
+            raise RefusedError(f"{self.path.name}: take already finished")
+        self._hand_over()
+        done = threading.Event()
+        self._queue.put(done)
+        if not done.wait(timeout):
+            raise fail(str(self.path), f"journal not written within {timeout:g} s")
+        if self._error is not None:
+            raise fail(str(self.path), f"journal cannot be written ({self._error})")
+
     def _write_loop(self) -> None:
         """Background: write handed-over blocks, then fsync once per batch."""
         first_row = 0
@@ -307,9 +320,13 @@ class TakeWriter:
                 except queue.Empty:
                     break
             stop = False
+            waiting = []
             for entry in batch:
                 if entry is None:
                     stop = True
+                    continue
+                if isinstance(entry, threading.Event):
+                    waiting.append(entry)
                     continue
                 buf, rows = entry
                 if self._error is None:
@@ -326,6 +343,8 @@ class TakeWriter:
                     os.fsync(self._fd)
                 except OSError as exc:
                     self._error = exc
+            for event in waiting:
+                event.set()
             if stop:
                 return
 
