@@ -111,7 +111,7 @@ def bars_html(
             numbers.append(f'<span style="color:{theme.hex_rgb(rgb)}">{label} {v:+.2f}</span>')
         rows.append(
             '<div style="display:flex;align-items:center;gap:6px;margin:2px 0">'
-            f'<div style="width:92px;font-size:11px;overflow:hidden;white-space:nowrap" '
+            f'<div style="width:112px;font-size:11px;overflow:hidden;white-space:nowrap" '
             f'title="{html.escape(name)}">J{j + 1} {html.escape(name)}</div>'
             '<div style="position:relative;flex:1;height:29px;background:#f1f3f5;border-radius:3px">'
             '<div style="position:absolute;left:50%;top:0;bottom:0;width:1px;background:#868e96"></div>'
@@ -119,6 +119,6 @@ def bars_html(
             + "</div>"
             f'<div style="width:44px;font-size:10px;text-align:right;color:#666">±{s:.2g}</div>'
             "</div>"
-            f'<div style="font-size:10px;margin:0 0 3px 98px;display:flex;gap:8px">{"".join(numbers)}</div>'
+            f'<div style="font-size:10px;margin:0 0 3px 118px;display:flex;gap:8px">{"".join(numbers)}</div>'
         )
     return '<div style="font-family:sans-serif">' + "".join(rows) + "</div>"

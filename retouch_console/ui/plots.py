@@ -4,7 +4,9 @@ Each data update resends the arrays, so the plots are sent as decimated windows 
 ``max_points`` samples of the recording) and only when something changed. The time cursor is
 a series of its own: two samples at the cursor time, at the bottom and the top of the data,
 drawn as a vertical line (the other series are interpolated there so their lines stay whole).
-Samples a series does not have (live data ahead of now) are NaN, which uPlot leaves undrawn.
+Samples a series does not have (live data ahead of now) are NaN, which the canvas leaves
+undrawn; uPlot's own autoscale would turn NaN into a NaN range, so the y range is computed here
+(rounded outward, resent only when it changes).
 """
 
 from __future__ import annotations
@@ -38,18 +40,27 @@ def on_grid(grid: np.ndarray, time: np.ndarray, values: np.ndarray) -> np.ndarra
     return out
 
 
+def y_range(series: list[np.ndarray]) -> tuple[float, float]:
+    """A y range covering the finite values of ``series`` with a margin, rounded outward."""
+    finite = np.concatenate([s[np.isfinite(s)] for s in series] + [np.zeros(0)])
+    if finite.size == 0:
+        return (-1.0, 1.0)
+    low, high = float(finite.min()), float(finite.max())
+    span = max(high - low, 1e-3)
+    step = 10.0 ** np.floor(np.log10(span)) / 2.0
+    low, high = low - 0.08 * span, high + 0.08 * span
+    return (float(np.floor(low / step) * step), float(np.ceil(high / step) * step))
+
+
 def with_cursor(grid: np.ndarray, series: list[np.ndarray], cursor: float | None) -> tuple[np.ndarray, ...]:
     """uPlot arrays ``(x, *series, cursor_series)``: the cursor inserted as a vertical segment.
 
     ``series`` are on ``grid``; the cursor series is NaN except at two samples at ``cursor``
-    [s], placed at the lowest and highest finite value of all series.
+    [s], spanning :func:`y_range` of all series.
     """
     if cursor is None or len(grid) == 0:
         return (grid, *series, np.full(grid.shape, np.nan))
-    finite = np.concatenate([s[np.isfinite(s)] for s in series] + [np.zeros(0)])
-    low, high = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
-    if high - low < 1e-9:
-        low, high = low - 0.5, high + 0.5
+    low, high = y_range(series)
     at = int(np.searchsorted(grid, cursor))
     x = np.insert(grid, [at, at], [cursor, cursor])
     out = [x]
@@ -67,27 +78,32 @@ def with_cursor(grid: np.ndarray, series: list[np.ndarray], cursor: float | None
 
 @dataclass
 class LiveTrace:
-    """Live samples collected by the console while a motion runs: time [s] and (n,) per sample."""
+    """Live samples collected while a motion runs, per unit: time [s] and (n,) angle and torque."""
 
     time: list[float] = field(default_factory=list)
-    angle: dict[str, list[np.ndarray]] = field(default_factory=dict)
-    torque: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    units: dict[str, tuple[list[float], list[np.ndarray], list[np.ndarray]]] = field(default_factory=dict)
 
     def append(self, t: float, angles: dict[str, np.ndarray], torques: dict[str, np.ndarray]) -> None:
         if self.time and t <= self.time[-1]:
             return  # the same or an older state: nothing new
         self.time.append(t)
-        for unit, value in angles.items():
-            self.angle.setdefault(unit, []).append(np.asarray(value, dtype=float))
-        for unit, value in torques.items():
-            self.torque.setdefault(unit, []).append(np.asarray(value, dtype=float))
+        for unit, angle in angles.items():
+            times, unit_angles, unit_torques = self.units.setdefault(unit, ([], [], []))
+            times.append(t)
+            unit_angles.append(np.asarray(angle, dtype=float))
+            unit_torques.append(np.asarray(torques[unit], dtype=float))
 
-    def column(self, signal: str, unit: str, joint: int) -> np.ndarray:
-        rows = getattr(self, signal).get(unit, [])
-        return np.array([r[joint] for r in rows]) if rows else np.zeros(0)
+    def column(self, signal: str, unit: str, joint: int) -> tuple[np.ndarray, np.ndarray]:
+        """(time (M,) [s], values (M,)) of one unit's ``signal`` ("angle" or "torque") at ``joint``."""
+        if unit not in self.units:
+            return np.zeros(0), np.zeros(0)
+        times, angles, torques = self.units[unit]
+        rows = angles if signal == "angle" else torques
+        return np.asarray(times), np.array([r[joint] for r in rows])
 
 
-LIVE_UNITS = (("follower", theme.FOLLOWER_RGB), ("editor", theme.EDITOR_RGB))
+#: Live traces drawn (unit, colour); the live leader only while recording (else it is the recording).
+LIVE_UNITS = (("leader", theme.PREVIEW_RGB), ("follower", theme.FOLLOWER_RGB), ("editor", theme.EDITOR_RGB))
 
 
 def _series(quantity: str) -> tuple[viser.uplot.Series, ...]:
@@ -119,18 +135,26 @@ class PlotPanel:
         self.cursor: float | None = None
         self._dirty = True
         self.sends = 0
-        empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(4)))
+        self._ranges: dict[str, tuple[float, float]] = {}
+        empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 2)))
         self.handles = {
             signal: gui.add_uplot(
                 data=empty,
                 series=_series(label.split(" ")[0]),
                 title=label,
-                scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(auto=True)},
+                scales=self._scales((-1.0, 1.0)),
                 axes=(viser.uplot.Axis(label="t [s]"), viser.uplot.Axis(label=label, size=56)),
                 legend=viser.uplot.Legend(show=True),
                 aspect=2.0,
             )
             for signal, label in self.SIGNALS
+        }
+
+    @staticmethod
+    def _scales(y: tuple[float, float]) -> dict[str, viser.uplot.Scale]:
+        return {
+            "x": viser.uplot.Scale(time=False, auto=True),
+            "y": viser.uplot.Scale(auto=False, range=y),
         }
 
     def set_recording(
@@ -166,7 +190,7 @@ class PlotPanel:
                 self._dirty = True
 
     def arrays(self, signal: str) -> tuple[np.ndarray, ...]:
-        """What the ``signal`` chart shows now: (x, recorded, follower, editor, cursor)."""
+        """What the ``signal`` chart shows now: (x, recorded, leader, follower, editor, cursor)."""
         j = self.joint
         live_t = np.asarray(self.live.time)
         if self._recorded is not None and len(self._recorded[0]):
@@ -181,9 +205,9 @@ class PlotPanel:
         else:
             grid = live_t[stride_indices(len(live_t), self.max_points)] if len(live_t) else np.zeros(0)
             recorded = np.full(grid.shape, np.nan)
-        live = [on_grid(grid, live_t, self.live.column(signal, unit, j)) for unit, _ in LIVE_UNITS]
+        live = [on_grid(grid, *self.live.column(signal, unit, j)) for unit, _ in LIVE_UNITS]
         if len(grid) < 2:
-            return (np.zeros(2), *(np.full(2, np.nan) for _ in range(4)))
+            return (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 2)))
         return with_cursor(grid, [recorded, *live], self.cursor)
 
     def refresh(self) -> bool:
@@ -194,6 +218,11 @@ class PlotPanel:
             self._dirty = False
             data = {signal: self.arrays(signal) for signal, _ in self.SIGNALS}
         for signal, handle in self.handles.items():
-            handle.data = data[signal]
+            arrays = data[signal]
+            y = y_range(list(arrays[1:-1]))
+            if self._ranges.get(signal) != y:
+                self._ranges[signal] = y
+                handle.scales = self._scales(y)
+            handle.data = arrays
         self.sends += 1
         return True

@@ -1,0 +1,684 @@
+"""The console: a viser server over the runtime's door and the recording store.
+
+:class:`ConsoleApp` owns the page (scene, bars, plots, controls, status, clients) and one
+update thread that reads the runtime's latest state ``frame_rate`` times a second and sends
+what changed: arm poses every frame, bars, plots and the timeline at ``slow_rate``, the status
+at a few hertz. Every operator action is a method taking the acting client's id (``None`` =
+the console itself: scripts and headless tests drive the console through these methods). An
+action that cannot be done now is refused with a one-line message, shown to that client as a
+notification and written to the log; nothing an action raises stops the console.
+
+The UI renders state and sends commands; it never computes control and never reaches inside
+the loop (the loop runs in its own process behind :class:`Runtime`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import viser
+
+from retouch_console.backend.runtime import (
+    EmergencyStop,
+    ResetSafety,
+    Runtime,
+    SelectRecording,
+    SetAlpha,
+    SetHandTarget,
+    SetMode,
+    SetSpeed,
+    StateSnapshot,
+    Stop,
+)
+from retouch_console.errors import RefusedError, RetouchError
+from retouch_console.robot.config import RobotConfig
+from retouch_console.ui import bars
+from retouch_console.ui.clients import ControlArbiter
+from retouch_console.ui.controls import Controls
+from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.scene import ConsoleScene
+from retouch_console.ui.status import status_markdown
+
+log = logging.getLogger("retouch_console.ui")
+
+#: Modes in which a recording runs (the timeline follows it, scrubbing is refused).
+MOTION_MODES = ("play", "retouch")
+#: Which unit the drag handle drives in each mode.
+HANDLE_UNIT = {"record": "leader", "retouch": "editor"}
+#: Seconds of the recorded force previewed on the force bars.
+PREVIEW_SECONDS = 0.5
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The result of an action: ok, and the one-line message shown for it."""
+
+    ok: bool
+    message: str = ""
+
+
+@dataclass
+class Loaded:
+    """The selected recording as the console shows it: the follower's command values over time.
+
+    The command values are what motion copying and ReTouch replay as the leader, so they are
+    "the recorded leader": angle (N, n) [rad] and torque τ_cmd (N, n) [N·m] at ``time`` (N,) [s].
+    """
+
+    name: str
+    time: np.ndarray
+    angle: np.ndarray
+    torque: np.ndarray
+    meta: object
+    duration: float
+
+    def index(self, t: float) -> int:
+        return int(np.clip(np.searchsorted(self.time, t), 0, len(self.time) - 1))
+
+
+@dataclass
+class ConsoleEvents:
+    """What the console told its users, newest last (level, message), for the log and tests."""
+
+    items: list[tuple[str, str]] = field(default_factory=list)
+
+    def add(self, level: str, message: str) -> None:
+        self.items.append((level, message))
+        del self.items[:-200]
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
+    """Pose a ∘ b (positions [m], quaternions wxyz): b expressed in a's parent frame."""
+    rotated = np.empty(3)
+    mujoco.mju_rotVecQuat(rotated, np.asarray(pos_b, dtype=float), np.asarray(quat_a, dtype=float))
+    quat = np.empty(4)
+    mujoco.mju_mulQuat(quat, np.asarray(quat_a, dtype=float), np.asarray(quat_b, dtype=float))
+    return np.asarray(pos_a, dtype=float) + rotated, quat
+
+
+class ConsoleApp:
+    """The operator console on a running :class:`Runtime` and a recording store.
+
+    server: the viser server to draw on. scene: "module:function" building the follower's
+    scene (the runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
+    """
+
+    def __init__(
+        self,
+        runtime: Runtime,
+        store,
+        server: viser.ViserServer,
+        config: RobotConfig,
+        *,
+        scene: str | None = None,
+        frame_rate: float = 30.0,
+        slow_rate: float = 10.0,
+    ) -> None:
+        self.runtime, self.store, self.server, self.config = runtime, store, server, config
+        self.frame_period, self.slow_period = 1.0 / frame_rate, 1.0 / slow_rate
+        self.events = ConsoleEvents()
+        self.arbiter = ControlArbiter()
+        self.loaded: Loaded | None = None
+        self.scrub_time = 0.0
+        self.gripper = 0.0
+        self.frames = 0  # frames in which at least one arm pose was sent
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._client_widgets: dict[int, tuple] = {}
+        self._last_mode = "idle"
+        self._last_saved: str | None = None
+        self._last_safety: tuple[str, str | None] = ("ok", None)
+        self._last_message: str | None = None
+        self._unit_base: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+        server.gui.configure_theme(
+            show_share_button=False, control_width="medium", brand_color=(40, 120, 230)
+        )
+        server.gui.set_panel_label("ReTouch console")
+        server.initial_camera.position = (0.95, -0.75, 0.65)
+        server.initial_camera.look_at = (0.2, 0.0, 0.18)
+        state = runtime.state()
+        self.state = state
+        self._read_bases(state)
+        base_pos, base_quat = self._unit_base.get("follower", (np.zeros(3), np.array([1.0, 0, 0, 0])))
+        self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
+        if scene:
+            self._draw_world(scene)
+        self.scene.on_handle_move(lambda p, q, client: self.move_hand(p, q, client))
+
+        self.side = server.gui.add_panel()
+        with self.side.add_tab("Console", viser.Icon.ROBOT):
+            self.estop = server.gui.add_button(
+                "EMERGENCY STOP", color="red", icon=viser.Icon.HAND_STOP, hint="safe stop now, in any mode"
+            )
+            self.status = server.gui.add_markdown("")
+            self.clock = server.gui.add_html("")
+            self.bars = server.gui.add_html("")
+        self.plots_panel = server.gui.add_panel()
+        with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
+            self.plots = PlotPanel(server.gui, config.joint_names)
+        self.controls = Controls(server.gui, self)
+        self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
+        server.gui.main_panel.dock_right()
+        self.side.dock_left()
+        self.side.set_width(430)
+        self.plots_panel.dock_below(self.side)
+
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(self._on_disconnect)
+        self.refresh_recordings(None)
+        self._render_idle()
+
+    # ------------------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        """Start the update thread."""
+        self._thread = threading.Thread(target=self._run, name="console-update", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+
+    def _run(self) -> None:
+        next_slow = next_status = 0.0
+        while not self._stop.is_set():
+            started = time.monotonic()
+            try:
+                self.frame(slow=started >= next_slow, status=started >= next_status)
+            except Exception:  # the page must outlive any bug in one frame
+                log.exception("console update failed")
+            if started >= next_slow:
+                next_slow = started + self.slow_period
+            if started >= next_status:
+                next_status = started + 0.25
+            self._stop.wait(max(0.0, self.frame_period - (time.monotonic() - started)))
+
+    # ---------------------------------------------------------------------------- a frame
+    def frame(self, *, slow: bool = True, status: bool = True) -> None:
+        """Read the runtime's state and send what changed (one update of the page)."""
+        state = self.runtime.state()
+        with self._lock:
+            self.state = state
+            self._transitions(state)
+            sent_before = self.scene.updates
+            with self.server.atomic():
+                self._pose_arms(state)
+                for name, (position, quat) in state.objects.items():
+                    self.scene.set_body_pose(name, position, quat)
+                self.clock.content = (
+                    f'<div style="font-size:10px;color:#868e96" data-loop-time="{state.time:.4f}">'
+                    f"state t {state.time:.3f} s</div>"
+                )
+            if self.scene.updates > sent_before:
+                self.frames += 1
+            if slow:
+                self._slow(state)
+            if status:
+                self.status.content = status_markdown(state, self.arbiter.holder, len(self.arbiter.clients))
+
+    def _recording_time(self, state: StateSnapshot) -> float:
+        if state.mode in MOTION_MODES:
+            return state.recording_time
+        return self.scrub_time
+
+    def _pose_arms(self, state: StateSnapshot) -> None:
+        units = state.units
+        if "follower" in units:
+            self.scene.set_arm("follower", units["follower"].angle)
+        if "editor" in units:
+            self.scene.set_arm("editor", units["editor"].angle)
+        if state.mode != "idle" and "leader" in units:
+            self.scene.set_arm("leader", units["leader"].angle)
+        elif self.loaded is not None:
+            self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
+        elif "leader" in units:
+            self.scene.set_arm("leader", units["leader"].angle)
+
+    def _slow(self, state: StateSnapshot) -> None:
+        t = self._recording_time(state)
+        running = state.mode in ("record", *MOTION_MODES)
+        if running:
+            angles = {u: s.angle for u, s in state.units.items() if u != "leader" or state.mode == "record"}
+            torques = {
+                u: s.reaction_torque
+                for u, s in state.units.items()
+                if u != "leader" or state.mode == "record"
+            }
+            self.plots.add_live(state.mode_time if state.mode == "record" else t, angles, torques)
+        if state.mode in MOTION_MODES and self.loaded is not None:
+            self.controls.set_timeline(self.loaded.duration, t)
+        self.plots.set_cursor(None if state.mode == "record" else t)
+        self.plots.refresh()
+        self._render_bars(state, t)
+
+    def _render_bars(self, state: StateSnapshot, t: float) -> None:
+        torques: dict[str, np.ndarray | None] = {
+            u: (state.units[u].reaction_torque if u in state.units else None) for u in ("follower", "editor")
+        }
+        ahead = None
+        if state.mode != "idle" and "leader" in state.units:
+            torques["leader"] = state.units["leader"].reaction_torque
+        elif self.loaded is not None:
+            torques["leader"] = self.loaded.torque[self.loaded.index(t)]
+        else:
+            torques["leader"] = None
+        if self.loaded is not None and state.mode != "record":
+            horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
+            ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
+        recorded = self.loaded.torque if self.loaded is not None else None
+        scale = bars.joint_scales(recorded, self.config.n_joints)
+        self.bars.content = bars.bars_html(self.config.joint_names, scale, torques, ahead)
+
+    def _render_idle(self) -> None:
+        """Draw everything once from the current state (before the update thread runs)."""
+        self.frame()
+
+    # --------------------------------------------------------------------- transitions
+    def _transitions(self, state: StateSnapshot) -> None:
+        if state.mode != self._last_mode:
+            log.info("mode %s -> %s", self._last_mode, state.mode)
+            if state.mode in ("record", *MOTION_MODES):
+                self.plots.clear_live()
+            self.scene.show_handle(HANDLE_UNIT.get(state.mode))
+            self._last_mode = state.mode
+        if state.last_saved and state.last_saved != self._last_saved:
+            self._last_saved = state.last_saved
+            self._announce("info", f"saved recording '{state.last_saved}'")
+            self.refresh_recordings(None)
+        safety = (state.safety.state, state.safety.reason)
+        if safety != self._last_safety:
+            if state.safety.state != "ok":
+                self._announce("error", f"safety {state.safety.state}: {state.safety.reason}")
+                self.scene.show_handle(None)
+            self._last_safety = safety
+        if state.message and state.message != self._last_message:
+            log.info("runtime: %s", state.message)
+        self._last_message = state.message
+
+    # ------------------------------------------------------------------------ actions
+    def _act(
+        self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
+    ) -> Outcome:
+        """Run one operator action; a refusal or error becomes a message, never an exception."""
+        try:
+            if not anyone:
+                self.arbiter.check(client, action)
+            with self._lock:
+                message = fn()
+        except RetouchError as exc:
+            self._tell(client, "error", f"{action}: {exc}" if not str(exc).startswith(action) else str(exc))
+            return Outcome(False, str(exc))
+        except Exception as exc:  # a bug must not take the console down
+            log.exception("%s failed", action)
+            self._tell(client, "error", f"{action} failed: {exc}")
+            return Outcome(False, str(exc))
+        if message:
+            self._tell(client, "info", message)
+        return Outcome(True, message)
+
+    def _send(self, command: object, **kwargs) -> None:
+        self.runtime.send(command, **kwargs)
+
+    def select(self, name: str, client: int | None = None) -> Outcome:
+        """Load recording ``name``: the ghost, plots and timeline show it; Play/ReTouch use it."""
+
+        def run() -> str:
+            if self.state.mode != "idle":
+                raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
+            recording = self.store.load(name)
+            self._send(SelectRecording(name))
+            self._show_recording(name, recording)
+            return ""
+
+        return self._act("select", client, run)
+
+    def _show_recording(self, name: str, recording) -> None:
+        command = recording.command
+        self.loaded = Loaded(
+            name=name,
+            time=np.asarray(recording.time, dtype=float),
+            angle=np.asarray(command.angle, dtype=float),
+            torque=np.asarray(command.torque, dtype=float),
+            meta=recording.meta,
+            duration=float(recording.duration),
+        )
+        self.scrub_time = 0.0
+        self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
+        self.plots.clear_live()
+        self.controls.set_recordings(self._names, name)
+        self.controls.set_timeline(self.loaded.duration, 0.0)
+        self.controls.info.content = self._meta_markdown(name, recording)
+        self.scene.set_arm("leader", self.loaded.angle[0])
+        self._render_bars(self.state, 0.0)
+        self.plots.set_cursor(0.0)
+        self.plots.refresh()
+
+    @staticmethod
+    def _meta_markdown(name: str, recording) -> str:
+        m = recording.meta
+        alpha = "" if m.alpha is None else f" · α {m.alpha:g}"
+        outcome = "" if not m.outcome else f" · outcome {m.outcome}"
+        return (
+            f"**{name}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
+            f" · {m.operation}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
+        )
+
+    def refresh_recordings(self, client: int | None = None) -> Outcome:
+        """Re-read the store's listing (metadata only) into the list and its table."""
+
+        def run() -> str:
+            infos = self.store.list()
+            self._names = [i.name for i in infos]
+            rows = ["| name | s | Hz | × | origin | parent | created |", "|---|---|---|---|---|---|---|"]
+            for i in infos:
+                if i.error is not None or i.meta is None:
+                    rows.append(f"| {i.name} | unreadable: {i.error} | | | | | |")
+                    continue
+                m = i.meta
+                rows.append(
+                    f"| {i.name} | {i.duration:.1f} | {i.rate:g} | {m.speed_factor:g} | {m.operation}"
+                    f"{' (incomplete)' if m.incomplete else ''} | {m.parent or '–'} | {m.created[:16]} |"
+                )
+            self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
+            self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
+            return ""
+
+        return self._act("refresh", client, run, anyone=True)
+
+    _names: list[str] = []
+
+    def scrub(self, t: float, client: int | None = None) -> Outcome:
+        """Pose the ghost at time ``t`` [s] of the selected recording (only when no motion runs)."""
+
+        def run() -> str:
+            if self.state.mode != "idle":
+                raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
+            if self.loaded is None:
+                raise RefusedError("select a recording first")
+            if not math.isfinite(t):
+                raise RefusedError(f"time {t!r} is not a number")
+            self.scrub_time = float(np.clip(t, 0.0, self.loaded.duration))
+            if client is None:
+                self.controls.set_timeline(self.loaded.duration, self.scrub_time)
+            self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
+            self.plots.set_cursor(self.scrub_time)
+            self.plots.refresh()
+            self._render_bars(self.state, self.scrub_time)
+            return ""
+
+        return self._act("scrub", client, run)
+
+    def _start(self, mode: str, before: Callable[[], None] | None = None) -> str:
+        if mode in MOTION_MODES and self.loaded is None:
+            raise RefusedError(f"{mode}: select a recording first")
+        if before is not None:
+            before()
+        self._send(SetMode(mode))
+        self.state = self.runtime.state()
+        self._transitions(self.state)
+        return ""
+
+    def record(self, client: int | None = None) -> Outcome:
+        """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
+        return self._act("record", client, lambda: self._start("record"))
+
+    def play(self, client: int | None = None) -> Outcome:
+        """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
+        return self._act(
+            "play",
+            client,
+            lambda: self._start("play", lambda: self._send(SetSpeed(self.controls.speed.value))),
+        )
+
+    def retouch(self, client: int | None = None) -> Outcome:
+        """Start Motion ReTouch of the selected recording at the current α and speed factor."""
+
+        def before() -> None:
+            self._send(SetSpeed(self.controls.speed.value))
+            self._send(SetAlpha(self.controls.alpha.value))
+
+        return self._act("retouch", client, lambda: self._start("retouch", before))
+
+    def home(self, client: int | None = None) -> Outcome:
+        """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
+        return self._act("home", client, lambda: self._start("home"))
+
+    def stop(self, client: int | None = None) -> Outcome:
+        """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
+
+        def run() -> str:
+            mode = self.state.mode
+            self._send(Stop())
+            if mode in ("record", "retouch"):
+                return self._await_saved()
+            return ""
+
+        return self._act("stop", client, run)
+
+    def save(self, client: int | None = None) -> Outcome:
+        """End a Record or ReTouch take and save it as a new recording (then select it)."""
+
+        def run() -> str:
+            if self.state.mode not in ("record", "retouch"):
+                raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
+            self._send(Stop())
+            return self._await_saved()
+
+        return self._act("save", client, run)
+
+    def _await_saved(self, timeout: float = 15.0) -> str:
+        previous = self._last_saved
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            state = self.runtime.state()
+            if state.last_saved and state.last_saved != previous and state.mode == "idle":
+                self.state = state
+                self._transitions(state)
+                name = state.last_saved
+                recording = self.store.load(name)
+                self._send(SelectRecording(name))
+                self._show_recording(name, recording)
+                parent = recording.meta.parent
+                return f"saved '{name}'" + (f" (parent '{parent}')" if parent else "")
+            time.sleep(0.01)
+        raise RefusedError(f"the take was not saved within {timeout:g} s")
+
+    def speed_up(self, client: int | None = None) -> Outcome:
+        """Save the selected recording sped up ×k (the speed factor) as a new one and select it."""
+
+        def run() -> str:
+            if self.loaded is None:
+                raise RefusedError("select a recording first")
+            k = float(self.controls.speed.value)
+            name = self.store.speed_up(self.loaded.name, k)
+            self.refresh_recordings(None)
+            recording = self.store.load(name)
+            self._send(SelectRecording(name))
+            self._show_recording(name, recording)
+            self.controls.speed.value = 1.0  # the new recording is already ×k
+            self._send(SetSpeed(1.0))
+            return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
+
+        return self._act("speed up", client, run)
+
+    def set_alpha(self, alpha: float, client: int | None = None) -> Outcome:
+        """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
+
+        def run() -> str:
+            value = float(alpha)
+            self._send(SetAlpha(value))
+            if client is None and 0.0 <= value <= 1.0:
+                self.controls.alpha.value = value
+            return ""
+
+        return self._act("α", client, run)
+
+    def set_speed(self, speed: float, client: int | None = None) -> Outcome:
+        """Set the speed factor k (>= 1) for the next Play or ReTouch."""
+
+        def run() -> str:
+            value = float(speed)
+            self._send(SetSpeed(value))
+            if client is None and self.controls.speed.min <= value <= self.controls.speed.max:
+                self.controls.speed.value = value
+            return ""
+
+        return self._act("speed", client, run)
+
+    def _read_bases(self, state: StateSnapshot) -> None:
+        base = self.config.base_link
+        if base not in state.link_names:
+            return
+        k = state.link_names.index(base)
+        for unit, (positions, quats) in state.link_poses.items():
+            self._unit_base[unit] = (np.array(positions[k]), np.array(quats[k]))
+
+    def move_hand(self, position: np.ndarray, wxyz: np.ndarray, client: int | None = None) -> Outcome:
+        """The drag handle moved to ``position`` [m], ``wxyz`` (arm base frame): drive the virtual hand."""
+
+        def run() -> str:
+            unit = HANDLE_UNIT.get(self.state.mode)
+            if unit is None:
+                raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
+            self._read_bases(self.state)
+            base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
+            world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
+            self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+            if client is None:
+                self.scene.handle.position = np.asarray(position, dtype=float)
+                self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
+            return ""
+
+        return self._act("hand", client, run)
+
+    def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
+        """Close (True) or open the gripper of the hand the handle drives."""
+
+        def run() -> str:
+            self.gripper = 1.0 if closed else 0.0
+            unit = HANDLE_UNIT.get(self.state.mode)
+            if unit is None:
+                raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
+            self._read_bases(self.state)
+            base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
+            world_pos, world_quat = compose(
+                base_pos, base_quat, self.scene.handle.position, self.scene.handle.wxyz
+            )
+            self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+            return ""
+
+        return self._act("gripper", client, run)
+
+    def emergency_stop(self, client: int | None = None) -> Outcome:
+        """Safe stop now (damping, then torque off), from any client, in any mode."""
+
+        def run() -> str:
+            who = "the console" if client is None else f"client {client}"
+            self._send(EmergencyStop(f"emergency stop by {who}"))
+            self.scene.show_handle(None)
+            return ""
+
+        return self._act("emergency stop", client, run, anyone=True)
+
+    def reset_safety(self, client: int | None = None) -> Outcome:
+        """Clear a finished safe stop: the arms hold their poses, idle."""
+
+        def run() -> str:
+            self._send(ResetSafety())
+            return ""
+
+        return self._act("reset safety", client, run)
+
+    def set_visible(self, unit: str, visible: bool) -> None:
+        """Show or hide one arm (a view setting: anyone may change it)."""
+        self.scene.set_visible(unit, visible)
+
+    def set_plot_joint(self, joint: int) -> None:
+        """Plot joint ``joint`` (0-based; a view setting)."""
+        self.plots.set_joint(joint)
+        self.plots.refresh()
+
+    def take_control(self, client: int) -> Outcome:
+        """Give control to ``client``; the others watch."""
+
+        def run() -> str:
+            self.arbiter.take(client)
+            self._update_client_widgets()
+            log.info("client %s took control", client)
+            return ""
+
+        return self._act("take control", client, run, anyone=True)
+
+    # ------------------------------------------------------------------------- clients
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        self.arbiter.connect(client.client_id)
+        with self.controls.control_folder:
+            who = client.gui.add_markdown("")
+            take = client.gui.add_button("Take control", icon=viser.Icon.HAND_GRAB)
+        take.on_click(lambda e: self.take_control(client.client_id))
+        self._client_widgets[client.client_id] = (client, who, take)
+        self._update_client_widgets()
+        log.info("client %s connected (%d connected)", client.client_id, len(self.arbiter.clients))
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self.arbiter.disconnect(client.client_id)
+        self._client_widgets.pop(client.client_id, None)
+        self._update_client_widgets()
+        log.info("client %s disconnected", client.client_id)
+
+    def _update_client_widgets(self) -> None:
+        for cid, (_, who, take) in list(self._client_widgets.items()):
+            who.content = self.arbiter.describe(cid)
+            take.visible = cid != self.arbiter.holder
+
+    # --------------------------------------------------------------------- messages
+    def _tell(self, client: int | None, level: str, message: str) -> None:
+        """Show ``message`` to one client (or log only, for the console itself)."""
+        self.events.add(level, message)
+        (log.warning if level == "error" else log.info)("%s", message)
+        if client is None:
+            return
+        handle = self.server.get_clients().get(client)
+        if handle is not None:
+            self._notify(handle, level, message)
+
+    def _announce(self, level: str, message: str) -> None:
+        """Show ``message`` to every client."""
+        self.events.add(level, message)
+        (log.warning if level == "error" else log.info)("%s", message)
+        for handle in self.server.get_clients().values():
+            self._notify(handle, level, message)
+
+    @staticmethod
+    def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
+        title = "Refused or failed" if level == "error" else "Console"
+        color = "red" if level == "error" else "blue"
+        handle.add_notification(
+            title, message, color=color, auto_close_seconds=8.0 if level != "error" else 15.0
+        )
+
+    # ---------------------------------------------------------------------------- world
+    def _draw_world(self, scene: str) -> None:
+        """Draw the follower's task scene (desk, racks, tube) from its MjSpec builder."""
+        module_name, function_name = scene.split(":")
+        spec, prefix = getattr(importlib.import_module(module_name), function_name)(self.config)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        link_names = {f"{prefix}{link.name}" for link in self.config.links}
+        skip = {b for b in range(model.nbody) if model.body(b).name in link_names}
+        self.scene.add_world(model, data, skip)
