@@ -16,6 +16,7 @@ from retouch_console.errors import RetouchError
 
 # One module per job; each registers its own sub-commands. The first is the default.
 COMMAND_MODULES = [
+    "retouch_console.commands.console",
     "retouch_console.commands.demo",
     "retouch_console.commands.info",
     "retouch_console.commands.bench",
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        args = parser.parse_args([*(argv or []), "demo"] if argv is not None else ["demo"])
+        args = parser.parse_args([*(argv or []), "console"] if argv is not None else ["console"])
     try:
         return int(args.func(args) or 0)
     except RetouchError as exc:

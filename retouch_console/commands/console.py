@@ -1,0 +1,138 @@
+"""``retouch-console console`` (the default): the operator console in the browser, on the simulation.
+
+Starts the control loop (its own process), opens the recording store, serves the page and
+prints its URL. The server binds 127.0.0.1 unless told otherwise and warns when it listens
+elsewhere: anyone who reaches the page can move the robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import logging
+import sys
+import time
+
+from retouch_console.errors import RetouchError
+
+#: The follower's scene the console runs on: the test-tube transfer.
+TASK_SCENE = "retouch_console.commands.console:tube_scene"
+LOCAL_HOSTS = ("localhost",)
+
+
+def tube_scene(config):
+    """The test-tube transfer's scene for the runtime (``RuntimeOptions.scene``): (MjSpec, prefix)."""
+    from retouch_console.backend.tasks.scene import build_scene_spec
+    from retouch_console.backend.tasks.task_config import load_task
+
+    return build_scene_spec(config, load_task()), ""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from retouch_console.backend.store import add_data_dir_argument
+
+    p = subparsers.add_parser(
+        "console",
+        help="the operator console in the browser (default command)",
+        description="Serve the ReTouch console on the simulation and print its URL.",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    add_data_dir_argument(p)
+    p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # run this long, then exit
+    p.set_defaults(func=run_console)
+
+
+def is_loopback(host: str) -> bool:
+    """True when ``host`` only reaches this machine (127.0.0.0/8, ::1, localhost)."""
+    if host in LOCAL_HOSTS:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def run_console(args: argparse.Namespace) -> int:
+    if not 0 < args.port < 65536:
+        raise RetouchError(f"--port {args.port}: not a port number (1..65535)")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    log = logging.getLogger("retouch_console.console")
+    if not is_loopback(args.host):
+        log.warning(
+            "listening on %s: anyone who can reach this address can move the robot "
+            "(use the default 127.0.0.1 unless the network is yours)",
+            args.host,
+        )
+    with ConsoleSession(args.host, args.port, args.data_dir) as console:
+        print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
+        print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
+        deadline = None if args.seconds is None else time.monotonic() + args.seconds
+        try:
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(0.2)
+                if not console.runtime.running:
+                    log.error("the control loop ended; stopping the console")
+                    return 1
+        except KeyboardInterrupt:
+            print("stopping", file=sys.stderr)
+    return 0
+
+
+class ConsoleSession:
+    """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together."""
+
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        data_dir: str | None,
+        *,
+        paced: bool = True,
+        scene: str | None = TASK_SCENE,
+    ) -> None:
+        self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
+
+    def __enter__(self):
+        import viser
+
+        from retouch_console.backend.runtime import Runtime, RuntimeOptions
+        from retouch_console.backend.store import RecordingStore
+        from retouch_console.robot import load_robot
+        from retouch_console.ui.app import ConsoleApp
+
+        config = load_robot()
+        self.store = RecordingStore(self.data_dir)
+        ensure_demo(self.store, config)
+        self.runtime = Runtime(
+            RuntimeOptions(data_root=str(self.store.root), paced=self.paced, scene=self.scene)
+        )
+        self.runtime.start()
+        self.server = None
+        try:
+            self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+            self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
+            self.app.start()
+        except Exception:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        app = getattr(self, "app", None)
+        if app is not None:
+            app.close()
+        if self.server is not None:
+            self.server.stop()
+        self.runtime.stop()
+
+
+def ensure_demo(store, config) -> None:
+    """A first run has something to show: the task's demonstration, made if the store is empty."""
+    try:
+        from retouch_console.backend.tasks import demo
+    except ImportError:
+        return  # no demonstration maker in this build
+    if not store.names():
+        logging.getLogger("retouch_console.console").info("making the demonstration recording (first run)")
+        demo.ensure_demo(store, config)
