@@ -67,7 +67,8 @@ def write_h5(path: Path, rec: Recording) -> None:
                 f.attrs[key] = str(getattr(meta, key))
         params = f.create_group("params", track_order=True)
         for key, value in meta.params.items():
-            params.attrs[key] = _encode_param(path, key, value)
+            if value is not None:  # HDF5 has no null: an unset parameter is simply absent
+                params.attrs[key] = _encode_param(path, key, value)
         for key, values in rec.arrays().items():
             f.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
         for alias, target in ALOHA_LINKS.items():

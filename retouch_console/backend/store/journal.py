@@ -46,7 +46,7 @@ from retouch_console.backend.store.recording import (
     RecordingMeta,
     UnitTrack,
 )
-from retouch_console.backend.store.validate import check_rate, fail
+from retouch_console.backend.store.validate import check_meta, check_rate, fail
 from retouch_console.errors import RecordingError, RefusedError
 
 JOURNAL_MAGIC = b"RTTAKE01"
@@ -130,9 +130,12 @@ def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, i
     try:
         doc = json.loads(body)
         meta = RecordingMeta(**doc["meta"])
-        layout = TakeLayout(tuple(doc["units"]), tuple(doc["joint_names"]), float(doc["rate"]))
-    except (ValueError, TypeError, KeyError) as exc:
+        layout = TakeLayout(tuple(doc["units"]), tuple(doc["joint_names"]), check_rate(where, doc["rate"]))
+        if not all(isinstance(n, str) for n in (*layout.units, *layout.joint_names)):
+            raise ValueError("units and joint names must be strings")
+    except (ValueError, TypeError, KeyError, AttributeError) as exc:
         raise fail(where, f"journal header is malformed ({exc})") from None
+    check_meta(meta, where)
     if doc.get("width") != layout.width:
         raise fail(where, "journal header's row width does not match its units and joints")
     return meta, layout, end

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from retouch_console.backend.store.recording import OPERATIONS, UNITS, Recording
+from retouch_console.backend.store.recording import OPERATIONS, UNITS, Recording, RecordingMeta
 from retouch_console.errors import RecordingError
 
 #: How far the mean period of the time vector may stray from 1/rate (relative). Loose enough for
@@ -87,7 +87,25 @@ def check_recording(rec: Recording, where: str) -> None:
         if key != "time":
             check_array(where, key, np.asarray(values), shape)
     check_time(where, time, rate)
-    meta = rec.meta
+    check_meta(rec.meta, where)
+
+
+def check_meta(meta: RecordingMeta, where: str) -> None:
+    """Types and ranges of the metadata (a journal header or a caller may hold anything)."""
+    for key in ("robot", "backend", "controller", "operation", "created", "software_version"):
+        if not isinstance(getattr(meta, key), str):
+            raise fail(where, f"metadata '{key}' must be a string")
+    for key in ("parent", "outcome", "name"):
+        if getattr(meta, key) is not None and not isinstance(getattr(meta, key), str):
+            raise fail(where, f"metadata '{key}' must be a string or absent")
+    if not isinstance(meta.incomplete, bool):
+        raise fail(where, "metadata 'incomplete' must be true or false")
+    if not isinstance(meta.params, dict) or not all(isinstance(k, str) and k for k in meta.params):
+        raise fail(where, "metadata 'params' must map names to values")
+    for key in ("speed_factor", "alpha"):
+        value = getattr(meta, key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise fail(where, f"metadata '{key}' must be a number")
     if meta.operation not in OPERATIONS:
         raise fail(where, f"operation '{meta.operation}' is not one of {', '.join(OPERATIONS)}")
     if not (math.isfinite(meta.speed_factor) and meta.speed_factor > 0):
