@@ -1,0 +1,485 @@
+"""The engine: plants, controllers, the safety monitor and the modes, one tick at a time.
+
+No clock and no process here: :meth:`Engine.tick` advances exactly one control period, so the
+same engine runs paced in the loop's process (:mod:`.worker`) and as fast as possible in
+headless commands and tests. Commands (:mod:`.commands`) are applied between ticks by
+:meth:`Engine.handle`, which either does the whole thing or refuses with a one-line reason.
+
+Every simulated unit is driven at every tick: by the mode's controller when it takes part
+(bilateral: leader and follower; motion copying: follower; ReTouch: follower and editor), else by
+a unilateral tracker that holds its pose or eases it along a path (into a recording's first pose,
+or home).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.control import ControlParams
+from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.plants.recorded import RecordedLeader
+from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.controllers import Tracker, make_controller
+from retouch_console.backend.runtime.rig import SimRig
+from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
+from retouch_console.errors import RefusedError, RetouchError
+
+IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
+EASE_IN, RUN = "ease-in", "run"
+
+
+@dataclass
+class UnitValues:
+    """The latest values of one unit for the published state (n_joints,) each."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    reaction_torque: np.ndarray
+    torque_ref: np.ndarray
+
+
+def min_jerk_path(
+    start: np.ndarray, goal: np.ndarray, duration: float, t: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Angle [rad] and velocity [rad/s] at time t [s] of a minimum-jerk move start -> goal."""
+    if duration <= 0 or t >= duration:
+        return goal.copy(), np.zeros_like(goal)
+    s = max(t, 0.0) / duration
+    blend = s**3 * (10 - 15 * s + 6 * s * s)
+    rate = (30 * s * s - 60 * s**3 + 30 * s**4) / duration
+    return start + blend * (goal - start), rate * (goal - start)
+
+
+class Engine:
+    """The runtime's state machine over a :class:`SimRig`.
+
+    params: the controllers' parameters (their period is the tick); store: a
+    ``RecordingStore`` for takes and for selecting recordings (None: record, play and ReTouch
+    are refused); save_play: also save the follower's response of every motion copying run.
+    """
+
+    def __init__(self, rig: SimRig, params: ControlParams, store=None, *, save_play: bool = False) -> None:
+        self.rig = rig
+        self.config = rig.config
+        self.params = params
+        self.period = params.period
+        self.store = store
+        self.save_play = save_play
+        self.safety = SafetyMonitor(self.config, self.period)
+        self.n = self.config.n_joints
+        self.mode, self.phase = IDLE, ""
+        self.time = 0.0
+        self.ticks = 0
+        self.mode_start = 0.0
+        self.alpha = float(params.alpha)
+        self.speed = 1.0
+        self.recording = None
+        self.recording_name: str | None = None
+        self.leader: RecordedLeader | None = None
+        self.controller = None
+        self.writer = None
+        self.take_start = 0
+        self.alpha_changed = False
+        self.message: str | None = None
+        self.last_saved: str | None = None
+        self.last_result = None
+        self.trackers: dict[str, Tracker] = {}
+        self.paths: dict[str, tuple[np.ndarray, np.ndarray, float, float]] = {}
+        zeros = np.zeros(self.n)
+        self.values: dict[str, UnitValues] = {
+            u: UnitValues(arm.angle, zeros.copy(), zeros.copy(), zeros.copy()) for u, arm in rig.arms.items()
+        }
+        self.text_version = 0
+        self._hold_all()
+
+    # ------------------------------------------------------------------ helpers
+
+    @property
+    def arms(self):
+        return self.rig.arms
+
+    def _read(self) -> dict[str, UnitReading]:
+        return {u: arm.read() for u, arm in self.arms.items()}
+
+    def _say(self, message: str | None) -> None:
+        self.message = message
+        self.text_version += 1
+
+    def _set_mode(self, mode: str, phase: str = "") -> None:
+        self.mode, self.phase = mode, phase
+        self.mode_start = self.time
+        self.text_version += 1
+
+    def _track(self, unit: str, reading: UnitReading, goal: np.ndarray | None, duration: float = 0.0) -> None:
+        """Drive ``unit`` with a unilateral tracker: hold its pose (goal None) or move to goal."""
+        tracker = self.trackers.get(unit)
+        if tracker is None:
+            tracker = self.trackers[unit] = Tracker(self.params, unit)
+        tracker.reset(reading)
+        start = np.array(reading.angle, dtype=float)
+        self.paths[unit] = (start, start if goal is None else np.asarray(goal, float), self.time, duration)
+
+    def _hold_all(self) -> None:
+        readings = self._read()
+        for unit in self.arms:
+            self._track(unit, readings[unit], None)
+
+    def _reference(self, unit: str) -> tuple[np.ndarray, np.ndarray]:
+        start, goal, t0, duration = self.paths[unit]
+        return min_jerk_path(start, goal, duration, self.time - t0)
+
+    def _eased(self, units) -> bool:
+        return all(self.time - self.paths[u][2] >= self.paths[u][3] for u in units)
+
+    def meta(self, controller: str, **fields):
+        """Recording metadata for a take of this engine."""
+        from retouch_console.backend.store import RecordingMeta
+
+        p = self.params
+        params = {
+            "period": p.period,
+            "kp": p.kp.tolist(),
+            "kd": p.kd.tolist(),
+            "kf": p.kf.tolist(),
+            "cutoff": p.cutoff.tolist(),
+            "profile": p.model.name,
+        }
+        return RecordingMeta(
+            robot=self.config.name, backend="simulation", controller=controller, params=params, **fields
+        )
+
+    # ------------------------------------------------------------------ commands
+
+    def handle(self, command: object) -> str:
+        """Apply one command between ticks; returns a one-line confirmation, raises RefusedError."""
+        if isinstance(command, c.EmergencyStop):
+            self.trip(command.reason)
+            return "emergency stop: safe stop started"
+        if isinstance(command, c.ResetSafety):
+            return self._reset_safety()
+        if isinstance(command, c.SetHandTarget):
+            return self._hand(command)
+        if isinstance(command, c.SetAlpha):
+            return self._alpha(command.alpha)
+        if self.safety.state != OK:
+            raise RefusedError(f"safe stop ({self.safety.reason}): reset safety first")
+        if isinstance(command, c.SetMode):
+            return self._start(command.mode)
+        if isinstance(command, c.Stop):
+            return self.stop()
+        if isinstance(command, c.SetSpeed):
+            return self._speed(command.speed)
+        if isinstance(command, c.SelectRecording):
+            return self.select(command.name)
+        raise RefusedError(f"unknown command {type(command).__name__}")
+
+    def _hand(self, command: c.SetHandTarget) -> str:
+        hand = self.rig.hands.get(command.unit)
+        if hand is None:
+            raise RefusedError(f"no virtual hand on '{command.unit}'")
+        if command.position is None:
+            hand.release()
+            return f"{command.unit} hand released"
+        try:
+            hand.set_target(np.array(command.position), command.rotation, command.gripper)
+        except RetouchError as exc:
+            raise RefusedError(str(exc)) from None
+        return f"{command.unit} hand target set"
+
+    def _alpha(self, alpha: float) -> str:
+        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+            raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
+        self.alpha = float(alpha)
+        if self.mode == RETOUCH and self.phase == RUN and self.controller is not None:
+            self.controller.set_alpha(self.alpha)
+            self.alpha_changed = True
+        self.text_version += 1
+        return f"alpha = {self.alpha:g}"
+
+    def _speed(self, speed: float) -> str:
+        if self.mode in (PLAY, RETOUCH):
+            raise RefusedError(f"cannot change the speed during {self.mode}; stop first")
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 1.0):
+            raise RefusedError(f"speed factor must be a number >= 1, not {speed}")
+        self.speed = float(speed)
+        return f"speed ×{self.speed:g}"
+
+    def select(self, name: str) -> str:
+        """Select (load and check) the store's recording ``name`` for play and ReTouch."""
+        if self.mode in (PLAY, RETOUCH):
+            raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
+        if self.store is None:
+            raise RefusedError("no recording store is open")
+        recording = self.store.load(name, self.config.joint_names)
+        return self.use_recording(recording, name)
+
+    def use_recording(self, recording, name: str | None = None) -> str:
+        """Select an in-memory recording (headless commands, tests)."""
+        if abs(recording.rate * self.period - 1.0) > 1e-6:
+            raise RefusedError(
+                f"recording '{name}' was taken at {recording.rate:g} Hz; "
+                f"the loop runs at {1 / self.period:g} Hz"
+            )
+        self.recording, self.recording_name = recording, name
+        self.text_version += 1
+        return f"selected '{name}' ({recording.duration:.2f} s)"
+
+    def _start(self, mode: str) -> str:
+        if mode not in c.MODES:
+            raise RefusedError(f"unknown mode '{mode}' (known: {', '.join(c.MODES)})")
+        if mode == IDLE:
+            return self.stop()
+        if self.mode not in (IDLE, HOME):
+            raise RefusedError(f"cannot start {mode} during {self.mode}; stop first")
+        readings = self._read()
+        if mode == HOME:
+            for unit in self.arms:
+                self._track(unit, readings[unit], self.rig.home, self.config.safety.ease_in_seconds)
+            self._set_mode(HOME, EASE_IN)
+            return "easing home"
+        needs = {RECORD: ("leader", "follower"), PLAY: ("follower",), RETOUCH: ("follower", "editor")}[mode]
+        missing = [u for u in needs if u not in self.arms]
+        if missing:
+            raise RefusedError(f"{mode} needs the {' and '.join(missing)}, which this runtime does not have")
+        if mode == RECORD:
+            return self._start_record(readings)
+        if self.recording is None:
+            raise RefusedError(f"select a recording before {mode}")
+        leader = RecordedLeader.from_recording(self.recording, self.speed)
+        first = leader.read().angle
+        ease = self.config.safety.ease_in_seconds
+        units = ("follower",) if mode == PLAY else ("follower", "editor")
+        if mode == RETOUCH and self.store is None:
+            raise RefusedError("no recording store is open to save the ReTouch result")
+        for unit in units:
+            self._track(unit, readings[unit], first, ease)
+        self.leader = leader
+        self._set_mode(mode, EASE_IN)
+        return f"{mode}: easing into the recording's first pose ({ease:g} s)"
+
+    def _start_record(self, readings: Mapping[str, UnitReading]) -> str:
+        if self.store is None:
+            raise RefusedError("no recording store is open to save the take")
+        self.safety.check_start({u: readings[u].angle for u in ("leader", "follower")})
+        controller = make_controller("bilateral", self.params)
+        controller.reset({u: readings[u] for u in controller.units})
+        self.writer = self.store.begin_take(
+            self.meta("bilateral"), controller.units, self.config.joint_names, 1.0 / self.period
+        )
+        self.controller, self.take_start = controller, self.ticks
+        for unit in controller.units:
+            self.trackers.pop(unit, None)
+        self._set_mode(RECORD, RUN)
+        return "recording (bilateral)"
+
+    def _begin_motion(self, readings: Mapping[str, UnitReading]) -> None:
+        """Ease-in done: start motion copying or ReTouch from the recording's first row."""
+        units = ("leader", "follower") if self.mode == PLAY else ("leader", "follower", "editor")
+        present = {u: (self.leader.read() if u == "leader" else readings[u]) for u in units}
+        try:
+            self.safety.check_start({u: present[u].angle for u in units})
+        except RefusedError as exc:
+            self.leader = None
+            self._to_idle()
+            self._say(f"{self.mode} refused: {exc}")
+            return
+        if self.mode == PLAY:
+            controller = make_controller("motion-copying", self.params)
+        else:
+            controller = make_controller("retouch", self.params, alpha=self.alpha)
+        controller.reset(present)
+        rec = self.recording
+        speed_factor = rec.meta.speed_factor * self.speed
+        if self.mode == RETOUCH or self.save_play:
+            kind = "retouch" if self.mode == RETOUCH else "motion-copying"
+            meta = self.meta(
+                kind,
+                alpha=self.alpha if self.mode == RETOUCH else None,
+                speed_factor=speed_factor,
+                parent=self.recording_name,
+                operation="retouched" if self.mode == RETOUCH else "recorded",
+            )
+            self.writer = self.store.begin_take(
+                meta, controller.units, self.config.joint_names, 1.0 / self.period
+            )
+        self.controller, self.take_start = controller, self.ticks
+        self.alpha_changed = False
+        for unit in controller.driven:
+            self.trackers.pop(unit, None)
+        self.phase = RUN
+        self.mode_start = self.time
+        self.text_version += 1
+
+    def stop(self) -> str:
+        """End the running mode (save a take in progress) and hold every unit where it is."""
+        if self.mode == IDLE:
+            return "idle"
+        saved = self._finish_take()
+        mode = self.mode
+        self._to_idle()
+        text = f"{mode} stopped" + (f"; saved as '{saved}'" if saved else "")
+        self._say(text)
+        return text
+
+    def _finish_take(self) -> str | None:
+        writer, self.writer = self.writer, None
+        if writer is None:
+            return None
+        if writer.n_rows == 0:
+            writer.abort()
+            return None
+        name = writer.finish()
+        self.last_saved = name
+        self.text_version += 1
+        return name
+
+    def _to_idle(self) -> None:
+        self.controller = None
+        self.leader = None
+        self._set_mode(IDLE)
+        self._hold_all()
+
+    def trip(self, reason: str) -> None:
+        """Start a safe stop now (the take so far is saved; the reason is kept)."""
+        if self.safety.state != OK:
+            return
+        self.safety.trip(reason)
+        try:
+            saved = self._finish_take()
+        except RetouchError as exc:
+            saved = None
+            self._say(f"safe stop: {reason}; the take could not be saved ({exc})")
+        self.controller = None
+        self.leader = None
+        self.trackers.clear()
+        self._set_mode(IDLE)
+        self._say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else ""))
+
+    def _reset_safety(self) -> str:
+        if self.safety.state == OK:
+            return "safety is ok"
+        self.safety.reset()
+        self._hold_all()
+        self._say("safety reset; holding")
+        return "safety reset"
+
+    # ------------------------------------------------------------------ the tick
+
+    def tick(self, consecutive_misses: int = 0) -> None:
+        """One control period: read, control, check, apply, record."""
+        readings = self._read()
+        if self.safety.state != OK:
+            self._safe_stop_tick(readings)
+            return
+        torques: dict[str, np.ndarray] = {}
+        velocities: dict[str, np.ndarray] = {}
+        reason = self.safety.check_overruns(consecutive_misses)
+        result = None
+        shown: tuple[str, ...] = ()
+        if self.controller is not None:
+            present = {
+                u: (self.leader.read() if u == "leader" and self.leader else readings[u])
+                for u in self.controller.units
+            }
+            result = self.controller.step(present)
+            self.last_result = result
+            reason = reason or result.fault
+            for unit, response in result.responses.items():
+                self._store_values(unit, response, result.torque_ref.get(unit))
+            for unit in self.controller.driven:
+                velocities[unit] = result.responses[unit].velocity
+            torques.update(result.torque_ref)
+            shown = self.controller.units
+        for unit, tracker in self.trackers.items():
+            angle, velocity = self._reference(unit)
+            r = tracker.step(readings[unit], angle, velocity)
+            reason = reason or r.fault
+            # A recording shown as the leader is not overwritten by the held leader arm.
+            if unit not in shown:
+                self._store_values(unit, r.responses[unit], r.torque_ref[unit])
+            velocities[unit] = r.responses[unit].velocity
+            torques[unit] = r.torque_ref[unit]
+        if reason is None:
+            for unit in self.arms:
+                reason = self.safety.check(
+                    unit, readings[unit].angle, velocities.get(unit), torques.get(unit)
+                )
+                if reason:
+                    break
+        for unit, reading in readings.items():
+            self.safety.observe(unit, reading.angle)
+        if reason is not None:
+            self.trip(reason)
+            self._safe_stop_tick(readings, observe=False)
+            return
+        for unit, arm in self.arms.items():
+            arm.apply(torques[unit])
+        if self.writer is not None and result is not None:
+            self.writer.append_tick((self.ticks - self.take_start) * self.period, result)
+        if self.leader is not None and self.phase == RUN:
+            self.leader.apply(np.zeros(self.n))
+        self.ticks += 1
+        self.time = self.ticks * self.period
+        self._advance_mode(readings)
+
+    def _store_values(self, unit: str, response, torque_ref) -> None:
+        v = self.values[unit]
+        v.angle, v.velocity, v.reaction_torque = response.angle, response.velocity, response.reaction_torque
+        v.torque_ref = np.zeros(self.n) if torque_ref is None else torque_ref
+
+    def _advance_mode(self, readings: Mapping[str, UnitReading]) -> None:
+        if self.phase == EASE_IN:
+            units = list(self.arms) if self.mode == HOME else [u for u in self.paths if self.paths[u][3] > 0]
+            if self._eased(units):
+                if self.mode == HOME:
+                    self._to_idle()
+                    self._say("home")
+                else:
+                    self._begin_motion(self._read())
+        elif self.leader is not None and self.leader.finished:
+            self.stop()
+
+    def _safe_stop_tick(self, readings: Mapping[str, UnitReading], observe: bool = True) -> None:
+        for unit, reading in readings.items():
+            if observe:
+                self.safety.observe(unit, reading.angle)
+        for unit, arm in self.arms.items():
+            torque = self.safety.safe_torque(unit)
+            if torque is None:
+                arm.torque_off()
+                torque = np.zeros(self.n)
+            self.values[unit].torque_ref = torque
+            self.values[unit].angle = readings[unit].angle
+            arm.apply(torque)
+        if self.safety.advance():
+            for arm in self.arms.values():
+                arm.torque_off()
+            self.text_version += 1
+        self.ticks += 1
+        self.time = self.ticks * self.period
+
+    # ------------------------------------------------------------------ progress
+
+    @property
+    def recording_time(self) -> float:
+        """Position in the playing recording [s] (0 when none plays)."""
+        return self.leader.time if self.leader is not None and self.phase == RUN else 0.0
+
+    @property
+    def recording_duration(self) -> float:
+        if self.leader is not None:
+            return self.leader.duration
+        if self.recording is not None:
+            return self.recording.duration / self.speed
+        return 0.0
+
+    @property
+    def safety_state(self) -> str:
+        return self.safety.state
+
+    def is_off(self) -> bool:
+        return self.safety.state == OFF

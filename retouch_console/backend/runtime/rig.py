@@ -1,0 +1,133 @@
+"""The simulated rig: leader, follower and editor arms, and the operator's virtual hands.
+
+The follower stands in a scene (a desk by default, the task's scene when given); the leader and
+the editor are bare arms that touch nothing but the virtual hand. Every arm starts at the home
+pose ([runtime].home_deg in robot.toml).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from retouch_console.backend.plants.sim_arm import SimArm
+from retouch_console.backend.plants.virtual_hand import VirtualHand
+from retouch_console.errors import ConfigError
+from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import WORLD_CONAFFINITY, WORLD_CONTYPE, build_arm_spec
+
+SceneBuilder = Callable[[RobotConfig], "mujoco.MjSpec | tuple[mujoco.MjSpec, str]"]
+
+
+def home_pose(config: RobotConfig) -> np.ndarray:
+    """The home pose [rad] (n_joints,) from [runtime].home_deg."""
+    values = config.raw.get("runtime", {}).get("home_deg")
+    if not isinstance(values, list) or len(values) != config.n_joints:
+        raise ConfigError(
+            f"{config.directory / 'robot.toml'}: [runtime] home_deg must list {config.n_joints} angles"
+        )
+    home = np.radians(np.array(values, dtype=float))
+    if np.any(home < config.lower) or np.any(home > config.upper):
+        raise ConfigError(
+            f"{config.directory / 'robot.toml'}: [runtime] home_deg is outside the joint limits"
+        )
+    return home
+
+
+def desk_scene(config: RobotConfig) -> mujoco.MjSpec:
+    """The default follower scene: the arm on a desk (its top at the arm's base, z = 0)."""
+    spec = build_arm_spec(config)
+    spec.worldbody.add_geom(
+        name="desk",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.6, 0.6, 0.02],
+        pos=[0.2, 0.0, -0.02],
+        rgba=[0.62, 0.55, 0.46, 1.0],
+        contype=WORLD_CONTYPE,
+        conaffinity=WORLD_CONAFFINITY,
+    )
+    return spec
+
+
+def resolve_scene(scene: str | SceneBuilder | None) -> SceneBuilder:
+    """A scene builder from "module:function", a callable, or None (the desk)."""
+    if scene is None:
+        return desk_scene
+    if callable(scene):
+        return scene
+    module_name, _, function_name = scene.partition(":")
+    try:
+        return getattr(importlib.import_module(module_name), function_name)
+    except (ImportError, AttributeError, ValueError):
+        raise ConfigError(f"scene '{scene}' is not an importable 'module:function'") from None
+
+
+@dataclass
+class SimRig:
+    """The three simulated units and the virtual hands on the leader and the editor.
+
+    objects: name -> body id of the free bodies in the follower's scene (the tube).
+    """
+
+    config: RobotConfig
+    arms: dict[str, SimArm]
+    hands: dict[str, VirtualHand]
+    home: np.ndarray
+    objects: dict[str, int]
+
+    @property
+    def follower(self) -> SimArm:
+        return self.arms["follower"]
+
+    def object_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions [m] (k, 3) and quaternions (k, 4) of the scene's free bodies."""
+        data, ids = self.follower.data, list(self.objects.values())
+        return data.xpos[ids].copy(), data.xquat[ids].copy()
+
+
+def build_sim_rig(
+    config: RobotConfig,
+    *,
+    scene: str | SceneBuilder | None = None,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    period: float | None = None,
+    units: tuple[str, ...] = ("leader", "follower", "editor"),
+) -> SimRig:
+    """The simulated ``units`` at the home pose, a virtual hand on the leader and the editor.
+
+    The follower stands in the scene, the others are bare arms. seed: the encoders' noise seeds
+    derive from it (one per arm); period: control period [s]. Headless runs build only the
+    units they drive (motion copying: the follower alone).
+    """
+    if "follower" not in units or not set(units) <= {"leader", "follower", "editor"}:
+        raise ConfigError(f"a simulated rig needs the follower, among leader/follower/editor, not {units}")
+    built = resolve_scene(scene)(config)
+    spec, prefix = built if isinstance(built, tuple) else (built, "")
+    order = ("leader", "follower", "editor")
+    arms = {}
+    for k, unit in enumerate(order):
+        if unit in units:
+            arms[unit] = SimArm(
+                config,
+                spec if unit == "follower" else None,
+                prefix=prefix if unit == "follower" else "",
+                seed=None if seed is None else seed + k,
+                noise_std=noise_std,
+                period=period,
+            )
+    home = home_pose(config)
+    for arm in arms.values():
+        arm.set_angles(home)
+    hands = {unit: VirtualHand(arms[unit]) for unit in ("leader", "editor") if unit in arms}
+    model = arms["follower"].model
+    objects = {}
+    for body in range(1, model.nbody):
+        joint = model.body_jntadr[body]
+        if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
+            objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
+    return SimRig(config, arms, hands, home, objects)

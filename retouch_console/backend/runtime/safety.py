@@ -1,0 +1,160 @@
+"""The safety monitor: checks every tick, trips a safe stop, and keeps the reason.
+
+Checks (limits from robot.toml's joints and [safety]): joint angles beyond a limit by more than
+the margin; joint velocity beyond the velocity limit; a torque reference beyond the torque limit;
+any non-finite value; several consecutive missed deadlines (the overrun watchdog); the software
+emergency stop. A trip starts a safe stop: joint damping (τ = −damping_gain·θ̇) for
+damping_seconds, then torque off. The state stays "off" with its reason until reset.
+
+Also here: the start check that refuses bilateral control or ReTouch when the units' poses
+differ by more than [safety].start_pose_margin_deg.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from retouch_console.errors import RefusedError
+from retouch_console.robot.config import RobotConfig
+
+OK, STOPPING, OFF = "ok", "stopping", "off"
+
+
+def check_start_poses(angles: Mapping[str, np.ndarray], margin: float, joint_names: list[str]) -> None:
+    """Refuse (RefusedError) when any two units' angles [rad] differ by more than margin [rad]."""
+    names = list(angles)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            diff = np.abs(np.asarray(angles[a]) - np.asarray(angles[b]))
+            if not np.all(np.isfinite(diff)):
+                raise RefusedError(f"{a} or {b} reports a non-finite angle; cannot start")
+            j = int(np.argmax(diff))
+            if diff[j] > margin:
+                raise RefusedError(
+                    f"{a} and {b} differ by {math.degrees(diff[j]):.1f}° at {joint_names[j]} "
+                    f"(margin {math.degrees(margin):.1f}°): bring them together first (home)"
+                )
+
+
+class SafetyMonitor:
+    """Per-tick checks and the safe-stop sequence for the driven units.
+
+    period: control period [s]. ``state`` is "ok", "stopping" or "off"; ``reason`` the first trip's
+    one-line reason. Call :meth:`check` every tick while "ok", :meth:`trip` for an external
+    reason, and while not "ok" :meth:`safe_torque` gives each unit's torque.
+    """
+
+    def __init__(self, config: RobotConfig, period: float) -> None:
+        s = config.safety
+        self.period = period
+        self.joint_names = config.joint_names
+        self.lower = config.lower - s.joint_limit_margin
+        self.upper = config.upper + s.joint_limit_margin
+        self.velocity_limit = np.minimum(config.velocity_limit, s.velocity_limit)
+        self.torque_limit = config.torque_limit
+        self.missed_trip = s.missed_deadlines_trip
+        self.damping_gain = s.damping_gain
+        self.damping_ticks = max(1, int(round(s.damping_seconds / period)))
+        self.start_margin = s.start_pose_margin
+        self.state = OK
+        self.reason: str | None = None
+        self._stop_ticks = 0
+        self._last_angle: dict[str, np.ndarray] = {}
+        self._velocity: dict[str, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ checks
+
+    def check(
+        self,
+        unit: str,
+        angle: np.ndarray,
+        velocity: np.ndarray | None,
+        torque_ref: np.ndarray | None,
+    ) -> str | None:
+        """The reason this unit's tick is unsafe, or None. angle [rad], velocity [rad/s], torque [N·m]."""
+        for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
+            if values is not None and not np.all(np.isfinite(values)):
+                return (
+                    f"{unit}: non-finite {label} at {self.joint_names[int(np.argmin(np.isfinite(values)))]}"
+                )
+        outside = (angle < self.lower) | (angle > self.upper)
+        if outside.any():
+            j = int(np.argmax(outside))
+            return f"{unit}: {self.joint_names[j]} at {math.degrees(angle[j]):.1f}° is beyond its joint limit"
+        if velocity is not None:
+            fast = np.abs(velocity) > self.velocity_limit
+            if fast.any():
+                j = int(np.argmax(fast))
+                return (
+                    f"{unit}: {self.joint_names[j]} moves at {abs(velocity[j]):.2f} rad/s, over the "
+                    f"limit of {self.velocity_limit[j]:.2f} rad/s"
+                )
+        if torque_ref is not None:
+            strong = np.abs(torque_ref) > self.torque_limit * (1 + 1e-9)
+            if strong.any():
+                j = int(np.argmax(strong))
+                return (
+                    f"{unit}: torque {torque_ref[j]:.2f} N·m at {self.joint_names[j]} is over the "
+                    f"limit of {self.torque_limit[j]:.2f} N·m"
+                )
+        return None
+
+    def check_overruns(self, consecutive_misses: int) -> str | None:
+        """The watchdog's reason when too many deadlines in a row were missed, else None."""
+        if consecutive_misses >= self.missed_trip:
+            return f"overrun watchdog: {consecutive_misses} consecutive missed deadlines"
+        return None
+
+    def check_start(self, angles: Mapping[str, np.ndarray]) -> None:
+        """Refuse to start when units' poses differ by more than the start margin."""
+        check_start_poses(angles, self.start_margin, self.joint_names)
+
+    # ------------------------------------------------------------------ the safe stop
+
+    def trip(self, reason: str) -> None:
+        """Start a safe stop (the first reason is kept; later trips do not replace it)."""
+        if self.state == OK:
+            self.state = STOPPING
+            self.reason = reason
+            self._stop_ticks = 0
+
+    def observe(self, unit: str, angle: np.ndarray) -> None:
+        """Track a unit's angle [rad] each tick (the safe stop damps with this velocity)."""
+        last = self._last_angle.get(unit)
+        if last is not None and np.all(np.isfinite(angle)) and np.all(np.isfinite(last)):
+            raw = (angle - last) / self.period
+            # A light low-pass: the quantized difference is noisy.
+            old = self._velocity.get(unit, raw)
+            self._velocity[unit] = old + 0.2 * (raw - old)
+        self._last_angle[unit] = np.array(angle, dtype=float)
+
+    def safe_torque(self, unit: str) -> np.ndarray | None:
+        """Damping torque [N·m] while stopping, None once the torque must be off."""
+        if self.state != STOPPING:
+            return None
+        velocity = self._velocity.get(unit)
+        if velocity is None or not np.all(np.isfinite(velocity)):
+            return np.zeros(len(self.joint_names))
+        return np.clip(-self.damping_gain * velocity, -self.torque_limit, self.torque_limit)
+
+    def advance(self) -> bool:
+        """Count one tick of the safe stop; True when damping is over and torque goes off now."""
+        if self.state != STOPPING:
+            return False
+        self._stop_ticks += 1
+        if self._stop_ticks >= self.damping_ticks:
+            self.state = OFF
+            return True
+        return False
+
+    def reset(self) -> None:
+        """Clear a finished safe stop (refused while still damping)."""
+        if self.state == STOPPING:
+            raise RefusedError("the safe stop is still damping; wait for torque off")
+        self.state = OK
+        self.reason = None
+        self._last_angle.clear()
+        self._velocity.clear()

@@ -1,0 +1,233 @@
+"""The loop's process: build the engine, then tick, drain commands and publish, paced or not.
+
+Started by :class:`~retouch_console.backend.runtime.door.Runtime` with the ``spawn`` method, so
+nothing of the console's process (threads, the web server) comes along. Between two ticks the
+loop drains the command queue without blocking; after each tick it publishes the state to the
+shared board (a few µs). Cyclic garbage collection is frozen and run only in a tick's slack, so
+it never lands inside a tick.
+"""
+
+from __future__ import annotations
+
+import gc
+import queue
+import time
+import traceback
+from multiprocessing import resource_tracker
+
+import numpy as np
+
+from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, UNITS, StateBoard
+from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
+from retouch_console.errors import RetouchError
+
+REPLIES_KEPT = 16
+STATS_EVERY = 50  # ticks between window-percentile updates
+TOTALS_EVERY = 500  # ticks between whole-run percentile updates
+
+
+class Publisher:
+    """Writes an engine's state and a clock's figures to a :class:`StateBoard`."""
+
+    def __init__(self, board: StateBoard, engine, clock: LoopClock, fifo: bool) -> None:
+        self.board, self.engine, self.clock, self.fifo = board, engine, clock, fifo
+        self.replies: list[tuple[int, bool, str]] = []
+        self._text_version = -1
+        self._window = (0.0, 0.0, 0.0)
+        self._totals = (0.0, 0.0, 0.0)
+        self._rate = 0.0
+        self._rate_mark = (0, time.perf_counter())
+        rig = engine.rig
+        self.object_names = list(rig.objects)[:MAX_OBJECTS]
+        self.link_names = list(next(iter(rig.arms.values())).link_names)
+
+    def reply(self, ident: int, ok: bool, message: str) -> None:
+        self.replies = [*self.replies[-(REPLIES_KEPT - 1) :], (ident, ok, message)]
+        self._text_version = -1
+
+    def text(self) -> dict:
+        e = self.engine
+        return {
+            "backend": "simulation",
+            "mode": e.mode,
+            "phase": e.phase,
+            "recording": e.recording_name,
+            "safety": e.safety.state,
+            "reason": e.safety.reason,
+            "message": e.message,
+            "last_saved": e.last_saved,
+            "replies": self.replies,
+            "objects": self.object_names,
+            "link_names": self.link_names,
+        }
+
+    def _update_figures(self) -> None:
+        clock = self.clock
+        if clock.ticks % STATS_EVERY == 0:
+            self._window = clock.window_percentiles()
+            ticks, mark = self._rate_mark
+            now = time.perf_counter()
+            if clock.ticks > ticks and now > mark:
+                self._rate = (clock.ticks - ticks) / (now - mark)
+            self._rate_mark = (clock.ticks, now)
+        if clock.ticks % TOTALS_EVERY == 0:
+            self._totals = clock.total_percentiles()
+
+    def publish(self) -> None:
+        e, clock, v = self.engine, self.clock, self.board.views
+        self._update_figures()
+        self.board.begin()
+        v["scalars"][:7] = (
+            e.time,
+            e.time - e.mode_start,
+            e.recording_time,
+            e.recording_duration,
+            e.alpha,
+            e.speed,
+            e.ticks,
+        )
+        p50, p99, pmax = self._window
+        t50, t99, tmax = self._totals
+        v["stats"][:13] = (
+            self._rate,
+            p50 * 1e3,
+            p99 * 1e3,
+            pmax * 1e3,
+            t50 * 1e3,
+            t99 * 1e3,
+            max(tmax, clock.max_error) * 1e3,
+            clock.misses,
+            clock.compute_mean * 1e3,
+            clock.max_compute * 1e3,
+            clock.ticks,
+            clock.paced,
+            self.fifo,
+        )
+        for unit in UNITS:
+            values = e.values.get(unit)
+            arm = e.rig.arms.get(unit)
+            v[f"{unit}/present"][:] = (values is not None, arm is not None)
+            if values is not None:
+                rows = v[f"{unit}/values"]
+                rows[0], rows[1], rows[2], rows[3] = (
+                    values.angle,
+                    values.velocity,
+                    values.reaction_torque,
+                    values.torque_ref,
+                )
+            if arm is not None:
+                data, bodies = arm.data, arm.link_bodies
+                v[f"{unit}/links_pos"][:] = data.xpos[bodies]
+                v[f"{unit}/links_quat"][:] = data.xquat[bodies]
+                v[f"{unit}/hand"][:] = data.site_xpos[arm.hand_site]
+        for unit in HAND_UNITS:
+            row = v[f"{unit}/target"]
+            hand = e.rig.hands.get(unit)
+            target = None if hand is None else hand.target
+            if target is None:
+                row[0] = 0.0
+            else:
+                row[0] = 1.0
+                row[1:4] = target.position
+                row[4:8] = np.nan if target.rotation is None else target.rotation
+                row[8] = np.nan if target.gripper is None else target.gripper
+        if self.object_names:
+            positions, quats = e.rig.object_poses()
+            k = len(self.object_names)
+            v["objects_pos"][:k] = positions[:k]
+            v["objects_quat"][:k] = quats[:k]
+        result = e.last_result if e.controller is not None else None
+        if result is not None:
+            v["command"][0], v["command"][1], v["command"][2] = (
+                result.command.angle,
+                result.command.velocity,
+                result.command.torque,
+            )
+        if e.text_version != self._text_version:
+            self.board.write_text(self.text())
+            self._text_version = e.text_version
+        self.board.end()
+
+
+def build_engine(options):
+    """The engine the options describe (also used by headless commands and benchmarks)."""
+    from retouch_console.backend.runtime.controllers import load_params
+    from retouch_console.backend.runtime.engine import Engine
+    from retouch_console.backend.runtime.rig import build_sim_rig
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.robot import load_robot
+
+    config = load_robot(options.robot)
+    period = None if options.rate is None else 1.0 / options.rate
+    params, note = load_params(config, options.profile, period)
+    rig = build_sim_rig(
+        config, scene=options.scene, seed=options.seed, noise_std=options.noise_std, period=params.period
+    )
+    store = RecordingStore(options.data_root)
+    engine = Engine(rig, params, store)
+    if note:
+        engine.message = note
+    return engine
+
+
+def _housekeeping(state: dict) -> None:
+    now = time.perf_counter()
+    if now - state["gc"] > 1.0:
+        gc.collect(0)
+        state["gc"] = now
+
+
+def run_worker(options, board_name: str, commands, ready) -> None:
+    """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told."""
+    try:
+        engine = build_engine(options)
+        board = StateBoard(engine.n, len(engine.config.links), name=board_name)
+        # The parent owns the block; keep this process's tracker from unlinking it at exit.
+        resource_tracker.unregister(board.shm._name, "shared_memory")  # type: ignore[attr-defined]
+        fifo = try_realtime_priority() if options.realtime_priority else False
+        clock = LoopClock(engine.period, options.paced)
+        publisher = Publisher(board, engine, clock, fifo)
+        publisher.publish()
+    except RetouchError as exc:
+        ready.send(str(exc))
+        return
+    except Exception as exc:  # the console shows this line; the traceback goes to stderr
+        traceback.print_exc()
+        ready.send(f"runtime failed to start: {type(exc).__name__}: {exc}")
+        return
+    ready.send("ok")
+    ready.close()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    house = {"gc": time.perf_counter()}
+    running = True
+    try:
+        while running:
+            clock.wait(idle=lambda: _housekeeping(house))
+            while True:
+                try:
+                    envelope = commands.get_nowait()
+                except queue.Empty:
+                    break
+                if envelope is None:
+                    running = False
+                    break
+                try:
+                    publisher.reply(envelope.id, True, engine.handle(envelope.command))
+                except RetouchError as exc:
+                    publisher.reply(envelope.id, False, str(exc))
+                except Exception as exc:  # a bad command never ends the loop
+                    publisher.reply(envelope.id, False, f"{type(exc).__name__}: {exc}")
+            engine.tick(clock.consecutive_misses)
+            publisher.publish()
+            clock.done()
+    finally:
+        try:
+            engine.stop()
+        except RetouchError as exc:
+            engine.message = str(exc)
+        for arm in engine.rig.arms.values():
+            arm.torque_off()
+        publisher.publish()
+        board.close()
