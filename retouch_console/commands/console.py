@@ -39,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     add_data_dir_argument(p)
+    p.add_argument("--profile", default=None, help="nominal-model profile (default: robot.toml's)")
     p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # run this long, then exit
     p.set_defaults(func=run_console)
 
@@ -64,7 +65,7 @@ def run_console(args: argparse.Namespace) -> int:
             "(use the default 127.0.0.1 unless the network is yours)",
             args.host,
         )
-    with ConsoleSession(args.host, args.port, args.data_dir) as console:
+    with ConsoleSession(args.host, args.port, args.data_dir, profile=args.profile) as console:
         print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
         deadline = None if args.seconds is None else time.monotonic() + args.seconds
@@ -90,8 +91,10 @@ class ConsoleSession:
         *,
         paced: bool = True,
         scene: str | None = TASK_SCENE,
+        profile: str | None = None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
+        self.profile = profile
 
     def __enter__(self):
         import viser
@@ -105,7 +108,9 @@ class ConsoleSession:
         self.store = RecordingStore(self.data_dir)
         ensure_demo(self.store, config)
         self.runtime = Runtime(
-            RuntimeOptions(data_root=str(self.store.root), paced=self.paced, scene=self.scene)
+            RuntimeOptions(
+                data_root=str(self.store.root), paced=self.paced, scene=self.scene, profile=self.profile
+            )
         )
         self.runtime.start()
         self.server = None

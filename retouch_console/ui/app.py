@@ -180,6 +180,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
+        if self._names:
+            self.select(self._latest(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -383,15 +385,15 @@ class ConsoleApp:
         def run() -> str:
             infos = self.store.list()
             self._names = [i.name for i in infos]
-            rows = ["| name | s | Hz | × | origin | parent | created |", "|---|---|---|---|---|---|---|"]
+            rows = ["| name | s | × | origin | parent |", "|---|---|---|---|---|"]
             for i in infos:
                 if i.error is not None or i.meta is None:
-                    rows.append(f"| {i.name} | unreadable: {i.error} | | | | | |")
+                    rows.append(f"| {i.name} | unreadable: {i.error} | | | |")
                     continue
                 m = i.meta
                 rows.append(
-                    f"| {i.name} | {i.duration:.1f} | {i.rate:g} | {m.speed_factor:g} | {m.operation}"
-                    f"{' (incomplete)' if m.incomplete else ''} | {m.parent or '–'} | {m.created[:16]} |"
+                    f"| {i.name} | {i.duration:.1f} | {m.speed_factor:g} | {m.operation}"
+                    f"{' (incomplete)' if m.incomplete else ''} | {m.parent or '–'} |"
                 )
             self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
@@ -400,6 +402,13 @@ class ConsoleApp:
         return self._act("refresh", client, run, anyone=True)
 
     _names: list[str] = []
+
+    def _latest(self) -> str:
+        """The most recently created recording's name (the one a first run shows)."""
+        infos = [i for i in self.store.list() if i.meta is not None]
+        if not infos:
+            return self._names[0]
+        return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
         """Pose the ghost at time ``t`` [s] of the selected recording (only when no motion runs)."""

@@ -85,16 +85,16 @@ def bars_html(
         numbers = []
         for lane, (unit, label, rgb) in enumerate(LANES):
             values = torques.get(unit)
-            top = 2 + lane * 9
+            top = 2 + lane * 7
             if unit == "leader" and ahead is not None:
                 band_left = _position(float(ahead.low[j]), s)
                 band_right = _position(float(ahead.high[j]), s)
                 tick = _position(float(ahead.end[j]), s)
                 lanes.append(
-                    f'<div style="position:absolute;top:{top - 1}px;height:9px;left:{band_left:.1f}%;'
+                    f'<div style="position:absolute;top:{top - 1}px;height:7px;left:{band_left:.1f}%;'
                     f"width:{max(band_right - band_left, 0.6):.1f}%;"
                     f'background:{theme.css_rgba(theme.PREVIEW_RGB, 0.55)}"></div>'
-                    f'<div style="position:absolute;top:{top - 2}px;height:11px;left:calc({tick:.1f}% - 1px);'
+                    f'<div style="position:absolute;top:{top - 2}px;height:9px;left:calc({tick:.1f}% - 1px);'
                     f'width:2px;background:{theme.hex_rgb(theme.LEADER_RGB)}"></div>'
                 )
             if values is None:
@@ -105,20 +105,22 @@ def bars_html(
             edge = ";border-right:2px solid #d00" if clipped and v > 0 else ""
             edge = ";border-left:2px solid #d00" if clipped and v < 0 else edge
             lanes.append(
-                f'<div style="position:absolute;top:{top}px;height:7px;left:{left:.1f}%;width:{width:.1f}%;'
+                f'<div style="position:absolute;top:{top}px;height:5px;left:{left:.1f}%;width:{width:.1f}%;'
                 f'background:{theme.hex_rgb(rgb)}{edge}"></div>'
             )
             numbers.append(f'<span style="color:{theme.hex_rgb(rgb)}">{label} {v:+.2f}</span>')
         rows.append(
-            '<div style="display:flex;align-items:center;gap:6px;margin:2px 0">'
+            '<div style="display:flex;align-items:center;gap:6px;margin:1px 0 0 0">'
             f'<div style="width:112px;font-size:11px;overflow:hidden;white-space:nowrap" '
             f'title="{html.escape(name)}">J{j + 1} {html.escape(name)}</div>'
-            '<div style="position:relative;flex:1;height:29px;background:#f1f3f5;border-radius:3px">'
+            '<div style="position:relative;flex:1;height:23px;background:#f1f3f5;border-radius:3px">'
             '<div style="position:absolute;left:50%;top:0;bottom:0;width:1px;background:#868e96"></div>'
             + "".join(lanes)
             + "</div>"
             f'<div style="width:44px;font-size:10px;text-align:right;color:#666">±{s:.2g}</div>'
             "</div>"
-            f'<div style="font-size:10px;margin:0 0 3px 118px;display:flex;gap:8px">{"".join(numbers)}</div>'
+            '<div style="font-size:9px;line-height:11px;margin:0 0 2px 118px;display:flex;gap:8px">'
+            + "".join(numbers)
+            + "</div>"
         )
     return '<div style="font-family:sans-serif">' + "".join(rows) + "</div>"

@@ -106,14 +106,11 @@ class LiveTrace:
 LIVE_UNITS = (("leader", theme.PREVIEW_RGB), ("follower", theme.FOLLOWER_RGB), ("editor", theme.EDITOR_RGB))
 
 
-def _series(quantity: str) -> tuple[viser.uplot.Series, ...]:
+def _series() -> tuple[viser.uplot.Series, ...]:
     return (
         viser.uplot.Series(label="t [s]"),
-        viser.uplot.Series(label=f"recorded {quantity}", stroke=theme.hex_rgb(theme.LEADER_RGB), width=2),
-        *(
-            viser.uplot.Series(label=f"{unit} {quantity}", stroke=theme.hex_rgb(rgb), width=1.5)
-            for unit, rgb in LIVE_UNITS
-        ),
+        viser.uplot.Series(label="recorded", stroke=theme.hex_rgb(theme.LEADER_RGB), width=2),
+        *(viser.uplot.Series(label=unit, stroke=theme.hex_rgb(rgb), width=1.5) for unit, rgb in LIVE_UNITS),
         viser.uplot.Series(
             label="now", stroke=theme.hex_rgb(theme.CURSOR_RGB), width=2, points={"show": False}
         ),
@@ -140,7 +137,7 @@ class PlotPanel:
         self.handles = {
             signal: gui.add_uplot(
                 data=empty,
-                series=_series(label.split(" ")[0]),
+                series=_series(),
                 title=label,
                 scales=self._scales((-1.0, 1.0)),
                 axes=(viser.uplot.Axis(label="t [s]"), viser.uplot.Axis(label=label, size=56)),
