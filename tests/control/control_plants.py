@@ -2,7 +2,7 @@
 
 ``J θ̈ = τ − τ_ext − D θ̇ − g(θ)`` advanced exactly over one period with the torque held (zero-order
 hold); J, D and g come from a :class:`NominalModel` (the model *is* the plant: a nominal plant).
-A spring wall per joint can be added: ``τ_ext += k (θ − θ_wall)`` where θ is past the wall.
+A spring-damper wall per joint can be added: ``τ_res += max(k (θ − θ_wall) + c θ̇, 0)`` past the wall.
 """
 
 from __future__ import annotations
@@ -34,7 +34,13 @@ class NominalPlant:
         self.friction, self.gravity = friction, gravity
         # fixed_inertia: J frozen at the start pose (a linear plant, for block-level tests)
         self.fixed = model.inertia(self.angle) if fixed_inertia else None
-        self.wall: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (mask, position, stiffness)
+        # a spring-damper wall: (mask, position [rad], stiffness [N·m/rad], damping [N·m·s/rad])
+        self.wall: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.hand: tuple[np.ndarray, float, float] | None = None
+
+    def hold(self, position: np.ndarray, stiffness: float, damping: float) -> None:
+        """A hand holding the arm at ``position`` [rad] by a spring [N·m/rad] and damper [N·m·s/rad]."""
+        self.hand = (np.asarray(position, dtype=float), stiffness, damping)
 
     def inertia(self, angle: np.ndarray) -> np.ndarray:
         """The plant's J [kg·m²] at ``angle``."""
@@ -44,8 +50,12 @@ class NominalPlant:
         """τ_res: the external torque plus a wall's push-back [N·m]."""
         tau = self.external.copy()
         if self.wall is not None:
-            mask, position, stiffness = self.wall
-            tau += np.where(mask & (self.angle > position), stiffness * (self.angle - position), 0.0)
+            mask, position, stiffness, damping = self.wall
+            push = stiffness * (self.angle - position) + damping * self.velocity
+            tau += np.where(mask & (self.angle > position), np.maximum(push, 0.0), 0.0)
+        if self.hand is not None:
+            position, stiffness, damping = self.hand
+            tau += stiffness * (self.angle - position) + damping * self.velocity
         return tau
 
     def read(self) -> UnitReading:
@@ -61,3 +71,42 @@ class NominalPlant:
         acc = rest / self.inertia(self.angle)
         self.angle = self.angle + self.velocity * t + 0.5 * acc * t * t
         self.velocity = self.velocity + acc * t
+
+
+def recording_row(angle, velocity, torque) -> UnitReading:
+    """One row of a recording as a unit reading (angle [rad], velocity [rad/s], τ_res [N·m])."""
+    return UnitReading(
+        angle=np.asarray(angle, float),
+        velocity=np.asarray(velocity, float),
+        reaction_torque=np.asarray(torque, float),
+    )
+
+
+def run(controller, plants: dict, ticks: int, recording=None, before_tick=None) -> list:
+    """Step ``controller`` with ``plants`` (name -> plant) for ``ticks``; returns the TickResults.
+
+    recording: k -> UnitReading of the recorded leader at tick k (or None); before_tick(k) runs
+    before each tick (to change α, forces, ...).
+    """
+
+    def readings(k):
+        out = {name: plant.read() for name, plant in plants.items()}
+        if recording is not None:
+            out["leader"] = recording(k)
+        return out
+
+    controller.reset(readings(0))
+    results = []
+    for k in range(ticks):
+        if before_tick is not None:
+            before_tick(k)
+        result = controller.step(readings(k))
+        for name, torque in result.torque_ref.items():
+            plants[name].apply(torque)
+        results.append(result)
+    return results
+
+
+def track(results, unit: str, field: str = "angle") -> np.ndarray:
+    """A unit's response over a run, (ticks, n)."""
+    return np.array([getattr(r.responses[unit], field) for r in results])

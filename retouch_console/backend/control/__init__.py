@@ -4,15 +4,25 @@ Pure numpy: no I/O, no threads, no clocks. Every block steps one tick of period 
 joints at once. See ``docs/control.md`` and the spec it implements.
 """
 
+from retouch_console.backend.control.bilateral import BilateralController
+from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.motion_copying import MotionCopyingController
 from retouch_console.backend.control.nominal import ChainGravity, NominalModel
 from retouch_console.backend.control.params import ControlParams
+from retouch_console.backend.control.retouch import RetouchController
 from retouch_console.backend.control.types import CommandValues, TickResult, UnitResponse
+from retouch_console.backend.control.unilateral import UnilateralController
 
 __all__ = [
+    "BilateralController",
     "ChainGravity",
     "CommandValues",
     "ControlParams",
+    "Controller",
+    "MotionCopyingController",
     "NominalModel",
+    "RetouchController",
     "TickResult",
+    "UnilateralController",
     "UnitResponse",
 ]

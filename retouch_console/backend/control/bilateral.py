@@ -1,0 +1,31 @@
+"""Four-channel bilateral control (paper; spec "The three controllers"): leader and follower.
+
+    τ_l_ref = J/2 (K_p + s K_d)(θ_f − θ_l) − 1/2 K_f (τ_l + τ_f) + τ̂_l_dis
+    τ_f_ref = J/2 (K_p + s K_d)(θ_l − θ_f) − 1/2 K_f (τ_l + τ_f) + τ̂_f_dis
+
+Differential mode drives θ_l − θ_f → 0, common mode τ_l + τ_f → 0. The follower's command values
+(what a recording stores) are the leader's responses θ_l, θ̇_l, τ_l.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.observer_bank import ObserverBank
+from retouch_console.backend.control.types import CommandValues
+from retouch_console.backend.plants.base import UnitReading
+
+
+class BilateralController(Controller):
+    """Leader (row 0) and follower (row 1), both driven."""
+
+    units = ("leader", "follower")
+    driven = ("leader", "follower")
+
+    def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
+        p = self.params
+        angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
+        position = p.kp * (angle[::-1] - angle) + p.kd * (velocity[::-1] - velocity)
+        torque = 0.5 * bank.inertia * position - 0.5 * p.kf * (reaction[0] + reaction[1]) + bank.disturbance
+        return torque, CommandValues(angle[0], velocity[0], reaction[0])

@@ -1,0 +1,33 @@
+"""Motion-copying system (paper; spec "The three controllers"): a recording drives the follower.
+
+The follower law of bilateral control with the leader's θ_l, θ̇_l, τ_l read from the recording::
+
+    τ_f_ref = J/2 (K_p + s K_d)(θ_l − θ_f) − 1/2 K_f (τ_l + τ_f) + τ̂_f_dis
+
+The command values of the tick are the recording's row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.observer_bank import ObserverBank
+from retouch_console.backend.control.types import CommandValues
+from retouch_console.backend.plants.base import UnitReading
+
+
+class MotionCopyingController(Controller):
+    """The recorded leader (a reading with velocity and reaction torque) and the driven follower."""
+
+    units = ("leader", "follower")
+    driven = ("follower",)
+
+    def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
+        p = self.params
+        leader = recorded["leader"]
+        angle, velocity = leader.angle, leader.velocity
+        position = p.kp * (angle - bank.angle) + p.kd * (velocity - bank.velocity)
+        force = leader.reaction_torque + bank.reaction
+        torque = 0.5 * bank.inertia * position - 0.5 * p.kf * force + bank.disturbance
+        return torque, CommandValues(angle, velocity, leader.reaction_torque)

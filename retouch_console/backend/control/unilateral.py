@@ -1,0 +1,66 @@
+"""Unilateral control: one driven unit tracks a given trajectory by position PD + DOB.
+
+    τ_ref = J (K_p (θ_cmd − θ) + K_d (θ̇_cmd − θ̇) + θ̈_cmd) + τ̂_dis
+
+The full PD (no 1/2: there is no second unit) on the DOB's acceleration-controlled joint, with an
+optional acceleration feed-forward. Used to excite a plant for identification and to ease a unit
+into a recording's first pose. Set the target of each tick with :meth:`set_target` before
+:meth:`step`; until then the unit holds the pose it had at :meth:`reset`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.observer_bank import ObserverBank
+from retouch_console.backend.control.params import ControlParams
+from retouch_console.backend.control.types import CommandValues
+from retouch_console.backend.plants.base import UnitReading
+
+
+class UnilateralController(Controller):
+    """Position PD + DOB for one unit (default name "follower")."""
+
+    def __init__(self, params: ControlParams, unit: str = "follower") -> None:
+        self.units = (unit,)
+        self.driven = (unit,)
+        super().__init__(params)
+        self.target_angle: np.ndarray | None = None
+        self.target_velocity = np.zeros(self.n)
+        self.target_acceleration = np.zeros(self.n)
+
+    def reset(self, readings) -> None:
+        super().reset(readings)
+        self.target_angle = self.bank.angle[0].copy()
+        self.target_velocity = np.zeros(self.n)
+        self.target_acceleration = np.zeros(self.n)
+
+    def set_target(
+        self, angle: np.ndarray, velocity: np.ndarray | None = None, acceleration: np.ndarray | None = None
+    ) -> None:
+        """The trajectory's point for the next tick: θ [rad], θ̇ [rad/s], θ̈ [rad/s²] (n,) each."""
+        self.target_angle = np.asarray(angle, dtype=float)
+        self.target_velocity = self._zero if velocity is None else np.asarray(velocity, dtype=float)
+        self.target_acceleration = (
+            self._zero if acceleration is None else np.asarray(acceleration, dtype=float)
+        )
+
+    def _extra_inputs(self) -> dict[str, np.ndarray | None]:
+        return {
+            "target angle": self.target_angle,
+            "target velocity": self.target_velocity,
+            "target acceleration": self.target_acceleration,
+        }
+
+    def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
+        p = self.params
+        if self.target_angle is None:  # stepped before reset and without a target: hold
+            self.target_angle = bank.angle[0].copy()
+        acc = (
+            p.kp * (self.target_angle - bank.angle)
+            + p.kd * (self.target_velocity - bank.velocity)
+            + self.target_acceleration
+        )
+        torque = bank.inertia * acc + bank.disturbance
+        return torque, CommandValues(self.target_angle, self.target_velocity, self._zero)
