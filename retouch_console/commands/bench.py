@@ -15,6 +15,7 @@ from retouch_console.errors import RetouchError
 # name -> "module:function"; each room adds its own line.
 BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["recordings"] = "retouch_console.backend.store.bench:run"
+BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -78,14 +78,6 @@ def print_report(report: StartupReport, arm: ServoArm) -> None:
         print(f"problem: {problem}")
 
 
-def wire_seconds(arm: ServoArm) -> float:
-    """Wire time [s] of one tick (read instruction + replies + goal-current write)."""
-    n, length = arm.bus.n, arm._read_length
-    sizes = p.fast_sync_read_bytes(n, length) if arm.fast else p.sync_read_bytes(n, length)
-    write = p.sync_write_bytes(n, arm.bus.reg("goal_current").size)
-    return p.wire_time(sum(sizes) + write, arm.bus.baudrate)
-
-
 def time_cycles(arm: ServoArm, cycles: int) -> tuple[np.ndarray, int]:
     """Time ``cycles`` read + write cycles that change nothing: each servo's own Goal Current is
     written back. Returns (seconds per cycle, failed reads)."""
@@ -120,7 +112,7 @@ def run_check(args: argparse.Namespace) -> int:
             print(
                 f"{args.cycles} read+write cycles: median {np.median(ms):.3f} ms, p99 "
                 f"{np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, {failed} failed reads; "
-                f"wire time {wire_seconds(arm) * 1e3:.3f} ms; control period {arm.bus.period * 1e3:g} ms"
+                f"wire time {arm.wire_time() * 1e3:.3f} ms; control period {arm.bus.period * 1e3:g} ms"
             )
     finally:
         arm.link.close()

@@ -398,6 +398,16 @@ class ServoArm:
             current_units=current_units,
         )
 
+    def tick_bytes(self) -> tuple[int, int]:
+        """(read bytes, write bytes) of one tick on the wire: instruction + replies, Sync Write."""
+        n, length = self.bus.n, self._read_length
+        read = p.fast_sync_read_bytes(n, length) if self.fast else p.sync_read_bytes(n, length)
+        return sum(read), p.sync_write_bytes(n, self.bus.reg("goal_current").size)
+
+    def wire_time(self) -> float:
+        """Wire time [s] of one tick at the configured baud rate."""
+        return p.wire_time(sum(self.tick_bytes()), self.bus.baudrate)
+
     # ------------------------------------------------------------------ faults and exit
 
     def _silence_reason(self, result: SyncReadResult) -> str:

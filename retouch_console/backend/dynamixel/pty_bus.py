@@ -19,6 +19,7 @@ from retouch_console.backend.dynamixel.protocol import PacketParser
 from retouch_console.errors import HardwareError
 
 SWITCH_INTERVAL = 2e-4  # s: the interpreter's thread switch interval while serving in-process
+MAX_CATCH_UP = 5  # control periods the real-time mode advances per idle wake-up
 
 
 class PtyBus:
@@ -90,8 +91,11 @@ class PtyBus:
             now = time.monotonic()
             if self.master not in ready:
                 if self.realtime and now - last_tick > 2 * period:
-                    self.emulator.advance(now - last_tick)
-                    last_tick = now
+                    # Catch up with the wall clock a few periods at a time, so a host coming
+                    # back after a pause is answered at once.
+                    steps = min(int((now - last_tick) / period), MAX_CATCH_UP)
+                    self.emulator.advance(steps * period)
+                    last_tick = now if steps == MAX_CATCH_UP else last_tick + steps * period
                 continue
             data = self._read()
             for packet in self.parser.feed(data):
