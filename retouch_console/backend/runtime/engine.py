@@ -340,6 +340,8 @@ class Engine:
     def _to_idle(self) -> None:
         self.controller = None
         self.leader = None
+        for unit in [u for u in self.values if u not in self.arms]:
+            del self.values[unit]
         self._set_mode(IDLE)
         self._hold_all()
 
@@ -387,7 +389,8 @@ class Engine:
             }
             result = self.controller.step(present)
             self.last_result = result
-            reason = reason or result.fault
+            if result.fault:
+                reason = reason or f"{self.mode} controller: {result.fault}"
             for unit, response in result.responses.items():
                 self._store_values(unit, response, result.torque_ref.get(unit))
             for unit in self.controller.driven:
@@ -397,7 +400,8 @@ class Engine:
         for unit, tracker in self.trackers.items():
             angle, velocity = self._reference(unit)
             r = tracker.step(readings[unit], angle, velocity)
-            reason = reason or r.fault
+            if r.fault:
+                reason = reason or f"{unit}: {r.fault}"
             # A recording shown as the leader is not overwritten by the held leader arm.
             if unit not in shown:
                 self._store_values(unit, r.responses[unit], r.torque_ref[unit])
@@ -427,7 +431,11 @@ class Engine:
         self._advance_mode(readings)
 
     def _store_values(self, unit: str, response, torque_ref) -> None:
-        v = self.values[unit]
+        v = self.values.get(unit)
+        if v is None:  # a recorded leader without a simulated leader arm
+            v = self.values[unit] = UnitValues(
+                response.angle, response.velocity, response.reaction_torque, None
+            )
         v.angle, v.velocity, v.reaction_torque = response.angle, response.velocity, response.reaction_torque
         v.torque_ref = np.zeros(self.n) if torque_ref is None else torque_ref
 

@@ -13,7 +13,6 @@ import gc
 import queue
 import time
 import traceback
-from multiprocessing import resource_tracker
 
 import numpy as np
 
@@ -181,9 +180,8 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told."""
     try:
         engine = build_engine(options)
+        # The parent owns the block and unlinks it (spawned children share its resource tracker).
         board = StateBoard(engine.n, len(engine.config.links), name=board_name)
-        # The parent owns the block; keep this process's tracker from unlinking it at exit.
-        resource_tracker.unregister(board.shm._name, "shared_memory")  # type: ignore[attr-defined]
         fifo = try_realtime_priority() if options.realtime_priority else False
         clock = LoopClock(engine.period, options.paced)
         publisher = Publisher(board, engine, clock, fifo)

@@ -1,0 +1,65 @@
+"""The runtime's door: the loop in its own process, paced in real time, for a few seconds.
+
+No timing is asserted (the machine may be busy); the test checks that the loop runs, answers
+commands, refuses what it must, publishes state and stops cleanly.
+"""
+
+import time
+
+import numpy as np
+import pytest
+
+from retouch_console.backend.runtime import (
+    EmergencyStop,
+    ResetSafety,
+    Runtime,
+    RuntimeOptions,
+    SetAlpha,
+    SetHandTarget,
+    SetMode,
+    Stop,
+)
+from retouch_console.errors import RefusedError
+
+
+@pytest.mark.slow
+def test_paced_runtime_runs_answers_and_stops(tmp_path):
+    runtime = Runtime(RuntimeOptions(data_root=str(tmp_path), paced=True))
+    runtime.start()
+    try:
+        first = runtime.state()
+        assert first.running and first.mode == "idle" and first.stats.paced
+        assert set(first.units) == {"leader", "follower", "editor"}
+        assert first.link_poses["follower"][0].shape == (len(first.link_names), 3)
+        reply = runtime.send(SetAlpha(0.3))
+        assert reply.ok
+        with pytest.raises(RefusedError, match="alpha"):
+            runtime.send(SetAlpha(2.0))
+        with pytest.raises(RefusedError, match="select a recording"):
+            runtime.send(SetMode("play"))
+        runtime.send(SetMode("record"))
+        hand = runtime.state().hands["leader"]
+        for k in range(40):
+            runtime.send(SetHandTarget("leader", hand + np.array([0.0, 0.001 * k, 0.0])), wait=False)
+            time.sleep(0.025)
+        state = runtime.state()
+        assert state.mode == "record" and state.alpha == 0.3
+        assert state.hand_targets["leader"] is not None
+        assert state.stats.ticks > 100 and state.stats.rate_hz > 0
+        runtime.send(Stop())
+        deadline = time.monotonic() + 5
+        while runtime.state().last_saved is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert runtime.state().last_saved is not None
+        assert list(tmp_path.glob("*.h5"))
+        runtime.send(EmergencyStop())
+        assert runtime.state().safety.state in ("stopping", "off")
+        assert runtime.state().safety.reason == "emergency stop"
+        time.sleep(0.8)
+        runtime.send(ResetSafety())
+        assert runtime.state().safety.state == "ok"
+    finally:
+        runtime.stop()
+    assert not runtime.running
+    with pytest.raises(RefusedError):
+        runtime.send(Stop())

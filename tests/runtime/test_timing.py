@@ -1,0 +1,41 @@
+"""The loop clock's bookkeeping: period errors, misses, percentiles (no timing assertions)."""
+
+import time
+
+import numpy as np
+
+from retouch_console.backend.runtime.timing import LoopClock, percentile_from_histogram
+
+
+def test_histogram_percentiles():
+    histogram = np.zeros(100, dtype=np.int64)
+    histogram[10] = 98
+    histogram[50] = 2
+    assert percentile_from_histogram(histogram, 50) == 10.5e-6
+    assert percentile_from_histogram(histogram, 99) == 50.5e-6
+    assert percentile_from_histogram(np.zeros(5, dtype=np.int64), 99) == 0.0
+
+
+def test_unpaced_clock_counts_ticks_and_never_misses():
+    clock = LoopClock(0.002, paced=False)
+    for _ in range(20):
+        clock.wait()
+        clock.done()
+    assert clock.ticks == 20 and clock.misses == 0 and clock.measured == 19
+    assert int(clock.histogram.sum()) == 19
+    p50, p99, largest = clock.window_percentiles()
+    assert 0 <= p50 <= p99 <= largest
+
+
+def test_paced_clock_counts_a_tick_that_overruns_as_a_miss_and_drops_the_backlog():
+    clock = LoopClock(0.001, paced=True)
+    clock.wait()
+    clock.done()
+    clock.wait()
+    while clock._start + 0.0035 > time.perf_counter():  # work for 3.5 periods
+        pass
+    assert clock.done()
+    end = time.perf_counter()
+    assert clock.misses == 1 and clock.consecutive_misses == 1
+    # Resynchronised: the next deadline is at most one period behind, not three.
+    assert clock._deadline > end - clock.period
