@@ -24,7 +24,8 @@ from retouch_console.errors import RefusedError
 
 @pytest.mark.slow
 def test_paced_runtime_runs_answers_and_stops(tmp_path):
-    runtime = Runtime(RuntimeOptions(data_root=str(tmp_path), paced=True))
+    # The watchdog is off: on a busy machine missed deadlines would stop the loop mid-test.
+    runtime = Runtime(RuntimeOptions(data_root=str(tmp_path), paced=True, overrun_watchdog=False))
     runtime.start()
     try:
         first = runtime.state()

@@ -38,6 +38,8 @@ class RuntimeOptions:
     (None = the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
     seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
     realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
+    overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses
+    (turn off only where timing is not the point, e.g. a test on a loaded machine).
     """
 
     robot: str = "crane_x7"
@@ -49,6 +51,7 @@ class RuntimeOptions:
     seed: int | None = None
     noise_std: float | None = None
     realtime_priority: bool = True
+    overrun_watchdog: bool = True
 
 
 class Runtime:

@@ -217,7 +217,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                     publisher.reply(envelope.id, False, str(exc))
                 except Exception as exc:  # a bad command never ends the loop
                     publisher.reply(envelope.id, False, f"{type(exc).__name__}: {exc}")
-            engine.tick(clock.consecutive_misses)
+            engine.tick(clock.consecutive_misses if options.overrun_watchdog else 0)
             publisher.publish()
             clock.done()
     finally:
