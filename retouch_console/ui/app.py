@@ -95,8 +95,12 @@ class ConsoleEvents:
         del self.items[:-200]
 
 
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+def _saved_name(message: str) -> str | None:
+    """The recording name in the runtime's "...; saved as 'NAME'" reply, or None."""
+    marker = "saved as '"
+    if marker not in message:
+        return None
+    return message.split(marker, 1)[1].split("'", 1)[0]
 
 
 def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
@@ -132,7 +136,7 @@ class ConsoleApp:
         self.arbiter = ControlArbiter()
         self.loaded: Loaded | None = None
         self.scrub_time = 0.0
-        self.gripper = 0.0
+        self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.frames = 0  # frames in which at least one arm pose was sent
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -295,12 +299,18 @@ class ConsoleApp:
             log.info("mode %s -> %s", self._last_mode, state.mode)
             if state.mode in ("record", *MOTION_MODES):
                 self.plots.clear_live()
-            self.scene.show_handle(HANDLE_UNIT.get(state.mode))
+            self._release_hands()
+            unit = HANDLE_UNIT.get(state.mode)
+            self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
+            if unit is not None:
+                self._grab(unit)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved:
-            self._last_saved = state.last_saved
+        if state.last_saved and state.last_saved != self._last_saved and state.mode == "idle":
             self._announce("info", f"saved recording '{state.last_saved}'")
-            self.refresh_recordings(None)
+            try:
+                self._open_saved(state.last_saved)
+            except RetouchError as exc:
+                self._announce("error", str(exc))
         safety = (state.safety.state, state.safety.reason)
         if safety != self._last_safety:
             if state.safety.state != "ok":
@@ -468,15 +478,7 @@ class ConsoleApp:
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-
-        def run() -> str:
-            mode = self.state.mode
-            self._send(Stop())
-            if mode in ("record", "retouch"):
-                return self._await_saved()
-            return ""
-
-        return self._act("stop", client, run)
+        return self._act("stop", client, self._stop_take)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
@@ -484,27 +486,29 @@ class ConsoleApp:
         def run() -> str:
             if self.state.mode not in ("record", "retouch"):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
-            self._send(Stop())
-            return self._await_saved()
+            return self._stop_take()
 
         return self._act("save", client, run)
 
-    def _await_saved(self, timeout: float = 15.0) -> str:
-        previous = self._last_saved
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            state = self.runtime.state()
-            if state.last_saved and state.last_saved != previous and state.mode == "idle":
-                self.state = state
-                self._transitions(state)
-                name = state.last_saved
-                recording = self.store.load(name)
-                self._send(SelectRecording(name))
-                self._show_recording(name, recording)
-                parent = recording.meta.parent
-                return f"saved '{name}'" + (f" (parent '{parent}')" if parent else "")
-            time.sleep(0.01)
-        raise RefusedError(f"the take was not saved within {timeout:g} s")
+    def _stop_take(self) -> str:
+        reply = self.runtime.send(Stop())
+        saved = _saved_name(reply.message if reply is not None else "")
+        self.state = self.runtime.state()
+        self._transitions(self.state)
+        if saved is None:
+            return reply.message if reply is not None else ""
+        if not (self.loaded is not None and self.loaded.name == saved):
+            self._open_saved(saved)
+        parent = self.loaded.meta.parent if self.loaded is not None else None
+        return f"saved '{saved}'" + (f" (parent '{parent}')" if parent else "")
+
+    def _open_saved(self, name: str) -> None:
+        """A take was saved: list it and select it (the ghost and plots show it)."""
+        self._last_saved = name
+        self.refresh_recordings(None)
+        recording = self.store.load(name)
+        self._send(SelectRecording(name))
+        self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
         """Save the selected recording sped up ×k (the speed factor) as a new one and select it."""
@@ -548,6 +552,24 @@ class ConsoleApp:
 
         return self._act("speed", client, run)
 
+    def _release_hands(self) -> None:
+        """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
+        self.gripper = None
+        for unit in set(HANDLE_UNIT.values()):
+            if self.state.hand_targets.get(unit) is not None:
+                self._send(SetHandTarget(unit, None), wait=False)
+
+    def _grab(self, unit: str) -> None:
+        """Hold ``unit``'s hand where the handle is, as an operator takes hold of the arm."""
+        self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
+
+    def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+        """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
+        self._read_bases(self.state)
+        base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
+        world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
+        self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
         if base not in state.link_names:
@@ -563,10 +585,7 @@ class ConsoleApp:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
-            self._read_bases(self.state)
-            base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
-            world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-            self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
             if client is None:
                 self.scene.handle.position = np.asarray(position, dtype=float)
                 self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
@@ -582,12 +601,7 @@ class ConsoleApp:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
-            self._read_bases(self.state)
-            base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
-            world_pos, world_quat = compose(
-                base_pos, base_quat, self.scene.handle.position, self.scene.handle.wxyz
-            )
-            self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+            self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
             return ""
 
         return self._act("gripper", client, run)

@@ -145,14 +145,16 @@ class ConsoleScene:
         """Call ``callback(position, wxyz, client_id)`` whenever the operator drags the handle."""
         self._handle_callbacks.append(callback)
 
-    def show_handle(self, unit: str | None) -> None:
-        """Put the drag handle at ``unit``'s hand (its current pose), or hide it (None)."""
+    def show_handle(self, unit: str | None, angles: np.ndarray | None = None) -> None:
+        """Put the drag handle at ``unit``'s hand at joint ``angles`` [rad] (default: as drawn),
+        or hide it (``unit`` None)."""
         with self._lock:
             self.handle_unit = unit
             if unit is None:
                 self.handle.visible = False
                 return
-            angles = self.arms[unit].angles
+            if angles is None:
+                angles = self.arms[unit].angles
             if angles is None:
                 angles = np.zeros(self.config.n_joints)
             position, wxyz = self.kin.hand_pose(angles)

@@ -1,0 +1,98 @@
+"""Shared fixtures of the console's tests: one console on the simulation, as fast as possible.
+
+The console's Python side is driven through :class:`ConsoleApp`'s action methods (the same
+ones the page's widgets call), with the runtime unpaced so a take lasts a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+import viser
+
+from retouch_console.backend.runtime import Runtime, RuntimeOptions
+from retouch_console.backend.store import RecordingStore
+from retouch_console.commands.console import TASK_SCENE
+from retouch_console.robot import load_robot
+from retouch_console.ui.app import ConsoleApp
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def profile_for(config) -> str | None:
+    """The configured nominal-model profile, or the paper's while the simulated one is not made yet."""
+    return None if config.profile_path().exists() else "paper"
+
+
+def wait_for(app: ConsoleApp, predicate, timeout: float = 60.0, what: str = "condition"):
+    """Run console frames until ``predicate(state)`` holds; fail after ``timeout`` s (a hang guard)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        app.frame()
+        if predicate(app.state):
+            return app.state
+        time.sleep(0.005)
+    raise AssertionError(f"timed out waiting for {what}: mode {app.state.mode}, safety {app.state.safety}")
+
+
+def settle(app: ConsoleApp, timeout: float = 60.0) -> None:
+    """Back to idle with safety ok, whatever the previous test left."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        app.frame()
+        state = app.state
+        if state.mode == "idle" and state.safety.state == "ok":
+            return
+        if state.safety.state == "off":
+            app.reset_safety()
+        elif state.safety.state == "ok" and state.mode != "idle":
+            app.stop()
+        time.sleep(0.01)
+    raise AssertionError(f"could not settle: mode {app.state.mode}, safety {app.state.safety}")
+
+
+def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) -> str:
+    """Record a bilateral take by dragging the leader's handle; returns the saved name."""
+    settle(app)
+    outcome = app.home()
+    assert outcome.ok, outcome.message
+    wait_for(app, lambda s: s.mode == "idle", what="home")
+    outcome = app.record()
+    assert outcome.ok, outcome.message
+    start = app.state.mode_time
+    position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
+    assert app.move_hand(position + np.asarray(push), wxyz).ok
+    wait_for(app, lambda s: s.mode_time - start >= seconds, what="the take")
+    outcome = app.save()
+    assert outcome.ok, outcome.message
+    return app.loaded.name
+
+
+@pytest.fixture(scope="session")
+def console(tmp_path_factory):
+    config = load_robot()
+    root = tmp_path_factory.mktemp("recordings")
+    store = RecordingStore(root)
+    runtime = Runtime(
+        RuntimeOptions(data_root=str(root), paced=False, scene=TASK_SCENE, profile=profile_for(config))
+    )
+    runtime.start()
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    app = ConsoleApp(runtime, store, server, config, scene=TASK_SCENE)
+    yield app
+    app.close()
+    server.stop()
+    runtime.stop()
+
+
+@pytest.fixture(scope="session")
+def take(console) -> str:
+    """A bilateral take recorded through the console."""
+    return record_take(console)
