@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "retouch_console.commands.bench",
     "retouch_console.commands.recordings",
     "retouch_console.commands.hw",
+    "retouch_console.commands.headless",
 ]
 
 
