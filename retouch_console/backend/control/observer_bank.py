@@ -23,7 +23,9 @@ class ObserverBank:
         self.params, self.count, self.model = params, count, params.model
         self.pole = lowpass_pole(params.cutoff, params.period)
         self.rest = 1.0 - self.pole
-        self.rest_over_period = self.rest / params.period
+        velocity_pole = lowpass_pole(params.velocity_cutoff, params.period)
+        self.velocity_pole = velocity_pole
+        self.velocity_rest_over_period = (1.0 - velocity_pole) / params.period
         self.gain = feed_gain(self.pole, params.period)
         self.angle = np.zeros((count, n))
         self.velocity = np.zeros((count, n))
@@ -63,7 +65,7 @@ class ObserverBank:
 
     def update(self, angle: np.ndarray) -> None:
         """One tick with the new sensor angles (count, n): velocity, J, g, τ̂_dis and τ̂_res."""
-        velocity = self.pole * self.velocity + self.rest_over_period * (angle - self.angle)
+        velocity = self.velocity_pole * self.velocity + self.velocity_rest_over_period * (angle - self.angle)
         inertia, gravity = self.model_terms(angle)
         feed = inertia * self.gain * velocity
         state = self.pole * self.state + self.rest * (self.applied + feed)

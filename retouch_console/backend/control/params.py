@@ -16,8 +16,11 @@ class ControlParams:
     """Everything a controller needs. Arrays are per joint, shape (n,).
 
     period T [s]; kp [1/s²], kd [1/s]: position PD gains; kf [-]: force P gain; cutoff [rad/s]:
-    shared cutoff of the pseudo-differentiator, DOB and RFOB; torque_limit [N·m]: clamp of every
-    torque reference; alpha: default ReTouch ratio; model: the nominal model.
+    cutoff of the DOB and RFOB (the paper's f_C); velocity_cutoff [rad/s]: cutoff of the
+    pseudo-differentiator ([control].velocity_cutoff; the paper shares f_C, which leaves the
+    position loop of joints with f_C = 10–15 rad/s unstable in ReTouch: see docs/control.md);
+    torque_limit [N·m]: clamp of every torque reference; alpha: default ReTouch ratio; model: the
+    nominal model.
     """
 
     period: float
@@ -25,6 +28,7 @@ class ControlParams:
     kd: np.ndarray
     kf: np.ndarray
     cutoff: np.ndarray
+    velocity_cutoff: np.ndarray
     torque_limit: np.ndarray
     alpha: float
     model: NominalModel
@@ -49,12 +53,22 @@ class ControlParams:
         n = config.n_joints
         c = config.control
         model = profile if isinstance(profile, NominalModel) else NominalModel.from_profile(config, profile)
+        velocity_cutoff = config.raw.get("control", {}).get("velocity_cutoff", None)
+        try:
+            velocity_cutoff = np.asarray(
+                c.cutoff if velocity_cutoff is None else velocity_cutoff, dtype=float
+            )
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"{config.directory / 'robot.toml'}: [control] velocity_cutoff must be numbers"
+            ) from None
         params = cls(
             period=float(c.period if period is None else period),
             kp=np.full(n, c.kp),
             kd=np.full(n, c.kd),
             kf=np.full(n, c.kf),
             cutoff=np.asarray(c.cutoff, dtype=float).copy(),
+            velocity_cutoff=velocity_cutoff.copy(),
             torque_limit=np.asarray(config.torque_limit, dtype=float).copy(),
             alpha=float(c.alpha),
             model=model,
@@ -72,11 +86,11 @@ class ControlParams:
         """Refuse parameters no controller can run with (one-line ConfigError)."""
         if not (self.period > 0 and np.isfinite(self.period)):
             raise ConfigError(f"control period must be a positive number of seconds, not {self.period}")
-        for key in ("kp", "kd", "kf", "cutoff", "torque_limit"):
+        for key in ("kp", "kd", "kf", "cutoff", "velocity_cutoff", "torque_limit"):
             value = getattr(self, key)
             if value.shape != (self.n_joints,) or not np.all(np.isfinite(value)):
                 raise ConfigError(f"control parameter '{key}' must be {self.n_joints} finite numbers")
-        if np.any(self.cutoff <= 0) or np.any(self.torque_limit <= 0):
+        if np.any(self.cutoff <= 0) or np.any(self.velocity_cutoff <= 0) or np.any(self.torque_limit <= 0):
             raise ConfigError("control cutoffs and torque limits must be positive")
         if self.model.n_joints != self.n_joints:
             raise ConfigError(

@@ -1,0 +1,43 @@
+"""Unilateral control (PD + DOB) tracking a trajectory, and easing into a pose."""
+
+import numpy as np
+import pytest
+from conftest import POSE
+from control_plants import NominalPlant
+
+from retouch_console.backend.control import UnilateralController
+from retouch_console.backend.control.trajectory import ease
+
+
+def test_tracks_a_sinusoid_on_a_plant_with_gravity_and_friction(paper_params):
+    period = paper_params.period
+    plant = NominalPlant(paper_params.model, period, POSE)
+    controller = UnilateralController(paper_params)
+    controller.reset({"follower": plant.read()})
+    w, amp, errors = 2 * np.pi * 0.2, 0.2, []
+    for k in range(int(5 / period)):
+        t = k * period
+        controller.set_target(
+            POSE + amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w * w * np.sin(w * t)
+        )
+        result = controller.step({"follower": plant.read()})
+        plant.apply(result.torque_ref["follower"])
+        errors.append(plant.angle - result.command.angle)
+    assert np.abs(np.array(errors[int(2 / period) :])).max() < 0.01
+
+
+def test_ease_moves_smoothly_from_start_to_goal_and_stops(paper_params):
+    start, goal = POSE, POSE + np.linspace(-0.5, 0.5, 8)
+    angle, velocity, acceleration = ease(start, goal, 2.0, paper_params.period)
+    np.testing.assert_allclose(angle[0], start)
+    np.testing.assert_allclose(angle[-1], goal)
+    np.testing.assert_allclose(velocity[[0, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(acceleration[[0, -1]], 0.0, atol=1e-9)
+    assert len(angle) == round(2.0 / paper_params.period) + 1
+    # the velocity is the derivative of the angle
+    np.testing.assert_allclose(np.gradient(angle, paper_params.period, axis=0), velocity, atol=1e-3)
+
+
+def test_ease_refuses_a_non_positive_duration(paper_params):
+    with pytest.raises(Exception, match="duration"):
+        ease(POSE, POSE, 0.0, paper_params.period)
