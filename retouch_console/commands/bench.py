@@ -16,6 +16,7 @@ from retouch_console.errors import RetouchError
 BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["recordings"] = "retouch_console.backend.store.bench:run"
 BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
+BENCHMARKS["console"] = "retouch_console.ui.bench:run"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

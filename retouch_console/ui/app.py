@@ -138,6 +138,8 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.frames = 0  # frames in which at least one arm pose was sent
+        #: When a list, each frame appends (wall clock [s], the state's loop time [s]) (benchmark).
+        self.frame_log: list[tuple[float, float]] | None = None
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -191,6 +193,7 @@ class ConsoleApp:
     # ------------------------------------------------------------------------ lifecycle
     def start(self) -> None:
         """Start the update thread."""
+        self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="console-update", daemon=True)
         self._thread.start()
 
@@ -217,6 +220,8 @@ class ConsoleApp:
     def frame(self, *, slow: bool = True, status: bool = True) -> None:
         """Read the runtime's state and send what changed (one update of the page)."""
         state = self.runtime.state()
+        if self.frame_log is not None:
+            self.frame_log.append((time.time(), state.time))
         with self._lock:
             self.state = state
             self._transitions(state)

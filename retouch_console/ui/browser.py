@@ -1,0 +1,63 @@
+"""A headless Chromium on the console's page (Debian's browser, driven by playwright).
+
+For the benchmark and the documentation's screenshots. Never downloads a browser: it uses the
+system's ``/usr/bin/chromium`` (or ``RETOUCH_CHROMIUM``) and says so when it is missing.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+
+from retouch_console.errors import RetouchError
+
+CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+)
+
+
+def chromium_path() -> str:
+    path = os.environ.get("RETOUCH_CHROMIUM", "/usr/bin/chromium")
+    if not os.path.exists(path):
+        raise RetouchError(f"{path}: no Chromium here (install Debian's 'chromium' or set RETOUCH_CHROMIUM)")
+    return path
+
+
+@contextmanager
+def headless_browser():
+    """A launched headless Chromium (playwright ``Browser``), closed on exit."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        raise RetouchError("playwright is not installed (pip install playwright)") from None
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium_path(), args=list(CHROMIUM_ARGS), headless=True)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+def open_page(browser, url: str, *, width: int = 1600, height: int = 1000, timeout_s: float = 60.0):
+    """A page on ``url``, returned once it stopped saying "Connecting..." and shows the e-stop."""
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.goto(url)
+    page.wait_for_function(
+        "() => !document.body.innerText.includes('Connecting')", timeout=int(timeout_s * 1000)
+    )
+    page.get_by_role("button", name="EMERGENCY STOP").wait_for(timeout=int(timeout_s * 1000))
+    return page
+
+
+def dismiss_notifications(page) -> None:
+    """Close the page's notifications (e.g. the software-WebGL warning) before a screenshot."""
+    for button in page.locator(".mantine-Notification-root button").all():
+        try:
+            button.click(timeout=1000)
+        except Exception:  # a notification that closed by itself meanwhile
+            pass

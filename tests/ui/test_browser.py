@@ -1,0 +1,190 @@
+"""The console in a real headless Chromium (Debian's), driven with playwright.
+
+One console (the session's, unpaced simulation) with its update thread running, one page for
+the operator and a second for a watcher. What the page cannot script (dragging the 3D handle)
+goes through the scene's own handle API, which runs the same callbacks a drag runs.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+from tests.ui.conftest import settle
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+def until(predicate, timeout: float = 60.0, what: str = "condition"):
+    """Poll ``predicate()`` until true (a hang guard, not a timing assertion)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is not installed")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def live(console, take):
+    """The session's console with its update thread streaming to the pages."""
+    settle(console)
+    console.select(take)
+    console.start()
+    yield console
+    console.close()
+
+
+def open_page(browser, app):
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(f"http://127.0.0.1:{app.server.get_port()}")
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=60_000)
+    page.get_by_role("button", name="EMERGENCY STOP").wait_for(timeout=60_000)
+    return page
+
+
+def client_of(app, known: set[int]) -> int:
+    """The id of the client that connected after ``known``."""
+    return until(lambda: next(iter(set(app.server.get_clients()) - known), None), what="the client")
+
+
+@pytest.fixture(scope="module")
+def operator(browser, live):
+    page = open_page(browser, live)
+    cid = client_of(live, set())
+    until(lambda: live.arbiter.holder is not None, what="a holder")
+    live.arbiter.take(cid)
+    yield page, cid
+    page.close()
+
+
+def slider_input(page, handle):
+    """The number box beside a viser slider (the slider's root has the handle's uuid as id)."""
+    return page.locator(f'[id="{handle._impl.uuid}"]').locator("xpath=..").locator("input")
+
+
+def test_page_has_estop_status_and_no_share_button(operator, live):
+    page, _ = operator
+    assert page.get_by_role("button", name="EMERGENCY STOP").is_visible()
+    assert page.get_by_text("Period error").first.is_visible()
+    assert page.get_by_text("Share").count() == 0
+
+
+def test_select_and_scrub_pose_the_ghost(operator, live, take):
+    page, _ = operator
+    box = page.get_by_label("Recording")
+    box.click()
+    page.get_by_role("option", name=take).click()
+    until(lambda: live.loaded is not None and live.loaded.name == take, what="the selection")
+    before = live.scene.arms["leader"].angles.copy()
+    t = round(0.8 * live.loaded.duration, 2)
+    field = slider_input(page, live.controls.timeline)
+    field.fill(str(t))
+    field.press("Enter")
+    until(lambda: abs(live.scrub_time - t) < 0.02, what="the scrub")
+    until(lambda: not np.array_equal(live.scene.arms["leader"].angles, before), what="the ghost to move")
+    assert live.plots.cursor == pytest.approx(t, abs=0.02)
+
+
+def test_play_moves_the_follower(operator, live):
+    page, _ = operator
+    before = live.runtime.state().units["follower"].angle.copy()
+    page.get_by_role("button", name="Play", exact=True).click()
+    until(lambda: live.runtime.state().mode == "play", what="play")
+    until(
+        lambda: np.max(np.abs(live.runtime.state().units["follower"].angle - before)) > 1e-3,
+        what="the follower to move",
+    )
+    page.get_by_role("button", name="Stop", exact=True).click()
+    until(lambda: live.runtime.state().mode == "idle", what="idle")
+
+
+def test_retouch_alpha_handle_and_save(operator, live, take):
+    page, cid = operator
+    settle_live(live)
+    live.select(take)
+    page.get_by_role("button", name="ReTouch", exact=True).click()
+    until(lambda: live.runtime.state().mode == "retouch", what="retouch")
+    until(lambda: live.runtime.state().phase == "run", what="retouch to run")
+    field = slider_input(page, live.controls.alpha)
+    field.fill("0.8")
+    field.press("Enter")
+    until(lambda: abs(live.runtime.state().alpha - 0.8) < 1e-9, what="the backend to take α")
+    # The 3D drag cannot be scripted in a headless canvas: move the handle as a drag does.
+    target = live.scene.handle.position + np.array([0.0, 0.0, 0.015])
+    live.scene.move_handle(target, live.scene.handle.wxyz, cid)
+    until(lambda: live.runtime.state().hand_targets["editor"] is not None, what="the editor's target")
+    page.get_by_role("button", name="Save", exact=True).click()
+    until(lambda: live.loaded is not None and live.loaded.name != take, what="the new recording")
+    meta = live.store.load(live.loaded.name).meta
+    assert meta.parent == take and meta.operation == "retouched"
+    page.get_by_text(f"saved '{live.loaded.name}'").first.wait_for(timeout=30_000)
+
+
+def test_emergency_stop(operator, live):
+    page, _ = operator
+    page.get_by_role("button", name="EMERGENCY STOP").click()
+    until(lambda: live.runtime.state().safety.state != "ok", what="the safe stop")
+    page.get_by_text("emergency stop").first.wait_for(timeout=30_000)
+    settle_live(live)
+
+
+def test_a_second_client_acts_only_after_taking_control(browser, operator, live, take):
+    page, cid = operator
+    settle_live(live)
+    watcher = open_page(browser, live)
+    try:
+        other = client_of(live, {cid})
+        assert live.arbiter.holder == cid
+        mode_before = live.runtime.state().mode
+        watcher.get_by_role("button", name="Play", exact=True).click()
+        watcher.get_by_text("holds control").first.wait_for(timeout=30_000)
+        assert live.runtime.state().mode == mode_before
+        watcher.get_by_role("button", name="Take control").click()
+        until(lambda: live.arbiter.holder == other, what="the hand-over")
+        watcher.get_by_role("button", name="Play", exact=True).click()
+        until(lambda: live.runtime.state().mode == "play", what="the watcher's play")
+        watcher.get_by_role("button", name="Stop", exact=True).click()
+        until(lambda: live.runtime.state().mode == "idle", what="idle")
+    finally:
+        watcher.close()
+        if cid in live.arbiter.clients:
+            live.arbiter.take(cid)
+
+
+def settle_live(app) -> None:
+    """``settle`` for a console whose update thread runs."""
+    until(lambda: app.runtime.state().safety.state in ("ok", "off"), what="the safe stop to end")
+    if app.runtime.state().safety.state == "off":
+        app.reset_safety()
+    if app.runtime.state().mode != "idle":
+        app.stop()
+    until(
+        lambda: app.runtime.state().mode == "idle" and app.runtime.state().safety.state == "ok", what="idle"
+    )
