@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.plants.sim_arm import SimArm
-from retouch_console.backend.plants.virtual_hand import HandGains, VirtualHand, WaypointScript, min_jerk
+from retouch_console.backend.plants.virtual_hand import (
+    HandGains,
+    HandPush,
+    VirtualHand,
+    WaypointScript,
+    min_jerk,
+)
 from retouch_console.errors import ConfigError
 from retouch_console.robot import load_robot
 
@@ -136,3 +142,17 @@ def test_bad_targets_are_refused(config):
         hand.set_target([0.0, 0.0, 0.0], gripper=2.0)
     with pytest.raises(ConfigError):
         hand.set_target([0.0, 0.0, 0.0], rotation=[0.0, 0.0, 0.0, 0.0])
+
+
+def test_hand_push_ramps_in_and_out_within_its_window(config):
+    arm = weightless_arm(config)
+    push = HandPush(arm, [0.0, 3.0, 0.0], 0.2, 0.6, lambda: arm.time, ramp=0.1)
+    assert push.scale(0.1) == 0.0 and push.scale(0.4) == 1.0 and 0.0 < push.scale(0.25) < 1.0
+    assert push.scale(0.6) == 0.0
+    start = arm.hand_pose()[0]
+    run(arm, 0.19)
+    assert np.allclose(arm.hand_pose()[0], start, atol=1e-6)
+    run(arm, 0.3)
+    assert arm.hand_pose()[0][1] - start[1] > 1e-3
+    with pytest.raises(ConfigError):
+        HandPush(arm, [0.0, 1.0], 0.0, 1.0, lambda: 0.0)

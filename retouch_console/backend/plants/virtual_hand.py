@@ -272,3 +272,35 @@ class VirtualHand:
         arm.add_joint_force(extra)
         self.force, self.torque = force, torque
         self.joint_torque = jacobian.T @ np.concatenate([force, torque]) + extra
+
+
+class HandPush:
+    """A scripted push: a world-frame force [N] (3,) on an arm's hand between t0 and t1 [s].
+
+    The force ramps in and out by a minimum-jerk blend over ``ramp`` [s] (a hand does not strike
+    like a hammer). Time is read from ``clock()`` (e.g. the recording's time in ReTouch), so the
+    push lands on the same part of the motion at any speed. Registers itself as the arm's hook.
+    """
+
+    def __init__(
+        self, arm: SimArm, force: np.ndarray, t0: float, t1: float, clock, ramp: float = 0.1
+    ) -> None:
+        self.force = np.asarray(force, dtype=float)
+        if self.force.shape != (3,) or not np.all(np.isfinite(self.force)) or not t1 > t0 or ramp < 0:
+            raise ConfigError("a hand push needs a finite 3D force and t1 > t0")
+        self.t0, self.t1, self.ramp, self.clock = float(t0), float(t1), float(ramp), clock
+        self.applied = np.zeros(3)
+        arm.add_hook(self._push)
+
+    def scale(self, t: float) -> float:
+        """Fraction 0..1 of the force at time t [s]."""
+        if t <= self.t0 or t >= self.t1:
+            return 0.0
+        if self.ramp == 0:
+            return 1.0
+        return min(min_jerk((t - self.t0) / self.ramp), min_jerk((self.t1 - t) / self.ramp))
+
+    def _push(self, arm: SimArm) -> None:
+        self.applied = self.scale(self.clock()) * self.force
+        if self.applied.any():
+            arm.add_hand_wrench(self.applied, np.zeros(3))

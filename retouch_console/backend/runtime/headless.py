@@ -1,0 +1,199 @@
+"""Headless runs on the simulation, as fast as possible: record a take, motion-copy, ReTouch.
+
+The operator's hands are scripts: a :class:`WaypointScript` on the leader's virtual hand while
+recording; a :class:`HandPush` on the editor's hand during ReTouch. Every run writes its result
+through the store (unless told not to) and returns a :class:`RunSummary`. The same functions
+serve ``retouch-console record / copy / retouch`` and the headless benchmark.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
+from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.controllers import load_params
+from retouch_console.backend.runtime.engine import IDLE, RUN, Engine
+from retouch_console.backend.runtime.rig import build_sim_rig
+from retouch_console.errors import ConfigError, RefusedError
+
+#: Built-in leader-hand scripts: waypoints as fractions of the take (t) and offsets [m] from the
+#: hand's start; gripper 0 open .. 1 closed.
+SCRIPTS: dict[str, tuple[list[float], list[list[float]], list[float]]] = {
+    # forward, down onto the desk, squeeze, hold, up, back
+    "press": (
+        [0.0, 0.15, 0.4, 0.55, 0.7, 0.85, 1.0],
+        [[0, 0, 0], [0.05, 0, 0], [0.05, 0, -0.2], [0.05, 0, -0.2], [0.05, 0, -0.2], [0.05, 0, 0], [0, 0, 0]],
+        [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
+    ),
+    # a loop in free space: out, across, up, back
+    "reach": (
+        [0.0, 0.25, 0.5, 0.75, 1.0],
+        [[0, 0, 0], [0.06, 0.05, 0], [0.06, -0.05, -0.04], [0.0, -0.04, 0.03], [0, 0, 0]],
+        [0.0, 0.0, 1.0, 1.0, 0.0],
+    ),
+}
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a headless run did.
+
+    name: the saved recording (None if not saved); simulated [s] (ease-in included) and wall [s]
+    time; motion [s]: the recorded or replayed part; tracking_rms [rad] (n_joints,): the
+    follower's rms distance from the command (copy, ReTouch) or from the leader (record);
+    safety: the safe stop's reason, if one tripped.
+    """
+
+    operation: str
+    name: str | None
+    simulated: float
+    wall: float
+    motion: float
+    tracking_rms: np.ndarray
+    safety: str | None
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.simulated / self.wall if self.wall > 0 else float("inf")
+
+
+def script_for(name: str, start: np.ndarray, seconds: float) -> WaypointScript:
+    """A built-in script (see :data:`SCRIPTS`) from the hand's start [m], lasting ``seconds``."""
+    if name not in SCRIPTS:
+        raise ConfigError(f"unknown hand script '{name}' (known: {', '.join(SCRIPTS)})")
+    if not seconds > 0:
+        raise ConfigError("a take needs a duration > 0 s")
+    fractions, offsets, grippers = SCRIPTS[name]
+    times = np.array(fractions) * seconds
+    return WaypointScript(times, start + np.array(offsets, dtype=float), grippers=np.array(grippers))
+
+
+def make_engine(
+    config,
+    store,
+    units: tuple[str, ...],
+    *,
+    profile: str | None = None,
+    scene=None,
+    seed: int | None = None,
+    save_play: bool = False,
+) -> Engine:
+    """An engine over a rig of just ``units`` (headless runs drive no unit they do not need)."""
+    params, _ = load_params(config, profile)
+    rig = build_sim_rig(config, scene=scene, seed=seed, period=params.period, units=units)
+    return Engine(rig, params, store, save_play=save_play)
+
+
+Progress = Callable[[float, float], None]
+
+
+def run_engine(
+    engine: Engine, seconds: float, progress: Progress | None = None, until_idle: bool = False
+) -> None:
+    """Tick for ``seconds`` of simulated time (or until the mode ends, with until_idle)."""
+    ticks = int(round(seconds / engine.period))
+    for k in range(ticks):
+        engine.tick()
+        if progress is not None and k % 250 == 0:
+            progress(k * engine.period, seconds)
+        if until_idle and engine.mode == IDLE:
+            break
+    if progress is not None:
+        progress(seconds, seconds)
+
+
+def _rms(a: list[np.ndarray], b: list[np.ndarray], n: int) -> np.ndarray:
+    if not a:
+        return np.zeros(n)
+    return np.sqrt(np.mean((np.array(a) - np.array(b)) ** 2, axis=0))
+
+
+def record_take(
+    engine: Engine, script: WaypointScript, seconds: float, progress: Progress | None = None
+) -> RunSummary:
+    """Bilateral control for ``seconds`` with the leader's hand on ``script``; saves the take."""
+    start = time.perf_counter()
+    engine.handle(c.SetMode("record"))
+    engine.rig.hands["leader"].follow(script)
+    leader, follower = [], []
+    ticks = int(round(seconds / engine.period))
+    for k in range(ticks):
+        engine.tick()
+        if engine.mode != "record":
+            break
+        leader.append(engine.values["leader"].angle)
+        follower.append(engine.values["follower"].angle)
+        if progress is not None and k % 250 == 0:
+            progress(k * engine.period, seconds)
+    if engine.mode == "record":
+        engine.handle(c.Stop())
+    if progress is not None:
+        progress(seconds, seconds)
+    return RunSummary(
+        "record",
+        engine.last_saved,
+        engine.time,
+        time.perf_counter() - start,
+        len(leader) * engine.period,
+        _rms(leader, follower, engine.n),
+        engine.safety.reason,
+    )
+
+
+def replay(
+    engine: Engine,
+    mode: str,
+    recording,
+    name: str | None,
+    *,
+    speed: float = 1.0,
+    alpha: float | None = None,
+    push: tuple[np.ndarray, float, float] | None = None,
+    progress: Progress | None = None,
+) -> RunSummary:
+    """Motion copying ("play") or ReTouch of a recording at ×speed, after the ease-in.
+
+    push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
+    """
+    start = time.perf_counter()
+    engine.use_recording(recording, name)
+    engine.handle(c.SetSpeed(speed))
+    if alpha is not None:
+        engine.handle(c.SetAlpha(alpha))
+    if push is not None:
+        if "editor" not in engine.arms:
+            raise RefusedError("a push needs the editor")
+        HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
+    engine.handle(c.SetMode(mode))
+    total = engine.config.safety.ease_in_seconds + recording.duration / speed + 2 * engine.period
+    command, follower = [], []
+    ticks = int(round(total / engine.period))
+    for k in range(ticks):
+        engine.tick()
+        if engine.mode == IDLE:
+            break
+        if engine.phase == RUN and engine.last_result is not None:
+            command.append(engine.last_result.command.angle)
+            follower.append(engine.values["follower"].angle)
+        if progress is not None and k % 250 == 0:
+            progress(k * engine.period, total)
+    if engine.mode != IDLE:
+        engine.handle(c.Stop())
+    if progress is not None:
+        progress(total, total)
+    saved = engine.last_saved if (mode == "retouch" or engine.save_play) else None
+    return RunSummary(
+        "copy" if mode == "play" else "retouch",
+        saved,
+        engine.time,
+        time.perf_counter() - start,
+        len(command) * engine.period,
+        _rms(command, follower, engine.n),
+        engine.safety.reason,
+    )

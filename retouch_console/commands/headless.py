@@ -1,0 +1,172 @@
+"""``retouch-console record / copy / retouch``: headless runs on the simulation with scripted hands.
+
+- ``record``: four-channel bilateral control; the leader's virtual hand follows a built-in script
+  (``--script press|reach``); the take is saved to the store.
+- ``copy NAME --speed k``: motion copying of a recording (sped up by k) with the follower; the
+  follower's run is saved (its parent is NAME) unless ``--no-save``.
+- ``retouch NAME --alpha a``: Motion ReTouch of a recording with follower and editor; the editor's
+  hand may be pushed (``--push fx,fy,fz@t0-t1``, N and s of the recording); the follower's
+  command values are saved as a new recording whose parent is NAME.
+
+Each prints a summary (saved name, tracking, simulated vs wall time) and a progress bar on runs
+longer than a few seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from retouch_console.errors import ConfigError
+
+PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    from retouch_console.backend.store import add_data_dir_argument
+
+    add_data_dir_argument(p)
+    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--profile", default=None, help="nominal-model profile (default: [control].profile)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("record", help="record a bilateral take in the simulation, hand scripted")
+    p.add_argument("--seconds", type=float, default=6.0, help="length of the take [s]")
+    p.add_argument("--script", default="press", help="leader-hand script: press (default) or reach")
+    p.add_argument("--seed", type=int, default=None, help="seed of the encoders' noise")
+    _common(p)
+    p.set_defaults(func=run_record)
+
+    p = subparsers.add_parser("copy", help="motion-copy a recording with the simulated follower")
+    p.add_argument("name", help="recording to replay")
+    p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1")
+    p.add_argument("--no-save", action="store_true", help="do not save the follower's run")
+    _common(p)
+    p.set_defaults(func=run_copy)
+
+    p = subparsers.add_parser("retouch", help="Motion ReTouch of a recording in the simulation")
+    p.add_argument("name", help="recording to edit")
+    p.add_argument(
+        "--alpha", type=float, default=None, help="internal-division ratio 0..1 (default: [control])"
+    )
+    p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1 applied first")
+    p.add_argument("--push", default=None, help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0")
+    _common(p)
+    p.set_defaults(func=run_retouch)
+
+
+def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
+    """``fx,fy,fz@t0-t1`` -> (force [N] (3,), t0 [s], t1 [s]); None stays None."""
+    if text is None:
+        return None
+    try:
+        force_text, window = text.split("@")
+        force = np.array([float(v) for v in force_text.split(",")])
+        t0, t1 = (float(v) for v in window.split("-"))
+    except ValueError:
+        raise ConfigError(f"--push '{text}' must look like fx,fy,fz@t0-t1 (e.g. 0,3,0@1.0-2.0)") from None
+    if force.shape != (3,) or not t1 > t0 >= 0:
+        raise ConfigError(f"--push '{text}': three force components and 0 <= t0 < t1")
+    return force, t0, t1
+
+
+class _Bar:
+    """A tqdm bar over simulated seconds, only for runs longer than a few seconds."""
+
+    def __init__(self, total: float, label: str, enabled: bool) -> None:
+        self.bar = None
+        if enabled and total > PROGRESS_SECONDS:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total, 2), desc=label, unit="s", file=sys.stderr, leave=False)
+
+    def __call__(self, done: float, total: float) -> None:
+        if self.bar is not None:
+            self.bar.update(round(done, 2) - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _print_summary(summary, store, what: str) -> None:
+    joints = " ".join(f"{v:.4f}" for v in summary.tracking_rms)
+    if summary.name:
+        duration = getattr(store.info(summary.name), "duration", None)
+        extra = f" ({duration:.2f} s)" if duration else ""
+        print(f"{summary.operation}: saved '{summary.name}'{extra}")
+    else:
+        print(f"{summary.operation}: not saved")
+    print(f"{what} rms per joint [rad]: {joints}")
+    print(
+        f"simulated {summary.simulated:.2f} s ({summary.motion:.2f} s of motion) "
+        f"in {summary.wall:.2f} s wall: {summary.realtime_factor:.1f}x real time"
+    )
+    if summary.safety:
+        print(f"safe stop: {summary.safety}")
+
+
+def _store(args):
+    from retouch_console.backend.store import RecordingStore
+
+    return RecordingStore(args.data_dir)
+
+
+def run_record(args: argparse.Namespace) -> int:
+    from retouch_console.backend.runtime.headless import make_engine, record_take, script_for
+    from retouch_console.robot import load_robot
+
+    config = load_robot()
+    store = _store(args)
+    engine = make_engine(
+        config, store, ("leader", "follower"), profile=args.profile, scene=args.scene, seed=args.seed
+    )
+    script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
+    bar = _Bar(args.seconds, "record", not args.no_progress)
+    try:
+        summary = record_take(engine, script, args.seconds, bar)
+    finally:
+        bar.close()
+    _print_summary(summary, store, "leader-follower distance")
+    return 1 if summary.safety else 0
+
+
+def _replay(args: argparse.Namespace, mode: str) -> int:
+    from retouch_console.backend.runtime.headless import make_engine, replay
+    from retouch_console.robot import load_robot
+
+    config = load_robot()
+    store = _store(args)
+    recording = store.load(args.name, config.joint_names)
+    units = ("follower",) if mode == "play" else ("follower", "editor")
+    save = mode == "retouch" or not args.no_save
+    engine = make_engine(config, store, units, profile=args.profile, scene=args.scene, save_play=save)
+    total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
+    bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
+    try:
+        summary = replay(
+            engine,
+            mode,
+            recording,
+            args.name,
+            speed=args.speed,
+            alpha=getattr(args, "alpha", None),
+            push=parse_push(getattr(args, "push", None)),
+            progress=bar,
+        )
+    finally:
+        bar.close()
+    _print_summary(summary, store, "follower tracking")
+    return 1 if summary.safety else 0
+
+
+def run_copy(args: argparse.Namespace) -> int:
+    return _replay(args, "play")
+
+
+def run_retouch(args: argparse.Namespace) -> int:
+    return _replay(args, "retouch")
