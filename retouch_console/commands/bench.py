@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["recordings"] = "retouch_console.backend.store.bench:run"
 BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
 BENCHMARKS["console"] = "retouch_console.ui.bench:run"
+BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
