@@ -11,6 +11,7 @@ Subclasses implement :meth:`Controller._law`: the torque references (m, n) of th
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -34,7 +35,7 @@ class Controller:
         self.n = params.n_joints
         self.bank = ObserverBank(params, len(self.driven))
         self._zero = np.zeros(self.n)
-        self._zeros = np.zeros((len(self.driven), self.n))
+        self._recorded_units = tuple(u for u in self.units if u not in self.driven)
         self.ticks = 0
 
     # ------------------------------------------------------------------ public
@@ -59,22 +60,27 @@ class Controller:
             return self._fault(readings, f"no reading from unit '{missing[0]}'")
         driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
         recorded = {}
-        for unit in self.units:
-            if unit in self.driven:
-                continue
+        for unit in self._recorded_units:
             r = readings[unit]
             if r.reaction_torque is None or r.velocity is None:
                 return self._fault(
                     readings, f"unit '{unit}' must be a recording (velocity and reaction torque)"
                 )
             recorded[unit] = r
-        checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
-        for unit, r in recorded.items():
-            checks[f"{unit} angle"], checks[f"{unit} velocity"] = r.angle, r.velocity
-            checks[f"{unit} reaction torque"] = r.reaction_torque
-        checks.update(self._extra_inputs())
-        bad = first_non_finite(checks)
-        if bad is not None:
+        # one cheap test for the common case: a sum is finite only if every term is
+        total = float(driven_angle.sum())
+        for r in recorded.values():
+            total += float(r.angle.sum()) + float(r.velocity.sum()) + float(r.reaction_torque.sum())
+        extra = self._extra_inputs()
+        for value in extra.values():
+            total += float(np.sum(value))
+        if not math.isfinite(total):
+            checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
+            for unit, r in recorded.items():
+                checks[f"{unit} angle"], checks[f"{unit} velocity"] = r.angle, r.velocity
+                checks[f"{unit} reaction torque"] = r.reaction_torque
+            checks.update(extra)
+            bad = first_non_finite(checks) or "input out of range"
             return self._fault(readings, f"non-finite input: {bad}")
         bank = self.bank
         if not bank.ready:

@@ -174,30 +174,41 @@ class NominalModel:
 
     def inertia(self, angle: np.ndarray) -> np.ndarray:
         """Nominal inertia J_i(θ) [kg·m²], (n,), floored at ``floor``."""
-        out = np.empty(self.n_joints)
-        self.inertia_into(np.asarray(angle, dtype=float).tolist(), out)
-        return out
+        return np.array(self.inertia_list(np.asarray(angle, dtype=float).tolist()))
 
-    def inertia_into(self, angle: list[float], out: np.ndarray) -> None:
-        """Write J(θ) [kg·m²] into ``out`` (n,); ``angle`` as a list of floats (the hot path)."""
+    def inertia_list(self, angle: list[float]) -> list[float]:
+        """J(θ) [kg·m²] as a list, from ``angle`` as a list of floats (the per-tick path)."""
         sg = self._sign_list
         t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
-        s2, c2, s3, c3, s4, c4 = (
-            math.sin(t2),
-            math.cos(t2),
-            math.sin(t3),
-            math.cos(t3),
-            math.sin(t4),
-            math.cos(t4),
-        )
-        terms = j1_terms(s2, c2, s3, c3, s4, c4, t2, t3, t4)
+        s2, c2, s3, c4 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t4)
+        s4 = math.sin(t4)
         k1, k2, k3 = self._j_lists
-        j1 = sum(k * t for k, t in zip(k1, terms))
-        j2 = k2[0] + k2[1] * s3 * s3 * s4 * s4 + k2[2] * c4
-        j3 = k3[0] + k3[1] * s4 * s4
-        out[0], out[1], out[2] = j1, j2, j3
-        out[3:] = self.j_const
-        np.maximum(out, self.floor, out=out)
+        s2s, s4s, s3s = s2 * s2, s4 * s4, s3 * s3
+        if k1[2] != 0.0:
+            q = (
+                math.cos(-2 * t2 + t3 + 2 * t4)
+                - math.cos(2 * t2 - t3 + 2 * t4)
+                + math.cos(2 * t2 + t3 - 2 * t4)
+                - math.cos(2 * t2 + t3 + 2 * t4)
+            )
+        else:
+            q = 0.0
+        j1 = (
+            k1[0]
+            + k1[1] * s2s
+            + k1[2] * q
+            + k1[3] * (s2s * s3s * s4s - 2 * s2s * s4s + s4s)
+            + k1[4] * s2s * c4
+            + k1[5] * s2 * c2 * s4 * math.cos(t3)
+        )
+        j2 = k2[0] + k2[1] * s3s * s4s + k2[2] * c4
+        j3 = k3[0] + k3[1] * s4s
+        floor = self.floor
+        return [max(j1, floor), max(j2, floor), max(j3, floor), *self._j_const_floored]
+
+    def inertia_into(self, angle: list[float], out: np.ndarray) -> None:
+        """Write J(θ) [kg·m²] into ``out`` (n,)."""
+        out[:] = self.inertia_list(angle)
 
     def friction(self, velocity: np.ndarray) -> np.ndarray:
         """Modelled friction torque D θ̇ + F_c tanh(θ̇/v_c) [N·m] at ``velocity`` [rad/s]."""
@@ -209,31 +220,29 @@ class NominalModel:
 
     def gravity(self, angle: np.ndarray) -> np.ndarray:
         """Modelled gravity (holding) torque g(θ) [N·m], (n,)."""
-        out = np.empty(self.n_joints)
-        self.gravity_into(np.asarray(angle, dtype=float).tolist(), out)
-        return out
+        return np.array(self.gravity_list(np.asarray(angle, dtype=float).tolist()))
 
-    def gravity_into(self, angle: list[float], out: np.ndarray) -> None:
-        """Write g(θ) [N·m] into ``out`` (n,); ``angle`` as a list of floats (the hot path)."""
-        out[:] = 0.0
+    def gravity_list(self, angle: list[float]) -> list[float]:
+        """g(θ) [N·m] as a list, from ``angle`` as a list of floats (the per-tick path)."""
+        if self.chain is not None:
+            out = self.chain.torques(angle)
+            out += [0.0] * (len(angle) - len(out))
+        else:
+            out = [0.0] * len(angle)
         p = self._gp_list
         if p is not None:
             sg = self._sign_list
             t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
-            s2, c2, s3, c3, s4, c4 = (
-                math.sin(t2),
-                math.cos(t2),
-                math.sin(t3),
-                math.cos(t3),
-                math.sin(t4),
-                math.cos(t4),
-            )
-            out[1] = sg[1] * (p[0] * s2 + p[1] * s4 * c2 * c3 + p[2] * c4 * s2)
-            out[2] = sg[2] * p[3] * s2 * s3 * s4
-            out[3] = sg[3] * (p[4] * s2 * c3 * c4 + p[5] * s4 * c2)
-        if self.chain is not None:
-            chain = self.chain.torques(angle)
-            out[: len(chain)] += chain
+            s2, c2, s3, c3 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t3)
+            s4, c4 = math.sin(t4), math.cos(t4)
+            out[1] += sg[1] * (p[0] * s2 + p[1] * s4 * c2 * c3 + p[2] * c4 * s2)
+            out[2] += sg[2] * p[3] * s2 * s3 * s4
+            out[3] += sg[3] * (p[4] * s2 * c3 * c4 + p[5] * s4 * c2)
+        return out
+
+    def gravity_into(self, angle: list[float], out: np.ndarray) -> None:
+        """Write g(θ) [N·m] into ``out`` (n,)."""
+        out[:] = self.gravity_list(angle)
 
     # ------------------------------------------------------------------ cached lists
 
@@ -241,6 +250,7 @@ class NominalModel:
         # Python-float copies for the per-tick math (indexing numpy scalars is slow).
         object.__setattr__(self, "_sign_list", [float(v) for v in self.sign])
         object.__setattr__(self, "_j_lists", (self.j1.tolist(), self.j2.tolist(), self.j3.tolist()))
+        object.__setattr__(self, "_j_const_floored", [max(float(v), self.floor) for v in self.j_const])
         gp = self.gravity_paper
         object.__setattr__(self, "_gp_list", gp.tolist() if np.any(gp != 0.0) else None)
         object.__setattr__(self, "_has_coulomb", bool(np.any(self.coulomb != 0.0)))

@@ -39,13 +39,11 @@ class ObserverBank:
 
     def model_terms(self, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """J_n(θ) [kg·m²] and g(θ) [N·m] of every unit, (count, n) each (new arrays)."""
-        inertia = np.empty_like(angle)
-        gravity = np.empty_like(angle)
-        for i in range(self.count):
-            row = angle[i].tolist()
-            self.model.inertia_into(row, inertia[i])
-            self.model.gravity_into(row, gravity[i])
-        return inertia, gravity
+        rows = angle.tolist()
+        model = self.model
+        return np.array([model.inertia_list(r) for r in rows]), np.array(
+            [model.gravity_list(r) for r in rows]
+        )
 
     def reset(self, angle: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """Start at ``angle`` (count, n) with ``velocity`` (or at rest): the RFOB reads zero.

@@ -36,6 +36,7 @@ class RetouchController(Controller):
 
     def __init__(self, params: ControlParams, alpha: float | None = None) -> None:
         super().__init__(params)
+        self._half_kp, self._half_kd, self._third_kf = 0.5 * params.kp, 0.5 * params.kd, params.kf / 3.0
         self.alpha = params.alpha
         self.set_alpha(params.alpha if alpha is None else alpha)
 
@@ -51,14 +52,14 @@ class RetouchController(Controller):
         self.alpha = value
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        p, a = self.params, self.alpha
+        a = self.alpha
         leader = recorded["leader"]
         angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
         # row 0 (follower) aims at α θ_e + (1−α) θ_l, row 1 (editor) at α θ_f + (1−α) θ_l
         target = a * angle[::-1] + (1.0 - a) * leader.angle
         target_velocity = a * velocity[::-1] + (1.0 - a) * leader.velocity
-        position = p.kp * (target - angle) + p.kd * (target_velocity - velocity)
+        position = self._half_kp * (target - angle) + self._half_kd * (target_velocity - velocity)
         force = leader.reaction_torque + reaction[0] + reaction[1]
-        torque = 0.5 * bank.inertia * position - (p.kf / 3.0) * force + bank.disturbance
+        torque = bank.inertia * position - self._third_kf * force + bank.disturbance
         command = CommandValues(target[0], target_velocity[0], leader.reaction_torque + reaction[1])
         return torque, command
