@@ -17,6 +17,8 @@ BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["recordings"] = "retouch_console.backend.store.bench:run"
 BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
 BENCHMARKS["console"] = "retouch_console.ui.bench:run"
+BENCHMARKS["runtime"] = "retouch_console.backend.runtime.bench:runtime"
+BENCHMARKS["headless"] = "retouch_console.backend.runtime.bench:headless"
 BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
 
 

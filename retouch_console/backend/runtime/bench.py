@@ -1,0 +1,200 @@
+"""Benchmarks of the runtime: ``bench runtime`` (real-time pacing beside a UI) and ``bench headless``.
+
+``runtime``: the loop's process paced at --rate for --seconds in record mode (leader, follower
+and a held editor: three simulated arms) while this process plays the console: it pulls the
+state at 30 Hz, serializes it and does Python work like a viser update thread (--ui-load), and
+sends a drag-handle target to the leader at 30 Hz. Figures are the loop's own measurement of
+every tick (period error = |interval between tick starts − T|).
+
+``headless``: a bilateral take recorded with a scripted hand, then motion copying of it (one arm)
+and ReTouch of it (follower and editor), as fast as possible; speed = simulated / wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+UI_RATE = 30.0  # Hz, the console's update rate
+
+
+def _ui_work(snapshot, budget: float) -> int:
+    """Python work like a viser update: walk the snapshot, build messages, for ``budget`` [s]."""
+    end = time.perf_counter() + budget
+    messages = 0
+    while time.perf_counter() < end:
+        payload = {
+            unit: {"angle": s.angle.tolist(), "torque": s.reaction_torque.tolist()}
+            for unit, s in snapshot.units.items()
+        }
+        for unit, (positions, quats) in snapshot.link_poses.items():
+            payload[unit + "/links"] = [[*p, *q] for p, q in zip(positions.tolist(), quats.tolist())]
+        json.dumps(payload)
+        messages += 1
+    return messages
+
+
+class UiLoad:
+    """A 30 Hz thread that pulls the runtime's state and does ``work`` [s] of Python per frame."""
+
+    def __init__(self, runtime, work: float) -> None:
+        self.runtime, self.work = runtime, work
+        self.pulls = 0
+        self.pull_time = 0.0
+        self.messages = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="ui-load", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        period = 1.0 / UI_RATE
+        next_frame = time.perf_counter()
+        while not self._stop.is_set():
+            start = time.perf_counter()
+            snapshot = self.runtime.state()
+            self.pull_time += time.perf_counter() - start
+            self.pulls += 1
+            if self.work > 0:
+                self.messages += _ui_work(snapshot, self.work)
+            next_frame += period
+            self._stop.wait(max(0.0, next_frame - time.perf_counter()))
+
+
+def runtime(argv: list[str]) -> int:
+    """``bench runtime [--rate HZ] [--seconds S] [--ui-load]``."""
+    from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
+
+    p = argparse.ArgumentParser(prog="retouch-console bench runtime")
+    p.add_argument("--rate", type=float, default=500.0, help="loop rate [Hz]")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of the run [s]")
+    p.add_argument("--ui-load", action="store_true", help="run the synthetic console load beside the loop")
+    p.add_argument(
+        "--ui-work-ms", type=float, default=8.0, help="Python work per UI frame [ms] (with --ui-load)"
+    )
+    args = p.parse_args(argv)
+    command = "retouch-console bench runtime " + shlex.join(argv)
+
+    with tempfile.TemporaryDirectory() as folder:
+        rt = Runtime(RuntimeOptions(data_root=folder, rate=args.rate, paced=True))
+        rt.start()
+        load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
+        try:
+            rt.send(SetMode("record"))
+            start_hand = rt.state().hands["leader"].copy()
+            if args.ui_load:
+                load.start()
+            begin = time.perf_counter()
+            first = rt.state().stats.ticks
+            while (elapsed := time.perf_counter() - begin) < args.seconds:
+                # The drag handle: a slow circle at the leader's hand, 30 Hz like the console.
+                phase = 2 * math.pi * elapsed / 8.0
+                offset = 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
+                rt.send(SetHandTarget("leader", start_hand + offset), wait=False)
+                time.sleep(1.0 / UI_RATE)
+            stats = rt.state().stats
+            safety = rt.state().safety
+            if args.ui_load:
+                load.stop()
+            try:
+                rt.send(Stop(), timeout=10.0)
+            except Exception:  # the take's save is not what is measured here
+                pass
+        finally:
+            if load._thread.is_alive():
+                load.stop()
+            rt.stop()
+
+    ticks = stats.ticks - first
+    rows = [
+        ("rate [Hz]", f"{args.rate:g} (measured {stats.rate_hz:.1f})"),
+        ("seconds", f"{args.seconds:g}"),
+        ("ticks", f"{stats.ticks} ({ticks} during the run)"),
+        ("period error p50 [ms]", f"{stats.total_p50_ms:.3f}"),
+        ("period error p99 [ms]", f"{stats.total_p99_ms:.3f}"),
+        ("period error max [ms]", f"{stats.total_max_ms:.3f}"),
+        ("missed deadlines", f"{stats.misses}"),
+        ("compute per tick mean / max [ms]", f"{stats.compute_mean_ms:.3f} / {stats.compute_max_ms:.3f}"),
+        ("loop scheduler", stats.scheduler),
+        ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),
+        (
+            "UI load",
+            "off"
+            if not args.ui_load
+            else f"{load.pulls} pulls at {UI_RATE:g} Hz, "
+            f"{1e3 * load.pull_time / max(load.pulls, 1):.3f} ms per pull, "
+            f"{args.ui_work_ms:g} ms work per frame",
+        ),
+    ]
+    width = max(len(k) for k, _ in rows)
+    print(f"{'figure':<{width}}  value")
+    for key, value in rows:
+        print(f"{key:<{width}}  {value}")
+    print(f"reproduce: {command}")
+    print(
+        f"{args.rate:g} Hz: p99 period error {stats.total_p99_ms:.2f} ms, max {stats.total_max_ms:.2f} ms, "
+        f"misses {stats.misses}"
+    )
+    return 0
+
+
+def headless(argv: list[str]) -> int:
+    """``bench headless [--seconds S] [--speed K]``: copy and ReTouch speed as × real time."""
+    from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.robot import load_robot
+
+    p = argparse.ArgumentParser(prog="retouch-console bench headless")
+    p.add_argument("--seconds", type=float, default=12.0, help="length of the recorded take [s]")
+    p.add_argument("--speed", type=float, default=1.0, help="speed-up of the replays")
+    args = p.parse_args(argv)
+    command = "retouch-console bench headless " + shlex.join(argv)
+    config = load_robot()
+    with tempfile.TemporaryDirectory() as folder:
+        store = RecordingStore(folder)
+        engine = make_engine(config, store, ("leader", "follower"))
+        script = script_for("press", engine.arms["leader"].hand_pose()[0], args.seconds)
+        take = record_take(engine, script, args.seconds)
+        recording = store.load(take.name)
+        copy = replay(
+            make_engine(config, store, ("follower",), save_play=True),
+            "play",
+            recording,
+            take.name,
+            speed=args.speed,
+        )
+        edit = replay(
+            make_engine(config, store, ("follower", "editor")),
+            "retouch",
+            recording,
+            take.name,
+            speed=args.speed,
+            push=(np.array([0.0, 3.0, 0.0]), 0.3 * recording.duration, 0.5 * recording.duration),
+        )
+    rows = [
+        ("record (leader + follower)", take),
+        ("motion copying (follower)", copy),
+        ("ReTouch (follower + editor)", edit),
+    ]
+    print(f"{'run':<28} {'simulated [s]':>13} {'wall [s]':>9} {'x real time':>12}  safety")
+    for label, s in rows:
+        print(
+            f"{label:<28} {s.simulated:>13.2f} {s.wall:>9.2f} {s.realtime_factor:>12.1f}  {s.safety or 'ok'}"
+        )
+    print(f"reproduce: {command}")
+    print(
+        f"headless: copy {copy.realtime_factor:.0f}x real time, retouch {edit.realtime_factor:.0f}x real time"
+    )
+    return 0
