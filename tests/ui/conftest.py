@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import socket
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -75,24 +76,33 @@ def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) 
     return app.loaded.name
 
 
-@pytest.fixture(scope="session")
-def console(tmp_path_factory):
+@contextmanager
+def running_console(root, *, paced: bool):
+    """A console on its own runtime and viser server (no update thread: tests call ``frame``)."""
     config = load_robot()
-    root = tmp_path_factory.mktemp("recordings")
     store = RecordingStore(root)
     runtime = Runtime(
-        RuntimeOptions(data_root=str(root), paced=False, scene=TASK_SCENE, profile=profile_for(config))
+        RuntimeOptions(data_root=str(root), paced=paced, scene=TASK_SCENE, profile=profile_for(config))
     )
     runtime.start()
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    app = ConsoleApp(runtime, store, server, config, scene=TASK_SCENE)
-    yield app
-    app.close()
-    server.stop()
-    runtime.stop()
+    try:
+        app = ConsoleApp(runtime, store, server, config, scene=TASK_SCENE)
+        yield app
+        app.close()
+    finally:
+        server.stop()
+        runtime.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
+def console(tmp_path_factory):
+    """The simulation as fast as possible (headless tests)."""
+    with running_console(tmp_path_factory.mktemp("recordings"), paced=False) as app:
+        yield app
+
+
+@pytest.fixture(scope="module")
 def take(console) -> str:
     """A bilateral take recorded through the console."""
     return record_take(console)

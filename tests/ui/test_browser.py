@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from tests.ui.conftest import settle
+from tests.ui.conftest import record_take, running_console, settle
 
 pytestmark = pytest.mark.browser
 
@@ -52,13 +52,25 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def live(console, take):
-    """The session's console with its update thread streaming to the pages."""
-    settle(console)
-    console.select(take)
-    console.start()
-    yield console
-    console.close()
+def paced(tmp_path_factory):
+    """A console in real time: a browser with software rendering shares the two cores with it."""
+    with running_console(tmp_path_factory.mktemp("browser-recordings"), paced=True) as app:
+        yield app
+
+
+@pytest.fixture(scope="module")
+def take(paced) -> str:
+    return record_take(paced)
+
+
+@pytest.fixture(scope="module")
+def live(paced, take):
+    """The console with its update thread streaming to the pages."""
+    settle(paced)
+    paced.select(take)
+    paced.start()
+    yield paced
+    paced.close()
 
 
 def open_page(browser, app):
