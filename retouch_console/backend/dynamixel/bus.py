@@ -9,14 +9,17 @@ The SDK's own packet handler builds, sends and receives every packet; this layer
   ``GroupSyncRead`` drops, and say which servo failed;
 - Fast Sync Read replies are split here, checking every servo's running CRC (the SDK checks only
   the last) and that the IDs come in the order asked;
+- the SDK busy-polls the port while it waits for a reply; reads here sleep in ``select()``
+  until bytes arrive instead, so a core is not spun for nothing;
 - a transaction cut short (Ctrl-C inside the SDK) leaves the port marked busy; the safe-stop
   path clears that first.
 
-Every transaction is counted (``reads``, ``writes``) so a tick's cost can be checked.
+Every transaction is counted (``reads``, ``writes``, ``bytes_sent``) so a tick's cost can be checked.
 """
 
 from __future__ import annotations
 
+import select
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +30,8 @@ from dynamixel_sdk import port_handler as sdk_port
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.settings import BusSettings, Register
 from retouch_console.errors import HardwareError
+
+READ_WAIT_S = 0.0005  # s: longest sleep while waiting for reply bytes (the SDK re-checks its timeout)
 
 RESULT_NAMES = {
     sdk.COMM_SUCCESS: "success",
@@ -66,6 +71,7 @@ class DynamixelBus:
         self.packet = sdk.PacketHandler(bus.protocol)
         self.reads = 0
         self.writes = 0
+        self.bytes_sent = 0
         self.low_latency = False
         self.is_open = False
 
@@ -75,6 +81,8 @@ class DynamixelBus:
         """Open the port at the configured baud rate and set the SDK's latency allowance."""
         # The SDK reads this module value for every reply timeout it computes.
         sdk_port.LATENCY_TIMER = self.latency_timer_ms
+        self._write_port, self._read_port = self.port.writePort, self.port.readPort
+        self.port.writePort, self.port.readPort = self._counted_write, self._waiting_read
         try:
             opened = self.port.openPort()
         except Exception as exc:  # pyserial raises its own SerialException (an OSError subclass or not)
@@ -96,6 +104,23 @@ class DynamixelBus:
                 self.port.closePort()
             finally:
                 self.is_open = False
+
+    def _counted_write(self, packet) -> int:
+        written = self._write_port(packet)
+        self.bytes_sent += written or 0
+        return written
+
+    def _waiting_read(self, length: int) -> bytes:
+        # The SDK polls without waiting, spinning a core while a reply is on its way; sleeping
+        # in select() until bytes arrive (or briefly) costs no latency and frees the CPU.
+        data = self._read_port(length)
+        if not data:
+            try:
+                select.select([self.port.ser.fd], [], [], READ_WAIT_S)
+            except (AttributeError, OSError, ValueError, TypeError):
+                return data
+            data = self._read_port(length)
+        return data
 
     def release(self) -> None:
         """Forget a transaction cut short (the SDK then refuses every packet as 'port busy')."""
@@ -183,9 +208,14 @@ class DynamixelBus:
                     out.reason = exc.reason
                     out.failed = ids[exc.slot] if exc.slot is not None and exc.slot < len(ids) else None
                     return out
-            good = p.good_fast_slots(raw, ids, length) if raw else 0
+            if not raw:
+                out.reason = RESULT_NAMES.get(result, str(result))  # nobody answered
+                return out
+            good = p.good_fast_slots(raw, ids, length)
             out.failed = ids[min(good, len(ids) - 1)]
-            out.reason = RESULT_NAMES.get(result, str(result))
+            # intact up to a missing part: that servo is silent; else the bytes were spoilt
+            cut = len(raw) == 8 + (length + 4) * good
+            out.reason = RESULT_NAMES[sdk.COMM_RX_TIMEOUT] if cut else RESULT_NAMES.get(result, str(result))
             return out
         reply_bytes = p.sync_read_bytes(len(ids), length)[1]
         self.port.setPacketTimeoutMillis(self.reply_timeout_ms(reply_bytes))

@@ -29,6 +29,7 @@ servo and the reason.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,8 @@ from retouch_console.backend.dynamixel.latency import SYSFS, fix_message, read_l
 from retouch_console.backend.dynamixel.settings import BusSettings, bus_settings
 from retouch_console.errors import HardwareError
 from retouch_console.robot.config import RobotConfig
+
+WATCHDOG_UNIT_S = 0.020  # s per Bus Watchdog unit
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,7 @@ class ServoArm:
         self.ticks = 0
         self.retries_used = 0
         self.last: TickState | None = None
+        self._last_write = 0.0  # time.monotonic() of the last Goal Current write [s]
         self.report: StartupReport | None = None
         a = self.bus.reg("present_current").address
         b = self.bus.reg("present_position")
@@ -362,11 +366,18 @@ class ServoArm:
             if self.last is None:
                 return  # never leave the hold on an unread or failed tick
             self.engage(self.last.current_units)
-        units = (
-            np.zeros(self.bus.n, dtype=np.int64)
-            if torque is None
-            else cv.torque_to_goal_units(torque, self.bus)
-        )
+            self._last_write = time.monotonic()
+        now = time.monotonic()
+        watchdog = self.bus.bus_watchdog_units * WATCHDOG_UNIT_S
+        if now - self._last_write > watchdog:
+            raise self.safe_stop(
+                f"the host sent nothing for {(now - self._last_write) * 1e3:.0f} ms, longer than the "
+                f"{watchdog * 1e3:.0f} ms bus watchdog: the servos have stopped themselves"
+            )
+        self._last_write = now
+        units = np.zeros(self.bus.n, dtype=np.int64)
+        if torque is not None:
+            units = cv.torque_to_goal_units(torque, self.bus)
         if not self.link.sync_write(self.bus.reg("goal_current"), dict(zip(self.ids, units.tolist()))):
             self.link.release()
         poll = self.bus.status_poll_ticks
@@ -411,11 +422,30 @@ class ServoArm:
     # ------------------------------------------------------------------ faults and exit
 
     def _silence_reason(self, result: SyncReadResult) -> str:
-        who = self.bus.name(result.failed) if result.failed is not None else "the bus"
-        verb = (
-            "stopped answering" if result.reason in ("no reply", "reply incomplete") else "sent bad replies"
-        )
-        return f"{who} {verb} ({result.reason}) for {self.failed_ticks} ticks in a row"
+        ticks = f"for {self.failed_ticks} ticks in a row"
+        if result.reason not in ("no reply", "reply incomplete"):
+            who = self.bus.name(result.failed) if result.failed is not None else "the bus"
+            return f"{who} sent bad replies ({result.reason}) {ticks}"
+        silent = self._first_silent(result.failed)
+        if silent is None:
+            return f"no servo answered {ticks}: check the 12 V supply, the cable and the adapter"
+        return f"{self.bus.name(silent)} stopped answering ({result.reason}) {ticks}"
+
+    def _first_silent(self, suspect: int | None) -> int | None:
+        """The servo that does not answer a ping: ``suspect`` if it is silent while the next one
+        answers, else the first silent one after it; None when nobody answers (at most two
+        pings time out)."""
+        self.link.release()
+        ids = self.ids
+        start = ids.index(suspect) if suspect in ids else 0
+        if self.link.ping(ids[start])[0] is None:
+            if start + 1 < len(ids) and self.link.ping(ids[start + 1])[0] is None:
+                return None if start == 0 else ids[start]
+            return ids[start]
+        for servo_id in ids[start + 1 :]:
+            if self.link.ping(servo_id)[0] is None:
+                return servo_id
+        return suspect
 
     def _hardware_reason(self, ids: list[int], known: dict[int, int] | None = None) -> str:
         reg = self.bus.reg("hardware_error_status")

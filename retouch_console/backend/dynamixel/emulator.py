@@ -26,6 +26,7 @@ from retouch_console.backend.dynamixel.settings import BusSettings, bus_settings
 from retouch_console.robot.config import RobotConfig
 
 RETURN_DELAY_UNIT = 2e-6  # s per Return Delay Time unit
+MAX_LOG = 100_000  # instructions kept in the log
 
 
 @dataclass
@@ -84,6 +85,8 @@ class BusEmulator:
         self.physics: ArmPhysics | None = physics or None
         self.faults = Faults()
         self.counts: Counter[str] = Counter()
+        # (instruction name, target ID, start address or None) of every instruction, in order
+        self.log: list[tuple[str, int, int | None]] = []
         self.lock = threading.RLock()
         self.time = 0.0  # emulated time [s], advanced by ticks
         if self.physics is not None:
@@ -94,6 +97,7 @@ class BusEmulator:
     def reset_counts(self) -> None:
         with self.lock:
             self.counts.clear()
+            self.log.clear()
 
     def inject(self, **faults) -> None:
         """Set fault fields (see :class:`Faults`), e.g. ``inject(drop_replies=1)``."""
@@ -138,6 +142,13 @@ class BusEmulator:
         with self.lock:
             name = p.INSTRUCTION_NAMES.get(packet.instruction, f"0x{packet.instruction:02x}")
             self.counts[name] += 1
+            if len(self.log) < MAX_LOG:
+                address = (
+                    _u16(packet.params, 0)
+                    if len(packet.params) >= 2 and packet.instruction != p.PING
+                    else None
+                )
+                self.log.append((name, packet.id, address))
             reply = self._dispatch(packet, now)
             if reply.packets:
                 reply = self._apply_faults(reply, packet.instruction)
@@ -229,10 +240,8 @@ class BusEmulator:
             answered.append(servo)
         if not entries:
             return Reply([])
-        packet = p.fast_sync_reply(entries)
-        if len(entries) < len(ids):
-            # The header promised every servo's part; the packet just stops at the silent one.
-            packet = packet[:5] + _length_bytes(1 + (length + 4) * len(ids)) + packet[7:]
+        # The header promises every servo's part; a silent one ends the packet there.
+        packet = p.fast_sync_reply(entries, size=1 + (length + 4) * len(ids))
         return Reply([packet], self._delay(answered), slot_size=length + 4)
 
     def _apply_faults(self, reply: Reply, instruction: int) -> Reply:
@@ -256,10 +265,6 @@ class BusEmulator:
 
 def _u16(data: bytes, offset: int) -> int:
     return data[offset] | (data[offset + 1] << 8)
-
-
-def _length_bytes(length: int) -> bytes:
-    return bytes((length & 0xFF, length >> 8))
 
 
 def _spoil_fast_slot(packet: bytes, slot: int, slot_size: int) -> bytes:

@@ -130,9 +130,14 @@ def status_packet(servo_id: int, error: int, params: bytes = b"") -> bytes:
     return _packet(servo_id, bytes((STATUS, error & 0xFF)) + bytes(params))
 
 
-def fast_sync_reply(entries: Sequence[tuple[int, int, bytes]]) -> bytes:
-    """The Fast Sync Read reply for ``entries`` = [(error, id, data)] in the requested order."""
-    size = 1 + sum(4 + len(data) for _, _, data in entries)
+def fast_sync_reply(entries: Sequence[tuple[int, int, bytes]], size: int | None = None) -> bytes:
+    """The Fast Sync Read reply for ``entries`` = [(error, id, data)] in the requested order.
+
+    size: the LEN the header declares (None = these entries'); a reply cut short by a silent
+    servo declares every requested servo's part and ends early.
+    """
+    if size is None:
+        size = 1 + sum(4 + len(data) for _, _, data in entries)
     out = bytearray(HEADER + bytes((BROADCAST_ID, size & 0xFF, size >> 8, STATUS)))
     crc = crc16(out)
     for error, servo_id, data in entries:

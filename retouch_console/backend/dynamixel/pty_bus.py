@@ -44,6 +44,7 @@ class PtyBus:
         self.parser = PacketParser()
         self.bytes_in = 0
         self.bytes_out = 0
+        self.bytes_handled = 0  # host bytes read and acted on (instructions carried out)
         self._stop = threading.Event()
         self._wake_r, self._wake_w = os.pipe()
         self._thread: threading.Thread | None = None
@@ -78,6 +79,15 @@ class PtyBus:
     def __exit__(self, *exc) -> None:
         self.stop()
 
+    def wait_handled(self, sent: int, timeout: float = 5.0) -> bool:
+        """Wait until the host's first ``sent`` bytes were acted on (writes have no reply)."""
+        deadline = time.monotonic() + timeout
+        while self.bytes_handled < sent:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(1e-4)
+        return True
+
     # ------------------------------------------------------------------ serving
 
     def serve(self) -> None:
@@ -105,6 +115,7 @@ class PtyBus:
                     last_tick = now
                 if reply.packets:
                     self._send(b"".join(reply.packets), reply.delay)
+            self.bytes_handled = self.bytes_in
 
     def _read(self) -> bytes:
         try:
