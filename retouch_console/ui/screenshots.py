@@ -1,0 +1,90 @@
+"""The documentation's screenshots of the console, one per mode, taken in headless Chromium.
+
+    python -m retouch_console.ui.screenshots [--out docs/screenshots] [--data-dir DIR]
+
+Runs the console on the simulation (paced), selects the newest recording (or records one with
+a scripted drag), then shows: scrubbing (idle), Record, Play, ReTouch with the editor pushed
+aside, and a safe stop after the emergency stop. Each picture waits for the software renderer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from retouch_console.ui.bench import CircleOperator, ensure_recording, free_port, wait
+
+
+def shoot(page, path: Path, settle: float) -> None:
+    from retouch_console.ui.browser import dismiss_notifications
+
+    time.sleep(settle)
+    dismiss_notifications(page)
+    time.sleep(0.5)
+    page.screenshot(path=str(path))
+    print(f"wrote {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from retouch_console.commands.console import ConsoleSession
+    from retouch_console.ui.browser import headless_browser, open_page
+
+    parser = argparse.ArgumentParser(prog="python -m retouch_console.ui.screenshots")
+    parser.add_argument("--out", default="docs/screenshots", help="folder for the PNG files")
+    parser.add_argument("--data-dir", default=None, help="store to use (default: a temporary one)")
+    parser.add_argument("--settle", type=float, default=6.0, help="seconds to let the page render")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    port = free_port()
+    data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-shots-")
+    with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
+        app = session.app
+        name = ensure_recording(app, seconds=6.0)
+        with headless_browser() as browser:
+            page = open_page(browser, f"http://127.0.0.1:{port}")
+            cid = next(iter(app.server.get_clients()))
+            app.arbiter.take(cid)
+
+            app.select(name)
+            app.set_plot_joint(3)
+            app.scrub(0.45 * app.loaded.duration)
+            shoot(page, out / "idle-scrub.png", args.settle)
+
+            app.play()
+            wait(lambda: app.runtime.state().phase == "run", 30, "play")
+            time.sleep(1.5)
+            shoot(page, out / "play.png", 2.0)
+            app.stop()
+
+            app.select(name)
+            app.retouch()
+            wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
+            start = app.scene.handle.position.copy()
+            app.move_hand(start + np.array([0.0, 0.05, 0.02]), app.scene.handle.wxyz)
+            time.sleep(2.0)
+            shoot(page, out / "retouch.png", 1.0)
+            app.save()
+
+            app.home()
+            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            operator = CircleOperator(app, radius=0.04, period=4.0)
+            app.record()
+            operator.start()
+            time.sleep(2.5)
+            shoot(page, out / "record.png", 1.0)
+            operator.stop_event.set()
+            app.save()
+
+            app.emergency_stop()
+            time.sleep(1.0)
+            shoot(page, out / "safe-stop.png", 1.0)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
