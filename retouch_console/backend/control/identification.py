@@ -1,0 +1,310 @@
+"""Identification of a plant profile: excite the plant by unilateral control, fit by least squares.
+
+The paper identified its nominal model "using unilateral control to collect data and calculate
+inverse dynamics". Here, per joint i, the applied torque is regressed on
+
+    τ_i = J_i(θ) θ̈_i + D_i θ̇_i + F_c,i tanh(θ̇_i / v_c) + g_i(θ)
+
+with J_i(θ) the paper's J1..J3 terms (free coefficients) and constants J4..Jn, viscous D and
+Coulomb F_c friction (an extension), and g(θ) the rigid-body gravity of the chain
+(:class:`ChainGravity`, an extension that contains the paper's g2..g4 and adds the wrist terms
+g5..g7); the gravity parameters are shared by all joints, so all joints are fitted together.
+Velocities and accelerations come from the recorded (quantized) angles by a zero-phase
+Savitzky–Golay filter, evaluated at the middle of each tick, where the held torque acted.
+
+Sign convention of the paper's g2..g4 (checked against MuJoCo's gravity torques at random poses
+by :func:`paper_gravity_mapping`; see ``docs/control.md``): the paper's formulas fit our arm
+(≈ 0.03 N·m rms) only with θ4_paper = θ4 + π (the paper's J2 = … − 2 c4 l2 m4 cos θ4 is smallest
+at θ4 = 0, i.e. its zero is the folded elbow, while ours is the straight arm) and consistent
+direction flips (for example joint 2 reversed: θ2_paper = −θ2, τ2 = −τ2_paper); even then the
+fitted A = g(c2 m2 + m4 l24) and B = g m4 c4 come out both *negative* (A ≈ −2.34, B ≈ −1.28 N·m
+against the paper's +1.10, +1.27): in our convention the paper's g is the torque gravity exerts,
+not the torque that holds the arm. The identified profile does not depend on this: its
+coefficients are free and its gravity is the chain's own.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.control.nominal import N_GRAVITY_PAPER, ChainGravity, NominalModel
+from retouch_console.backend.control.params import ControlParams
+from retouch_console.backend.control.trajectory import ease
+from retouch_console.backend.control.unilateral import UnilateralController
+from retouch_console.backend.plants.base import Plant
+from retouch_console.errors import RefusedError
+from retouch_console.robot.config import RobotConfig
+
+COULOMB_VELOCITY = 0.02  # rad/s, width of the tanh that smooths sign(θ̇)
+CHAIN_JOINTS = 7  # frames whose mass moments carry gravity (the fingers ride on frame 7)
+
+
+@dataclass
+class Excitation:
+    """A unilateral-control run: angle [rad] as read and torque [N·m] applied, (N, n); period [s]."""
+
+    angle: np.ndarray
+    torque: np.ndarray
+    period: float
+
+
+# ------------------------------------------------------------------------------ excitation
+
+
+def excitation_trajectory(
+    config: RobotConfig,
+    duration: float,
+    period: float,
+    *,
+    seed: int = 0,
+    margin: float = math.radians(12),
+    band: tuple[float, float] = (0.03, 0.15),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A multi-sine per joint inside its limits (less ``margin`` [rad]) in ``band`` [Hz]: slow, so
+    that the inertial coupling the diagonal model leaves out stays small against gravity.
+
+    Returns angle [rad], velocity [rad/s], acceleration [rad/s²], (N, n) each.
+    """
+    rng = np.random.default_rng(seed)
+    n = config.n_joints
+    low, high = config.lower + margin, config.upper - margin
+    centre, span = 0.5 * (low + high), 0.5 * (high - low)
+    t = np.arange(int(round(duration / period)))[:, None] * period
+    angle, velocity, acceleration = np.zeros((len(t), n)), np.zeros((len(t), n)), np.zeros((len(t), n))
+    for j in range(n):
+        freqs = rng.uniform(band[0], band[1], 3) * 2 * math.pi
+        phases = rng.uniform(0, 2 * math.pi, 3)
+        weights = rng.uniform(0.5, 1.0, 3)
+        weights /= weights.sum()
+        arg = t[:, 0:1] * freqs + phases
+        angle[:, j] = centre[j] + span[j] * (weights * np.sin(arg)).sum(axis=1)
+        velocity[:, j] = span[j] * (weights * freqs * np.cos(arg)).sum(axis=1)
+        acceleration[:, j] = -span[j] * (weights * freqs**2 * np.sin(arg)).sum(axis=1)
+    return angle, velocity, acceleration
+
+
+def run_excitation(
+    plant: Plant,
+    params: ControlParams,
+    trajectory: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ease_seconds: float = 2.0,
+) -> Excitation:
+    """Ease the plant to the trajectory's start, then track it by unilateral control, recording
+    the angles read and the torques applied (the ease is not recorded)."""
+    controller = UnilateralController(params, "unit")
+    first = plant.read()
+    controller.reset({"unit": first})
+    path = ease(first.angle, trajectory[0][0], ease_seconds, params.period)
+    for k in range(len(path[0])):
+        controller.set_target(path[0][k], path[1][k], path[2][k])
+        plant.apply(controller.step({"unit": plant.read()}).torque_ref["unit"])
+    angle, velocity, acceleration = trajectory
+    angles, torques = np.empty_like(angle), np.empty_like(angle)
+    for k in range(len(angle)):
+        reading = plant.read()
+        controller.set_target(angle[k], velocity[k], acceleration[k])
+        result = controller.step({"unit": reading})
+        if result.fault is not None:
+            raise RefusedError(f"excitation stopped: {result.fault}")
+        plant.apply(result.torque_ref["unit"])
+        angles[k], torques[k] = reading.angle, result.torque_ref["unit"]
+    return Excitation(angles, torques, params.period)
+
+
+# ------------------------------------------------------------------------------ signals
+
+
+def savitzky_golay(window: int, order: int, period: float) -> np.ndarray:
+    """Kernels (3, window) of the value, first and second derivative at the window's centre."""
+    half = window // 2
+    x = np.arange(-half, half + 1) * period
+    vander = np.vander(x, order + 1, increasing=True)
+    pinv = np.linalg.pinv(vander)  # rows: polynomial coefficients
+    return np.stack([pinv[0], pinv[1], 2 * pinv[2]])
+
+
+def derivatives(angle: np.ndarray, period: float, window: int = 41, order: int = 3):
+    """Smoothed angle, velocity, acceleration at the middle of each tick (t_k + T/2).
+
+    Returns (angle, velocity, acceleration, index): index are the ticks k whose torque acted over
+    [t_k, t_k+1], aligned with the returned rows.
+    """
+    kernels = savitzky_golay(window, order, period)
+    half = window // 2
+    out = []
+    for kernel in kernels:
+        # correlate: valid part, one row per centre sample half .. N−half−1
+        rows = np.stack(
+            [np.convolve(angle[:, j], kernel[::-1], mode="valid") for j in range(angle.shape[1])], 1
+        )
+        out.append(0.5 * (rows[:-1] + rows[1:]))  # midpoint of ticks k and k+1
+    index = np.arange(half, angle.shape[0] - half - 1)
+    return out[0], out[1], out[2], index
+
+
+# ------------------------------------------------------------------------------ regressors
+
+
+def _rotate_rows(v: np.ndarray, axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (N, 3) by angles (N,) [rad] about a principal axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    if axis == 0:
+        return np.stack([x, c * y - s * z, s * y + c * z], 1)
+    if axis == 1:
+        return np.stack([c * x + s * z, y, -s * x + c * z], 1)
+    return np.stack([c * x - s * y, s * x + c * y, z], 1)
+
+
+def chain_regressor(axes, signs, angle: np.ndarray, gravity: float) -> np.ndarray:
+    """Gravity torques of each joint for a unit mass moment on each frame, (N, m, 3m) [N·m per kg·m].
+
+    Column 3j + c is the torque vector when w_j = e_c (see :class:`ChainGravity`).
+    """
+    count, m = angle.shape[0], len(axes)
+    rows, r = [], np.tile([0.0, 0.0, 1.0], (count, 1))
+    for i in range(m):
+        r = _rotate_rows(r, axes[i], -signs[i] * angle[:, i])
+        rows.append(r)
+    out = np.zeros((count, m, 3 * m))
+    for j in range(m):
+        for c in range(3):
+            w = np.zeros((count, 3))
+            w[:, c] = 1.0
+            for i in range(j, -1, -1):
+                if i < j:
+                    w = _rotate_rows(w, axes[i + 1], signs[i + 1] * angle[:, i + 1])
+                row, a = rows[i], axes[i]
+                if a == 0:
+                    dot = -row[:, 1] * w[:, 2] + row[:, 2] * w[:, 1]
+                elif a == 1:
+                    dot = row[:, 0] * w[:, 2] - row[:, 2] * w[:, 0]
+                else:
+                    dot = -row[:, 0] * w[:, 1] + row[:, 1] * w[:, 0]
+                out[:, i, 3 * j + c] = gravity * signs[i] * dot
+    return out
+
+
+def inertia_features(angle: np.ndarray) -> list[np.ndarray]:
+    """Per joint, the terms of J_i(θ) (N, k_i): J1 6 terms, J2 3, J3 2, J4.. 1 each."""
+    t2, t3, t4 = angle[:, 1], angle[:, 2], angle[:, 3]
+    s2, c2, s3, c3, s4, c4 = np.sin(t2), np.cos(t2), np.sin(t3), np.cos(t3), np.sin(t4), np.cos(t4)
+    q = np.cos(-2 * t2 + t3 + 2 * t4) - np.cos(2 * t2 - t3 + 2 * t4) + np.cos(2 * t2 + t3 - 2 * t4)
+    q = q - np.cos(2 * t2 + t3 + 2 * t4)
+    s2s, s4s = s2 * s2, s4 * s4
+    ones = np.ones_like(t2)
+    j1 = np.stack([ones, s2s, q, s2s * s3 * s3 * s4s - 2 * s2s * s4s + s4s, s2s * c4, s2 * c2 * s4 * c3], 1)
+    j2 = np.stack([ones, s3 * s3 * s4s, c4], 1)
+    j3 = np.stack([ones, s4s], 1)
+    return [j1, j2, j3] + [ones[:, None]] * (angle.shape[1] - 3)
+
+
+# ------------------------------------------------------------------------------ the fit
+
+
+@dataclass
+class Fit:
+    """An identified model and how well it explains the excitation: residual rms [N·m] (n,)."""
+
+    model: NominalModel
+    residual_rms: np.ndarray
+    samples: int
+
+
+def fit_profile(config: RobotConfig, data: Excitation, name: str = "sim", stride: int = 5) -> Fit:
+    """Least squares of the extended structure on an excitation run (see the module docstring).
+
+    stride: use every stride-th tick (the smoothing window makes neighbours nearly redundant).
+    """
+    n = config.n_joints
+    angle, velocity, acceleration, index = derivatives(data.angle, data.period)
+    angle, velocity, acceleration, index = (
+        angle[::stride],
+        velocity[::stride],
+        acceleration[::stride],
+        index[::stride],
+    )
+    torque = data.torque[index]
+    count = len(index)
+    axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
+    gravity_cols = chain_regressor(axes, signs, angle[:, :CHAIN_JOINTS], config.control.gravity)
+    features = inertia_features(angle)
+    sizes = [f.shape[1] for f in features]
+    n_gravity = gravity_cols.shape[2]
+    offsets = np.cumsum([n_gravity] + sizes + [2] * n)  # column blocks: gravity, inertia per joint, friction
+    width = int(offsets[-1])
+    blocks = []
+    for i in range(n):
+        x = np.zeros((count, width))
+        if i < CHAIN_JOINTS:
+            x[:, :n_gravity] = gravity_cols[:, i, :]
+        start = offsets[i]
+        x[:, start : start + sizes[i]] = features[i] * acceleration[:, i : i + 1]
+        f = offsets[n + i]
+        x[:, f] = velocity[:, i]
+        x[:, f + 1] = np.tanh(velocity[:, i] / COULOMB_VELOCITY)
+        blocks.append(x)
+    x_all = np.vstack(blocks)
+    y_all = torque.T.reshape(-1)
+    scale = np.maximum(np.abs(x_all).max(axis=0), 1e-12)  # column scaling for conditioning
+    theta, *_ = np.linalg.lstsq(x_all / scale, y_all, rcond=1e-10)
+    theta = theta / scale
+    residual = (y_all - x_all @ theta).reshape(n, count)
+    coeff = [theta[offsets[i] : offsets[i] + sizes[i]] for i in range(n)]
+    friction = np.array([theta[offsets[n + i] : offsets[n + i] + 2] for i in range(n)])
+    model = NominalModel(
+        name=name,
+        structure="extended",
+        sign=np.ones(n),
+        j1=coeff[0],
+        j2=coeff[1],
+        j3=coeff[2],
+        j_const=np.array([c[0] for c in coeff[3:]]),
+        floor=config.control.inertia_floor,
+        viscous=friction[:, 0],
+        coulomb=friction[:, 1],
+        coulomb_velocity=COULOMB_VELOCITY,
+        gravity_paper=np.zeros(N_GRAVITY_PAPER),
+        chain=ChainGravity(axes, signs, theta[:n_gravity].reshape(CHAIN_JOINTS, 3), config.control.gravity),
+    )
+    return Fit(model, np.sqrt((residual**2).mean(axis=1)), count)
+
+
+# ------------------------------------------------------------------------------ checks
+
+
+def random_poses(config: RobotConfig, count: int, seed: int = 1) -> np.ndarray:
+    """Uniformly random poses within the joint limits [rad], (count, n)."""
+    return np.random.default_rng(seed).uniform(config.lower, config.upper, (count, config.n_joints))
+
+
+def paper_gravity_mapping(angle: np.ndarray, torque: np.ndarray, gravity_terms=(1, 2, 3)):
+    """Fit the paper's g2..g4 (A sin θ2 + B(…), two coefficients) to gravity torques (N, n) of a
+    plant, for every direction flip of joints 2..4 and an offset 0 or π on θ4.
+
+    Returns a list of (worst rms [N·m], flips (3,), θ4 offset [rad], (A, B) [N·m], rms (3,)),
+    best first. Flips map θ_paper = σ θ and τ = σ τ_paper per joint.
+    """
+    j2, j3, j4 = gravity_terms
+    y = np.concatenate([torque[:, j2], torque[:, j3], torque[:, j4]])
+    out = []
+    for flips in itertools.product([1, -1], repeat=3):
+        for offset in (0.0, math.pi):
+            t2, t3, t4 = flips[0] * angle[:, j2], flips[1] * angle[:, j3], flips[2] * angle[:, j4] + offset
+            s2, c2, s3, c3, s4, c4 = np.sin(t2), np.cos(t2), np.sin(t3), np.cos(t3), np.sin(t4), np.cos(t4)
+            x = np.vstack(
+                [
+                    flips[0] * np.stack([s2, s4 * c2 * c3 - c4 * s2], 1),
+                    flips[1] * np.stack([np.zeros_like(s2), -s2 * s3 * s4], 1),
+                    flips[2] * np.stack([np.zeros_like(s2), s2 * c3 * c4 - s4 * c2], 1),
+                ]
+            )
+            coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+            rms = np.sqrt(((y - x @ coef).reshape(3, -1) ** 2).mean(axis=1))
+            out.append((float(rms.max()), flips, offset, tuple(coef), rms))
+    out.sort(key=lambda item: item[0])
+    return out
