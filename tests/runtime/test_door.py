@@ -14,12 +14,13 @@ from retouch_console.backend.runtime import (
     ResetSafety,
     Runtime,
     RuntimeOptions,
+    SelectRecording,
     SetAlpha,
     SetHandTarget,
     SetMode,
     Stop,
 )
-from retouch_console.errors import RefusedError
+from retouch_console.errors import RecordingError, RefusedError
 
 
 @pytest.mark.slow
@@ -51,8 +52,17 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         deadline = time.monotonic() + 5
         while runtime.state().last_saved is None and time.monotonic() < deadline:
             time.sleep(0.01)
-        assert runtime.state().last_saved is not None
-        assert list(tmp_path.glob("*.h5"))
+        saved = runtime.state().last_saved
+        assert saved is not None and list(tmp_path.glob("*.h5"))
+        runtime.send(SelectRecording(saved))
+        assert runtime.state().recording == saved
+        runtime.send(SetMode("play"))
+        time.sleep(0.3)
+        state = runtime.state()
+        assert state.mode == "play" and state.phase == "ease-in" and state.recording_duration > 0
+        runtime.send(Stop())
+        with pytest.raises(RecordingError, match="no-such"):
+            runtime.send(SelectRecording("no-such"))
         runtime.send(EmergencyStop())
         assert runtime.state().safety.state in ("stopping", "off")
         assert runtime.state().safety.reason == "emergency stop"

@@ -99,6 +99,13 @@ class ResetSafety:
 
 
 @dataclass(frozen=True)
+class UseTrack:
+    """Internal (the door sends it for ``SelectRecording``): replay a track in shared memory."""
+
+    spec: object
+
+
+@dataclass(frozen=True)
 class Envelope:
     """A command with the sender's sequence number, so its reply can be matched."""
 

@@ -83,7 +83,8 @@ class Runtime:
             target=run_worker,
             args=(self.options, self._board.name, self._commands, child_end),
             name="retouch-runtime",
-            daemon=True,
+            # Not a daemon: it starts the recorder process. It exits by itself if we vanish.
+            daemon=False,
         )
         self._process.start()
         child_end.close()
@@ -108,8 +109,10 @@ class Runtime:
         """
         if self._commands is None or not self.running:
             raise RefusedError("the runtime is not running")
-        from retouch_console.backend.runtime.commands import Envelope
+        from retouch_console.backend.runtime.commands import Envelope, SelectRecording
 
+        if isinstance(command, SelectRecording):
+            return self._select(command.name, timeout)
         ident = next(self._ids)
         self._commands.put(Envelope(ident, command))
         if not wait:
@@ -125,6 +128,22 @@ class Runtime:
                 break
             time.sleep(0.001)
         raise RefusedError(f"the runtime did not answer {type(command).__name__} within {timeout:g} s")
+
+    def _select(self, name: str, timeout: float) -> Reply:
+        """Load a recording here (the loop opens no files) and hand its track over in shared memory."""
+        from retouch_console.backend.runtime.commands import UseTrack
+        from retouch_console.backend.runtime.tracks import share_recording
+        from retouch_console.backend.store import RecordingStore
+
+        store = RecordingStore(self.options.data_root, recover=False)
+        recording = store.load(name, load_robot(self.options.robot).joint_names)
+        block, spec = share_recording(recording, name)
+        try:
+            return self.send(UseTrack(spec), timeout=max(timeout, 5.0))
+        finally:
+            # The loop has mapped the block (or refused it); the name can go now.
+            block.close()
+            block.unlink()
 
     def state(self) -> StateSnapshot:
         """The latest published state (a consistent copy; never makes the loop wait)."""

@@ -58,17 +58,23 @@ class Engine:
     """The runtime's state machine over a :class:`SimRig`.
 
     params: the controllers' parameters (their period is the tick); store: a
-    ``RecordingStore`` for takes and for selecting recordings (None: record, play and ReTouch
-    are refused); save_play: also save the follower's response of every motion copying run.
+    ``RecordingStore`` for takes and for selecting recordings by name; takes: what starts a take
+    (default ``store.begin_take``; the loop's process passes the recorder's, whose ``finish``
+    returns None and reports the name later through :meth:`saved`); without either, record and
+    ReTouch are refused. save_play: also save the follower's run of every motion copying.
     """
 
-    def __init__(self, rig: SimRig, params: ControlParams, store=None, *, save_play: bool = False) -> None:
+    def __init__(
+        self, rig: SimRig, params: ControlParams, store=None, *, takes=None, save_play: bool = False
+    ) -> None:
         self.rig = rig
         self.config = rig.config
         self.params = params
         self.period = params.period
         self.store = store
+        self.begin_take = takes if takes is not None else (store.begin_take if store is not None else None)
         self.save_play = save_play
+        self.track = None  # a shared track in use (closed when replaced)
         self.safety = SafetyMonitor(self.config, self.period)
         self.n = self.config.n_joints
         self.mode, self.phase = IDLE, ""
@@ -175,6 +181,8 @@ class Engine:
             return self._speed(command.speed)
         if isinstance(command, c.SelectRecording):
             return self.select(command.name)
+        if isinstance(command, c.UseTrack):
+            return self._use_track(command.spec)
         raise RefusedError(f"unknown command {type(command).__name__}")
 
     def _hand(self, command: c.SetHandTarget) -> str:
@@ -217,6 +225,22 @@ class Engine:
         recording = self.store.load(name, self.config.joint_names)
         return self.use_recording(recording, name)
 
+    def _use_track(self, spec) -> str:
+        from retouch_console.backend.runtime.tracks import open_track
+
+        if self.mode in (PLAY, RETOUCH):
+            raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
+        track = open_track(spec)
+        try:
+            text = self.use_recording(track, spec.name)
+        except RetouchError:
+            track.close()
+            raise
+        if self.track is not None:
+            self.track.close()
+        self.track = track
+        return text
+
     def use_recording(self, recording, name: str | None = None) -> str:
         """Select an in-memory recording (headless commands, tests)."""
         if abs(recording.rate * self.period - 1.0) > 1e-6:
@@ -253,7 +277,7 @@ class Engine:
         first = leader.read().angle
         ease = self.config.safety.ease_in_seconds
         units = ("follower",) if mode == PLAY else ("follower", "editor")
-        if mode == RETOUCH and self.store is None:
+        if mode == RETOUCH and self.begin_take is None:
             raise RefusedError("no recording store is open to save the ReTouch result")
         for unit in units:
             self._track(unit, readings[unit], first, ease)
@@ -262,12 +286,12 @@ class Engine:
         return f"{mode}: easing into the recording's first pose ({ease:g} s)"
 
     def _start_record(self, readings: Mapping[str, UnitReading]) -> str:
-        if self.store is None:
+        if self.begin_take is None:
             raise RefusedError("no recording store is open to save the take")
         self.safety.check_start({u: readings[u].angle for u in ("leader", "follower")})
         controller = make_controller("bilateral", self.params)
         controller.reset({u: readings[u] for u in controller.units})
-        self.writer = self.store.begin_take(
+        self.writer = self.begin_take(
             self.meta("bilateral"), controller.units, self.config.joint_names, 1.0 / self.period
         )
         self.controller, self.take_start = controller, self.ticks
@@ -294,7 +318,7 @@ class Engine:
         controller.reset(present)
         rec = self.recording
         speed_factor = rec.meta.speed_factor * self.speed
-        if self.mode == RETOUCH or self.save_play:
+        if (self.mode == RETOUCH or self.save_play) and self.begin_take is not None:
             kind = "retouch" if self.mode == RETOUCH else "motion-copying"
             meta = self.meta(
                 kind,
@@ -303,9 +327,7 @@ class Engine:
                 parent=self.recording_name,
                 operation="retouched" if self.mode == RETOUCH else "recorded",
             )
-            self.writer = self.store.begin_take(
-                meta, controller.units, self.config.joint_names, 1.0 / self.period
-            )
+            self.writer = self.begin_take(meta, controller.units, self.config.joint_names, 1.0 / self.period)
         self.controller, self.take_start = controller, self.ticks
         self.alpha_changed = False
         for unit in controller.driven:
@@ -318,10 +340,13 @@ class Engine:
         """End the running mode (save a take in progress) and hold every unit where it is."""
         if self.mode == IDLE:
             return "idle"
+        had_take = self.writer is not None
         saved = self._finish_take()
         mode = self.mode
         self._to_idle()
-        text = f"{mode} stopped" + (f"; saved as '{saved}'" if saved else "")
+        text = f"{mode} stopped" + (
+            f"; saved as '{saved}'" if saved else "; saving the take" if had_take else ""
+        )
         self._say(text)
         return text
 
@@ -333,9 +358,14 @@ class Engine:
             writer.abort()
             return None
         name = writer.finish()
-        self.last_saved = name
-        self.text_version += 1
+        if name is not None:
+            self.saved(name)
         return name
+
+    def saved(self, name: str) -> None:
+        """A take was saved as ``name`` (called at once, or later for the recorder's takes)."""
+        self.last_saved = name
+        self._say(f"saved as '{name}'")
 
     def _to_idle(self) -> None:
         self.controller = None

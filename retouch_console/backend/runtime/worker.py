@@ -10,17 +10,22 @@ it never lands inside a tick.
 from __future__ import annotations
 
 import gc
+import os
 import queue
+import sys
 import time
 import traceback
 
 import numpy as np
 
+from retouch_console.backend.runtime.recorder import Recorder
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
 from retouch_console.errors import RetouchError
 
 REPLIES_KEPT = 16
+POLL_EVERY = 10  # ticks between looks at the recorder's replies
+SWITCH_INTERVAL = 1e-4  # s: the journal thread gets the lock briefly, the loop gets it back soon
 STATS_EVERY = 50  # ticks between window-percentile updates
 TOTALS_EVERY = 500  # ticks between whole-run percentile updates
 
@@ -148,8 +153,8 @@ class Publisher:
         self.board.end()
 
 
-def build_engine(options):
-    """The engine the options describe (also used by headless commands and benchmarks)."""
+def build_engine(options, takes=None):
+    """The engine the options describe; ``takes`` starts takes (the recorder's in the loop)."""
     from retouch_console.backend.runtime.controllers import load_params
     from retouch_console.backend.runtime.engine import Engine
     from retouch_console.backend.runtime.rig import build_sim_rig
@@ -162,8 +167,10 @@ def build_engine(options):
     rig = build_sim_rig(
         config, scene=options.scene, seed=options.seed, noise_std=options.noise_std, period=params.period
     )
-    store = RecordingStore(options.data_root)
-    engine = Engine(rig, params, store)
+    # The loop's own process never opens recording files: takes go to the recorder process,
+    # recordings to replay come from the console's process through shared memory.
+    store = None if takes is not None else RecordingStore(options.data_root)
+    engine = Engine(rig, params, store, takes=takes)
     if note:
         engine.message = note
     return engine
@@ -178,20 +185,28 @@ def _housekeeping(state: dict) -> None:
 
 def run_worker(options, board_name: str, commands, ready) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told."""
+    recorder = None
     try:
-        engine = build_engine(options)
+        sys.setswitchinterval(SWITCH_INTERVAL)
+        recorder = Recorder(options.data_root)
+        engine = build_engine(options, takes=recorder.begin_take)
         # The parent owns the block and unlinks it (spawned children share its resource tracker).
         board = StateBoard(engine.n, len(engine.config.links), name=board_name)
         fifo = try_realtime_priority() if options.realtime_priority else False
         clock = LoopClock(engine.period, options.paced)
         publisher = Publisher(board, engine, clock, fifo)
         publisher.publish()
-    except RetouchError as exc:
-        ready.send(str(exc))
-        return
-    except Exception as exc:  # the console shows this line; the traceback goes to stderr
-        traceback.print_exc()
-        ready.send(f"runtime failed to start: {type(exc).__name__}: {exc}")
+    except Exception as exc:  # the console shows this line; a traceback goes to stderr
+        if not isinstance(exc, RetouchError):
+            traceback.print_exc()
+        if recorder is not None:
+            recorder.close(timeout=2.0)
+        message = (
+            str(exc)
+            if isinstance(exc, RetouchError)
+            else f"runtime failed to start: {type(exc).__name__}: {exc}"
+        )
+        ready.send(message)
         return
     ready.send("ok")
     ready.close()
@@ -199,6 +214,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     gc.freeze()
     gc.disable()
     house = {"gc": time.perf_counter()}
+    parent = os.getppid()
     running = True
     try:
         while running:
@@ -218,6 +234,10 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                 except Exception as exc:  # a bad command never ends the loop
                     publisher.reply(envelope.id, False, f"{type(exc).__name__}: {exc}")
             engine.tick(clock.consecutive_misses if options.overrun_watchdog else 0)
+            if clock.ticks % POLL_EVERY == 0:
+                _collect(engine, recorder.poll())
+                if os.getppid() != parent:  # the console's process is gone: stop safely
+                    running = False
             publisher.publish()
             clock.done()
     finally:
@@ -227,5 +247,15 @@ def run_worker(options, board_name: str, commands, ready) -> None:
             engine.message = str(exc)
         for arm in engine.rig.arms.values():
             arm.torque_off()
+        _collect(engine, recorder.close())
         publisher.publish()
         board.close()
+
+
+def _collect(engine, replies: list[tuple]) -> None:
+    """Hand the recorder's answers to the engine (saved names, failures)."""
+    for kind, _ident, value in replies:
+        if kind == "saved":
+            engine.saved(value)
+        elif kind == "error":
+            engine._say(f"take not saved: {value}")

@@ -1,0 +1,232 @@
+"""Takes written off the loop: a row ring in shared memory and a recorder process that journals it.
+
+Saving a take (reading the journal back, checking it, writing HDF5) holds the interpreter lock
+for tens to hundreds of milliseconds, so the paced loop never does it. Per tick the loop copies
+one row into a ring in shared memory (:class:`RowRing`, a few µs, never blocks); a recorder
+process drains the ring every few milliseconds into the store's journaled ``TakeWriter``, and
+finishes (saves) takes there. A kill -9 of the loop loses the rows not yet drained (≤ 20 ms)
+on top of what the journal may lose (≤ 2 × its flush interval).
+
+Rows have the journal's layout: ``[time, per unit (angle, velocity, reaction_torque,
+torque_ref), command (angle, velocity, torque)]``, each group n_joints wide, units in the
+store's order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import time
+import traceback
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from retouch_console.errors import RecordingError, RetouchError
+
+RING_ROWS = 8192  # ≥ 8 s at 1 kHz: the recorder may pause that long without losing a row
+MAX_WIDTH = 1 + (4 * 3 + 3) * 16  # up to three units of 16 joints
+DRAIN_INTERVAL = 0.005  # s between the recorder's drains
+
+
+class RowRing:
+    """Single-producer single-consumer ring of float64 rows in shared memory.
+
+    Header: [written, read, width, dropped] as uint64; then RING_ROWS × MAX_WIDTH floats. The
+    producer writes a row and only then advances ``written``; the consumer copies rows and only
+    then advances ``read``. A full ring drops the row and counts it (the loop never waits).
+    """
+
+    def __init__(self, name: str | None = None, create: bool = False) -> None:
+        size = 32 + 8 * RING_ROWS * MAX_WIDTH
+        self.shm = shared_memory.SharedMemory(name=name, create=create, size=size if create else 0)
+        self.header = np.ndarray((4,), np.uint64, self.shm.buf, 0)
+        self.rows = np.ndarray((RING_ROWS, MAX_WIDTH), np.float64, self.shm.buf, 32)
+        if create:
+            self.header[:] = 0
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    def push(self, parts: list[np.ndarray], time_s: float) -> None:
+        """Append one row: ``time_s`` then the concatenated ``parts`` (producer side)."""
+        written, read = int(self.header[0]), int(self.header[1])
+        if written - read >= RING_ROWS:
+            self.header[3] += 1
+            return
+        row = self.rows[written % RING_ROWS]
+        row[0] = time_s
+        width = 1
+        for part in parts:
+            row[width : width + part.shape[0]] = part
+            width += part.shape[0]
+        self.header[0] = written + 1
+
+    def pop_all(self, width: int) -> np.ndarray:
+        """Every row written since the last call, (k, width) copied (consumer side)."""
+        written, read = int(self.header[0]), int(self.header[1])
+        if written == read:
+            return np.empty((0, width))
+        index = np.arange(read, written) % RING_ROWS
+        out = self.rows[index, :width].copy()
+        self.header[1] = written
+        return out
+
+    @property
+    def dropped(self) -> int:
+        return int(self.header[3])
+
+    def reset(self) -> None:
+        """Forget every row (both sides idle)."""
+        self.header[1] = self.header[0]
+
+    def close(self) -> None:
+        self.header = self.rows = None  # type: ignore[assignment]
+        self.shm.close()
+
+
+def _split(row: np.ndarray, units: tuple[str, ...], n: int):
+    parts = [row[1 + k * n : 1 + (k + 1) * n] for k in range(4 * len(units) + 3)]
+    per_unit = {u: tuple(parts[4 * i : 4 * i + 4]) for i, u in enumerate(units)}
+    return float(row[0]), per_unit, tuple(parts[4 * len(units) :])
+
+
+def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> None:
+    """The recorder process: begin / finish / abort takes on request, journal rows from the ring."""
+    from retouch_console.backend.store import RecordingStore
+
+    ring = RowRing(ring_name)
+    store = RecordingStore(data_root, recover=False)
+    writer, units, n, width = None, (), 0, 0
+
+    def drain() -> None:
+        if writer is None:
+            return
+        for row in ring.pop_all(width):
+            t, per_unit, command = _split(row, units, n)
+            writer.append(t, per_unit, command)
+
+    while True:
+        try:
+            request = requests.get(timeout=DRAIN_INTERVAL)
+        except queue.Empty:
+            request = False
+        try:
+            drain()
+        except RetouchError as exc:
+            replies.put(("error", None, str(exc)))
+            writer = None
+        if request is False:
+            continue
+        if request is None:
+            if writer is not None:
+                writer.abort()
+            ring.close()
+            return
+        kind, ident = request[0], request[1]
+        try:
+            if kind == "begin":
+                meta, take_units, joint_names, rate = request[2:]
+                writer = store.begin_take(meta, take_units, joint_names, rate)
+                units, n = writer.layout.units, writer.layout.n_joints
+                width = writer.layout.width
+            elif kind == "finish" and writer is not None:
+                expected = request[2]
+                deadline = time.monotonic() + 2.0
+                while writer.n_rows < expected and time.monotonic() < deadline:
+                    drain()
+                    time.sleep(DRAIN_INTERVAL)
+                drain()
+                done, writer = writer, None
+                ring.reset()
+                replies.put(("saved", ident, done.finish()))
+            elif kind == "abort" and writer is not None:
+                writer.abort()
+                writer = None
+                ring.reset()
+        except RetouchError as exc:
+            writer = None
+            replies.put(("error", ident, str(exc)))
+        except Exception as exc:  # keep recording later takes; report this one
+            traceback.print_exc()
+            writer = None
+            replies.put(("error", ident, f"{type(exc).__name__}: {exc}"))
+
+
+class RemoteTake:
+    """The loop's side of a take: same calls as the store's ``TakeWriter``, none of them blocking.
+
+    :meth:`finish` returns None: the saved name arrives later through :meth:`Recorder.poll`.
+    """
+
+    def __init__(self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int) -> None:
+        self.recorder, self.ident, self.units = recorder, ident, units
+        self._zeros = np.zeros(n)
+        self.n_rows = 0
+
+    def append_tick(self, time_s: float, result) -> None:
+        parts = []
+        for unit in self.units:
+            r = result.responses[unit]
+            parts += [r.angle, r.velocity, r.reaction_torque, result.torque_ref.get(unit, self._zeros)]
+        c = result.command
+        parts += [c.angle, c.velocity, c.torque]
+        self.recorder.ring.push(parts, time_s)
+        self.n_rows += 1
+
+    def finish(self) -> None:
+        self.recorder.requests.put(("finish", self.ident, self.n_rows))
+        return None
+
+    def abort(self) -> None:
+        self.recorder.requests.put(("abort", self.ident))
+
+
+class Recorder:
+    """Starts the recorder process and hands out :class:`RemoteTake` objects (loop side)."""
+
+    def __init__(self, data_root: str | None) -> None:
+        ctx = mp.get_context("spawn")
+        self.ring = RowRing(create=True)
+        self.requests, self.replies = ctx.Queue(), ctx.Queue()
+        self.process = ctx.Process(
+            target=recorder_main,
+            args=(data_root, self.ring.name, self.requests, self.replies),
+            name="retouch-recorder",
+            daemon=True,
+        )
+        self.process.start()
+        self._ids = 0
+
+    def begin_take(self, meta, units, joint_names, rate) -> RemoteTake:
+        """Start a take in the recorder process (the same arguments as the store's)."""
+        from retouch_console.backend.store import UNITS
+
+        if not self.process.is_alive():
+            raise RecordingError("the recorder process is not running; cannot record")
+        ordered = tuple(u for u in UNITS if u in units)
+        self._ids += 1
+        self.requests.put(("begin", self._ids, meta, ordered, tuple(joint_names), float(rate)))
+        return RemoteTake(self, self._ids, ordered, len(joint_names))
+
+    def poll(self) -> list[tuple]:
+        """Replies that arrived: ("saved", id, name), ("error", id, message), ... (never blocks)."""
+        out = []
+        while True:
+            try:
+                out.append(self.replies.get_nowait())
+            except queue.Empty:
+                return out
+
+    def close(self, timeout: float = 30.0) -> list[tuple]:
+        """Let pending saves finish, stop the process, release the ring; returns the last replies."""
+        self.requests.put(None)
+        self.process.join(timeout)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(2.0)
+        replies = self.poll()
+        self.ring.close()
+        self.ring.shm.unlink()
+        return replies

@@ -1,0 +1,61 @@
+"""Takes off the loop: the row ring, and the recorder process that journals and saves them."""
+
+import time
+
+import numpy as np
+import pytest
+
+from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
+from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing
+
+
+def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
+    ring = RowRing(create=True)
+    try:
+        part = np.arange(3.0)
+        for k in range(RING_ROWS - 2):
+            ring.push([part + k], k * 0.5)
+        ring.pop_all(4)
+        for k in range(5):  # wraps round the end of the block
+            ring.push([part + 100 + k], 100.0 + k)
+        rows = ring.pop_all(4)
+        assert rows[:, 0].tolist() == [100.0, 101.0, 102.0, 103.0, 104.0]
+        assert np.array_equal(rows[2, 1:], [102.0, 103.0, 104.0])
+        for k in range(RING_ROWS + 3):
+            ring.push([part], float(k))
+        assert ring.dropped == 3 and ring.pop_all(4).shape == (RING_ROWS, 4)
+    finally:
+        ring.close()
+        ring.shm.unlink()
+
+
+@pytest.mark.slow
+def test_recorder_process_saves_a_take_through_the_store(config, tmp_path):
+    from retouch_console.backend.store import RecordingMeta, RecordingStore
+
+    recorder = Recorder(str(tmp_path))
+    try:
+        meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
+        take = recorder.begin_take(meta, ("follower", "leader"), config.joint_names, 500.0)
+        n = config.n_joints
+        for k in range(300):
+            row = np.full(n, float(k))
+            responses = {u: UnitResponse(row, row * 2, row * 3) for u in ("leader", "follower")}
+            result = TickResult(
+                {"leader": row * 4, "follower": row * 5}, responses, CommandValues(row, row, row)
+            )
+            take.append_tick(k * 0.002, result)
+        assert take.finish() is None  # the name comes later, the loop never waits
+        deadline = time.monotonic() + 20
+        replies = []
+        while not replies and time.monotonic() < deadline:
+            replies = recorder.poll()
+            time.sleep(0.01)
+        kind, ident, name = replies[0]
+        assert kind == "saved" and ident == take.ident
+    finally:
+        recorder.close()
+    rec = RecordingStore(tmp_path).load(name)
+    assert rec.n_samples == 300
+    assert np.array_equal(rec.units["follower"].torque_ref[:, 0], 5.0 * np.arange(300))
+    assert np.array_equal(rec.units["leader"].reaction_torque[:, 0], 3.0 * np.arange(300))
