@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from retouch_console.backend.tasks.grasp import FingerGeometry
@@ -22,14 +23,24 @@ PHASES = ("approach", "reach", "grasp", "lift", "carry", "align", "insert", "rel
 
 
 @dataclass(frozen=True)
-class KeyPose:
-    """Grasp point (3,) [m], approach yaw [rad] and finger angle [rad], reached at ``time`` [s]."""
+class Waypoints:
+    """The hand's key poses: times (K,) [s], positions (K, 3) [m], quaternions (K, 4) (w, x, y, z),
+    finger angles (K,) [rad] and the phase each key ends."""
 
-    time: float
-    point: np.ndarray
-    yaw: float
-    finger: float
-    phase: str
+    times: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+    fingers: np.ndarray
+    phases: tuple[str, ...]
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def phase_at(self, t: float) -> str:
+        """The phase under way at time ``t`` [s]."""
+        i = int(np.searchsorted(self.times, t, side="right"))
+        return self.phases[min(i, len(self.phases) - 1)]
 
 
 def hand_rotation(yaw: float) -> np.ndarray:
@@ -39,14 +50,15 @@ def hand_rotation(yaw: float) -> np.ndarray:
     return np.column_stack([np.cross(y, z), y, z])
 
 
-def min_jerk(s: float) -> float:
-    """Minimum-jerk easing of s ∈ [0, 1]: zero velocity and acceleration at both ends."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+def _quat(rotation: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation).reshape(9))
+    return q
 
 
 class TransferPlan:
-    """The demonstration's key poses (from ``[demonstration]`` of the task file) and sampling."""
+    """The demonstration's key poses (``[demonstration]`` of the task file), from and back to the
+    hand's start pose (the robot's home)."""
 
     def __init__(self, config: RobotConfig, task: TubeTask, raw: dict | None = None) -> None:
         demo = (raw if raw is not None else read_toml(TASK_FILE)).get("demonstration")
@@ -55,62 +67,65 @@ class TransferPlan:
         self.task = task
         self.fingers = FingerGeometry.from_config(config)
         self.depth = self.fingers.tube_depth(float(demo["finger_grasp"]), task.tube_radius)
-        times = [float(t) for t in demo["times"]]
-        if len(times) != len(PHASES) or any(b <= a for a, b in zip([0.0, *times], times)):
+        self.times = [float(t) for t in demo["times"]]
+        if len(self.times) != len(PHASES) or any(b <= a for a, b in zip([0.0, *self.times], self.times)):
             raise ConfigError(f"{TASK_FILE}: [demonstration] times must be {len(PHASES)} increasing values")
         start, target = task.start_xy(), task.target_xy()
-        yaw_a = math.atan2(start[1] - task.base_pos[1], start[0] - task.base_pos[0])
-        yaw_b = math.atan2(target[1] - task.base_pos[1], target[0] - task.base_pos[0])
-        home = np.array([float(v) for v in demo["home"]])
+        self.yaw_start = math.atan2(start[1] - task.base_pos[1], start[0] - task.base_pos[0])
+        self.yaw_target = math.atan2(target[1] - task.base_pos[1], target[0] - task.base_pos[0])
         grasp_h, carry_h = float(demo["grasp_height"]), float(demo["carry_height"])
-        # The tube stands on the desk (z = 0), so while held its bottom is this far below the point.
-        above_bottom = grasp_h
-        align_h = task.rack_height + float(demo["align_clearance"]) + above_bottom
-        seat_h = float(demo["seat_clearance"]) + above_bottom
+        # The tube stands on the desk (z = 0), so while held its bottom is grasp_h below the point.
+        align_h = task.rack_height + float(demo["align_clearance"]) + grasp_h
+        seat_h = float(demo["seat_clearance"]) + grasp_h
         back = float(demo["approach_distance"])
-        f_open, f_squeeze = float(demo["finger_open"]), float(demo["finger_squeeze"])
+        self.finger_open, self.finger_squeeze = float(demo["finger_open"]), float(demo["finger_squeeze"])
+        f_open, f_squeeze = self.finger_open, self.finger_squeeze
+        ya, yb = self.yaw_start, self.yaw_target
 
         def at(xy, yaw, h, retreat=0.0):
             u = np.array([math.cos(yaw), math.sin(yaw)])
             p = np.asarray(xy) - retreat * u
-            return np.array([p[0], p[1], h])
+            return np.array([p[0], p[1], h]), yaw
 
-        poses = [
-            (home, 0.0, f_open),
-            (at(start, yaw_a, grasp_h, back), yaw_a, f_open),  # approach
-            (at(start, yaw_a, grasp_h), yaw_a, f_open),  # reach
-            (at(start, yaw_a, grasp_h), yaw_a, f_squeeze),  # grasp
-            (at(start, yaw_a, carry_h), yaw_a, f_squeeze),  # lift
-            (at(target, yaw_b, carry_h), yaw_b, f_squeeze),  # carry
-            (at(target, yaw_b, align_h), yaw_b, f_squeeze),  # align
-            (at(target, yaw_b, seat_h), yaw_b, f_squeeze),  # insert
-            (at(target, yaw_b, seat_h), yaw_b, f_open),  # release
-            (at(target, yaw_b, seat_h, back), yaw_b, f_open),  # retreat
-            (home, 0.0, f_open),  # home
+        # (grasp point, yaw), finger angle: the poses reached at the end of each phase but the last.
+        self.keys = [
+            (at(start, ya, grasp_h, back), f_open),  # approach
+            (at(start, ya, grasp_h), f_open),  # reach
+            (at(start, ya, grasp_h), f_squeeze),  # grasp
+            (at(start, ya, carry_h), f_squeeze),  # lift
+            (at(target, yb, carry_h), f_squeeze),  # carry
+            (at(target, yb, align_h), f_squeeze),  # align
+            (at(target, yb, seat_h), f_squeeze),  # insert
+            (at(target, yb, seat_h), f_open),  # release
+            (at(target, yb, seat_h, back), f_open),  # retreat
         ]
-        self.keys = [KeyPose(0.0, poses[0][0], poses[0][1], poses[0][2], "start")] + [
-            KeyPose(t, p, y, f, name) for t, (p, y, f), name in zip(times, poses[1:], PHASES)
-        ]
-        self.duration = times[-1]
 
-    def sample(self, t: float) -> tuple[np.ndarray, float, float, str]:
-        """Grasp point [m], yaw [rad], finger angle [rad] and the phase's name at time ``t`` [s]."""
-        keys = self.keys
-        if t >= keys[-1].time:
-            k = keys[-1]
-            return k.point.copy(), k.yaw, k.finger, k.phase
-        i = next(i for i in range(1, len(keys)) if t < keys[i].time)
-        a, b = keys[i - 1], keys[i]
-        s = min_jerk((t - a.time) / (b.time - a.time))
-        return (
-            a.point + s * (b.point - a.point),
-            a.yaw + s * (b.yaw - a.yaw),
-            a.finger + s * (b.finger - a.finger),
-            b.phase,
-        )
+    @property
+    def duration(self) -> float:
+        return self.times[-1]
 
-    def hand_target(self, t: float) -> tuple[np.ndarray, np.ndarray, float, str]:
-        """The hand site's position [m], rotation (3, 3), finger angle [rad] and phase at ``t`` [s]."""
-        point, yaw, finger, phase = self.sample(t)
+    def hand_pose(self, point: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """Hand site position [m] and rotation that put the grasp point at ``point``."""
         rotation = hand_rotation(yaw)
-        return point - self.depth * rotation[:, 2], rotation, finger, phase
+        return point - self.depth * rotation[:, 2], rotation
+
+    def waypoints(
+        self, home_position: np.ndarray, home_rotation: np.ndarray, home_finger: float
+    ) -> Waypoints:
+        """The whole transfer from the hand's home pose back to it (time 0 = at home)."""
+        positions, quats, fingers = [np.asarray(home_position, float)], [_quat(home_rotation)], [home_finger]
+        for (point, yaw), finger in self.keys:
+            pos, rot = self.hand_pose(point, yaw)
+            positions.append(pos)
+            quats.append(_quat(rot))
+            fingers.append(finger)
+        positions.append(np.asarray(home_position, float))
+        quats.append(_quat(home_rotation))
+        fingers.append(home_finger)
+        return Waypoints(
+            np.array([0.0, *self.times]),
+            np.array(positions),
+            np.array(quats),
+            np.array(fingers),
+            ("start", *PHASES),
+        )

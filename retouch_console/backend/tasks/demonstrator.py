@@ -1,0 +1,189 @@
+"""The scripted demonstrator: a virtual hand on the leader performs the whole transfer through
+four-channel bilateral control, and the take is the original recording.
+
+The hand follows the plan's key poses (:mod:`.plan`) from the robot's home pose and back:
+approach, reach, grasp, lift, carry, align, insert, release, retreat, home (≈ 24 s). The follower,
+in the task's scene, does the work; the leader touches nothing but the hand, and feels the
+tube through the bilateral force channel.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from retouch_console.backend.plants.virtual_hand import HandGains, WaypointScript, min_jerk
+from retouch_console.backend.runtime.headless import make_engine, record_take, run_engine
+from retouch_console.backend.runtime.rig import home_pose
+from retouch_console.backend.tasks.ik import SiteIK
+from retouch_console.backend.tasks.plan import TransferPlan, Waypoints
+from retouch_console.backend.tasks.scene import SceneVariation, build_scene_spec
+from retouch_console.backend.tasks.task_config import TubeTask, load_task
+from retouch_console.backend.tasks.task_params import task_profile
+from retouch_console.backend.tasks.trial import TubeWatch, judge_rig
+from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import arm_model
+
+#: The original demonstration's name in a recording store.
+DEMO_NAME = "tube-transfer-demo"
+#: The posture hand's spring [N·m/rad] and damper [N·m·s/rad]: weak next to the hand's pull.
+POSTURE_STIFFNESS, POSTURE_DAMPING = 1.0, 0.05
+
+
+def home_hand_pose(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The hand site's position [m] and rotation at the home pose (the arm's base at the origin)."""
+    model = arm_model(config)
+    data = mujoco.MjData(model)
+    home = home_pose(config)
+    for name, angle in zip(config.joint_names, home):
+        data.qpos[model.joint(name).qposadr[0]] = angle
+    mujoco.mj_kinematics(model, data)
+    site = model.site("hand").id
+    return data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
+
+
+class PostureHand:
+    """The demonstrator's other hand: a weak joint-space spring on the leader's arm joints towards
+    the plan's inverse-kinematics posture (it settles the arm's redundancy, the twist of the
+    forearm, as a person steadies the elbow). stiffness [N·m/rad], damping [N·m·s/rad]."""
+
+    def __init__(self, arm, times: np.ndarray, postures: np.ndarray, stiffness: float, damping: float, clock):
+        self.times, self.postures = np.asarray(times), np.asarray(postures)
+        self.stiffness, self.damping, self.clock = stiffness, damping, clock
+        self.arm = arm
+        arm.add_hook(self._push)
+
+    def target(self, t: float) -> np.ndarray:
+        """The posture [rad] (n_arm,) at time ``t`` [s], eased between key postures."""
+        i = int(np.searchsorted(self.times, t, side="right"))
+        if i == 0 or i == len(self.times):
+            return self.postures[0 if i == 0 else -1]
+        t0, t1 = self.times[i - 1], self.times[i]
+        s = min_jerk((t - t0) / (t1 - t0))
+        return self.postures[i - 1] + s * (self.postures[i] - self.postures[i - 1])
+
+    def _push(self, arm) -> None:
+        n = self.postures.shape[1]
+        q, v = arm.data.qpos[arm.qpos_adr[:n]], arm.data.qvel[arm.dof_adr[:n]]
+        torque = np.zeros(arm.n_joints)
+        torque[:n] = self.stiffness * (self.target(self.clock()) - q) - self.damping * v
+        arm.add_joint_force(torque)
+
+
+def key_postures(config: RobotConfig, task: TubeTask, waypoints: Waypoints) -> np.ndarray:
+    """Arm joint angles [rad] (K, 7) reaching each waypoint, each seeded by the one before."""
+    model = arm_model(config)
+    names = config.joint_names[:-1]
+    ik = SiteIK(
+        model,
+        "hand",
+        [model.joint(n).qposadr[0] for n in names],
+        [model.joint(n).dofadr[0] for n in names],
+        config.lower[:-1],
+        config.upper[:-1],
+    )
+    seed = home_pose(config)[:-1]
+    out = []
+    for position, quat in zip(waypoints.positions, waypoints.quaternions):
+        rotation = np.zeros(9)
+        mujoco.mju_quat2Mat(rotation, quat)
+        seed = ik.solve(position - np.asarray(task.base_pos), rotation.reshape(3, 3), seed)
+        out.append(seed)
+    return np.array(out)
+
+
+def gripper_command(gains: HandGains, finger: np.ndarray) -> np.ndarray:
+    """Virtual-hand gripper commands (0 open .. 1 closed) that aim at finger angles [rad]."""
+    return np.clip((gains.gripper_open - finger) / (gains.gripper_open - gains.gripper_closed), 0.0, 1.0)
+
+
+def demonstration_waypoints(config: RobotConfig, task: TubeTask) -> Waypoints:
+    """The transfer's key hand poses, from the home pose back to it, relative to the arm's base."""
+    position, rotation = home_hand_pose(config)
+    home_finger = float(home_pose(config)[-1])
+    waypoints = TransferPlan(config, task).waypoints(
+        position + np.asarray(task.base_pos), rotation, home_finger
+    )
+    return waypoints
+
+
+def demonstration_script(config: RobotConfig, task: TubeTask) -> tuple[WaypointScript, Waypoints]:
+    """The leader hand's script (positions, orientations, gripper commands) and its waypoints."""
+    w = demonstration_waypoints(config, task)
+    commands = gripper_command(HandGains.from_config(config), w.fingers)
+    # A hand that squeezes a tube closes fully: the tube, not the hand, stops the fingers.
+    squeeze = w.fingers <= TransferPlan(config, task).finger_squeeze + 1e-9
+    commands[squeeze] = 1.0
+    return WaypointScript(w.times, w.positions, w.quaternions, commands), w
+
+
+def scene_builder(task: TubeTask, variation: SceneVariation | None = None) -> Callable:
+    """A rig scene builder (config -> MjSpec) of the task's scene."""
+
+    def build(config: RobotConfig):
+        return build_scene_spec(config, task, variation)
+
+    return build
+
+
+def record_demonstration(config: RobotConfig, store, task: TubeTask | None = None, progress=None):
+    """Record the demonstration by bilateral control into ``store`` as :data:`DEMO_NAME`.
+
+    Returns (name, summary). The take is recorded in a scratch store first, so only the named
+    recording lands in ``store``.
+    """
+    from retouch_console.backend.store import RecordingStore
+
+    task = task or load_task()
+    script, waypoints = demonstration_script(config, task)
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch_store = RecordingStore(scratch)
+        engine = make_engine(
+            config,
+            scratch_store,
+            ("leader", "follower"),
+            profile=task_profile(config),
+            scene=scene_builder(task),
+        )
+        watch = TubeWatch(task, engine.rig)
+        leader = engine.arms["leader"]
+        start = leader.time
+        PostureHand(
+            leader,
+            waypoints.times,
+            key_postures(config, task, waypoints),
+            POSTURE_STIFFNESS,
+            POSTURE_DAMPING,
+            lambda: leader.time - start,
+        )
+        summary = record_take(engine, script, waypoints.duration, progress)
+        run_engine(engine, task.settle_seconds)
+        if summary.name is None:
+            from retouch_console.errors import RecordingError
+
+            raise RecordingError(f"the demonstration was not saved ({summary.safety or 'no take'})")
+        recording = scratch_store.load(summary.name)
+        verdict = judge_rig(task, engine.rig, watch)
+        recording = type(recording)(
+            recording.time,
+            recording.rate,
+            recording.joint_names,
+            recording.units,
+            recording.command,
+            recording.meta.with_(outcome=verdict.outcome),
+        )
+        name = store.save(recording, DEMO_NAME)
+    return name, summary, verdict, engine
+
+
+def ensure_demo_recording(store, config: RobotConfig | None = None) -> str:
+    """The original demonstration's name in ``store``, recording it first if it is missing."""
+    if store.exists(DEMO_NAME):
+        return DEMO_NAME
+    from retouch_console.robot import load_robot
+
+    name, *_ = record_demonstration(config or load_robot(), store)
+    return name

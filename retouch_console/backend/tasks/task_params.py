@@ -1,0 +1,77 @@
+"""The controllers' parameters for task runs: the simulated arm's profile, or the description's.
+
+The simulated plant's own profile (``profiles/sim.toml``, made by identification) is used when it
+exists. Until then the paper's nominal model cannot run our simulated arm on a desk (its gravity
+term has the opposite sense for our joint axes, so the arms fall: see docs/control.md), so task
+runs use the paper's inertia and friction with the **rigid-body gravity of the description**
+(:class:`ChainGravity` with first mass moments computed from robot.toml's inertials) — the model
+an identification of this plant converges to.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retouch_console.backend.control import ControlParams, NominalModel
+from retouch_console.backend.control.nominal import paper_coefficients
+from retouch_console.robot.config import RobotConfig
+
+
+def chain_moments(config: RobotConfig) -> np.ndarray:
+    """First mass moments w_j [kg·m] (7, 3) of the frames after the arm's joints 1..7.
+
+    w_j = Σ m·c of the links fixed in frame j (the gripper's fingers at their zero angle) plus the
+    next joint's origin times all mass beyond it.
+    """
+    links = {link.name: link for link in config.links}
+    arm = config.joints[:-1]  # the gripper finger is not part of the serial chain
+
+    def subtree(name: str) -> tuple[float, np.ndarray]:
+        """Mass [kg] and first moment [kg·m] of a link and everything hanging off it, in its frame."""
+        link = links[name]
+        mass, moment = link.mass, link.mass * np.asarray(link.com)
+        for joint in config.all_joints:
+            if joint.parent == name:
+                m, w = subtree(joint.child)
+                mass += m
+                moment = moment + w + m * np.asarray(joint.origin)
+        return mass, moment
+
+    rows = []
+    for i, joint in enumerate(arm):
+        link = links[joint.child]
+        if i + 1 < len(arm):
+            nxt = arm[i + 1]
+            beyond, _ = subtree(nxt.child)
+            rows.append(link.mass * np.asarray(link.com) + beyond * np.asarray(nxt.origin))
+        else:
+            rows.append(subtree(joint.child)[1])
+    return np.array(rows)
+
+
+def description_model(config: RobotConfig) -> NominalModel:
+    """Paper inertia and friction, gravity of the description's rigid chain (see module doc)."""
+    raw = config.load_profile("paper")
+    coeffs = paper_coefficients(raw["model"], config.control.gravity)
+    tables = {
+        "profile": {"name": "description", "structure": "extended"},
+        "inertia": {
+            "j1": coeffs["j1"].tolist(),
+            "j2": coeffs["j2"].tolist(),
+            "j3": coeffs["j3"].tolist(),
+            "j_const": raw["model"]["j_const"],
+        },
+        "friction": {"viscous": raw["model"]["d"]},
+        "gravity": {"chain": chain_moments(config).tolist()},
+    }
+    return NominalModel.from_tables(config, tables, "description")
+
+
+def task_profile(config: RobotConfig) -> str | NominalModel:
+    """The profile for task runs: "sim" if it exists, else :func:`description_model`."""
+    return "sim" if config.profile_path("sim").exists() else description_model(config)
+
+
+def task_params(config: RobotConfig) -> ControlParams:
+    """The controllers' parameters for task runs (see :func:`task_profile`)."""
+    return ControlParams.from_config(config, task_profile(config))

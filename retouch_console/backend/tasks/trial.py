@@ -1,0 +1,108 @@
+"""One trial of the transfer: motion-copy a recording on the follower in a (randomized) scene,
+let the tube settle, and judge it. Also the watch that tells whether the tube was ever lifted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.engine import IDLE, RUN
+from retouch_console.backend.runtime.headless import make_engine, run_engine
+from retouch_console.backend.tasks.detector import TubePose, Verdict, bottom_height, judge
+from retouch_console.backend.tasks.scene import TUBE_BODY, SceneVariation
+from retouch_console.backend.tasks.task_config import TubeTask
+from retouch_console.backend.tasks.task_params import task_profile
+from retouch_console.robot.config import RobotConfig
+
+
+def tube_pose(rig) -> TubePose:
+    """The tube's pose in the follower's scene, now."""
+    arm = rig.follower
+    body = rig.objects[TUBE_BODY]
+    return TubePose.from_matrix(arm.data.xpos[body].copy(), arm.data.xmat[body].reshape(3, 3).copy())
+
+
+class TubeWatch:
+    """Watches the tube at every tick of the follower (a hook): its highest bottom [m]."""
+
+    def __init__(self, task: TubeTask, rig) -> None:
+        self.task, self.rig = task, rig
+        self.start = bottom_height(task, tube_pose(rig))
+        self.highest = self.start
+        rig.follower.add_hook(self._watch)
+
+    def _watch(self, arm) -> None:
+        self.highest = max(self.highest, bottom_height(self.task, tube_pose(self.rig)))
+
+    @property
+    def lifted(self) -> bool:
+        """True once the tube's bottom rose ``lift_height`` above its start."""
+        return self.highest - self.start >= self.task.lift_height
+
+
+def judge_rig(task: TubeTask, rig, watch: TubeWatch | None = None) -> Verdict:
+    """Judge the tube's pose now (lifted = the watch's verdict, or True without a watch)."""
+    return judge(task, tube_pose(rig), lifted=True if watch is None else watch.lifted)
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """A trial's verdict and the follower's response during the motion: time (N,) [s] from the
+    motion's start, angle and reaction torque (N, n_joints) [rad, N·m]."""
+
+    seed: int
+    verdict: Verdict
+    time: np.ndarray
+    angle: np.ndarray
+    reaction_torque: np.ndarray
+
+
+def variation_for(task: TubeTask, seed: int) -> tuple[SceneVariation, float]:
+    """A trial's randomization from its seed: the scene variation and the encoder noise [rad]."""
+    rng = np.random.default_rng(seed)
+    offset = rng.uniform(-task.tube_offset, task.tube_offset, 2)
+    scale = 1.0 + rng.uniform(-task.friction_scale, task.friction_scale)
+    return SceneVariation((float(offset[0]), float(offset[1])), float(scale)), task.noise_std
+
+
+def run_trial(
+    config: RobotConfig,
+    task: TubeTask,
+    recording,
+    *,
+    seed: int,
+    randomize: bool = True,
+    scene_builder=None,
+) -> TrialResult:
+    """Motion-copy ``recording`` once on a follower in the scene randomized by ``seed``.
+
+    The follower eases into the recording's first pose, copies the motion, then holds while the
+    tube settles for ``settle_seconds``; the tube is judged then.
+    """
+    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
+
+    variation, noise = variation_for(task, seed) if randomize else (SceneVariation(), 0.0)
+    builder = scene_builder or task_scene(task, variation)
+    engine = make_engine(config, None, ("follower",), profile=task_profile(config), scene=builder, seed=seed)
+    for arm in engine.arms.values():
+        arm.noise_std = noise
+    watch = TubeWatch(task, engine.rig)
+    engine.use_recording(recording, recording.meta.name)
+    engine.handle(c.SetMode("play"))
+    times, angles, torques = [], [], []
+    limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
+    for _ in range(limit):
+        engine.tick()
+        if engine.mode == IDLE:
+            break
+        if engine.phase == RUN:
+            v = engine.values["follower"]
+            times.append(engine.recording_time)
+            angles.append(v.angle.copy())
+            torques.append(v.reaction_torque.copy())
+    run_engine(engine, task.settle_seconds)
+    verdict = judge_rig(task, engine.rig, watch)
+    return TrialResult(seed, verdict, np.array(times), np.array(angles), np.array(torques))
