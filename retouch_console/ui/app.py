@@ -137,6 +137,7 @@ class ConsoleApp:
         self.loaded: Loaded | None = None
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
+        self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
         self.frames = 0  # frames in which at least one arm pose was sent
         #: When a list, each frame appends (wall clock [s], the state's loop time [s]) (benchmark).
         self.frame_log: list[tuple[float, float]] | None = None
@@ -163,7 +164,7 @@ class ConsoleApp:
         self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
         if scene:
             self._draw_world(scene)
-        self.scene.on_handle_move(lambda p, q, client: self.move_hand(p, q, client))
+        self.scene.on_handle_move(lambda p, q, client, phase: self.move_hand(p, q, client, phase))
 
         self.side = server.gui.add_panel()
         with self.side.add_tab("Console", viser.Icon.ROBOT):
@@ -248,6 +249,9 @@ class ConsoleApp:
 
     def _pose_arms(self, state: StateSnapshot) -> None:
         units = state.units
+        unit = self.scene.handle_unit
+        if unit is not None and not self.holding and unit in units:
+            self.scene.follow_hand(units[unit].angle)
         if "follower" in units:
             self.scene.set_arm("follower", units["follower"].angle)
         if "editor" in units:
@@ -307,8 +311,6 @@ class ConsoleApp:
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
-            if unit is not None:
-                self._grab(unit)
             self._last_mode = state.mode
         if state.last_saved and state.last_saved != self._last_saved and state.mode == "idle":
             self._announce("info", f"saved recording '{state.last_saved}'")
@@ -560,13 +562,10 @@ class ConsoleApp:
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
         self.gripper = None
+        self.holding = False
         for unit in set(HANDLE_UNIT.values()):
             if self.state.hand_targets.get(unit) is not None:
                 self._send(SetHandTarget(unit, None), wait=False)
-
-    def _grab(self, unit: str) -> None:
-        """Hold ``unit``'s hand where the handle is, as an operator takes hold of the arm."""
-        self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
 
     def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
@@ -583,29 +582,51 @@ class ConsoleApp:
         for unit, (positions, quats) in state.link_poses.items():
             self._unit_base[unit] = (np.array(positions[k]), np.array(quats[k]))
 
-    def move_hand(self, position: np.ndarray, wxyz: np.ndarray, client: int | None = None) -> Outcome:
-        """The drag handle moved to ``position`` [m], ``wxyz`` (arm base frame): drive the virtual hand."""
+    def move_hand(
+        self, position: np.ndarray, wxyz: np.ndarray, client: int | None = None, phase: str = "update"
+    ) -> Outcome:
+        """The drag handle moved to ``position`` [m], ``wxyz`` (arm base frame): drive the virtual hand.
+
+        The hand holds the target while the drag lasts; at its end (``phase`` "end") it lets go, as
+        an operator's hand leaves the arm. A programmatic move (scripts, tests) holds until
+        :meth:`let_go` or the mode's end.
+        """
 
         def run() -> str:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
-            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+            if phase == "end":
+                self._send(SetHandTarget(unit, None), wait=False)
+                self.holding = False
+                return ""
+            self.holding = True
             if client is None:
                 self.scene.handle.position = np.asarray(position, dtype=float)
                 self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
+            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
             return ""
 
         return self._act("hand", client, run)
 
-    def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
-        """Close (True) or open the gripper of the hand the handle drives."""
+    def let_go(self, client: int | None = None) -> Outcome:
+        """Release the virtual hand (the arm is left to the controller)."""
 
         def run() -> str:
-            self.gripper = 1.0 if closed else 0.0
+            self._release_hands()
+            return ""
+
+        return self._act("let go", client, run)
+
+    def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
+        """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
+
+        def run() -> str:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
+            self.gripper = 1.0 if closed else 0.0
+            self.holding = True
             self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
             return ""
 

@@ -43,7 +43,7 @@ class Controls:
             )
             row1 = gui.add_button_group("Mode", ("Record", "Play", "ReTouch", "Home"))
             row2 = gui.add_button_group("Take", ("Stop", "Save", "Speed up"))
-            self.gripper = gui.add_button_group("Gripper", ("Open", "Close"))
+            self.gripper = gui.add_button_group("Hand", ("Open", "Close", "Let go"))
             self.reset = gui.add_button("Reset safety", icon=viser.Icon.RESTORE, hint="after a safe stop")
         with gui.add_folder("View"):
             self.show = {
@@ -101,7 +101,10 @@ class Controls:
         action[event.target.value](event.client_id)
 
     def _on_gripper(self, event: viser.GuiEvent) -> None:
-        self.app.set_gripper(event.target.value == "Close", event.client_id)
+        if event.target.value == "Let go":
+            self.app.let_go(event.client_id)
+        else:
+            self.app.set_gripper(event.target.value == "Close", event.client_id)
 
     # Console -> widgets.
     def set_recordings(self, names: list[str], selected: str | None) -> None:
@@ -111,5 +114,7 @@ class Controls:
             self.recording.value = selected
 
     def set_timeline(self, duration: float, value: float) -> None:
-        self.timeline.max = max(float(duration), 0.01)
+        top = max(float(duration), 0.01)
+        if self.timeline.max != top:
+            self.timeline.max = top
         self.timeline.value = min(max(float(value), 0.0), self.timeline.max)

@@ -25,8 +25,9 @@ UNITS = ("follower", "leader", "editor")
 BASE_NODE = "/arm_base"
 HANDLE_NODE = f"{BASE_NODE}/hand_handle"
 
-#: A drag callback: (position (3,) [m], wxyz (4,), client id) in the arm's base frame.
-HandleCallback = Callable[[np.ndarray, np.ndarray, int | None], None]
+#: A drag callback: (position (3,) [m], wxyz (4,), client id, phase) in the arm's base frame;
+#: phase is "start", "update" or "end" of the drag.
+HandleCallback = Callable[[np.ndarray, np.ndarray, int | None, str], None]
 
 
 def ghost_colors(dark: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
@@ -142,7 +143,7 @@ class ConsoleScene:
 
     # ------------------------------------------------------------------------- the handle
     def on_handle_move(self, callback: HandleCallback) -> None:
-        """Call ``callback(position, wxyz, client_id)`` whenever the operator drags the handle."""
+        """Call ``callback(position, wxyz, client_id, phase)`` whenever the operator drags the handle."""
         self._handle_callbacks.append(callback)
 
     def show_handle(self, unit: str | None, angles: np.ndarray | None = None) -> None:
@@ -162,16 +163,26 @@ class ConsoleScene:
             self.handle.wxyz = wxyz
             self.handle.visible = True
 
-    def move_handle(self, position: np.ndarray, wxyz: np.ndarray, client_id: int | None = None) -> None:
+    def move_handle(
+        self, position: np.ndarray, wxyz: np.ndarray, client_id: int | None = None, phase: str = "update"
+    ) -> None:
         """Move the handle as a drag would (base frame, [m]); runs the drag callbacks."""
         self.handle.position = np.asarray(position, dtype=float)
         self.handle.wxyz = np.asarray(wxyz, dtype=float)
         for callback in self._handle_callbacks:
-            callback(self.handle.position.copy(), self.handle.wxyz.copy(), client_id)
+            callback(self.handle.position.copy(), self.handle.wxyz.copy(), client_id, phase)
+
+    def follow_hand(self, angles: np.ndarray) -> None:
+        """Keep the (undragged) handle at the hand of the arm at joint ``angles`` [rad]."""
+        position, wxyz = self.kin.hand_pose(angles)
+        with self._lock:
+            if not np.allclose(position, self.handle.position, atol=2e-4):
+                self.handle.position = position
+                self.handle.wxyz = wxyz
 
     def _on_handle(self, event: viser.TransformControlsEvent) -> None:
         for callback in self._handle_callbacks:
-            callback(event.target.position.copy(), event.target.wxyz.copy(), event.client_id)
+            callback(event.target.position.copy(), event.target.wxyz.copy(), event.client_id, event.phase)
 
     # ---------------------------------------------------------------------------- the world
     def add_world(self, model: mujoco.MjModel, data: mujoco.MjData, skip_bodies: set[int]) -> None:
