@@ -40,6 +40,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.set_defaults(func=run_emulate)
 
 
+def add_unit_ports(parser: argparse.ArgumentParser) -> None:
+    """``--leader PORT``, ``--follower PORT``, ``--editor PORT``: units on real arms (any left out
+    runs in the simulation). Open them with ``open_hardware_units(config, unit_ports(args))``."""
+    for unit in ("leader", "follower", "editor"):
+        parser.add_argument(
+            f"--{unit}", metavar="PORT", default=None, help=f"run the {unit} on the arm at this serial port"
+        )
+
+
+def unit_ports(args: argparse.Namespace) -> dict[str, str | None]:
+    return {unit: getattr(args, unit, None) for unit in ("leader", "follower", "editor")}
+
+
 # ------------------------------------------------------------------------------------- check
 
 

@@ -201,3 +201,23 @@ def test_torque_off_on_close_exception_interrupt_and_exit(config, emulator, pty)
     tick(arm)
     hardware_arm._torque_off_at_exit()  # what interpreter exit runs for arms left open
     assert not any(torque())
+
+
+def test_units_on_ports_open_together_or_not_at_all(config, emulator, pty):
+    import argparse
+
+    from retouch_console.commands.hw import add_unit_ports, unit_ports
+
+    parser = argparse.ArgumentParser()
+    add_unit_ports(parser)
+    ports = unit_ports(parser.parse_args(["--follower", pty.port]))
+    assert ports == {"leader": None, "follower": pty.port, "editor": None}
+    units = hardware_arm.open_hardware_units(config, ports, latency_timer_ms=LATENCY_MS)
+    assert list(units) == ["follower"] and units["follower"].name == "follower"
+    units["follower"].close()
+    with pytest.raises(HardwareError, match="cannot open /nonexistent/tty"):
+        hardware_arm.open_hardware_units(
+            config, {"follower": pty.port, "editor": "/nonexistent/tty"}, latency_timer_ms=LATENCY_MS
+        )
+    settle_all = [s.torque_on for s in emulator.ordered]
+    assert not any(settle_all)  # the follower opened first was closed again

@@ -125,3 +125,26 @@ class HardwareArm(Plant):
     def stop_reason(self) -> str | None:
         """Why the arm stopped itself (None while running)."""
         return self.driver.stop_reason
+
+
+UNITS = ("leader", "follower", "editor")
+
+
+def open_hardware_units(
+    config: RobotConfig, ports: dict[str, str | None], **kwargs
+) -> dict[str, HardwareArm]:
+    """A started :class:`HardwareArm` per unit given a port (``{"follower": "/dev/ttyUSB1"}``);
+    units without one are left to the simulation. If one arm fails its checks, the arms
+    already opened are closed again and the error names the failing one."""
+    opened: dict[str, HardwareArm] = {}
+    try:
+        for unit, port in ports.items():
+            if unit not in UNITS:
+                raise HardwareError(f"unknown unit '{unit}' (known: {', '.join(UNITS)})")
+            if port:
+                opened[unit] = HardwareArm(config, port, name=unit, **kwargs)
+    except BaseException:
+        for arm in opened.values():
+            arm.close()
+        raise
+    return opened
