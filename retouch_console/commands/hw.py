@@ -64,11 +64,11 @@ def print_report(report: StartupReport, arm: ServoArm) -> None:
     bus = arm.bus
     print(f"bus {report.port} at {bus.baudrate} bit/s, protocol {bus.protocol:g}")
     latency = report.latency_timer_ms
-    verdict = "" if latency is None else (" (ok)" if latency <= bus.latency_timer_ms else " (too slow)")
-    print(
-        f"USB latency timer: {_cell(latency, '{} ms')}{verdict}; "
-        f"SDK reply allowance {report.sdk_latency_ms:g} ms"
-    )
+    if latency is None:
+        verdict = "none (not a USB serial adapter)"
+    else:
+        verdict = f"{latency} ms " + ("(ok)" if latency <= bus.latency_timer_ms else "(too slow)")
+    print(f"USB latency timer: {verdict}; SDK reply allowance {report.sdk_latency_ms:g} ms")
     print(
         f"{'ID':>3} {'joint':<17} {'model':<11} {'fw':>3} {'RDT':>4} {'SRL':>4} {'mode':>4} {'torque':>6} "
         f"{'limit':>6} {'volt':>6} {'temp':>5}  hardware error"

@@ -91,8 +91,18 @@ def run(argv: list[str]) -> int:
     parser.add_argument("--cycles", type=int, default=2000, help="timed ticks per measurement")
     parser.add_argument("--pty-cycles", type=int, default=500, help="timed ticks over the pty")
     parser.add_argument("--firmware", type=int, default=None, help="emulated firmware (44 = plain Sync Read)")
+    parser.add_argument(
+        "--watchdog-ms",
+        type=float,
+        default=2000.0,
+        help="bus watchdog during the benchmark [ms]: a busy "
+        "machine's scheduler pauses must not stop the emulated servos (robot.toml's value is for robots)",
+    )
     args = parser.parse_args(argv)
     config = load_robot()
+    raw = dict(config.raw)
+    raw["dynamixel"] = {**raw["dynamixel"], "bus_watchdog_ms": args.watchdog_ms}
+    config = dataclasses.replace(config, raw=raw)
 
     def emulator() -> BusEmulator:
         emu = BusEmulator(config)
