@@ -497,15 +497,29 @@ class ConsoleApp:
 
         return self._act("save", client, run)
 
-    def _stop_take(self) -> str:
+    def _stop_take(self, timeout: float = 30.0) -> str:
+        """Stop; when a take was kept, wait until it is saved, then select it."""
+        before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
-        saved = _saved_name(reply.message if reply is not None else "")
+        message = reply.message if reply is not None else ""
+        saved = _saved_name(message)
+        if saved is None and "saving" in message:
+            # The take is written by the runtime's recorder: its name arrives with a later state.
+            deadline = time.monotonic() + timeout
+            while saved is None and time.monotonic() < deadline:
+                state = self.runtime.state()
+                if state.last_saved and state.last_saved != before:
+                    saved = state.last_saved
+                time.sleep(0.01)
+            if saved is None:
+                raise RefusedError(f"the take was not saved within {timeout:g} s (see the log)")
         self.state = self.runtime.state()
-        self._transitions(self.state)
         if saved is None:
-            return reply.message if reply is not None else ""
+            self._transitions(self.state)
+            return message
         if not (self.loaded is not None and self.loaded.name == saved):
             self._open_saved(saved)
+        self._transitions(self.state)
         parent = self.loaded.meta.parent if self.loaded is not None else None
         return f"saved '{saved}'" + (f" (parent '{parent}')" if parent else "")
 
