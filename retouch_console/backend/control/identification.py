@@ -119,30 +119,30 @@ def run_excitation(
 
 
 def savitzky_golay(window: int, order: int, period: float) -> np.ndarray:
-    """Kernels (3, window) of the value, first and second derivative at the window's centre."""
-    half = window // 2
-    x = np.arange(-half, half + 1) * period
-    vander = np.vander(x, order + 1, increasing=True)
-    pinv = np.linalg.pinv(vander)  # rows: polynomial coefficients
+    """Kernels (3, window) of the value, first and second derivative at the window's centre.
+
+    An even ``window`` is centred between two samples (the middle of a tick).
+    """
+    x = (np.arange(window) - (window - 1) / 2) * period
+    pinv = np.linalg.pinv(np.vander(x, order + 1, increasing=True))  # rows: polynomial coefficients
     return np.stack([pinv[0], pinv[1], 2 * pinv[2]])
 
 
-def derivatives(angle: np.ndarray, period: float, window: int = 41, order: int = 3):
+def derivatives(angle: np.ndarray, period: float, window: int = 40, order: int = 3):
     """Smoothed angle, velocity, acceleration at the middle of each tick (t_k + T/2).
 
-    Returns (angle, velocity, acceleration, index): index are the ticks k whose torque acted over
-    [t_k, t_k+1], aligned with the returned rows.
+    A Savitzky–Golay fit over an even ``window`` of samples centred on the tick's middle. Returns
+    (angle, velocity, acceleration, index): index are the ticks k whose torque, held over
+    [t_k, t_k+1], goes with each row.
     """
+    if window % 2:
+        window += 1
     kernels = savitzky_golay(window, order, period)
-    half = window // 2
-    out = []
-    for kernel in kernels:
-        # correlate: valid part, one row per centre sample half .. N−half−1
-        rows = np.stack(
-            [np.convolve(angle[:, j], kernel[::-1], mode="valid") for j in range(angle.shape[1])], 1
-        )
-        out.append(0.5 * (rows[:-1] + rows[1:]))  # midpoint of ticks k and k+1
-    index = np.arange(half, angle.shape[0] - half - 1)
+    out = [
+        np.stack([np.convolve(angle[:, j], kernel[::-1], mode="valid") for j in range(angle.shape[1])], 1)
+        for kernel in kernels
+    ]
+    index = np.arange(len(out[0])) + window // 2 - 1
     return out[0], out[1], out[2], index
 
 
@@ -308,3 +308,44 @@ def paper_gravity_mapping(angle: np.ndarray, torque: np.ndarray, gravity_terms=(
             out.append((float(rms.max()), flips, offset, tuple(coef), rms))
     out.sort(key=lambda item: item[0])
     return out
+
+
+def rfob_honesty(
+    config: RobotConfig,
+    model: NominalModel,
+    frequency: float,
+    amplitude: float = 0.3,
+    cycles: float = 1.0,
+    plant: Plant | None = None,
+) -> np.ndarray:
+    """RFOB reading [N·m rms] (n,) of a free arm moved slowly by the unilateral controller.
+
+    Every joint swings ``amplitude`` [rad] at ``frequency`` [Hz] about the middle of its range
+    (the simulated arm, encoder-quantized angles, unless ``plant`` is given) for ``cycles``
+    periods; nothing touches the arm, so an honest observer reads ≈ 0. The first second is skipped.
+    """
+    from retouch_console.backend.plants.sim_arm import SimArm
+
+    params = ControlParams.from_config(config, model)
+    arm = plant if plant is not None else SimArm(config)
+    centre = 0.5 * (config.lower + config.upper)
+    if plant is None:
+        arm.set_angles(centre)
+    controller = UnilateralController(params, "unit")
+    controller.reset({"unit": arm.read()})
+    w = 2 * math.pi * frequency
+    ticks = int(round(cycles / frequency / params.period))
+    skip = int(round(1.0 / params.period))
+    readings = []
+    for k in range(ticks + skip):
+        t = k * params.period
+        controller.set_target(
+            centre + amplitude * np.sin(w * t),
+            amplitude * w * np.cos(w * t),
+            -amplitude * w * w * np.sin(w * t),
+        )
+        result = controller.step({"unit": arm.read()})
+        arm.apply(result.torque_ref["unit"])
+        if k >= skip:
+            readings.append(result.responses["unit"].reaction_torque)
+    return np.sqrt((np.array(readings) ** 2).mean(axis=0))
