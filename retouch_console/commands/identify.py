@@ -24,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="excitation seed")
     p.add_argument("--name", default="sim", help="profile name to write (default sim)")
     p.add_argument("--dry-run", action="store_true", help="fit and report, write nothing")
+    p.add_argument("--no-rfob", action="store_true", help="skip the RFOB honesty runs (0.05 and 0.2 Hz)")
     p.set_defaults(func=run_identify)
 
 
@@ -37,6 +38,7 @@ def run_identify(args: argparse.Namespace) -> int:
         fit_profile,
         paper_gravity_mapping,
         random_poses,
+        rfob_honesty,
         run_excitation,
     )
     from retouch_console.backend.control.params import ControlParams
@@ -79,6 +81,16 @@ def run_identify(args: argparse.Namespace) -> int:
         f"paper's g2..g4 structure: flips {list(mapping[1])}, θ4 offset {mapping[2]:.2f} rad, "
         f"A {mapping[3][0]:.3f}, B {mapping[3][1]:.3f} N·m, residual worst {mapping[0]:.3f} N·m"
     )
+    if not args.no_rfob:
+        # the honesty of the reaction force observer with this model: a free arm moved slowly
+        for frequency, cycles in ((0.05, 1.0), (0.2, 2.0)):
+            reading = rfob_honesty(config, fit.model, frequency, 0.3, cycles)
+            j = int(np.argmax(reading))
+            print(
+                f"RFOB of the free arm, every joint 0.3 rad at {frequency} Hz [N·m rms]: "
+                + " ".join(f"{v:.3f}" for v in reading)
+                + f" (worst joint {j + 1})"
+            )
     if args.dry_run:
         print("dry run: nothing written")
     else:
