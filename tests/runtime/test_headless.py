@@ -15,9 +15,9 @@ def recorded(config, params, tmp_path_factory):
 
     store = RecordingStore(tmp_path_factory.mktemp("headless"))
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    script = script_for("reach", engine.arms["leader"].hand_pose()[0], 1.5)
+    script = script_for("reach", engine.arms["leader"].hand_pose()[0], 3.0)
     seen = []
-    summary = record_take(engine, script, 1.5, progress=lambda done, total: seen.append(done))
+    summary = record_take(engine, script, 3.0, progress=lambda done, total: seen.append(done))
     return store, summary, seen
 
 
@@ -25,9 +25,9 @@ def test_record_saves_a_take_and_reports_it(recorded):
     store, summary, seen = recorded
     assert summary.operation == "record" and summary.safety is None
     rec = store.load(summary.name)
-    assert rec.duration == pytest.approx(1.5) and summary.motion == pytest.approx(1.5)
+    assert rec.duration == pytest.approx(3.0) and summary.motion == pytest.approx(3.0)
     assert summary.tracking_rms.shape == (8,) and summary.tracking_rms.max() < 0.05
-    assert summary.realtime_factor > 0 and seen[-1] == 1.5
+    assert summary.realtime_factor > 0 and seen[-1] == 3.0
 
 
 def test_copy_at_speed_k_saves_a_child_recording(recorded, config, params):

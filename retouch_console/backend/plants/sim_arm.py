@@ -31,7 +31,7 @@ Hook = Callable[["SimArm"], None]
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
     """Round angles [rad] to the nearest encoder tick (2π / ticks_per_revolution rad)."""
     step = 2.0 * math.pi / ticks_per_revolution
-    return np.round(angle / step) * step
+    return np.rint(angle / step) * step
 
 
 class SimArm(Plant):
@@ -119,7 +119,8 @@ class SimArm(Plant):
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
-        self._torque = np.clip(torque_ref, -self.torque_limit, self.torque_limit)
+        # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
+        self._torque = np.minimum(np.maximum(torque_ref, -self.torque_limit), self.torque_limit)
         self.data.ctrl[self.actuator_ids] = self._torque
         if self._hooks:
             # External pushes are re-added by the hooks at every tick (a hand is far slower
@@ -128,8 +129,7 @@ class SimArm(Plant):
             self.data.qfrc_applied[self.dof_adr] = 0.0
             for hook in self._hooks:
                 hook(self)
-        for _ in range(self.substeps):
-            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, self.substeps)
         # Keep kinematics (link poses, the hand site) current for readers and the next hook.
         mujoco.mj_kinematics(self.model, self.data)
 

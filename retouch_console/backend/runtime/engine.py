@@ -445,7 +445,7 @@ class Engine:
                 if reason:
                     break
         for unit, reading in readings.items():
-            self.safety.observe(unit, reading.angle)
+            self.safety.remember(unit, reading.angle, velocities.get(unit))
         if reason is not None:
             self.trip(reason)
             self._safe_stop_tick(readings, observe=False)

@@ -8,8 +8,10 @@ serve ``retouch-console record / copy / retouch`` and the headless benchmark.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +63,21 @@ class RunSummary:
     def realtime_factor(self) -> float:
         """Simulated seconds per wall second."""
         return self.simulated / self.wall if self.wall > 0 else float("inf")
+
+
+@contextmanager
+def quick_lock_handover(interval: float = 1e-4):
+    """Shorten the interpreter's switch interval [s] while a run journals a take.
+
+    The journal's writer thread wakes a few times a second; with the default 5 ms interval each
+    wake-up stalls an as-fast-as-possible loop by ≈ 5 ms (measured: 50 µs per appended row).
+    """
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(interval)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(previous)
 
 
 def script_for(name: str, start: np.ndarray, seconds: float) -> WaypointScript:
@@ -118,6 +135,11 @@ def record_take(
     engine: Engine, script: WaypointScript, seconds: float, progress: Progress | None = None
 ) -> RunSummary:
     """Bilateral control for ``seconds`` with the leader's hand on ``script``; saves the take."""
+    with quick_lock_handover():
+        return _record(engine, script, seconds, progress)
+
+
+def _record(engine: Engine, script: WaypointScript, seconds: float, progress: Progress | None) -> RunSummary:
     start = time.perf_counter()
     engine.handle(c.SetMode("record"))
     engine.rig.hands["leader"].follow(script)
@@ -161,6 +183,11 @@ def replay(
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
     """
+    with quick_lock_handover():
+        return _replay(engine, mode, recording, name, speed, alpha, push, progress)
+
+
+def _replay(engine, mode, recording, name, speed, alpha, push, progress) -> RunSummary:
     start = time.perf_counter()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))

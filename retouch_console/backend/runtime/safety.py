@@ -55,6 +55,7 @@ class SafetyMonitor:
         self.upper = config.upper + s.joint_limit_margin
         self.velocity_limit = np.minimum(config.velocity_limit, s.velocity_limit)
         self.torque_limit = config.torque_limit
+        self._torque_cap = self.torque_limit * (1 + 1e-9)  # the clamp's own rounding is not a trip
         self.missed_trip = s.missed_deadlines_trip
         self.damping_gain = s.damping_gain
         self.damping_ticks = max(1, int(round(s.damping_seconds / period)))
@@ -75,6 +76,14 @@ class SafetyMonitor:
         torque_ref: np.ndarray | None,
     ) -> str | None:
         """The reason this unit's tick is unsafe, or None. angle [rad], velocity [rad/s], torque [N·m]."""
+        # Fast path (every tick): comparisons with NaN are False, so one test covers all checks.
+        ok = (angle >= self.lower) & (angle <= self.upper)
+        if velocity is not None:
+            ok &= np.abs(velocity) <= self.velocity_limit
+        if torque_ref is not None:
+            ok &= np.abs(torque_ref) <= self._torque_cap
+        if ok.all():
+            return None
         for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
             if values is not None and not np.all(np.isfinite(values)):
                 return (
@@ -93,7 +102,7 @@ class SafetyMonitor:
                     f"limit of {self.velocity_limit[j]:.2f} rad/s"
                 )
         if torque_ref is not None:
-            strong = np.abs(torque_ref) > self.torque_limit * (1 + 1e-9)
+            strong = np.abs(torque_ref) > self._torque_cap
             if strong.any():
                 j = int(np.argmax(strong))
                 return (
@@ -121,8 +130,14 @@ class SafetyMonitor:
             self.reason = reason
             self._stop_ticks = 0
 
+    def remember(self, unit: str, angle: np.ndarray, velocity: np.ndarray | None) -> None:
+        """Keep a unit's last angle [rad] and velocity estimate [rad/s] (cheap: every tick)."""
+        self._last_angle[unit] = angle
+        if velocity is not None:
+            self._velocity[unit] = velocity
+
     def observe(self, unit: str, angle: np.ndarray) -> None:
-        """Track a unit's angle [rad] each tick (the safe stop damps with this velocity)."""
+        """During a safe stop: estimate the velocity from the angles (the observers have stopped)."""
         last = self._last_angle.get(unit)
         if last is not None and np.all(np.isfinite(angle)) and np.all(np.isfinite(last)):
             raw = (angle - last) / self.period
