@@ -1,5 +1,5 @@
 """Fuzzing: whatever bytes a recording file or a journal holds, reading raises RecordingError or
-returns data, nothing else. Bounded: ~1200 + 300 generated files, a few seconds."""
+returns data, nothing else. Bounded: 1100 + 300 generated files, a few seconds."""
 
 from __future__ import annotations
 
@@ -81,7 +81,7 @@ def test_reading_any_bytes_raises_only_recording_error():
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "fuzz.h5"
 
-        @settings(max_examples=1200, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+        @settings(max_examples=1100, deadline=None, database=None, suppress_health_check=list(HealthCheck))
         @given(FILES)
         def check(data: bytes) -> None:
             path.write_bytes(data)

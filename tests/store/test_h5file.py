@@ -81,6 +81,21 @@ def _replace(key, make):
 
 
 def _set_attr(key, value):
+    """Set an attribute as this format stores it (text as fixed-length UTF-8)."""
+    if isinstance(value, str):
+        value = np.bytes_(value.encode())
+    elif isinstance(value, list):
+        value = np.array([v.encode() for v in value], dtype="S")
+
+    def edit(f):
+        f.attrs[key] = value
+
+    return edit
+
+
+def _set_attr_raw(key, value):
+    """As h5py stores a Python value: a str becomes variable-length text."""
+
     def edit(f):
         f.attrs[key] = value
 
@@ -133,6 +148,11 @@ MALFORMED = {
     "unknown unit": (_set_attr("units", ["follower", "ghost"]), "attribute 'units' must name the follower"),
     "bad operation": (_set_attr("operation", "stolen"), "operation 'stolen' is not one of"),
     "alpha out of range": (_set_attr("alpha", 1.5), "alpha 1.5 must be within [0, 1]"),
+    "variable-length text": (
+        _set_attr_raw("outcome", "success"),
+        "attribute 'outcome' has an unsupported type",
+    ),
+    "2-D attribute": (_set_attr_raw("robot", np.zeros((2, 2))), "attribute 'robot' has an unsupported type"),
 }
 
 

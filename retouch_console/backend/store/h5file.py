@@ -48,24 +48,24 @@ def write_h5(path: Path, rec: Recording) -> None:
     """Write ``rec`` to ``path`` (which must not exist). Contiguous float64, no compression:
     fastest to write and read, and readable by every HDF5 tool. The name is not stored: a
     recording's name is its file's stem."""
-    with h5py.File(path, "w-", track_order=True) as f:
+    with h5py.File(path, "w-") as f:
         meta = rec.meta
-        f.attrs["format"] = FORMAT_NAME
+        f.attrs["format"] = _text(FORMAT_NAME)
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["rate"] = float(rec.rate)
-        f.attrs["joint_names"] = list(rec.joint_names)
-        f.attrs["units"] = [u for u in UNITS if u in rec.units]
+        f.attrs["joint_names"] = _text(list(rec.joint_names))
+        f.attrs["units"] = _text([u for u in UNITS if u in rec.units])
         f.attrs["sim"] = meta.backend == "simulation"  # ALOHA's flag
         for key in ("robot", "backend", "controller", "operation", "created", "software_version"):
-            f.attrs[key] = str(getattr(meta, key))
+            f.attrs[key] = _text(str(getattr(meta, key)))
         f.attrs["speed_factor"] = float(meta.speed_factor)
         f.attrs["incomplete"] = bool(meta.incomplete)
         if meta.alpha is not None:
             f.attrs["alpha"] = float(meta.alpha)
         for key in ("parent", "outcome"):
             if getattr(meta, key) is not None:
-                f.attrs[key] = str(getattr(meta, key))
-        params = f.create_group("params", track_order=True)
+                f.attrs[key] = _text(str(getattr(meta, key)))
+        params = f.create_group("params")
         for key, value in meta.params.items():
             if value is not None:  # HDF5 has no null: an unset parameter is simply absent
                 params.attrs[key] = _encode_param(path, key, value)
@@ -73,6 +73,15 @@ def write_h5(path: Path, rec: Recording) -> None:
             f.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
         for alias, target in ALOHA_LINKS.items():
             f[alias] = f[target]
+
+
+def _text(value: str | list[str]) -> np.ndarray:
+    """Fixed-length UTF-8 strings. Never variable-length: reading those follows pointers into a
+    heap, and a damaged pointer can hang or crash the HDF5 library."""
+    items = [value] if isinstance(value, str) else value
+    encoded = [item.encode("utf-8") for item in items]
+    array = np.array(encoded, dtype=f"S{max([1, *map(len, encoded)])}")
+    return array[0] if isinstance(value, str) else array
 
 
 def _encode_param(path: Path, key: str, value: Any) -> Any:
@@ -83,7 +92,7 @@ def _encode_param(path: Path, key: str, value: Any) -> Any:
     if isinstance(value, (float, np.floating)):
         return float(value)
     if isinstance(value, str):
-        return value
+        return _text(value)
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -133,12 +142,31 @@ def _first_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"[:200]
 
 
-def _attr(f: h5py.File, where: str, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
-    if key not in f.attrs:
+def _attrs(obj: h5py.HLObject, where: str) -> dict[str, Any]:
+    """All attributes of a file or group at once, as plain values (one pass: h5py's per-access
+    cost dominates a listing)."""
+    out = {}
+    for key in obj.attrs:
+        attr = obj.attrs.get_id(key)
+        dtype, shape = attr.dtype, attr.shape
+        # Only the plain kinds this format writes; anything else is damage or a foreign file,
+        # and reading it could follow a broken heap pointer.
+        if dtype.kind not in "biufS" or dtype.subdtype is not None or (shape is not None and len(shape) > 1):
+            raise fail(where, f"attribute '{key}' has an unsupported type ({dtype})")
+        if shape is not None and math.prod(shape) > 65536:
+            raise fail(where, f"attribute '{key}' is implausibly large ({shape})")
+        out[key] = _decode(obj.attrs[key])
+    return out
+
+
+def _attr(
+    attrs: dict[str, Any], where: str, key: str, kind: type | tuple[type, ...], default: Any = ...
+) -> Any:
+    if key not in attrs:
         if default is ...:
             raise fail(where, f"missing attribute '{key}'")
         return default
-    value = _decode(f.attrs[key])
+    value = attrs[key]
     kinds = kind if isinstance(kind, tuple) else (kind,)
     if float in kinds and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
@@ -147,10 +175,10 @@ def _attr(f: h5py.File, where: str, key: str, kind: type | tuple[type, ...], def
     return value
 
 
-def _check_version(f: h5py.File, where: str) -> None:
-    if "format_version" not in f.attrs:
+def _check_version(attrs: dict[str, Any], where: str) -> None:
+    if "format_version" not in attrs:
         raise fail(where, "not a retouch-console recording (missing attribute 'format_version')")
-    version = _decode(f.attrs["format_version"])
+    version = attrs["format_version"]
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
         raise fail(where, f"attribute 'format_version' must be a positive integer, not {version!r}")
     if version > FORMAT_VERSION:
@@ -161,46 +189,46 @@ def _check_version(f: h5py.File, where: str) -> None:
         )
 
 
-def _meta(f: h5py.File, where: str, name: str | None) -> RecordingMeta:
+def _meta(f: h5py.File, attrs: dict[str, Any], where: str, name: str | None) -> RecordingMeta:
     params: dict[str, Any] = {}
     if "params" in f:
         group = f["params"]
         if not isinstance(group, h5py.Group):
             raise fail(where, "'params' must be a group")
-        params = {key: _decode(group.attrs[key]) for key in group.attrs}
-    alpha = _attr(f, where, "alpha", float, None)
+        params = _attrs(group, where)
+    alpha = _attr(attrs, where, "alpha", float, None)
     if alpha is not None and not math.isfinite(alpha):
         raise fail(where, "attribute 'alpha' must be finite")
-    speed = _attr(f, where, "speed_factor", float)
+    speed = _attr(attrs, where, "speed_factor", float)
     if not (math.isfinite(speed) and speed > 0):
         raise fail(where, f"attribute 'speed_factor' must be positive and finite, not {speed}")
     return RecordingMeta(
-        robot=_attr(f, where, "robot", str),
-        backend=_attr(f, where, "backend", str),
-        controller=_attr(f, where, "controller", str),
+        robot=_attr(attrs, where, "robot", str),
+        backend=_attr(attrs, where, "backend", str),
+        controller=_attr(attrs, where, "controller", str),
         params=params,
         alpha=alpha,
         speed_factor=speed,
-        parent=_attr(f, where, "parent", str, None),
-        operation=_attr(f, where, "operation", str),
-        created=_attr(f, where, "created", str),
-        software_version=_attr(f, where, "software_version", str),
-        outcome=_attr(f, where, "outcome", str, None),
-        incomplete=_attr(f, where, "incomplete", bool),
+        parent=_attr(attrs, where, "parent", str, None),
+        operation=_attr(attrs, where, "operation", str),
+        created=_attr(attrs, where, "created", str),
+        software_version=_attr(attrs, where, "software_version", str),
+        outcome=_attr(attrs, where, "outcome", str, None),
+        incomplete=_attr(attrs, where, "incomplete", bool),
         name=name,
     )
 
 
-def _joint_names(f: h5py.File, where: str) -> tuple[str, ...]:
-    names = _attr(f, where, "joint_names", (list, str))
+def _joint_names(attrs: dict[str, Any], where: str) -> tuple[str, ...]:
+    names = _attr(attrs, where, "joint_names", (list, str))
     names = [names] if isinstance(names, str) else names
     if not names or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
         raise fail(where, "attribute 'joint_names' must list distinct non-empty names")
     return tuple(names)
 
 
-def _units(f: h5py.File, where: str) -> list[str]:
-    units = _attr(f, where, "units", (list, str))
+def _units(attrs: dict[str, Any], where: str) -> list[str]:
+    units = _attr(attrs, where, "units", (list, str))
     units = [units] if isinstance(units, str) else units
     if "follower" not in units or not set(units) <= set(UNITS) or len(set(units)) != len(units):
         raise fail(
@@ -237,9 +265,11 @@ def read_header(
     f = _open(path)
     try:
         with f:
-            _check_version(f, where)
-            rate = check_rate(where, _decode(f.attrs.get("rate", "missing")))
-            return _meta(f, where, name), rate, _joint_names(f, where), _units(f, where), _n_samples(f, where)
+            attrs = _attrs(f, where)
+            _check_version(attrs, where)
+            rate = check_rate(where, _attr(attrs, where, "rate", (float, int, str)))
+            meta = _meta(f, attrs, where, name)
+            return meta, rate, _joint_names(attrs, where), _units(attrs, where), _n_samples(f, where)
     except RecordingError:
         raise
     except Exception as exc:  # corrupt metadata deep in the file: still one line, still ours
@@ -253,13 +283,12 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
     f = _open(path)
     try:
         with f:
-            _check_version(f, where)
-            if "rate" not in f.attrs:
-                raise fail(where, "missing attribute 'rate'")
-            rate = check_rate(where, _decode(f.attrs["rate"]))
-            joint_names = _joint_names(f, where)
-            units = _units(f, where)
-            meta = _meta(f, where, name)
+            attrs = _attrs(f, where)
+            _check_version(attrs, where)
+            rate = check_rate(where, _attr(attrs, where, "rate", (float, int, str)))
+            joint_names = _joint_names(attrs, where)
+            units = _units(attrs, where)
+            meta = _meta(f, attrs, where, name)
             n = _n_samples(f, where)
             shape = (n, len(joint_names))
             # A corrupt header can claim any size: never allocate more than the file could hold.

@@ -60,7 +60,7 @@ def check_name(name: str) -> str:
 def recording_path(root: Path, name: str) -> Path:
     """The file of recording ``name`` in ``root``, checked to resolve inside ``root``."""
     path = root / (check_name(name) + SUFFIX)
-    resolved, base = path.resolve(), root.resolve()
-    if resolved.parent != base:
-        raise RecordingError(f"'{name}': resolves outside the data folder {base}")
+    # A checked name has no separator, so only a symbolic link can lead elsewhere.
+    if path.is_symlink() and path.resolve().parent != root.resolve():
+        raise RecordingError(f"'{name}': resolves outside the data folder {root.resolve()}")
     return path

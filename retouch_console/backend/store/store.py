@@ -60,6 +60,7 @@ class RecordingStore:
             raise RecordingError(f"{self.root}: not a folder")
         self.journal_dir = self.root / JOURNAL_DIR
         self.problems: list[str] = []
+        self._info_cache: dict[str, tuple[tuple[int, int, int], RecordingInfo]] = {}
         self.recovered: list[str] = self.recover() if recover else []
 
     # ---- reading -------------------------------------------------------------------------
@@ -80,18 +81,29 @@ class RecordingStore:
         return self.path(name).exists()
 
     def info(self, name: str) -> RecordingInfo:
-        """Metadata of one recording, from attributes and shapes only; errors end up in ``error``."""
+        """Metadata of one recording, from attributes and shapes only; errors end up in ``error``.
+
+        Cached per file identity (inode, size, mtime): recordings are never modified in place,
+        so a repeated listing costs one ``stat`` per file.
+        """
         path = self.path(name)
         stem = check_name(name)
         try:
-            size = path.stat().st_size
+            st = path.stat()
+            key, size = (st.st_ino, st.st_size, st.st_mtime_ns), st.st_size
         except OSError:
-            size = 0
+            key, size = None, 0
+        cached = self._info_cache.get(stem)
+        if key is not None and cached is not None and cached[0] == key:
+            return cached[1]
         try:
             meta, rate, joints, units, n = read_header(path, stem)
+            info = RecordingInfo(stem, path, size, meta, rate, n, tuple(units), joints)
         except RecordingError as exc:
-            return RecordingInfo(stem, path, size, error=str(exc))
-        return RecordingInfo(stem, path, size, meta, rate, n, tuple(units), joints)
+            info = RecordingInfo(stem, path, size, error=str(exc))
+        if key is not None:
+            self._info_cache[stem] = (key, info)
+        return info
 
     def list(self) -> list[RecordingInfo]:
         """Every recording's metadata, without reading any array (cheap for thousands of files)."""
