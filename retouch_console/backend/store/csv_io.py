@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +72,9 @@ def read_csv(
             if header is None:
                 raise fail(where, "empty file, expected a header line")
             columns = [c.strip() for c in header]
-            table = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
+                table = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
     except FileNotFoundError:
         raise fail(where, "file not found") from None
     except UnicodeDecodeError:
