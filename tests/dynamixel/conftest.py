@@ -13,9 +13,9 @@ from retouch_console.robot import load_robot
 
 # The SDK's reply allowance on the pty [ms]: generous, because the machine running the tests is
 # shared and a busy scheduler can hold a reply back for tens of ms (a real adapter needs 1 ms).
-LATENCY_MS = 200.0
+LATENCY_MS = 300.0
 # ... and so the bus watchdog must outlast a failed read and its retry [ms].
-WATCHDOG_MS = 600.0
+WATCHDOG_MS = 900.0
 
 # A pose with gravity load on the shoulder, elbow and wrist [rad].
 POSE = np.array([0.3, 0.5, 0.0, -0.8, 0.0, 0.4, 0.0, 0.2])

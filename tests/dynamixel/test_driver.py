@@ -121,3 +121,23 @@ def test_hw_check_prints_the_bus(config, emulator, pty, capsys):
     assert "5 read+write cycles: median" in out and "wire time 0.600 ms" in out
     assert out.strip().endswith(f"hw check: ok (8 of 8 servos answer on {pty.port})")
     assert not any(s.torque_on for s in emulator.ordered)  # check changes nothing
+
+
+@pytest.mark.slow
+def test_hw_emulate_serves_a_port_users_can_check(capsys):
+    import subprocess
+    import sys
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "retouch_console.cli", "hw", "emulate", "--print-port"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = process.stdout.readline().strip()
+        assert port.startswith("/dev/")
+        assert main(["hw", "check", "--port", port, "--cycles", "3", "--latency-ms", str(LATENCY_MS)]) == 0
+        assert "hw check: ok (8 of 8 servos answer" in capsys.readouterr().out
+    finally:
+        process.terminate()
+        process.wait(timeout=10)

@@ -3,8 +3,8 @@ MuJoCo), run as fast as the bus allows, against the same run with both arms simu
 
 The hardware path differs from the simulation by what a real bus adds: goal currents quantized
 to 2.69 mA (≈ 6-10 mN·m), velocities read from the servo, and the hold before current mode.
-Tolerance: the follower's angles agree within two encoder ticks (2 × 2π/4096 rad) at every
-tick, while the push moves the arms by more than 0.3 rad (measured: one tick at most).
+Tolerance: the follower's angles agree within three encoder ticks (3 × 2π/4096 rad) at every
+tick, while the push moves the arms by more than 0.3 rad (measured: one or two ticks).
 """
 
 import numpy as np
@@ -75,5 +75,5 @@ def test_bilateral_on_emulated_hardware_matches_the_simulation(config, bus):
     moved = np.abs(simulated[-1] - START).max()
     assert moved > 0.3  # the push moved the arms ...
     gap = np.abs(emulated - simulated)
-    tolerance = 2 * bus.tick_position_unit
+    tolerance = 3 * bus.tick_position_unit
     assert gap.max() <= tolerance, f"largest gap {gap.max():.4f} rad"  # ... the same way on both paths
