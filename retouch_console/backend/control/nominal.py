@@ -57,6 +57,11 @@ class ChainGravity:
     moments: np.ndarray
     gravity: float
 
+    def __post_init__(self) -> None:
+        # Python floats for the per-tick math (indexing a numpy array per element is slow)
+        object.__setattr__(self, "_w", np.asarray(self.moments, dtype=float).tolist())
+        object.__setattr__(self, "_plan", tuple(zip(self.axes, (float(s) for s in self.axis_sign))))
+
     @staticmethod
     def principal_axes(config: RobotConfig, count: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
         """The first ``count`` controlled joints' axes as (index, sign); other axes are refused."""
@@ -71,40 +76,47 @@ class ChainGravity:
 
     def torques(self, angle: list[float]) -> list[float]:
         """Holding torques [N·m] of the chain's joints at ``angle`` [rad] (Python floats, fast)."""
-        n = len(self.axes)
+        plan, w, n = self._plan, self._w, len(self.axes)
+        cos, sin = math.cos, math.sin
+        cs = [(cos(angle[i]), s * sin(angle[i])) for i, (_, s) in enumerate(plan)]
         rows = []
-        r = [0.0, 0.0, 1.0]  # e_zᵀ R_0 (the base frame is the world frame)
+        rx, ry, rz = 0.0, 0.0, 1.0  # e_zᵀ R_0 (the base frame is the world frame)
         for i in range(n):
-            r = _rotate(r, self.axes[i], -self.axis_sign[i] * angle[i])  # row vector: r Rot = Rotᵀ r
-            rows.append(r)
+            a = plan[i][0]
+            c, sn = cs[i]  # the row turns by −angle: r Rot = Rotᵀ r
+            if a == 0:
+                ry, rz = c * ry + sn * rz, -sn * ry + c * rz
+            elif a == 1:
+                rx, rz = c * rx - sn * rz, sn * rx + c * rz
+            else:
+                rx, ry = c * rx + sn * ry, -sn * rx + c * ry
+            rows.append((rx, ry, rz))
         out = [0.0] * n
-        w = self.moments
-        big_w = [0.0, 0.0, 0.0]
+        wx = wy = wz = 0.0
+        g = self.gravity
         for i in range(n - 1, -1, -1):
             if i < n - 1:
-                big_w = _rotate(big_w, self.axes[i + 1], self.axis_sign[i + 1] * angle[i + 1])
-            big_w = [big_w[0] + w[i][0], big_w[1] + w[i][1], big_w[2] + w[i][2]]
-            a, s, row = self.axes[i], self.axis_sign[i], rows[i]
+                a = plan[i + 1][0]
+                c, sn = cs[i + 1]  # W turns by +angle into the frame before
+                if a == 0:
+                    wy, wz = c * wy - sn * wz, sn * wy + c * wz
+                elif a == 1:
+                    wx, wz = c * wx + sn * wz, -sn * wx + c * wz
+                else:
+                    wx, wy = c * wx - sn * wy, sn * wx + c * wy
+            wi = w[i]
+            wx, wy, wz = wx + wi[0], wy + wi[1], wz + wi[2]
+            a, s = plan[i]
+            rx, ry, rz = rows[i]
             # row · (s e_a × W): e_x×W = (0, −Wz, Wy), e_y×W = (Wz, 0, −Wx), e_z×W = (−Wy, Wx, 0)
             if a == 0:
-                dot = -row[1] * big_w[2] + row[2] * big_w[1]
+                dot = -ry * wz + rz * wy
             elif a == 1:
-                dot = row[0] * big_w[2] - row[2] * big_w[0]
+                dot = rx * wz - rz * wx
             else:
-                dot = -row[0] * big_w[1] + row[1] * big_w[0]
-            out[i] = self.gravity * s * dot
+                dot = -rx * wy + ry * wx
+            out[i] = g * s * dot
         return out
-
-
-def _rotate(v: list[float], axis: int, angle: float) -> list[float]:
-    """Rotate the 3-vector ``v`` by ``angle`` [rad] about principal axis ``axis``."""
-    c, s = math.cos(angle), math.sin(angle)
-    x, y, z = v
-    if axis == 0:
-        return [x, c * y - s * z, s * y + c * z]
-    if axis == 1:
-        return [c * x + s * z, y, -s * x + c * z]
-    return [c * x - s * y, s * x + c * y, z]
 
 
 def j1_terms(
