@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retouch_console.backend.control.transforms import speed_up
 from retouch_console.backend.plants.base import Plant, UnitReading
 from retouch_console.errors import RecordingError
 
@@ -46,8 +47,6 @@ class RecordedLeader(Plant):
         command = recording.command
         angle, velocity, torque = command.angle, command.velocity, command.torque
         if speed != 1.0:
-            from retouch_console.backend.control.transforms import speed_up
-
             angle = speed_up(angle, speed, velocity=False)
             velocity = speed_up(velocity, speed, velocity=True)
             torque = speed_up(torque, speed, velocity=False)

@@ -26,6 +26,8 @@ from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
 from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
+from retouch_console.backend.runtime.tracks import open_track
+from retouch_console.backend.store import RecordingMeta
 from retouch_console.errors import RefusedError, RetouchError
 
 IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
@@ -143,8 +145,6 @@ class Engine:
 
     def meta(self, controller: str, **fields):
         """Recording metadata for a take of this engine."""
-        from retouch_console.backend.store import RecordingMeta
-
         p = self.params
         params = {
             "period": p.period,
@@ -226,8 +226,6 @@ class Engine:
         return self.use_recording(recording, name)
 
     def _use_track(self, spec) -> str:
-        from retouch_console.backend.runtime.tracks import open_track
-
         if self.mode in (PLAY, RETOUCH):
             raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
         track = open_track(spec)

@@ -22,6 +22,7 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
+from retouch_console.backend.store import UNITS
 from retouch_console.errors import RecordingError, RetouchError
 
 RING_ROWS = 8192  # ≥ 8 s at 1 kHz: the recorder may pause that long without losing a row
@@ -201,8 +202,6 @@ class Recorder:
 
     def begin_take(self, meta, units, joint_names, rate) -> RemoteTake:
         """Start a take in the recorder process (the same arguments as the store's)."""
-        from retouch_console.backend.store import UNITS
-
         if not self.process.is_alive():
             raise RecordingError("the recorder process is not running; cannot record")
         ordered = tuple(u for u in UNITS if u in units)

@@ -21,7 +21,7 @@ HISTOGRAM_BINS = 50_000  # 1 µs bins up to 50 ms; longer errors land in the las
 WINDOW = 1000
 
 
-def try_realtime_priority(priority: int = 50) -> bool:
+def try_realtime_priority(priority: int = 80) -> bool:
     """Ask for SCHED_FIFO (Linux); True if granted. Harmless to call when not allowed."""
     if not hasattr(os, "sched_setscheduler"):
         return False
