@@ -1,6 +1,8 @@
 """Shared fixtures: the robot, its bus settings, an emulated bus on a pty, a started arm."""
 
 import dataclasses
+import select
+import time
 
 import numpy as np
 import pytest
@@ -71,6 +73,17 @@ def settle(pty, *arms):
     """Wait until the emulator has acted on everything ``arms`` (all the pty's hosts) sent:
     writes have no reply, so nothing else says they arrived."""
     assert pty.wait_handled(sum(arm.driver.link.bytes_sent for arm in arms))
+
+
+def quiet(pty, window=0.05, timeout=5.0):
+    """Wait until the host has sent nothing for ``window`` s and the emulator acted on all of it
+    (for hosts whose byte counts are gone, like an arm closed inside a failing call)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        readable, _, _ = select.select([pty.master], [], [], window)
+        if not readable and pty.bytes_handled == pty.bytes_in:
+            return
+    raise AssertionError("the bus did not fall quiet")
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import LATENCY_MS, POSE, settle
+from conftest import LATENCY_MS, POSE, quiet, settle
 
 from retouch_console.backend.dynamixel import conversions as cv
 from retouch_console.backend.plants import hardware_arm
@@ -219,5 +219,5 @@ def test_units_on_ports_open_together_or_not_at_all(config, emulator, pty):
         hardware_arm.open_hardware_units(
             config, {"follower": pty.port, "editor": "/nonexistent/tty"}, latency_timer_ms=LATENCY_MS
         )
-    settle_all = [s.torque_on for s in emulator.ordered]
-    assert not any(settle_all)  # the follower opened first was closed again
+    quiet(pty)
+    assert not any(s.torque_on for s in emulator.ordered)  # the follower opened first was closed again
