@@ -88,7 +88,7 @@ def runtime(argv: list[str]) -> int:
     command = "retouch-console bench runtime " + shlex.join(argv)
 
     with tempfile.TemporaryDirectory() as folder:
-        rt = Runtime(RuntimeOptions(data_root=folder, rate=args.rate, paced=True))
+        rt = Runtime(RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene))
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
         try:
@@ -159,24 +159,25 @@ def headless(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="retouch-console bench headless")
     p.add_argument("--seconds", type=float, default=12.0, help="length of the recorded take [s]")
     p.add_argument("--speed", type=float, default=1.0, help="speed-up of the replays")
+    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
     args = p.parse_args(argv)
     command = "retouch-console bench headless " + shlex.join(argv)
     config = load_robot()
     with tempfile.TemporaryDirectory() as folder:
         store = RecordingStore(folder)
-        engine = make_engine(config, store, ("leader", "follower"))
+        engine = make_engine(config, store, ("leader", "follower"), scene=args.scene)
         script = script_for("press", engine.arms["leader"].hand_pose()[0], args.seconds)
         take = record_take(engine, script, args.seconds)
         recording = store.load(take.name)
         copy = replay(
-            make_engine(config, store, ("follower",), save_play=True),
+            make_engine(config, store, ("follower",), scene=args.scene, save_play=True),
             "play",
             recording,
             take.name,
             speed=args.speed,
         )
         edit = replay(
-            make_engine(config, store, ("follower", "editor")),
+            make_engine(config, store, ("follower", "editor"), scene=args.scene),
             "retouch",
             recording,
             take.name,
