@@ -136,7 +136,8 @@ class RecordingStore:
 
     def _save(self, rec: Recording, stem: str, *, strict: bool) -> str:
         check_recording(rec, stem)
-        stem = check_name(stem)
+        # A derived name (PARENT-x3, then -2 ...) must stay within the name length limit.
+        stem = check_name(stem if strict else stem[:112].rstrip(".-_"))
 
         def candidates() -> Iterator[Path]:
             yield self.path(stem)
