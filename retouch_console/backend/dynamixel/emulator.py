@@ -179,7 +179,12 @@ class BusEmulator:
             return Reply([])
         if inst == p.READ and len(params) == 4:
             address, length = _u16(params, 0), _u16(params, 2)
-            out = [p.status_packet(s.spec.id, *s.read(address, length)) for s in heard]
+            # Status Return Level 0: only pings are answered
+            out = [
+                p.status_packet(s.spec.id, *s.read(address, length))
+                for s in heard
+                if s.get("status_return_level")
+            ]
             return Reply(out if target != p.BROADCAST_ID else [], self._delay(heard))
         if inst == p.WRITE and len(params) >= 3:
             address = _u16(params, 0)
