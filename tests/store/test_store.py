@@ -140,10 +140,12 @@ def _template_with_unreadable_arrays(folder, rec):
 
 def test_listing_1000_recordings_reads_no_array(store, rec, tmp_path, monkeypatch):
     template = _template_with_unreadable_arrays(tmp_path, rec)
-    with pytest.raises(RecordingError, match="cannot read"):
-        store_probe = RecordingStore(tmp_path / "probe")
-        shutil.copyfile(template, store_probe.path("probe"))
-        store_probe.load("probe")  # proof that touching an array would fail
+    with h5py.File(template, "r") as f, pytest.raises(OSError):
+        f["observations/qpos"][()]  # proof that touching an array fails
+    with pytest.raises(RecordingError, match="keeps its data in external files"):
+        probe = RecordingStore(tmp_path / "probe")
+        shutil.copyfile(template, probe.path("probe"))
+        probe.load("probe")
     for i in range(1000):
         shutil.copyfile(template, store.path(f"rec-{i:04d}"))
 
@@ -160,6 +162,23 @@ def test_listing_1000_recordings_reads_no_array(store, rec, tmp_path, monkeypatc
     assert {info.n_samples for info in infos} == {rec.n_samples}
     assert infos[0].duration == pytest.approx(rec.n_samples / rec.rate)
     assert infos[0].meta.parent == rec.meta.parent and infos[0].units == ("leader", "follower", "editor")
+
+
+def test_derived_names_of_a_long_name_stay_valid(store, rec):
+    store.save(rec, "a" * 120)
+    name = store.speed_up("a" * 120, 3)
+    assert len(name) <= 120 and store.load(name).meta.parent == "a" * 120
+
+
+def test_links_into_other_files_are_refused(store, rec, tmp_path):
+    other = tmp_path / "other.h5"
+    write_h5(other, rec)
+    store.save(rec, "linked")
+    with h5py.File(store.path("linked"), "a") as f:
+        del f["units/leader"]
+        f["units/leader"] = h5py.ExternalLink(str(other), "/units/leader")
+    with pytest.raises(RecordingError, match="'/units/leader' is a ExternalLink; only hard links are read"):
+        store.load("linked")
 
 
 def test_listing_shows_a_bad_file_without_failing(store, rec):

@@ -238,12 +238,22 @@ def _units(attrs: dict[str, Any], where: str) -> list[str]:
 
 
 def _dataset(f: h5py.File, where: str, key: str) -> h5py.Dataset:
+    """The dataset at ``key``, reached through hard links only: a soft or external link could
+    lead into another file, outside the data folder."""
+    parts = key.split("/")
     try:
+        for depth in range(1, len(parts) + 1):
+            prefix = "/".join(parts[:depth])
+            link = f.get(prefix, getlink=True)
+            if link is None:
+                raise fail(where, f"missing dataset '/{key}'")
+            if not isinstance(link, h5py.HardLink):
+                raise fail(where, f"'/{prefix}' is a {type(link).__name__}; only hard links are read")
         ds = f.get(key)
+    except RecordingError:
+        raise
     except Exception as exc:
         raise fail(where, f"cannot open '/{key}' ({_first_line(exc)})") from None
-    if ds is None:
-        raise fail(where, f"missing dataset '/{key}'")
     if not isinstance(ds, h5py.Dataset):
         raise fail(where, f"'/{key}' must be a dataset")
     return ds
@@ -304,6 +314,8 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
                     raise fail(where, f"'/{key}' has dtype {ds.dtype}, expected float64")
                 if math.prod(expect) * 8 > budget:
                     raise fail(where, f"'/{key}' claims more data than the file holds")
+                if ds.id.get_create_plist().get_external_count():
+                    raise fail(where, f"'/{key}' keeps its data in external files; refused")
                 try:
                     return np.asarray(ds[()], dtype=np.float64)
                 except Exception as exc:
