@@ -63,6 +63,9 @@ class SimArm(Plant):
             raise ConfigError(
                 f"simulated arm '{prefix or config.name}': model does not compile ({exc})"
             ) from None
+        if spec is None:
+            # A bare arm touches nothing (the arm's own geoms do not collide): skip collisions.
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.data = mujoco.MjData(self.model)
         self.period = float(period if period is not None else config.control.period)
         steps = self.period / self.model.opt.timestep
@@ -115,7 +118,8 @@ class SimArm(Plant):
         angle = self.data.qpos[self.qpos_adr]
         if self.noise_std > 0.0:
             angle = angle + self._rng.normal(0.0, self.noise_std, self.n_joints)
-        return UnitReading(angle=quantize(angle, self.ticks), motor_torque=self._torque.copy())
+        # _torque is replaced (never written in place) by apply(), so it can be handed out.
+        return UnitReading(angle=quantize(angle, self.ticks), motor_torque=self._torque)
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
