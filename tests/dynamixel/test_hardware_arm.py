@@ -106,7 +106,7 @@ def test_corrupt_replies_stop_in_two_ticks(running, registers, emulator):
 
 
 def test_slow_replies_beyond_the_allowance_stop_in_two_ticks(running, registers, emulator):
-    emulator.inject(slow_delay=2 * LATENCY_MS / 1e3, slow_replies=4)
+    emulator.inject(slow_delay=3 * LATENCY_MS / 1e3, slow_replies=-1)
     _stops_within_two_ticks(running, registers, "for 2 ticks in a row")
 
 
