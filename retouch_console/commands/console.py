@@ -92,9 +92,10 @@ class ConsoleSession:
         paced: bool = True,
         scene: str | None = TASK_SCENE,
         profile: str | None = None,
+        watchdog: bool = True,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
-        self.profile = profile
+        self.profile, self.watchdog = profile, watchdog
 
     def __enter__(self):
         import viser
@@ -109,7 +110,11 @@ class ConsoleSession:
         ensure_demo(self.store, config)
         self.runtime = Runtime(
             RuntimeOptions(
-                data_root=str(self.store.root), paced=self.paced, scene=self.scene, profile=self.profile
+                data_root=str(self.store.root),
+                paced=self.paced,
+                scene=self.scene,
+                profile=self.profile,
+                overrun_watchdog=self.watchdog,
             )
         )
         self.runtime.start()

@@ -402,16 +402,16 @@ class ConsoleApp:
         def run() -> str:
             infos = self.store.list()
             self._names = [i.name for i in infos]
-            rows = ["| name | s | × | origin | parent |", "|---|---|---|---|---|"]
+            rows = []
             for i in infos:
                 if i.error is not None or i.meta is None:
-                    rows.append(f"| {i.name} | unreadable: {i.error} | | | |")
+                    rows.append(f"- **{i.name}**: unreadable ({i.error})")
                     continue
                 m = i.meta
-                rows.append(
-                    f"| {i.name} | {i.duration:.1f} | {m.speed_factor:g} | {m.operation}"
-                    f"{' (incomplete)' if m.incomplete else ''} | {m.parent or '–'} |"
-                )
+                incomplete = " (incomplete)" if m.incomplete else ""
+                parent = f" of {m.parent}" if m.parent else ""
+                line = f"- **{i.name}**: {i.duration:.1f} s · ×{m.speed_factor:g} · {m.operation}"
+                rows.append(line + incomplete + parent)
             self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
             return ""

@@ -222,7 +222,10 @@ class ConsoleScene:
         opacity = None if rgba[3] >= 1.0 else float(rgba[3])
         size, pos, quat = model.geom_size[g], model.geom_pos[g], model.geom_quat[g]
         kind = model.geom_type[g]
-        common = dict(color=color, opacity=opacity, position=pos, wxyz=quat)
+        # No shadows from the world: a software renderer (headless browsers) pays dearly for them.
+        common = dict(
+            color=color, opacity=opacity, position=pos, wxyz=quat, cast_shadow=False, receive_shadow=False
+        )
         if kind == mujoco.mjtGeom.mjGEOM_BOX:
             self.scene.add_box(node, dimensions=2.0 * size, **common)
         elif kind in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):

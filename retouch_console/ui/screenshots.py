@@ -42,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     port = free_port()
     data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-shots-")
-    with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
+    # Pictures, not measurements: the overrun watchdog stays off on a busy machine.
+    with ConsoleSession("127.0.0.1", port, data_dir, paced=True, watchdog=False) as session:
         app = session.app
         name = ensure_recording(app, seconds=6.0)
         with headless_browser() as browser:

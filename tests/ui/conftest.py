@@ -78,11 +78,20 @@ def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) 
 
 @contextmanager
 def running_console(root, *, paced: bool):
-    """A console on its own runtime and viser server (no update thread: tests call ``frame``)."""
+    """A console on its own runtime and viser server (no update thread: tests call ``frame``).
+
+    The overrun watchdog is off: tests share a loaded machine and assert no timings.
+    """
     config = load_robot()
     store = RecordingStore(root)
     runtime = Runtime(
-        RuntimeOptions(data_root=str(root), paced=paced, scene=TASK_SCENE, profile=profile_for(config))
+        RuntimeOptions(
+            data_root=str(root),
+            paced=paced,
+            scene=TASK_SCENE,
+            profile=profile_for(config),
+            overrun_watchdog=False,
+        )
     )
     runtime.start()
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)

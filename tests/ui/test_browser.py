@@ -83,7 +83,8 @@ def open_page(browser, app):
 
 def client_of(app, known: set[int]) -> int:
     """The id of the client that connected after ``known``."""
-    return until(lambda: next(iter(set(app.server.get_clients()) - known), None), what="the client")
+    new = until(lambda: set(app.server.get_clients()) - known, what="the client")
+    return next(iter(new))
 
 
 @pytest.fixture(scope="module")
