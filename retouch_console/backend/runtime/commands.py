@@ -107,10 +107,15 @@ class UseTrack:
 
 @dataclass(frozen=True)
 class Envelope:
-    """A command with the sender's sequence number, so its reply can be matched."""
+    """A command with the sender's sequence number, so its reply can be matched.
+
+    reply: False for fire-and-forget commands (drag-handle targets at 30 Hz): no reply is
+    published; a refusal shows as the state's message instead.
+    """
 
     id: int
     command: object = field(default=None)
+    reply: bool = True
 
 
 Command = SetMode | Stop | SetAlpha | SetSpeed | SelectRecording | SetHandTarget | EmergencyStop | ResetSafety

@@ -114,7 +114,7 @@ class Runtime:
         if isinstance(command, SelectRecording):
             return self._select(command.name, timeout)
         ident = next(self._ids)
-        self._commands.put(Envelope(ident, command))
+        self._commands.put(Envelope(ident, command, reply=wait))
         if not wait:
             return None
         deadline = time.monotonic() + timeout

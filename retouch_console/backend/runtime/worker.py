@@ -228,11 +228,15 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                     running = False
                     break
                 try:
-                    publisher.reply(envelope.id, True, engine.handle(envelope.command))
+                    text, ok = engine.handle(envelope.command), True
                 except RetouchError as exc:
-                    publisher.reply(envelope.id, False, str(exc))
+                    text, ok = str(exc), False
                 except Exception as exc:  # a bad command never ends the loop
-                    publisher.reply(envelope.id, False, f"{type(exc).__name__}: {exc}")
+                    text, ok = f"{type(exc).__name__}: {exc}", False
+                if envelope.reply:
+                    publisher.reply(envelope.id, ok, text)
+                elif not ok:
+                    engine._say(f"refused: {text}")
             engine.tick(clock.consecutive_misses if options.overrun_watchdog else 0)
             if clock.ticks % POLL_EVERY == 0:
                 _collect(engine, recorder.poll())
