@@ -19,7 +19,7 @@ def paper_params(config):
     return ControlParams.from_config(config, "paper")
 
 
-@pytest.fixture(params=[0.002, 0.001], ids=["T=2ms", "T=1ms"])
+@pytest.fixture(params=[0.002, 0.004], ids=["T=2ms", "T=4ms"])
 def period(request):
     return request.param
 

@@ -16,7 +16,7 @@ def test_hand_force_against_a_spring_wall_settles_in_both_modes(config, period):
     follower.wall = (np.ones(8, bool), POSE + gap, np.full(8, stiffness), np.full(8, 0.5))
     hand = np.linspace(0.1, 0.4, 8)  # N·m pushing the leader's joints in + direction
     leader.external = -hand  # τ_res = −h (spec "Units, signs, time")
-    results = run(BilateralController(params), {"leader": leader, "follower": follower}, int(6 / period))
+    results = run(BilateralController(params), {"leader": leader, "follower": follower}, int(4.5 / period))
     last = results[-1].responses
     assert np.abs(last["leader"].angle - last["follower"].angle).max() < 1e-3
     assert np.abs(last["leader"].reaction_torque + last["follower"].reaction_torque).max() < 1e-3

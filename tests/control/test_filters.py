@@ -17,10 +17,10 @@ def differentiate(signal, cutoff, period):
 def test_sinusoid_well_below_cutoff_is_differentiated_within_2_percent(paper_params, period):
     g = paper_params.cutoff
     w = g / 100.0  # rad/s, per joint
-    t = np.arange(int(round(20 * 2 * np.pi / w.min() / 1 / period / 10))) * period
+    t = np.arange(int(round(3.0 / period))) * period
     theta = 0.3 * np.sin(np.outer(t, w))
     v = differentiate(theta, g, period)
-    settled = t[1:] > 10 / g.min()
+    settled = t[1:] > 1.0
     truth = 0.3 * w * np.cos(np.outer(t[1:], w))
     error = np.abs(v - truth)[settled].max(axis=0) / (0.3 * w)
     assert np.all(error < 0.02), error

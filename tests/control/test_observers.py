@@ -46,8 +46,10 @@ def test_step_disturbance_is_rejected_with_time_constant_one_over_g(paper_params
         window = (t > 1 / g[j]) & (t < 4 / g[j])
         slope = np.polyfit(t[window], np.log(error[window, j]), 1)[0]
         assert abs(-1 / slope * g[j] - 1) < 0.10, (j, -1 / slope * g[j])
-    # rejected: the acceleration has died out, leaving the velocity ∫(τ − d)/J dt = −d/(J g)
-    np.testing.assert_allclose(plant.velocity, -step / (plant.inertia(POSE) * g), rtol=0.10)
+    # rejected: the acceleration has died out, leaving the velocity ∫(τ − d)/J dt = −d/(J g),
+    # sampled: −d T / (J (1 − a)) with a = exp(−g T)
+    pole = np.exp(-g * period)
+    np.testing.assert_allclose(plant.velocity, -step * period / (plant.inertia(POSE) * (1 - pole)), rtol=0.02)
 
 
 def test_rfob_estimates_a_constant_external_torque_within_1_percent_after_5_over_g(paper_params, period):

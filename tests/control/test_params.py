@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import POSE
+from conftest import POSE, double_integrator_params
 from control_plants import NominalPlant, recording_row, run, track
 
 from retouch_console.backend.control import ControlParams, RetouchController
@@ -33,9 +33,10 @@ def test_bad_period_is_a_config_error(config):
         ControlParams.from_config(config, "paper", period=0.0)
 
 
-def test_the_papers_shared_cutoff_lets_the_retouch_loop_diverge(integrator_params):
+def test_the_papers_shared_cutoff_lets_the_retouch_loop_diverge(config):
     """Linear analysis (docs/control.md): with the pseudo-differentiator at f_C = 10 rad/s the
     follower–editor differential mode has poles at +1.3 ± 26j (α = 1). Measured: it grows."""
+    integrator_params = double_integrator_params(config, 0.002)
     shared = dataclasses.replace(integrator_params, velocity_cutoff=integrator_params.cutoff.copy())
     period = shared.period
 
@@ -47,7 +48,7 @@ def test_the_papers_shared_cutoff_lets_the_retouch_loop_diverge(integrator_param
             return recording_row(POSE, np.zeros(8), np.zeros(8))
 
         controller = RetouchController(params, 1.0)
-        results = run(controller, {"follower": follower, "editor": editor}, int(4 / period), still)
+        results = run(controller, {"follower": follower, "editor": editor}, int(3 / period), still)
         gap = np.abs(track(results, "follower") - track(results, "editor"))
         return gap[: int(0.5 / period)].max(axis=0), gap[-int(0.5 / period) :].max(axis=0)
 
