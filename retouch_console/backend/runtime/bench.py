@@ -150,6 +150,45 @@ def runtime(argv: list[str]) -> int:
     return 0
 
 
+def tick_breakdown(config, scene=None, ticks: int = 2000) -> dict[str, float]:
+    """Mean cost [µs] of one follower tick's parts (held by its unilateral controller, which costs
+    about what motion copying does): physics, controller, the runtime's own work."""
+    from retouch_console.backend.plants.base import UnitReading
+    from retouch_console.backend.runtime.controllers import make_controller
+    from retouch_console.backend.runtime.headless import make_engine
+
+    engine = make_engine(config, None, ("follower",), scene=scene)
+    arm = engine.arms["follower"]
+    hold = arm.read()
+    for _ in range(50):
+        engine.tick()
+    start = time.perf_counter()
+    for _ in range(ticks):
+        engine.tick()
+    total = (time.perf_counter() - start) / ticks
+    torque = engine.values["follower"].torque_ref
+    start = time.perf_counter()
+    for _ in range(ticks):
+        arm.apply(torque)
+    physics = (time.perf_counter() - start) / ticks
+    controller = make_controller("motion-copying", engine.params)  # the law copy runs
+    leader = UnitReading(
+        angle=hold.angle, velocity=np.zeros(config.n_joints), reaction_torque=np.zeros(config.n_joints)
+    )
+    readings = {"leader": leader, "follower": arm.read()}
+    controller.reset(readings)
+    start = time.perf_counter()
+    for _ in range(ticks):
+        controller.step(readings)
+    control = (time.perf_counter() - start) / ticks
+    return {
+        "physics": physics * 1e6,
+        "controller": control * 1e6,
+        "runtime (read, safety, bookkeeping)": max(total - physics - control, 0.0) * 1e6,
+        "total": total * 1e6,
+    }
+
+
 def headless(argv: list[str]) -> int:
     """``bench headless [--seconds S] [--speed K]``: copy and ReTouch speed as × real time."""
     from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
@@ -184,6 +223,7 @@ def headless(argv: list[str]) -> int:
             speed=args.speed,
             push=(np.array([0.0, 3.0, 0.0]), 0.3 * recording.duration, 0.5 * recording.duration),
         )
+    parts = tick_breakdown(config, args.scene)
     rows = [
         ("record (leader + follower)", take),
         ("motion copying (follower)", copy),
@@ -194,6 +234,11 @@ def headless(argv: list[str]) -> int:
         print(
             f"{label:<28} {s.simulated:>13.2f} {s.wall:>9.2f} {s.realtime_factor:>12.1f}  {s.safety or 'ok'}"
         )
+    print(
+        "one follower tick [µs]: "
+        + ", ".join(f"{k} {v:.0f}" for k, v in parts.items())
+        + " (the × real time ceiling is 2000 µs / total)"
+    )
     print(f"reproduce: {command}")
     print(
         f"headless: copy {copy.realtime_factor:.0f}x real time, retouch {edit.realtime_factor:.0f}x real time"
