@@ -138,11 +138,21 @@ class ConsoleSession:
 
 
 def ensure_demo(store, config) -> None:
-    """A first run has something to show: the task's demonstration, made if the store is empty."""
+    """A first run has something to show: the task's demonstration, recorded if it is missing.
+
+    A failure to make it is logged and the console starts without it.
+    """
+    log = logging.getLogger("retouch_console.console")
     try:
-        from retouch_console.backend.tasks import demo
+        from retouch_console.backend.tasks.demonstrator import DEMO_NAME, record_demonstration
     except ImportError:
-        return  # no demonstration maker in this build
-    if not store.names():
-        logging.getLogger("retouch_console.console").info("making the demonstration recording (first run)")
-        demo.ensure_demo(store, config)
+        return  # no demonstrator in this build
+    if store.exists(DEMO_NAME):
+        return
+    log.info("recording the demonstration '%s' in the simulation (first run, about a minute)", DEMO_NAME)
+    try:
+        name, *_ = record_demonstration(config, store)
+    except RetouchError as exc:
+        log.warning("could not record the demonstration: %s", exc)
+        return
+    log.info("demonstration saved as '%s'", name)
