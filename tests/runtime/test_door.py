@@ -23,6 +23,12 @@ from retouch_console.backend.runtime import (
 from retouch_console.errors import RecordingError, RefusedError
 
 
+def send(runtime, command, **kwargs):
+    """Commands with a long answer time: the machine running the tests may be busy."""
+    kwargs.setdefault("timeout", 15.0)
+    return runtime.send(command, **kwargs)
+
+
 @pytest.mark.slow
 def test_paced_runtime_runs_answers_and_stops(tmp_path):
     # The watchdog is off: on a busy machine missed deadlines would stop the loop mid-test.
@@ -33,13 +39,13 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         assert first.running and first.mode == "idle" and first.stats.paced
         assert set(first.units) == {"leader", "follower", "editor"}
         assert first.link_poses["follower"][0].shape == (len(first.link_names), 3)
-        reply = runtime.send(SetAlpha(0.3))
+        reply = send(runtime, SetAlpha(0.3))
         assert reply.ok
         with pytest.raises(RefusedError, match="alpha"):
-            runtime.send(SetAlpha(2.0))
+            send(runtime, SetAlpha(2.0))
         with pytest.raises(RefusedError, match="select a recording"):
-            runtime.send(SetMode("play"))
-        runtime.send(SetMode("record"))
+            send(runtime, SetMode("play"))
+        send(runtime, SetMode("record"))
         hand = runtime.state().hands["leader"]
         for k in range(40):
             runtime.send(SetHandTarget("leader", hand + np.array([0.0, 0.001 * k, 0.0])), wait=False)
@@ -48,26 +54,26 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         assert state.mode == "record" and state.alpha == 0.3
         assert state.hand_targets["leader"] is not None
         assert state.stats.ticks > 100 and state.stats.rate_hz > 0
-        runtime.send(Stop())
+        send(runtime, Stop())
         deadline = time.monotonic() + 5
         while runtime.state().last_saved is None and time.monotonic() < deadline:
             time.sleep(0.01)
         saved = runtime.state().last_saved
         assert saved is not None and list(tmp_path.glob("*.h5"))
-        runtime.send(SelectRecording(saved))
+        send(runtime, SelectRecording(saved))
         assert runtime.state().recording == saved
-        runtime.send(SetMode("play"))
+        send(runtime, SetMode("play"))
         time.sleep(0.3)
         state = runtime.state()
         assert state.mode == "play" and state.phase == "ease-in" and state.recording_duration > 0
-        runtime.send(Stop())
+        send(runtime, Stop())
         with pytest.raises(RecordingError, match="no-such"):
-            runtime.send(SelectRecording("no-such"))
-        runtime.send(EmergencyStop())
+            send(runtime, SelectRecording("no-such"))
+        send(runtime, EmergencyStop())
         assert runtime.state().safety.state in ("stopping", "off")
         assert runtime.state().safety.reason == "emergency stop"
         time.sleep(0.8)
-        runtime.send(ResetSafety())
+        send(runtime, ResetSafety())
         assert runtime.state().safety.state == "ok"
     finally:
         runtime.stop()

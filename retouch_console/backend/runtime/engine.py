@@ -91,7 +91,6 @@ class Engine:
         self.controller = None
         self.writer = None
         self.take_start = 0
-        self.alpha_changed = False
         self.message: str | None = None
         self.last_saved: str | None = None
         self.last_result = None
@@ -204,7 +203,6 @@ class Engine:
         self.alpha = float(alpha)
         if self.mode == RETOUCH and self.phase == RUN and self.controller is not None:
             self.controller.set_alpha(self.alpha)
-            self.alpha_changed = True
         self.text_version += 1
         return f"alpha = {self.alpha:g}"
 
@@ -327,7 +325,6 @@ class Engine:
             )
             self.writer = self.begin_take(meta, controller.units, self.config.joint_names, 1.0 / self.period)
         self.controller, self.take_start = controller, self.ticks
-        self.alpha_changed = False
         for unit in controller.driven:
             self.trackers.pop(unit, None)
         self.phase = RUN
