@@ -1,5 +1,5 @@
 """Fuzzing: whatever bytes a recording file or a journal holds, reading raises RecordingError or
-returns data, nothing else. Bounded: 1100 + 300 generated files, a few seconds."""
+returns data, nothing else. Bounded: 1300 + 300 generated files, a few seconds."""
 
 from __future__ import annotations
 
@@ -49,8 +49,8 @@ VALID = _valid_file_bytes()
 JOURNAL = _valid_journal_bytes()
 
 
-def _mutate(base: bytes):
-    """A valid file with bytes overwritten, a span deleted or repeated, or the tail cut."""
+def _mutations(base: bytes) -> list:
+    """A valid file with bytes overwritten, with a span deleted, or cut short."""
     edits = st.lists(
         st.tuples(st.integers(0, len(base) - 1), st.binary(min_size=1, max_size=16)), min_size=1, max_size=6
     )
@@ -62,17 +62,16 @@ def _mutate(base: bytes):
         return bytes(data[: len(base)])
 
     cut = st.integers(0, len(base) - 1).map(lambda n: base[:n])
-    splice = st.tuples(st.integers(0, len(base)), st.integers(0, 256)).map(
+    splice = st.tuples(st.integers(0, len(base)), st.integers(1, 256)).map(
         lambda p: base[: p[0]] + base[p[0] + p[1] :]
     )
-    return st.one_of(edits.map(overwrite), cut, splice)
+    return [edits.map(overwrite), cut, splice]
 
 
 FILES = st.one_of(
     st.binary(max_size=600),
     st.binary(max_size=600).map(lambda b: HDF5_SIGNATURE + b),
-    _mutate(VALID),
-    _mutate(VALID),  # weighted: most examples are near-valid files, where parsers break
+    *_mutations(VALID),
 )
 
 
@@ -81,7 +80,7 @@ def test_reading_any_bytes_raises_only_recording_error():
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "fuzz.h5"
 
-        @settings(max_examples=1100, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+        @settings(max_examples=1300, deadline=None, database=None, suppress_health_check=list(HealthCheck))
         @given(FILES)
         def check(data: bytes) -> None:
             path.write_bytes(data)
@@ -94,8 +93,8 @@ def test_reading_any_bytes_raises_only_recording_error():
                 outcomes["refused"] += 1
 
         check()
-    assert sum(outcomes.values()) >= 1000
-    assert outcomes["refused"] >= 900  # nearly every generated file is malformed
+    # Some edits land in padding and leave a valid file; at least 1000 were malformed.
+    assert outcomes["refused"] >= 1000
 
 
 def test_recovering_any_journal_raises_nothing():
@@ -106,7 +105,7 @@ def test_recovering_any_journal_raises_nothing():
         store.journal_dir.mkdir()
 
         @settings(max_examples=300, deadline=None, database=None, suppress_health_check=list(HealthCheck))
-        @given(st.one_of(_mutate(JOURNAL), st.binary(max_size=300)))
+        @given(st.one_of(*_mutations(JOURNAL), st.binary(max_size=300)))
         def check(data: bytes) -> None:
             for old in [*store.journal_dir.iterdir(), *store.root.glob("*.h5")]:
                 old.unlink()

@@ -237,18 +237,23 @@ def _units(attrs: dict[str, Any], where: str) -> list[str]:
     return units
 
 
-def _dataset(f: h5py.File, where: str, key: str) -> h5py.Dataset:
+def _dataset(f: h5py.File, where: str, key: str, checked: set[str] | None = None) -> h5py.Dataset:
     """The dataset at ``key``, reached through hard links only: a soft or external link could
-    lead into another file, outside the data folder."""
+    lead into another file, outside the data folder. ``checked`` remembers verified groups."""
     parts = key.split("/")
+    checked = set() if checked is None else checked
     try:
         for depth in range(1, len(parts) + 1):
             prefix = "/".join(parts[:depth])
+            if prefix in checked:
+                continue
             link = f.get(prefix, getlink=True)
             if link is None:
                 raise fail(where, f"missing dataset '/{key}'")
             if not isinstance(link, h5py.HardLink):
                 raise fail(where, f"'/{prefix}' is a {type(link).__name__}; only hard links are read")
+            if depth < len(parts):
+                checked.add(prefix)
         ds = f.get(key)
     except RecordingError:
         raise
@@ -304,8 +309,10 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
             # A corrupt header can claim any size: never allocate more than the file could hold.
             budget = 64 * size + (1 << 20)
 
+            checked: set[str] = set()
+
             def read(key: str, expect: tuple[int, ...]) -> np.ndarray:
-                ds = _dataset(f, where, key)
+                ds = _dataset(f, where, key, checked)
                 if ds.shape != expect:
                     if len(expect) == 2 and ds.shape is not None and len(ds.shape) == 2 and ds.shape[0] == n:
                         raise fail(where, f"'/{key}' has {ds.shape[1]} joints, expected {expect[1]}")
@@ -325,7 +332,7 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
             tracks = {u: UnitTrack(**{s: read(f"units/{u}/{s}", shape) for s in UNIT_SIGNALS}) for u in units}
             command = CommandTrack(**{s: read(f"command/{s}", shape) for s in COMMAND_SIGNALS})
             for alias, target in ALOHA_LINKS.items():
-                ds = _dataset(f, where, alias)
+                ds = _dataset(f, where, alias, checked)
                 if ds.id != f[target].id and not np.array_equal(read(alias, shape), read(target, shape)):
                     raise fail(where, f"'/{alias}' disagrees with '/{target}'")
         rec = Recording(time, rate, joint_names, tracks, command, meta)
