@@ -81,6 +81,23 @@ def test_append_tick_takes_a_controller_result(store):
     np.testing.assert_array_equal(rec.command.velocity[:, 1], np.arange(10) + 5.0)
 
 
+def test_append_rows_equals_appending_tick_by_tick(store, same_data):
+    one = store.begin_take(_meta(name="one"), UNITS, JOINTS, RATE)
+    _append(one, 0, 700)
+    many = store.begin_take(_meta(name="many"), UNITS, JOINTS, RATE)
+    rows = []
+    for i in range(700):
+        units, command = _tick(i)
+        rows.append(np.concatenate([[i / RATE], *units["leader"], *units["follower"], *command]))
+    for start in range(0, 700, 97):  # batches that straddle block boundaries
+        many.append_rows(np.array(rows[start : start + 97]))
+    same_data(store.load(one.finish()), store.load(many.finish()))
+    bad = store.begin_take(_meta(), UNITS, JOINTS, RATE)
+    with pytest.raises(RecordingError, match="rows must have shape"):
+        bad.append_rows(np.zeros((3, 5)))
+    bad.abort()
+
+
 def test_abort_leaves_nothing(store):
     take = store.begin_take(_meta(), UNITS, JOINTS, RATE)
     _append(take, 0, 300)

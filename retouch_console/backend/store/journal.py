@@ -278,6 +278,29 @@ class TakeWriter:
         if self._fill == self._capacity or _time.monotonic() - self._block_started >= self._flush_interval:
             self._hand_over()
 
+    def append_rows(self, rows: np.ndarray) -> None:
+        """Many ticks at once, already in the journal's row layout: (k, width) float64, each row
+        ``[time, per unit (angle, velocity, reaction_torque, torque_ref), command (angle,
+        velocity, torque)]`` with units in :attr:`layout` order. One copy per block, no I/O."""
+        if self._closed:
+            raise RefusedError(f"{self.path.name}: take already finished")
+        rows = np.asarray(rows, dtype=np.float64)
+        if rows.ndim != 2 or rows.shape[1] != self.layout.width:
+            raise RecordingError(
+                f"{self.path.name}: rows must have shape (k, {self.layout.width}), not {rows.shape}"
+            )
+        done = 0
+        while done < rows.shape[0]:
+            count = min(self._capacity - self._fill, rows.shape[0] - done)
+            self._buf[self._fill : self._fill + count] = rows[done : done + count]
+            self._fill += count
+            done += count
+            if (
+                self._fill == self._capacity
+                or _time.monotonic() - self._block_started >= self._flush_interval
+            ):
+                self._hand_over()
+
     def append_tick(self, time: float, result: Any) -> None:
         """One tick from a controller's ``TickResult`` (its ``responses``, ``torque_ref`` and
         ``command``). A unit with no torque reference (a recording) stores zeros."""
