@@ -28,6 +28,7 @@ POLL_EVERY = 10  # ticks between looks at the recorder's replies
 SWITCH_INTERVAL = 1e-4  # s: the journal thread gets the lock briefly, the loop gets it back soon
 STATS_EVERY = 50  # ticks between window-percentile updates
 TOTALS_EVERY = 500  # ticks between whole-run percentile updates
+SCENE_EVERY = 4  # ticks between link-pose updates (125 Hz at 500 Hz: the console draws at 30 Hz)
 
 
 class Publisher:
@@ -107,6 +108,7 @@ class Publisher:
             clock.paced,
             self.fifo,
         )
+        scene = clock.ticks % SCENE_EVERY == 0
         for unit in UNITS:
             values = e.values.get(unit)
             arm = e.rig.arms.get(unit)
@@ -119,11 +121,14 @@ class Publisher:
                     values.reaction_torque,
                     values.torque_ref,
                 )
-            if arm is not None:
+            if arm is not None and scene:
                 data, bodies = arm.data, arm.link_bodies
                 v[f"{unit}/links_pos"][:] = data.xpos[bodies]
                 v[f"{unit}/links_quat"][:] = data.xquat[bodies]
                 v[f"{unit}/hand"][:] = data.site_xpos[arm.hand_site]
+        if not scene:
+            self._finish_publish(e)
+            return
         for unit in HAND_UNITS:
             row = v[f"{unit}/target"]
             hand = e.rig.hands.get(unit)
@@ -140,6 +145,10 @@ class Publisher:
             k = len(self.object_names)
             v["objects_pos"][:k] = positions[:k]
             v["objects_quat"][:k] = quats[:k]
+        self._finish_publish(e)
+
+    def _finish_publish(self, e) -> None:
+        v = self.board.views
         result = e.last_result if e.controller is not None else None
         if result is not None:
             v["command"][0], v["command"][1], v["command"][2] = (
