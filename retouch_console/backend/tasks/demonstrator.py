@@ -18,12 +18,13 @@ import numpy as np
 from retouch_console.backend.plants.virtual_hand import HandGains, WaypointScript, min_jerk
 from retouch_console.backend.runtime.headless import make_engine, record_take, run_engine
 from retouch_console.backend.runtime.rig import home_pose
+from retouch_console.backend.tasks.detector import axis_at_height
 from retouch_console.backend.tasks.ik import SiteIK
 from retouch_console.backend.tasks.plan import TransferPlan, Waypoints
 from retouch_console.backend.tasks.scene import SceneVariation, build_scene_spec
 from retouch_console.backend.tasks.task_config import TubeTask, load_task
 from retouch_console.backend.tasks.task_params import task_profile
-from retouch_console.backend.tasks.trial import TubeWatch, judge_rig
+from retouch_console.backend.tasks.trial import TubeWatch, judge_rig, tube_pose
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import arm_model
 
@@ -31,6 +32,10 @@ from retouch_console.robot.description import arm_model
 DEMO_NAME = "tube-transfer-demo"
 #: The posture hand's spring [N·m/rad] and damper [N·m·s/rad]: weak next to the hand's pull.
 POSTURE_STIFFNESS, POSTURE_DAMPING = 1.0, 0.05
+#: The demonstrator's firm squeeze of the leader's gripper while holding the tube [N·m].
+GRIP_TORQUE = 0.6
+#: The demonstrator's alignment: reaction delay [s], integral gain [1/s], top correction rate [m/s].
+ALIGN_DELAY, ALIGN_GAIN, ALIGN_MAX_RATE = 0.2, 2.0, 0.01
 
 
 def home_hand_pose(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -48,11 +53,15 @@ def home_hand_pose(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
 class PostureHand:
     """The demonstrator's other hand: a weak joint-space spring on the leader's arm joints towards
     the plan's inverse-kinematics posture (it settles the arm's redundancy, the twist of the
-    forearm, as a person steadies the elbow). stiffness [N·m/rad], damping [N·m·s/rad]."""
+    forearm, as a person steadies the elbow), and a firm squeeze of the gripper while the tube is
+    held. stiffness [N·m/rad], damping [N·m·s/rad]; grip(t): closing torque [N·m] at time t."""
 
-    def __init__(self, arm, times: np.ndarray, postures: np.ndarray, stiffness: float, damping: float, clock):
+    def __init__(
+        self, arm, times: np.ndarray, postures: np.ndarray, stiffness: float, damping: float, clock, grip=None
+    ):
         self.times, self.postures = np.asarray(times), np.asarray(postures)
         self.stiffness, self.damping, self.clock = stiffness, damping, clock
+        self.grip = grip
         self.arm = arm
         arm.add_hook(self._push)
 
@@ -69,8 +78,46 @@ class PostureHand:
         n = self.postures.shape[1]
         q, v = arm.data.qpos[arm.qpos_adr[:n]], arm.data.qvel[arm.dof_adr[:n]]
         torque = np.zeros(arm.n_joints)
-        torque[:n] = self.stiffness * (self.target(self.clock()) - q) - self.damping * v
+        t = self.clock()
+        torque[:n] = self.stiffness * (self.target(t) - q) - self.damping * v
+        if self.grip is not None:
+            torque[-1] = -self.grip(t)
         arm.add_joint_force(torque)
+
+
+class AligningScript:
+    """The hand's script as a person follows it while watching the tube: from the start of the
+    align phase on, the hand target is shifted (integrating, ``gain`` [1/s]) by the tube's
+    horizontal distance from the target hole, seen at the rack's top face ``delay`` [s] ago
+    (a person's reaction time). Nothing else of the follower is looked at."""
+
+    def __init__(self, script: WaypointScript, task: TubeTask, rig, t_align: float, t_release: float) -> None:
+        self.script, self.task, self.rig = script, task, rig
+        self.t_align, self.t_release = t_align, t_release
+        self.offset = np.zeros(3)
+        self.seen: list[tuple[float, np.ndarray]] = []
+        self._last = 0.0
+
+    @property
+    def duration(self) -> float:
+        return self.script.duration
+
+    def _observe(self, t: float) -> np.ndarray | None:
+        pose = tube_pose(self.rig)
+        self.seen.append((t, self.task.target_xy() - axis_at_height(pose, self.task.rack_height)))
+        while len(self.seen) > 1 and self.seen[1][0] <= t - ALIGN_DELAY:
+            self.seen.pop(0)
+        return self.seen[0][1] if self.seen[0][0] <= t - ALIGN_DELAY else None
+
+    def at(self, t: float):
+        target = self.script.at(t)
+        dt, self._last = max(t - self._last, 0.0), t
+        if self.t_align <= t < self.t_release:
+            error = self._observe(t)
+            if error is not None:
+                step = np.clip(ALIGN_GAIN * error * dt, -ALIGN_MAX_RATE * dt, ALIGN_MAX_RATE * dt)
+                self.offset[:2] += step
+        return type(target)(target.position + self.offset, target.rotation, target.gripper)
 
 
 def key_postures(config: RobotConfig, task: TubeTask, waypoints: Waypoints) -> np.ndarray:
@@ -93,6 +140,21 @@ def key_postures(config: RobotConfig, task: TubeTask, waypoints: Waypoints) -> n
         seed = ik.solve(position - np.asarray(task.base_pos), rotation.reshape(3, 3), seed)
         out.append(seed)
     return np.array(out)
+
+
+def grip_schedule(waypoints: Waypoints):
+    """Closing torque [N·m] of the demonstrator's squeeze as a function of time [s]: eased in over
+    the grasp, full while the tube is carried and inserted, eased out over the release."""
+    phases = list(waypoints.phases)
+    t = waypoints.times
+    k_grasp, k_release = phases.index("grasp"), phases.index("release")
+    times = [t[k_grasp - 1], t[k_grasp], t[k_release - 1], t[k_release]]
+    script = WaypointScript(times, np.zeros((4, 3)), grippers=np.array([0.0, 1.0, 1.0, 0.0]))
+
+    def grip(time: float) -> float:
+        return GRIP_TORQUE * float(script.at(time).gripper)
+
+    return grip
 
 
 def gripper_command(gains: HandGains, finger: np.ndarray) -> np.ndarray:
@@ -129,10 +191,13 @@ def scene_builder(task: TubeTask, variation: SceneVariation | None = None) -> Ca
     return build
 
 
-def record_demonstration(config: RobotConfig, store, task: TubeTask | None = None, progress=None):
+def record_demonstration(
+    config: RobotConfig, store, task: TubeTask | None = None, progress=None, observer=None
+):
     """Record the demonstration by bilateral control into ``store`` as :data:`DEMO_NAME`.
 
-    Returns (name, summary). The take is recorded in a scratch store first, so only the named
+    observer(engine), if given, is called with the progress (every 0.5 s of the take). Returns
+    (name, summary, verdict, engine). The take is recorded in a scratch store first, so only the named
     recording lands in ``store``.
     """
     from retouch_console.backend.store import RecordingStore
@@ -158,8 +223,24 @@ def record_demonstration(config: RobotConfig, store, task: TubeTask | None = Non
             POSTURE_STIFFNESS,
             POSTURE_DAMPING,
             lambda: leader.time - start,
+            grip_schedule(waypoints),
         )
-        summary = record_take(engine, script, waypoints.duration, progress)
+        phases = list(waypoints.phases)
+        aligning = AligningScript(
+            script,
+            task,
+            engine.rig,
+            waypoints.times[phases.index("align") - 1],
+            waypoints.times[phases.index("release") - 1],
+        )
+
+        def report(t: float, total: float) -> None:
+            if progress is not None:
+                progress(t, total)
+            if observer is not None:
+                observer(engine)
+
+        summary = record_take(engine, aligning, waypoints.duration, report)
         run_engine(engine, task.settle_seconds)
         if summary.name is None:
             from retouch_console.errors import RecordingError

@@ -58,10 +58,12 @@ class SiteIK:
         iterations: int = 300,
         damping: float = 1e-5,
         posture_weight: float = 0.05,
+        strict: bool = True,
     ) -> np.ndarray:
         """Joint angles [rad] reaching the pose (position within ``tolerance`` [m]), near ``seed``.
 
-        Raises :class:`RefusedError` when the pose is out of reach within the limits.
+        Raises :class:`RefusedError` when the pose is out of reach within the limits (``strict``;
+        otherwise the closest angles found are returned).
         """
         q = np.clip(np.asarray(seed, dtype=float).copy(), self.lower, self.upper)
         nv = self.model.nv
@@ -79,7 +81,7 @@ class SiteIK:
             q = np.clip(q + np.clip(step, -0.2, 0.2), self.lower, self.upper)
         pos, rot = self.pose(q)
         miss = np.linalg.norm(position - pos)
-        if miss > 1e-3 or np.linalg.norm(rotation_error(rot, rotation)) > 1e-2:
+        if strict and (miss > 1e-3 or np.linalg.norm(rotation_error(rot, rotation)) > 1e-2):
             raise RefusedError(
                 f"pose out of reach: {miss * 1000:.1f} mm from {np.round(position, 3).tolist()}"
             )

@@ -175,7 +175,10 @@ def _rack(spec: mujoco.MjSpec, name: str, xy, yaw: float, task: TubeTask, fricti
         task,
         friction,
     )
-    _plate(body, f"rack_{name}_base", base, base, task.base_hole_diameter, task.base_chamfer, task, friction)
+    if base > 0.0:
+        _plate(
+            body, f"rack_{name}_base", base, base, task.base_hole_diameter, task.base_chamfer, task, friction
+        )
     row = task.holes * task.pitch / 2.0 + task.rack_margin
     leg_h = (task.rack_height - task.plate_thickness - base) / 2.0
     for sign, tag in ((1, "right"), (-1, "left")):

@@ -178,7 +178,8 @@ def load_task(path: Path | None = None) -> TubeTask:
     if task.hole_sides < 6 or task.pitch <= widest:
         raise ConfigError(f"{path}: [rack] needs hole_sides >= 6 and pitch > the chamfered holes")
     if not (
-        0 <= task.top_chamfer < task.plate_thickness and 0 <= task.base_chamfer < task.base_plate_thickness
+        0 <= task.top_chamfer < task.plate_thickness
+        and (task.base_plate_thickness == 0 or 0 <= task.base_chamfer < task.base_plate_thickness)
     ):
         raise ConfigError(f"{path}: [rack] chamfers must be shallower than their plates")
     return task
