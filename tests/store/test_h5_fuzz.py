@@ -6,6 +6,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -75,6 +76,7 @@ FILES = st.one_of(
 )
 
 
+@pytest.mark.slow
 def test_reading_any_bytes_raises_only_recording_error():
     outcomes = {"refused": 0, "read": 0}
     with tempfile.TemporaryDirectory() as d:
