@@ -84,6 +84,7 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--ui-work-ms", type=float, default=8.0, help="Python work per UI frame [ms] (with --ui-load)"
     )
+    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
 
