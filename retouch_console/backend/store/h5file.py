@@ -143,19 +143,22 @@ def _first_line(exc: BaseException) -> str:
 
 
 def _attrs(obj: h5py.HLObject, where: str) -> dict[str, Any]:
-    """All attributes of a file or group at once, as plain values (one pass: h5py's per-access
-    cost dominates a listing)."""
+    """All attributes of a file or group at once, as plain values, read straight from their
+    low-level ids (h5py's per-access overhead would dominate a listing)."""
+    manager = obj.attrs
     out = {}
-    for key in obj.attrs:
-        attr = obj.attrs.get_id(key)
+    for key in manager:
+        attr = manager.get_id(key)
         dtype, shape = attr.dtype, attr.shape
         # Only the plain kinds this format writes; anything else is damage or a foreign file,
         # and reading it could follow a broken heap pointer.
-        if dtype.kind not in "biufS" or dtype.subdtype is not None or (shape is not None and len(shape) > 1):
-            raise fail(where, f"attribute '{key}' has an unsupported type ({dtype})")
-        if shape is not None and math.prod(shape) > 65536:
+        if shape is None or dtype.kind not in "biufS" or dtype.subdtype is not None or len(shape) > 1:
+            raise fail(where, f"attribute '{key}' has an unsupported type ({dtype}, shape {shape})")
+        if math.prod(shape) > 65536:
             raise fail(where, f"attribute '{key}' is implausibly large ({shape})")
-        out[key] = _decode(obj.attrs[key])
+        value = np.empty(shape, dtype=dtype)
+        attr.read(value, mtype=h5py.h5t.py_create(dtype))
+        out[key] = _decode(value[()] if value.ndim == 0 else value)
     return out
 
 
