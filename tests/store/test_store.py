@@ -50,7 +50,7 @@ def test_a_failing_write_publishes_nothing(store, rec, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(store_module, "write_h5", broken_write)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(RecordingError, match="never.h5: cannot write \\(disk full\\)"):
         store.save(rec, "never")
     assert list(store.root.iterdir()) == []
 

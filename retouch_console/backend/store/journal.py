@@ -213,7 +213,12 @@ class TakeWriter:
         self._publish = publish
         self._flush_interval = flush_interval
         self._capacity = max(1, int(np.ceil(flush_interval * layout.rate)))
-        self._fd = self._create(path, encode_header(meta, layout))
+        try:
+            self._fd = self._create(path, encode_header(meta, layout))
+        except OSError as exc:
+            raise RecordingError(f"{path}: cannot start the take's journal ({exc.strerror or exc})") from None
+        except TypeError as exc:  # a parameter JSON cannot hold
+            raise RecordingError(f"{path}: {exc}") from None
         self._zeros = np.zeros(layout.n_joints)
         self._free: queue.SimpleQueue[np.ndarray] = queue.SimpleQueue()
         self._queue: queue.SimpleQueue[tuple[np.ndarray, int] | threading.Event | None] = queue.SimpleQueue()

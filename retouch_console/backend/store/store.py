@@ -71,10 +71,12 @@ class RecordingStore:
 
     def names(self) -> list[str]:
         """Names of all recordings, sorted (auto names start with their date, so: oldest first)."""
+        try:
+            entries = list(self.root.iterdir())
+        except OSError as exc:
+            raise RecordingError(f"{self.root}: cannot list the data folder ({exc.strerror})") from None
         return sorted(
-            p.name[: -len(SUFFIX)]
-            for p in self.root.iterdir()
-            if p.name.endswith(SUFFIX) and not p.name.startswith(".") and p.is_file()
+            p.name[: -len(SUFFIX)] for p in entries if p.name.endswith(SUFFIX) and not p.name.startswith(".")
         )
 
     def exists(self, name: str) -> bool:
@@ -149,7 +151,10 @@ class RecordingStore:
             write_h5(tmp, rec)
 
         taken = f"{self.path(stem)}: already exists; nothing was overwritten"
-        final = write_new(self.root, stem, candidates(), write, taken)
+        try:
+            final = write_new(self.root, stem, candidates(), write, taken)
+        except OSError as exc:  # disk full, permissions: still one line, and nothing published
+            raise RecordingError(f"{self.path(stem)}: cannot write ({exc.strerror or exc})") from None
         return final.name[: -len(SUFFIX)]
 
     def speed_up(self, name: str, k: float) -> str:
@@ -226,7 +231,10 @@ class RecordingStore:
                 problem = f"could not recover {path.name}: {exc}"
                 log.warning(problem)
                 self.problems.append(problem)
-                path.rename(path.with_name(path.name + ".broken"))
+                try:
+                    path.rename(path.with_name(path.name + ".broken"))
+                except OSError:
+                    pass  # left in place; reported again next time
                 continue
             if name is not None:
                 log.warning("recovered an interrupted take as '%s' (marked incomplete)", name)
