@@ -44,7 +44,7 @@ class FingerGeometry:
         )
 
     def tube_depth(self, angle: float, radius: float) -> float:
-        """Depth [m] of a tube of ``radius`` [m] touching both faces at finger ``angle`` [rad] (> 0 = open)."""
+        """Depth [m] of a tube of ``radius`` [m] touching both faces at finger ``angle`` [rad] (> 0 open)."""
         s = math.sin(angle)
         if s <= 1e-6:
             raise ConfigError("finger angle must be open (> 0) to hold a tube")

@@ -55,6 +55,7 @@ class TrialResult:
 
     seed: int
     verdict: Verdict
+    note: str | None
     time: np.ndarray
     angle: np.ndarray
     reaction_torque: np.ndarray
@@ -76,11 +77,13 @@ def run_trial(
     seed: int,
     randomize: bool = True,
     scene_builder=None,
+    observer=None,
 ) -> TrialResult:
     """Motion-copy ``recording`` once on a follower in the scene randomized by ``seed``.
 
     The follower eases into the recording's first pose, copies the motion, then holds while the
-    tube settles for ``settle_seconds``; the tube is judged then.
+    tube settles for ``settle_seconds``; the tube is judged then. observer(engine), if given,
+    is called every tick of the motion.
     """
     from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
 
@@ -99,10 +102,53 @@ def run_trial(
         if engine.mode == IDLE:
             break
         if engine.phase == RUN:
+            if observer is not None:
+                observer(engine)
             v = engine.values["follower"]
             times.append(engine.recording_time)
             angles.append(v.angle.copy())
             torques.append(v.reaction_torque.copy())
     run_engine(engine, task.settle_seconds)
     verdict = judge_rig(task, engine.rig, watch)
-    return TrialResult(seed, verdict, np.array(times), np.array(angles), np.array(torques))
+    note = engine.safety.reason or (engine.message if not times else None)
+    return TrialResult(seed, verdict, note, np.array(times), np.array(angles), np.array(torques))
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    """A ReTouch session: the saved recording's name, the tube's verdict in the session itself,
+    and the largest push the operator gave [N]."""
+
+    name: str | None
+    verdict: Verdict
+    max_push: float
+    note: str | None
+
+
+def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, name: str, *, seed: int = 0):
+    """ReTouch ``recording`` once with the scripted editor operator; the result is saved in
+    ``store`` (the engine names it). The follower's scene is the task's nominal scene."""
+    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
+    from retouch_console.backend.tasks.editor_operator import EditorOperator
+
+    engine = make_engine(
+        config, store, ("follower", "editor"), profile=task_profile(config), scene=task_scene(task), seed=seed
+    )
+    watch = TubeWatch(task, engine.rig)
+
+    def look():
+        return tube_pose(engine.rig), engine.values["follower"].reaction_torque
+
+    operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
+    engine.use_recording(recording, name)
+    engine.handle(c.SetMode("retouch"))
+    most = 0.0
+    limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
+    for _ in range(limit):
+        engine.tick()
+        most = max(most, float(np.linalg.norm(operator.force)))
+        if engine.mode == IDLE:
+            break
+    run_engine(engine, task.settle_seconds)
+    verdict = judge_rig(task, engine.rig, watch)
+    return SessionResult(engine.last_saved, verdict, most, engine.safety.reason)

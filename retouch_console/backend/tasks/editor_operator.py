@@ -1,0 +1,127 @@
+"""A scripted person at the editor during ReTouch.
+
+What the person sees (nothing else of the simulation is read): the tube's pose in the follower's
+scene (where its axis crosses the rack's top face, how high its bottom is), the target hole on
+the desk, and the force bars (the follower's reaction torques as the console shows them). What
+the person does: once the tube comes near the target hole, push the editor's hand horizontally
+towards putting the tube over the hole (a proportional push that grows while the miss persists),
+and lift a little while the bars show the tube pressing on the rack beside the hole. Everything
+seen is seen ``reaction_delay`` late; the push is bounded by ``max_force``. Numbers:
+``[editor_operator]`` of the task file. Forces [N], lengths [m], times [s].
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.tasks.detector import axis_at_height, bottom_height
+from retouch_console.backend.tasks.task_config import TASK_FILE, TubeTask
+from retouch_console.errors import ConfigError
+from retouch_console.robot.config import read_toml
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """See ``[editor_operator]`` in the task file."""
+
+    reaction_delay: float
+    max_force: float
+    gain: float
+    integral_gain: float
+    smoothing: float
+    active_radius: float
+    lift_force: float
+    press_torque: float
+    aligned: float
+
+    @classmethod
+    def load(cls, raw: dict | None = None) -> OperatorConfig:
+        table = (raw if raw is not None else read_toml(TASK_FILE)).get("editor_operator")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{TASK_FILE}: lacks the [editor_operator] table")
+        try:
+            config = cls(**{k: float(table[k]) for k in cls.__dataclass_fields__})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"{TASK_FILE}: [editor_operator] needs numbers ({exc})") from None
+        if config.reaction_delay < 0.15 or config.max_force <= 0:
+            raise ConfigError(f"{TASK_FILE}: [editor_operator] needs reaction_delay >= 0.15 s, max_force > 0")
+        return config
+
+
+@dataclass(frozen=True)
+class Sight:
+    """One glance: time [s], the tube's miss (x, y) [m] at the rack's top face (target − tube),
+    its bottom's height [m], and the largest force bar of joints 2–4 [N·m]."""
+
+    time: float
+    miss: np.ndarray
+    bottom: float
+    press: float
+
+
+class EditorOperator:
+    """Pushes the editor's hand (a hook on the editor arm) from what it saw ``reaction_delay`` ago.
+
+    look(): a callable returning (tube pose, the follower's reaction torques) now: the two things
+    a person at the console sees. clock(): the time [s].
+    """
+
+    def __init__(self, task: TubeTask, editor_arm, look, clock, config: OperatorConfig | None = None):
+        self.task, self.look, self.clock = task, look, clock
+        self.config = config or OperatorConfig.load()
+        self.seen: deque[Sight] = deque()
+        self.integral = np.zeros(2)
+        self.force = np.zeros(3)
+        self.active = False
+        self._last = None
+        editor_arm.add_hook(self._push)
+
+    def glance(self) -> Sight:
+        """What the person sees now."""
+        pose, reaction = self.look()
+        miss = self.task.target_xy() - axis_at_height(pose, self.task.rack_height)
+        press = float(np.max(np.abs(np.asarray(reaction)[1:4])))
+        return Sight(self.clock(), miss, bottom_height(self.task, pose), press)
+
+    def recalled(self, now: float) -> Sight | None:
+        """The latest sight at least ``reaction_delay`` old (what the person reacts to now)."""
+        while len(self.seen) > 1 and self.seen[1].time <= now - self.config.reaction_delay:
+            self.seen.popleft()
+        first = self.seen[0] if self.seen else None
+        return first if first is not None and first.time <= now - self.config.reaction_delay else None
+
+    def decide(self, sight: Sight, dt: float) -> np.ndarray:
+        """The push [N] (3,) for what was seen; updates the growing part while the miss persists."""
+        c = self.config
+        distance = float(np.linalg.norm(sight.miss))
+        near = distance < c.active_radius
+        seated = sight.bottom < self.task.seat_height
+        self.active = near and not seated
+        if not self.active:
+            self.integral *= 0.0
+            return np.zeros(3)
+        self.integral += sight.miss * dt
+        horizontal = c.gain * sight.miss + c.integral_gain * self.integral
+        norm = float(np.linalg.norm(horizontal))
+        if norm > c.max_force:
+            horizontal *= c.max_force / norm
+            self.integral *= 0.98  # a person stops pushing harder once the arm is at its limit
+        lift = c.lift_force if (sight.press > c.press_torque and distance > c.aligned) else 0.0
+        force = np.array([horizontal[0], horizontal[1], lift])
+        norm = float(np.linalg.norm(force))
+        return force if norm <= c.max_force else force * (c.max_force / norm)
+
+    def _push(self, arm) -> None:
+        now = self.clock()
+        self.seen.append(self.glance())
+        dt = 0.0 if self._last is None else max(now - self._last, 0.0)
+        self._last = now
+        sight = self.recalled(now)
+        goal = np.zeros(3) if sight is None else self.decide(sight, dt)
+        blend = 1.0 if self.config.smoothing <= 0 else min(1.0, dt / self.config.smoothing)
+        self.force = self.force + blend * (goal - self.force)
+        if self.force.any():
+            arm.add_hand_wrench(self.force, np.zeros(3))
