@@ -1,0 +1,170 @@
+"""The paper's Table I on the simulated test-tube transfer.
+
+Steps (paper, "Task" and "Result"): the original demonstration (bilateral control, ≈ 24 s; made
+once and kept in the store), sped up ×3, one ReTouch session on the ×3 data with the scripted
+editor operator, then motion copying 10 times each of: the original at ×1, the ×3 data, the
+retouched ×3 data. Each trial is randomized by its seed (encoder noise, the tube's and its rack's
+start ± 1 mm, every friction ± 10 %); the seeds are printed. The trials of the three conditions
+share the same seeds, so the comparison is paired.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from retouch_console.backend.tasks.demonstrator import DEMO_NAME, ensure_demo_recording
+from retouch_console.backend.tasks.detector import OUTCOMES, SUCCESS
+from retouch_console.backend.tasks.task_config import TubeTask
+from retouch_console.backend.tasks.trial import TrialResult, run_retouch_session, run_trial
+from retouch_console.robot.config import RobotConfig
+
+#: Table rows: (key, label); the key names the condition in the last line.
+CONDITIONS = (("1x", "original speed (×1)"), ("3x", "×3 without ReTouch"), ("3x+retouch", "×3 with ReTouch"))
+#: Speed-up of the paper's experiment.
+SPEED = 3.0
+
+
+@dataclass
+class ConditionResult:
+    """The trials of one condition and the recording they copied."""
+
+    key: str
+    label: str
+    recording: str
+    trials: list[TrialResult] = field(default_factory=list)
+
+    @property
+    def successes(self) -> int:
+        return sum(t.verdict.outcome == SUCCESS for t in self.trials)
+
+    def reasons(self) -> Counter:
+        """Failure class -> count."""
+        return Counter(t.verdict.outcome for t in self.trials if t.verdict.outcome != SUCCESS)
+
+
+def speed_up_once(store, name: str, k: float) -> str:
+    """The store's ×k version of ``name`` (made if missing): ``<name>-x<k>``."""
+    fast = f"{name}-x{k:g}"
+    return fast if store.exists(fast) else store.speed_up(name, k)
+
+
+def prepare(config: RobotConfig, task: TubeTask, store, log: Callable[[str], None] = print) -> dict[str, str]:
+    """Make (or find) the three recordings; returns condition key -> recording name."""
+    demo = ensure_demo_recording(store, config)
+    log(f"original: '{demo}' ({store.load(demo).duration:.1f} s, outcome {store.info(demo).meta.outcome})")
+    fast = speed_up_once(store, demo, SPEED)
+    log(f"×{SPEED:g}: '{fast}' ({store.load(fast).duration:.1f} s)")
+    session = run_retouch_session(config, task, store, store.load(fast), fast)
+    if session.name is None:
+        from retouch_console.errors import RecordingError
+
+        raise RecordingError(f"the ReTouch session saved nothing ({session.note or 'no take'})")
+    log(
+        f"ReTouch of '{fast}' by the scripted editor operator: '{session.name}' "
+        f"(tube in the session: {session.verdict.outcome}; largest push {session.max_push:.1f} N)"
+    )
+    return {"1x": demo, "3x": fast, "3x+retouch": session.name}
+
+
+def evaluate(
+    config: RobotConfig,
+    task: TubeTask,
+    store,
+    trials: int,
+    seed: int,
+    progress: Callable[[str, int], None] | None = None,
+    log: Callable[[str], None] = print,
+) -> list[ConditionResult]:
+    """Run the experiment; ``progress(condition, trial)`` after every trial."""
+    names = prepare(config, task, store, log)
+    seeds = [seed + i for i in range(trials)]
+    log(f"seeds: {', '.join(str(s) for s in seeds)}")
+    results = []
+    for key, label in CONDITIONS:
+        result = ConditionResult(key, label, names[key])
+        recording = store.load(names[key])
+        for s in seeds:
+            result.trials.append(run_trial(config, task, recording, seed=s))
+            if progress is not None:
+                progress(key, s)
+        results.append(result)
+    return results
+
+
+def table(results: list[ConditionResult]) -> str:
+    """The success-rate table with failure reasons, as text."""
+    failures = [o for o in OUTCOMES if o != SUCCESS]
+    head = f"{'condition':<24} {'success':>9}  " + "  ".join(f"{f:>20}" for f in failures)
+    lines = [head, "-" * len(head)]
+    for r in results:
+        reasons = r.reasons()
+        lines.append(
+            f"{r.label:<24} {r.successes:>4}/{len(r.trials):<4}  "
+            + "  ".join(f"{reasons.get(f, 0):>20}" for f in failures)
+        )
+    return "\n".join(lines)
+
+
+def per_trial(results: list[ConditionResult]) -> str:
+    """One line per trial: seed, outcome, tilt [°], bottom height [mm], offset [mm]."""
+    lines = []
+    for r in results:
+        for t in r.trials:
+            v = t.verdict
+            lines.append(
+                f"{r.key:<11} seed {t.seed:<6} {v.outcome:<21} tilt {np.degrees(v.tilt):5.2f}° "
+                f"bottom {v.bottom_height * 1000:6.1f} mm  axis {v.offset * 1000:6.1f} mm from the hole"
+                + (f"  ({t.note})" if t.note else "")
+            )
+    return "\n".join(lines)
+
+
+def summary_line(results: list[ConditionResult]) -> str:
+    """``table: 1x a/n, 3x b/n, 3x+retouch c/n``."""
+    return "table: " + ", ".join(f"{r.key} {r.successes}/{len(r.trials)}" for r in results)
+
+
+def mean_response(trials: list[TrialResult], joint: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Time [s], mean angle [rad] and mean reaction torque [N·m] of one joint over the trials
+    (truncated to the shortest trial)."""
+    n = min(len(t.time) for t in trials)
+    time = trials[0].time[:n]
+    angle = np.mean([t.angle[:n, joint] for t in trials], axis=0)
+    torque = np.mean([t.reaction_torque[:n, joint] for t in trials], axis=0)
+    return time, angle, torque
+
+
+def figure(results: list[ConditionResult], path: Path, joint: int = 3) -> Path:
+    """Joint ``joint`` (0-based; 3 = joint 4)'s angle and reaction torque, mean of the trials of
+    ×3 without and with ReTouch (the paper's Fig. "Results"), saved as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_angle, ax_torque) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for r, color in zip([r for r in results if r.key != "1x"], ("tab:red", "tab:blue")):
+        time, angle, torque = mean_response(r.trials, joint)
+        ax_angle.plot(time, angle, color=color, label=f"{r.label} ({r.successes}/{len(r.trials)})")
+        ax_torque.plot(time, torque, color=color)
+    ax_angle.set_ylabel(f"joint {joint + 1} angle [rad]")
+    ax_torque.set_ylabel(f"joint {joint + 1} reaction torque [N·m]")
+    ax_torque.set_xlabel("time in the ×3 recording [s]")
+    ax_angle.legend(loc="best")
+    n = len(results[-1].trials)
+    ax_angle.set_title(f"Follower's joint {joint + 1}, mean of {n} trials (simulated test-tube transfer)")
+    for ax in (ax_angle, ax_torque):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+__all__ = ["DEMO_NAME", "evaluate", "figure", "per_trial", "summary_line", "table"]

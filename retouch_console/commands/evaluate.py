@@ -1,0 +1,82 @@
+"""``retouch-console evaluate``: the paper's success-rate table on the simulated test-tube transfer.
+
+Original speed (motion copying ×1), ×3 without ReTouch, ×3 with ReTouch (one session by the
+scripted editor operator), ``--trials`` randomized trials each (seeds printed); a table with the
+failure reasons, a figure of joint 4 (angle and reaction torque, mean of the trials), and a last
+line ``table: 1x a/n, 3x b/n, 3x+retouch c/n``. See docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from retouch_console.errors import ConfigError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from retouch_console.backend.store import add_data_dir_argument
+
+    p = subparsers.add_parser(
+        "evaluate", help="reproduce the paper's success-rate table on the simulated test-tube transfer"
+    )
+    p.add_argument("--trials", type=int, default=10, help="trials per condition (default 10)")
+    p.add_argument("--seed", type=int, default=1000, help="first trial's seed; trial i uses seed + i")
+    p.add_argument(
+        "--figure",
+        type=Path,
+        default=Path("evaluation_joint4.png"),
+        help="where to save the joint-4 figure (PNG)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_data_dir_argument(p)
+    p.set_defaults(func=run_evaluate)
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.evaluation import (
+        CONDITIONS,
+        evaluate,
+        figure,
+        per_trial,
+        summary_line,
+        table,
+    )
+    from retouch_console.backend.tasks.task_config import load_task
+    from retouch_console.robot import load_robot
+
+    if args.trials < 1:
+        raise ConfigError("--trials must be at least 1")
+    config, task = load_robot(), load_task()
+    store = RecordingStore(args.data_dir)
+    start = time.perf_counter()
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=args.trials * len(CONDITIONS), unit="trial", file=sys.stderr, leave=False)
+
+    def progress(condition: str, seed: int) -> None:
+        if bar is not None:
+            bar.set_description(condition)
+            bar.update(1)
+
+    def log(text: str) -> None:
+        (bar.write if bar is not None else print)(text)
+
+    print(f"store: {store.root}")
+    print(f"command: retouch-console evaluate --trials {args.trials} --seed {args.seed}")
+    results = evaluate(config, task, store, args.trials, args.seed, progress, log)
+    if bar is not None:
+        bar.close()
+    print(per_trial(results))
+    print()
+    print(table(results))
+    path = figure(results, args.figure)
+    print(f"figure: {path}")
+    print(f"wall time: {time.perf_counter() - start:.0f} s")
+    print(summary_line(results))
+    return 0
