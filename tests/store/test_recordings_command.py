@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 from retouch_console.backend.store import RecordingMeta, RecordingStore
 from retouch_console.backend.store.paths import DATA_DIR_ENV
 from retouch_console.cli import main
@@ -23,21 +19,15 @@ def test_list_and_inspect(store, rec, capsys):
     assert "alpha 0.5" in out and "outcome     success" in out
 
 
-def test_inspect_of_an_invalid_file_exits_2_with_one_error_line(tmp_path):
+def test_inspect_of_an_invalid_file_exits_2_with_one_error_line(tmp_path, capsys):
     data = tmp_path / "data"
     data.mkdir()
     (data / "broken.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 100)
-    repo = Path(__file__).resolve().parents[2]
-    result = subprocess.run(
-        [sys.executable, "-m", "retouch_console.cli", "inspect", "broken", "--data-dir", str(data)],
-        capture_output=True,
-        text=True,
-        cwd=repo,
-    )
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
+    assert main(["inspect", "broken", "--data-dir", str(data)]) == 2  # the entry point's exit status
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "broken.h5" in lines[0]
-    assert result.stdout == ""
+    assert captured.out == ""
 
 
 def test_the_environment_variable_chooses_the_folder(store, rec, capsys, monkeypatch):

@@ -138,6 +138,7 @@ def _template_with_unreadable_arrays(folder, rec):
     return path
 
 
+@pytest.mark.slow
 def test_listing_1000_recordings_reads_no_array(store, rec, tmp_path, monkeypatch):
     template = _template_with_unreadable_arrays(tmp_path, rec)
     with h5py.File(template, "r") as f, pytest.raises(OSError):
