@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import signal
 import sys
 import time
 
@@ -44,6 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_console)
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def is_loopback(host: str) -> bool:
     """True when ``host`` only reaches this machine (127.0.0.0/8, ::1, localhost)."""
     if host in LOCAL_HOSTS:
@@ -65,6 +70,8 @@ def run_console(args: argparse.Namespace) -> int:
             "(use the default 127.0.0.1 unless the network is yours)",
             args.host,
         )
+    # A polite kill (SIGTERM) ends the console as Ctrl-C does: the loop's process is stopped too.
+    signal.signal(signal.SIGTERM, _interrupt)
     with ConsoleSession(args.host, args.port, args.data_dir, profile=args.profile) as console:
         print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)

@@ -28,7 +28,15 @@ ARGS = [
 ]
 
 
-def until(predicate, timeout: float = 60.0, what: str = "condition"):
+#: Generous limits: on a loaded 2-core machine a software-rendered page answers slowly (hang guards only).
+TIMEOUT_S = 240.0
+
+
+#: The console under test, so a timeout can say what it last told its users.
+CONSOLE = []
+
+
+def until(predicate, timeout: float = TIMEOUT_S, what: str = "condition"):
     """Poll ``predicate()`` until true (a hang guard, not a timing assertion)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -36,7 +44,8 @@ def until(predicate, timeout: float = 60.0, what: str = "condition"):
         if value:
             return value
         time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
+    said = CONSOLE[0].events.items[-4:] if CONSOLE else []
+    raise AssertionError(f"timed out waiting for {what}; the console last said {said}")
 
 
 @pytest.fixture(scope="module")
@@ -69,15 +78,17 @@ def live(paced, take):
     settle(paced)
     paced.select(take)
     paced.start()
+    CONSOLE[:] = [paced]
     yield paced
     paced.close()
 
 
 def open_page(browser, app):
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.set_default_timeout(TIMEOUT_S * 1000)
     page.goto(f"http://127.0.0.1:{app.server.get_port()}")
-    page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=60_000)
-    page.get_by_role("button", name="EMERGENCY STOP").wait_for(timeout=60_000)
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting')")
+    page.get_by_role("button", name="EMERGENCY STOP").wait_for()
     return page
 
 
@@ -99,7 +110,8 @@ def operator(browser, live):
 
 def slider_input(page, handle):
     """The number box beside a viser slider (the slider's root has the handle's uuid as id)."""
-    return page.locator(f'[id="{handle._impl.uuid}"]').locator("xpath=..").locator("input")
+    row = page.locator(f'[id="{handle._impl.uuid}"]').locator("xpath=..")
+    return row.locator("input.mantine-NumberInput-input")
 
 
 def test_page_has_estop_status_and_no_share_button(operator, live):
@@ -113,7 +125,7 @@ def test_select_and_scrub_pose_the_ghost(operator, live, take):
     page, _ = operator
     box = page.get_by_label("Recording")
     box.click()
-    page.get_by_role("option", name=take).click()
+    page.get_by_role("option", name=take, exact=True).click()
     until(lambda: live.loaded is not None and live.loaded.name == take, what="the selection")
     before = live.scene.arms["leader"].angles.copy()
     t = round(0.8 * live.loaded.duration, 2)
@@ -157,14 +169,14 @@ def test_retouch_alpha_handle_and_save(operator, live, take):
     until(lambda: live.loaded is not None and live.loaded.name != take, what="the new recording")
     meta = live.store.load(live.loaded.name).meta
     assert meta.parent == take and meta.operation == "retouched"
-    page.get_by_text(f"saved '{live.loaded.name}'").first.wait_for(timeout=30_000)
+    page.get_by_text(f"saved '{live.loaded.name}'").first.wait_for(timeout=TIMEOUT_S * 1000)
 
 
 def test_emergency_stop(operator, live):
     page, _ = operator
     page.get_by_role("button", name="EMERGENCY STOP").click()
     until(lambda: live.runtime.state().safety.state != "ok", what="the safe stop")
-    page.get_by_text("emergency stop").first.wait_for(timeout=30_000)
+    page.get_by_text("emergency stop").first.wait_for(timeout=TIMEOUT_S * 1000)
     settle_live(live)
 
 
@@ -177,7 +189,7 @@ def test_a_second_client_acts_only_after_taking_control(browser, operator, live,
         assert live.arbiter.holder == cid
         mode_before = live.runtime.state().mode
         watcher.get_by_role("button", name="Play", exact=True).click()
-        watcher.get_by_text("holds control").first.wait_for(timeout=30_000)
+        watcher.get_by_text("holds control").first.wait_for(timeout=TIMEOUT_S * 1000)
         assert live.runtime.state().mode == mode_before
         watcher.get_by_role("button", name="Take control").click()
         until(lambda: live.arbiter.holder == other, what="the hand-over")
