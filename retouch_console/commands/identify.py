@@ -25,6 +25,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default="sim", help="profile name to write (default sim)")
     p.add_argument("--dry-run", action="store_true", help="fit and report, write nothing")
     p.add_argument("--no-rfob", action="store_true", help="skip the RFOB honesty runs (0.05 and 0.2 Hz)")
+    p.add_argument(
+        "--no-dither",
+        action="store_true",
+        help="skip the per-joint dither runs that refit each joint's inertia (J1..J3 then come out "
+        "from the slow run alone, biased by the coupling torques)",
+    )
     p.set_defaults(func=run_identify)
 
 
@@ -52,7 +58,20 @@ def run_identify(args: argparse.Namespace) -> int:
     print(f"exciting the simulated arm by unilateral control for {args.seconds:.0f} s ...")
     trajectory = excitation_trajectory(config, args.seconds, params.period, seed=args.seed)
     data = run_excitation(arm, params, trajectory)
-    fit = fit_profile(config, data, args.name)
+    dithered = None
+    if not args.no_dither:
+        print(f"dithering each joint in turn ({config.n_joints} × 10 s) ...")
+        dithered = [
+            run_excitation(
+                arm,
+                params,
+                excitation_trajectory(
+                    config, 10.0, params.period, seed=args.seed + 10 + i, dither=(i, 1.0, 0.1)
+                ),
+            )
+            for i in range(config.n_joints)
+        ]
+    fit = fit_profile(config, data, args.name, dithered=dithered)
     print(f"fitted on {fit.samples} samples; torque residual rms [N·m] per joint:")
     print("  " + " ".join(f"{v:.3f}" for v in fit.residual_rms))
 

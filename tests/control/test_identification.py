@@ -2,6 +2,7 @@
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from control_plants import NominalPlant
@@ -70,6 +71,20 @@ def test_fit_recovers_a_nominal_plant_of_the_same_structure(config):
     inertia_error = np.array([fit.model.inertia(q) / truth.inertia(q) - 1 for q in poses])
     assert np.abs(inertia_error).mean(axis=0).max() < 0.10  # J3 is the least excited (12 s)
     np.testing.assert_allclose(fit.model.viscous, truth.viscous, atol=5e-3)
+
+
+def test_shipped_sim_profile_inertia_is_near_the_simulators_own(config):
+    """The diagonal of MuJoCo's mass matrix against the identified J_i(θ), 200 random poses."""
+    arm = SimArm(config)
+    model = NominalModel.from_profile(config, "sim")
+    full = np.zeros((arm.model.nv, arm.model.nv))
+    errors = []
+    for q in random_poses(config, 200, seed=5):
+        arm.set_angles(q)
+        mujoco.mj_fullM(arm.model, arm.data, full)
+        errors.append(model.inertia(q) / np.diag(full)[arm.dof_adr] - 1)
+    mean_error = np.abs(np.array(errors)).mean(axis=0)
+    assert np.all(mean_error < 0.25), mean_error
 
 
 def test_shipped_sim_profile_fits_the_simulators_gravity_on_every_joint(config, sim_gravity):

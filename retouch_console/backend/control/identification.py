@@ -25,6 +25,7 @@ coefficients are free and its gravity is the chain's own.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -63,9 +64,13 @@ def excitation_trajectory(
     seed: int = 0,
     margin: float = math.radians(12),
     band: tuple[float, float] = (0.03, 0.15),
+    dither: tuple[int, float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A multi-sine per joint inside its limits (less ``margin`` [rad]) in ``band`` [Hz]: slow, so
     that the inertial coupling the diagonal model leaves out stays small against gravity.
+
+    dither: (joint index, frequency [Hz], amplitude [rad]) adds a fast sinusoid on one joint, whose
+    acceleration then dominates: its own inertia is seen without the others' coupling.
 
     Returns angle [rad], velocity [rad/s], acceleration [rad/s²], (N, n) each.
     """
@@ -84,6 +89,12 @@ def excitation_trajectory(
         angle[:, j] = centre[j] + span[j] * (weights * np.sin(arg)).sum(axis=1)
         velocity[:, j] = span[j] * (weights * freqs * np.cos(arg)).sum(axis=1)
         acceleration[:, j] = -span[j] * (weights * freqs**2 * np.sin(arg)).sum(axis=1)
+    if dither is not None:
+        j, frequency, amplitude = dither
+        w = 2 * math.pi * frequency
+        angle[:, j] += amplitude * np.sin(w * t[:, 0])
+        velocity[:, j] += amplitude * w * np.cos(w * t[:, 0])
+        acceleration[:, j] -= amplitude * w * w * np.sin(w * t[:, 0])
     return angle, velocity, acceleration
 
 
@@ -215,47 +226,85 @@ class Fit:
     samples: int
 
 
-def fit_profile(config: RobotConfig, data: Excitation, name: str = "sim", stride: int = 5) -> Fit:
-    """Least squares of the extended structure on an excitation run (see the module docstring).
+def _signals(runs: list[Excitation], stride: int) -> list[np.ndarray]:
+    """Angle, velocity, acceleration and torque at mid-tick of every run, concatenated."""
+    parts = []
+    for data in runs:
+        angle, velocity, acceleration, index = derivatives(data.angle, data.period)
+        parts.append(
+            (angle[::stride], velocity[::stride], acceleration[::stride], data.torque[index[::stride]])
+        )
+    return [np.concatenate([p[k] for p in parts]) for k in range(4)]
 
-    stride: use every stride-th tick (the smoothing window makes neighbours nearly redundant).
-    """
+
+def _least_squares(
+    config: RobotConfig, runs: list[Excitation], stride: int, gravity: ChainGravity | None
+) -> tuple[np.ndarray | None, list[np.ndarray], np.ndarray, np.ndarray, int]:
+    """One least-squares fit on ``runs``. With ``gravity`` given it is held fixed (its torques are
+    subtracted) and only inertia and friction are fitted. Returns (chain moments or None,
+    inertia coefficients per joint, friction (n, 2), residual rms (n,), samples)."""
     n = config.n_joints
-    angle, velocity, acceleration, index = derivatives(data.angle, data.period)
-    angle, velocity, acceleration, index = (
-        angle[::stride],
-        velocity[::stride],
-        acceleration[::stride],
-        index[::stride],
-    )
-    torque = data.torque[index]
+    angle, velocity, acceleration, torque = _signals(runs, stride)
+    index = np.arange(len(angle))
     count = len(index)
     axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
-    gravity_cols = chain_regressor(axes, signs, angle[:, :CHAIN_JOINTS], config.control.gravity)
+    if gravity is None:
+        gravity_cols = chain_regressor(axes, signs, angle[:, :CHAIN_JOINTS], config.control.gravity)
+        n_gravity = gravity_cols.shape[2]
+    else:
+        torque[:, :CHAIN_JOINTS] -= np.array([gravity.torques(q) for q in angle[:, :CHAIN_JOINTS].tolist()])
+        n_gravity = 0
     features = inertia_features(angle)
     sizes = [f.shape[1] for f in features]
-    n_gravity = gravity_cols.shape[2]
     offsets = np.cumsum([n_gravity] + sizes + [2] * n)  # column blocks: gravity, inertia per joint, friction
-    width = int(offsets[-1])
     blocks = []
     for i in range(n):
-        x = np.zeros((count, width))
-        if i < CHAIN_JOINTS:
+        x = np.zeros((count, int(offsets[-1])))
+        if n_gravity and i < CHAIN_JOINTS:
             x[:, :n_gravity] = gravity_cols[:, i, :]
-        start = offsets[i]
-        x[:, start : start + sizes[i]] = features[i] * acceleration[:, i : i + 1]
+        x[:, offsets[i] : offsets[i] + sizes[i]] = features[i] * acceleration[:, i : i + 1]
         f = offsets[n + i]
         x[:, f] = velocity[:, i]
         x[:, f + 1] = np.tanh(velocity[:, i] / COULOMB_VELOCITY)
         blocks.append(x)
-    x_all = np.vstack(blocks)
-    y_all = torque.T.reshape(-1)
+    x_all, y_all = np.vstack(blocks), torque.T.reshape(-1)
     scale = np.maximum(np.abs(x_all).max(axis=0), 1e-12)  # column scaling for conditioning
     theta, *_ = np.linalg.lstsq(x_all / scale, y_all, rcond=1e-10)
     theta = theta / scale
     residual = (y_all - x_all @ theta).reshape(n, count)
+    moments = theta[:n_gravity].reshape(CHAIN_JOINTS, 3) if n_gravity else None
     coeff = [theta[offsets[i] : offsets[i] + sizes[i]] for i in range(n)]
     friction = np.array([theta[offsets[n + i] : offsets[n + i] + 2] for i in range(n)])
+    return moments, coeff, friction, np.sqrt((residual**2).mean(axis=1)), count
+
+
+def fit_profile(
+    config: RobotConfig,
+    data: Excitation,
+    name: str = "sim",
+    stride: int = 5,
+    dithered: list[Excitation] | None = None,
+) -> Fit:
+    """Least squares of the extended structure on excitation runs (see the module docstring).
+
+    data: a slow run; everything is fitted on it, and its gravity is kept. dithered: optional
+    runs, one per joint i, with a fast dither on joint i (:func:`excitation_trajectory`); joint
+    i's inertia and friction are fitted again on its run with the gravity held fixed. Slow motion
+    pins gravity down; the dither shows each joint's own inertia, which the coupling torques of
+    simultaneous fast motions would bias (the controller reacts to them). stride: use every
+    stride-th tick (the smoothing window makes neighbours nearly redundant).
+    """
+    n = config.n_joints
+    axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
+    moments, coeff, friction, residual, count = _least_squares(config, [data], stride, None)
+    chain = ChainGravity(axes, signs, moments, config.control.gravity)
+    if dithered is not None:
+        if len(dithered) != n:
+            raise RefusedError(f"identification needs one dithered run per joint ({n}), not {len(dithered)}")
+        friction = friction.copy()
+        for i, run in enumerate(dithered):
+            _, c_i, f_i, _, _ = _least_squares(config, [data, run], stride, chain)  # data: pose coverage
+            coeff[i], friction[i] = c_i[i], f_i[i]
     model = NominalModel(
         name=name,
         structure="extended",
@@ -269,9 +318,14 @@ def fit_profile(config: RobotConfig, data: Excitation, name: str = "sim", stride
         coulomb=friction[:, 1],
         coulomb_velocity=COULOMB_VELOCITY,
         gravity_paper=np.zeros(N_GRAVITY_PAPER),
-        chain=ChainGravity(axes, signs, theta[:n_gravity].reshape(CHAIN_JOINTS, 3), config.control.gravity),
+        chain=chain,
     )
-    return Fit(model, np.sqrt((residual**2).mean(axis=1)), count)
+    # Poses the excitation barely visited can get a near-zero J from the free coefficients: keep
+    # each J_i at least half the 5th percentile of what it was over the excitation's own poses.
+    seen = np.array([model.inertia(q) for q in data.angle[:: 10 * stride]])
+    floor = 0.5 * np.percentile(seen, 5, axis=0)
+    model = dataclasses.replace(model, joint_floor=np.maximum(floor, config.control.inertia_floor))
+    return Fit(model, residual, count)
 
 
 # ------------------------------------------------------------------------------ checks

@@ -157,7 +157,9 @@ class NominalModel:
 
     sign: joint sign mapping to the paper's convention (±1). j1 (6,), j2 (3,), j3 (2,): the
     coefficients [kg·m²] of the terms of J1..J3 (:func:`j1_terms`; J2 = j2·[1, s3²s4², cos θ4];
-    J3 = j3·[1, s4²]); j_const (n−3,): J4..Jn [kg·m²]; floor [kg·m²]: lower bound of every J_i.
+    J3 = j3·[1, s4²]); j_const (n−3,): J4..Jn [kg·m²]; floor [kg·m²]: lower bound of every J_i
+    ([control].inertia_floor); joint_floor (n,) [kg·m²]: optional per-joint lower bounds from the
+    profile (identification sets them from the inertia seen over the excitation).
     viscous [N·m·s/rad], coulomb [N·m], coulomb_velocity [rad/s]: friction
     ``D θ̇ + F_c tanh(θ̇ / v_c)``. gravity_paper (6,) [N·m]: g2 = p0 s2 + p1 s4c2c3 + p2 cos4 s2,
     g3 = p3 s2s3s4, g4 = p4 s2c3cos4 + p5 s4c2 (paper's convention). chain: optional
@@ -177,6 +179,7 @@ class NominalModel:
     coulomb_velocity: float
     gravity_paper: np.ndarray
     chain: ChainGravity | None = None
+    joint_floor: np.ndarray | None = None
 
     @property
     def n_joints(self) -> int:
@@ -215,8 +218,8 @@ class NominalModel:
         )
         j2 = k2[0] + k2[1] * s3s * s4s + k2[2] * c4
         j3 = k3[0] + k3[1] * s4s
-        floor = self.floor
-        return [max(j1, floor), max(j2, floor), max(j3, floor), *self._j_const_floored]
+        f = self._floors
+        return [max(j1, f[0]), max(j2, f[1]), max(j3, f[2]), *self._j_const_floored]
 
     def inertia_into(self, angle: list[float], out: np.ndarray) -> None:
         """Write J(θ) [kg·m²] into ``out`` (n,)."""
@@ -262,7 +265,13 @@ class NominalModel:
         # Python-float copies for the per-tick math (indexing numpy scalars is slow).
         object.__setattr__(self, "_sign_list", [float(v) for v in self.sign])
         object.__setattr__(self, "_j_lists", (self.j1.tolist(), self.j2.tolist(), self.j3.tolist()))
-        object.__setattr__(self, "_j_const_floored", [max(float(v), self.floor) for v in self.j_const])
+        floors = [float(self.floor)] * len(self.viscous)
+        if self.joint_floor is not None:
+            floors = [max(f, float(j)) for f, j in zip(floors, self.joint_floor)]
+        object.__setattr__(self, "_floors", floors)
+        object.__setattr__(
+            self, "_j_const_floored", [max(float(v), f) for v, f in zip(self.j_const, floors[3:])]
+        )
         gp = self.gravity_paper
         object.__setattr__(self, "_gp_list", gp.tolist() if np.any(gp != 0.0) else None)
         object.__setattr__(self, "_has_coulomb", bool(np.any(self.coulomb != 0.0)))
@@ -335,6 +344,7 @@ class NominalModel:
                     gravity.get("paper", [0.0] * N_GRAVITY_PAPER), N_GRAVITY_PAPER, "gravity.paper"
                 ),
                 chain=chain,
+                joint_floor=_vector(inertia["floor"], n, "inertia.floor") if "floor" in inertia else None,
             )
         except KeyError as exc:
             raise ConfigError(f"{where}: missing key {exc}") from None

@@ -39,6 +39,13 @@ def profile_text(model: NominalModel, comments: list[str], source: str) -> str:
         f"j2 = {_floats(model.j2)}",
         f"j3 = {_floats(model.j3)}",
         f"j_const = {_floats(model.j_const)}",
+    ]
+    if model.joint_floor is not None:
+        lines.append(
+            "# per-joint lower bound of J_i [kg·m²]: half the least inertia seen over the excitation"
+        )
+        lines.append(f"floor = {_floats(model.joint_floor)}")
+    lines += [
         "",
         "[friction]",
         "# D θ̇ + F_c tanh(θ̇ / v_c): viscous [N·m·s/rad], coulomb [N·m], coulomb_velocity [rad/s]",
