@@ -12,15 +12,18 @@ diagonal. Parameters belong to a *plant profile* (``robots/<robot>/profiles/<nam
   identify``.
 
 Joint sign mapping. The paper's formulas are written in the paper's joint convention; ``sign``
-(+1/−1 per joint) maps ours onto it: θ_paper = sign·θ and τ = sign·τ_paper. What was found by
-comparing the paper's g2..g4 with MuJoCo's gravity torques (``qfrc_bias`` at rest) at random
-poses of our arm (its zero pose is the arm straight up, joints 2 and 4 turn about −y): no choice
-of angle signs makes the paper's g2..g4 match as they stand, because the paper's g2 = +A·sin θ2
-pulls the arm *towards* θ2 = 0 (the paper's zero pose hangs, or its gravity term is defined with
-the opposite sign), while our arm falls *away* from θ2 = 0. With the coefficients fitted (their
-signs free) the paper's structure fits our arm for the mapping ``sign = +1`` on every joint
-(residual ≈ 0.03 N·m rms on joint 2); the fitted coefficients carry the sign: A < 0 and the
-joint-4 moment terms flip (see ``identify``'s printout and ``docs/control.md``).
+(+1/−1 per joint) maps ours onto it: θ_paper = sign·θ and τ = sign·τ_paper. Checked against
+MuJoCo's gravity torques (``qfrc_bias`` at rest) at 400 random poses of our arm (zero pose = arm
+straight up; joints 2, 4, 6 turn about −y): the paper's g2..g4, with their two coefficients
+A = g(c2 m2 + m4 l24) and B = g m4 c4 fitted, match (≈ 0.03 N·m rms) only with θ4_paper = θ4 + π
+(the paper's elbow zero is the folded arm: its J2 = … − 2 c4 l2 m4 cos θ4 is smallest at θ4 = 0)
+and a consistent direction flip (e.g. joint 4 reversed); even then A ≈ −2.33 and B ≈ −1.28 N·m
+come out *negative* against the paper's +1.10 and +1.27: in our convention the paper's g is the
+torque gravity exerts, and used as written it makes the arm fall. Without the π offset no sign
+choice fits with A and B of equal sign. The "extended" structure needs none of this: its
+coefficients are free (every J term is invariant under the offset up to a coefficient's sign)
+and its gravity is the chain's own, so identified profiles keep ``sign = +1``
+(:func:`retouch_console.backend.control.identification.paper_gravity_mapping`).
 """
 
 from __future__ import annotations
