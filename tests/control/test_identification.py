@@ -45,6 +45,14 @@ def test_chain_regressor_matches_the_chain_gravity(config):
         np.testing.assert_allclose(rows @ moments.ravel(), chain.torques(q.tolist()), atol=1e-12)
 
 
+def test_compiled_chain_gravity_equals_its_loop_definition(config):
+    model = NominalModel.from_profile(config, "sim")
+    for q in random_poses(config, 20).tolist():
+        np.testing.assert_allclose(
+            model.chain.torques(q), model.chain.torques_reference(q), rtol=1e-12, atol=1e-14
+        )
+
+
 def test_derivatives_of_a_polynomial_are_exact_at_mid_tick():
     period = 0.002
     t = np.arange(500) * period

@@ -64,6 +64,7 @@ class ChainGravity:
         # Python floats for the per-tick math (indexing a numpy array per element is slow)
         object.__setattr__(self, "_w", np.asarray(self.moments, dtype=float).tolist())
         object.__setattr__(self, "_plan", tuple(zip(self.axes, (float(s) for s in self.axis_sign))))
+        object.__setattr__(self, "_fast", _straight_line(self._plan, self._w, float(self.gravity)))
 
     @staticmethod
     def principal_axes(config: RobotConfig, count: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
@@ -78,7 +79,15 @@ class ChainGravity:
         return tuple(axes), tuple(signs)
 
     def torques(self, angle: list[float]) -> list[float]:
-        """Holding torques [N·m] of the chain's joints at ``angle`` [rad] (Python floats, fast)."""
+        """Holding torques [N·m] of the chain's joints at ``angle`` [rad] (Python floats, fast).
+
+        Runs a straight-line function generated for this chain's axes and moments (no loops, no
+        branches): the same arithmetic as :meth:`torques_reference`, a few times faster.
+        """
+        return self._fast(angle)
+
+    def torques_reference(self, angle: list[float]) -> list[float]:
+        """The chain's holding torques [N·m], written as loops (the definition :meth:`torques` runs)."""
         plan, w, n = self._plan, self._w, len(self.axes)
         cos, sin = math.cos, math.sin
         cs = [(cos(angle[i]), s * sin(angle[i])) for i, (_, s) in enumerate(plan)]
@@ -120,6 +129,44 @@ class ChainGravity:
                 dot = -rx * wy + ry * wx
             out[i] = g * s * dot
         return out
+
+
+def _straight_line(plan, moments, gravity: float):
+    """Compile ``angle -> torques`` for one chain as straight-line Python (see ChainGravity)."""
+    n = len(plan)
+    code = ["def chain(q):", "    cos, sin = _cos, _sin"]
+    for i, (_, s) in enumerate(plan):
+        code.append(f"    c{i} = cos(q[{i}]); s{i} = {s!r} * sin(q[{i}])")
+    code.append("    rx, ry, rz = 0.0, 0.0, 1.0")
+    rotate_row = {
+        0: "ry, rz = c{i} * ry + s{i} * rz, -s{i} * ry + c{i} * rz",
+        1: "rx, rz = c{i} * rx - s{i} * rz, s{i} * rx + c{i} * rz",
+        2: "rx, ry = c{i} * rx + s{i} * ry, -s{i} * rx + c{i} * ry",
+    }
+    for i, (a, _) in enumerate(plan):
+        code.append("    " + rotate_row[a].format(i=i))
+        code.append(f"    r{i}x, r{i}y, r{i}z = rx, ry, rz")
+    rotate_w = {
+        0: "wy, wz = c{i} * wy - s{i} * wz, s{i} * wy + c{i} * wz",
+        1: "wx, wz = c{i} * wx + s{i} * wz, -s{i} * wx + c{i} * wz",
+        2: "wx, wy = c{i} * wx - s{i} * wy, s{i} * wx + c{i} * wy",
+    }
+    dot = {
+        0: "-r{i}y * wz + r{i}z * wy",
+        1: "r{i}x * wz - r{i}z * wx",
+        2: "-r{i}x * wy + r{i}y * wx",
+    }
+    code.append("    wx = wy = wz = 0.0")
+    for i in range(n - 1, -1, -1):
+        if i < n - 1:
+            code.append("    " + rotate_w[plan[i + 1][0]].format(i=i + 1))
+        wx, wy, wz = (repr(float(v)) for v in moments[i])
+        code.append(f"    wx += {wx}; wy += {wy}; wz += {wz}")
+        code.append(f"    t{i} = {gravity * plan[i][1]!r} * ({dot[plan[i][0]].format(i=i)})")
+    code.append("    return [" + ", ".join(f"t{i}" for i in range(n)) + "]")
+    namespace = {"_cos": math.cos, "_sin": math.sin}
+    exec("\n".join(code), namespace)  # noqa: S102 - generated from numbers we own, not input text
+    return namespace["chain"]
 
 
 def j1_terms(
