@@ -75,6 +75,12 @@ def bottom_height(task: TubeTask, pose: TubePose) -> float:
     return float(pose.center[2] - abs(axis[2]) * half - task.tube_radius)
 
 
+def top_height(task: TubeTask, pose: TubePose) -> float:
+    """Height [m] of the tube's upper end's centre (the top of its axis) above the desk."""
+    axis = pose.axis / np.linalg.norm(pose.axis)
+    return float(pose.center[2] + abs(axis[2]) * (task.tube_length / 2.0 - task.tube_radius))
+
+
 def axis_at_height(pose: TubePose, z: float) -> np.ndarray:
     """(x, y) [m] where the tube's axis (a line) crosses height ``z`` [m]."""
     axis = pose.axis / np.linalg.norm(pose.axis)

@@ -5,7 +5,8 @@ scene (where its axis crosses the rack's top face, how high its bottom is), the 
 the desk, and the force bars (the follower's reaction torques as the console shows them). What
 the person does: once the tube comes near the target hole, push the editor's hand horizontally
 towards putting the tube over the hole (a proportional push that grows while the miss persists),
-and lift a little while the bars show the tube pressing on the rack beside the hole. Everything
+let go sideways once the tube's bottom is in the hole (the hole guides it; pushing would wedge
+it), and lift a little while the bars show the tube pressing on the rack beside the hole. Everything
 seen is seen ``reaction_delay`` late; the push is bounded by ``max_force``. Numbers:
 ``[editor_operator]`` of the task file. Forces [N], lengths [m], times [s].
 """
@@ -30,6 +31,7 @@ class OperatorConfig:
     reaction_delay: float
     max_force: float
     gain: float
+    damping: float
     integral_gain: float
     smoothing: float
     active_radius: float
@@ -82,20 +84,33 @@ class EditorOperator:
     def glance(self) -> Sight:
         """What the person sees now."""
         pose, reaction = self.look()
+        bottom = bottom_height(self.task, pose)
         miss = self.task.target_xy() - axis_at_height(pose, self.task.rack_height)
         press = float(np.max(np.abs(np.asarray(reaction)[1:4])))
-        return Sight(self.clock(), miss, bottom_height(self.task, pose), press)
+        return Sight(self.clock(), miss, bottom, press)
 
     def recalled(self, now: float) -> Sight | None:
         """The latest sight at least ``reaction_delay`` old (what the person reacts to now)."""
-        while len(self.seen) > 1 and self.seen[1].time <= now - self.config.reaction_delay:
+        while len(self.seen) > 2 and self.seen[0].time < now - self.config.reaction_delay - 0.2:
             self.seen.popleft()
-        first = self.seen[0] if self.seen else None
-        return first if first is not None and first.time <= now - self.config.reaction_delay else None
+        old = [s for s in self.seen if s.time <= now - self.config.reaction_delay]
+        return old[-1] if old else None
 
-    def decide(self, sight: Sight, dt: float) -> np.ndarray:
-        """The push [N] (3,) for what was seen; updates the growing part while the miss persists."""
+    def motion(self, now: float) -> np.ndarray:
+        """The miss' rate [m/s] (2,) as seen: over the last 0.1 s of what was seen (delayed too)."""
+        sights = [s for s in self.seen if s.time <= now - self.config.reaction_delay]
+        if len(sights) < 2:
+            return np.zeros(2)
+        newest = sights[-1]
+        older = next((s for s in reversed(sights) if s.time <= newest.time - 0.1), sights[0])
+        span = newest.time - older.time
+        return (newest.miss - older.miss) / span if span > 0 else np.zeros(2)
+
+    def decide(self, sight: Sight, dt: float, rate: np.ndarray | None = None) -> np.ndarray:
+        """The push [N] (3,) for what was seen (and how the miss was changing, ``rate`` [m/s]); a
+        person anticipates: the miss is extrapolated over the reaction delay."""
         c = self.config
+        rate = np.zeros(2) if rate is None else rate
         distance = float(np.linalg.norm(sight.miss))
         near = distance < c.active_radius
         seated = sight.bottom < self.task.seat_height
@@ -103,13 +118,18 @@ class EditorOperator:
         if not self.active:
             self.integral *= 0.0
             return np.zeros(3)
-        self.integral += sight.miss * dt
-        horizontal = c.gain * sight.miss + c.integral_gain * self.integral
+        if sight.bottom < self.task.rack_height:  # in the hole: the hole guides it now
+            self.integral *= 0.0
+            lift = c.lift_force if sight.press > c.press_torque else 0.0
+            return np.array([0.0, 0.0, lift])
+        expected = sight.miss + rate * c.reaction_delay
+        self.integral += expected * dt
+        horizontal = c.gain * expected + c.damping * rate + c.integral_gain * self.integral
         norm = float(np.linalg.norm(horizontal))
         if norm > c.max_force:
             horizontal *= c.max_force / norm
-            self.integral *= 0.98  # a person stops pushing harder once the arm is at its limit
-        lift = c.lift_force if (sight.press > c.press_torque and distance > c.aligned) else 0.0
+            self.integral *= 0.98  # a person stops pushing harder at the limit
+        lift = c.lift_force if (sight.press > c.press_torque and distance > c.aligned) else 0.0  # beside it
         force = np.array([horizontal[0], horizontal[1], lift])
         norm = float(np.linalg.norm(force))
         return force if norm <= c.max_force else force * (c.max_force / norm)
@@ -120,7 +140,7 @@ class EditorOperator:
         dt = 0.0 if self._last is None else max(now - self._last, 0.0)
         self._last = now
         sight = self.recalled(now)
-        goal = np.zeros(3) if sight is None else self.decide(sight, dt)
+        goal = np.zeros(3) if sight is None else self.decide(sight, dt, self.motion(now))
         blend = 1.0 if self.config.smoothing <= 0 else min(1.0, dt / self.config.smoothing)
         self.force = self.force + blend * (goal - self.force)
         if self.force.any():

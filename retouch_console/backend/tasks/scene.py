@@ -248,6 +248,16 @@ def build_scene_spec(
         conaffinity=WORLD_CONAFFINITY,
         **_stiff(task),
     )
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[3.0, 3.0, 0.01],
+        pos=[0.0, 0.0, -task.floor_depth],
+        rgba=[0.35, 0.35, 0.37, 1.0],
+        friction=_scaled(task.desk_friction, scale),
+        contype=WORLD_CONTYPE,
+        conaffinity=WORLD_CONAFFINITY,
+    )
     offset = np.asarray(variation.tube_offset, dtype=float)
     for name, rack in task.racks.items():
         xy = np.asarray(rack.center_xy) + (offset if name == task.start_rack else 0.0)

@@ -38,6 +38,7 @@ class TubeTask:
     desk_size: tuple[float, float, float]
     desk_center_xy: tuple[float, float]
     desk_friction: tuple[float, float, float]
+    floor_depth: float
     tube_radius: float
     tube_length: float
     tube_mass: float
@@ -140,6 +141,7 @@ def load_task(path: Path | None = None) -> TubeTask:
         desk_size=vector(desk, "desk", "size", 3),
         desk_center_xy=vector(desk, "desk", "center_xy", 2),
         desk_friction=vector(desk, "desk", "friction", 3),
+        floor_depth=number(desk, "desk", "floor_depth"),
         tube_radius=number(tube, "tube", "radius"),
         tube_length=number(tube, "tube", "length"),
         tube_mass=number(tube, "tube", "mass"),
