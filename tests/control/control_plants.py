@@ -7,9 +7,12 @@ A spring-damper wall per joint can be added: ``τ_res += max(k (θ − θ_wall) 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from retouch_console.backend.control.nominal import NominalModel
+from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.plants.base import UnitReading
 
 
@@ -110,3 +113,22 @@ def run(controller, plants: dict, ticks: int, recording=None, before_tick=None) 
 def track(results, unit: str, field: str = "angle") -> np.ndarray:
     """A unit's response over a run, (ticks, n)."""
     return np.array([getattr(r.responses[unit], field) for r in results])
+
+
+POSE = np.array([0.2, 0.4, 0.3, -1.2, 0.1, -0.4, 0.2, 0.3])
+
+
+def double_integrator_params(config, period):
+    """The paper's parameters with a model of constant inertia (the paper's J at POSE), no friction
+    and no gravity: the nominal plant is then a double integrator J θ̈ = τ per joint."""
+    params = ControlParams.from_config(config, "paper", period=period)
+    j = params.model.inertia(POSE)
+    model = dataclasses.replace(
+        params.model,
+        j1=np.array([j[0], 0, 0, 0, 0, 0]),
+        j2=np.array([j[1], 0, 0]),
+        j3=np.array([j[2], 0]),
+        viscous=np.zeros(8),
+        gravity_paper=np.zeros(6),
+    )
+    return dataclasses.replace(params, model=model)

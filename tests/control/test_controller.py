@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import POSE
-from control_plants import NominalPlant, recording_row
+from control_plants import POSE, NominalPlant, recording_row
 
 from retouch_console.backend.control import (
     BilateralController,

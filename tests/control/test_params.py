@@ -4,8 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import POSE, double_integrator_params
-from control_plants import NominalPlant, recording_row, run, track
+from control_plants import POSE, NominalPlant, double_integrator_params, recording_row, run, track
 
 from retouch_console.backend.control import ControlParams, RetouchController
 from retouch_console.errors import ConfigError

@@ -4,8 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import POSE
-from control_plants import NominalPlant, recording_row, run, track
+from control_plants import POSE, NominalPlant, recording_row, run, track
 
 from retouch_console.backend.control import MotionCopyingController, RetouchController
 from retouch_console.errors import RefusedError

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import POSE
-from control_plants import NominalPlant
+from control_plants import POSE, NominalPlant
 
 from retouch_console.backend.control import UnilateralController
 from retouch_console.backend.control.trajectory import ease
