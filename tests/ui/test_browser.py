@@ -69,7 +69,8 @@ def paced(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def take(paced) -> str:
-    return record_take(paced)
+    # Long enough that a ReTouch of it outlasts a few slow clicks in a software-rendered page.
+    return record_take(paced, seconds=15.0)
 
 
 @pytest.fixture(scope="module")
@@ -157,14 +158,14 @@ def test_retouch_alpha_handle_and_save(operator, live, take):
     page.get_by_role("button", name="ReTouch", exact=True).click()
     until(lambda: live.runtime.state().mode == "retouch", what="retouch")
     until(lambda: live.runtime.state().phase == "run", what="retouch to run")
-    field = slider_input(page, live.controls.alpha)
-    field.fill("0.8")
-    field.press("Enter")
-    until(lambda: abs(live.runtime.state().alpha - 0.8) < 1e-9, what="the backend to take α")
     # The 3D drag cannot be scripted in a headless canvas: move the handle as a drag does.
     target = live.scene.handle.position + np.array([0.0, 0.0, 0.015])
     live.scene.move_handle(target, live.scene.handle.wxyz, cid)
     until(lambda: live.runtime.state().hand_targets["editor"] is not None, what="the editor's target")
+    field = slider_input(page, live.controls.alpha)
+    field.fill("0.8")
+    field.press("Enter")
+    until(lambda: abs(live.runtime.state().alpha - 0.8) < 1e-9, what="the backend to take α")
     page.get_by_role("button", name="Save", exact=True).click()
     until(lambda: live.loaded is not None and live.loaded.name != take, what="the new recording")
     meta = live.store.load(live.loaded.name).meta
