@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.types import CommandValues
 from retouch_console.backend.plants.base import UnitReading
@@ -26,6 +27,6 @@ class BilateralController(Controller):
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
         p = self.params
         angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
-        position = p.kp * (angle[::-1] - angle) + p.kd * (velocity[::-1] - velocity)
-        torque = 0.5 * bank.inertia * position - 0.5 * p.kf * (reaction[0] + reaction[1]) + bank.disturbance
+        position = position_pd(bank.inertia, p.kp, p.kd, angle[::-1] - angle, velocity[::-1] - velocity, 0.5)
+        torque = position + force_p(p.kf, reaction[0] + reaction[1], 0.5) + bank.disturbance
         return torque, CommandValues(angle[0], velocity[0], reaction[0])

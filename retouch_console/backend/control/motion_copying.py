@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.types import CommandValues
 from retouch_console.backend.plants.base import UnitReading
@@ -27,7 +28,6 @@ class MotionCopyingController(Controller):
         p = self.params
         leader = recorded["leader"]
         angle, velocity = leader.angle, leader.velocity
-        position = p.kp * (angle - bank.angle) + p.kd * (velocity - bank.velocity)
-        force = leader.reaction_torque + bank.reaction
-        torque = 0.5 * bank.inertia * position - 0.5 * p.kf * force + bank.disturbance
+        position = position_pd(bank.inertia, p.kp, p.kd, angle - bank.angle, velocity - bank.velocity, 0.5)
+        torque = position + force_p(p.kf, leader.reaction_torque + bank.reaction, 0.5) + bank.disturbance
         return torque, CommandValues(angle, velocity, leader.reaction_torque)

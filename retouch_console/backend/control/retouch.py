@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.types import CommandValues
@@ -36,7 +37,6 @@ class RetouchController(Controller):
 
     def __init__(self, params: ControlParams, alpha: float | None = None) -> None:
         super().__init__(params)
-        self._half_kp, self._half_kd, self._third_kf = 0.5 * params.kp, 0.5 * params.kd, params.kf / 3.0
         self.alpha = params.alpha
         self.set_alpha(params.alpha if alpha is None else alpha)
 
@@ -52,14 +52,14 @@ class RetouchController(Controller):
         self.alpha = value
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        a = self.alpha
+        p, a = self.params, self.alpha
         leader = recorded["leader"]
         angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
         # row 0 (follower) aims at α θ_e + (1−α) θ_l, row 1 (editor) at α θ_f + (1−α) θ_l
         target = a * angle[::-1] + (1.0 - a) * leader.angle
         target_velocity = a * velocity[::-1] + (1.0 - a) * leader.velocity
-        position = self._half_kp * (target - angle) + self._half_kd * (target_velocity - velocity)
-        force = leader.reaction_torque + reaction[0] + reaction[1]
-        torque = bank.inertia * position - self._third_kf * force + bank.disturbance
+        position = position_pd(bank.inertia, p.kp, p.kd, target - angle, target_velocity - velocity, 0.5)
+        force = force_p(p.kf, leader.reaction_torque + reaction[0] + reaction[1], 1.0 / 3.0)
+        torque = position + force + bank.disturbance
         command = CommandValues(target[0], target_velocity[0], leader.reaction_torque + reaction[1])
         return torque, command

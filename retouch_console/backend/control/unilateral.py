@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control.controller import Controller
+from retouch_console.backend.control.laws import position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.types import CommandValues
@@ -57,10 +58,13 @@ class UnilateralController(Controller):
         p = self.params
         if self.target_angle is None:  # stepped before reset and without a target: hold
             self.target_angle = bank.angle[0].copy()
-        acc = (
-            p.kp * (self.target_angle - bank.angle)
-            + p.kd * (self.target_velocity - bank.velocity)
-            + self.target_acceleration
+        position = position_pd(
+            bank.inertia,
+            p.kp,
+            p.kd,
+            self.target_angle - bank.angle,
+            self.target_velocity - bank.velocity,
+            1.0,
         )
-        torque = bank.inertia * acc + bank.disturbance
+        torque = position + bank.inertia * self.target_acceleration + bank.disturbance
         return torque, CommandValues(self.target_angle, self.target_velocity, self._zero)
