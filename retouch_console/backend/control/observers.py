@@ -11,9 +11,9 @@ RFOB: ``τ̂_res = τ̂_dis − D θ̇ − g(θ)`` (modelled friction and
 gravity removed). Sign: τ_res is the torque the robot exerts on what it touches.
 
 Fed with the plant's exact velocity, the estimate of a step disturbance follows it with the time
-constant 1/g. Fed with the pseudo-differentiated velocity (same cutoff g), the estimate of an
-*open-loop* step is ``(g/(s+g))²`` and, with the estimate fed back into τ_ref, the disturbance is
-rejected as ``g²/(s² + g s + g²)`` (ω = g, ζ = 0.5): see ``docs/control.md``.
+constant 1/g. Fed with the pseudo-differentiated velocity (cutoff g_v), the estimate of an
+*open-loop* step is ``L·L_v`` (L = g/(s+g), L_v = g_v/(s+g_v)), and on a nominal plant each joint
+becomes ``θ̈ (1 − βL + βL·L_v) = u`` in closed loop: see ``docs/control.md``.
 """
 
 from __future__ import annotations
