@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import queue
 import shlex
 import tempfile
 import threading
@@ -73,6 +74,69 @@ class UiLoad:
             self._stop.wait(max(0.0, next_frame - time.perf_counter()))
 
 
+class InThreadRuntime:
+    """The same loop as a thread of this process (``--in-thread``): the design the runtime avoids.
+
+    Same engine, clock, board and publisher as the loop's process; only the boundary differs,
+    so the figures show what sharing the interpreter lock with the console costs.
+    """
+
+    def __init__(self, options) -> None:
+        self.options = options
+        self._commands: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="loop-in-thread", daemon=True)
+        self._ready = threading.Event()
+        self._running = True
+
+    def start(self) -> None:
+        from retouch_console.backend.runtime.state import StateBoard
+        from retouch_console.backend.runtime.timing import LoopClock
+        from retouch_console.backend.runtime.worker import Publisher, build_engine
+
+        self.engine = build_engine(self.options)
+        self.board = StateBoard(self.engine.n, len(self.engine.config.links), create=True)
+        self.clock = LoopClock(self.engine.period, paced=True)
+        self.publisher = Publisher(self.board, self.engine, self.clock, fifo=False)
+        self.publisher.publish()
+        self._thread.start()
+
+    def send(self, command, *, wait: bool = True, timeout: float = 2.0):
+        self._commands.put(command)
+
+    def state(self):
+        from retouch_console.backend.runtime.state import snapshot
+
+        arrays, text = self.board.read_raw()
+        return snapshot(arrays, text, self._thread.is_alive())
+
+    def _run(self) -> None:
+        engine, clock = self.engine, self.clock
+        while self._running:
+            clock.wait()
+            while True:
+                try:
+                    command = self._commands.get_nowait()
+                except queue.Empty:
+                    break
+                try:
+                    engine.handle(command)
+                except Exception as exc:  # a benchmark keeps going
+                    engine.message = str(exc)
+            engine.tick(clock.consecutive_misses)
+            self.publisher.publish()
+            clock.done()
+
+    def stop(self) -> None:
+        self._running = False
+        self._thread.join(5.0)
+        try:
+            self.engine.stop()
+        except Exception:
+            pass
+        self.board.close()
+        self.board.unlink()
+
+
 def runtime(argv: list[str]) -> int:
     """``bench runtime [--rate HZ] [--seconds S] [--ui-load]``."""
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
@@ -85,11 +149,15 @@ def runtime(argv: list[str]) -> int:
         "--ui-work-ms", type=float, default=8.0, help="Python work per UI frame [ms] (with --ui-load)"
     )
     p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument(
+        "--in-thread", action="store_true", help="for comparison: run the loop as a thread of this process"
+    )
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
 
     with tempfile.TemporaryDirectory() as folder:
-        rt = Runtime(RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene))
+        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene)
+        rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
         try:
@@ -120,7 +188,8 @@ def runtime(argv: list[str]) -> int:
 
     ticks = stats.ticks - first
     rows = [
-        ("rate [Hz]", f"{args.rate:g} (measured {stats.rate_hz:.1f})"),
+        ("loop", "thread of the console's process" if args.in_thread else "own process"),
+        ("rate [Hz]", f"{args.rate:g} (measured {ticks / args.seconds:.1f} over the run)"),
         ("seconds", f"{args.seconds:g}"),
         ("ticks", f"{stats.ticks} ({ticks} during the run)"),
         ("period error p50 [ms]", f"{stats.total_p50_ms:.3f}"),
