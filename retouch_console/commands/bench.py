@@ -20,6 +20,7 @@ BENCHMARKS["console"] = "retouch_console.ui.bench:run"
 BENCHMARKS["runtime"] = "retouch_console.backend.runtime.bench:runtime"
 BENCHMARKS["headless"] = "retouch_console.backend.runtime.bench:headless"
 BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
+BENCHMARKS["tube-pd"] = "retouch_console.backend.tasks.physics_proof:run"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

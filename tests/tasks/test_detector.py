@@ -7,12 +7,6 @@ import pytest
 
 from retouch_console.backend.tasks import detector
 from retouch_console.backend.tasks.detector import TubePose, judge
-from retouch_console.backend.tasks.task_config import load_task
-
-
-@pytest.fixture(scope="module")
-def task():
-    return load_task()
 
 
 def standing(task, xy, bottom=0.0, tilt_deg=0.0, toward=(1.0, 0.0)) -> TubePose:

@@ -1,0 +1,43 @@
+"""The table, the summary line and the figure from constructed trial results."""
+
+import numpy as np
+
+from retouch_console.backend.tasks import detector
+from retouch_console.backend.tasks.detector import Verdict
+from retouch_console.backend.tasks.evaluation import CONDITIONS, ConditionResult, figure, summary_line, table
+from retouch_console.backend.tasks.trial import TrialResult
+
+
+def result(key, label, outcomes):
+    trials = []
+    for seed, outcome in enumerate(outcomes):
+        t = np.linspace(0.0, 1.0, 50)
+        angle = np.tile(t[:, None], (1, 8)) * (seed + 1)
+        trials.append(TrialResult(seed, Verdict(outcome, 0.0, 0.0, 0.0, None), None, t, angle, -angle))
+    return ConditionResult(key, label, f"rec-{key}", trials)
+
+
+def constructed():
+    outcomes = {
+        "1x": [detector.SUCCESS] * 3,
+        "3x": [detector.WRONG_POSITION, detector.WRONG_POSITION, detector.NOT_INSERTED],
+        "3x+retouch": [detector.SUCCESS, detector.SUCCESS, detector.AT_AN_ANGLE],
+    }
+    return [result(key, label, outcomes[key]) for key, label in CONDITIONS]
+
+
+def test_summary_line_has_the_contracts_form():
+    assert summary_line(constructed()) == "table: 1x 3/3, 3x 0/3, 3x+retouch 2/3"
+
+
+def test_table_counts_failure_reasons():
+    text = table(constructed())
+    row = next(line for line in text.splitlines() if line.startswith("×3 without ReTouch"))
+    counts = [int(v) for v in row.split()[-5:]]
+    # missed, dropped, wrong position, not inserted, inserted at an angle
+    assert counts == [0, 0, 2, 1, 0]
+
+
+def test_figure_is_a_png_of_the_mean(tmp_path):
+    path = figure(constructed(), tmp_path / "joint4.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

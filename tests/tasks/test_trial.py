@@ -1,0 +1,54 @@
+"""A short deterministic trial (a recording that holds the home pose: the tube is never picked)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from retouch_console.backend.runtime.rig import home_pose
+from retouch_console.backend.store import CommandTrack, Recording, RecordingMeta, UnitTrack
+from retouch_console.backend.tasks import detector
+from retouch_console.backend.tasks.trial import run_trial, variation_for
+
+
+def hold_recording(config, seconds=0.3):
+    n = int(round(seconds / config.control.period))
+    angle = np.tile(home_pose(config), (n, 1))
+    zeros = np.zeros_like(angle)
+    track = UnitTrack(angle, zeros, zeros, zeros)
+    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral", name="hold")
+    time = np.arange(n) * config.control.period
+    return Recording(
+        time,
+        1.0 / config.control.period,
+        tuple(config.joint_names),
+        {"leader": track, "follower": track},
+        CommandTrack(angle, zeros, zeros),
+        meta,
+    )
+
+
+def test_holding_still_misses_the_tube_deterministically(config, task):
+    # A short ease-in and settle keep the trial to about a second of simulated time.
+    config = replace(config, safety=replace(config.safety, ease_in_seconds=0.2))
+    task = replace(task, settle_seconds=0.2)
+    recording = hold_recording(config)
+    first = run_trial(config, task, recording, seed=7)
+    again = run_trial(config, task, recording, seed=7)
+    assert first.verdict.outcome == detector.MISSED
+    assert first.verdict == again.verdict
+    assert first.angle.shape == (len(first.time), config.n_joints) and len(first.time) > 0
+    np.testing.assert_array_equal(first.angle, again.angle)
+    assert np.abs(first.angle - home_pose(config)).max() < 0.05
+
+
+def test_variation_is_seeded_and_bounded(task):
+    a, noise = variation_for(task, 3)
+    b, _ = variation_for(task, 3)
+    c, _ = variation_for(task, 4)
+    assert a == b and a != c
+    assert noise == task.noise_std
+    for seed in range(20):
+        v, _ = variation_for(task, seed)
+        assert max(abs(x) for x in v.tube_offset) <= task.tube_offset
+        assert abs(v.friction_scale - 1.0) <= task.friction_scale
