@@ -3,7 +3,6 @@
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.store import CommandTrack, Recording, RecordingMeta, UnitTrack

@@ -85,7 +85,8 @@ def run(argv: list[str]) -> int:
     print(f"command: retouch-console bench tube-pd --grip {args.grip:g}")
     print(
         f"tube lifted {lift * 1000:.0f} mm; final tilt {np.degrees(verdict.tilt):.2f}°, bottom "
-        f"{verdict.bottom_height * 1000:.1f} mm above the desk, axis {verdict.offset * 1000:.1f} mm from the hole"
+        f"{verdict.bottom_height * 1000:.1f} mm above the desk, "
+        f"axis {verdict.offset * 1000:.1f} mm from the hole"
     )
     print(f"wall time {time.perf_counter() - start:.1f} s")
     print(f"position-controlled transfer: {verdict.outcome}")
