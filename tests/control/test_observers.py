@@ -4,7 +4,7 @@ import numpy as np
 from control_plants import NominalPlant
 
 from retouch_console.backend.control.filters import lowpass_pole, pseudo_differentiate
-from retouch_console.backend.control.observers import dob_state_for, dob_step, feed_gain, rfob
+from retouch_console.backend.control.observers import dob_state_for, dob_step, feed_gain, rfob, rfob_step
 
 POSE = np.array([0.2, 0.4, 0.3, -1.2, 0.1, -0.4, 0.2, 0.3])
 
@@ -83,3 +83,22 @@ def test_pseudo_differentiated_velocity_gives_the_squared_lowpass_open_loop(pape
     expected = external * (1 - np.exp(-np.outer(t, g)) * (1 + np.outer(t, g)))
     # tolerance: a sample and a half of delay at the sharpest slope (peak of g² t e^(−gt) = g/e)
     assert np.all(np.abs(np.array(out) - expected) <= external * (g / np.e) * 1.5 * period + 1e-3)
+
+
+def test_filtered_rfob_reads_no_force_from_a_changing_modelled_torque(paper_params):
+    """Gravity that changes as the arm moves: the spec's τ̂_dis − g lags by 1/g and reads a fake
+    force; the filtered form (what the controllers use) removes the same low-pass of g."""
+    g, period = paper_params.cutoff, paper_params.period
+    pole = lowpass_pole(g, period)
+    t = np.arange(int(1.0 / period)) * period
+    modelled_torque = np.outer(t, np.full(8, 0.75))  # a ramp [N·m], as gravity along a slow move
+    state = np.zeros(8)
+    disturbance = np.zeros(8)
+    plain, filtered = [], []
+    for row in modelled_torque:
+        disturbance = pole * disturbance + (1 - pole) * row  # an exact DOB sees only the model torque
+        state, reaction = rfob_step(state, disturbance, np.zeros(8), row, pole)
+        plain.append(rfob(disturbance, np.zeros(8), row))
+        filtered.append(reaction)
+    np.testing.assert_allclose(filtered[-1], 0.0, atol=1e-12)
+    assert np.all(np.abs(plain[-1]) > 0.5 * 0.75 / g)  # the lag 0.75/g reads as a force

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control.filters import lowpass_pole
-from retouch_console.backend.control.observers import feed_gain
+from retouch_console.backend.control.observers import feed_gain, rfob_step
 from retouch_console.backend.control.params import ControlParams
 
 
@@ -35,6 +35,7 @@ class ObserverBank:
         self.gravity = np.zeros((count, n))
         self.disturbance = np.zeros((count, n))
         self.reaction = np.zeros((count, n))
+        self.modelled = np.zeros((count, n))
         self.ready = False
 
     def model_terms(self, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,6 +59,7 @@ class ObserverBank:
         self.disturbance = self.model.friction(velocity) + gravity
         self.state = self.disturbance + inertia * self.gain * velocity
         self.applied = self.disturbance.copy()
+        self.modelled = self.disturbance.copy()  # low-passed friction + gravity (the RFOB's)
         self.reaction = np.zeros_like(angle)
         self.ready = True
 
@@ -68,7 +70,11 @@ class ObserverBank:
         feed = inertia * self.gain * velocity
         state = self.pole * self.state + self.rest * (self.applied + feed)
         disturbance = state - feed
-        self.reaction = disturbance - self.model.friction(velocity) - gravity
+        # RFOB: the modelled friction and gravity pass the observer's own low-pass before they are
+        # removed, so that the DOB's lag on them is not read as a force while the arm moves
+        self.modelled, self.reaction = rfob_step(
+            self.modelled, disturbance, self.model.friction(velocity), gravity, self.pole
+        )
         self.angle, self.velocity, self.state = angle, velocity, state
         self.inertia, self.gravity, self.disturbance = inertia, gravity, disturbance
 

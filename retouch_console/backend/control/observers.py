@@ -7,8 +7,12 @@ J_n = J_n(θ) of the current step. Discretization: the low-pass is the exact zer
 (:mod:`.filters`), and the ``g`` of the feed term ``J_n g θ̇`` is its discrete equivalent
 ``g_d = (1 − a)/(a T)`` (→ g as gT → 0), which makes the estimate exactly the discrete low-pass of
 ``τ_ref − J_n Δθ̇/T``: a step disturbance is then estimated as ``1 − a^k`` after k ticks at any T.
-RFOB: ``τ̂_res = τ̂_dis − D θ̇ − g(θ)`` (modelled friction and
-gravity removed). Sign: τ_res is the torque the robot exerts on what it touches.
+RFOB: ``τ̂_res = τ̂_dis − D θ̇ − g(θ)`` (spec), here with the modelled friction and gravity
+passed through the same low-pass first, ``τ̂_res = τ̂_dis − LPF(D θ̇ + g(θ))`` — the reaction
+force observer of Murakami et al., which filters everything it subtracts. Both agree at rest;
+while the arm moves the unfiltered form reads the DOB's lag on the changing gravity as a force
+(0.067 against 0.042 N·m rms on joint 2 of the free simulated arm at 0.2 Hz, docs/control.md).
+Sign: τ_res is the torque the robot exerts on what it touches.
 
 Fed with the plant's exact velocity, the estimate of a step disturbance follows it with the time
 constant 1/g. Fed with the pseudo-differentiated velocity (cutoff g_v), the estimate of an
@@ -52,5 +56,16 @@ def dob_state_for(
 
 
 def rfob(disturbance: np.ndarray, friction: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-    """Reaction torque estimate τ̂_res = τ̂_dis − friction − gravity [N·m]."""
+    """Reaction torque estimate τ̂_res = τ̂_dis − friction − gravity [N·m] (the spec's form)."""
     return disturbance - friction - gravity
+
+
+def rfob_step(
+    modelled: np.ndarray, disturbance: np.ndarray, friction: np.ndarray, gravity: np.ndarray, pole: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the filtered RFOB. Returns (new low-pass of friction + gravity, τ̂_res) [N·m].
+
+    modelled: the low-pass state of the modelled friction + gravity; pole: exp(−g T).
+    """
+    new = pole * modelled + (1.0 - pole) * (friction + gravity)
+    return new, disturbance - new
