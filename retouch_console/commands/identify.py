@@ -26,6 +26,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--dry-run", action="store_true", help="fit and report, write nothing")
     p.add_argument("--no-rfob", action="store_true", help="skip the RFOB honesty runs (0.05 and 0.2 Hz)")
     p.add_argument(
+        "--figure",
+        metavar="PNG",
+        help="also draw the checks (needs matplotlib), e.g. docs/control_identify.png",
+    )
+    p.add_argument(
         "--no-dither",
         action="store_true",
         help="skip the per-joint dither runs that refit each joint's inertia (J1..J3 then come out "
@@ -111,6 +116,9 @@ def run_identify(args: argparse.Namespace) -> int:
                 + " ".join(f"{v:.3f}" for v in reading)
                 + f" (worst joint {j + 1})"
             )
+    if args.figure:
+        _figure(args.figure, config, fit.model, poses, truth)
+        print(f"drew {args.figure}")
     if args.dry_run:
         print("dry run: nothing written")
     else:
@@ -125,3 +133,40 @@ def _sim_gravity(arm, angle: np.ndarray) -> np.ndarray:
     """The simulator's gravity torque at rest at ``angle`` [N·m] (MuJoCo qfrc_bias, zero velocity)."""
     arm.set_angles(angle)
     return arm.data.qfrc_bias[arm.dof_adr].copy()
+
+
+def _figure(path: str, config, model, poses: np.ndarray, truth: np.ndarray) -> None:
+    """Joint 2 under the identified and the paper's profile: gravity at random poses, and the
+    RFOB of the free arm moved at 0.05 Hz (an honest observer reads ≈ 0)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise RefusedError("--figure needs matplotlib (pip install 'retouch-console[plots]')") from None
+    from retouch_console.backend.control.identification import rfob_trace
+    from retouch_console.backend.control.nominal import NominalModel
+
+    paper = NominalModel.from_profile(config, "paper")
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
+    order = np.argsort(truth[:, 1])
+    left.plot(truth[order, 1], truth[order, 1], color="0.6", lw=1, label="simulator")
+    left.scatter(truth[:, 1], [model.gravity(q)[1] for q in poses], s=6, label="identified (sim)")
+    left.scatter(truth[:, 1], [paper.gravity(q)[1] for q in poses], s=6, label="paper's values")
+    left.set(
+        xlabel="simulator gravity torque, joint 2 [N·m]",
+        ylabel="model [N·m]",
+        title="gravity, 400 random poses",
+    )
+    left.legend(fontsize=8)
+    for name, m in (("identified (sim)", model), ("paper's values", paper)):
+        t, reading = rfob_trace(config, m, 0.05, 0.3, 1.0)
+        right.plot(t, reading[:, 1], lw=1, label=name)
+    right.set(
+        xlabel="time [s]", ylabel="RFOB, joint 2 [N·m]", title="free arm, 0.3 rad at 0.05 Hz: should read 0"
+    )
+    right.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -378,6 +378,19 @@ def rfob_honesty(
     (the simulated arm, encoder-quantized angles, unless ``plant`` is given) for ``cycles``
     periods; nothing touches the arm, so an honest observer reads ≈ 0. The first second is skipped.
     """
+    _, readings = rfob_trace(config, model, frequency, amplitude, cycles, plant)
+    return np.sqrt((readings**2).mean(axis=0))
+
+
+def rfob_trace(
+    config: RobotConfig,
+    model: NominalModel,
+    frequency: float,
+    amplitude: float = 0.3,
+    cycles: float = 1.0,
+    plant: Plant | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The run of :func:`rfob_honesty`: time [s] (N,) and RFOB readings [N·m] (N, n)."""
     from retouch_console.backend.plants.sim_arm import SimArm
 
     params = ControlParams.from_config(config, model)
@@ -402,4 +415,4 @@ def rfob_honesty(
         arm.apply(result.torque_ref["unit"])
         if k >= skip:
             readings.append(result.responses["unit"].reaction_torque)
-    return np.sqrt((np.array(readings) ** 2).mean(axis=0))
+    return (np.arange(ticks) + skip) * params.period, np.array(readings)
