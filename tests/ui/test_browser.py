@@ -70,7 +70,7 @@ def paced(tmp_path_factory):
 @pytest.fixture(scope="module")
 def take(paced) -> str:
     # Long enough that a ReTouch of it outlasts a few slow clicks in a software-rendered page.
-    return record_take(paced, seconds=15.0)
+    return record_take(paced, seconds=30.0)
 
 
 @pytest.fixture(scope="module")
@@ -168,9 +168,10 @@ def test_retouch_alpha_handle_and_save(operator, live, take):
     until(lambda: abs(live.runtime.state().alpha - 0.8) < 1e-9, what="the backend to take α")
     page.get_by_role("button", name="Save", exact=True).click()
     until(lambda: live.loaded is not None and live.loaded.name != take, what="the new recording")
-    meta = live.store.load(live.loaded.name).meta
-    assert meta.parent == take and meta.operation == "retouched"
-    page.get_by_text(f"saved '{live.loaded.name}'").first.wait_for(timeout=TIMEOUT_S * 1000)
+    edited = live.store.load(live.loaded.name)
+    assert edited.meta.parent == take and edited.meta.operation == "retouched"
+    assert edited.duration < live.store.load(take).duration  # Save ended it, not the recording's end
+    page.get_by_text(f"'{live.loaded.name}'").first.wait_for(timeout=TIMEOUT_S * 1000)
 
 
 def test_emergency_stop(operator, live):
