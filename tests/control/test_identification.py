@@ -9,7 +9,7 @@ from control_plants import NominalPlant
 
 from retouch_console.backend.control import ControlParams, NominalModel
 from retouch_console.backend.control.identification import (
-    CHAIN_JOINTS,
+    chain_joint_count,
     chain_regressor,
     derivatives,
     excitation_trajectory,
@@ -36,10 +36,12 @@ def sim_gravity(config):
 
 
 def test_chain_regressor_matches_the_chain_gravity(config):
-    axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
-    moments = np.random.default_rng(0).normal(scale=0.05, size=(CHAIN_JOINTS, 3))
+    count = chain_joint_count(config)
+    assert config.joints[count - 1].child == config.hand_link
+    axes, signs = ChainGravity.principal_axes(config, count)
+    moments = np.random.default_rng(0).normal(scale=0.05, size=(count, 3))
     chain = ChainGravity(axes, signs, moments, 9.81)
-    poses = random_poses(config, 20)[:, :CHAIN_JOINTS]
+    poses = random_poses(config, 20)[:, :count]
     x = chain_regressor(axes, signs, poses, 9.81)
     for q, rows in zip(poses, x):
         np.testing.assert_allclose(rows @ moments.ravel(), chain.torques(q.tolist()), atol=1e-12)

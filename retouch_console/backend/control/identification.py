@@ -41,7 +41,15 @@ from retouch_console.errors import RefusedError
 from retouch_console.robot.config import RobotConfig
 
 COULOMB_VELOCITY = 0.02  # rad/s, width of the tanh that smooths sign(θ̇)
-CHAIN_JOINTS = 7  # frames whose mass moments carry gravity (the fingers ride on frame 7)
+
+
+def chain_joint_count(config: RobotConfig) -> int:
+    """How many controlled joints form the serial chain that carries gravity: those up to the one
+    that moves the hand link (the gripper's fingers ride on the hand's frame)."""
+    for i, joint in enumerate(config.joints):
+        if joint.child == config.hand_link:
+            return i + 1
+    raise RefusedError(f"no controlled joint moves the hand link '{config.hand_link}'")
 
 
 @dataclass
@@ -247,12 +255,13 @@ def _least_squares(
     angle, velocity, acceleration, torque = _signals(runs, stride)
     index = np.arange(len(angle))
     count = len(index)
-    axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
+    chain_joints = chain_joint_count(config)
+    axes, signs = ChainGravity.principal_axes(config, chain_joints)
     if gravity is None:
-        gravity_cols = chain_regressor(axes, signs, angle[:, :CHAIN_JOINTS], config.control.gravity)
+        gravity_cols = chain_regressor(axes, signs, angle[:, :chain_joints], config.control.gravity)
         n_gravity = gravity_cols.shape[2]
     else:
-        torque[:, :CHAIN_JOINTS] -= np.array([gravity.torques(q) for q in angle[:, :CHAIN_JOINTS].tolist()])
+        torque[:, :chain_joints] -= np.array([gravity.torques(q) for q in angle[:, :chain_joints].tolist()])
         n_gravity = 0
     features = inertia_features(angle)
     sizes = [f.shape[1] for f in features]
@@ -260,7 +269,7 @@ def _least_squares(
     blocks = []
     for i in range(n):
         x = np.zeros((count, int(offsets[-1])))
-        if n_gravity and i < CHAIN_JOINTS:
+        if n_gravity and i < chain_joints:
             x[:, :n_gravity] = gravity_cols[:, i, :]
         x[:, offsets[i] : offsets[i] + sizes[i]] = features[i] * acceleration[:, i : i + 1]
         f = offsets[n + i]
@@ -272,7 +281,7 @@ def _least_squares(
     theta, *_ = np.linalg.lstsq(x_all / scale, y_all, rcond=1e-10)
     theta = theta / scale
     residual = (y_all - x_all @ theta).reshape(n, count)
-    moments = theta[:n_gravity].reshape(CHAIN_JOINTS, 3) if n_gravity else None
+    moments = theta[:n_gravity].reshape(chain_joints, 3) if n_gravity else None
     coeff = [theta[offsets[i] : offsets[i] + sizes[i]] for i in range(n)]
     friction = np.array([theta[offsets[n + i] : offsets[n + i] + 2] for i in range(n)])
     return moments, coeff, friction, np.sqrt((residual**2).mean(axis=1)), count
@@ -295,7 +304,7 @@ def fit_profile(
     stride-th tick (the smoothing window makes neighbours nearly redundant).
     """
     n = config.n_joints
-    axes, signs = ChainGravity.principal_axes(config, CHAIN_JOINTS)
+    axes, signs = ChainGravity.principal_axes(config, chain_joint_count(config))
     moments, coeff, friction, residual, count = _least_squares(config, [data], stride, None)
     chain = ChainGravity(axes, signs, moments, config.control.gravity)
     if dithered is not None:
