@@ -222,35 +222,36 @@ def runtime(argv: list[str]) -> int:
 
 def tick_breakdown(config, scene=None, ticks: int = 2000) -> dict[str, float]:
     """Mean cost [µs] of one follower tick's parts (held by its unilateral controller, which costs
-    about what motion copying does): physics, controller, the runtime's own work."""
-    from retouch_console.backend.plants.base import UnitReading
-    from retouch_console.backend.runtime.controllers import make_controller
+    about what motion copying does): physics, controller, the runtime's own work.
+
+    Measured inside real ticks: the arm's ``apply`` and the controller's ``step`` are timed by
+    wrappers while the engine runs (stepping the physics alone would let the arm drift).
+    """
     from retouch_console.backend.runtime.headless import make_engine
 
     engine = make_engine(config, None, ("follower",), scene=scene)
-    arm = engine.arms["follower"]
-    hold = arm.read()
+    arm, tracker = engine.arms["follower"], engine.trackers["follower"]
+    spent = {"physics": 0.0, "controller": 0.0}
+
+    def timed(function, key):
+        def wrapper(*args):
+            start = time.perf_counter()
+            out = function(*args)
+            spent[key] += time.perf_counter() - start
+            return out
+
+        return wrapper
+
+    arm.apply = timed(arm.apply, "physics")
+    tracker.step = timed(tracker.step, "controller")
     for _ in range(50):
         engine.tick()
+    spent.update(physics=0.0, controller=0.0)
     start = time.perf_counter()
     for _ in range(ticks):
         engine.tick()
     total = (time.perf_counter() - start) / ticks
-    torque = engine.values["follower"].torque_ref
-    start = time.perf_counter()
-    for _ in range(ticks):
-        arm.apply(torque)
-    physics = (time.perf_counter() - start) / ticks
-    controller = make_controller("motion-copying", engine.params)  # the law copy runs
-    leader = UnitReading(
-        angle=hold.angle, velocity=np.zeros(config.n_joints), reaction_torque=np.zeros(config.n_joints)
-    )
-    readings = {"leader": leader, "follower": arm.read()}
-    controller.reset(readings)
-    start = time.perf_counter()
-    for _ in range(ticks):
-        controller.step(readings)
-    control = (time.perf_counter() - start) / ticks
+    physics, control = spent["physics"] / ticks, spent["controller"] / ticks
     return {
         "physics": physics * 1e6,
         "controller": control * 1e6,
