@@ -6,8 +6,10 @@ the desk, and the force bars (the follower's reaction torques as the console sho
 the person does: once the tube comes near the target hole, push the editor's hand horizontally
 towards putting the tube over the hole (a proportional push that grows while the miss persists),
 let go sideways once the tube's bottom is in the hole (the hole guides it; pushing would wedge
-it), and lift a little while the bars show the tube pressing on the rack beside the hole. Everything
-seen is seen ``reaction_delay`` late; the push is bounded by ``max_force``. Numbers:
+it), and lift a little while the bars show the tube pressing on the rack beside the hole. The hand on
+the editor also steadies it (a damping it feels at once, as a held hand resists being swung)
+while the tube is near the target. Everything seen is seen ``reaction_delay`` late; the push is
+bounded by ``max_force``. Numbers:
 ``[editor_operator]`` of the task file. Forces [N], lengths [m], times [s].
 """
 
@@ -34,10 +36,13 @@ class OperatorConfig:
     damping: float
     integral_gain: float
     smoothing: float
+    hand_damping: float
+    steady_radius: float
     active_radius: float
     lift_force: float
     press_torque: float
     aligned: float
+    hold_height: float
 
     @classmethod
     def load(cls, raw: dict | None = None) -> OperatorConfig:
@@ -77,6 +82,7 @@ class EditorOperator:
         self.seen: deque[Sight] = deque()
         self.integral = np.zeros(2)
         self.force = np.zeros(3)
+        self.pushing = np.zeros(3)
         self.active = False
         self._last = None
         editor_arm.add_hook(self._push)
@@ -129,10 +135,22 @@ class EditorOperator:
         if norm > c.max_force:
             horizontal *= c.max_force / norm
             self.integral *= 0.98  # a person stops pushing harder at the limit
-        lift = c.lift_force if (sight.press > c.press_torque and distance > c.aligned) else 0.0  # beside it
+        # Hold it up while it presses beside the hole, or while it nears the mouth unaligned.
+        nearing = sight.bottom < self.task.rack_height + c.hold_height
+        lift = c.lift_force if distance > c.aligned and (sight.press > c.press_torque or nearing) else 0.0
         force = np.array([horizontal[0], horizontal[1], lift])
         norm = float(np.linalg.norm(force))
         return force if norm <= c.max_force else force * (c.max_force / norm)
+
+    def steadying(self, arm, sight: Sight | None) -> np.ndarray:
+        """The holding hand's own damping [N] (3,): it resists the editor hand's velocity (felt,
+        not seen: a hand's passive impedance acts at once) while the tube is near the target."""
+        if sight is None or float(np.linalg.norm(sight.miss)) > self.config.steady_radius:
+            return np.zeros(3)
+        if sight.bottom < self.task.seat_height:
+            return np.zeros(3)
+        linear, _ = arm.hand_velocity()
+        return -self.config.hand_damping * linear
 
     def _push(self, arm) -> None:
         now = self.clock()
@@ -142,6 +160,9 @@ class EditorOperator:
         sight = self.recalled(now)
         goal = np.zeros(3) if sight is None else self.decide(sight, dt, self.motion(now))
         blend = 1.0 if self.config.smoothing <= 0 else min(1.0, dt / self.config.smoothing)
-        self.force = self.force + blend * (goal - self.force)
+        self.pushing = self.pushing + blend * (goal - self.pushing)
+        force = self.pushing + self.steadying(arm, sight)
+        norm = float(np.linalg.norm(force))
+        self.force = force if norm <= self.config.max_force else force * (self.config.max_force / norm)
         if self.force.any():
             arm.add_hand_wrench(self.force, np.zeros(3))
