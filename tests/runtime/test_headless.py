@@ -64,3 +64,21 @@ def test_scripts_and_pushes_are_checked():
     for bad in ("0,3@1-2", "0,0,1@2-1", "push"):
         with pytest.raises(ConfigError):
             parse_push(bad)
+
+
+def test_cli_record_copy_retouch(tmp_path, capsys):
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.cli import main
+
+    common = ["--data-dir", str(tmp_path), "--no-progress"]
+    assert main(["record", "--seconds", "1.0", "--script", "reach", *common]) == 0
+    out = capsys.readouterr().out
+    assert "record: saved '" in out and "x real time" in out
+    name = out.split("'")[1]
+    assert main(["copy", name, *common]) == 0
+    assert "copy: saved '" in capsys.readouterr().out
+    assert main(["retouch", name, "--alpha", "0.5", "--push", "0,2,0@0.2-0.6", *common]) == 0
+    edited = capsys.readouterr().out.split("'")[1]
+    meta = RecordingStore(tmp_path).load(edited).meta
+    assert meta.operation == "retouched" and meta.parent == name
+    assert main(["copy", "no-such-recording", *common]) == 2
