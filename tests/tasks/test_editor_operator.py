@@ -20,6 +20,9 @@ class FakeArm:
     def add_hand_wrench(self, force, torque):
         self.forces.append(np.array(force))
 
+    def hand_velocity(self):
+        return np.zeros(3), np.zeros(3)
+
     def tick(self):
         for hook in self.hooks:
             hook(self)
@@ -66,10 +69,16 @@ def test_lifts_when_the_bars_show_the_tube_pressing(task):
     op, _, _ = operator_at(task, task.target_xy())
     from retouch_console.backend.tasks.editor_operator import Sight
 
-    press = Sight(0.0, np.array([0.004, 0.0]), task.rack_height + 0.01, op.config.press_torque * 2)
+    high = task.rack_height + 2 * op.config.hold_height
+    press = Sight(0.0, np.array([0.004, 0.0]), high, op.config.press_torque * 2)
     assert op.decide(press, 0.002)[2] == pytest.approx(op.config.lift_force)
-    calm = Sight(0.0, np.array([0.004, 0.0]), task.rack_height + 0.01, 0.0)
+    calm = Sight(0.0, np.array([0.004, 0.0]), high, 0.0)
     assert op.decide(calm, 0.002)[2] == 0.0
+    # Nearing the mouth unaligned: held up; aligned: let down.
+    nearing = Sight(0.0, np.array([0.004, 0.0]), task.rack_height + op.config.hold_height / 2, 0.0)
+    assert op.decide(nearing, 0.002)[2] == pytest.approx(op.config.lift_force)
+    aligned = Sight(0.0, np.array([0.0005, 0.0]), task.rack_height + op.config.hold_height / 2, 0.0)
+    assert op.decide(aligned, 0.002)[2] == 0.0
 
 
 def test_a_superhuman_reaction_is_refused():
