@@ -155,8 +155,8 @@ class ConsoleApp:
             show_share_button=False, control_width="medium", brand_color=(40, 120, 230)
         )
         server.gui.set_panel_label("ReTouch console")
-        server.initial_camera.position = (0.95, -0.75, 0.65)
-        server.initial_camera.look_at = (0.2, 0.0, 0.18)
+        server.initial_camera.position = (0.78, -0.58, 0.52)
+        server.initial_camera.look_at = (0.2, 0.0, 0.2)
         state = runtime.state()
         self.state = state
         self._read_bases(state)
@@ -296,7 +296,7 @@ class ConsoleApp:
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
         scale = bars.joint_scales(recorded, self.config.n_joints)
-        self.bars.content = bars.bars_html(self.config.joint_names, scale, torques, ahead)
+        self.bars.content = bars.bars_html(self.config.joint_names, scale, torques, ahead, PREVIEW_SECONDS)
 
     def _render_idle(self) -> None:
         """Draw everything once from the current state (before the update thread runs)."""

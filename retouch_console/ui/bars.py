@@ -70,14 +70,16 @@ def bars_html(
     scale: np.ndarray,
     torques: dict[str, np.ndarray | None],
     ahead: Preview | None = None,
+    horizon: float = 0.5,
 ) -> str:
-    """The bars as HTML. ``torques`` maps "leader", "follower", "editor" to (n,) [N·m] or None."""
+    """The bars as HTML. ``torques`` maps "leader", "follower", "editor" to (n,) [N·m] or None;
+    ``ahead`` is the preview over the next ``horizon`` seconds."""
     rows = []
     legend = " ".join(
         f'<span style="color:{theme.hex_rgb(rgb)};font-weight:600">■ {label}</span>'
         for _, label, rgb in LANES
     )
-    legend += f' <span style="color:{theme.hex_rgb(theme.PREVIEW_RGB)};font-weight:600">■ τl next</span>'
+    legend += f' <span style="color:{theme.hex_rgb(theme.PREVIEW_RGB)};font-weight:600">■ τl next {horizon:g} s</span>'
     rows.append(f'<div style="font-size:11px;margin-bottom:4px">{legend}</div>')
     for j, name in enumerate(joint_names):
         s = float(scale[j])

@@ -56,8 +56,7 @@ def open_page(browser, url: str, *, width: int = 1600, height: int = 1000, timeo
 
 def dismiss_notifications(page) -> None:
     """Close the page's notifications (e.g. the software-WebGL warning) before a screenshot."""
-    for button in page.locator(".mantine-Notification-root button").all():
-        try:
-            button.click(timeout=1000)
-        except Exception:  # a notification that closed by itself meanwhile
-            pass
+    page.evaluate(
+        """() => document.querySelectorAll('[class*="Notification-root"] button')
+                   .forEach((b) => b.click())"""
+    )

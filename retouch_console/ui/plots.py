@@ -21,6 +21,8 @@ import viser.uplot
 from retouch_console.ui import theme
 
 MAX_POINTS = 400
+#: Height of each chart [px].
+PLOT_HEIGHT = 165
 
 
 def stride_indices(n: int, max_points: int) -> np.ndarray:
@@ -141,8 +143,9 @@ class PlotPanel:
                 title=label,
                 scales=self._scales((-1.0, 1.0)),
                 axes=(viser.uplot.Axis(label="t [s]"), viser.uplot.Axis(label=label, size=56)),
-                legend=viser.uplot.Legend(show=True),
-                aspect=2.0,
+                # The colours are the bars' (legend above them): no legend, room for both charts.
+                legend=viser.uplot.Legend(show=False),
+                height=PLOT_HEIGHT,
             )
             for signal, label in self.SIGNALS
         }

@@ -58,15 +58,16 @@ def main(argv: list[str] | None = None) -> int:
 
             app.play()
             wait(lambda: app.runtime.state().phase == "run", 30, "play")
-            time.sleep(1.5)
+            time.sleep(4.0)
             shoot(page, out / "play.png", 2.0)
             app.stop()
+            wait(lambda: app.runtime.state().mode == "idle", 30, "idle")
 
             app.select(name)
             app.retouch()
             wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
             start = app.scene.handle.position.copy()
-            app.move_hand(start + np.array([0.0, 0.05, 0.02]), app.scene.handle.wxyz)
+            app.move_hand(start + np.array([0.0, 0.03, 0.015]), app.scene.handle.wxyz)
             time.sleep(2.0)
             shoot(page, out / "retouch.png", 1.0)
             app.save()
