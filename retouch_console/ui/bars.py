@@ -79,7 +79,8 @@ def bars_html(
         f'<span style="color:{theme.hex_rgb(rgb)};font-weight:600">■ {label}</span>'
         for _, label, rgb in LANES
     )
-    legend += f' <span style="color:{theme.hex_rgb(theme.PREVIEW_RGB)};font-weight:600">■ τl next {horizon:g} s</span>'
+    preview_colour = theme.hex_rgb(theme.PREVIEW_RGB)
+    legend += f' <span style="color:{preview_colour};font-weight:600">■ τl next {horizon:g} s</span>'
     rows.append(f'<div style="font-size:11px;margin-bottom:4px">{legend}</div>')
     for j, name in enumerate(joint_names):
         s = float(scale[j])
