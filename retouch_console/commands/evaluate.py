@@ -50,6 +50,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.trials < 1:
         raise ConfigError("--trials must be at least 1")
+    try:
+        import matplotlib  # noqa: F401  (the figure; checked before minutes of simulation)
+    except ImportError:
+        raise ConfigError(
+            "evaluate draws its figure with matplotlib: pip install 'retouch-console[plots]'"
+        ) from None
     config, task = load_robot(), load_task()
     store = RecordingStore(args.data_dir)
     start = time.perf_counter()

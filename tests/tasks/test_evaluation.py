@@ -41,3 +41,14 @@ def test_table_counts_failure_reasons():
 def test_figure_is_a_png_of_the_mean(tmp_path):
     path = figure(constructed(), tmp_path / "joint4.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_existing_demonstration_is_reused(tmp_path, config, hold_recording):
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.demonstrator import DEMO_NAME, ensure_demo_recording
+
+    store = RecordingStore(tmp_path)
+    store.save(hold_recording(config, 0.05), DEMO_NAME)
+    before = store.names()
+    assert ensure_demo_recording(store, config) == DEMO_NAME
+    assert store.names() == before

@@ -5,29 +5,11 @@ from dataclasses import replace
 import numpy as np
 
 from retouch_console.backend.runtime.rig import home_pose
-from retouch_console.backend.store import CommandTrack, Recording, RecordingMeta, UnitTrack
 from retouch_console.backend.tasks import detector
 from retouch_console.backend.tasks.trial import run_trial, variation_for
 
 
-def hold_recording(config, seconds=0.3):
-    n = int(round(seconds / config.control.period))
-    angle = np.tile(home_pose(config), (n, 1))
-    zeros = np.zeros_like(angle)
-    track = UnitTrack(angle, zeros, zeros, zeros)
-    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral", name="hold")
-    time = np.arange(n) * config.control.period
-    return Recording(
-        time,
-        1.0 / config.control.period,
-        tuple(config.joint_names),
-        {"leader": track, "follower": track},
-        CommandTrack(angle, zeros, zeros),
-        meta,
-    )
-
-
-def test_holding_still_misses_the_tube_deterministically(config, task):
+def test_holding_still_misses_the_tube_deterministically(config, task, hold_recording):
     # A short ease-in and settle keep the trial to about a second of simulated time.
     config = replace(config, safety=replace(config.safety, ease_in_seconds=0.2))
     task = replace(task, settle_seconds=0.2)
