@@ -166,16 +166,19 @@ class PlotPanel:
                 self._recorded = None
             else:
                 self._recorded = (np.asarray(time), np.asarray(angle), np.asarray(torque))
+            self._ranges.clear()
             self._dirty = True
 
     def set_joint(self, joint: int) -> None:
         with self._lock:
             self.joint = int(joint)
+            self._ranges.clear()
             self._dirty = True
 
     def clear_live(self) -> None:
         with self._lock:
             self.live = LiveTrace()
+            self._ranges.clear()
             self._dirty = True
 
     def add_live(self, t: float, angles: dict[str, np.ndarray], torques: dict[str, np.ndarray]) -> None:
@@ -220,7 +223,11 @@ class PlotPanel:
         for signal, handle in self.handles.items():
             arrays = data[signal]
             y = y_range(list(arrays[1:-1]))
-            if self._ranges.get(signal) != y:
+            current = self._ranges.get(signal)
+            # Changing the scales rebuilds the chart in the page: only widen while a motion runs
+            # (set_recording / set_joint / clear_live start afresh).
+            if current is None or y[0] < current[0] or y[1] > current[1]:
+                y = y if current is None else (min(y[0], current[0]), max(y[1], current[1]))
                 self._ranges[signal] = y
                 handle.scales = self._scales(y)
             handle.data = arrays

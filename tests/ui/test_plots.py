@@ -45,3 +45,28 @@ def test_live_trace_keeps_each_unit_on_its_own_clock():
     t, v = live.column("torque", "editor", 0)
     assert list(t) == [0.1] and list(v) == [0.0]
     assert live.column("angle", "leader", 0)[0].size == 0
+
+
+def test_panel_widens_its_range_but_does_not_rebuild_for_every_sample():
+    import viser
+
+    from retouch_console.ui.plots import PlotPanel
+    from tests.ui.conftest import free_port
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        panel = PlotPanel(server.gui, ["a", "b"])
+        t = np.linspace(0, 1, 50)
+        panel.set_recording(t, np.column_stack([t, t]), np.column_stack([t, -t]))
+        assert panel.refresh() and not panel.refresh()  # nothing changed: nothing sent
+        first = panel._ranges["angle"]
+        panel.add_live(0.5, {"follower": np.array([0.5, 0.0])}, {"follower": np.zeros(2)})
+        panel.refresh()
+        assert panel._ranges["angle"] == first  # inside the range: the chart is not rebuilt
+        panel.add_live(0.6, {"follower": np.array([5.0, 0.0])}, {"follower": np.zeros(2)})
+        panel.refresh()
+        assert panel._ranges["angle"][1] >= 5.0
+        x, recorded, leader, follower, editor, cursor = panel.arrays("angle")
+        assert np.nanmax(follower) > 4.0 and np.isnan(editor).all()  # on the grid, interpolated
+    finally:
+        server.stop()
