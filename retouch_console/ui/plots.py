@@ -42,15 +42,16 @@ def on_grid(grid: np.ndarray, time: np.ndarray, values: np.ndarray) -> np.ndarra
     return out
 
 
-def y_range(series: list[np.ndarray]) -> tuple[float, float]:
-    """A y range covering the finite values of ``series`` with a margin, rounded outward."""
+def y_range(series: list[np.ndarray], margin: float = 0.08) -> tuple[float, float]:
+    """A y range covering the finite values of ``series`` with ``margin`` × their span each side,
+    rounded outward."""
     finite = np.concatenate([s[np.isfinite(s)] for s in series] + [np.zeros(0)])
     if finite.size == 0:
         return (-1.0, 1.0)
     low, high = float(finite.min()), float(finite.max())
     span = max(high - low, 1e-3)
     step = 10.0 ** np.floor(np.log10(span)) / 2.0
-    low, high = low - 0.08 * span, high + 0.08 * span
+    low, high = low - margin * span, high + margin * span
     return (float(np.floor(low / step) * step), float(np.ceil(high / step) * step))
 
 
@@ -222,8 +223,9 @@ class PlotPanel:
             data = {signal: self.arrays(signal) for signal, _ in self.SIGNALS}
         for signal, handle in self.handles.items():
             arrays = data[signal]
-            y = y_range(list(arrays[1:-1]))
             current = self._ranges.get(signal)
+            # A fresh range leaves room for live data beside the recording, so it rarely widens.
+            y = y_range(list(arrays[1:-1]), margin=0.08 if current is not None else 0.3)
             # Changing the scales rebuilds the chart in the page: only widen while a motion runs
             # (set_recording / set_joint / clear_live start afresh).
             if current is None or y[0] < current[0] or y[1] > current[1]:

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             app.play()
             wait(lambda: app.runtime.state().phase == "run", 30, "play")
             time.sleep(4.0)
-            shoot(page, out / "play.png", 2.0)
+            shoot(page, out / "play.png", 3.0)
             app.stop()
             wait(lambda: app.runtime.state().mode == "idle", 30, "idle")
 
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
             start = app.scene.handle.position.copy()
             app.move_hand(start + np.array([0.0, 0.03, 0.015]), app.scene.handle.wxyz)
             time.sleep(2.0)
-            shoot(page, out / "retouch.png", 1.0)
+            shoot(page, out / "retouch.png", 3.0)
             app.save()
 
             app.home()
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
             app.record()
             operator.start()
             time.sleep(2.5)
-            shoot(page, out / "record.png", 1.0)
+            shoot(page, out / "record.png", 3.0)
             operator.stop_event.set()
             app.save()
 
