@@ -20,7 +20,7 @@ from __future__ import annotations
 import itertools
 import multiprocessing as mp
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
 from retouch_console.errors import RefusedError, RetouchError
@@ -40,6 +40,9 @@ class RuntimeOptions:
     realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
     overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses
     (turn off only where timing is not the point, e.g. a test on a loaded machine).
+    ports: unit -> serial port of a real arm ({"follower": "/dev/ttyUSB1"}, as
+    ``commands.hw.unit_ports`` gives); units without one are simulated. The loop's process
+    opens them and switches their torque off when it ends, however it ends.
     """
 
     robot: str = "crane_x7"
@@ -52,6 +55,7 @@ class RuntimeOptions:
     noise_std: float | None = None
     realtime_priority: bool = True
     overrun_watchdog: bool = True
+    ports: dict[str, str | None] = field(default_factory=dict)
 
 
 class Runtime:

@@ -28,7 +28,7 @@ from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
-from retouch_console.errors import RefusedError, RetouchError
+from retouch_console.errors import HardwareError, RefusedError, RetouchError
 
 IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
 EASE_IN, RUN = "ease-in", "run"
@@ -153,8 +153,9 @@ class Engine:
             "cutoff": p.cutoff.tolist(),
             "profile": p.model.name,
         }
+        backend = "simulation" if self.rig.describe() == "simulation" else "hardware"
         return RecordingMeta(
-            robot=self.config.name, backend="simulation", controller=controller, params=params, **fields
+            robot=self.config.name, backend=backend, controller=controller, params=params, **fields
         )
 
     # ------------------------------------------------------------------ commands
@@ -186,6 +187,11 @@ class Engine:
 
     def _hand(self, command: c.SetHandTarget) -> str:
         hand = self.rig.hands.get(command.unit)
+        backend = self.rig.backends.get(command.unit, "simulation")
+        if hand is None and backend != "simulation":
+            raise RefusedError(
+                f"the {command.unit} is a real arm ({backend}): it has no virtual hand; move the arm itself"
+            )
         if hand is None:
             raise RefusedError(f"no virtual hand on '{command.unit}'")
         if command.position is None:
@@ -389,6 +395,10 @@ class Engine:
     def _reset_safety(self) -> str:
         if self.safety.state == OK:
             return "safety is ok"
+        for arm in self.arms.values():
+            resume = getattr(arm, "resume", None)  # a real arm stays limp until told
+            if resume is not None:
+                resume()
         self.safety.reset()
         self._hold_all()
         self._say("safety reset; holding")
@@ -397,7 +407,18 @@ class Engine:
     # ------------------------------------------------------------------ the tick
 
     def tick(self, consecutive_misses: int = 0) -> None:
-        """One control period: read, control, check, apply, record."""
+        """One control period: read, control, check, apply, record.
+
+        A real arm's fault (it has switched its torque off) starts a safe stop of the rest.
+        """
+        try:
+            self._tick(consecutive_misses)
+        except HardwareError as exc:
+            self.trip(str(exc))  # the faulty arm is limp and repeats its last reading from now on
+            self.ticks += 1
+            self.time = self.ticks * self.period
+
+    def _tick(self, consecutive_misses: int) -> None:
         readings = self._read()
         if self.safety.state != OK:
             self._safe_stop_tick(readings)

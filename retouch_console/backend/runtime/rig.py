@@ -1,14 +1,16 @@
-"""The simulated rig: leader, follower and editor arms, and the operator's virtual hands.
+"""The rig: leader, follower and editor arms, and the operator's virtual hands.
 
 The follower stands in a scene (a desk by default, the task's scene when given); the leader and
-the editor are bare arms that touch nothing but the virtual hand. Every arm starts at the home
-pose ([runtime].home_deg in robot.toml).
+the editor are bare arms that touch nothing but the virtual hand. Every simulated arm starts at
+the home pose ([runtime].home_deg in robot.toml). Any unit may instead be a real arm
+(:class:`HardwareUnit`): it stays where it is, has no virtual hand, and a real follower has no
+simulated scene (no objects).
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import mujoco
@@ -16,6 +18,7 @@ import numpy as np
 
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.plants.virtual_hand import VirtualHand
+from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import WORLD_CONAFFINITY, WORLD_CONTYPE, build_arm_spec
@@ -68,20 +71,38 @@ def resolve_scene(scene: str | SceneBuilder | None) -> SceneBuilder:
 
 @dataclass
 class SimRig:
-    """The three simulated units and the virtual hands on the leader and the editor.
+    """The units (simulated or real arms) and the virtual hands on the simulated leader and editor.
 
     objects: name -> body id of the free bodies in the follower's scene (the tube).
     """
 
     config: RobotConfig
-    arms: dict[str, SimArm]
+    arms: dict[str, SimArm | HardwareUnit]
     hands: dict[str, VirtualHand]
     home: np.ndarray
     objects: dict[str, int]
 
     @property
-    def follower(self) -> SimArm:
+    def follower(self) -> SimArm | HardwareUnit:
         return self.arms["follower"]
+
+    @property
+    def backends(self) -> dict[str, str]:
+        """unit -> "simulation" or "hardware PORT"."""
+        return {u: getattr(arm, "backend", "simulation") for u, arm in self.arms.items()}
+
+    def describe(self) -> str:
+        """ "simulation" when every unit is simulated, else each unit's backend on one line."""
+        backends = self.backends
+        if all(b == "simulation" for b in backends.values()):
+            return "simulation"
+        return ", ".join(f"{u}: {b}" for u, b in backends.items())
+
+    def close(self) -> None:
+        """Torque off and release every real arm (simulated ones need nothing)."""
+        for arm in self.arms.values():
+            if isinstance(arm, HardwareUnit):
+                arm.close()
 
     def object_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions [m] (k, 3) and quaternions (k, 4) of the scene's free bodies."""
@@ -97,21 +118,32 @@ def build_sim_rig(
     noise_std: float | None = None,
     period: float | None = None,
     units: tuple[str, ...] = ("leader", "follower", "editor"),
+    hardware: Mapping[str, HardwareUnit] | None = None,
 ) -> SimRig:
-    """The simulated ``units`` at the home pose, a virtual hand on the leader and the editor.
+    """The ``units`` at the home pose, a virtual hand on the simulated leader and editor.
 
     The follower stands in the scene, the others are bare arms. seed: the encoders' noise seeds
     derive from it (one per arm); period: control period [s]. Headless runs build only the
-    units they drive (motion copying: the follower alone).
+    units they drive (motion copying: the follower alone). hardware: units on real arms
+    (opened by the caller, among ``units``); the others are simulated.
     """
+    hardware = dict(hardware or {})
     if "follower" not in units or not set(units) <= {"leader", "follower", "editor"}:
-        raise ConfigError(f"a simulated rig needs the follower, among leader/follower/editor, not {units}")
-    built = resolve_scene(scene)(config)
-    spec, prefix = built if isinstance(built, tuple) else (built, "")
+        raise ConfigError(f"a rig needs the follower, among leader/follower/editor, not {units}")
+    unused = sorted(set(hardware) - set(units))
+    if unused:
+        raise ConfigError(f"this run does not use the {' and '.join(unused)}; leave out its port")
     order = ("leader", "follower", "editor")
-    arms = {}
+    if "follower" in hardware:
+        spec, prefix = None, ""  # the real follower's scene is the real world
+    else:
+        built = resolve_scene(scene)(config)
+        spec, prefix = built if isinstance(built, tuple) else (built, "")
+    arms: dict[str, SimArm | HardwareUnit] = {}
     for k, unit in enumerate(order):
-        if unit in units:
+        if unit in hardware:
+            arms[unit] = hardware[unit]
+        elif unit in units:
             arms[unit] = SimArm(
                 config,
                 spec if unit == "follower" else None,
@@ -122,8 +154,9 @@ def build_sim_rig(
             )
     home = home_pose(config)
     for arm in arms.values():
-        arm.set_angles(home)
-    hands = {unit: VirtualHand(arms[unit]) for unit in ("leader", "editor") if unit in arms}
+        if isinstance(arm, SimArm):
+            arm.set_angles(home)
+    hands = {u: VirtualHand(arms[u]) for u in ("leader", "editor") if isinstance(arms.get(u), SimArm)}
     model = arms["follower"].model
     objects = {}
     for body in range(1, model.nbody):

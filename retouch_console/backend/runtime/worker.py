@@ -53,7 +53,7 @@ class Publisher:
     def text(self) -> dict:
         e = self.engine
         return {
-            "backend": "simulation",
+            "backend": self.engine.rig.describe(),
             "mode": e.mode,
             "phase": e.phase,
             "recording": e.recording_name,
@@ -166,6 +166,7 @@ def build_engine(options, takes=None):
     """The engine the options describe; ``takes`` starts takes (the recorder's in the loop)."""
     from retouch_console.backend.runtime.controllers import load_params
     from retouch_console.backend.runtime.engine import Engine
+    from retouch_console.backend.runtime.hardware_unit import open_units
     from retouch_console.backend.runtime.rig import build_sim_rig
     from retouch_console.backend.store import RecordingStore
     from retouch_console.robot import load_robot
@@ -173,13 +174,24 @@ def build_engine(options, takes=None):
     config = load_robot(options.robot)
     period = None if options.rate is None else 1.0 / options.rate
     params, note = load_params(config, options.profile, period)
-    rig = build_sim_rig(
-        config, scene=options.scene, seed=options.seed, noise_std=options.noise_std, period=params.period
-    )
-    # The loop's own process never opens recording files: takes go to the recorder process,
-    # recordings to replay come from the console's process through shared memory.
-    store = None if takes is not None else RecordingStore(options.data_root)
-    engine = Engine(rig, params, store, takes=takes)
+    hardware = open_units(config, getattr(options, "ports", None) or {})
+    try:
+        rig = build_sim_rig(
+            config,
+            scene=options.scene,
+            seed=options.seed,
+            noise_std=options.noise_std,
+            period=params.period,
+            hardware=hardware,
+        )
+        # The loop's own process never opens recording files: takes go to the recorder process,
+        # recordings to replay come from the console's process through shared memory.
+        store = None if takes is not None else RecordingStore(options.data_root)
+        engine = Engine(rig, params, store, takes=takes)
+    except BaseException:
+        for unit in hardware.values():
+            unit.close()
+        raise
     if note:
         engine.message = note
     return engine
@@ -194,7 +206,7 @@ def _housekeeping(state: dict) -> None:
 
 def run_worker(options, board_name: str, commands, ready) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told."""
-    recorder = None
+    recorder = engine = None
     try:
         sys.setswitchinterval(SWITCH_INTERVAL)
         recorder = Recorder(options.data_root)
@@ -208,6 +220,8 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     except Exception as exc:  # the console shows this line; a traceback goes to stderr
         if not isinstance(exc, RetouchError):
             traceback.print_exc()
+        if engine is not None:
+            engine.rig.close()  # real arms: torque off
         if recorder is not None:
             recorder.close(timeout=2.0)
         message = (
@@ -258,8 +272,11 @@ def run_worker(options, board_name: str, commands, ready) -> None:
             engine.stop()
         except RetouchError as exc:
             engine.message = str(exc)
-        for arm in engine.rig.arms.values():
-            arm.torque_off()
+        try:
+            for arm in engine.rig.arms.values():
+                arm.torque_off()
+        finally:
+            engine.rig.close()
         _collect(engine, recorder.close())
         publisher.publish()
         board.close()
