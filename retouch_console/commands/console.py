@@ -31,6 +31,7 @@ def tube_scene(config):
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from retouch_console.backend.store import add_data_dir_argument
+    from retouch_console.commands.hw import add_unit_ports
 
     p = subparsers.add_parser(
         "console",
@@ -42,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_data_dir_argument(p)
     p.add_argument("--profile", default=None, help="nominal-model profile (default: robot.toml's)")
     p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # run this long, then exit
+    add_unit_ports(p)
     p.set_defaults(func=run_console)
 
 
@@ -72,7 +74,11 @@ def run_console(args: argparse.Namespace) -> int:
         )
     # A polite kill (SIGTERM) ends the console as Ctrl-C does: the loop's process is stopped too.
     signal.signal(signal.SIGTERM, _interrupt)
-    with ConsoleSession(args.host, args.port, args.data_dir, profile=args.profile) as console:
+    from retouch_console.commands.hw import unit_ports
+
+    with ConsoleSession(
+        args.host, args.port, args.data_dir, profile=args.profile, ports=unit_ports(args)
+    ) as console:
         print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
         deadline = None if args.seconds is None else time.monotonic() + args.seconds
@@ -100,9 +106,10 @@ class ConsoleSession:
         scene: str | None = TASK_SCENE,
         profile: str | None = None,
         watchdog: bool = True,
+        ports: dict[str, str | None] | None = None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
-        self.profile, self.watchdog = profile, watchdog
+        self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
 
     def __enter__(self):
         import viser
@@ -122,6 +129,7 @@ class ConsoleSession:
                 scene=self.scene,
                 profile=self.profile,
                 overrun_watchdog=self.watchdog,
+                ports=self.ports,
             )
         )
         self.runtime.start()
