@@ -96,6 +96,12 @@ def run(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="retouch-console bench console")
     parser.add_argument("--seconds", type=float, default=10.0, help="measured time [s]")
     parser.add_argument("--data-dir", default=None, help="store to use (default: a temporary one)")
+    parser.add_argument(
+        "--dpr",
+        type=float,
+        default=0.5,
+        help="the headless page's render scale (viser's fixedDpr; software WebGL pays per pixel)",
+    )
     args = parser.parse_args(argv)
     data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-bench-")
     port = free_port()
@@ -105,7 +111,7 @@ def run(argv: list[str]) -> int:
         operator.start()
         name = ensure_recording(app, seconds=6.0)
         with headless_browser() as browser:
-            page = open_page(browser, f"http://127.0.0.1:{port}")
+            page = open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr={args.dpr:g}")
             page.evaluate(PROBE)
             app.select(name)
             app.frame_log = []
@@ -150,7 +156,8 @@ def run(argv: list[str]) -> int:
     print(f"{'loop period error max (since start)':<40} {stats.total_max_ms:>9.3f} ms")
     print(f"{'missed deadlines while measured':<40} {misses:>12d}")
     print(f"{'loop scheduler':<40} {stats.scheduler:>12}")
-    print(f"reproduce: retouch-console bench console --seconds {args.seconds:g}")
+    print(f"{'headless page render scale (fixedDpr)':<40} {args.dpr:>12g}")
+    print(f"reproduce: retouch-console bench console --seconds {args.seconds:g} --dpr {args.dpr:g}")
     print(
         f"console: {rate:.0f} Hz scene updates, latency p50 {p50:.0f} ms, "
         f"loop p99 period error {stats.total_p99_ms:.2f} ms, misses {misses}"

@@ -63,8 +63,8 @@ class ArmView:
                 batched_colors=colors,
                 opacity=None if rgb is None else theme.GHOST_OPACITY,
                 flat_shading=kind == BOX,
-                cast_shadow=rgb is None,
-                receive_shadow=rgb is None,
+                cast_shadow=False,
+                receive_shadow=False,
                 lod="off",
             )
 
@@ -113,7 +113,12 @@ class ConsoleScene:
         self.updates = 0  # arm poses sent (one per arm that changed), for the benchmark
         self.kin = ArmKinematics(config)
         self.scene.set_up_direction("+z")
-        self.scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        # No shadow maps: a browser without a GPU (software WebGL) spends most of a frame on them,
+        # and the console must stay responsive on a laptop beside the robot.
+        self.scene.configure_default_lights(cast_shadow=False)
+        self.scene.add_grid(
+            "/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, shadow_opacity=0.0
+        )
         self.base = self.scene.add_frame(
             BASE_NODE, show_axes=False, position=tuple(base_position), wxyz=tuple(base_wxyz)
         )
