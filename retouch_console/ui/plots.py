@@ -55,6 +55,13 @@ def y_range(series: list[np.ndarray], margin: float = 0.08) -> tuple[float, floa
     return (float(np.floor(low / step) * step), float(np.ceil(high / step) * step))
 
 
+def x_range(x: np.ndarray) -> tuple[float, float]:
+    """The time span [s] of ``x``, its end rounded up to a whole second (so a growing live trace
+    changes it once a second, not every update), never empty."""
+    low, high = float(np.min(x)), float(np.ceil(np.max(x) - 1e-9))
+    return (low, high) if high - low > 1e-6 else (low, low + 1.0)
+
+
 def with_cursor(grid: np.ndarray, series: list[np.ndarray], cursor: float | None) -> tuple[np.ndarray, ...]:
     """uPlot arrays ``(x, *series, cursor_series)``: the cursor inserted as a vertical segment.
 
@@ -142,7 +149,7 @@ class PlotPanel:
                 data=empty,
                 series=_series(),
                 title=label,
-                scales=self._scales((-1.0, 1.0)),
+                scales=self._scales((0.0, 1.0), (-1.0, 1.0)),
                 axes=(viser.uplot.Axis(label="t [s]"), viser.uplot.Axis(label=label, size=56)),
                 # The colours are the bars' (legend above them): no legend, room for both charts.
                 legend=viser.uplot.Legend(show=False),
@@ -152,9 +159,11 @@ class PlotPanel:
         }
 
     @staticmethod
-    def _scales(y: tuple[float, float]) -> dict[str, viser.uplot.Scale]:
+    def _scales(x: tuple[float, float], y: tuple[float, float]) -> dict[str, viser.uplot.Scale]:
+        # Both ranges fixed from here: the page then never rescales on its own (its relative
+        # x-rescaling can get stuck on a degenerate span between two data updates).
         return {
-            "x": viser.uplot.Scale(time=False, auto=True),
+            "x": viser.uplot.Scale(time=False, auto=False, range=x),
             "y": viser.uplot.Scale(auto=False, range=y),
         }
 
@@ -226,12 +235,14 @@ class PlotPanel:
             current = self._ranges.get(signal)
             # A fresh range leaves room for live data beside the recording, so it rarely widens.
             y = y_range(list(arrays[1:-1]), margin=0.08 if current is not None else 0.3)
+            x = x_range(arrays[0])
             # Changing the scales rebuilds the chart in the page: only widen while a motion runs
             # (set_recording / set_joint / clear_live start afresh).
-            if current is None or y[0] < current[0] or y[1] > current[1]:
-                y = y if current is None else (min(y[0], current[0]), max(y[1], current[1]))
-                self._ranges[signal] = y
-                handle.scales = self._scales(y)
+            if current is None or y[0] < current[0][0] or y[1] > current[0][1] or x != current[1]:
+                if current is not None:
+                    y = (min(y[0], current[0][0]), max(y[1], current[0][1]))
+                self._ranges[signal] = (y, x)
+                handle.scales = self._scales(x, y)
             handle.data = arrays
         self.sends += 1
         return True

@@ -59,13 +59,14 @@ def test_panel_widens_its_range_but_does_not_rebuild_for_every_sample():
         t = np.linspace(0, 1, 50)
         panel.set_recording(t, np.column_stack([t, t]), np.column_stack([t, -t]))
         assert panel.refresh() and not panel.refresh()  # nothing changed: nothing sent
-        first = panel._ranges["angle"]
+        first = panel._ranges["angle"][0]
         panel.add_live(0.5, {"follower": np.array([0.5, 0.0])}, {"follower": np.zeros(2)})
         panel.refresh()
-        assert panel._ranges["angle"] == first  # inside the range: the chart is not rebuilt
+        assert panel._ranges["angle"][0] == first  # inside the range: the chart is not rebuilt
         panel.add_live(0.6, {"follower": np.array([5.0, 0.0])}, {"follower": np.zeros(2)})
         panel.refresh()
-        assert panel._ranges["angle"][1] >= 5.0
+        assert panel._ranges["angle"][0][1] >= 5.0
+        assert panel._ranges["angle"][1] == (0.0, 1.0)  # the x range is the recording's
         x, recorded, leader, follower, editor, cursor = panel.arrays("angle")
         assert np.nanmax(follower) > 4.0 and np.isnan(editor).all()  # on the grid, interpolated
     finally:
