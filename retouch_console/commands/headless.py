@@ -1,5 +1,8 @@
 """``retouch-console record / copy / retouch``: headless runs on the simulation with scripted hands.
 
+``--leader/--follower/--editor PORT`` put a unit on a real arm (the others stay simulated); such a
+run holds real time, and the operator moves the real arm (it has no scripted hand).
+
 - ``record``: four-channel bilateral control; the leader's virtual hand follows a built-in script
   (``--script press|reach``); the take is saved to the store.
 - ``copy NAME --speed k``: motion copying of a recording (sped up by k) with the follower; the
@@ -26,8 +29,10 @@ PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
 
 def _common(p: argparse.ArgumentParser) -> None:
     from retouch_console.backend.store import add_data_dir_argument
+    from retouch_console.commands.hw import add_unit_ports
 
     add_data_dir_argument(p)
+    add_unit_ports(p)
     p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
     p.add_argument("--profile", default=None, help="nominal-model profile (default: [control].profile)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -110,6 +115,25 @@ def _print_summary(summary, store, what: str) -> None:
         print(f"safe stop: {summary.safety}")
 
 
+def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], command: str) -> dict:
+    """The real arms the flags name, among the run's ``units`` (checked before any is opened)."""
+    from retouch_console.backend.runtime.hardware_unit import open_units
+    from retouch_console.commands.hw import unit_ports
+
+    ports = {u: port for u, port in unit_ports(args).items() if port}
+    unused = [u for u in ports if u not in units]
+    if unused:
+        raise ConfigError(
+            f"{command} does not use the {' and '.join(unused)}: leave out --{' --'.join(unused)}"
+        )
+    return open_units(config, ports)
+
+
+def _close(hardware: dict) -> None:
+    for unit in hardware.values():
+        unit.close()
+
+
 def _store(args):
     from retouch_console.backend.store import RecordingStore
 
@@ -122,15 +146,22 @@ def run_record(args: argparse.Namespace) -> int:
 
     config = load_robot()
     store = _store(args)
-    engine = make_engine(
-        config, store, ("leader", "follower"), profile=args.profile, scene=args.scene, seed=args.seed
-    )
-    script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
-    bar = _Bar(args.seconds, "record", not args.no_progress)
+    units = ("leader", "follower")
+    hardware = _open_hardware(config, args, units, "record")
+    bar = None
     try:
+        engine = make_engine(
+            config, store, units, profile=args.profile, scene=args.scene, seed=args.seed, hardware=hardware
+        )
+        script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
+        if "leader" in hardware:
+            print(f"the leader is a real arm: move it by hand for {args.seconds:g} s", flush=True)
+        bar = _Bar(args.seconds, "record", not args.no_progress)
         summary = record_take(engine, script, args.seconds, bar)
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
+        _close(hardware)
     _print_summary(summary, store, "leader-follower distance")
     return 1 if summary.safety else 0
 
@@ -144,10 +175,14 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     recording = store.load(args.name, config.joint_names)
     units = ("follower",) if mode == "play" else ("follower", "editor")
     save = mode == "retouch" or not args.no_save
-    engine = make_engine(config, store, units, profile=args.profile, scene=args.scene, save_play=save)
-    total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
-    bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
+    hardware = _open_hardware(config, args, units, "copy" if mode == "play" else "retouch")
+    bar = None
     try:
+        engine = make_engine(
+            config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
+        )
+        total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
+        bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
         summary = replay(
             engine,
             mode,
@@ -159,7 +194,9 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
             progress=bar,
         )
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
+        _close(hardware)
     _print_summary(summary, store, "follower tracking")
     return 1 if summary.safety else 0
 

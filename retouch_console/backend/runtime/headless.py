@@ -1,9 +1,11 @@
-"""Headless runs on the simulation, as fast as possible: record a take, motion-copy, ReTouch.
+"""Headless runs, as fast as possible on the simulation: record a take, motion-copy, ReTouch.
 
 The operator's hands are scripts: a :class:`WaypointScript` on the leader's virtual hand while
-recording; a :class:`HandPush` on the editor's hand during ReTouch. Every run writes its result
-through the store (unless told not to) and returns a :class:`RunSummary`. The same functions
-serve ``retouch-console record / copy / retouch`` and the headless benchmark.
+recording; a :class:`HandPush` on the editor's hand during ReTouch. A unit on a real arm has
+no virtual hand (the operator moves it), and a run with one holds real time unless told not
+to (``paced=False``: an emulated bus whose physics advances with the host's ticks). Every run
+writes its result through the store (unless told not to) and returns a :class:`RunSummary`.
+The same functions serve ``retouch-console record / copy / retouch`` and the headless benchmark.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import load_params
 from retouch_console.backend.runtime.engine import IDLE, RUN, Engine
+from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.backend.runtime.rig import build_sim_rig
+from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
 
 #: Built-in leader-hand scripts: waypoints as fractions of the take (t) and offsets [m] from the
@@ -100,11 +104,31 @@ def make_engine(
     scene=None,
     seed: int | None = None,
     save_play: bool = False,
+    hardware: dict[str, HardwareUnit] | None = None,
 ) -> Engine:
-    """An engine over a rig of just ``units`` (headless runs drive no unit they do not need)."""
+    """An engine over a rig of just ``units`` (headless runs drive no unit they do not need).
+
+    hardware: units on real arms (opened by the caller, who closes them), among ``units``.
+    """
     params, _ = load_params(config, profile)
-    rig = build_sim_rig(config, scene=scene, seed=seed, period=params.period, units=units)
+    rig = build_sim_rig(config, scene=scene, seed=seed, period=params.period, units=units, hardware=hardware)
     return Engine(rig, params, store, save_play=save_play)
+
+
+def _clock(engine: Engine, paced: bool | None) -> LoopClock | None:
+    """A real-time clock when ``paced`` (None: when a unit is a real arm), else None."""
+    if paced is None:
+        paced = engine.rig.describe() != "simulation"
+    return LoopClock(engine.period, True) if paced else None
+
+
+def _tick(engine: Engine, clock: LoopClock | None) -> None:
+    if clock is None:
+        engine.tick()
+        return
+    clock.wait()
+    engine.tick(clock.consecutive_misses)
+    clock.done()
 
 
 Progress = Callable[[float, float], None]
@@ -132,21 +156,32 @@ def _rms(a: list[np.ndarray], b: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def record_take(
-    engine: Engine, script: WaypointScript, seconds: float, progress: Progress | None = None
+    engine: Engine,
+    script: WaypointScript | None,
+    seconds: float,
+    progress: Progress | None = None,
+    *,
+    paced: bool | None = None,
 ) -> RunSummary:
-    """Bilateral control for ``seconds`` with the leader's hand on ``script``; saves the take."""
+    """Bilateral control for ``seconds`` with the leader's hand on ``script``; saves the take.
+
+    A real leader has no virtual hand: the operator moves it (``script`` is not used).
+    paced: hold real time (None: when a unit is a real arm).
+    """
     with quick_lock_handover():
-        return _record(engine, script, seconds, progress)
+        return _record(engine, script, seconds, progress, _clock(engine, paced))
 
 
-def _record(engine: Engine, script: WaypointScript, seconds: float, progress: Progress | None) -> RunSummary:
+def _record(engine, script, seconds, progress, clock) -> RunSummary:
     start = time.perf_counter()
     engine.handle(c.SetMode("record"))
-    engine.rig.hands["leader"].follow(script)
+    hand = engine.rig.hands.get("leader")
+    if hand is not None and script is not None:
+        hand.follow(script)
     leader, follower = [], []
     ticks = int(round(seconds / engine.period))
     for k in range(ticks):
-        engine.tick()
+        _tick(engine, clock)
         if engine.mode != "record":
             break
         leader.append(engine.values["leader"].angle)
@@ -178,16 +213,18 @@ def replay(
     alpha: float | None = None,
     push: tuple[np.ndarray, float, float] | None = None,
     progress: Progress | None = None,
+    paced: bool | None = None,
 ) -> RunSummary:
     """Motion copying ("play") or ReTouch of a recording at ×speed, after the ease-in.
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
+    paced: hold real time (None: when a unit is a real arm).
     """
     with quick_lock_handover():
-        return _replay(engine, mode, recording, name, speed, alpha, push, progress)
+        return _replay(engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced))
 
 
-def _replay(engine, mode, recording, name, speed, alpha, push, progress) -> RunSummary:
+def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) -> RunSummary:
     start = time.perf_counter()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
@@ -196,13 +233,15 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress) -> RunS
     if push is not None:
         if "editor" not in engine.arms:
             raise RefusedError("a push needs the editor")
+        if isinstance(engine.arms["editor"], HardwareUnit):
+            raise RefusedError("a push needs a simulated editor (a real one is pushed by hand)")
         HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
     engine.handle(c.SetMode(mode))
     total = engine.config.safety.ease_in_seconds + recording.duration / speed + 2 * engine.period
     command, follower = [], []
     ticks = int(round(total / engine.period))
     for k in range(ticks):
-        engine.tick()
+        _tick(engine, clock)
         if engine.mode == IDLE:
             break
         if engine.phase == RUN and engine.last_result is not None:
