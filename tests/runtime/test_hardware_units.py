@@ -150,3 +150,27 @@ def test_copy_refuses_a_leader_port(tmp_path, take, capsys):
     code = main(["copy", name, "--leader", "/dev/ttyUSB0", "--data-dir", str(store.root)])
     assert code == 2
     assert "copy does not use the leader: leave out --leader" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tmp_path):
+    from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget
+
+    emulator, pty = bus
+    options = RuntimeOptions(
+        data_root=str(tmp_path), overrun_watchdog=False, ports={"leader": pty.port}, latency_ms=LATENCY_MS
+    )
+    runtime = Runtime(options)
+    runtime.start()
+    try:
+        state = runtime.state()
+        assert state.backend == f"leader: hardware {pty.port}, follower: simulation, editor: simulation"
+        assert state.link_poses["leader"][0].shape == (len(state.link_names), 3)
+        assert state.units["leader"].angle.shape == (8,)
+        assert any(s.torque_on for s in emulator.ordered)  # opened in the loop's process, holding
+        with pytest.raises(RefusedError, match="leader is a real arm"):
+            runtime.send(SetHandTarget("leader", (0.2, 0.0, 0.3)), timeout=15.0)
+    finally:
+        runtime.stop()
+    quiet(pty)
+    assert not any(s.torque_on for s in emulator.ordered)

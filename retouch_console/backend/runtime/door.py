@@ -42,7 +42,8 @@ class RuntimeOptions:
     (turn off only where timing is not the point, e.g. a test on a loaded machine).
     ports: unit -> serial port of a real arm ({"follower": "/dev/ttyUSB1"}, as
     ``commands.hw.unit_ports`` gives); units without one are simulated. The loop's process
-    opens them and switches their torque off when it ends, however it ends.
+    opens them and switches their torque off when it ends, however it ends. latency_ms: the
+    serial driver's reply allowance [ms] on those ports (None = as ``hw check`` finds it).
     """
 
     robot: str = "crane_x7"
@@ -56,6 +57,7 @@ class RuntimeOptions:
     realtime_priority: bool = True
     overrun_watchdog: bool = True
     ports: dict[str, str | None] = field(default_factory=dict)
+    latency_ms: float | None = None
 
 
 class Runtime:

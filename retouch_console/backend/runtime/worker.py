@@ -174,7 +174,7 @@ def build_engine(options, takes=None):
     config = load_robot(options.robot)
     period = None if options.rate is None else 1.0 / options.rate
     params, note = load_params(config, options.profile, period)
-    hardware = open_units(config, getattr(options, "ports", None) or {})
+    hardware = open_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
     try:
         rig = build_sim_rig(
             config,
