@@ -33,6 +33,11 @@ def _common(p: argparse.ArgumentParser) -> None:
 
     add_data_dir_argument(p)
     add_unit_ports(p)
+    p.add_argument(
+        "--no-pace",
+        action="store_true",
+        help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
+    )
     p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
     p.add_argument("--profile", default=None, help="nominal-model profile (default: [control].profile)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -157,7 +162,7 @@ def run_record(args: argparse.Namespace) -> int:
         if "leader" in hardware:
             print(f"the leader is a real arm: move it by hand for {args.seconds:g} s", flush=True)
         bar = _Bar(args.seconds, "record", not args.no_progress)
-        summary = record_take(engine, script, args.seconds, bar)
+        summary = record_take(engine, script, args.seconds, bar, paced=False if args.no_pace else None)
     finally:
         if bar is not None:
             bar.close()
@@ -192,6 +197,7 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
             alpha=getattr(args, "alpha", None),
             push=parse_push(getattr(args, "push", None)),
             progress=bar,
+            paced=False if args.no_pace else None,
         )
     finally:
         if bar is not None:
