@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import socket
 import tempfile
 import threading
@@ -157,6 +158,7 @@ def run(argv: list[str]) -> int:
     print(f"{'missed deadlines while measured':<40} {misses:>12d}")
     print(f"{'loop scheduler':<40} {stats.scheduler:>12}")
     print(f"{'headless page render scale (fixedDpr)':<40} {args.dpr:>12g}")
+    print(f"{'machine load average (1 min), cores':<40} {os.getloadavg()[0]:>7.2f}, {os.cpu_count()}")
     print(f"reproduce: retouch-console bench console --seconds {args.seconds:g} --dpr {args.dpr:g}")
     print(
         f"console: {rate:.0f} Hz scene updates, latency p50 {p50:.0f} ms, "
