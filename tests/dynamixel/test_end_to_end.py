@@ -74,6 +74,6 @@ def test_bilateral_on_emulated_hardware_matches_the_simulation(config, bus):
 
     moved = np.abs(simulated[-1] - START).max()
     assert moved > 0.3  # the push moved the arms ...
-    gap = np.abs(emulated - simulated)
-    tolerance = 3 * bus.tick_position_unit
-    assert gap.max() <= tolerance, f"largest gap {gap.max():.4f} rad"  # ... the same way on both paths
+    # Both paths report quantized angles, so the gap is a whole number of encoder ticks.
+    gap_ticks = np.round(np.abs(emulated - simulated) / bus.tick_position_unit)
+    assert gap_ticks.max() <= 3, f"largest gap {gap_ticks.max():.0f} ticks"  # ... the same way on both paths
