@@ -171,3 +171,17 @@ def test_a_bad_file_is_a_message_and_the_console_keeps_running(console):
 def test_a_second_take_is_a_new_file(console, take):
     second = record_take(console, seconds=0.5)
     assert second != take and console.store.exists(take)
+
+
+def test_a_drag_that_ends_lets_go_of_the_arm(console):
+    settle(console)
+    assert console.record().ok
+    handle = console.scene.handle
+    assert console.move_hand(handle.position + np.array([0.0, 0.01, 0.0]), handle.wxyz).ok
+    wait_for(console, lambda s: s.hand_targets["leader"] is not None, what="the hold")
+    assert console.move_hand(handle.position, handle.wxyz, phase="end").ok
+    wait_for(console, lambda s: s.hand_targets["leader"] is None, what="the let-go")
+    assert console.set_gripper(False).ok and console.holding
+    assert console.let_go().ok and not console.holding
+    wait_for(console, lambda s: s.hand_targets["leader"] is None, what="Let go")
+    settle(console)
