@@ -105,7 +105,7 @@ class ConsoleSession:
         paced: bool = True,
         scene: str | None = TASK_SCENE,
         profile: str | None = None,
-        watchdog: bool = True,
+        watchdog: bool | None = None,
         ports: dict[str, str | None] | None = None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene

@@ -137,6 +137,32 @@ class InThreadRuntime:
         self.board.unlink()
 
 
+def _empty_loop(rate: float, seconds: float, out) -> None:
+    """The loop's clock and priority with no work in the tick: what the machine itself allows."""
+    from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
+
+    try_realtime_priority()
+    clock = LoopClock(1.0 / rate, paced=True)
+    for _ in range(int(rate * seconds)):
+        clock.wait()
+        clock.done()
+    p50, p99, worst = clock.total_percentiles()
+    out.put((p50, p99, worst, clock.misses))
+
+
+def machine_baseline(rate: float, seconds: float) -> tuple[float, float, float, int]:
+    """(p50, p99, max) period error [s] and misses of an empty paced loop in its own process."""
+    import multiprocessing as mp
+
+    context = mp.get_context("spawn")
+    out = context.Queue()
+    process = context.Process(target=_empty_loop, args=(rate, seconds, out), daemon=True)
+    process.start()
+    result = out.get(timeout=seconds + 60.0)
+    process.join(5.0)
+    return result
+
+
 def runtime(argv: list[str]) -> int:
     """``bench runtime [--rate HZ] [--seconds S] [--ui-load]``."""
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
@@ -152,8 +178,15 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--in-thread", action="store_true", help="for comparison: run the loop as a thread of this process"
     )
+    p.add_argument(
+        "--baseline-seconds",
+        type=float,
+        default=10.0,
+        help="length of the empty-loop run that measures the machine itself [s] (0: skip)",
+    )
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
+    baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
 
     with tempfile.TemporaryDirectory() as folder:
         options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene)
@@ -208,6 +241,17 @@ def runtime(argv: list[str]) -> int:
             f"{args.ui_work_ms:g} ms work per frame",
         ),
     ]
+    if baseline is not None:
+        b50, b99, bmax, bmisses = baseline
+        rows.append(
+            (
+                "machine baseline (empty tick)",
+                f"p50 {1e3 * b50:.3f} ms, p99 {1e3 * b99:.3f} ms, max {1e3 * bmax:.3f} ms, "
+                f"misses {bmisses} in {args.baseline_seconds:g} s",
+            )
+        )
+        if b99 > 0:
+            rows.append(("p99 ratio, loop / baseline", f"{stats.total_p99_ms / (1e3 * b99):.2f}"))
     width = max(len(k) for k, _ in rows)
     print(f"{'figure':<{width}}  value")
     for key, value in rows:

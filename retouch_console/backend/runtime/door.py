@@ -38,8 +38,10 @@ class RuntimeOptions:
     (None = the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
     seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
     realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
-    overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses
-    (turn off only where timing is not the point, e.g. a test on a loaded machine).
+    overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses.
+    None (the default) = on when a unit is a real arm: a late tick of a simulated rig only
+    delays the simulated world (misses are still counted and shown), while a real arm left
+    without fresh torque for several periods is a hazard.
     ports: unit -> serial port of a real arm ({"follower": "/dev/ttyUSB1"}, as
     ``commands.hw.unit_ports`` gives); units without one are simulated. The loop's process
     opens them and switches their torque off when it ends, however it ends. latency_ms: the
@@ -55,7 +57,7 @@ class RuntimeOptions:
     seed: int | None = None
     noise_std: float | None = None
     realtime_priority: bool = True
-    overrun_watchdog: bool = True
+    overrun_watchdog: bool | None = None
     ports: dict[str, str | None] = field(default_factory=dict)
     latency_ms: float | None = None
 

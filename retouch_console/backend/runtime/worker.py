@@ -162,6 +162,13 @@ class Publisher:
         self.board.end()
 
 
+def watchdog_active(options) -> bool:
+    """Whether the overrun watchdog trips a safe stop in a run with these options."""
+    if options.overrun_watchdog is not None:
+        return options.overrun_watchdog
+    return any(options.ports.values())
+
+
 def build_engine(options, takes=None):
     """The engine the options describe; ``takes`` starts takes (the recorder's in the loop)."""
     from retouch_console.backend.runtime.controllers import load_params
@@ -238,6 +245,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     gc.disable()
     house = {"gc": time.perf_counter()}
     parent = os.getppid()
+    watchdog = watchdog_active(options)
     running = True
     try:
         while running:
@@ -260,7 +268,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                     publisher.reply(envelope.id, ok, text)
                 elif not ok:
                     engine._say(f"refused: {text}")
-            engine.tick(clock.consecutive_misses if options.overrun_watchdog else 0)
+            engine.tick(clock.consecutive_misses if watchdog else 0)
             if clock.ticks % POLL_EVERY == 0:
                 _collect(engine, recorder.poll())
                 if os.getppid() != parent:  # the console's process is gone: stop safely
