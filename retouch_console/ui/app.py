@@ -205,8 +205,11 @@ class ConsoleApp:
 
     def _run(self) -> None:
         next_slow = next_status = 0.0
+        next_frame = time.monotonic()
         while not self._stop.is_set():
             started = time.monotonic()
+            # Frames keep a fixed schedule (waits oversleep; a late frame does not shift the rest).
+            next_frame = max(next_frame + self.frame_period, started)
             try:
                 self.frame(slow=started >= next_slow, status=started >= next_status)
             except Exception:  # the page must outlive any bug in one frame
@@ -215,7 +218,7 @@ class ConsoleApp:
                 next_slow = started + self.slow_period
             if started >= next_status:
                 next_status = started + 0.25
-            self._stop.wait(max(0.0, self.frame_period - (time.monotonic() - started)))
+            self._stop.wait(max(0.0, next_frame - time.monotonic()))
 
     # ---------------------------------------------------------------------------- a frame
     def frame(self, *, slow: bool = True, status: bool = True) -> None:
