@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 
-from retouch_console.backend.tasks.task_params import chain_moments, description_model, task_profile
+from retouch_console.backend.tasks.task_params import chain_moments, description_model
 from retouch_console.robot.description import arm_model
 
 
@@ -30,9 +30,3 @@ def test_moments_cover_the_whole_arm_mass(config):
     moments = chain_moments(config)
     assert moments.shape == (config.n_joints - 1, 3)
     assert np.all(np.isfinite(moments))
-
-
-def test_sim_profile_is_preferred_when_present(config):
-    expected = "sim" if config.profile_path("sim").exists() else None
-    profile = task_profile(config)
-    assert (profile == "sim") if expected else profile.name == "description"

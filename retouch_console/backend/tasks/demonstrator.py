@@ -23,7 +23,6 @@ from retouch_console.backend.tasks.ik import SiteIK
 from retouch_console.backend.tasks.plan import TransferPlan, Waypoints
 from retouch_console.backend.tasks.scene import SceneVariation, build_scene_spec
 from retouch_console.backend.tasks.task_config import TubeTask, load_task
-from retouch_console.backend.tasks.task_params import task_profile
 from retouch_console.backend.tasks.trial import TubeWatch, judge_rig, tube_pose
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import arm_model
@@ -210,7 +209,6 @@ def record_demonstration(
             config,
             scratch_store,
             ("leader", "follower"),
-            profile=task_profile(config),
             scene=scene_builder(task),
         )
         watch = TubeWatch(task, engine.rig)

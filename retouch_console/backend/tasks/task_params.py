@@ -1,18 +1,14 @@
-"""The controllers' parameters for task runs: the simulated arm's profile, or the description's.
-
-The simulated plant's own profile (``profiles/sim.toml``, made by identification) is used when it
-exists. Until then the paper's nominal model cannot run our simulated arm on a desk (its gravity
-term has the opposite sense for our joint axes, so the arms fall: see docs/control.md), so task
-runs use the paper's inertia and friction with the **rigid-body gravity of the description**
-(:class:`ChainGravity` with first mass moments computed from robot.toml's inertials) — the model
-an identification of this plant converges to.
+"""The description's own nominal model: the paper's inertia and friction with the rigid-body
+gravity of robot.toml's inertials (:class:`ChainGravity` with first mass moments computed from
+the links) — the model an identification of this plant converges to, and a cross-check of the
+identified ``profiles/sim.toml`` (docs/control.md). Task runs use the configured profile.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from retouch_console.backend.control import ControlParams, NominalModel
+from retouch_console.backend.control import NominalModel
 from retouch_console.backend.control.nominal import paper_coefficients
 from retouch_console.robot.config import RobotConfig
 
@@ -65,13 +61,3 @@ def description_model(config: RobotConfig) -> NominalModel:
         "gravity": {"chain": chain_moments(config).tolist()},
     }
     return NominalModel.from_tables(config, tables, "description")
-
-
-def task_profile(config: RobotConfig) -> str | NominalModel:
-    """The profile for task runs: "sim" if it exists, else :func:`description_model`."""
-    return "sim" if config.profile_path("sim").exists() else description_model(config)
-
-
-def task_params(config: RobotConfig) -> ControlParams:
-    """The controllers' parameters for task runs (see :func:`task_profile`)."""
-    return ControlParams.from_config(config, task_profile(config))

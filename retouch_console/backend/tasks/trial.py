@@ -14,7 +14,6 @@ from retouch_console.backend.runtime.headless import make_engine, run_engine
 from retouch_console.backend.tasks.detector import TubePose, Verdict, bottom_height, judge
 from retouch_console.backend.tasks.scene import TUBE_BODY, SceneVariation
 from retouch_console.backend.tasks.task_config import TubeTask
-from retouch_console.backend.tasks.task_params import task_profile
 from retouch_console.robot.config import RobotConfig
 
 
@@ -89,7 +88,7 @@ def run_trial(
 
     variation, noise = variation_for(task, seed) if randomize else (SceneVariation(), 0.0)
     builder = scene_builder or task_scene(task, variation)
-    engine = make_engine(config, None, ("follower",), profile=task_profile(config), scene=builder, seed=seed)
+    engine = make_engine(config, None, ("follower",), scene=builder, seed=seed)
     for arm in engine.arms.values():
         arm.noise_std = noise
     watch = TubeWatch(task, engine.rig)
@@ -131,9 +130,7 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
     from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
     from retouch_console.backend.tasks.editor_operator import EditorOperator
 
-    engine = make_engine(
-        config, store, ("follower", "editor"), profile=task_profile(config), scene=task_scene(task), seed=seed
-    )
+    engine = make_engine(config, store, ("follower", "editor"), scene=task_scene(task), seed=seed)
     watch = TubeWatch(task, engine.rig)
 
     def look():
