@@ -25,8 +25,11 @@ class BilateralController(Controller):
     driven = ("leader", "follower")
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        p = self.params
+        g = self.gains
         angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
-        position = position_pd(bank.inertia, p.kp, p.kd, angle[::-1] - angle, velocity[::-1] - velocity, 0.5)
-        torque = position + force_p(p.kf, reaction[0] + reaction[1], 0.5) + bank.disturbance
+        # position_pd(J, K_p, K_d, e, ė, ½) with the ½ folded into the gains (exact)
+        position = position_pd(
+            bank.inertia, g.kp_half, g.kd_half, angle[::-1] - angle, velocity[::-1] - velocity, 1.0
+        )
+        torque = position + (force_p(g.kf, reaction[0] + reaction[1], 0.5) + bank.disturbance)
         return torque, CommandValues(angle[0], velocity[0], reaction[0])

@@ -7,21 +7,69 @@ gets the pseudo-differentiator, DOB and RFOB of an :class:`ObserverBank` row.
 
 Subclasses implement :meth:`Controller._law`: the torque references (m, n) of the driven units
 (before the clamp) and the follower's command values, from the responses of this tick.
+
+Per-tick cost: the gains are kept pre-scaled and broadcast to (m, n) (:class:`Gains`), finiteness
+is tested on one Python-float sum per input (a NaN or inf anywhere makes the sum non-finite; only
+then are the inputs searched), and the clamp is ``minimum(maximum(·))`` in place.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
-from retouch_console.backend.control.safety import clamp, first_non_finite
+from retouch_console.backend.control.safety import first_non_finite
 from retouch_console.backend.control.types import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.plants.base import UnitReading
 from retouch_console.errors import RefusedError
+
+
+def _total(value) -> float:
+    """Sum of an input's values as a Python float (non-finite iff a value is NaN/inf, or the sum
+    overflows). ``ndarray.sum`` costs several times more than ``sum(tolist())`` on 8 values."""
+    if type(value) is np.ndarray and value.ndim == 1:
+        return sum(value.tolist())
+    return float(np.sum(value))
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The laws' gains for m driven units, pre-scaled and broadcast to (m, n) once.
+
+    kp_half, kd_half [1/s², 1/s]: ½ K_p and ½ K_d (the position controller's J/2 share; scaling by
+    ½ is exact, so J (½K_p e + ½K_d ė) equals ½J (K_p e + K_d ė) bit for bit); kp, kd: the full
+    gains (unilateral control); kf [-] (n,); lower, upper [N·m]: the clamp's bounds.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    kp_half: np.ndarray
+    kd_half: np.ndarray
+    kf: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def of(cls, params: ControlParams, count: int) -> Gains:
+        shape = (count, params.n_joints)
+
+        def full(value: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(value, shape))
+
+        return cls(
+            kp=full(params.kp),
+            kd=full(params.kd),
+            kp_half=full(0.5 * params.kp),
+            kd_half=full(0.5 * params.kd),
+            kf=params.kf,
+            lower=full(-params.torque_limit),
+            upper=full(params.torque_limit),
+        )
 
 
 class Controller:
@@ -34,8 +82,11 @@ class Controller:
         self.params = params
         self.n = params.n_joints
         self.bank = ObserverBank(params, len(self.driven))
+        self.gains = Gains.of(params, len(self.driven))
         self._zero = np.zeros(self.n)
+        self._zero.flags.writeable = False  # handed out in results (shared, never written)
         self._recorded_units = tuple(u for u in self.units if u not in self.driven)
+        self._rows = tuple(enumerate(self.driven))
         self.ticks = 0
 
     # ------------------------------------------------------------------ public
@@ -55,25 +106,23 @@ class Controller:
 
     def step(self, readings: Mapping[str, UnitReading]) -> TickResult:
         """One tick: observers, the control law, the clamp. Never raises on bad numbers."""
-        missing = [u for u in self.units if u not in readings]
-        if missing:
+        try:
+            driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
+            recorded = {u: readings[u] for u in self._recorded_units}
+        except KeyError:
+            missing = [u for u in self.units if u not in readings]
             return self._fault(readings, f"no reading from unit '{missing[0]}'")
-        driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
-        recorded = {}
-        for unit in self._recorded_units:
-            r = readings[unit]
+        # one cheap test for the common case: a sum is finite only if every term is
+        total = sum(driven_angle.ravel().tolist())
+        for unit, r in recorded.items():
             if r.reaction_torque is None or r.velocity is None:
                 return self._fault(
                     readings, f"unit '{unit}' must be a recording (velocity and reaction torque)"
                 )
-            recorded[unit] = r
-        # one cheap test for the common case: a sum is finite only if every term is
-        total = float(driven_angle.sum())
-        for r in recorded.values():
-            total += float(r.angle.sum()) + float(r.velocity.sum()) + float(r.reaction_torque.sum())
+            total += _total(r.angle) + _total(r.velocity) + _total(r.reaction_torque)
         extra = self._extra_inputs()
         for value in extra.values():
-            total += float(np.sum(value))
+            total += _total(value)
         if not math.isfinite(total):
             checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
             for unit, r in recorded.items():
@@ -87,18 +136,17 @@ class Controller:
             bank.reset(driven_angle)
         bank.update(driven_angle)
         torque, command = self._law(bank, recorded)
-        if not np.isfinite(torque).all():
+        if not math.isfinite(sum(torque.ravel().tolist())) and not np.isfinite(torque).all():
             return self._fault(readings, "non-finite torque reference (model or input out of range)")
-        clamp(torque, self.params.torque_limit)
+        g = self.gains
+        np.minimum(np.maximum(torque, g.lower, out=torque), g.upper, out=torque)  # the clamp
         bank.record_applied(torque)
         self.ticks += 1
-        responses = {
-            u: UnitResponse(bank.angle[i], bank.velocity[i], bank.reaction[i])
-            for i, u in enumerate(self.driven)
-        }
+        angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
+        responses = {u: UnitResponse(angle[i], velocity[i], reaction[i]) for i, u in self._rows}
         for unit, r in recorded.items():
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        return TickResult({u: torque[i] for i, u in enumerate(self.driven)}, responses, command)
+        return TickResult({u: torque[i] for i, u in self._rows}, responses, command)
 
     # ------------------------------------------------------------------ subclass hooks
 

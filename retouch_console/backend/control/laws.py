@@ -19,7 +19,9 @@ def position_pd(
     share: float = 0.5,
 ) -> np.ndarray:
     """Position controller torque [N·m]: share · J (K_p e + K_d ė); e [rad], ė [rad/s], J [kg·m²]."""
-    return share * inertia * (kp * angle_error + kd * velocity_error)
+    if share != 1.0:  # callers on the hot path fold the share into kp, kd
+        inertia = share * inertia
+    return inertia * (kp * angle_error + kd * velocity_error)
 
 
 def force_p(kf: np.ndarray, torque_sum: np.ndarray, share: float = 0.5) -> np.ndarray:

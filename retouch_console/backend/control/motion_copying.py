@@ -25,9 +25,19 @@ class MotionCopyingController(Controller):
     driven = ("follower",)
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        p = self.params
+        g = self.gains
         leader = recorded["leader"]
         angle, velocity = leader.angle, leader.velocity
-        position = position_pd(bank.inertia, p.kp, p.kd, angle - bank.angle, velocity - bank.velocity, 0.5)
-        torque = position + force_p(p.kf, leader.reaction_torque + bank.reaction, 0.5) + bank.disturbance
-        return torque, CommandValues(angle, velocity, leader.reaction_torque)
+        # one driven row: work on (n,) views (an (n,) with (1, n) operation costs 3× one of equal shapes)
+        position = position_pd(
+            bank.inertia[0],
+            g.kp_half[0],
+            g.kd_half[0],
+            angle - bank.angle[0],
+            velocity - bank.velocity[0],
+            1.0,
+        )
+        torque = (
+            position + force_p(g.kf, leader.reaction_torque + bank.reaction[0], 0.5) + bank.disturbance[0]
+        )
+        return torque[None, :], CommandValues(angle, velocity, leader.reaction_torque)

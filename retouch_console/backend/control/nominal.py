@@ -235,6 +235,11 @@ class NominalModel:
     def n_joints(self) -> int:
         return len(self.viscous)
 
+    @property
+    def has_coulomb(self) -> bool:
+        """True when any joint has Coulomb friction (else friction is D θ̇ alone)."""
+        return self._has_coulomb
+
     # ------------------------------------------------------------------ evaluation
 
     def inertia(self, angle: np.ndarray) -> np.ndarray:

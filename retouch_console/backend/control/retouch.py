@@ -52,14 +52,17 @@ class RetouchController(Controller):
         self.alpha = value
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        p, a = self.params, self.alpha
+        g, a = self.gains, self.alpha
         leader = recorded["leader"]
         angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
         # row 0 (follower) aims at α θ_e + (1−α) θ_l, row 1 (editor) at α θ_f + (1−α) θ_l
         target = a * angle[::-1] + (1.0 - a) * leader.angle
         target_velocity = a * velocity[::-1] + (1.0 - a) * leader.velocity
-        position = position_pd(bank.inertia, p.kp, p.kd, target - angle, target_velocity - velocity, 0.5)
-        force = force_p(p.kf, leader.reaction_torque + reaction[0] + reaction[1], 1.0 / 3.0)
-        torque = position + force + bank.disturbance
+        # position_pd(J, K_p, K_d, e, ė, ½) with the ½ folded into the gains (exact)
+        position = position_pd(
+            bank.inertia, g.kp_half, g.kd_half, target - angle, target_velocity - velocity, 1.0
+        )
+        force = force_p(g.kf, leader.reaction_torque + reaction[0] + reaction[1], 1.0 / 3.0)
+        torque = position + (force + bank.disturbance)
         command = CommandValues(target[0], target_velocity[0], leader.reaction_torque + reaction[1])
         return torque, command

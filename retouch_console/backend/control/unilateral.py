@@ -28,14 +28,14 @@ class UnilateralController(Controller):
         self.driven = (unit,)
         super().__init__(params)
         self.target_angle: np.ndarray | None = None
-        self.target_velocity = np.zeros(self.n)
-        self.target_acceleration = np.zeros(self.n)
+        self.target_velocity = self._zero
+        self.target_acceleration = self._zero
 
     def reset(self, readings) -> None:
         super().reset(readings)
         self.target_angle = self.bank.angle[0].copy()
-        self.target_velocity = np.zeros(self.n)
-        self.target_acceleration = np.zeros(self.n)
+        self.target_velocity = self._zero
+        self.target_acceleration = self._zero
 
     def set_target(
         self, angle: np.ndarray, velocity: np.ndarray | None = None, acceleration: np.ndarray | None = None
@@ -55,16 +55,21 @@ class UnilateralController(Controller):
         }
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        p = self.params
+        g = self.gains
         if self.target_angle is None:  # stepped before reset and without a target: hold
             self.target_angle = bank.angle[0].copy()
+        # one driven row: (n,) views (an (n,) with (1, n) operation costs 3× one of equal shapes)
+        inertia = bank.inertia[0]
         position = position_pd(
-            bank.inertia,
-            p.kp,
-            p.kd,
-            self.target_angle - bank.angle,
-            self.target_velocity - bank.velocity,
+            inertia,
+            g.kp[0],
+            g.kd[0],
+            self.target_angle - bank.angle[0],
+            self.target_velocity - bank.velocity[0],
             1.0,
         )
-        torque = position + bank.inertia * self.target_acceleration + bank.disturbance
-        return torque, CommandValues(self.target_angle, self.target_velocity, self._zero)
+        if self.target_acceleration is self._zero:  # no feed-forward: J·0 adds nothing
+            torque = position + bank.disturbance[0]
+        else:
+            torque = position + inertia * self.target_acceleration + bank.disturbance[0]
+        return torque[None, :], CommandValues(self.target_angle, self.target_velocity, self._zero)
