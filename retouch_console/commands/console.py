@@ -42,13 +42,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     add_data_dir_argument(p)
     p.add_argument("--profile", default=None, help="nominal-model profile (default: robot.toml's)")
+    p.add_argument(
+        "--no-demo", action="store_true", help="do not record the demonstration when it is missing"
+    )
     p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # run this long, then exit
     add_unit_ports(p)
     p.set_defaults(func=run_console)
 
 
 def _interrupt(signum, frame) -> None:
+    """The first SIGINT or SIGTERM stops the console; more while it stops are ignored (in order:
+    the loop saves a running take and switches torque off, then everything shared is released)."""
+    for other in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(other, _already_stopping)
     raise KeyboardInterrupt
+
+
+def _already_stopping(signum, frame) -> None:
+    print("already stopping", file=sys.stderr, flush=True)
 
 
 def is_loopback(host: str) -> bool:
@@ -74,10 +85,24 @@ def run_console(args: argparse.Namespace) -> int:
         )
     # A polite kill (SIGTERM) ends the console as Ctrl-C does: the loop's process is stopped too.
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
+    try:
+        return _serve(args, log)
+    except KeyboardInterrupt:  # stopped while starting
+        print("stopping", file=sys.stderr)
+        return 0
+
+
+def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
     from retouch_console.commands.hw import unit_ports
 
     with ConsoleSession(
-        args.host, args.port, args.data_dir, profile=args.profile, ports=unit_ports(args)
+        args.host,
+        args.port,
+        args.data_dir,
+        profile=args.profile,
+        ports=unit_ports(args),
+        demo=not args.no_demo,
     ) as console:
         print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
@@ -107,11 +132,21 @@ class ConsoleSession:
         profile: str | None = None,
         watchdog: bool | None = None,
         ports: dict[str, str | None] | None = None,
+        demo: bool = True,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
         self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
+        self.demo = demo
+        self.runtime = self.server = self.app = None
 
     def __enter__(self):
+        try:
+            return self._open()
+        except BaseException:  # Ctrl-C or a failure while starting: close what was opened
+            self.__exit__(None, None, None)
+            raise
+
+    def _open(self):
         import viser
 
         from retouch_console.backend.runtime import Runtime, RuntimeOptions
@@ -121,7 +156,8 @@ class ConsoleSession:
 
         config = load_robot()
         self.store = RecordingStore(self.data_dir)
-        ensure_demo(self.store, config)
+        if self.demo:
+            ensure_demo(self.store, config)
         self.runtime = Runtime(
             RuntimeOptions(
                 data_root=str(self.store.root),
@@ -133,23 +169,20 @@ class ConsoleSession:
             )
         )
         self.runtime.start()
-        self.server = None
-        try:
-            self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
-            self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
-            self.app.start()
-        except Exception:
-            self.__exit__(None, None, None)
-            raise
+        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+        self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
+        self.app.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        app = getattr(self, "app", None)
-        if app is not None:
-            app.close()
-        if self.server is not None:
-            self.server.stop()
-        self.runtime.stop()
+        try:
+            if self.app is not None:
+                self.app.close()
+            if self.server is not None:
+                self.server.stop()
+        finally:
+            if self.runtime is not None:
+                self.runtime.stop()
 
 
 def ensure_demo(store, config) -> None:

@@ -13,14 +13,25 @@ This is the only thing the console imports from the backend besides the store::
 The loop runs in its own process (``spawn``), so the console's Python work never shares an
 interpreter lock with it. State comes through a seqlocked shared-memory board
 (:mod:`.state`); commands go through a queue the loop drains between ticks (:mod:`.commands`).
+
+Lifetimes: this process creates, and unlinks on every exit path, the state board, the command
+queue and the blocks of shared recordings. The loop's process creates the recorder's ring and
+queues and releases them itself whenever it ends normally or by a signal it handles; when it
+dies hard (kill -9, a crash of the interpreter) this process releases what it named
+(:class:`~.worker.LoopResources`), so the interpreter's resource tracker has nothing to report.
 """
 
 from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
+import os
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from multiprocessing import resource_tracker, shared_memory
 
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
 from retouch_console.errors import RefusedError, RetouchError
@@ -62,6 +73,62 @@ class RuntimeOptions:
     latency_ms: float | None = None
 
 
+@contextmanager
+def _children_ignore_stop_signals():
+    """Start children with SIGINT and SIGTERM ignored (they inherit it; the loop handles its own).
+
+    Ctrl-C and a group-wide SIGTERM then reach the console, which stops the loop in order,
+    instead of killing the loop's processes halfway. Only the main thread may set handlers.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _is_spawned_child(pid: int) -> bool:
+    """True when ``pid`` is alive and a process started by ``multiprocessing``'s spawn (not a reuse)."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return b"multiprocessing" in f.read()
+    except OSError:
+        return False
+
+
+def release_leftovers(resources) -> None:
+    """Release what a loop process named and did not release (it died hard): idempotent.
+
+    A name already gone was released by its owner and is left alone (unregistering it again
+    would make the resource tracker raise KeyError).
+    """
+    import _multiprocessing
+
+    for pid in resources.pids:
+        if _is_spawned_child(pid):
+            try:
+                os.kill(pid, signal.SIGKILL)  # an orphaned recorder (it ignores SIGTERM)
+            except ProcessLookupError:
+                pass
+    for name in resources.blocks:
+        try:
+            block = shared_memory.SharedMemory(name=name)
+        except FileNotFoundError:
+            continue
+        block.close()
+        block.unlink()
+    for name in resources.semaphores:
+        try:
+            _multiprocessing.sem_unlink(name)
+        except FileNotFoundError:
+            continue
+        resource_tracker.unregister(name, "semaphore")
+
+
 class Runtime:
     """Handle on the control loop's process. Not thread-safe for ``send``; ``state`` is."""
 
@@ -73,6 +140,7 @@ class Runtime:
         self._process: mp.process.BaseProcess | None = None
         self._commands: mp.Queue | None = None
         self._ids = itertools.count(1)
+        self._resources = None  # worker.LoopResources, once the loop's process named them
 
     def start(self, timeout: float = 60.0) -> None:
         """Spawn the loop process; return once it publishes its first state.
@@ -94,14 +162,32 @@ class Runtime:
             # Not a daemon: it starts the recorder process. It exits by itself if we vanish.
             daemon=False,
         )
-        self._process.start()
-        child_end.close()
-        ok = parent_end.poll(timeout)
-        message = parent_end.recv() if ok else f"runtime did not start within {timeout:g} s"
-        parent_end.close()
+        try:
+            with _children_ignore_stop_signals():
+                self._process.start()
+            child_end.close()
+            message = self._await_ready(parent_end, timeout)
+        except BaseException:  # Ctrl-C while starting: stop what runs, release what was made
+            self.stop(timeout=5.0)
+            raise
+        finally:
+            parent_end.close()
         if message != "ok":
             self._shutdown(timeout=2.0)
             raise RetouchError(str(message))
+
+    def _await_ready(self, connection, timeout: float) -> str:
+        """The loop's first words: its resources, then "ok" or why it could not start."""
+        deadline = time.monotonic() + timeout
+        while connection.poll(max(0.0, deadline - time.monotonic())):
+            try:
+                message = connection.recv()
+            except EOFError:
+                return "the runtime's process ended while starting (see its output above)"
+            if isinstance(message, str):
+                return message
+            self._resources = message
+        return f"runtime did not start within {timeout:g} s"
 
     @property
     def running(self) -> bool:
@@ -162,27 +248,33 @@ class Runtime:
 
     def stop(self, timeout: float = 10.0) -> None:
         """End the loop: the running mode ends as with ``Stop`` (a take is saved), torque off, exit."""
-        if self._process is None:
-            return
         if self.running and self._commands is not None:
             self._commands.put(None)  # the loop's sentinel: finish and exit
         self._shutdown(timeout)
 
     def _shutdown(self, timeout: float) -> None:
-        if self._process is not None:
-            self._process.join(timeout)
-            if self._process.is_alive():
-                self._process.terminate()
-                self._process.join(2.0)
+        try:
+            if self._process is not None and self._process.pid is not None:  # it was started
+                self._process.join(timeout)
+                if self._process.is_alive():
+                    self._process.terminate()
+                    self._process.join(2.0)
+                if self._process.is_alive():
+                    self._process.kill()
+                    self._process.join(2.0)
             self._process = None
-        if self._commands is not None:
-            self._commands.close()
-            self._commands.join_thread()
-            self._commands = None
-        if self._board is not None:
-            self._board.close()
-            self._board.unlink()
-            self._board = None
+        finally:
+            if self._resources is not None:
+                release_leftovers(self._resources)
+                self._resources = None
+            if self._commands is not None:
+                self._commands.close()
+                self._commands.join_thread()
+                self._commands = None
+            if self._board is not None:
+                self._board.close()
+                self._board.unlink()
+                self._board = None
 
     def __enter__(self) -> Runtime:
         self.start()

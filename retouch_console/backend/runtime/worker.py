@@ -5,6 +5,15 @@ nothing of the console's process (threads, the web server) comes along. Between 
 loop drains the command queue without blocking; after each tick it publishes the state to the
 shared board (a few µs). Cyclic garbage collection is frozen and run only in a tick's slack, so
 it never lands inside a tick.
+
+Stopping: the console stops the loop with the queue's sentinel. Signals sent to the whole
+process group (Ctrl-C in a terminal, ``timeout``, a service manager's stop) must not kill the
+loop's processes halfway: SIGINT is ignored (the console handles it and sends the sentinel) and
+SIGTERM ends the loop as the sentinel does. The recorder process inherits both as ignored (a
+spawned child keeps ignored dispositions), so a take running at that moment is still saved;
+it ends when the loop asks it to. What the loop's process creates and shares (the recorder's
+ring and queues) is named in :class:`LoopResources` and sent to the console's process first,
+which releases whatever a crashed loop left behind.
 """
 
 from __future__ import annotations
@@ -12,9 +21,11 @@ from __future__ import annotations
 import gc
 import os
 import queue
+import signal
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,6 +40,49 @@ SWITCH_INTERVAL = 1e-4  # s: the journal thread gets the lock briefly, the loop 
 STATS_EVERY = 50  # ticks between window-percentile updates
 TOTALS_EVERY = 500  # ticks between whole-run percentile updates
 SCENE_EVERY = 4  # ticks between link-pose updates (125 Hz at 500 Hz: the console draws at 30 Hz)
+
+
+@dataclass(frozen=True)
+class LoopResources:
+    """What the loop's process creates that outlives it if it dies hard (kill -9, a segfault).
+
+    pids: helper processes it started (the recorder); blocks: shared-memory names; semaphores:
+    the named semaphores of its queues. All are released by the process itself on every exit
+    it lives through; the console's process releases what is left after a hard death.
+    """
+
+    pids: tuple[int, ...] = ()
+    blocks: tuple[str, ...] = ()
+    semaphores: tuple[str, ...] = ()
+
+
+def queue_semaphores(q) -> tuple[str, ...]:
+    """The names of a ``multiprocessing`` queue's semaphores (its read/write locks and counter)."""
+    names = []
+    for attribute in ("_rlock", "_wlock", "_sem"):
+        name = getattr(getattr(getattr(q, attribute, None), "_semlock", None), "name", None)
+        if name:
+            names.append(name)
+    return tuple(names)
+
+
+def recorder_resources(recorder: Recorder) -> LoopResources:
+    """The recorder's process, ring and queue semaphores (created in the loop's process)."""
+    return LoopResources(
+        pids=(recorder.process.pid,),
+        blocks=(recorder.ring.name,),
+        semaphores=queue_semaphores(recorder.requests) + queue_semaphores(recorder.replies),
+    )
+
+
+class StopRequest:
+    """Set by SIGTERM: the loop finishes as if the console had sent the sentinel."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum, frame) -> None:
+        self.requested = True
 
 
 class Publisher:
@@ -212,11 +266,21 @@ def _housekeeping(state: dict) -> None:
 
 
 def run_worker(options, board_name: str, commands, ready) -> None:
-    """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told."""
-    recorder = engine = None
+    """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told.
+
+    ``ready`` first carries a :class:`LoopResources` (once the recorder runs), then "ok" or the
+    error message.
+    """
+    # Ignored before the recorder starts, so that it inherits both as ignored.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    stop = StopRequest()
+    recorder = engine = board = None
     try:
         sys.setswitchinterval(SWITCH_INTERVAL)
         recorder = Recorder(options.data_root)
+        ready.send(recorder_resources(recorder))
+        signal.signal(signal.SIGTERM, stop)
         engine = build_engine(options, takes=recorder.begin_take)
         # The parent owns the block and unlinks it (spawned children share its resource tracker).
         board = StateBoard(engine.n, len(engine.config.links), name=board_name)
@@ -227,10 +291,14 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     except Exception as exc:  # the console shows this line; a traceback goes to stderr
         if not isinstance(exc, RetouchError):
             traceback.print_exc()
-        if engine is not None:
-            engine.rig.close()  # real arms: torque off
-        if recorder is not None:
-            recorder.close(timeout=2.0)
+        try:
+            if engine is not None:
+                engine.rig.close()  # real arms: torque off
+        finally:
+            if board is not None:
+                board.close()
+            if recorder is not None:
+                _close_recorder(recorder, timeout=2.0)
         message = (
             str(exc)
             if isinstance(exc, RetouchError)
@@ -248,7 +316,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     watchdog = watchdog_active(options)
     running = True
     try:
-        while running:
+        while running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house))
             while True:
                 try:
@@ -276,18 +344,37 @@ def run_worker(options, board_name: str, commands, ready) -> None:
             publisher.publish()
             clock.done()
     finally:
+        # Every step runs whatever the one before raised: torque off, the take, the recorder.
         try:
-            engine.stop()
-        except RetouchError as exc:
-            engine.message = str(exc)
-        try:
-            for arm in engine.rig.arms.values():
-                arm.torque_off()
+            try:
+                engine.stop()
+            except RetouchError as exc:
+                engine.message = str(exc)
+            finally:
+                try:
+                    for arm in engine.rig.arms.values():
+                        arm.torque_off()
+                finally:
+                    engine.rig.close()
         finally:
-            engine.rig.close()
-        _collect(engine, recorder.close())
-        publisher.publish()
-        board.close()
+            try:
+                _collect(engine, _close_recorder(recorder))
+                publisher.publish()
+            finally:
+                board.close()
+
+
+def _close_recorder(recorder: Recorder, timeout: float = 30.0) -> list[tuple]:
+    """Stop the recorder (pending saves finish) and release its ring; its last replies.
+
+    It ignores SIGTERM (see the module's note), so one that does not end when asked is killed.
+    """
+    try:
+        return recorder.close(timeout=timeout)
+    finally:
+        if recorder.process.is_alive():
+            recorder.process.kill()
+            recorder.process.join(2.0)
 
 
 def _collect(engine, replies: list[tuple]) -> None:
