@@ -34,13 +34,40 @@ def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
     return np.rint(angle / step) * step
 
 
+def free_arm_timestep(config: RobotConfig, period: float | None = None) -> float:
+    """Physics step [s] of a free arm (leader, editor) at control period ``period`` [s].
+
+    [simulation].free_arm_timestep is an upper bound: the period is split into the fewest equal
+    substeps no longer than it (absent: [simulation].timestep). A free arm touches nothing but the
+    virtual hand, whose force is held over the tick anyway; docs/runtime.md shows that one 2 ms
+    step moves its angles by less than 0.05 encoder ticks per tick against four 0.5 ms steps.
+    """
+    period = float(config.control.period if period is None else period)
+    value = config.raw.get("simulation", {}).get("free_arm_timestep", config.simulation.timestep)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
+        raise ConfigError(
+            f"{config.directory / 'robot.toml'}: [simulation] free_arm_timestep must be a positive number"
+        )
+    substeps = max(1, math.ceil(period / float(value) - 1e-9))
+    return period / substeps
+
+
+def _view(array: np.ndarray, index: np.ndarray) -> np.ndarray | None:
+    """``array[index]`` as a writable slice view when the indices are consecutive, else None."""
+    index = np.asarray(index)
+    if len(index) and np.all(np.diff(index) == 1):
+        return array[int(index[0]) : int(index[-1]) + 1]
+    return None
+
+
 class SimArm(Plant):
     """One simulated arm. ``model``/``data`` are the MuJoCo objects (shared with its scene).
 
     config: the robot; spec: an MjSpec that already contains the arm (None = the bare arm);
     prefix: the names' prefix of the arm inside ``spec``; seed: noise seed; noise_std: angle
     noise [rad] (None = [simulation].noise_std); period: control period [s] (None =
-    [control].period), a whole number of physics timesteps.
+    [control].period), a whole number of physics timesteps; timestep: physics step [s] (None =
+    [simulation].timestep; the rig gives the free leader and editor :func:`free_arm_timestep`).
     """
 
     def __init__(
@@ -52,6 +79,7 @@ class SimArm(Plant):
         seed: int | None = None,
         noise_std: float | None = None,
         period: float | None = None,
+        timestep: float | None = None,
     ) -> None:
         self.config = config
         self.n_joints = config.n_joints
@@ -66,6 +94,8 @@ class SimArm(Plant):
         if spec is None:
             # A bare arm touches nothing (the arm's own geoms do not collide): skip collisions.
             self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        if timestep is not None:
+            self.model.opt.timestep = float(timestep)
         self.data = mujoco.MjData(self.model)
         self.period = float(period if period is not None else config.control.period)
         steps = self.period / self.model.opt.timestep
@@ -107,25 +137,40 @@ class SimArm(Plant):
         self.link_bodies = np.array([lookup(mujoco.mjtObj.mjOBJ_BODY, link.name) for link in config.links])
         self.link_names = tuple(link.name for link in config.links)
         self.torque_limit = config.torque_limit
+        self._lower_torque = -np.asarray(self.torque_limit, dtype=float)
         self._hooks: list[Hook] = []
         self._torque = np.zeros(self.n_joints)
+        # Per-tick views into MjData (contiguous addresses: a slice view, no fancy indexing);
+        # the encoder step as an array (an array operation of equal shapes is the cheapest).
+        self._qpos = _view(self.data.qpos, self.qpos_adr)
+        self._ctrl = _view(self.data.ctrl, self.actuator_ids)
+        self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ Plant interface
 
     def read(self) -> UnitReading:
         """Quantized (and, if configured, noisy) joint angles [rad]; motor torque [N·m] applied."""
-        angle = self.data.qpos[self.qpos_adr]
+        step = self._tick_size
+        qpos = self._qpos if self._qpos is not None else self.data.qpos[self.qpos_adr]
         if self.noise_std > 0.0:
-            angle = angle + self._rng.normal(0.0, self.noise_std, self.n_joints)
+            angle = np.divide(qpos + self._rng.normal(0.0, self.noise_std, self.n_joints), step)
+        else:
+            angle = np.divide(qpos, step)  # a new array: the reading is never overwritten
+        # quantize() in place: rint(angle / step) * step
+        np.rint(angle, out=angle)
+        np.multiply(angle, step, out=angle)
         # _torque is replaced (never written in place) by apply(), so it can be handed out.
-        return UnitReading(angle=quantize(angle, self.ticks), motor_torque=self._torque)
+        return UnitReading(angle=angle, motor_torque=self._torque)
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
         # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
-        self._torque = np.minimum(np.maximum(torque_ref, -self.torque_limit), self.torque_limit)
-        self.data.ctrl[self.actuator_ids] = self._torque
+        self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
+        if self._ctrl is not None:
+            self._ctrl[:] = self._torque
+        else:
+            self.data.ctrl[self.actuator_ids] = self._torque
         if self._hooks:
             # External pushes are re-added by the hooks at every tick (a hand is far slower
             # than the control rate, so its force is held over the tick's substeps).

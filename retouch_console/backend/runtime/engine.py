@@ -97,6 +97,8 @@ class Engine:
         self.trackers: dict[str, Tracker] = {}
         self.paths: dict[str, tuple[np.ndarray, np.ndarray, float, float]] = {}
         zeros = np.zeros(self.n)
+        self._zeros = np.zeros(self.n)
+        self._zeros.flags.writeable = False  # shared by every tick that needs zeros (never written)
         self.values: dict[str, UnitValues] = {
             u: UnitValues(arm.angle, zeros.copy(), zeros.copy(), zeros.copy()) for u, arm in rig.arms.items()
         }
@@ -137,6 +139,8 @@ class Engine:
 
     def _reference(self, unit: str) -> tuple[np.ndarray, np.ndarray]:
         start, goal, t0, duration = self.paths[unit]
+        if self.time - t0 >= duration:  # held (the common case): no new arrays
+            return goal, self._zeros
         return min_jerk_path(start, goal, duration, self.time - t0)
 
     def _eased(self, units) -> bool:
@@ -419,59 +423,68 @@ class Engine:
             self.time = self.ticks * self.period
 
     def _tick(self, consecutive_misses: int) -> None:
-        readings = self._read()
-        if self.safety.state != OK:
+        readings = {u: arm.read() for u, arm in self.rig.arms.items()}
+        safety = self.safety
+        if safety.state != OK:
             self._safe_stop_tick(readings)
             return
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
-        reason = self.safety.check_overruns(consecutive_misses)
+        reason = safety.check_overruns(consecutive_misses)
         result = None
         shown: tuple[str, ...] = ()
-        if self.controller is not None:
+        values = self.values
+        controller = self.controller
+        if controller is not None:
+            leader = self.leader
             present = {
-                u: (self.leader.read() if u == "leader" and self.leader else readings[u])
-                for u in self.controller.units
+                u: (leader.read() if u == "leader" and leader else readings[u]) for u in controller.units
             }
-            result = self.controller.step(present)
+            result = controller.step(present)
             self.last_result = result
             if result.fault:
                 reason = reason or f"{self.mode} controller: {result.fault}"
+            torque_ref = result.torque_ref
             for unit, response in result.responses.items():
-                self._store_values(unit, response, result.torque_ref.get(unit))
-            for unit in self.controller.driven:
+                self._store_values(unit, response, torque_ref.get(unit))
+            for unit in controller.driven:
                 velocities[unit] = result.responses[unit].velocity
-            torques.update(result.torque_ref)
-            shown = self.controller.units
+            torques.update(torque_ref)
+            shown = controller.units
         for unit, tracker in self.trackers.items():
             angle, velocity = self._reference(unit)
             r = tracker.step(readings[unit], angle, velocity)
             if r.fault:
                 reason = reason or f"{unit}: {r.fault}"
+            response, torque = r.responses[unit], r.torque_ref[unit]
             # A recording shown as the leader is not overwritten by the held leader arm.
             if unit not in shown:
-                self._store_values(unit, r.responses[unit], r.torque_ref[unit])
-            velocities[unit] = r.responses[unit].velocity
-            torques[unit] = r.torque_ref[unit]
-        if reason is None:
-            for unit in self.arms:
-                reason = self.safety.check(
-                    unit, readings[unit].angle, velocities.get(unit), torques.get(unit)
+                v = values[unit]
+                v.angle, v.velocity, v.reaction_torque = (
+                    response.angle,
+                    response.velocity,
+                    response.reaction_torque,
                 )
+                v.torque_ref = torque
+            velocities[unit] = response.velocity
+            torques[unit] = torque
+        if reason is None:
+            for unit in self.rig.arms:
+                reason = safety.check(unit, readings[unit].angle, velocities.get(unit), torques.get(unit))
                 if reason:
                     break
         for unit, reading in readings.items():
-            self.safety.remember(unit, reading.angle, velocities.get(unit))
+            safety.remember(unit, reading.angle, velocities.get(unit))
         if reason is not None:
             self.trip(reason)
             self._safe_stop_tick(readings, observe=False)
             return
-        for unit, arm in self.arms.items():
+        for unit, arm in self.rig.arms.items():
             arm.apply(torques[unit])
         if self.writer is not None and result is not None:
             self.writer.append_tick((self.ticks - self.take_start) * self.period, result)
         if self.leader is not None and self.phase == RUN:
-            self.leader.apply(np.zeros(self.n))
+            self.leader.apply(self._zeros)
         self.ticks += 1
         self.time = self.ticks * self.period
         self._advance_mode(readings)
@@ -483,7 +496,7 @@ class Engine:
                 response.angle, response.velocity, response.reaction_torque, None
             )
         v.angle, v.velocity, v.reaction_torque = response.angle, response.velocity, response.reaction_torque
-        v.torque_ref = np.zeros(self.n) if torque_ref is None else torque_ref
+        v.torque_ref = self._zeros if torque_ref is None else torque_ref
 
     def _advance_mode(self, readings: Mapping[str, UnitReading]) -> None:
         if self.phase == EASE_IN:

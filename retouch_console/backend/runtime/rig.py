@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from retouch_console.backend.plants.sim_arm import SimArm
+from retouch_console.backend.plants.sim_arm import SimArm, free_arm_timestep
 from retouch_console.backend.plants.virtual_hand import VirtualHand
 from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.errors import ConfigError
@@ -151,6 +151,8 @@ def build_sim_rig(
                 seed=None if seed is None else seed + k,
                 noise_std=noise_std,
                 period=period,
+                # the follower steps at [simulation].timestep; the free arms may take longer steps
+                timestep=None if unit == "follower" else free_arm_timestep(config, period),
             )
     home = home_pose(config)
     for arm in arms.values():

@@ -13,6 +13,7 @@ differ by more than [safety].start_pose_margin_deg.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 
 import numpy as np
@@ -60,6 +61,11 @@ class SafetyMonitor:
         self.damping_gain = s.damping_gain
         self.damping_ticks = max(1, int(round(s.damping_seconds / period)))
         self.start_margin = s.start_pose_margin
+        # Python-float copies for the per-tick fast path (map/all over 8 floats beats 10 numpy calls)
+        self._lower_list = self.lower.tolist()
+        self._upper_list = self.upper.tolist()
+        self._velocity_list = self.velocity_limit.tolist()
+        self._torque_list = self._torque_cap.tolist()
         self.state = OK
         self.reason: str | None = None
         self._stop_ticks = 0
@@ -77,12 +83,14 @@ class SafetyMonitor:
     ) -> str | None:
         """The reason this unit's tick is unsafe, or None. angle [rad], velocity [rad/s], torque [N·m]."""
         # Fast path (every tick): comparisons with NaN are False, so one test covers all checks.
-        ok = (angle >= self.lower) & (angle <= self.upper)
-        if velocity is not None:
-            ok &= np.abs(velocity) <= self.velocity_limit
-        if torque_ref is not None:
-            ok &= np.abs(torque_ref) <= self._torque_cap
-        if ok.all():
+        le = operator.le
+        a = angle.tolist()
+        if (
+            all(map(le, self._lower_list, a))
+            and all(map(le, a, self._upper_list))
+            and (velocity is None or all(map(le, map(abs, velocity.tolist()), self._velocity_list)))
+            and (torque_ref is None or all(map(le, map(abs, torque_ref.tolist()), self._torque_list)))
+        ):
             return None
         for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
             if values is not None and not np.all(np.isfinite(values)):
