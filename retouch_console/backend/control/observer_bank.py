@@ -57,8 +57,13 @@ class ObserverBank:
         """J_n(θ) [kg·m²] and g(θ) [N·m] of every unit, (count, n) each (new arrays)."""
         model = self.model
         rows = angle.tolist()
-        # one conversion for both: (2, count, n)
-        both = np.array([[model.inertia_list(r) for r in rows], [model.gravity_list(r) for r in rows]])
+        # one conversion of one flat list for both (a flat list converts twice as fast as nested)
+        flat: list[float] = []
+        for r in rows:
+            flat += model.inertia_list(r)
+        for r in rows:
+            flat += model.gravity_list(r)
+        both = np.array(flat).reshape(2, len(rows), -1)
         return both[0], both[1]
 
     def friction(self, velocity: np.ndarray) -> np.ndarray:

@@ -144,6 +144,10 @@ class SimArm(Plant):
         # the encoder step as an array (an array operation of equal shapes is the cheapest).
         self._qpos = _view(self.data.qpos, self.qpos_adr)
         self._ctrl = _view(self.data.ctrl, self.actuator_ids)
+        self._qfrc = _view(self.data.qfrc_applied, self.dof_adr)
+        self._xfrc_hand = self.data.xfrc_applied[self.hand_body]  # (6,) view: force, torque
+        self._site_pos = self.data.site_xpos[self.hand_site]  # (3,) view
+        self._hand_com = self.data.xipos[self.hand_body]  # (3,) view
         self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
         mujoco.mj_forward(self.model, self.data)
 
@@ -174,8 +178,11 @@ class SimArm(Plant):
         if self._hooks:
             # External pushes are re-added by the hooks at every tick (a hand is far slower
             # than the control rate, so its force is held over the tick's substeps).
-            self.data.xfrc_applied[self.hand_body] = 0.0
-            self.data.qfrc_applied[self.dof_adr] = 0.0
+            self._xfrc_hand[:] = 0.0
+            if self._qfrc is not None:
+                self._qfrc[:] = 0.0
+            else:
+                self.data.qfrc_applied[self.dof_adr] = 0.0
             for hook in self._hooks:
                 hook(self)
         mujoco.mj_step(self.model, self.data, self.substeps)
@@ -238,13 +245,19 @@ class SimArm(Plant):
         adds its own. MuJoCo applies ``xfrc_applied`` at the body's centre of mass, so the
         moment of the force about that point is added too.
         """
-        offset = self.data.site_xpos[self.hand_site] - self.data.xipos[self.hand_body]
-        self.data.xfrc_applied[self.hand_body, :3] += force
-        self.data.xfrc_applied[self.hand_body, 3:] += np.asarray(torque) + np.cross(offset, force)
+        # offset × force on Python floats (np.cross costs more than a physics substep)
+        ox, oy, oz = (self._site_pos - self._hand_com).tolist()
+        fx, fy, fz = np.asarray(force, dtype=float).tolist()
+        tx, ty, tz = np.asarray(torque, dtype=float).tolist()
+        wrench = self._xfrc_hand
+        wrench += (fx, fy, fz, tx + oy * fz - oz * fy, ty + oz * fx - ox * fz, tz + ox * fy - oy * fx)
 
     def add_joint_force(self, force: np.ndarray) -> None:
         """Add generalized forces [N·m] (n_joints,) on the controlled joints (for hooks)."""
-        self.data.qfrc_applied[self.dof_adr] += force
+        if self._qfrc is not None:
+            self._qfrc += force
+        else:
+            self.data.qfrc_applied[self.dof_adr] += force
 
     def hand_jacobian(self) -> np.ndarray:
         """(6, n_joints): hand-site linear [m/rad] and angular [1] velocity per controlled joint."""

@@ -274,6 +274,10 @@ class VirtualHand:
         self.joint_torque = jacobian.T @ np.concatenate([force, torque]) + extra
 
 
+_NO_TORQUE = np.zeros(3)
+_NO_TORQUE.flags.writeable = False
+
+
 class HandPush:
     """A scripted push: a world-frame force [N] (3,) on an arm's hand between t0 and t1 [s].
 
@@ -290,6 +294,7 @@ class HandPush:
             raise ConfigError("a hand push needs a finite 3D force and t1 > t0")
         self.t0, self.t1, self.ramp, self.clock = float(t0), float(t1), float(ramp), clock
         self.applied = np.zeros(3)
+        self._pushing = False
         arm.add_hook(self._push)
 
     def scale(self, t: float) -> float:
@@ -301,6 +306,11 @@ class HandPush:
         return min(min_jerk((t - self.t0) / self.ramp), min_jerk((self.t1 - t) / self.ramp))
 
     def _push(self, arm: SimArm) -> None:
-        self.applied = self.scale(self.clock()) * self.force
-        if self.applied.any():
-            arm.add_hand_wrench(self.applied, np.zeros(3))
+        scale = self.scale(self.clock())
+        if scale == 0.0:  # most of the time: nothing to add (and no array to make)
+            if self._pushing:
+                self.applied, self._pushing = np.zeros(3), False
+            return
+        self._pushing = True
+        self.applied = scale * self.force
+        arm.add_hand_wrench(self.applied, _NO_TORQUE)

@@ -264,44 +264,70 @@ def runtime(argv: list[str]) -> int:
     return 0
 
 
-def tick_breakdown(config, scene=None, ticks: int = 2000) -> dict[str, float]:
-    """Mean cost [µs] of one follower tick's parts (held by its unilateral controller, which costs
-    about what motion copying does): physics, controller, the runtime's own work.
+def _timed(spent: dict[str, float], key: str, function):
+    """``function`` wrapped to add its wall time [s] to ``spent[key]``."""
+    clock = time.perf_counter
 
-    Measured inside real ticks: the arm's ``apply`` and the controller's ``step`` are timed by
-    wrappers while the engine runs (stepping the physics alone would let the arm drift).
+    def wrapper(*args):
+        start = clock()
+        out = function(*args)
+        spent[key] += clock() - start
+        return out
+
+    return wrapper
+
+
+def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, float]:
+    """Mean cost [µs] of one tick's parts in a running engine (its mode already in "run").
+
+    Measured inside real ticks: every arm's ``apply`` (physics, with the virtual hand's and the
+    pushes' hooks), the controller's ``step`` and the take's ``append_tick`` are timed by
+    wrappers while the engine runs; "runtime" is the rest (reads, safety, bookkeeping). The
+    block of ``ticks`` ticks is run ``repeats`` times and the fastest kept (a shared machine's
+    other work only ever adds time). Blocks that reach the recording's end are not counted.
     """
+    spent = dict.fromkeys(["physics", "controller", "recording"], 0.0)
+    for arm in engine.arms.values():
+        arm.apply = _timed(spent, "physics", arm.apply)
+    controller = engine.controller
+    controller.step = _timed(spent, "controller", controller.step)
+    if engine.writer is not None:
+        engine.writer.append_tick = _timed(spent, "recording", engine.writer.append_tick)
+    best: dict[str, float] | None = None
+    for _ in range(repeats):
+        for key in spent:
+            spent[key] = 0.0
+        start = time.perf_counter()
+        for _ in range(ticks):
+            engine.tick()
+        total = time.perf_counter() - start
+        if engine.controller is None:
+            break
+        parts = {key: value / ticks * 1e6 for key, value in spent.items()}
+        parts["runtime"] = max(total / ticks * 1e6 - sum(parts.values()), 0.0)
+        parts["total"] = total / ticks * 1e6
+        if best is None or parts["total"] < best["total"]:
+            best = parts
+    for arm in engine.arms.values():
+        del arm.apply  # back to the class's method
+    del controller.step
+    if best is None:
+        raise RuntimeError("the recording ended before one block of ticks was measured")
+    return best
+
+
+def steady_engine(config, store, recording, name, mode: str, scene=None):
+    """An engine running ``mode`` ("play" or "retouch") of ``recording``, past its ease-in."""
+    from retouch_console.backend.runtime import commands as c
     from retouch_console.backend.runtime.headless import make_engine
 
-    engine = make_engine(config, None, ("follower",), scene=scene)
-    arm, tracker = engine.arms["follower"], engine.trackers["follower"]
-    spent = {"physics": 0.0, "controller": 0.0}
-
-    def timed(function, key):
-        def wrapper(*args):
-            start = time.perf_counter()
-            out = function(*args)
-            spent[key] += time.perf_counter() - start
-            return out
-
-        return wrapper
-
-    arm.apply = timed(arm.apply, "physics")
-    tracker.step = timed(tracker.step, "controller")
-    for _ in range(50):
+    units = ("follower",) if mode == "play" else ("follower", "editor")
+    engine = make_engine(config, store, units, scene=scene, save_play=True)
+    engine.use_recording(recording, name)
+    engine.handle(c.SetMode(mode))
+    while engine.phase != "run":
         engine.tick()
-    spent.update(physics=0.0, controller=0.0)
-    start = time.perf_counter()
-    for _ in range(ticks):
-        engine.tick()
-    total = (time.perf_counter() - start) / ticks
-    physics, control = spent["physics"] / ticks, spent["controller"] / ticks
-    return {
-        "physics": physics * 1e6,
-        "controller": control * 1e6,
-        "runtime (read, safety, bookkeeping)": max(total - physics - control, 0.0) * 1e6,
-        "total": total * 1e6,
-    }
+    return engine
 
 
 def headless(argv: list[str]) -> int:
@@ -338,7 +364,14 @@ def headless(argv: list[str]) -> int:
             speed=args.speed,
             push=(np.array([0.0, 3.0, 0.0]), 0.3 * recording.duration, 0.5 * recording.duration),
         )
-    parts = tick_breakdown(config, args.scene)
+    with tempfile.TemporaryDirectory() as folder:
+        store = RecordingStore(folder)
+        name = store.save(recording)
+        parts = {}
+        for mode in ("play", "retouch"):
+            running = steady_engine(config, store, recording, name, mode, args.scene)
+            parts[mode] = tick_breakdown(running)
+            running.stop()
     rows = [
         ("record (leader + follower)", take),
         ("motion copying (follower)", copy),
@@ -349,11 +382,14 @@ def headless(argv: list[str]) -> int:
         print(
             f"{label:<28} {s.simulated:>13.2f} {s.wall:>9.2f} {s.realtime_factor:>12.1f}  {s.safety or 'ok'}"
         )
-    print(
-        "one follower tick [µs]: "
-        + ", ".join(f"{k} {v:.0f}" for k, v in parts.items())
-        + " (the × real time ceiling is 2000 µs / total)"
-    )
+    period_us = 1e6 * config.control.period
+    for mode, label in (("play", "copy tick"), ("retouch", "retouch tick")):
+        figures = parts[mode]
+        print(
+            f"{label} [µs]: "
+            + ", ".join(f"{k} {v:.1f}" for k, v in figures.items())
+            + f" (steady state, fastest of 4 blocks: ceiling {period_us / figures['total']:.0f}x)"
+        )
     print(f"reproduce: {command}")
     print(
         f"headless: copy {copy.realtime_factor:.0f}x real time, retouch {edit.realtime_factor:.0f}x real time"
