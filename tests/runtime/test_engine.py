@@ -208,3 +208,21 @@ def test_min_jerk_path_starts_and_ends_at_rest():
     assert np.allclose(angle, 0.5 * goal) and np.allclose(velocity, 1.875 * goal / 2.0)
     angle, velocity = min_jerk_path(start, goal, 2.0, 5.0)
     assert np.allclose(angle, goal) and np.allclose(velocity, 0)
+
+
+def test_retouch_take_records_the_alpha_of_every_tick(take, config, params):
+    store, name, _, _ = take
+    engine = make_engine(config, params, store, units=("follower", "editor"))
+    engine.handle(c.SelectRecording(name))
+    engine.handle(c.SetAlpha(0.5))
+    engine.handle(c.SetMode("retouch"))
+    run(engine, config.safety.ease_in_seconds)
+    assert engine.phase == RUN
+    run(engine, 0.5)
+    engine.handle(c.SetAlpha(0.9))  # live, mid-take
+    run(engine, engine.recording_duration)
+    rec = store.load(engine.last_saved)
+    assert rec.meta.alpha == 0.5  # the value at the start
+    changed = int(np.argmax(rec.alpha != 0.5))
+    assert np.all(rec.alpha[:changed] == 0.5) and np.all(rec.alpha[changed:] == 0.9)
+    assert abs(changed * engine.period - 0.5) <= 2 * engine.period

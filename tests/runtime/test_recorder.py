@@ -59,3 +59,33 @@ def test_recorder_process_saves_a_take_through_the_store(config, tmp_path):
     assert rec.n_samples == 300
     assert np.array_equal(rec.units["follower"].torque_ref[:, 0], 5.0 * np.arange(300))
     assert np.array_equal(rec.units["leader"].reaction_torque[:, 0], 3.0 * np.arange(300))
+
+
+@pytest.mark.slow
+def test_recorder_process_keeps_alpha_per_tick_and_marks_a_safe_stop(config, tmp_path):
+    from retouch_console.backend.store import RecordingMeta, RecordingStore
+
+    recorder = Recorder(str(tmp_path))
+    try:
+        meta = RecordingMeta(robot=config.name, backend="simulation", controller="retouch", alpha=0.3)
+        units = ("leader", "follower", "editor")
+        take = recorder.begin_take(meta, units, config.joint_names, 500.0, scalars=("alpha",))
+        row = np.ones(config.n_joints)
+        responses = {u: UnitResponse(row, row, row) for u in units}
+        result = TickResult({"follower": row, "editor": row}, responses, CommandValues(row, row, row))
+        for k in range(200):
+            take.append_tick(k * 0.002, result, (0.3 if k < 150 else 0.7,))
+        take.finish("follower: torque over the limit")
+        deadline = time.monotonic() + 20
+        replies = []
+        while not replies and time.monotonic() < deadline:
+            replies = recorder.poll()
+            time.sleep(0.01)
+        kind, _, name = replies[0]
+        assert kind == "saved", replies
+    finally:
+        recorder.close()
+    rec = RecordingStore(tmp_path).load(name)
+    np.testing.assert_array_equal(rec.alpha, [0.3] * 150 + [0.7] * 50)
+    assert rec.meta.incomplete and rec.meta.outcome == "safe stop: follower: torque over the limit"
+    np.testing.assert_array_equal(rec.units["editor"].torque_ref, 1.0)

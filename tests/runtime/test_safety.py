@@ -154,3 +154,17 @@ def test_start_pose_check_names_the_joint(config):
     )
     with pytest.raises(RefusedError, match="elbow"):
         check_start_poses({"leader": a, "follower": b}, config.safety.start_pose_margin, config.joint_names)
+
+
+def test_a_take_cut_by_a_safe_stop_is_saved_marked_with_the_reason(config, params, store):
+    from retouch_console.backend.store.info import list_line
+
+    engine = make_engine(config, params, store, units=("leader", "follower"))
+    engine.handle(c.SetMode("record"))
+    run(engine, 0.2)
+    engine.handle(c.EmergencyStop("operator pressed stop"))
+    rec = store.load(engine.last_saved)
+    assert rec.n_samples == 100
+    assert rec.meta.incomplete and rec.meta.outcome == "safe stop: operator pressed stop"
+    (info,) = store.list()
+    assert "incomplete: safe stop: operator pressed stop" in list_line(info)

@@ -326,6 +326,7 @@ class Engine:
         speed_factor = rec.meta.speed_factor * self.speed
         if (self.mode == RETOUCH or self.save_play) and self.begin_take is not None:
             kind = "retouch" if self.mode == RETOUCH else "motion-copying"
+            # meta.alpha: the α at the take's start; the α of every tick is the take's /alpha
             meta = self.meta(
                 kind,
                 alpha=self.alpha if self.mode == RETOUCH else None,
@@ -333,7 +334,13 @@ class Engine:
                 parent=self.recording_name,
                 operation="retouched" if self.mode == RETOUCH else "recorded",
             )
-            self.writer = self.begin_take(meta, controller.units, self.config.joint_names, 1.0 / self.period)
+            rate = 1.0 / self.period
+            if self.mode == RETOUCH:  # α can change live: the take records it at every tick
+                self.writer = self.begin_take(
+                    meta, controller.units, self.config.joint_names, rate, scalars=("alpha",)
+                )
+            else:
+                self.writer = self.begin_take(meta, controller.units, self.config.joint_names, rate)
         self.controller, self.take_start = controller, self.ticks
         for unit in controller.driven:
             self.trackers.pop(unit, None)
@@ -355,14 +362,15 @@ class Engine:
         self._say(text)
         return text
 
-    def _finish_take(self) -> str | None:
+    def _finish_take(self, stopped: str | None = None) -> str | None:
+        """Save the take in progress (``stopped``: the safe stop's reason, marked in the take)."""
         writer, self.writer = self.writer, None
         if writer is None:
             return None
         if writer.n_rows == 0:
             writer.abort()
             return None
-        name = writer.finish()
+        name = writer.finish() if stopped is None else writer.finish(stopped)
         if name is not None:
             self.saved(name)
         return name
@@ -386,7 +394,7 @@ class Engine:
             return
         self.safety.trip(reason)
         try:
-            saved = self._finish_take()
+            saved = self._finish_take(stopped=reason)
         except RetouchError as exc:
             saved = None
             self._say(f"safe stop: {reason}; the take could not be saved ({exc})")
@@ -482,7 +490,12 @@ class Engine:
         for unit, arm in self.rig.arms.items():
             arm.apply(torques[unit])
         if self.writer is not None and result is not None:
-            self.writer.append_tick((self.ticks - self.take_start) * self.period, result)
+            if self.mode == RETOUCH:  # the α this tick's command was computed with
+                self.writer.append_tick(
+                    (self.ticks - self.take_start) * self.period, result, (controller.alpha,)
+                )
+            else:
+                self.writer.append_tick((self.ticks - self.take_start) * self.period, result)
         if self.leader is not None and self.phase == RUN:
             self.leader.apply(self._zeros)
         self.ticks += 1

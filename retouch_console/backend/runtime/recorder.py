@@ -8,8 +8,8 @@ finishes (saves) takes there. A kill -9 of the loop loses the rows not yet drain
 on top of what the journal may lose (≤ 2 × its flush interval).
 
 Rows have the journal's layout: ``[time, per unit (angle, velocity, reaction_torque,
-torque_ref), command (angle, velocity, torque)]``, each group n_joints wide, units in the
-store's order.
+torque_ref), command (angle, velocity, torque), scalars]``, each group n_joints wide, units in
+the store's order, then the take's per-tick scalars (ReTouch: α).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from retouch_console.backend.store import UNITS
 from retouch_console.errors import RecordingError, RetouchError
 
 RING_ROWS = 8192  # ≥ 8 s at 1 kHz: the recorder may pause that long without losing a row
-MAX_WIDTH = 1 + (4 * 3 + 3) * 16  # up to three units of 16 joints
+MAX_WIDTH = 1 + (4 * 3 + 3) * 16 + 4  # up to three units of 16 joints, and 4 per-tick scalars
 DRAIN_INTERVAL = 0.005  # s between the recorder's drains
 
 
@@ -50,8 +50,8 @@ class RowRing:
     def name(self) -> str:
         return self.shm.name
 
-    def push(self, parts: list[np.ndarray], time_s: float) -> None:
-        """Append one row: ``time_s`` then the concatenated ``parts`` (producer side)."""
+    def push(self, parts: list[np.ndarray], time_s: float, scalars: tuple[float, ...] = ()) -> None:
+        """Append one row: ``time_s``, the concatenated ``parts``, then ``scalars`` (producer side)."""
         written, read = int(self.header[0]), int(self.header[1])
         if written - read >= RING_ROWS:
             self.header[3] += 1
@@ -62,6 +62,8 @@ class RowRing:
         for part in parts:
             row[width : width + part.shape[0]] = part
             width += part.shape[0]
+        if scalars:
+            row[width : width + len(scalars)] = scalars
         self.header[0] = written + 1
 
     def pop_all(self, width: int) -> np.ndarray:
@@ -87,26 +89,20 @@ class RowRing:
         self.shm.close()
 
 
-def _split(row: np.ndarray, units: tuple[str, ...], n: int):
-    parts = [row[1 + k * n : 1 + (k + 1) * n] for k in range(4 * len(units) + 3)]
-    per_unit = {u: tuple(parts[4 * i : 4 * i + 4]) for i, u in enumerate(units)}
-    return float(row[0]), per_unit, tuple(parts[4 * len(units) :])
-
-
 def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> None:
     """The recorder process: begin / finish / abort takes on request, journal rows from the ring."""
     from retouch_console.backend.store import RecordingStore
 
     ring = RowRing(ring_name)
     store = RecordingStore(data_root, recover=False)
-    writer, units, n, width = None, (), 0, 0
+    writer, width = None, 0
 
     def drain() -> None:
         if writer is None:
             return
-        for row in ring.pop_all(width):
-            t, per_unit, command = _split(row, units, n)
-            writer.append(t, per_unit, command)
+        rows = ring.pop_all(width)
+        if rows.shape[0]:
+            writer.append_rows(rows)  # the ring's rows have the journal's layout
 
     while True:
         try:
@@ -128,12 +124,11 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
         kind, ident = request[0], request[1]
         try:
             if kind == "begin":
-                meta, take_units, joint_names, rate = request[2:]
-                writer = store.begin_take(meta, take_units, joint_names, rate)
-                units, n = writer.layout.units, writer.layout.n_joints
+                meta, take_units, joint_names, rate, scalars = request[2:]
+                writer = store.begin_take(meta, take_units, joint_names, rate, scalars=scalars)
                 width = writer.layout.width
             elif kind == "finish" and writer is not None:
-                expected = request[2]
+                expected, stopped = request[2], request[3]
                 deadline = time.monotonic() + 2.0
                 while writer.n_rows < expected and time.monotonic() < deadline:
                     drain()
@@ -141,7 +136,7 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
                 drain()
                 done, writer = writer, None
                 ring.reset()
-                replies.put(("saved", ident, done.finish()))
+                replies.put(("saved", ident, done.finish(stopped)))
             elif kind == "abort" and writer is not None:
                 writer.abort()
                 writer = None
@@ -166,18 +161,19 @@ class RemoteTake:
         self._zeros = np.zeros(n)
         self.n_rows = 0
 
-    def append_tick(self, time_s: float, result) -> None:
+    def append_tick(self, time_s: float, result, scalars: tuple[float, ...] = ()) -> None:
         parts = []
         for unit in self.units:
             r = result.responses[unit]
             parts += [r.angle, r.velocity, r.reaction_torque, result.torque_ref.get(unit, self._zeros)]
         c = result.command
         parts += [c.angle, c.velocity, c.torque]
-        self.recorder.ring.push(parts, time_s)
+        self.recorder.ring.push(parts, time_s, scalars)
         self.n_rows += 1
 
-    def finish(self) -> None:
-        self.recorder.requests.put(("finish", self.ident, self.n_rows))
+    def finish(self, stopped: str | None = None) -> None:
+        """Save the take (``stopped``: the reason a safe stop cut it short; it is marked so)."""
+        self.recorder.requests.put(("finish", self.ident, self.n_rows, stopped))
         return None
 
     def abort(self) -> None:
@@ -200,13 +196,15 @@ class Recorder:
         self.process.start()
         self._ids = 0
 
-    def begin_take(self, meta, units, joint_names, rate) -> RemoteTake:
+    def begin_take(self, meta, units, joint_names, rate, *, scalars=()) -> RemoteTake:
         """Start a take in the recorder process (the same arguments as the store's)."""
         if not self.process.is_alive():
             raise RecordingError("the recorder process is not running; cannot record")
         ordered = tuple(u for u in UNITS if u in units)
         self._ids += 1
-        self.requests.put(("begin", self._ids, meta, ordered, tuple(joint_names), float(rate)))
+        self.requests.put(
+            ("begin", self._ids, meta, ordered, tuple(joint_names), float(rate), tuple(scalars))
+        )
         return RemoteTake(self, self._ids, ordered, len(joint_names))
 
     def poll(self) -> list[tuple]:

@@ -332,13 +332,15 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
                     raise fail(where, f"cannot read '/{key}' ({_first_line(exc)})") from None
 
             time = read("time", (n,))
+            # optional (files written before α was recorded per tick have none)
+            alpha = read("alpha", (n,)) if "alpha" in f else None
             tracks = {u: UnitTrack(**{s: read(f"units/{u}/{s}", shape) for s in UNIT_SIGNALS}) for u in units}
             command = CommandTrack(**{s: read(f"command/{s}", shape) for s in COMMAND_SIGNALS})
             for alias, target in ALOHA_LINKS.items():
                 ds = _dataset(f, where, alias, checked)
                 if ds.id != f[target].id and not np.array_equal(read(alias, shape), read(target, shape)):
                     raise fail(where, f"'/{alias}' disagrees with '/{target}'")
-        rec = Recording(time, rate, joint_names, tracks, command, meta)
+        rec = Recording(time, rate, joint_names, tracks, command, meta, alpha)
         check_recording(rec, where)
         return rec
     except RecordingError:

@@ -43,7 +43,8 @@ def list_line(info: RecordingInfo) -> str:
     if info.error is not None or info.meta is None:
         return f"{info.name:<36} error: {info.error}"
     m = info.meta
-    flag = " (incomplete)" if m.incomplete else ""
+    # a take a safe stop cut short says why ("safe stop: <reason>" is its outcome)
+    flag = f" (incomplete{': ' + m.outcome if m.outcome else ''})" if m.incomplete else ""
     return (
         f"{info.name:<36} {info.duration:>8.2f}s {info.rate:>5.0f}Hz {m.speed_factor:>5.3g}x"
         f"  {m.operation:<10} {m.parent or '-':<28} {m.created}{flag}"
@@ -63,7 +64,12 @@ def summary_lines(rec: Recording, path: Path) -> list[str]:
         + (f" from {m.parent}" if m.parent else "")
         + f", speed ×{m.speed_factor:g}",
         f"robot       {m.robot} on {m.backend}, controller {m.controller}"
-        + (f", alpha {m.alpha:g}" if m.alpha is not None else ""),
+        + (f", alpha {m.alpha:g} at the start" if m.alpha is not None else "")
+        + (
+            f"; alpha per tick {float(rec.alpha.min()):g} .. {float(rec.alpha.max()):g}"
+            if rec.alpha is not None
+            else ""
+        ),
         f"created     {m.created} by retouch-console {m.software_version}",
         f"outcome     {m.outcome or 'unknown'}" + ("; INCOMPLETE (take cut short)" if m.incomplete else ""),
     ]

@@ -8,7 +8,8 @@ File layout (little-endian), ``<data folder>/.takes/<id>.take``::
 The header (metadata, units, joint names, rate, row width) is written to a temporary file, fsync'd
 and renamed into place before the first tick, so it is never torn. Each block's payload is
 ``rows`` × ``width`` float64: one row per tick, ``[time, per unit (angle, velocity,
-reaction_torque, torque_ref), command (angle, velocity, torque)]``, each group ``n_joints`` wide.
+reaction_torque, torque_ref), command (angle, velocity, torque), scalars]``, each group
+``n_joints`` wide; the header's ``scalars`` names the per-tick scalars (ReTouch: α), one float each.
 Blocks are only appended; reading stops at the first block that is short, has a bad magic, a bad
 CRC or the wrong first_row, so a torn last block costs that block and nothing before it.
 
@@ -39,6 +40,7 @@ import numpy as np
 from retouch_console.backend.store.atomic import fsync_path
 from retouch_console.backend.store.recording import (
     COMMAND_SIGNALS,
+    SCALARS,
     UNIT_SIGNALS,
     UNITS,
     CommandTrack,
@@ -60,11 +62,13 @@ FLUSH_INTERVAL = 0.25
 
 @dataclass(frozen=True)
 class TakeLayout:
-    """Which units a take holds and how wide its rows are."""
+    """Which units a take holds and how wide its rows are. scalars: per-tick scalar signals (among
+    :data:`SCALARS`) that follow the command in every row, one float each."""
 
     units: tuple[str, ...]
     joint_names: tuple[str, ...]
     rate: float
+    scalars: tuple[str, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -72,13 +76,14 @@ class TakeLayout:
 
     @property
     def width(self) -> int:
-        """Floats per row: time, 4 signals per unit, 3 command signals."""
-        return 1 + (len(UNIT_SIGNALS) * len(self.units) + len(COMMAND_SIGNALS)) * self.n_joints
+        """Floats per row: time, 4 signals per unit, 3 command signals, the scalars."""
+        signals = (len(UNIT_SIGNALS) * len(self.units) + len(COMMAND_SIGNALS)) * self.n_joints
+        return 1 + signals + len(self.scalars)
 
     def to_recording(self, rows: np.ndarray, meta: RecordingMeta) -> Recording:
         """Rows (N, width) as a Recording (arrays copied, contiguous)."""
         n = self.n_joints
-        columns = iter(range(1, self.width, n))
+        columns = iter(range(1, self.width - len(self.scalars), n))
 
         def take() -> np.ndarray:
             start = next(columns)
@@ -86,7 +91,11 @@ class TakeLayout:
 
         units = {u: UnitTrack(**{s: take() for s in UNIT_SIGNALS}) for u in self.units}
         command = CommandTrack(**{s: take() for s in COMMAND_SIGNALS})
-        return Recording(np.ascontiguousarray(rows[:, 0]), self.rate, self.joint_names, units, command, meta)
+        first = self.width - len(self.scalars)
+        scalars = {name: np.ascontiguousarray(rows[:, first + k]) for k, name in enumerate(self.scalars)}
+        return Recording(
+            np.ascontiguousarray(rows[:, 0]), self.rate, self.joint_names, units, command, meta, **scalars
+        )
 
 
 def _json_default(value: Any) -> Any:
@@ -106,6 +115,7 @@ def encode_header(meta: RecordingMeta, layout: TakeLayout) -> bytes:
             "units": list(layout.units),
             "joint_names": list(layout.joint_names),
             "rate": layout.rate,
+            "scalars": list(layout.scalars),
             "width": layout.width,
         },
         default=_json_default,
@@ -130,9 +140,18 @@ def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, i
     try:
         doc = json.loads(body)
         meta = RecordingMeta(**doc["meta"])
-        layout = TakeLayout(tuple(doc["units"]), tuple(doc["joint_names"]), check_rate(where, doc["rate"]))
+        layout = TakeLayout(
+            tuple(doc["units"]),
+            tuple(doc["joint_names"]),
+            check_rate(where, doc["rate"]),
+            tuple(doc.get("scalars", ())),  # absent from journals written before per-tick α
+        )
         if not all(isinstance(n, str) for n in (*layout.units, *layout.joint_names)):
             raise ValueError("units and joint names must be strings")
+        if not all(name in SCALARS for name in layout.scalars) or len(set(layout.scalars)) != len(
+            layout.scalars
+        ):
+            raise ValueError(f"per-tick scalars must be distinct, among {', '.join(SCALARS)}")
     except (ValueError, TypeError, KeyError, AttributeError) as exc:
         raise fail(where, f"journal header is malformed ({exc})") from None
     check_meta(meta, where)
@@ -209,6 +228,10 @@ class TakeWriter:
         check_rate(str(path), layout.rate)
         if layout.n_joints == 0:
             raise RecordingError(f"{path}: a take needs joint names")
+        if not all(name in SCALARS for name in layout.scalars) or len(set(layout.scalars)) != len(
+            layout.scalars
+        ):
+            raise RecordingError(f"{path}: per-tick scalars {list(layout.scalars)} must be among {SCALARS}")
         self.path, self.meta, self.layout = path, meta, layout
         self._publish = publish
         self._flush_interval = flush_interval
@@ -266,9 +289,11 @@ class TakeWriter:
         time: float,
         units: Mapping[str, Sequence[np.ndarray]],
         command: Sequence[np.ndarray],
+        scalars: Sequence[float] = (),
     ) -> None:
         """One tick: ``time`` [s]; ``units[u]`` = (angle, velocity, reaction_torque, torque_ref)
-        for every unit of the take; ``command`` = (angle, velocity, torque); each (n_joints,).
+        for every unit of the take; ``command`` = (angle, velocity, torque); each (n_joints,);
+        ``scalars``: one value per :attr:`TakeLayout.scalars` (the ReTouch α of this tick).
         Copies into memory only; raises RecordingError if the journal cannot be written."""
         if self._closed:
             raise RefusedError(f"{self.path.name}: take already finished")
@@ -278,7 +303,16 @@ class TakeWriter:
         for unit in self.layout.units:
             parts.extend(units[unit])
         parts.extend(command)
-        np.concatenate(parts, out=row[1:])
+        count = len(self.layout.scalars)
+        if len(scalars) != count:
+            raise RecordingError(
+                f"{self.path.name}: a row needs {count} per-tick scalar(s) {list(self.layout.scalars)}"
+            )
+        if count:
+            np.concatenate(parts, out=row[1 : self.layout.width - count])
+            row[self.layout.width - count :] = scalars
+        else:
+            np.concatenate(parts, out=row[1:])
         self._fill += 1
         if self._fill == self._capacity or _time.monotonic() - self._block_started >= self._flush_interval:
             self._hand_over()
@@ -286,7 +320,8 @@ class TakeWriter:
     def append_rows(self, rows: np.ndarray) -> None:
         """Many ticks at once, already in the journal's row layout: (k, width) float64, each row
         ``[time, per unit (angle, velocity, reaction_torque, torque_ref), command (angle,
-        velocity, torque)]`` with units in :attr:`layout` order. One copy per block, no I/O."""
+        velocity, torque), scalars]`` with units in :attr:`layout` order. One copy per block, no
+        I/O."""
         if self._closed:
             raise RefusedError(f"{self.path.name}: take already finished")
         rows = np.asarray(rows, dtype=np.float64)
@@ -306,16 +341,17 @@ class TakeWriter:
             ):
                 self._hand_over()
 
-    def append_tick(self, time: float, result: Any) -> None:
+    def append_tick(self, time: float, result: Any, scalars: Sequence[float] = ()) -> None:
         """One tick from a controller's ``TickResult`` (its ``responses``, ``torque_ref`` and
-        ``command``). A unit with no torque reference (a recording) stores zeros."""
+        ``command``), and the per-tick ``scalars``. A unit with no torque reference (a recording)
+        stores zeros."""
         torque_ref = result.torque_ref
         units = {}
         for unit in self.layout.units:
             r = result.responses[unit]
             units[unit] = (r.angle, r.velocity, r.reaction_torque, torque_ref.get(unit, self._zeros))
         c = result.command
-        self.append(time, units, (c.angle, c.velocity, c.torque))
+        self.append(time, units, (c.angle, c.velocity, c.torque), scalars)
 
     def _hand_over(self) -> None:
         if self._fill:
@@ -390,12 +426,14 @@ class TakeWriter:
         self._queue.put(None)
         self._thread.join()
 
-    def finish(self) -> str:
+    def finish(self, stopped: str | None = None) -> str:
         """Write out the last rows and save the take as a recording; return its name.
 
         The journal is read back (the same path a recovery takes), cut at the first unusable
         row (non-finite, time not increasing; marked incomplete then), saved atomically, and only
-        then removed. If saving fails the journal stays for ``recover``.
+        then removed. If saving fails the journal stays for ``recover``. stopped: the reason a
+        safe stop cut the take short; the recording is then marked incomplete with outcome
+        ``"safe stop: <reason>"``.
         """
         self._stop()
         try:
@@ -405,7 +443,10 @@ class TakeWriter:
             if rec is None:
                 self.path.unlink(missing_ok=True)
                 raise RecordingError(f"{self.path.name}: take has no usable samples; nothing saved")
-            name = self._publish(rec.with_meta(incomplete=rec.meta.incomplete or cut))
+            changes: dict[str, Any] = {"incomplete": rec.meta.incomplete or cut}
+            if stopped is not None:
+                changes.update(incomplete=True, outcome=f"safe stop: {stopped}")
+            name = self._publish(rec.with_meta(**changes))
             self.path.unlink(missing_ok=True)
             fsync_path(self.path.parent)
             return name

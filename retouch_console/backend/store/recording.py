@@ -67,8 +67,10 @@ class RecordingMeta:
     floats; alpha: the ReTouch ratio when one was used; speed_factor: × relative to the first
     recording of the lineage; parent: the name of the recording this one was made from;
     operation: one of :data:`OPERATIONS`; created: ISO 8601 time; outcome: the task's result when
-    known ("success" or the reason it failed); incomplete: True when a take was cut short (a crash,
-    a fault); name: the recording's name in its store (the file's stem, set on save and load).
+    known ("success" or the reason it failed; "safe stop: <reason>" for a take a safe stop cut
+    short); incomplete: True when a take was cut short (a crash, a fault, a safe stop); name: the
+    recording's name in its store (the file's stem, set on save and load). For a ReTouch take
+    alpha is the α at its start; the α of every tick is :attr:`Recording.alpha`.
     """
 
     robot: str
@@ -90,9 +92,17 @@ class RecordingMeta:
         return replace(self, **changes)
 
 
+#: Optional per-tick scalar signals (N,), stored as ``/<name>`` when present.
+SCALARS = ("alpha",)
+
+
 @dataclass(frozen=True, eq=False)
 class Recording:
-    """A whole recording. ``rate`` [Hz] is the control rate the rows were taken at."""
+    """A whole recording. ``rate`` [Hz] is the control rate the rows were taken at.
+
+    alpha: the ReTouch ratio α in effect at every tick (N,), or None (not a ReTouch take, or a
+    file written before α was recorded per tick; ``meta.alpha`` is then the only value known).
+    """
 
     time: np.ndarray
     rate: float
@@ -100,6 +110,7 @@ class Recording:
     units: dict[str, UnitTrack]
     command: CommandTrack
     meta: RecordingMeta
+    alpha: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -126,6 +137,9 @@ class Recording:
                     out[f"units/{unit}/{signal}"] = values
         for signal, values in self.command.signals().items():
             out[f"command/{signal}"] = values
+        for name in SCALARS:
+            if getattr(self, name) is not None:
+                out[name] = getattr(self, name)
         return out
 
     @property

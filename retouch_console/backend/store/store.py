@@ -183,7 +183,8 @@ class RecordingStore:
             outcome=None,
             name=None,
         )
-        rec = Recording(time, parent.rate, parent.joint_names, units, command, meta)
+        alpha = None if parent.alpha is None else fast(parent.alpha[:, None])[:, 0]
+        rec = Recording(time, parent.rate, parent.joint_names, units, command, meta, alpha)
         return self._save(rec, f"{parent.meta.name}-x{float(k):g}", strict=False)
 
     # ---- CSV ------------------------------------------------------------------------------
@@ -205,17 +206,25 @@ class RecordingStore:
     # ---- takes ---------------------------------------------------------------------------
 
     def begin_take(
-        self, meta: RecordingMeta, units: Sequence[str], joint_names: Sequence[str], rate: float
+        self,
+        meta: RecordingMeta,
+        units: Sequence[str],
+        joint_names: Sequence[str],
+        rate: float,
+        *,
+        scalars: Sequence[str] = (),
     ) -> TakeWriter:
         """Start journaling a take. ``units`` in :data:`UNITS` order is how rows are laid out;
-        ``rate`` [Hz] is the control rate. Finish with :meth:`TakeWriter.finish` (saves under
-        ``meta.name``, or a fresh name if that is unset or taken) or :meth:`TakeWriter.abort`."""
+        ``rate`` [Hz] is the control rate; ``scalars``: per-tick scalar signals the take also
+        records, among :data:`SCALARS` (ReTouch: ("alpha",)). Finish with
+        :meth:`TakeWriter.finish` (saves under ``meta.name``, or a fresh name if that is unset or
+        taken) or :meth:`TakeWriter.abort`."""
         ordered = tuple(u for u in UNITS if u in units)
         if len(ordered) != len(tuple(units)):
             raise RecordingError(f"take units {list(units)} must be distinct and among {', '.join(UNITS)}")
         stem = _auto_stem(meta)
         path = self.journal_dir / f"{stem}-{os.getpid()}-{secrets.token_hex(3)}{JOURNAL_SUFFIX}"
-        layout = TakeLayout(ordered, tuple(joint_names), float(rate))
+        layout = TakeLayout(ordered, tuple(joint_names), float(rate), tuple(scalars))
         return TakeWriter(path, meta, layout, lambda rec: self._save(rec, _auto_stem(rec.meta), strict=False))
 
     def recover(self) -> list[str]:

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from retouch_console.backend.store.recording import OPERATIONS, UNITS, Recording, RecordingMeta
+from retouch_console.backend.store.recording import OPERATIONS, SCALARS, UNITS, Recording, RecordingMeta
 from retouch_console.errors import RecordingError
 
 #: How far the mean period of the time vector may stray from 1/rate (relative). Loose enough for
@@ -84,8 +84,14 @@ def check_recording(rec: Recording, where: str) -> None:
     check_array(where, "time", time, time.shape)
     shape = (time.shape[0], len(names))
     for key, values in rec.arrays().items():
-        if key != "time":
+        if key != "time" and key not in SCALARS:
             check_array(where, key, np.asarray(values), shape)
+    if rec.alpha is not None:
+        alpha = np.asarray(rec.alpha)
+        check_array(where, "alpha", alpha, time.shape)
+        if ((alpha < 0.0) | (alpha > 1.0)).any():
+            tick = int(np.argmax((alpha < 0.0) | (alpha > 1.0)))
+            raise fail(where, f"'alpha' {alpha[tick]!r} at tick {tick} is outside [0, 1]")
     check_time(where, time, rate)
     check_meta(rec.meta, where)
 
