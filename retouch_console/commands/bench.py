@@ -19,6 +19,7 @@ BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
 BENCHMARKS["console"] = "retouch_console.ui.bench:run"
 BENCHMARKS["runtime"] = "retouch_console.backend.runtime.bench:runtime"
 BENCHMARKS["headless"] = "retouch_console.backend.runtime.bench:headless"
+BENCHMARKS["free-arm"] = "retouch_console.backend.runtime.bench:free_arm"
 BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
 BENCHMARKS["tube-pd"] = "retouch_console.backend.tasks.physics_proof:run"
 

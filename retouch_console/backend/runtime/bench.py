@@ -395,3 +395,88 @@ def headless(argv: list[str]) -> int:
         f"headless: copy {copy.realtime_factor:.0f}x real time, retouch {edit.realtime_factor:.0f}x real time"
     )
     return 0
+
+
+def free_arm_deviation(
+    config, substeps: int, seconds: float = 4.0, reference: int = 4
+) -> tuple[float, float]:
+    """How far a free arm stepped with ``substeps`` physics steps per tick strays from one with
+    ``reference`` substeps [rad]: (largest one-tick deviation, largest closed-loop deviation).
+
+    The arm (bare, as the leader and editor are) is held by its unilateral tracker along a
+    minimum-jerk move of every joint while a 4 N push on its hand comes and goes. One-tick: from
+    the reference run's state at every tick, one tick with the same torque and push. Closed
+    loop: the whole run with ``substeps`` (its own controller's reaction included).
+    """
+    import mujoco
+
+    from retouch_console.backend.plants.sim_arm import SimArm
+    from retouch_console.backend.runtime.controllers import Tracker, load_params
+    from retouch_console.backend.runtime.engine import min_jerk_path
+    from retouch_console.backend.runtime.rig import home_pose
+
+    params, _ = load_params(config)
+    home = home_pose(config)
+    span = 0.2 * (config.upper - config.lower)
+    goal = np.clip(
+        home + span * np.where(np.arange(config.n_joints) % 2, -1.0, 1.0), config.lower, config.upper
+    )
+    push = np.array([0.0, 4.0, -3.0])
+
+    def run(steps: int, states=None):
+        arm = SimArm(config, timestep=params.period / steps, period=params.period)
+        arm.set_angles(home)
+        force = np.zeros(3)
+        arm.add_hook(lambda a: a.add_hand_wrench(force, np.zeros(3)))
+        tracker = Tracker(params, "unit")
+        tracker.reset(arm.read())
+        angles, kept = [], []
+        for k in range(int(round(seconds / params.period))):
+            t = k * params.period
+            force[:] = push if 1.0 < t < 3.0 else 0.0
+            result = tracker.step(arm.read(), *min_jerk_path(home, goal, 2.0, t))
+            torque = result.torque_ref["unit"]
+            if states is not None:  # restart this tick from the reference state
+                arm.data.qpos[:], arm.data.qvel[:], torque = states[k]
+                mujoco.mj_forward(arm.model, arm.data)
+            else:
+                kept.append((arm.data.qpos.copy(), arm.data.qvel.copy(), torque.copy()))
+            arm.apply(torque)
+            angles.append(arm.angle)
+        return np.array(angles), kept
+
+    base, states = run(reference)
+    one_tick = float(np.abs(run(substeps, states)[0] - base).max())
+    closed = float(np.abs(run(substeps)[0] - base).max())
+    return one_tick, closed
+
+
+def free_arm(argv: list[str]) -> int:
+    """``bench free-arm``: a free arm's response with fewer physics substeps, in encoder ticks."""
+    from retouch_console.backend.plants.sim_arm import free_arm_timestep
+    from retouch_console.robot import load_robot
+
+    p = argparse.ArgumentParser(prog="retouch-console bench free-arm")
+    p.add_argument("--seconds", type=float, default=4.0, help="length of the move [s]")
+    args = p.parse_args(argv)
+    config = load_robot()
+    tick = 2 * math.pi / config.simulation.encoder_ticks
+    period = config.control.period
+    reference = int(round(period / config.simulation.timestep))
+    chosen = int(round(period / free_arm_timestep(config)))
+    print(
+        f"free arm against {reference} substeps of {1e3 * period / reference:g} ms "
+        f"(encoder tick {tick * 1e3:.3f} mrad)"
+    )
+    print(f"{'substeps':>8} {'one tick [ticks]':>17} {'closed loop [ticks]':>20}")
+    worst = {}
+    for steps in sorted({1, 2, 2 * reference, chosen}):
+        one, closed = free_arm_deviation(config, steps, args.seconds, reference)
+        worst[steps] = one
+        print(f"{steps:>8} {one / tick:>17.4f} {closed / tick:>20.3f}")
+    print(f"reproduce: retouch-console bench free-arm {shlex.join(argv)}".rstrip())
+    print(
+        f"free arm: {chosen} substep(s) per tick ([simulation].free_arm_timestep), one-tick deviation "
+        f"{worst[chosen] / tick:.3f} encoder ticks"
+    )
+    return 0
