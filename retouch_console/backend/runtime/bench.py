@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import queue
 import shlex
 import tempfile
@@ -377,10 +378,14 @@ def headless(argv: list[str]) -> int:
         ("motion copying (follower)", copy),
         ("ReTouch (follower + editor)", edit),
     ]
-    print(f"{'run':<28} {'simulated [s]':>13} {'wall [s]':>9} {'x real time':>12}  safety")
+    print(
+        f"{'run':<28} {'simulated [s]':>13} {'wall [s]':>9} {'x real time':>12}"
+        f" {'cpu [s]':>8} {'x cpu':>6}  safety"
+    )
     for label, s in rows:
         print(
-            f"{label:<28} {s.simulated:>13.2f} {s.wall:>9.2f} {s.realtime_factor:>12.1f}  {s.safety or 'ok'}"
+            f"{label:<28} {s.simulated:>13.2f} {s.wall:>9.2f} {s.realtime_factor:>12.1f} {s.cpu:>8.2f}"
+            f" {s.cpu_factor:>6.1f}  {s.safety or 'ok'}"
         )
     period_us = 1e6 * config.control.period
     for mode, label in (("play", "copy tick"), ("retouch", "retouch tick")):
@@ -391,6 +396,10 @@ def headless(argv: list[str]) -> int:
             + f" (steady state, fastest of 4 blocks: ceiling {period_us / figures['total']:.0f}x)"
         )
     print(f"reproduce: {command}")
+    print(
+        f"machine load {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (wall figures grow with it; "
+        f"cpu: copy {copy.cpu_factor:.0f}x, retouch {edit.cpu_factor:.0f}x of this process's CPU time)"
+    )
     print(
         f"headless: copy {copy.realtime_factor:.0f}x real time, retouch {edit.realtime_factor:.0f}x real time"
     )

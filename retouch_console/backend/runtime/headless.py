@@ -49,10 +49,10 @@ SCRIPTS: dict[str, tuple[list[float], list[list[float]], list[float]]] = {
 class RunSummary:
     """What a headless run did.
 
-    name: the saved recording (None if not saved); simulated [s] (ease-in included) and wall [s]
-    time; motion [s]: the recorded or replayed part; tracking_rms [rad] (n_joints,): the
-    follower's rms distance from the command (copy, ReTouch) or from the leader (record);
-    safety: the safe stop's reason, if one tripped.
+    name: the saved recording (None if not saved); simulated [s] (ease-in included), wall [s] and
+    cpu [s] (this process, every thread) time; motion [s]: the recorded or replayed part;
+    tracking_rms [rad] (n_joints,): the follower's rms distance from the command (copy, ReTouch)
+    or from the leader (record); safety: the safe stop's reason, if one tripped.
     """
 
     operation: str
@@ -62,11 +62,18 @@ class RunSummary:
     motion: float
     tracking_rms: np.ndarray
     safety: str | None
+    cpu: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
         """Simulated seconds per wall second."""
         return self.simulated / self.wall if self.wall > 0 else float("inf")
+
+    @property
+    def cpu_factor(self) -> float:
+        """Simulated seconds per second of this process's CPU time (what a shared machine's other
+        work does not inflate; the journal's thread is included)."""
+        return self.simulated / self.cpu if self.cpu > 0 else float("inf")
 
 
 @contextmanager
@@ -173,7 +180,7 @@ def record_take(
 
 
 def _record(engine, script, seconds, progress, clock) -> RunSummary:
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     engine.handle(c.SetMode("record"))
     hand = engine.rig.hands.get("leader")
     if hand is not None and script is not None:
@@ -200,6 +207,7 @@ def _record(engine, script, seconds, progress, clock) -> RunSummary:
         len(leader) * engine.period,
         _rms(leader, follower, engine.n),
         engine.safety.reason,
+        time.process_time() - cpu,
     )
 
 
@@ -225,7 +233,7 @@ def replay(
 
 
 def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) -> RunSummary:
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
     if alpha is not None:
@@ -262,4 +270,5 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
         len(command) * engine.period,
         _rms(command, follower, engine.n),
         engine.safety.reason,
+        time.process_time() - cpu,
     )
