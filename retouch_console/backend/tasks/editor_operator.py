@@ -1,22 +1,30 @@
 """A scripted person at the editor during ReTouch.
 
 What the person sees (nothing else of the simulation is read): the tube's pose in the follower's
-scene (where its axis crosses the rack's top face, how high its bottom is), the target hole on
-the desk, and the force bars (the follower's reaction torques as the console shows them). What
-the person does: once the tube comes near the target hole, push the editor's hand horizontally
-towards putting the tube over the hole (a proportional push that grows while the miss persists),
-let go sideways once the tube's bottom is in the hole (the hole guides it; pushing would wedge
-it), and lift a little while the bars show the tube pressing on the rack beside the hole. The hand on
-the editor also steadies it (a damping it feels at once, as a held hand resists being swung)
-while the tube is near the target. Everything seen is seen ``reaction_delay`` late; the push is
-bounded by ``max_force``. Numbers:
-``[editor_operator]`` of the task file. Forces [N], lengths [m], times [s].
+scene (where its axis crosses the rack's top face, how high its bottom is, how it leans), the
+target hole on the desk, and the force bars (the follower's reaction torques as the console shows
+them). Everything seen is seen ``reaction_delay`` late. What the person does:
+
+- turns the editor's hand to set a tube seen leaning in the fingers upright (it tilts ≈ 4° when a
+  ×3 copy snatches it out of rack A), adjusting while the tube is clear above the rack and then
+  holding the turn through the insertion (bounded by ``max_torque``);
+- once the tube comes near the target hole, pushes the editor's hand horizontally towards putting
+  the tube over the hole (proportional to the miss extrapolated over the delay, growing while the
+  miss persists), and holds it up while it nears the mouth unaligned or the bars show it pressing
+  beside the hole;
+- once the tube's bottom is in the hole, stops pushing sideways (the hole guides it) and presses
+  it home until it is seated;
+- the deliberate push is bounded by ``max_force``. Apart from it, the hand holding the editor
+  resists being swung sideways while the tube is near the target (a held hand's damping, felt at
+  once rather than seen, bounded by ``hand_max_force``).
+
+Numbers: ``[editor_operator]`` of the task file. Forces [N], torques [N·m], lengths [m], times [s].
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,16 +41,20 @@ class OperatorConfig:
     reaction_delay: float
     max_force: float
     gain: float
-    damping: float
     integral_gain: float
     smoothing: float
     hand_damping: float
+    hand_max_force: float
     steady_radius: float
     active_radius: float
     lift_force: float
+    seat_force: float
     press_torque: float
     aligned: float
     hold_height: float
+    upright_gain: float
+    upright_integral_gain: float
+    max_torque: float
 
     @classmethod
     def load(cls, raw: dict | None = None) -> OperatorConfig:
@@ -61,12 +73,14 @@ class OperatorConfig:
 @dataclass(frozen=True)
 class Sight:
     """One glance: time [s], the tube's miss (x, y) [m] at the rack's top face (target − tube),
-    its bottom's height [m], and the largest force bar of joints 2–4 [N·m]."""
+    its bottom's height [m], the largest force bar of joints 2–4 [N·m], and its lean (3,): the
+    axis (upper end) × vertical, a rotation axis of length sin(tilt) that would set it upright."""
 
     time: float
     miss: np.ndarray
     bottom: float
     press: float
+    lean: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class EditorOperator:
@@ -81,7 +95,10 @@ class EditorOperator:
         self.config = config or OperatorConfig.load()
         self.seen: deque[Sight] = deque()
         self.integral = np.zeros(2)
-        self.force = np.zeros(3)
+        self.force = np.zeros(3)  # on the editor's hand now [N]: the push and the hand's resistance
+        self.torque = np.zeros(3)  # the turn on the editor's hand now [N·m]
+        self.turning = np.zeros(3)
+        self.lean_integral = np.zeros(3)
         self.pushing = np.zeros(3)
         self.active = False
         self._last = None
@@ -93,7 +110,9 @@ class EditorOperator:
         bottom = bottom_height(self.task, pose)
         miss = self.task.target_xy() - axis_at_height(pose, self.task.rack_height)
         press = float(np.max(np.abs(np.asarray(reaction)[1:4])))
-        return Sight(self.clock(), miss, bottom, press)
+        axis = pose.axis / np.linalg.norm(pose.axis)
+        up = axis if axis[2] >= 0 else -axis
+        return Sight(self.clock(), miss, bottom, press, np.cross(up, (0.0, 0.0, 1.0)))
 
     def recalled(self, now: float) -> Sight | None:
         """The latest sight at least ``reaction_delay`` old (what the person reacts to now)."""
@@ -124,13 +143,12 @@ class EditorOperator:
         if not self.active:
             self.integral *= 0.0
             return np.zeros(3)
-        if sight.bottom < self.task.rack_height:  # in the hole: the hole guides it now
+        if sight.bottom < self.task.rack_height:  # in the hole: the hole guides it; press it home
             self.integral *= 0.0
-            lift = c.lift_force if sight.press > c.press_torque else 0.0
-            return np.array([0.0, 0.0, lift])
+            return np.array([0.0, 0.0, -c.seat_force])
         expected = sight.miss + rate * c.reaction_delay
         self.integral += expected * dt
-        horizontal = c.gain * expected + c.damping * rate + c.integral_gain * self.integral
+        horizontal = c.gain * expected + c.integral_gain * self.integral
         norm = float(np.linalg.norm(horizontal))
         if norm > c.max_force:
             horizontal *= c.max_force / norm
@@ -142,6 +160,28 @@ class EditorOperator:
         norm = float(np.linalg.norm(force))
         return force if norm <= c.max_force else force * (c.max_force / norm)
 
+    def upright(self, sight: Sight, dt: float) -> np.ndarray:
+        """The turn [N·m] (3,) of the editor's hand that sets a tube seen leaning in the fingers
+        upright: a push that grows while the lean persists (proportional + integral on the seen
+        lean), adjusted while the tube is clear above the rack and then held as it is (a person
+        keeps the wrist turned while inserting). Bounded by ``max_torque``."""
+        c = self.config
+        if sight.bottom < self.task.seat_height:
+            self.lean_integral *= 0.0
+            return np.zeros(3)
+        clear = sight.bottom > self.task.rack_height + c.hold_height
+        if clear:
+            self.lean_integral += sight.lean * dt
+        torque = c.upright_integral_gain * self.lean_integral
+        if clear:
+            torque = torque + c.upright_gain * sight.lean
+        norm = float(np.linalg.norm(torque))
+        if norm > c.max_torque:
+            torque *= c.max_torque / norm
+            if clear:
+                self.lean_integral -= sight.lean * dt  # at the limit a person stops turning harder
+        return torque
+
     def steadying(self, arm, sight: Sight | None) -> np.ndarray:
         """The holding hand's own damping [N] (3,): it resists the editor hand's velocity (felt,
         not seen: a hand's passive impedance acts at once) while the tube is near the target."""
@@ -150,7 +190,10 @@ class EditorOperator:
         if sight.bottom < self.task.seat_height:
             return np.zeros(3)
         linear, _ = arm.hand_velocity()
-        return -self.config.hand_damping * linear
+        resist = -self.config.hand_damping * np.array([linear[0], linear[1], 0.0])  # sideways swing only
+        norm = float(np.linalg.norm(resist))
+        bound = self.config.hand_max_force
+        return resist if norm <= bound else resist * (bound / norm)
 
     def _push(self, arm) -> None:
         now = self.clock()
@@ -159,10 +202,12 @@ class EditorOperator:
         self._last = now
         sight = self.recalled(now)
         goal = np.zeros(3) if sight is None else self.decide(sight, dt, self.motion(now))
+        turn = np.zeros(3) if sight is None else self.upright(sight, dt)
         blend = 1.0 if self.config.smoothing <= 0 else min(1.0, dt / self.config.smoothing)
         self.pushing = self.pushing + blend * (goal - self.pushing)
-        force = self.pushing + self.steadying(arm, sight)
-        norm = float(np.linalg.norm(force))
-        self.force = force if norm <= self.config.max_force else force * (self.config.max_force / norm)
-        if self.force.any():
-            arm.add_hand_wrench(self.force, np.zeros(3))
+        self.turning = self.turning + blend * (turn - self.turning)
+        self.torque = self.turning
+        # the deliberate push is bounded by max_force (in decide); the held hand's resistance apart
+        self.force = self.pushing + self.steadying(arm, sight)
+        if self.force.any() or self.torque.any():
+            arm.add_hand_wrench(self.force, self.torque)
