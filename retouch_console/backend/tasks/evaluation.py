@@ -66,7 +66,8 @@ def prepare(config: RobotConfig, task: TubeTask, store, log: Callable[[str], Non
         raise RecordingError(f"the ReTouch session saved nothing ({session.note or 'no take'})")
     log(
         f"ReTouch of '{fast}' by the scripted editor operator: '{session.name}' "
-        f"(tube in the session: {session.verdict.outcome}; largest push {session.max_push:.1f} N)"
+        f"(tube in the session: {session.verdict.outcome}; largest push {session.max_push:.1f} N, "
+        f"hand's resistance {session.max_hold:.1f} N, turn {session.max_turn:.2f} N·m)"
     )
     return {"1x": demo, "3x": fast, "3x+retouch": session.name}
 

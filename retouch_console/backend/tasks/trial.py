@@ -116,12 +116,15 @@ def run_trial(
 @dataclass(frozen=True)
 class SessionResult:
     """A ReTouch session: the saved recording's name, the tube's verdict in the session itself,
-    and the largest push the operator gave [N]."""
+    the operator's largest deliberate push [N], largest resistance of the holding hand [N] and
+    largest turn [N·m]."""
 
     name: str | None
     verdict: Verdict
     max_push: float
     note: str | None
+    max_hold: float = 0.0
+    max_turn: float = 0.0
 
 
 def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, name: str, *, seed: int = 0):
@@ -139,13 +142,15 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
     operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
     engine.use_recording(recording, name)
     engine.handle(c.SetMode("retouch"))
-    most = 0.0
+    most = hold = turn = 0.0
     limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
-        most = max(most, float(np.linalg.norm(operator.force)))
+        most = max(most, float(np.linalg.norm(operator.pushing)))
+        hold = max(hold, float(np.linalg.norm(operator.force - operator.pushing)))
+        turn = max(turn, float(np.linalg.norm(operator.torque)))
         if engine.mode == IDLE:
             break
     run_engine(engine, task.settle_seconds)
     verdict = judge_rig(task, engine.rig, watch)
-    return SessionResult(engine.last_saved, verdict, most, engine.safety.reason)
+    return SessionResult(engine.last_saved, verdict, most, engine.safety.reason, hold, turn)
