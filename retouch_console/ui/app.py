@@ -139,8 +139,9 @@ class ConsoleApp:
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
         self.frames = 0  # frames in which at least one arm pose was sent
-        #: When a list, each frame appends (wall clock [s], the state's loop time [s]) (benchmark).
-        self.frame_log: list[tuple[float, float]] | None = None
+        #: When a list, each frame appends (wall clock when it read the state [s], the state's
+        #: own wall-clock stamp [s], the frame's Python time [s]) (benchmark).
+        self.frame_log: list[tuple[float, float, float]] | None = None
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -223,9 +224,8 @@ class ConsoleApp:
     # ---------------------------------------------------------------------------- a frame
     def frame(self, *, slow: bool = True, status: bool = True) -> None:
         """Read the runtime's state and send what changed (one update of the page)."""
+        started, read_at = time.perf_counter(), time.time()
         state = self.runtime.state()
-        if self.frame_log is not None:
-            self.frame_log.append((time.time(), state.time))
         with self._lock:
             self.state = state
             self._transitions(state)
@@ -234,8 +234,10 @@ class ConsoleApp:
                 self._pose_arms(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
+                # The state's wall-clock stamp lets a page on this machine measure how late it
+                # shows a state (the benchmark); it changes with the poses, in the same batch.
                 self.clock.content = (
-                    f'<div style="font-size:10px;color:#868e96" data-loop-time="{state.time:.4f}">'
+                    f'<div style="font-size:10px;color:#868e96" data-state-wall="{state.wall_time:.4f}">'
                     f"state t {state.time:.3f} s</div>"
                 )
             if self.scene.updates > sent_before:
@@ -244,6 +246,8 @@ class ConsoleApp:
                 self._slow(state)
             if status:
                 self.status.content = status_markdown(state, self.arbiter.holder, len(self.arbiter.clients))
+        if self.frame_log is not None:
+            self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
 
     def _recording_time(self, state: StateSnapshot) -> float:
         if state.mode in MOTION_MODES:

@@ -16,7 +16,7 @@ import numpy as np
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import arm_model
 
-BOX, CYLINDER = "box", "cylinder"
+BOX, CYLINDER, SPHERE = "box", "cylinder", "sphere"
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,30 @@ def unit_cylinder(segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
         j = (i + 1) % n
         faces += [(i, j, n + j), (i, n + j, n + i)]
         faces += [(4 * n, 2 * n + j, 2 * n + i), (4 * n + 1, 3 * n + i, 3 * n + j)]
+    return vertices.astype(np.float32), np.array(faces, dtype=np.uint32)
+
+
+def unit_sphere(segments: int = 16, rings: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """A sphere of radius 1 m centred at the origin (latitude-longitude): vertices, faces (F, 3)."""
+    polar = np.linspace(0.0, np.pi, rings + 1)[1:-1]
+    azimuth = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring_points = [
+        np.column_stack(
+            [np.sin(p) * np.cos(azimuth), np.sin(p) * np.sin(azimuth), np.full(segments, np.cos(p))]
+        )
+        for p in polar
+    ]
+    vertices = np.concatenate([[[0.0, 0.0, 1.0]], *ring_points, [[0.0, 0.0, -1.0]]])
+    top, bottom = 0, len(vertices) - 1
+    faces = []
+    for i in range(segments):
+        j = (i + 1) % segments
+        faces.append((top, 1 + i, 1 + j))
+        for r in range(rings - 2):
+            a, b = 1 + r * segments, 1 + (r + 1) * segments
+            faces += [(a + i, b + i, b + j), (a + i, b + j, a + j)]
+        last = 1 + (rings - 2) * segments
+        faces.append((bottom, last + j, last + i))
     return vertices.astype(np.float32), np.array(faces, dtype=np.uint32)
 
 

@@ -2,18 +2,28 @@
 
 Starts the console on the simulation (paced, real time), opens its page in headless Chromium,
 runs ReTouch of a recording (all three arms move; a scripted operator circles the editor's
-handle as a drag would) and measures, for ``--seconds``:
+handle as a drag would) and measures, for ``--seconds``, each side on its own:
 
-- scene updates per second (frames in which arm poses were sent to the page);
-- latency from a backend state to the page: the page stamps (with the wall clock) the moment
-  the state time it shows changes; the backend state's wall time is its loop time plus the
-  loop's epoch (estimated as the smallest wall − loop time seen by the console);
-- the loop's period error (p99 since the loop started) and missed deadlines, browser attached.
+- the console's process (server side): scene updates per second (frames in which arm poses
+  were sent), viser messages per frame by kind, the Python time of a frame (p50/p99), the
+  bytes the page received per second (its websocket frames), the process's CPU share;
+- the page: how many backend states per second it applied and the latency from a state to
+  the page: the loop stamps each published state with its wall clock (``StateSnapshot.
+  wall_time``), the console writes that stamp into the page beside the poses of the same
+  frame, and the page notes its own wall clock (``Date.now()``, the same machine's clock) when
+  its document holds the new stamp. The page applies a frame's scene and panel messages
+  together, in its render loop, so the stamp shows once that frame's poses were applied.
+  Also the browser's CPU share (all its processes) and its main thread's busy share;
+- the loop: its rate, period error p99 (since it started) and missed deadlines meanwhile.
+
+``--canvas hidden`` runs the same page with the 3D canvas not drawn (a baseline: what the
+panels and messages cost without software WebGL).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import math
 import os
 import socket
@@ -27,13 +37,14 @@ PROBE = """() => {
   window.__stateTimes = [];
   let last = null;
   const look = () => {
-    const el = document.querySelector('[data-loop-time]');
+    const el = document.querySelector('[data-state-wall]');
     if (!el) return;
-    const value = el.getAttribute('data-loop-time');
+    const value = el.getAttribute('data-state-wall');
     if (value !== last) { last = value; window.__stateTimes.push([Date.now(), parseFloat(value)]); }
   };
   new MutationObserver(look).observe(document.body, {subtree: true, childList: true, attributes: true});
 }"""
+HIDE_CANVAS = "canvas { display: none !important; }"
 
 
 def free_port() -> int:
@@ -49,6 +60,69 @@ def wait(predicate, timeout: float, what: str) -> None:
             return
         time.sleep(0.02)
     raise RuntimeError(f"timed out waiting for {what}")
+
+
+def cpu_seconds(pids: list[int]) -> float:
+    """User + system CPU time [s] the processes ``pids`` used so far (Linux /proc)."""
+    total = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def descendants(root: int) -> list[int]:
+    """``root`` and every process below it (Linux /proc)."""
+    children = collections.defaultdict(list)
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                parent = int(f.read().rsplit(")", 1)[1].split()[1])
+        except OSError:
+            continue
+        children[parent].append(int(entry))
+    out, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        out.append(pid)
+        todo += children.get(pid, [])
+    return out
+
+
+class MessageMeter:
+    """Counts the viser messages the console queues, by kind (wraps the server's queue)."""
+
+    def __init__(self, server) -> None:
+        self.counts: collections.Counter[str] = collections.Counter()
+        interface = server._websock_server  # the one queue every broadcast message goes through
+        queue = interface.queue_message
+
+        def counted(message) -> None:
+            self.counts[type(message).__name__] += 1
+            queue(message)
+
+        interface.queue_message = counted
+
+
+class WireMeter:
+    """Bytes and websocket frames the page received (playwright's websocket events)."""
+
+    def __init__(self, page) -> None:
+        self.frames = self.bytes = 0
+        page.on("websocket", self._attach)
+
+    def _attach(self, ws) -> None:
+        ws.on("framereceived", self._frame)
+
+    def _frame(self, payload) -> None:
+        self.frames += 1
+        self.bytes += len(payload)
 
 
 class CircleOperator(threading.Thread):
@@ -90,6 +164,11 @@ def ensure_recording(app, seconds: float) -> str:
     return app.loaded.name
 
 
+def percentiles(values, *qs: float) -> list[float]:
+    values = np.asarray(values, dtype=float)
+    return [float(np.percentile(values, q)) if values.size else float("nan") for q in qs]
+
+
 def run(argv: list[str]) -> int:
     from retouch_console.commands.console import ConsoleSession
     from retouch_console.ui.browser import headless_browser, open_page
@@ -103,19 +182,39 @@ def run(argv: list[str]) -> int:
         default=0.5,
         help="the headless page's render scale (viser's fixedDpr; software WebGL pays per pixel)",
     )
+    parser.add_argument(
+        "--canvas",
+        choices=("shown", "hidden"),
+        default="shown",
+        help="hidden: the page without its 3D canvas drawn (the baseline of the panels alone)",
+    )
     args = parser.parse_args(argv)
     data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-bench-")
     port = free_port()
     with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
         app = session.app
+        meter = MessageMeter(session.server)
         operator = CircleOperator(app)
         operator.start()
         name = ensure_recording(app, seconds=6.0)
         with headless_browser() as browser:
             page = open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr={args.dpr:g}")
+            wire = WireMeter(page)  # counts from now: the page's first load is not part of it
             page.evaluate(PROBE)
+            if args.canvas == "hidden":
+                page.add_style_tag(content=HIDE_CANVAS)
+            cdp = page.context.new_cdp_session(page)
+            cdp.send("Performance.enable")
             app.select(name)
             app.frame_log = []
+            meter.counts.clear()
+            wire.frames = wire.bytes = 0
+            browser_pids = descendants(browser.process.pid) if hasattr(browser, "process") else []
+            if not browser_pids:
+                browser_pids = [p for p in descendants(os.getpid()) if _is_chromium(p)]
+            loop_pid = session.runtime._process.pid
+            cpu0 = (cpu_seconds(browser_pids), cpu_seconds([os.getpid()]), cpu_seconds([loop_pid]))
+            busy0 = _task_seconds(cdp)
             frames0, t0 = app.frames, time.monotonic()
             misses0 = app.runtime.state().stats.misses
             retouches = 0
@@ -131,37 +230,83 @@ def run(argv: list[str]) -> int:
                     app.reset_safety()
                 time.sleep(0.05)
             elapsed = time.monotonic() - t0
+            cpu1 = (cpu_seconds(browser_pids), cpu_seconds([os.getpid()]), cpu_seconds([loop_pid]))
+            busy = (_task_seconds(cdp) - busy0) / elapsed
             frames = app.frames - frames0
+            counts = dict(meter.counts)
+            wire_bytes, wire_frames = wire.bytes, wire.frames
             stamps = page.evaluate("() => window.__stateTimes")
             log, app.frame_log = app.frame_log, None
             operator.stop_event.set()
             final = app.runtime.state()
             app.stop()
-    epoch = min(wall - loop for wall, loop in log)
-    latency = np.array([wall_ms - (epoch + loop) * 1000.0 for wall_ms, loop in stamps[1:]])
+    cpu = [(b - a) / elapsed for a, b in zip(cpu0, cpu1)]
+    latency = [wall_ms - state_wall * 1000.0 for wall_ms, state_wall in stamps[1:] if state_wall > 0]
+    p50, p95 = percentiles(latency, 50, 95)
+    read_ms = [1000.0 * (entry[0] - entry[1]) for entry in log if entry[1] > 0]
+    frame_ms = [1000.0 * entry[2] for entry in log]
+    n_frames = max(len(log), 1)
     stats = final.stats
     misses = stats.misses - misses0
     rate = frames / elapsed
-    p50 = float(np.percentile(latency, 50)) if latency.size else float("nan")
-    p95 = float(np.percentile(latency, 95)) if latency.size else float("nan")
-    print(f"{'figure':<40} {'value':>12}")
-    print(f"{'measured for':<40} {elapsed:>10.1f} s")
-    print(f"{'ReTouch runs started':<40} {retouches:>12d}")
-    print(f"{'scene updates (3 arms)':<40} {rate:>9.1f} Hz")
-    print(f"{'states seen by the page':<40} {len(stamps) / elapsed:>9.1f} Hz")
-    print(f"{'latency state -> page p50':<40} {p50:>9.1f} ms")
-    print(f"{'latency state -> page p95':<40} {p95:>9.1f} ms")
-    print(f"{'loop rate':<40} {stats.rate_hz:>9.1f} Hz")
-    print(f"{'loop period error p50 (since start)':<40} {stats.total_p50_ms:>9.3f} ms")
-    print(f"{'loop period error p99 (since start)':<40} {stats.total_p99_ms:>9.3f} ms")
-    print(f"{'loop period error max (since start)':<40} {stats.total_max_ms:>9.3f} ms")
-    print(f"{'missed deadlines while measured':<40} {misses:>12d}")
-    print(f"{'loop scheduler':<40} {stats.scheduler:>12}")
-    print(f"{'headless page render scale (fixedDpr)':<40} {args.dpr:>12g}")
-    print(f"{'machine load average (1 min), cores':<40} {os.getloadavg()[0]:>7.2f}, {os.cpu_count()}")
-    print(f"reproduce: retouch-console bench console --seconds {args.seconds:g} --dpr {args.dpr:g}")
+    rows = [
+        ("measured for", f"{elapsed:.1f} s"),
+        ("ReTouch runs started", f"{retouches}"),
+        ("-- console process (server side)", ""),
+        ("scene updates (3 arms)", f"{rate:.1f} Hz"),
+        ("frames run", f"{len(log) / elapsed:.1f} Hz"),
+        ("viser messages per frame", f"{sum(counts.values()) / n_frames:.1f}"),
+    ]
+    rows += [(f"  {kind}", f"{count / n_frames:.2f}") for kind, count in sorted(counts.items())]
+    rows += [
+        ("Python time per frame p50 / p99", "{:.2f} / {:.2f} ms".format(*percentiles(frame_ms, 50, 99))),
+        ("state age when the console read it p50", "{:.1f} ms".format(*percentiles(read_ms, 50))),
+        (
+            "bytes to the page",
+            f"{wire_bytes / elapsed / 1024:.1f} KiB/s in {wire_frames / elapsed:.0f} frames/s",
+        ),
+        ("console process CPU", f"{cpu[1]:.2f} cores"),
+        ("-- page (headless Chromium, software WebGL)", ""),
+        ("3D canvas", args.canvas),
+        ("render scale (fixedDpr)", f"{args.dpr:g}"),
+        ("states applied by the page", f"{len(stamps) / elapsed:.1f} Hz"),
+        ("latency state -> page p50", f"{p50:.1f} ms"),
+        ("latency state -> page p95", f"{p95:.1f} ms"),
+        ("browser CPU (all its processes)", f"{cpu[0]:.2f} cores"),
+        ("page main thread busy", f"{100 * busy:.0f} %"),
+        ("-- loop", ""),
+        ("loop rate", f"{stats.rate_hz:.1f} Hz"),
+        ("loop process CPU", f"{cpu[2]:.2f} cores"),
+        ("loop period error p50 (since start)", f"{stats.total_p50_ms:.3f} ms"),
+        ("loop period error p99 (since start)", f"{stats.total_p99_ms:.3f} ms"),
+        ("loop period error max (since start)", f"{stats.total_max_ms:.3f} ms"),
+        ("missed deadlines while measured", f"{misses}"),
+        ("loop scheduler", stats.scheduler),
+        ("machine load average (1 min), cores", f"{os.getloadavg()[0]:.2f}, {os.cpu_count()}"),
+    ]
+    print(f"{'figure':<44} {'value':>24}")
+    for label, value in rows:
+        print(f"{label:<44} {value:>24}")
+    print(
+        f"reproduce: retouch-console bench console --seconds {args.seconds:g} --dpr {args.dpr:g}"
+        f" --canvas {args.canvas}"
+    )
     print(
         f"console: {rate:.0f} Hz scene updates, latency p50 {p50:.0f} ms, "
         f"loop p99 period error {stats.total_p99_ms:.2f} ms, misses {misses}"
     )
     return 0
+
+
+def _is_chromium(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return b"chrom" in f.read().split(b"\0", 1)[0]
+    except OSError:
+        return False
+
+
+def _task_seconds(cdp) -> float:
+    """The page main thread's busy time so far [s] (Chrome's TaskDuration metric)."""
+    metrics = cdp.send("Performance.getMetrics")["metrics"]
+    return next((m["value"] for m in metrics if m["name"] == "TaskDuration"), 0.0)

@@ -19,7 +19,15 @@ import viser
 
 from retouch_console.robot.config import RobotConfig
 from retouch_console.ui import theme
-from retouch_console.ui.arm_geometry import BOX, CYLINDER, ArmKinematics, unit_box, unit_cylinder
+from retouch_console.ui.arm_geometry import (
+    BOX,
+    CYLINDER,
+    SPHERE,
+    ArmKinematics,
+    unit_box,
+    unit_cylinder,
+    unit_sphere,
+)
 
 UNITS = ("follower", "leader", "editor")
 BASE_NODE = "/arm_base"
@@ -35,6 +43,22 @@ def ghost_colors(dark: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
     base = np.array(rgb, dtype=float)
     shade = np.where(dark, theme.GHOST_DARK_SHADE, 1.0)[:, None]
     return np.clip(np.round(base * shade), 0, 255).astype(np.uint8)
+
+
+def world_shape(geom_type: int, size: np.ndarray) -> tuple[str, np.ndarray] | None:
+    """A MuJoCo geom as (unit mesh kind, per-axis scale [m]) for drawing, or None (not drawn).
+
+    A capsule is drawn as its cylinder; a plane as a thin box (2 m where its size is 0 = infinite).
+    """
+    if geom_type == mujoco.mjtGeom.mjGEOM_BOX:
+        return BOX, 2.0 * np.asarray(size, dtype=float)
+    if geom_type in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+        return CYLINDER, np.array([size[0], size[0], 2.0 * size[1]])
+    if geom_type == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return SPHERE, np.full(3, float(size[0]))
+    if geom_type == mujoco.mjtGeom.mjGEOM_PLANE:
+        return BOX, np.array([2.0 * s if s > 0 else 2.0 for s in size[:2]] + [0.002])
+    return None
 
 
 class ArmView:
@@ -113,8 +137,11 @@ class ConsoleScene:
         self.updates = 0  # arm poses sent (one per arm that changed), for the benchmark
         self.kin = ArmKinematics(config)
         self.scene.set_up_direction("+z")
-        # No shadow maps: a browser without a GPU (software WebGL) spends most of a frame on them,
-        # and the console must stay responsive on a laptop beside the robot.
+        # No shadow maps and no environment map (image-based lighting): a browser without a GPU
+        # (software WebGL) spends most of a frame on them (measured: the page applied 2 states/s
+        # with viser's default environment map, 11/s without), and the console must stay
+        # responsive on a laptop beside the robot. Direct lights only.
+        self.scene.configure_environment_map(None)
         self.scene.configure_default_lights(cast_shadow=False)
         self.scene.add_grid(
             "/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, shadow_opacity=0.0
@@ -194,7 +221,9 @@ class ConsoleScene:
         """Draw a MuJoCo world: geoms of static bodies once, each free body as a movable frame.
 
         ``skip_bodies`` are the ids of bodies drawn otherwise (the follower arm's links).
-        Poses come from ``data`` (after a forward pass); world coordinates.
+        Poses come from ``data`` (after a forward pass); world coordinates. Each body's geoms
+        of one shape and opacity are one batched mesh: a rack of 158 boxes is one draw call
+        and one scene node (as separate nodes they cost a software renderer most of a frame).
         """
         for body in range(model.nbody):
             if body in skip_bodies:
@@ -214,33 +243,43 @@ class ConsoleScene:
             )
             if free:
                 self.bodies[name] = frame
-            for g in geoms:
-                self._add_geom(f"{node}/g{g}", model, g)
+            self._add_geoms(node, model, geoms)
 
-    def _add_geom(self, node: str, model: mujoco.MjModel, g: int) -> None:
-        rgba = model.geom_rgba[g]
-        if model.geom_matid[g] >= 0:
-            rgba = model.mat_rgba[model.geom_matid[g]]
-        if rgba[3] == 0.0:
-            return
-        color = tuple(int(round(c * 255)) for c in rgba[:3])
-        opacity = None if rgba[3] >= 1.0 else float(rgba[3])
-        size, pos, quat = model.geom_size[g], model.geom_pos[g], model.geom_quat[g]
-        kind = model.geom_type[g]
-        # No shadows from the world: a software renderer (headless browsers) pays dearly for them.
-        common = dict(
-            color=color, opacity=opacity, position=pos, wxyz=quat, cast_shadow=False, receive_shadow=False
-        )
-        if kind == mujoco.mjtGeom.mjGEOM_BOX:
-            self.scene.add_box(node, dimensions=2.0 * size, **common)
-        elif kind in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
-            # viser's cylinder runs along its z axis, as MuJoCo's does; a capsule drawn as one.
-            self.scene.add_cylinder(node, radius=size[0], height=2.0 * size[1], **common)
-        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-            self.scene.add_icosphere(node, radius=size[0], **common)
-        elif kind == mujoco.mjtGeom.mjGEOM_PLANE:
-            extent = [2.0 * s if s > 0 else 2.0 for s in size[:2]]
-            self.scene.add_box(node, dimensions=(*extent, 0.002), **common)
+    def _add_geoms(self, node: str, model: mujoco.MjModel, geoms: list[int]) -> None:
+        """One batched mesh per (shape, opacity) of ``geoms``, in their body's frame."""
+        groups: dict[tuple[str, float | None], list[tuple[int, np.ndarray, tuple[int, int, int]]]] = {}
+        for g in geoms:
+            rgba = model.geom_rgba[g]
+            if model.geom_matid[g] >= 0:
+                rgba = model.mat_rgba[model.geom_matid[g]]
+            if rgba[3] == 0.0:
+                continue
+            shape = world_shape(int(model.geom_type[g]), model.geom_size[g])
+            if shape is None:
+                continue
+            kind, scale = shape
+            opacity = None if rgba[3] >= 1.0 else float(rgba[3])
+            color = tuple(int(round(c * 255)) for c in rgba[:3])
+            groups.setdefault((kind, opacity), []).append((g, scale, color))
+        meshes = {BOX: unit_box(), CYLINDER: unit_cylinder(), SPHERE: unit_sphere()}
+        for k, ((kind, opacity), items) in enumerate(groups.items()):
+            ids = [g for g, _, _ in items]
+            vertices, faces = meshes[kind]
+            # No shadows from the world: a software renderer (headless browsers) pays dearly for them.
+            self.scene.add_batched_meshes_simple(
+                f"{node}/{kind}{k}",
+                vertices,
+                faces,
+                batched_wxyzs=model.geom_quat[ids],
+                batched_positions=model.geom_pos[ids],
+                batched_scales=np.array([scale for _, scale, _ in items]),
+                batched_colors=np.array([color for _, _, color in items], dtype=np.uint8),
+                opacity=opacity,
+                flat_shading=kind == BOX,
+                cast_shadow=False,
+                receive_shadow=False,
+                lod="off",
+            )
 
     def set_body_pose(self, name: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Move a free body of the world (world frame, [m])."""

@@ -33,10 +33,13 @@ def send(runtime, command, **kwargs):
 def test_paced_runtime_runs_answers_and_stops(tmp_path):
     # The watchdog is off: on a busy machine missed deadlines would stop the loop mid-test.
     runtime = Runtime(RuntimeOptions(data_root=str(tmp_path), paced=True, overrun_watchdog=False))
+    before = time.time()
     runtime.start()
     try:
         first = runtime.state()
         assert first.running and first.mode == "idle" and first.stats.paced
+        # Stamped with the loop's wall clock when published (comparable with this process's).
+        assert before <= first.wall_time <= time.time()
         assert set(first.units) == {"leader", "follower", "editor"}
         assert first.link_poses["follower"][0].shape == (len(first.link_names), 3)
         reply = send(runtime, SetAlpha(0.3))

@@ -4,7 +4,14 @@ import pytest
 
 from retouch_console.robot import load_robot
 from retouch_console.robot.description import arm_model
-from retouch_console.ui.arm_geometry import BOX, CYLINDER, ArmKinematics, unit_box, unit_cylinder
+from retouch_console.ui.arm_geometry import (
+    BOX,
+    CYLINDER,
+    ArmKinematics,
+    unit_box,
+    unit_cylinder,
+    unit_sphere,
+)
 
 
 @pytest.fixture(scope="module")
@@ -21,6 +28,16 @@ def test_unit_meshes_face_outward_and_span_one_metre(make):
     centroids = vertices[faces].mean(axis=1)
     assert np.all(np.einsum("ij,ij->i", normals, centroids) > 0)
     assert np.allclose(vertices[:, 2].min(), -0.5) and np.allclose(vertices[:, 2].max(), 0.5)
+
+
+def test_the_unit_sphere_faces_outward_with_radius_one():
+    vertices, faces = unit_sphere()
+    normals = np.cross(
+        vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]
+    )
+    assert np.all(np.einsum("ij,ij->i", normals, vertices[faces].mean(axis=1)) > 0)
+    assert np.allclose(np.linalg.norm(vertices, axis=1), 1.0)
+    assert len(np.unique(faces)) == len(vertices)  # every vertex is used
 
 
 def test_every_shape_of_robot_toml_is_drawn_once(kin):

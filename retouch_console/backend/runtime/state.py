@@ -109,6 +109,8 @@ class StateSnapshot:
     quaternions (n_links, 4)) for every simulated unit, world frame. hands[unit]: the hand
     site's position [m]; hand_targets[unit]: the virtual hand's target or None. objects[name] =
     (position (3,), quaternion (4,)) of free bodies in the follower's scene (the tube).
+    wall_time [s since the Unix epoch]: the loop's wall clock when it published this state, to
+    measure how late a reader (the console, a browser on this machine) shows it.
     """
 
     running: bool
@@ -134,6 +136,7 @@ class StateSnapshot:
     message: str | None
     last_saved: str | None
     replies: tuple[Reply, ...]
+    wall_time: float = 0.0
 
 
 def board_fields(n_joints: int, n_links: int) -> dict[str, tuple[int, ...]]:
@@ -157,7 +160,16 @@ def board_fields(n_joints: int, n_links: int) -> dict[str, tuple[int, ...]]:
 
 
 # Indices into the "scalars" and "stats" fields.
-SCALARS = ("time", "mode_time", "recording_time", "recording_duration", "alpha", "speed", "tick")
+SCALARS = (
+    "time",
+    "mode_time",
+    "recording_time",
+    "recording_duration",
+    "alpha",
+    "speed",
+    "tick",
+    "wall_time",
+)
 STATS = (
     "rate_hz",
     "p50",
@@ -318,4 +330,5 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
         message=text.get("message"),
         last_saved=text.get("last_saved"),
         replies=tuple(Reply(int(i), bool(ok), str(m)) for i, ok, m in text.get("replies", [])),
+        wall_time=float(sc["wall_time"]),
     )

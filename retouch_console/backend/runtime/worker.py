@@ -136,7 +136,7 @@ class Publisher:
         e, clock, v = self.engine, self.clock, self.board.views
         self._update_figures()
         self.board.begin()
-        v["scalars"][:7] = (
+        v["scalars"][:8] = (
             e.time,
             e.time - e.mode_start,
             e.recording_time,
@@ -144,6 +144,7 @@ class Publisher:
             e.alpha,
             e.speed,
             e.ticks,
+            time.time(),  # the wall clock, for readers' latency (about 50 ns)
         )
         p50, p99, pmax = self._window
         t50, t99, tmax = self._totals
