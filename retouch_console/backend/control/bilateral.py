@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retouch_console.backend.control import compiled
 from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
@@ -23,6 +24,7 @@ class BilateralController(Controller):
 
     units = ("leader", "follower")
     driven = ("leader", "follower")
+    kind = compiled.BILATERAL
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
         g = self.gains
@@ -33,3 +35,6 @@ class BilateralController(Controller):
         )
         torque = position + (force_p(g.kf, reaction[0] + reaction[1], 0.5) + bank.disturbance)
         return torque, CommandValues(angle[0], velocity[0], reaction[0])
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+        return CommandValues(views[2], views[4], views[6])  # the leader's angle, velocity, reaction

@@ -8,9 +8,15 @@ gets the pseudo-differentiator, DOB and RFOB of an :class:`ObserverBank` row.
 Subclasses implement :meth:`Controller._law`: the torque references (m, n) of the driven units
 (before the clamp) and the follower's command values, from the responses of this tick.
 
-Per-tick cost: the gains are kept pre-scaled and broadcast to (m, n) (:class:`Gains`), finiteness
-is tested on one Python-float sum per input (a NaN or inf anywhere makes the sum non-finite; only
-then are the inputs searched), and the clamp is ``minimum(maximum(·))`` in place.
+Two paths compute the same tick. Where numba imports (and ``RETOUCH_NO_JIT`` is not 1), one
+compiled call does the observers, the nominal model, the law and the clamp
+(:mod:`.compiled`; a subclass names its law by ``kind`` and builds its command values in
+:meth:`Controller._command`); else the numpy path below runs, which is also the reference.
+
+Per-tick cost of the numpy path: the gains are kept pre-scaled and broadcast to (m, n)
+(:class:`Gains`), finiteness is tested on one Python-float sum per input (a NaN or inf anywhere
+makes the sum non-finite; only then are the inputs searched), and the clamp is
+``minimum(maximum(·))`` in place.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.control import compiled
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.safety import first_non_finite
@@ -77,15 +84,25 @@ class Controller:
 
     units: tuple[str, ...] = ()
     driven: tuple[str, ...] = ()
+    #: the compiled kernel's law (compiled.BILATERAL, COPY, RETOUCH, UNILATERAL)
+    kind: int = -1
+    #: how many rows :meth:`_extra_inputs` gives (the compiled kernel's input rows)
+    extra_rows: int = 0
 
     def __init__(self, params: ControlParams) -> None:
         self.params = params
         self.n = params.n_joints
-        self.bank = ObserverBank(params, len(self.driven))
+        self._recorded_units = tuple(u for u in self.units if u not in self.driven)
+        #: True when ticks run compiled (decided at construction: see :func:`compiled.enabled`)
+        self.compiled = compiled.enabled()
+        if self.compiled:
+            extra = 3 * len(self._recorded_units) + self.extra_rows
+            self.bank = compiled.CompiledBank(params, len(self.driven), extra)
+        else:
+            self.bank = ObserverBank(params, len(self.driven))
         self.gains = Gains.of(params, len(self.driven))
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False  # handed out in results (shared, never written)
-        self._recorded_units = tuple(u for u in self.units if u not in self.driven)
         self._rows = tuple(enumerate(self.driven))
         self.ticks = 0
 
@@ -106,6 +123,8 @@ class Controller:
 
     def step(self, readings: Mapping[str, UnitReading]) -> TickResult:
         """One tick: observers, the control law, the clamp. Never raises on bad numbers."""
+        if self.compiled:
+            return self._step_compiled(readings)
         try:
             driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
             recorded = {u: readings[u] for u in self._recorded_units}
@@ -124,13 +143,7 @@ class Controller:
         for value in extra.values():
             total += _total(value)
         if not math.isfinite(total):
-            checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
-            for unit, r in recorded.items():
-                checks[f"{unit} angle"], checks[f"{unit} velocity"] = r.angle, r.velocity
-                checks[f"{unit} reaction torque"] = r.reaction_torque
-            checks.update(extra)
-            bad = first_non_finite(checks) or "input out of range"
-            return self._fault(readings, f"non-finite input: {bad}")
+            return self._input_fault(readings, driven_angle, recorded, extra)
         bank = self.bank
         if not bank.ready:
             bank.reset(driven_angle)
@@ -148,7 +161,65 @@ class Controller:
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
         return TickResult({u: torque[i] for i, u in self._rows}, responses, command)
 
+    def _step_compiled(self, readings: Mapping[str, UnitReading]) -> TickResult:
+        """:meth:`step` as one compiled call (same checks, same faults, same numbers)."""
+        bank = self.bank
+        inputs = bank.inputs
+        try:
+            for i, unit in self._rows:
+                inputs[i] = readings[unit].angle
+            recorded = {u: readings[u] for u in self._recorded_units}
+        except KeyError:
+            missing = [u for u in self.units if u not in readings]
+            return self._fault(readings, f"no reading from unit '{missing[0]}'")
+        row = len(self._rows)
+        for unit, r in recorded.items():
+            if r.reaction_torque is None or r.velocity is None:
+                return self._fault(
+                    readings, f"unit '{unit}' must be a recording (velocity and reaction torque)"
+                )
+            inputs[row], inputs[row + 1], inputs[row + 2] = r.angle, r.velocity, r.reaction_torque
+            row += 3
+        extra = self._extra_inputs()
+        for value in extra.values():
+            inputs[row] = inputs[0] if value is None else value  # no target yet: hold (see _command)
+            row += 1
+        if not bank.ready and np.isfinite(inputs).all():
+            bank.reset(inputs[: len(self._rows)].copy())
+        status, out = bank.step(self.kind, self._alpha())
+        if status != compiled.OK:
+            if status == compiled.BAD_INPUT:
+                driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
+                return self._input_fault(readings, driven_angle, recorded, extra)
+            return self._fault(readings, "non-finite torque reference (model or input out of range)")
+        self.ticks += 1
+        m = len(self._rows)
+        views = list(out)
+        responses = {u: UnitResponse(views[m + i], views[2 * m + i], views[3 * m + i]) for i, u in self._rows}
+        for unit, r in recorded.items():
+            responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
+        return TickResult({u: views[i] for i, u in self._rows}, responses, self._command(views, recorded))
+
+    def _input_fault(self, readings, driven_angle, recorded, extra) -> TickResult:
+        """The fault of a non-finite input, naming the first one that is not finite."""
+        checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
+        for unit, r in recorded.items():
+            checks[f"{unit} angle"], checks[f"{unit} velocity"] = r.angle, r.velocity
+            checks[f"{unit} reaction torque"] = r.reaction_torque
+        checks.update(extra)
+        bad = first_non_finite(checks) or "input out of range"
+        return self._fault(readings, f"non-finite input: {bad}")
+
     # ------------------------------------------------------------------ subclass hooks
+
+    def _alpha(self) -> float:
+        """The ReTouch ratio handed to the compiled kernel (0 for the other laws)."""
+        return 0.0
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+        """The compiled tick's command values from its output rows ``views`` (torque, angle,
+        velocity, reaction: m rows each; then θ_cmd, θ̇_cmd, τ_cmd) and the recorded units."""
+        raise NotImplementedError  # pragma: no cover - abstract
 
     def _law(
         self, bank: ObserverBank, recorded: dict[str, UnitReading]

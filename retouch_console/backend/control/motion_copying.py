@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retouch_console.backend.control import compiled
 from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
@@ -23,6 +24,7 @@ class MotionCopyingController(Controller):
 
     units = ("leader", "follower")
     driven = ("follower",)
+    kind = compiled.COPY
 
     def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
         g = self.gains
@@ -41,3 +43,7 @@ class MotionCopyingController(Controller):
             position + force_p(g.kf, leader.reaction_torque + bank.reaction[0], 0.5) + bank.disturbance[0]
         )
         return torque[None, :], CommandValues(angle, velocity, leader.reaction_torque)
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+        leader = recorded["leader"]
+        return CommandValues(leader.angle, leader.velocity, leader.reaction_torque)

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from retouch_console.backend.control import compiled
 from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
@@ -34,6 +35,7 @@ class RetouchController(Controller):
 
     units = ("leader", "follower", "editor")
     driven = ("follower", "editor")
+    kind = compiled.RETOUCH
 
     def __init__(self, params: ControlParams, alpha: float | None = None) -> None:
         super().__init__(params)
@@ -66,3 +68,9 @@ class RetouchController(Controller):
         torque = position + (force + bank.disturbance)
         command = CommandValues(target[0], target_velocity[0], leader.reaction_torque + reaction[1])
         return torque, command
+
+    def _alpha(self) -> float:
+        return self.alpha
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+        return CommandValues(views[8], views[9], views[10])  # computed by the kernel (rows 4m..)

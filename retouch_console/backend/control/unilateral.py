@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retouch_console.backend.control import compiled
 from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
@@ -22,6 +23,9 @@ from retouch_console.backend.plants.base import UnitReading
 
 class UnilateralController(Controller):
     """Position PD + DOB for one unit (default name "follower")."""
+
+    kind = compiled.UNILATERAL
+    extra_rows = 3  # target angle, velocity, acceleration
 
     def __init__(self, params: ControlParams, unit: str = "follower") -> None:
         self.units = (unit,)
@@ -73,3 +77,8 @@ class UnilateralController(Controller):
         else:
             torque = position + inertia * self.target_acceleration + bank.disturbance[0]
         return torque[None, :], CommandValues(self.target_angle, self.target_velocity, self._zero)
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+        if self.target_angle is None:  # stepped before reset and without a target: it held this angle
+            self.target_angle = views[1].copy()
+        return CommandValues(self.target_angle, self.target_velocity, self._zero)
