@@ -4,7 +4,9 @@ The reference below writes the observers and the paper's laws plainly, one numpy
 equation, from the public nominal model (``inertia``, ``gravity``, ``friction``). Every controller
 runs a few hundred ticks on the same deterministic inputs (moving, quantized angles; a recorded
 leader; torques that hit the clamp; a NaN tick; α changed live) and every output of every tick
-must agree within 1e-12: the tuned hot path may regroup the arithmetic, never change it.
+must agree within 1e-12: the tuned hot path may regroup the arithmetic, never change it. Every
+test runs on both paths of the controllers: the compiled tick (:mod:`.compiled`, numba) and the
+numpy path (``RETOUCH_NO_JIT=1``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from retouch_console.backend.control import (
     MotionCopyingController,
     RetouchController,
     UnilateralController,
+    compiled,
 )
 from retouch_console.backend.plants.base import UnitReading
 
@@ -187,12 +190,22 @@ def check(result, expected, driven, tick) -> None:
         assert close(a, b), f"tick {tick}: command {name}"
 
 
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def path(request, monkeypatch):
+    """The controllers' path for the whole test (decided when a controller is built)."""
+    if request.param == "compiled" and compiled.numba is None:
+        pytest.skip("numba is not installed")
+    monkeypatch.setenv(compiled.ENV_SWITCH, "1" if request.param == "numpy" else "0")
+    return request.param
+
+
 @pytest.fixture(params=["paper", None], ids=["paper profile", "configured profile"])
 def params(request, config):
     return ControlParams.from_config(config, request.param)
 
 
-def run(config, controller, reference, seed, units_of, between=None):
+def run(config, path, controller, reference, seed, units_of, between=None):
+    assert controller.compiled == (path == "compiled")
     first = units_of(inputs(config, 0, seed))
     controller.reset(first)
     reference.reset(first)
@@ -207,26 +220,26 @@ def run(config, controller, reference, seed, units_of, between=None):
     return kept
 
 
-def test_bilateral_matches_the_reference(config, params):
+def test_bilateral_matches_the_reference(config, params, path):
     def units(r):
         return {"leader": r["leader"], "follower": r["follower"]}
 
-    kept = run(config, BilateralController(params), Reference("bilateral", params), 1, units)
+    kept = run(config, path, BilateralController(params), Reference("bilateral", params), 1, units)
     assert sum(r.fault is not None for r in kept) == 1
 
 
-def test_motion_copying_matches_the_reference(config, params):
+def test_motion_copying_matches_the_reference(config, params, path):
     def units(r):
         return {"leader": r["recorded"], "follower": r["follower"]}
 
-    kept = run(config, MotionCopyingController(params), Reference("copy", params), 2, units)
+    kept = run(config, path, MotionCopyingController(params), Reference("copy", params), 2, units)
     saturated = [
         r for r in kept if r.fault is None and np.any(np.abs(r.torque_ref["follower"]) >= params.torque_limit)
     ]
     assert saturated, "the inputs must exercise the clamp"
 
 
-def test_retouch_matches_the_reference_with_alpha_changed_live(config, params):
+def test_retouch_matches_the_reference_with_alpha_changed_live(config, params, path):
     def units(r):
         return {"leader": r["recorded"], "follower": r["follower"], "editor": r["editor"]}
 
@@ -239,10 +252,10 @@ def test_retouch_matches_the_reference_with_alpha_changed_live(config, params):
             controller.set_alpha(alpha)
             reference.alpha = alpha
 
-    run(config, controller, reference, 3, units, between)
+    run(config, path, controller, reference, 3, units, between)
 
 
-def test_unilateral_matches_the_reference_with_moving_targets(config, params):
+def test_unilateral_matches_the_reference_with_moving_targets(config, params, path):
     def units(r):
         return {"editor": r["editor"]}
 
@@ -257,7 +270,7 @@ def test_unilateral_matches_the_reference_with_moving_targets(config, params):
             controller.set_target(home + goal - home.mean(), rate)
             reference.target = (home + goal - home.mean(), rate)
 
-    run(config, controller, reference, 4, units, between)
+    run(config, path, controller, reference, 4, units, between)
 
 
 def test_results_are_not_overwritten_by_later_ticks(config, params):

@@ -141,7 +141,8 @@ class Controller:
             total += _total(r.angle) + _total(r.velocity) + _total(r.reaction_torque)
         extra = self._extra_inputs()
         for value in extra.values():
-            total += _total(value)
+            if value is not None:  # a unilateral controller without a target yet holds (its _law)
+                total += _total(value)
         if not math.isfinite(total):
             return self._input_fault(readings, driven_angle, recorded, extra)
         bank = self.bank
