@@ -125,11 +125,13 @@ class SafetyConfig:
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """MuJoCo plant: timestep [s], encoder ticks per revolution, angle noise std [rad]."""
+    """MuJoCo plant: timestep [s], encoder ticks per revolution, angle noise std [rad], and the
+    longest physics step of a free arm (leader, editor) [s] (``timestep`` when absent)."""
 
     timestep: float
     encoder_ticks: int
     noise_std: float
+    free_arm_timestep: float
 
 
 @dataclass(frozen=True)
@@ -311,7 +313,10 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         timestep=m.get("timestep", float),
         encoder_ticks=m.get("encoder_ticks", int),
         noise_std=m.get("noise_std", float),
+        free_arm_timestep=m.get("free_arm_timestep", float, m.get("timestep", float)),
     )
+    if simulation.timestep <= 0 or simulation.free_arm_timestep <= 0:
+        m.fail("[simulation] 'timestep' and 'free_arm_timestep' must be positive")
     return RobotConfig(
         name=robot.get("name", str),
         description=robot.get("description", str, ""),

@@ -116,22 +116,19 @@ def test_link_poses_cover_every_link(config):
     assert np.allclose(np.linalg.norm(quat, axis=1), 1.0)
 
 
-def test_free_arm_timestep_splits_the_period_and_refuses_nonsense(config):
+def test_free_arm_timestep_splits_the_period(config):
+    """The period is split into the fewest equal substeps no longer than the configured bound
+    (the loader refuses a bound that is not a positive number: tests/robot/test_config.py)."""
     from dataclasses import replace
 
     from retouch_console.backend.plants.sim_arm import free_arm_timestep
-    from retouch_console.errors import ConfigError
 
-    def with_key(value):
-        raw = {**config.raw, "simulation": {**config.raw["simulation"], "free_arm_timestep": value}}
-        return replace(config, raw=raw)
+    def with_bound(value):
+        return replace(config, simulation=replace(config.simulation, free_arm_timestep=value))
 
-    assert free_arm_timestep(with_key(0.002), 0.002) == 0.002
-    assert free_arm_timestep(with_key(0.002), 0.001) == 0.001  # never longer than the tick
-    assert free_arm_timestep(with_key(0.0015), 0.004) == 0.004 / 3  # fewest steps ≤ the bound
-    for bad in (0.0, -1.0, "fast", True):
-        with pytest.raises(ConfigError, match="free_arm_timestep"):
-            free_arm_timestep(with_key(bad))
+    assert free_arm_timestep(with_bound(0.002), 0.002) == 0.002
+    assert free_arm_timestep(with_bound(0.002), 0.001) == 0.001  # never longer than the tick
+    assert free_arm_timestep(with_bound(0.0015), 0.004) == 0.004 / 3  # fewest steps ≤ the bound
 
 
 def test_a_free_arm_with_the_configured_timestep_responds_within_an_encoder_tick(config):

@@ -43,6 +43,8 @@ def test_configuration_has_servos_gains_and_limits():
             "'cutoff' must be 8 finite numbers",
         ),
         (lambda t: t.replace("lower_deg = -159.0", "lower_deg = 10.0"), "lower_deg must be below upper_deg"),
+        (lambda t: t.replace("free_arm_timestep = 0.002", "free_arm_timestep = 0.0"), "must be positive"),
+        (lambda t: t.replace("free_arm_timestep = 0.002", "free_arm_timestep = 'x'"), "must be float"),
     ],
 )
 def test_malformed_configuration_gives_one_line_naming_the_file(robot_copy, edit, message):

@@ -43,12 +43,7 @@ def free_arm_timestep(config: RobotConfig, period: float | None = None) -> float
     step moves its angles by less than 0.05 encoder ticks per tick against four 0.5 ms steps.
     """
     period = float(config.control.period if period is None else period)
-    value = config.raw.get("simulation", {}).get("free_arm_timestep", config.simulation.timestep)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
-        raise ConfigError(
-            f"{config.directory / 'robot.toml'}: [simulation] free_arm_timestep must be a positive number"
-        )
-    substeps = max(1, math.ceil(period / float(value) - 1e-9))
+    substeps = max(1, math.ceil(period / config.simulation.free_arm_timestep - 1e-9))
     return period / substeps
 
 
