@@ -143,8 +143,8 @@ controller.reset(units)
 assert controller.compiled and controller.step(units).fault is None
 print("ok")
 """
-    env = {**os.environ, "NUMBA_CACHE_DIR": ""}
-    env.pop("NUMBA_CACHE_DIR")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env[compiled.ENV_SWITCH] = "0"  # this test is about the compiled path whatever the run's switch
     done = subprocess.run(
         [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path
     )
