@@ -21,10 +21,10 @@ Array layouts (n joints, m driven units; every block is m rows of n):
   angle, velocity, reaction torque (copy, ReTouch) or the target's angle, velocity, acceleration
   (unilateral).
 - ``const`` (CONST_ROWS, n): per-joint constants (poles, gains, friction, clamp bounds).
-- ``model`` (MODEL_SIZE(n),): the nominal model's coefficients; ``chain`` (k, 5): per chain joint
-  axis index, axis sign, first mass moment w (x, y, z) [kg·m].
-- ``out`` (4m + 3, n), new every tick: torque [N·m], angle, velocity, reaction (m rows each), then
-  the ReTouch command values θ_cmd, θ̇_cmd, τ_cmd.
+- ``model`` (``model_offsets(n)["size"]``,): the nominal model's coefficients; ``chain`` (k, 5):
+  per chain joint axis index, axis sign, first mass moment w (x, y, z) [kg·m].
+- ``out`` (4m, n), new every tick: torque [N·m], angle, velocity, reaction (m rows each); ReTouch
+  adds 3 rows, the command values θ_cmd, θ̇_cmd, τ_cmd (the other laws' are Python's arrays).
 """
 
 from __future__ import annotations
@@ -259,7 +259,7 @@ def _tick(kind, alpha, inputs, state, const, model, chain, gravity, out):
     observers were updated, ``out``'s torque rows are not valid). alpha: ReTouch ratio [-];
     gravity [m/s²]: the chain gravity's g."""
     n = inputs.shape[1]
-    m = (out.shape[0] - 3) // 4
+    m = state.shape[0] // STATE_BLOCKS
     # finiteness: a sum is finite only if every term is (overflow of huge inputs counts as bad)
     total = 0.0
     for r in range(inputs.shape[0]):
@@ -381,7 +381,7 @@ def warm_up() -> float:
             model,
             np.zeros((0, 5)),
             0.0,
-            np.zeros((7, n)),
+            np.zeros((4, n)),
         )
     _warm = True
     return time.perf_counter() - begin
@@ -395,8 +395,9 @@ class CompiledBank:
     the state blocks (count, n), valid until the next tick.
     """
 
-    def __init__(self, params: ControlParams, count: int, extra_rows: int) -> None:
+    def __init__(self, params: ControlParams, count: int, extra_rows: int, kind: int) -> None:
         warm_up()
+        self.kind = kind
         n = params.n_joints
         self.count, self.n = count, n
         self._numpy = ObserverBank(params, count)
@@ -407,7 +408,7 @@ class CompiledBank:
         self.state = np.zeros((STATE_BLOCKS * count, n))
         self.state[INERTIA * count : (INERTIA + 1) * count] = 1.0
         self.inputs = np.zeros((count + extra_rows, n))
-        self.out_rows = 4 * count + 3
+        self.out_rows = 4 * count + (3 if kind == RETOUCH else 0)  # fewer rows: fewer views to make
         self.ready = False
 
     def block(self, index: int) -> np.ndarray:
@@ -456,10 +457,10 @@ class CompiledBank:
         """The torque (count, n) [N·m] applied over the coming period (the DOB's next input)."""
         self.block(APPLIED)[:] = torque
 
-    def step(self, kind: int, alpha: float) -> tuple[int, np.ndarray]:
+    def step(self, alpha: float) -> tuple[int, np.ndarray]:
         """One compiled tick on :attr:`inputs` (filled by the controller): (status, out)."""
         out = np.empty((self.out_rows, self.n))
         status = _tick(
-            kind, alpha, self.inputs, self.state, self.const, self.model, self.chain, self.gravity, out
+            self.kind, alpha, self.inputs, self.state, self.const, self.model, self.chain, self.gravity, out
         )
         return status, out

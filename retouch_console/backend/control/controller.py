@@ -97,7 +97,7 @@ class Controller:
         self.compiled = compiled.enabled()
         if self.compiled:
             extra = 3 * len(self._recorded_units) + self.extra_rows
-            self.bank = compiled.CompiledBank(params, len(self.driven), extra)
+            self.bank = compiled.CompiledBank(params, len(self.driven), extra, self.kind)
         else:
             self.bank = ObserverBank(params, len(self.driven))
         self.gains = Gains.of(params, len(self.driven))
@@ -187,7 +187,7 @@ class Controller:
             row += 1
         if not bank.ready and np.isfinite(inputs).all():
             bank.reset(inputs[: len(self._rows)].copy())
-        status, out = bank.step(self.kind, self._alpha())
+        status, out = bank.step(self._alpha())
         if status != compiled.OK:
             if status == compiled.BAD_INPUT:
                 driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
