@@ -150,3 +150,17 @@ print("ok")
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip().endswith("ok")
+
+
+def test_compiled_path_answers_a_malformed_reading_with_a_fault(paper_params, monkeypatch):
+    """Rows of the wrong length are copied into the kernel's input array: a fault, not a crash."""
+    controller = build(monkeypatch, True, lambda: MotionCopyingController(paper_params))
+    follower = UnitReading(POSE.copy())
+    row = recording_row(POSE, np.zeros(8), np.zeros(8))
+    controller.reset({"leader": row, "follower": follower})
+    short = controller.step({"leader": row, "follower": UnitReading(POSE[:7].copy())})
+    assert "angle is not 8 numbers" in short.fault
+    bad = controller.step({"leader": recording_row(POSE[:5], np.zeros(8), np.zeros(8)), "follower": follower})
+    assert "'leader'" in bad.fault
+    np.testing.assert_array_equal(bad.torque_ref["follower"], 0.0)
+    assert controller.step({"leader": row, "follower": follower}).fault is None

@@ -173,17 +173,25 @@ class Controller:
         except KeyError:
             missing = [u for u in self.units if u not in readings]
             return self._fault(readings, f"no reading from unit '{missing[0]}'")
+        except (TypeError, ValueError):
+            return self._fault(readings, f"a driven unit's angle is not {self.n} numbers")
         row = len(self._rows)
         for unit, r in recorded.items():
             if r.reaction_torque is None or r.velocity is None:
                 return self._fault(
                     readings, f"unit '{unit}' must be a recording (velocity and reaction torque)"
                 )
-            inputs[row], inputs[row + 1], inputs[row + 2] = r.angle, r.velocity, r.reaction_torque
+            try:
+                inputs[row], inputs[row + 1], inputs[row + 2] = r.angle, r.velocity, r.reaction_torque
+            except (TypeError, ValueError):
+                return self._fault(readings, f"unit '{unit}': a recorded row is not {self.n} numbers")
             row += 3
         extra = self._extra_inputs()
-        for value in extra.values():
-            inputs[row] = inputs[0] if value is None else value  # no target yet: hold (see _command)
+        for name, value in extra.items():
+            try:
+                inputs[row] = inputs[0] if value is None else value  # no target yet: hold (_command)
+            except (TypeError, ValueError):
+                return self._fault(readings, f"{name} is not {self.n} numbers")
             row += 1
         if not bank.ready and np.isfinite(inputs).all():
             bank.reset(inputs[: len(self._rows)].copy())
