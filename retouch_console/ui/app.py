@@ -2,10 +2,13 @@
 
 :class:`ConsoleApp` owns the page (scene, bars, plots, controls, status, clients) and one
 update thread that reads the runtime's latest state ``frame_rate`` times a second and sends
-what changed: arm poses every frame, bars, plots and the timeline at ``slow_rate``, the status
-at a few hertz. Every operator action is a method taking the acting client's id (``None`` =
-the console itself: scripts and headless tests drive the console through these methods). An
-action that cannot be done now is refused with a one-line message, shown to that client as a
+what changed: arm poses every frame, bars and the timeline at ``slow_rate``, the plots at
+``plot_rate``, the status at a few hertz. A frame's messages go out as one batch (viser's
+atomic block), which the page applies together, in one render.
+
+Every operator action is a method taking the acting client's id (``None`` = the console
+itself: scripts and headless tests drive the console through these methods). An action that
+cannot be done now is refused with a one-line message, shown to that client as a
 notification and written to the log; nothing an action raises stops the console.
 
 The UI renders state and sends commands; it never computes control and never reaches inside
@@ -129,9 +132,14 @@ class ConsoleApp:
         scene: str | None = None,
         frame_rate: float = 30.0,
         slow_rate: float = 10.0,
+        plot_rate: float = 5.0,
     ) -> None:
         self.runtime, self.store, self.server, self.config = runtime, store, server, config
         self.frame_period, self.slow_period = 1.0 / frame_rate, 1.0 / slow_rate
+        # Plots resend whole windows (tens of kB) and redraw two charts: half the bars' rate
+        # reads as smoothly and halves what the page spends on them.
+        self.plot_every = max(1, round(slow_rate / plot_rate))
+        self._slow_count = 0
         self.events = ConsoleEvents()
         self.arbiter = ControlArbiter()
         self.loaded: Loaded | None = None
@@ -240,12 +248,14 @@ class ConsoleApp:
                     f'<div style="font-size:10px;color:#868e96" data-state-wall="{state.wall_time:.4f}">'
                     f"state t {state.time:.3f} s</div>"
                 )
+                if slow:
+                    self._slow(state)
+                if status:
+                    self.status.content = status_markdown(
+                        state, self.arbiter.holder, len(self.arbiter.clients)
+                    )
             if self.scene.updates > sent_before:
                 self.frames += 1
-            if slow:
-                self._slow(state)
-            if status:
-                self.status.content = status_markdown(state, self.arbiter.holder, len(self.arbiter.clients))
         if self.frame_log is not None:
             self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
 
@@ -284,7 +294,9 @@ class ConsoleApp:
         if state.mode in MOTION_MODES and self.loaded is not None:
             self.controls.set_timeline(self.loaded.duration, t)
         self.plots.set_cursor(None if state.mode == "record" else t)
-        self.plots.refresh()
+        self._slow_count += 1
+        if self._slow_count % self.plot_every == 0 or not running:
+            self.plots.refresh()  # sends only when something changed
         self._render_bars(state, t)
 
     def _render_bars(self, state: StateSnapshot, t: float) -> None:

@@ -16,8 +16,11 @@ handle as a drag would) and measures, for ``--seconds``, each side on its own:
   Also the browser's CPU share (all its processes) and its main thread's busy share;
 - the loop: its rate, period error p99 (since it started) and missed deadlines meanwhile.
 
-``--canvas hidden`` runs the same page with the 3D canvas not drawn (a baseline: what the
-panels and messages cost without software WebGL).
+Baselines, to tell the page's own limits from the console's: ``--scene empty`` hides every 3D
+node (the page still renders a frame for every scene update, of nothing: the fixed cost of a
+frame in this browser), ``--canvas hidden`` does not lay out the 3D canvas at all (what the
+panels and messages cost). The browser's CPU time per applied state compares them whatever
+else the machine runs.
 """
 
 from __future__ import annotations
@@ -183,6 +186,12 @@ def run(argv: list[str]) -> int:
         help="the headless page's render scale (viser's fixedDpr; software WebGL pays per pixel)",
     )
     parser.add_argument(
+        "--scene",
+        choices=("full", "empty"),
+        default="full",
+        help="empty: every 3D node hidden (the baseline cost of a frame in the page)",
+    )
+    parser.add_argument(
         "--canvas",
         choices=("shown", "hidden"),
         default="shown",
@@ -198,9 +207,16 @@ def run(argv: list[str]) -> int:
         operator.start()
         name = ensure_recording(app, seconds=6.0)
         with headless_browser() as browser:
-            page = open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr={args.dpr:g}")
-            wire = WireMeter(page)  # counts from now: the page's first load is not part of it
+            meters: list[WireMeter] = []
+            page = open_page(
+                browser,
+                f"http://127.0.0.1:{port}/?fixedDpr={args.dpr:g}",
+                before_load=lambda p: meters.append(WireMeter(p)),
+            )
+            wire = meters[0]
             page.evaluate(PROBE)
+            if args.scene == "empty":
+                session.server.scene.set_global_visibility(False)
             if args.canvas == "hidden":
                 page.add_style_tag(content=HIDE_CANVAS)
             cdp = page.context.new_cdp_session(page)
@@ -215,6 +231,7 @@ def run(argv: list[str]) -> int:
             loop_pid = session.runtime._process.pid
             cpu0 = (cpu_seconds(browser_pids), cpu_seconds([os.getpid()]), cpu_seconds([loop_pid]))
             busy0 = _task_seconds(cdp)
+            seen0 = page.evaluate("() => window.__stateTimes.length")
             frames0, t0 = app.frames, time.monotonic()
             misses0 = app.runtime.state().stats.misses
             retouches = 0
@@ -235,13 +252,13 @@ def run(argv: list[str]) -> int:
             frames = app.frames - frames0
             counts = dict(meter.counts)
             wire_bytes, wire_frames = wire.bytes, wire.frames
-            stamps = page.evaluate("() => window.__stateTimes")
             log, app.frame_log = app.frame_log, None
+            stamps = page.evaluate("() => window.__stateTimes")[seen0:]
             operator.stop_event.set()
             final = app.runtime.state()
             app.stop()
     cpu = [(b - a) / elapsed for a, b in zip(cpu0, cpu1)]
-    latency = [wall_ms - state_wall * 1000.0 for wall_ms, state_wall in stamps[1:] if state_wall > 0]
+    latency = [wall_ms - state_wall * 1000.0 for wall_ms, state_wall in stamps if state_wall > 0]
     p50, p95 = percentiles(latency, 50, 95)
     read_ms = [1000.0 * (entry[0] - entry[1]) for entry in log if entry[1] > 0]
     frame_ms = [1000.0 * entry[2] for entry in log]
@@ -269,7 +286,9 @@ def run(argv: list[str]) -> int:
         ("-- page (headless Chromium, software WebGL)", ""),
         ("3D canvas", args.canvas),
         ("render scale (fixedDpr)", f"{args.dpr:g}"),
+        ("3D scene", args.scene),
         ("states applied by the page", f"{len(stamps) / elapsed:.1f} Hz"),
+        ("browser CPU per applied state", f"{1000 * cpu[0] * elapsed / max(len(stamps), 1):.0f} ms"),
         ("latency state -> page p50", f"{p50:.1f} ms"),
         ("latency state -> page p95", f"{p95:.1f} ms"),
         ("browser CPU (all its processes)", f"{cpu[0]:.2f} cores"),
@@ -289,7 +308,7 @@ def run(argv: list[str]) -> int:
         print(f"{label:<44} {value:>24}")
     print(
         f"reproduce: retouch-console bench console --seconds {args.seconds:g} --dpr {args.dpr:g}"
-        f" --canvas {args.canvas}"
+        f" --scene {args.scene} --canvas {args.canvas}"
     )
     print(
         f"console: {rate:.0f} Hz scene updates, latency p50 {p50:.0f} ms, "

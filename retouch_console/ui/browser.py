@@ -43,9 +43,16 @@ def headless_browser():
             browser.close()
 
 
-def open_page(browser, url: str, *, width: int = 1600, height: int = 1000, timeout_s: float = 60.0):
-    """A page on ``url``, returned once it stopped saying "Connecting..." and shows the e-stop."""
+def open_page(
+    browser, url: str, *, width: int = 1600, height: int = 1000, timeout_s: float = 60.0, before_load=None
+):
+    """A page on ``url``, returned once it stopped saying "Connecting..." and shows the e-stop.
+
+    ``before_load(page)`` runs before the page loads (e.g. to watch its websocket from the start).
+    """
     page = browser.new_page(viewport={"width": width, "height": height})
+    if before_load is not None:
+        before_load(page)
     page.goto(url)
     page.wait_for_function(
         "() => !document.body.innerText.includes('Connecting')", timeout=int(timeout_s * 1000)

@@ -30,6 +30,7 @@ from retouch_console.ui.arm_geometry import (
 )
 
 UNITS = ("follower", "leader", "editor")
+WORLD_MATERIAL = "toon3"
 BASE_NODE = "/arm_base"
 HANDLE_NODE = f"{BASE_NODE}/hand_handle"
 
@@ -48,7 +49,8 @@ def ghost_colors(dark: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
 def world_shape(geom_type: int, size: np.ndarray) -> tuple[str, np.ndarray] | None:
     """A MuJoCo geom as (unit mesh kind, per-axis scale [m]) for drawing, or None (not drawn).
 
-    A capsule is drawn as its cylinder; a plane as a thin box (2 m where its size is 0 = infinite).
+    A capsule is drawn as its cylinder. A plane is not drawn: the console's ground grid is the
+    floor, and drawing both would shade every floor pixel twice.
     """
     if geom_type == mujoco.mjtGeom.mjGEOM_BOX:
         return BOX, 2.0 * np.asarray(size, dtype=float)
@@ -56,9 +58,7 @@ def world_shape(geom_type: int, size: np.ndarray) -> tuple[str, np.ndarray] | No
         return CYLINDER, np.array([size[0], size[0], 2.0 * size[1]])
     if geom_type == mujoco.mjtGeom.mjGEOM_SPHERE:
         return SPHERE, np.full(3, float(size[0]))
-    if geom_type == mujoco.mjtGeom.mjGEOM_PLANE:
-        return BOX, np.array([2.0 * s if s > 0 else 2.0 for s in size[:2]] + [0.002])
-    return None
+    return None  # a plane is the floor, which the ground grid draws; meshes are not drawn
 
 
 class ArmView:
@@ -276,14 +276,21 @@ class ConsoleScene:
                 batched_colors=np.array([color for _, _, color in items], dtype=np.uint8),
                 opacity=opacity,
                 flat_shading=kind == BOX,
+                # Toon shading for the furniture: it covers most of the view, and a software
+                # renderer spends most of a frame shading its pixels (physically based shading
+                # costs about a third more there); the arms keep the standard material.
+                material=WORLD_MATERIAL,
                 cast_shadow=False,
                 receive_shadow=False,
                 lod="off",
             )
 
     def set_body_pose(self, name: str, position: np.ndarray, wxyz: np.ndarray) -> None:
-        """Move a free body of the world (world frame, [m])."""
+        """Move a free body of the world (world frame, [m]); a body at rest sends nothing."""
         frame = self.bodies.get(name)
-        if frame is not None:
+        if frame is None:
+            return
+        if not np.array_equal(frame.position, position):
             frame.position = position
+        if not np.array_equal(frame.wxyz, wxyz):
             frame.wxyz = wxyz

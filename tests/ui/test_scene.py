@@ -18,7 +18,6 @@ from retouch_console.ui.scene import ConsoleScene, world_shape
         (mujoco.mjtGeom.mjGEOM_BOX, (0.1, 0.2, 0.3), BOX, (0.2, 0.4, 0.6)),
         (mujoco.mjtGeom.mjGEOM_CYLINDER, (0.01, 0.09, 0.0), CYLINDER, (0.01, 0.01, 0.18)),
         (mujoco.mjtGeom.mjGEOM_SPHERE, (0.05, 0.0, 0.0), SPHERE, (0.05, 0.05, 0.05)),
-        (mujoco.mjtGeom.mjGEOM_PLANE, (0.0, 0.5, 0.1), BOX, (2.0, 1.0, 0.002)),
     ],
 )
 def test_world_shapes_scale_the_unit_meshes(geom_type, size, kind, scale):
@@ -26,8 +25,10 @@ def test_world_shapes_scale_the_unit_meshes(geom_type, size, kind, scale):
     assert got_kind == kind and np.allclose(got_scale, scale)
 
 
-def test_a_mesh_geom_is_not_drawn():
-    assert world_shape(int(mujoco.mjtGeom.mjGEOM_MESH), np.ones(3)) is None
+@pytest.mark.parametrize("geom_type", [mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_PLANE])
+def test_meshes_and_planes_are_not_drawn(geom_type):
+    # A plane is the floor: the ground grid draws it.
+    assert world_shape(int(geom_type), np.ones(3)) is None
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +59,13 @@ def drawn_world():
 
 def test_each_body_is_a_few_batched_meshes_holding_every_visible_geom(drawn_world):
     model, arm, scene, calls = drawn_world
-    visible = [g for g in range(model.ngeom) if model.geom_bodyid[g] not in arm and model.geom_rgba[g][3] > 0]
+    visible = [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] not in arm
+        and model.geom_rgba[g][3] > 0
+        and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+    ]
     assert sum(len(kw["batched_positions"]) for _, kw in calls) == len(visible)
     bodies = {name.split("/")[2] for name, _ in calls}
     assert len(calls) <= 2 * len(bodies)  # one per shape kind and opacity, not one per geom
