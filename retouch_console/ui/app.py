@@ -690,7 +690,10 @@ class ConsoleApp:
         self.scene.set_visible(unit, visible)
 
     def set_plot_joint(self, joint: int) -> None:
-        """Plot joint ``joint`` (0-based; a view setting)."""
+        """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
+        option = self.controls.joint.options[joint]
+        if self.controls.joint.value != option:  # a script's choice: the list follows it
+            self.controls.joint.value = option
         self.plots.set_joint(joint)
         self.plots.refresh()
 

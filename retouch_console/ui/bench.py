@@ -98,19 +98,37 @@ def descendants(root: int) -> list[int]:
     return out
 
 
+def message_bytes(message) -> int:
+    """A viser message's size before the wire's compression [bytes]: its metadata (msgpack) plus
+    its binary arrays, as the server encodes a window of messages."""
+    import msgspec.msgpack
+
+    buffers: list[memoryview] = []
+    meta = msgspec.msgpack.encode(message.as_serializable_dict(buffers))
+    return len(meta) + sum(b.nbytes for b in buffers)
+
+
 class MessageMeter:
-    """Counts the viser messages the console queues, by kind (wraps the server's queue)."""
+    """Counts the viser messages the console queues and their serialized bytes, by kind (wraps
+    the server's queue; serializing again costs the console a little while it measures)."""
 
     def __init__(self, server) -> None:
         self.counts: collections.Counter[str] = collections.Counter()
+        self.bytes: collections.Counter[str] = collections.Counter()
         interface = server._websock_server  # the one queue every broadcast message goes through
         queue = interface.queue_message
 
         def counted(message) -> None:
-            self.counts[type(message).__name__] += 1
+            kind = type(message).__name__
+            self.counts[kind] += 1
+            self.bytes[kind] += message_bytes(message)
             queue(message)
 
         interface.queue_message = counted
+
+    def clear(self) -> None:
+        self.counts.clear()
+        self.bytes.clear()
 
 
 class WireMeter:
@@ -152,7 +170,15 @@ class CircleOperator(threading.Thread):
 
 
 def ensure_recording(app, seconds: float) -> str:
-    """The newest recording of the store, or a take recorded now by a scripted leader drag."""
+    """The task's demonstration if the store has it, else the newest recording, else a take
+    recorded now by a scripted leader drag. (Not simply the newest: in a store used before,
+    that is the last run's output, and each run would edit the previous one's.)"""
+    try:
+        from retouch_console.backend.tasks.demonstrator import DEMO_NAME
+    except ImportError:
+        DEMO_NAME = None
+    if DEMO_NAME in app._names:
+        return DEMO_NAME
     if app._names:
         return app._latest()
     app.home()
@@ -174,6 +200,7 @@ def percentiles(values, *qs: float) -> list[float]:
 
 def run(argv: list[str]) -> int:
     from retouch_console.commands.console import ConsoleSession
+    from retouch_console.robot import load_robot
     from retouch_console.ui.browser import headless_browser, open_page
 
     parser = argparse.ArgumentParser(prog="retouch-console bench console")
@@ -184,6 +211,12 @@ def run(argv: list[str]) -> int:
         type=float,
         default=0.5,
         help="the headless page's render scale (viser's fixedDpr; software WebGL pays per pixel)",
+    )
+    parser.add_argument(
+        "--baseline-seconds",
+        type=float,
+        default=5.0,
+        help="first run an empty paced loop this long: the machine's own period error (0 = skip)",
     )
     parser.add_argument(
         "--scene",
@@ -198,6 +231,12 @@ def run(argv: list[str]) -> int:
         help="hidden: the page without its 3D canvas drawn (the baseline of the panels alone)",
     )
     args = parser.parse_args(argv)
+    baseline = None
+    if args.baseline_seconds > 0:
+        from retouch_console.backend.runtime.bench import machine_baseline
+
+        rate = 1.0 / load_robot().control.period
+        baseline = machine_baseline(rate, args.baseline_seconds)
     data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-bench-")
     port = free_port()
     with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
@@ -223,7 +262,7 @@ def run(argv: list[str]) -> int:
             cdp.send("Performance.enable")
             app.select(name)
             app.frame_log = []
-            meter.counts.clear()
+            meter.clear()
             wire.frames = wire.bytes = 0
             browser_pids = descendants(browser.process.pid) if hasattr(browser, "process") else []
             if not browser_pids:
@@ -250,7 +289,7 @@ def run(argv: list[str]) -> int:
             cpu1 = (cpu_seconds(browser_pids), cpu_seconds([os.getpid()]), cpu_seconds([loop_pid]))
             busy = (_task_seconds(cdp) - busy0) / elapsed
             frames = app.frames - frames0
-            counts = dict(meter.counts)
+            counts, sizes = dict(meter.counts), dict(meter.bytes)
             wire_bytes, wire_frames = wire.bytes, wire.frames
             log, app.frame_log = app.frame_log, None
             stamps = page.evaluate("() => window.__stateTimes")[seen0:]
@@ -274,7 +313,10 @@ def run(argv: list[str]) -> int:
         ("frames run", f"{len(log) / elapsed:.1f} Hz"),
         ("viser messages per frame", f"{sum(counts.values()) / n_frames:.1f}"),
     ]
-    rows += [(f"  {kind}", f"{count / n_frames:.2f}") for kind, count in sorted(counts.items())]
+    rows += [
+        (f"  {kind}", f"{count / n_frames:.2f} ({sizes.get(kind, 0) / n_frames / 1024:.1f} KiB)")
+        for kind, count in sorted(counts.items())
+    ]
     rows += [
         ("Python time per frame p50 / p99", "{:.2f} / {:.2f} ms".format(*percentiles(frame_ms, 50, 99))),
         ("state age when the console read it p50", "{:.1f} ms".format(*percentiles(read_ms, 50))),
@@ -301,6 +343,16 @@ def run(argv: list[str]) -> int:
         ("loop period error max (since start)", f"{stats.total_max_ms:.3f} ms"),
         ("missed deadlines while measured", f"{misses}"),
         ("loop scheduler", stats.scheduler),
+    ]
+    if baseline is not None:
+        b50, b99, bmax, bmisses = baseline
+        rows.append(
+            (
+                "machine baseline (empty paced loop)",
+                f"p99 {1e3 * b99:.2f} ms, misses {bmisses} in {args.baseline_seconds:g} s",
+            )
+        )
+    rows += [
         ("machine load average (1 min), cores", f"{os.getloadavg()[0]:.2f}, {os.cpu_count()}"),
     ]
     print(f"{'figure':<44} {'value':>24}")

@@ -143,6 +143,14 @@ class ConsoleScene:
         # responsive on a laptop beside the robot. Direct lights only.
         self.scene.configure_environment_map(None)
         self.scene.configure_default_lights(cast_shadow=False)
+        # What the environment map gave for free: light from every side (one term per pixel).
+        self.scene.add_light_hemisphere(
+            "/fill_light",
+            sky_color=(255, 255, 255),
+            ground_color=(100, 100, 100),
+            intensity=0.6,
+            position=(0.0, 0.0, 1.0),  # the sky's direction: up
+        )
         self.scene.add_grid(
             "/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, shadow_opacity=0.0
         )
