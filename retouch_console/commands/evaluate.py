@@ -3,7 +3,9 @@
 Original speed (motion copying ×1), ×3 without ReTouch, ×3 with ReTouch (one session by the
 scripted editor operator), ``--trials`` randomized trials each (seeds printed); a table with the
 failure reasons, a figure of joint 4 (angle and reaction torque, mean of the trials), and a last
-line ``table: 1x a/n, 3x b/n, 3x+retouch c/n``. See docs/evaluation.md.
+line ``table: 1x a/n, 3x b/n, 3x+retouch c/n``. ``--demos N`` repeats the whole experiment on N
+independently recorded demonstrations and ends with ``demonstrations N: …`` (pooled trials).
+See docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -30,6 +32,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=Path("evaluation_joint4.png"),
         help="where to save the joint-4 figure (PNG)",
     )
+    p.add_argument(
+        "--demos",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead: repeat the whole experiment on N independently recorded demonstrations "
+        "(encoder-noise seeds 1..N, scratch stores) and pool the trials",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_data_dir_argument(p)
     p.set_defaults(func=run_evaluate)
@@ -40,8 +50,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from retouch_console.backend.tasks.evaluation import (
         CONDITIONS,
         evaluate,
+        evaluate_demonstrations,
         figure,
         per_trial,
+        pooled_line,
         summary_line,
         table,
     )
@@ -50,6 +62,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.trials < 1:
         raise ConfigError("--trials must be at least 1")
+    if args.demos < 0:
+        raise ConfigError("--demos must be 0 (the paper's experiment) or more")
     try:
         import matplotlib  # noqa: F401  (the figure; checked before minutes of simulation)
     except ImportError:
@@ -63,7 +77,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=args.trials * len(CONDITIONS), unit="trial", file=sys.stderr, leave=False)
+        runs = args.trials * len(CONDITIONS) * max(args.demos, 1)
+        bar = tqdm(total=runs, unit="trial", file=sys.stderr, leave=False)
 
     def progress(condition: str, seed: int) -> None:
         if bar is not None:
@@ -73,6 +88,17 @@ def run_evaluate(args: argparse.Namespace) -> int:
     def log(text: str) -> None:
         (bar.write if bar is not None else print)(text)
 
+    if args.demos:
+        flags = f"--demos {args.demos} --trials {args.trials} --seed {args.seed}"
+        print(f"command: retouch-console evaluate {flags}")
+        studies = evaluate_demonstrations(
+            config, task, list(range(1, args.demos + 1)), args.trials, args.seed, progress, log
+        )
+        if bar is not None:
+            bar.close()
+        print(f"wall time: {time.perf_counter() - start:.0f} s")
+        print(pooled_line(studies))
+        return 0
     print(f"store: {store.root}")
     print(f"command: retouch-console evaluate --trials {args.trials} --seed {args.seed}")
     results = evaluate(config, task, store, args.trials, args.seed, progress, log)

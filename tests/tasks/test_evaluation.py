@@ -52,3 +52,44 @@ def test_existing_demonstration_is_reused(tmp_path, config, hold_recording):
     before = store.names()
     assert ensure_demo_recording(store, config) == DEMO_NAME
     assert store.names() == before
+
+
+def test_pooled_line_adds_every_demonstrations_trials():
+    from retouch_console.backend.tasks.evaluation import DemoResult, demo_line, pooled_line
+
+    first = DemoResult(1, detector.SUCCESS, detector.SUCCESS, constructed())
+    second_conditions = constructed()
+    second_conditions[2].trials[2] = second_conditions[0].trials[0]  # a third ReTouch success
+    second = DemoResult(2, detector.SUCCESS, detector.NOT_INSERTED, second_conditions)
+    assert pooled_line([first, second]) == "demonstrations 2: 1x 6/6, 3x 0/6, 3x+retouch 5/6"
+    assert demo_line(second).startswith("demonstration 2: 1x 3/3, 3x 0/3, 3x+retouch 3/3")
+    assert "the session's: not inserted" in demo_line(second)
+
+
+def test_a_noise_seed_gives_another_take_of_the_demonstration(config, monkeypatch):
+    """record_demonstration(noise_seed=k) runs the arms with the task's encoder noise, seeded k."""
+    from retouch_console.backend.tasks import demonstrator
+    from retouch_console.backend.tasks.task_config import load_task
+
+    task = load_task()
+    engines = []
+    real = demonstrator.make_engine
+
+    def spy(*args, **kwargs):
+        engines.append(real(*args, **kwargs))
+        return engines[-1]
+
+    def stop(*args, **kwargs):
+        raise RuntimeError("stop after building the engine")
+
+    monkeypatch.setattr(demonstrator, "make_engine", spy)
+    monkeypatch.setattr(demonstrator, "TubeWatch", stop)
+    import pytest
+
+    with pytest.raises(RuntimeError, match="stop after"):
+        demonstrator.record_demonstration(config, None, task, noise_seed=7)
+    with pytest.raises(RuntimeError, match="stop after"):
+        demonstrator.record_demonstration(config, None, task)
+    seeded, original = engines
+    assert all(arm.noise_std == task.noise_std > 0 for arm in seeded.arms.values())
+    assert all(arm.noise_std == 0.0 for arm in original.arms.values())

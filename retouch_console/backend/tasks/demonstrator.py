@@ -191,13 +191,20 @@ def scene_builder(task: TubeTask, variation: SceneVariation | None = None) -> Ca
 
 
 def record_demonstration(
-    config: RobotConfig, store, task: TubeTask | None = None, progress=None, observer=None
+    config: RobotConfig,
+    store,
+    task: TubeTask | None = None,
+    progress=None,
+    observer=None,
+    noise_seed: int | None = None,
 ):
     """Record the demonstration by bilateral control into ``store`` as :data:`DEMO_NAME`.
 
-    observer(engine), if given, is called with the progress (every 0.5 s of the take). Returns
-    (name, summary, verdict, engine). The take is recorded in a scratch store first, so only the named
-    recording lands in ``store``.
+    noise_seed: None (the original: noiseless encoders), or the seed of the task's encoder noise
+    on both arms: another take of the same script, as a person never repeats a demonstration to
+    the encoder tick. observer(engine), if given, is called with the progress (every 0.5 s of
+    the take). Returns (name, summary, verdict, engine). The take is recorded in a scratch store
+    first, so only the named recording lands in ``store``.
     """
     from retouch_console.backend.store import RecordingStore
 
@@ -210,7 +217,11 @@ def record_demonstration(
             scratch_store,
             ("leader", "follower"),
             scene=scene_builder(task),
+            seed=noise_seed,
         )
+        if noise_seed is not None:
+            for arm in engine.arms.values():
+                arm.noise_std = task.noise_std
         watch = TubeWatch(task, engine.rig)
         leader = engine.arms["leader"]
         start = leader.time

@@ -97,6 +97,80 @@ def evaluate(
     return results
 
 
+@dataclass
+class DemoResult:
+    """One whole experiment on a demonstration recorded with encoder-noise seed ``noise_seed``."""
+
+    noise_seed: int
+    demo_outcome: str | None
+    session_outcome: str
+    conditions: list[ConditionResult]
+
+
+def evaluate_demonstrations(
+    config: RobotConfig,
+    task: TubeTask,
+    noise_seeds: list[int],
+    trials: int,
+    seed: int,
+    progress: Callable[[str, int], None] | None = None,
+    log: Callable[[str], None] = print,
+) -> list[DemoResult]:
+    """The experiment repeated on independently recorded demonstrations (each with its own
+    encoder-noise seed, in a scratch store): a table that rests on one demonstration and one
+    ReTouch session is one sample; this shows how much it depends on them."""
+    import tempfile
+
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.demonstrator import record_demonstration
+
+    out = []
+    for noise_seed in noise_seeds:
+        with tempfile.TemporaryDirectory() as scratch:
+            store = RecordingStore(scratch)
+            demo, *_ = record_demonstration(config, store, task, noise_seed=noise_seed)
+            fast = speed_up_once(store, demo, SPEED)
+            session = run_retouch_session(config, task, store, store.load(fast), fast)
+            if session.name is None:
+                log(f"demonstration {noise_seed}: the ReTouch session saved nothing ({session.note})")
+                continue
+            names = {"1x": demo, "3x": fast, "3x+retouch": session.name}
+            demo_outcome = store.info(demo).meta.outcome
+            session_outcome = session.verdict.outcome
+            conditions = []
+            for key, label in CONDITIONS:
+                result = ConditionResult(key, label, names[key])
+                recording = store.load(names[key])
+                for s in range(seed, seed + trials):
+                    result.trials.append(run_trial(config, task, recording, seed=s))
+                    if progress is not None:
+                        progress(f"demo {noise_seed} {key}", s)
+                conditions.append(result)
+        result = DemoResult(noise_seed, demo_outcome, session_outcome, conditions)
+        log(demo_line(result))
+        out.append(result)
+    return out
+
+
+def demo_line(result: DemoResult) -> str:
+    """One demonstration's results in a line."""
+    rows = ", ".join(f"{r.key} {r.successes}/{len(r.trials)}" for r in result.conditions)
+    return (
+        f"demonstration {result.noise_seed}: {rows} (the demonstration's tube: {result.demo_outcome}; "
+        f"the session's: {result.session_outcome})"
+    )
+
+
+def pooled_line(results: list[DemoResult]) -> str:
+    """``demonstrations N: 1x a/n, 3x b/n, 3x+retouch c/n`` over every demonstration's trials."""
+    rows = []
+    for i, (key, _) in enumerate(CONDITIONS):
+        done = sum(r.conditions[i].successes for r in results)
+        total = sum(len(r.conditions[i].trials) for r in results)
+        rows.append(f"{key} {done}/{total}")
+    return f"demonstrations {len(results)}: " + ", ".join(rows)
+
+
 def table(results: list[ConditionResult]) -> str:
     """The success-rate table with failure reasons, as text."""
     failures = [o for o in OUTCOMES if o != SUCCESS]
