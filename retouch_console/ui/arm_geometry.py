@@ -1,7 +1,10 @@
 """The arm's shapes and where they are for given joint angles, for drawing (not for control).
 
-The console draws each arm as two batched meshes (a unit box and a unit cylinder, one instance
-per shape of robot.toml), so one arm pose is two small messages. Shape poses come from MuJoCo's
+The console draws each link of an arm as a frame whose pose follows the joint angles, holding
+that link's shapes (unit boxes and cylinders, one instance per shape of robot.toml, fixed in
+the link) as batched meshes. A pose update is then one small pose message per link that
+moved, which the page applies in the frame it takes the message in (a batched mesh's instance
+poses go through the page's component tree and show one frame later). Poses come from MuJoCo's
 forward kinematics of the bare arm (``mj_kinematics``: about a microsecond per pose on this
 model, against milliseconds for URDF kinematics in Python), in the arm's own base frame.
 """
@@ -28,6 +31,27 @@ class ShapeSet:
     scales: np.ndarray
     colors: np.ndarray
     dark: np.ndarray
+
+
+@dataclass(frozen=True)
+class LinkShapes:
+    """One link's shapes of one kind, in the link's (MuJoCo body's) frame: positions (N, 3) [m],
+    orientations wxyz (N, 4), per-instance scales (N, 3) [m], colours (N, 3) uint8, dark parts."""
+
+    positions: np.ndarray
+    wxyzs: np.ndarray
+    scales: np.ndarray
+    colors: np.ndarray
+    dark: np.ndarray
+
+
+@dataclass(frozen=True)
+class Link:
+    """A drawn link: its body id in the bare-arm model, name, and shapes by kind."""
+
+    body: int
+    name: str
+    shapes: dict[str, LinkShapes]
 
 
 def unit_box() -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +143,8 @@ class ArmKinematics:
         ]
         self._hand = self.model.site("hand").id
         self.shapes = {kind: self._shape_set(kind) for kind in (BOX, CYLINDER)}
+        self.links = self._links()
+        self._bodies = np.array([link.body for link in self.links], dtype=int)
         self._quat = np.zeros(4)
 
     def _shape_set(self, kind: str) -> ShapeSet:
@@ -135,6 +161,33 @@ class ArmKinematics:
         dark = rgba[:, :3].mean(axis=1) < 0.5
         colors = np.clip(np.round(rgba[:, :3] * 255.0), 0, 255).astype(np.uint8)
         return ShapeSet(kind, ids, scales, colors, dark)
+
+    def _links(self) -> tuple[Link, ...]:
+        """The bodies that carry shapes, each with its shapes grouped by kind (body frame)."""
+        m = self.model
+        links = []
+        for body in range(1, m.nbody):
+            shapes = {}
+            for kind, shape_set in self.shapes.items():
+                mine = m.geom_bodyid[shape_set.geom_ids] == body
+                if not mine.any():
+                    continue
+                ids = shape_set.geom_ids[mine]
+                shapes[kind] = LinkShapes(
+                    positions=m.geom_pos[ids].copy(),
+                    wxyzs=m.geom_quat[ids].copy(),
+                    scales=shape_set.scales[mine],
+                    colors=shape_set.colors[mine],
+                    dark=shape_set.dark[mine],
+                )
+            if shapes:
+                links.append(Link(body, m.body(body).name, shapes))
+        return tuple(links)
+
+    def link_poses(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every drawn link's frame: positions (L, 3) [m] and orientations wxyz (L, 4), base frame."""
+        self._pose(angles)
+        return self.data.xpos[self._bodies].copy(), self.data.xquat[self._bodies].copy()
 
     def _pose(self, angles: np.ndarray) -> None:
         angles = np.asarray(angles, dtype=float)

@@ -8,12 +8,15 @@ handle as a drag would) and measures, for ``--seconds``, each side on its own:
   were sent), viser messages per frame by kind, the Python time of a frame (p50/p99), the
   bytes the page received per second (its websocket frames), the process's CPU share;
 - the page: how many backend states per second it applied and the latency from a state to
-  the page: the loop stamps each published state with its wall clock (``StateSnapshot.
-  wall_time``), the console writes that stamp into the page beside the poses of the same
-  frame, and the page notes its own wall clock (``Date.now()``, the same machine's clock) when
-  its document holds the new stamp. The page applies a frame's scene and panel messages
-  together, in its render loop, so the stamp shows once that frame's poses were applied.
-  Also the browser's CPU share (all its processes) and its main thread's busy share;
+  the page having drawn it: the loop stamps each published state with its wall clock
+  (``StateSnapshot.wall_time``), the console writes that stamp into the page in the same batch
+  as that frame's poses, and the page notes its own wall clock (``Date.now()``, the same
+  machine's clock) when its document holds the new stamp. viser applies a batch in its render
+  loop: pose messages (the arms' link frames) before that frame's render, the panel's text
+  after it, so when the stamp shows the canvas already shows the poses
+  (``--verify-drawn`` checks exactly that on the canvas's pixels). The moment the next frame
+  ran is printed as well, an upper bound. Also the browser's CPU share (all its processes)
+  and its main thread's busy share;
 - the loop: its rate, period error p99 (since it started) and missed deadlines meanwhile.
 
 Baselines, to tell the page's own limits from the console's: ``--scene empty`` hides every 3D
@@ -43,9 +46,31 @@ PROBE = """() => {
     const el = document.querySelector('[data-state-wall]');
     if (!el) return;
     const value = el.getAttribute('data-state-wall');
-    if (value !== last) { last = value; window.__stateTimes.push([Date.now(), parseFloat(value)]); }
+    if (value === last) return;
+    last = value;
+    const seen = Date.now();
+    // And once the next frame ran: the first task after its animation callbacks (an upper bound).
+    requestAnimationFrame(() => setTimeout(
+      () => window.__stateTimes.push([seen, Date.now(), parseFloat(value)]), 0));
   };
   new MutationObserver(look).observe(document.body, {subtree: true, childList: true, attributes: true});
+}"""
+#: For ``--verify-drawn``: on each new stamp, is the canvas already showing that batch's pose?
+DRAWN_PROBE = """() => {
+  window.__drawn = [];
+  let last = null;
+  new MutationObserver(() => {
+    const el = document.querySelector('[data-mover]');
+    if (!el || el.getAttribute('data-mover') === last) return;
+    last = el.getAttribute('data-mover');
+    const canvas = [...document.querySelectorAll('canvas')].sort((a, b) => b.width - a.width)[0];
+    const copy = document.createElement('canvas');
+    copy.width = canvas.width; copy.height = canvas.height;
+    const g = copy.getContext('2d');
+    g.drawImage(canvas, 0, 0);
+    const alpha = g.getImageData(canvas.width >> 1, canvas.height >> 1, 1, 1).data[3];
+    window.__drawn.push([last === 'centre', alpha > 200]);
+  }).observe(document.body, {subtree: true, childList: true, attributes: true});
 }"""
 HIDE_CANVAS = "canvas { display: none !important; }"
 
@@ -230,7 +255,14 @@ def run(argv: list[str]) -> int:
         default="shown",
         help="hidden: the page without its 3D canvas drawn (the baseline of the panels alone)",
     )
+    parser.add_argument(
+        "--verify-drawn",
+        action="store_true",
+        help="only check that a pose message is drawn by the time its batch's text shows",
+    )
     args = parser.parse_args(argv)
+    if args.verify_drawn:
+        return verify_drawn(args.dpr)
     baseline = None
     if args.baseline_seconds > 0:
         from retouch_console.backend.runtime.bench import machine_baseline
@@ -297,8 +329,9 @@ def run(argv: list[str]) -> int:
             final = app.runtime.state()
             app.stop()
     cpu = [(b - a) / elapsed for a, b in zip(cpu0, cpu1)]
-    latency = [wall_ms - state_wall * 1000.0 for wall_ms, state_wall in stamps if state_wall > 0]
-    p50, p95 = percentiles(latency, 50, 95)
+    drawn_ms = [seen - wall * 1000.0 for seen, _, wall in stamps if wall > 0]
+    next_ms = [after - wall * 1000.0 for _, after, wall in stamps if wall > 0]
+    p50, p95 = percentiles(drawn_ms, 50, 95)
     read_ms = [1000.0 * (entry[0] - entry[1]) for entry in log if entry[1] > 0]
     frame_ms = [1000.0 * entry[2] for entry in log]
     n_frames = max(len(log), 1)
@@ -331,8 +364,9 @@ def run(argv: list[str]) -> int:
         ("3D scene", args.scene),
         ("states applied by the page", f"{len(stamps) / elapsed:.1f} Hz"),
         ("browser CPU per applied state", f"{1000 * cpu[0] * elapsed / max(len(stamps), 1):.0f} ms"),
-        ("latency state -> page p50", f"{p50:.1f} ms"),
-        ("latency state -> page p95", f"{p95:.1f} ms"),
+        ("latency state -> page drawn it p50", f"{p50:.1f} ms"),
+        ("latency state -> page drawn it p95", f"{p95:.1f} ms"),
+        ("latency state -> page's next frame p50", "{:.1f} ms".format(*percentiles(next_ms, 50))),
         ("browser CPU (all its processes)", f"{cpu[0]:.2f} cores"),
         ("page main thread busy", f"{100 * busy:.0f} %"),
         ("-- loop", ""),
@@ -381,3 +415,49 @@ def _task_seconds(cdp) -> float:
     """The page main thread's busy time so far [s] (Chrome's TaskDuration metric)."""
     metrics = cdp.send("Performance.getMetrics")["metrics"]
     return next((m["value"] for m in metrics if m["name"] == "TaskDuration"), 0.0)
+
+
+def verify_drawn(dpr: float, seconds: float = 6.0) -> int:
+    """Move a box between the view's centre and far away with each batch (a frame pose message,
+    as the arms' links are) and read the canvas's centre when the batch's text shows."""
+    import viser
+
+    from retouch_console.ui.arm_geometry import unit_box
+    from retouch_console.ui.browser import headless_browser, open_page
+
+    server = viser.ViserServer(host="127.0.0.1", port=(port := free_port()), verbose=False)
+    server.scene.configure_environment_map(None)
+    server.scene.set_up_direction("+z")
+    server.initial_camera.position, server.initial_camera.look_at = (0.0, -3.0, 0.0), (0.0, 0.0, 0.0)
+    vertices, faces = unit_box()
+    mover = server.scene.add_frame("/mover", show_axes=False)
+    one = np.ones((1, 3))
+    server.scene.add_batched_meshes_simple(
+        "/mover/box", vertices, faces, np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), batched_scales=one
+    )
+    text = server.gui.add_html("")
+    server.gui.add_button("EMERGENCY STOP")  # what open_page waits for
+    stop = threading.Event()
+
+    def move() -> None:
+        k = 0
+        while not stop.wait(0.2):
+            k += 1
+            with server.atomic():
+                mover.position = (0.0, 0.0, 0.0) if k % 2 else (100.0, 0.0, 0.0)
+                text.content = f'<div data-mover="{"centre" if k % 2 else "away"}" data-k="{k}"></div>'
+
+    threading.Thread(target=move, daemon=True).start()
+    try:
+        with headless_browser() as browser:
+            page = open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr={dpr:g}", width=800, height=600)
+            time.sleep(1.0)
+            page.evaluate(DRAWN_PROBE)
+            time.sleep(seconds)
+            results = page.evaluate("() => window.__drawn")
+    finally:
+        stop.set()
+        server.stop()
+    agree = sum(centre == shown for centre, shown in results)
+    print(f"drawn: {agree}/{len(results)} batches were on the canvas when their text showed")
+    return 0 if results and agree == len(results) else 1

@@ -1,8 +1,10 @@
 """The 3D view: the follower solid, the recorded leader and the editor as translucent ghosts.
 
 All three arms are drawn at the same base pose (the follower's), so a difference of pose reads
-at a glance. Each arm is two batched meshes (boxes, cylinders) whose instance poses are set
-from :class:`ArmKinematics`; an arm whose angles did not change sends nothing. The world of the
+at a glance. Each link of an arm is a frame holding its shapes as batched meshes (boxes,
+cylinders); the frames' poses are set from :class:`ArmKinematics` (pose messages, which the
+page applies in the frame it receives them); an arm whose angles did not change sends nothing,
+and of one that moved only the links that moved. The world of the
 task (desk, racks, tube) is drawn from the follower's MuJoCo model when one is given: static
 geoms once, free bodies (the tube) moved by :meth:`ConsoleScene.set_body_pose`. A transform
 control at the hand of the leader (Record) or the editor (ReTouch) is the operator's drag handle.
@@ -62,7 +64,7 @@ def world_shape(geom_type: int, size: np.ndarray) -> tuple[str, np.ndarray] | No
 
 
 class ArmView:
-    """One drawn arm: two batched meshes under ``/arm_base/<unit>``."""
+    """One drawn arm under ``/arm_base/<unit>``: a frame per link holding its batched shapes."""
 
     def __init__(
         self, scene: viser.SceneApi, kin: ArmKinematics, unit: str, rgb: tuple[int, int, int] | None
@@ -70,49 +72,56 @@ class ArmView:
         self.unit = unit
         self.kin = kin
         self.angles: np.ndarray | None = None
-        self.handles = {}
         meshes = {BOX: unit_box(), CYLINDER: unit_cylinder()}
-        rest = kin.shape_poses(np.zeros(kin.config.n_joints))
-        for kind, shapes in kin.shapes.items():
-            vertices, faces = meshes[kind]
-            positions, wxyzs = rest[kind]
-            colors = shapes.colors if rgb is None else ghost_colors(shapes.dark, rgb)
-            self.handles[kind] = scene.add_batched_meshes_simple(
-                f"{BASE_NODE}/{unit}/{kind}",
-                vertices,
-                faces,
-                batched_wxyzs=wxyzs,
-                batched_positions=positions,
-                batched_scales=shapes.scales,
-                batched_colors=colors,
-                opacity=None if rgb is None else theme.GHOST_OPACITY,
-                flat_shading=kind == BOX,
-                cast_shadow=False,
-                receive_shadow=False,
-                lod="off",
-            )
+        self.root = scene.add_frame(f"{BASE_NODE}/{unit}", show_axes=False)
+        positions, wxyzs = kin.link_poses(np.zeros(kin.config.n_joints))
+        self._sent = (positions, wxyzs)
+        self.frames = []
+        for k, link in enumerate(kin.links):
+            node = f"{BASE_NODE}/{unit}/{link.name}"
+            self.frames.append(scene.add_frame(node, show_axes=False, position=positions[k], wxyz=wxyzs[k]))
+            for kind, shapes in link.shapes.items():
+                vertices, faces = meshes[kind]
+                scene.add_batched_meshes_simple(
+                    f"{node}/{kind}",
+                    vertices,
+                    faces,
+                    batched_wxyzs=shapes.wxyzs,
+                    batched_positions=shapes.positions,
+                    batched_scales=shapes.scales,
+                    batched_colors=shapes.colors if rgb is None else ghost_colors(shapes.dark, rgb),
+                    opacity=None if rgb is None else theme.GHOST_OPACITY,
+                    flat_shading=kind == BOX,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                    lod="off",
+                )
 
     def set_angles(self, angles: np.ndarray) -> bool:
-        """Pose the arm at joint angles [rad]; False (nothing sent) when they did not change."""
+        """Pose the arm at joint angles [rad]; False (nothing sent) when they did not change.
+
+        Only the links that moved are sent (two small pose messages each)."""
         angles = np.asarray(angles, dtype=float)
         if self.angles is not None and np.array_equal(angles, self.angles):
             return False
-        poses = self.kin.shape_poses(angles)
-        for kind, handle in self.handles.items():
-            positions, wxyzs = poses[kind]
-            handle.batched_positions = positions
-            handle.batched_wxyzs = wxyzs
+        positions, wxyzs = self.kin.link_poses(angles)
+        sent_positions, sent_wxyzs = self._sent
+        for k, frame in enumerate(self.frames):
+            if not np.array_equal(positions[k], sent_positions[k]):
+                frame.position = positions[k]
+            if not np.array_equal(wxyzs[k], sent_wxyzs[k]):
+                frame.wxyz = wxyzs[k]
+        self._sent = (positions, wxyzs)
         self.angles = angles.copy()
         return True
 
     @property
     def visible(self) -> bool:
-        return next(iter(self.handles.values())).visible
+        return self.root.visible
 
     @visible.setter
     def visible(self, visible: bool) -> None:
-        for handle in self.handles.values():
-            handle.visible = visible
+        self.root.visible = visible
 
 
 class ConsoleScene:

@@ -90,3 +90,26 @@ def test_bad_angles_are_refused(kin):
         kin.shape_poses(np.full(kin.config.n_joints, np.nan))
     with pytest.raises(ValueError):
         kin.shape_poses(np.zeros(3))
+
+
+def test_shapes_held_by_their_links_land_where_mujoco_puts_them(kin):
+    # The page composes each link's frame with its shapes' fixed poses: that must be the shape poses.
+    q = np.random.default_rng(5).uniform(kin.config.lower, kin.config.upper)
+    link_pos, link_quat = kin.link_poses(q)
+    world = kin.shape_poses(q)
+    composed = {kind: [] for kind in (BOX, CYLINDER)}
+    for k, link in enumerate(kin.links):
+        for kind, shapes in link.shapes.items():
+            for p, w in zip(shapes.positions, shapes.wxyzs):
+                out_p, out_q = np.empty(3), np.empty(4)
+                mujoco.mju_rotVecQuat(out_p, p, link_quat[k])
+                mujoco.mju_mulQuat(out_q, link_quat[k], w)
+                composed[kind].append((link_pos[k] + out_p, out_q))
+    for kind in (BOX, CYLINDER):
+        positions, wxyzs = world[kind]
+        got = composed[kind]
+        assert len(got) == len(positions)  # every shape is held by exactly one link
+        for p, w in got:
+            k = int(np.argmin(np.linalg.norm(positions - p, axis=1)))
+            assert np.allclose(p, positions[k], atol=1e-9)
+            assert np.isclose(abs(np.dot(w, wxyzs[k])), 1.0, atol=1e-9)
