@@ -61,16 +61,27 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def paced(tmp_path_factory):
+def recorded(tmp_path_factory) -> tuple:
+    """A store holding a take, recorded as fast as possible (in real time it would cost the
+    suite its 30 s): (folder, name)."""
+    root = tmp_path_factory.mktemp("browser-recordings")
+    with running_console(root, paced=False) as fast:
+        # Long enough that a ReTouch of it outlasts a few slow clicks in a software-rendered page.
+        name = record_take(fast, seconds=30.0)
+    return root, name
+
+
+@pytest.fixture(scope="module")
+def paced(recorded):
     """A console in real time: a browser with software rendering shares the two cores with it."""
-    with running_console(tmp_path_factory.mktemp("browser-recordings"), paced=True) as app:
+    with running_console(recorded[0], paced=True) as app:
         yield app
 
 
 @pytest.fixture(scope="module")
-def take(paced) -> str:
-    # Long enough that a ReTouch of it outlasts a few slow clicks in a software-rendered page.
-    return record_take(paced, seconds=30.0)
+def take(paced, recorded) -> str:
+    assert paced.refresh_recordings(None).ok
+    return recorded[1]
 
 
 @pytest.fixture(scope="module")
