@@ -13,7 +13,8 @@ import subprocess
 import sys
 
 import pytest
-from conftest import free_port
+
+from retouch_console.ui.bench import free_port
 
 
 @pytest.mark.slow

@@ -4,11 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 import viser
-from conftest import free_port
 
 from retouch_console.commands.console import tube_scene
 from retouch_console.robot import load_robot
 from retouch_console.ui.arm_geometry import BOX, CYLINDER, SPHERE
+from retouch_console.ui.bench import free_port
 from retouch_console.ui.scene import ConsoleScene, world_shape
 
 
