@@ -121,6 +121,7 @@ class SafetyConfig:
     damping_gain: float
     damping_seconds: float
     ease_in_seconds: float
+    release_seconds: float
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,16 @@ class RobotConfig:
     def n_joints(self) -> int:
         """Number of controlled joints (8 on the CRANE-X7: 7 arm + gripper finger A)."""
         return len(self.joints)
+
+    @property
+    def gripper_index(self) -> int:
+        """Index of the gripper's joint among the controlled joints: the one a mimic joint follows
+        (finger B follows finger A), else the last."""
+        names = self.joint_names
+        for joint in self.all_joints:
+            if joint.mimic is not None and joint.mimic.joint in names:
+                return names.index(joint.mimic.joint)
+        return len(names) - 1
 
     @property
     def joint_names(self) -> list[str]:
@@ -307,6 +318,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         damping_gain=s.get("damping_gain", float),
         damping_seconds=s.get("damping_seconds", float),
         ease_in_seconds=s.get("ease_in_seconds", float),
+        release_seconds=s.get("release_seconds", float),
     )
     m = root.sub("simulation")
     simulation = SimulationConfig(

@@ -150,7 +150,7 @@ def test_record_is_refused_when_the_units_poses_differ(config, params, store):
         engine.handle(c.SetMode("record"))
     assert engine.mode == IDLE and engine.writer is None
     engine.handle(c.SetMode("home"))
-    run(engine, config.safety.ease_in_seconds + 0.01)
+    run(engine, config.safety.release_seconds + config.safety.ease_in_seconds + 0.02)
     assert engine.mode == IDLE
     engine.handle(c.SetMode("record"))  # aligned now
     assert engine.mode == "record"
@@ -226,3 +226,49 @@ def test_retouch_take_records_the_alpha_of_every_tick(take, config, params):
     changed = int(np.argmax(rec.alpha != 0.5))
     assert np.all(rec.alpha[:changed] == 0.5) and np.all(rec.alpha[changed:] == 0.9)
     assert abs(changed * engine.period - 0.5) <= 2 * engine.period
+
+
+def test_home_opens_the_gripper_before_it_moves_the_arm(config, params, store):
+    """Home releases first (an arm leaving with its fingers round a held tube would pry them open
+    and snap them past the velocity limit), then eases every joint home."""
+    from retouch_console.backend.runtime.engine import RELEASE
+    from retouch_console.backend.runtime.rig import home_pose, release_gripper
+
+    engine = make_engine(config, params, store, units=("follower",))
+    arm, g = engine.arms["follower"], config.gripper_index
+    away = home_pose(config).copy()
+    away[0] += 0.4
+    away[g] = 0.05  # nearly closed, as round a tube
+    arm.set_angles(away)
+    engine.handle(c.SetMode("home"))
+    assert engine.phase == RELEASE
+    run(engine, config.safety.release_seconds * 0.9)
+    q = engine.values["follower"].angle
+    assert abs(q[0] - away[0]) < 0.02  # the arm waits
+    assert q[g] > away[g] + 0.5 * (release_gripper(config) - away[g])  # the fingers open
+    run(engine, config.safety.release_seconds * 0.2)
+    assert engine.phase == EASE_IN
+    run(engine, config.safety.ease_in_seconds + 0.05)
+    assert engine.mode == IDLE and engine.safety.reason is None
+    assert np.allclose(engine.values["follower"].angle[:g], home_pose(config)[:g], atol=0.03)
+
+
+@pytest.mark.parametrize(
+    ("runtime", "message"),
+    [
+        ({"home_deg": [0.0] * 3}, "home_deg must list 8 angles"),
+        ({"release_gripper_deg": "wide"}, "release_gripper_deg must be a number"),
+        ({"release_gripper_deg": 400.0}, "release_gripper_deg is outside the gripper's limits"),
+    ],
+)
+def test_a_bad_home_or_release_gives_one_line_naming_the_file(config, runtime, message):
+    from dataclasses import replace
+
+    from retouch_console.backend.runtime.rig import home_pose, release_gripper
+    from retouch_console.errors import ConfigError
+
+    raw = {**config.raw, "runtime": {**config.raw["runtime"], **runtime}}
+    bad = replace(config, raw=raw)
+    with pytest.raises(ConfigError, match=message) as error:
+        home_pose(bad) if "home_deg" in runtime else release_gripper(bad)
+    assert "robot.toml" in str(error.value) and "\n" not in str(error.value)

@@ -24,7 +24,7 @@ from retouch_console.backend.plants.base import UnitReading
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
-from retouch_console.backend.runtime.rig import SimRig
+from retouch_console.backend.runtime.rig import SimRig, release_gripper
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
@@ -32,6 +32,8 @@ from retouch_console.errors import HardwareError, RefusedError, RetouchError
 
 IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
 EASE_IN, RUN = "ease-in", "run"
+#: Home's first phase: the grippers open where the arms are, so nothing held is dragged along.
+RELEASE = "release"
 
 
 @dataclass
@@ -267,10 +269,15 @@ class Engine:
             raise RefusedError(f"cannot start {mode} during {self.mode}; stop first")
         readings = self._read()
         if mode == HOME:
+            # Open the hands first, then move: an arm that leaves with its fingers still round a
+            # tube held in a rack pries them open, and they snap past the velocity limit.
+            gripper, opened = self.config.gripper_index, release_gripper(self.config)
             for unit in self.arms:
-                self._track(unit, readings[unit], self.rig.home, self.config.safety.ease_in_seconds)
-            self._set_mode(HOME, EASE_IN)
-            return "easing home"
+                goal = np.array(readings[unit].angle, dtype=float)
+                goal[gripper] = max(goal[gripper], opened)
+                self._track(unit, readings[unit], goal, self.config.safety.release_seconds)
+            self._set_mode(HOME, RELEASE)
+            return "easing home (opening the grippers first)"
         needs = {RECORD: ("leader", "follower"), PLAY: ("follower",), RETOUCH: ("follower", "editor")}[mode]
         missing = [u for u in needs if u not in self.arms]
         if missing:
@@ -512,7 +519,13 @@ class Engine:
         v.torque_ref = self._zeros if torque_ref is None else torque_ref
 
     def _advance_mode(self, readings: Mapping[str, UnitReading]) -> None:
-        if self.phase == EASE_IN:
+        if self.phase == RELEASE and self._eased(list(self.arms)):
+            now = self._read()
+            for unit in self.arms:
+                self._track(unit, now[unit], self.rig.home, self.config.safety.ease_in_seconds)
+            self.phase = EASE_IN
+            self.text_version += 1
+        elif self.phase == EASE_IN:
             units = list(self.arms) if self.mode == HOME else [u for u in self.paths if self.paths[u][3] > 0]
             if self._eased(units):
                 if self.mode == HOME:

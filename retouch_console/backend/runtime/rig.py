@@ -41,6 +41,19 @@ def home_pose(config: RobotConfig) -> np.ndarray:
     return home
 
 
+def release_gripper(config: RobotConfig) -> float:
+    """The gripper angle [rad] Home opens to before it moves the arm ([runtime].release_gripper_deg)."""
+    where = f"{config.directory / 'robot.toml'}: [runtime] release_gripper_deg"
+    value = config.raw.get("runtime", {}).get("release_gripper_deg")
+    index = config.gripper_index
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where} must be a number")
+    angle = float(np.radians(value))
+    if not config.lower[index] <= angle <= config.upper[index]:
+        raise ConfigError(f"{where} is outside the gripper's limits")
+    return angle
+
+
 def desk_scene(config: RobotConfig) -> mujoco.MjSpec:
     """The default follower scene: the arm on a desk (its top at the arm's base, z = 0)."""
     spec = build_arm_spec(config)
