@@ -56,21 +56,33 @@ def main(argv: list[str] | None = None) -> int:
             app.scrub(0.45 * app.loaded.duration)
             shoot(page, out / "idle-scrub.png", args.settle)
 
+            app.home()  # ReTouch refuses to start where the follower's pose differs from the editor's
+            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            app.select(name)
+            outcome = app.retouch()
+            if not outcome.ok:
+                raise RuntimeError(f"ReTouch refused: {outcome.message}")
+            wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
+            # An edit while the tube is held over the target (the demonstration aligns from
+            # 12.5 s): the editor's hand is pushed aside and up, and the shot is taken at once.
+            align = min(12.6, 0.5 * app.loaded.duration)
+            wait(lambda: app.runtime.state().recording_time >= align, 60, "the alignment")
+            start = app.scene.handle.position.copy()
+            app.move_hand(start + np.array([0.0, 0.02, 0.01]), app.scene.handle.wxyz)
+            time.sleep(0.3)
+            shoot(page, out / "retouch.png", 1.0)
+            app.save()
+            wait(lambda: app.runtime.state().mode == "idle", 30, "saved")
+
+            app.home()
+            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            app.select(name)
             app.play()
             wait(lambda: app.runtime.state().phase == "run", 30, "play")
             time.sleep(4.0)
             shoot(page, out / "play.png", 3.0)
             app.stop()
             wait(lambda: app.runtime.state().mode == "idle", 30, "idle")
-
-            app.select(name)
-            app.retouch()
-            wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
-            start = app.scene.handle.position.copy()
-            app.move_hand(start + np.array([0.0, 0.03, 0.015]), app.scene.handle.wxyz)
-            time.sleep(2.0)
-            shoot(page, out / "retouch.png", 3.0)
-            app.save()
 
             app.home()
             wait(lambda: app.runtime.state().mode == "idle", 30, "home")
