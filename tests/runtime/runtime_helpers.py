@@ -3,7 +3,7 @@
 import numpy as np
 
 from retouch_console.backend.control import ControlParams, NominalModel
-from retouch_console.backend.control.nominal import paper_coefficients
+from retouch_console.backend.control.nominal import paper_inertia_tables
 from retouch_console.backend.plants.virtual_hand import WaypointScript
 from retouch_console.backend.runtime.engine import Engine
 from retouch_console.backend.runtime.rig import build_sim_rig
@@ -15,19 +15,7 @@ def weightless_params(config):
     Used until the simulated arm's identified profile exists: the runtime's wiring is tested on
     a plant whose nominal model fits (a wrong gravity model shows up as a fake reaction force).
     """
-    raw = config.load_profile("paper")
-    coeffs = paper_coefficients(raw["model"], config.control.gravity)
-    tables = {
-        "profile": {"name": "weightless", "structure": "extended"},
-        "inertia": {
-            "j1": coeffs["j1"].tolist(),
-            "j2": coeffs["j2"].tolist(),
-            "j3": coeffs["j3"].tolist(),
-            "j_const": raw["model"]["j_const"],
-        },
-        "friction": {"viscous": raw["model"]["d"]},
-        "gravity": {},
-    }
+    tables = paper_inertia_tables(config, "weightless", {})
     return ControlParams.from_config(config, NominalModel.from_tables(config, tables))
 
 

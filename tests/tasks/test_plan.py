@@ -38,14 +38,6 @@ def test_every_key_pose_is_reachable_within_limits(config, task):
 
 def test_ik_refuses_a_pose_out_of_reach(config):
     model = arm_model(config)
-    names = config.joint_names[:-1]
-    ik = SiteIK(
-        model,
-        "hand",
-        [model.joint(n).qposadr[0] for n in names],
-        [model.joint(n).dofadr[0] for n in names],
-        config.lower[:-1],
-        config.upper[:-1],
-    )
+    ik = SiteIK.for_arm(model, config)
     with pytest.raises(RefusedError, match="out of reach"):
-        ik.solve(np.array([2.0, 0.0, 0.3]), np.eye(3), np.zeros(len(names)), iterations=50)
+        ik.solve(np.array([2.0, 0.0, 0.3]), np.eye(3), np.zeros(len(ik.qpos_adr)), iterations=50)

@@ -201,6 +201,24 @@ def paper_coefficients(model: dict[str, Any], gravity: float) -> dict[str, np.nd
     return {"j1": np.array(j1), "j2": np.array(j2), "j3": np.array(j3), "gravity_paper": np.array(g)}
 
 
+def paper_inertia_tables(config: RobotConfig, name: str, gravity: dict[str, Any]) -> dict[str, Any]:
+    """Profile tables of an extended model: the paper profile's inertia and viscous friction, and
+    the ``gravity`` table given ({}: none; {"chain": moments}: a rigid chain's)."""
+    model = config.load_profile("paper")["model"]
+    coeffs = paper_coefficients(model, config.control.gravity)
+    return {
+        "profile": {"name": name, "structure": "extended"},
+        "inertia": {
+            "j1": coeffs["j1"].tolist(),
+            "j2": coeffs["j2"].tolist(),
+            "j3": coeffs["j3"].tolist(),
+            "j_const": model["j_const"],
+        },
+        "friction": {"viscous": model["d"]},
+        "gravity": gravity,
+    }
+
+
 @dataclass(frozen=True)
 class NominalModel:
     """Nominal model of one arm. Arrays are per controlled joint (n,) unless noted.

@@ -24,7 +24,7 @@ from retouch_console.backend.plants.base import UnitReading
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
-from retouch_console.backend.runtime.rig import SimRig, release_gripper
+from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
@@ -271,7 +271,7 @@ class Engine:
         if mode == HOME:
             # Open the hands first, then move: an arm that leaves with its fingers still round a
             # tube held in a rack pries them open, and they snap past the velocity limit.
-            gripper, opened = self.config.gripper_index, release_gripper(self.config)
+            gripper, opened = self.config.gripper_index, self.rig.release
             for unit in self.arms:
                 goal = np.array(readings[unit].angle, dtype=float)
                 goal[gripper] = max(goal[gripper], opened)

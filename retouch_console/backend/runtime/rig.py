@@ -86,7 +86,8 @@ def resolve_scene(scene: str | SceneBuilder | None) -> SceneBuilder:
 class SimRig:
     """The units (simulated or real arms) and the virtual hands on the simulated leader and editor.
 
-    objects: name -> body id of the free bodies in the follower's scene (the tube).
+    objects: name -> body id of the free bodies in the follower's scene (the tube). home: the home
+    pose [rad]; release: the gripper angle [rad] Home opens to before it moves the arms.
     """
 
     config: RobotConfig
@@ -94,6 +95,7 @@ class SimRig:
     hands: dict[str, VirtualHand]
     home: np.ndarray
     objects: dict[str, int]
+    release: float
 
     @property
     def follower(self) -> SimArm | HardwareUnit:
@@ -178,4 +180,4 @@ def build_sim_rig(
         joint = model.body_jntadr[body]
         if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
             objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
-    return SimRig(config, arms, hands, home, objects)
+    return SimRig(config, arms, hands, home, objects, release_gripper(config))

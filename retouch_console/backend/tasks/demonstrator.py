@@ -122,15 +122,7 @@ class AligningScript:
 def key_postures(config: RobotConfig, task: TubeTask, waypoints: Waypoints) -> np.ndarray:
     """Arm joint angles [rad] (K, 7) reaching each waypoint, each seeded by the one before."""
     model = arm_model(config)
-    names = config.joint_names[:-1]
-    ik = SiteIK(
-        model,
-        "hand",
-        [model.joint(n).qposadr[0] for n in names],
-        [model.joint(n).dofadr[0] for n in names],
-        config.lower[:-1],
-        config.upper[:-1],
-    )
+    ik = SiteIK.for_arm(model, config)
     seed = home_pose(config)[:-1]
     out = []
     for position, quat in zip(waypoints.positions, waypoints.quaternions):

@@ -97,7 +97,6 @@ class EditorOperator:
         self.integral = np.zeros(2)
         self.force = np.zeros(3)  # on the editor's hand now [N]: the push and the hand's resistance
         self.torque = np.zeros(3)  # the turn on the editor's hand now [N·m]
-        self.turning = np.zeros(3)
         self.lean_integral = np.zeros(3)
         self.pushing = np.zeros(3)
         self.active = False
@@ -205,8 +204,7 @@ class EditorOperator:
         turn = np.zeros(3) if sight is None else self.upright(sight, dt)
         blend = 1.0 if self.config.smoothing <= 0 else min(1.0, dt / self.config.smoothing)
         self.pushing = self.pushing + blend * (goal - self.pushing)
-        self.turning = self.turning + blend * (turn - self.turning)
-        self.torque = self.turning
+        self.torque = self.torque + blend * (turn - self.torque)
         # the deliberate push is bounded by max_force (in decide); the held hand's resistance apart
         self.force = self.pushing + self.steadying(arm, sight)
         if self.force.any() or self.torque.any():

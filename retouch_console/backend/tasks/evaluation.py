@@ -20,7 +20,7 @@ import numpy as np
 from retouch_console.backend.tasks.demonstrator import DEMO_NAME, ensure_demo_recording
 from retouch_console.backend.tasks.detector import OUTCOMES, SUCCESS
 from retouch_console.backend.tasks.task_config import TubeTask
-from retouch_console.backend.tasks.trial import TrialResult, run_retouch_session, run_trial
+from retouch_console.backend.tasks.trial import SessionResult, TrialResult, run_retouch_session, run_trial
 from retouch_console.robot.config import RobotConfig
 
 #: Table rows: (key, label); the key names the condition in the last line.
@@ -53,8 +53,10 @@ def speed_up_once(store, name: str, k: float) -> str:
     return fast if store.exists(fast) else store.speed_up(name, k)
 
 
-def prepare(config: RobotConfig, task: TubeTask, store, log: Callable[[str], None] = print) -> dict[str, str]:
-    """Make (or find) the three recordings; returns condition key -> recording name."""
+def prepare(
+    config: RobotConfig, task: TubeTask, store, log: Callable[[str], None] = print
+) -> tuple[dict[str, str], SessionResult]:
+    """Make (or find) the three recordings: condition key -> recording name, and the session."""
     demo = ensure_demo_recording(store, config)
     log(f"original: '{demo}' ({store.load(demo).duration:.1f} s, outcome {store.info(demo).meta.outcome})")
     fast = speed_up_once(store, demo, SPEED)
@@ -69,7 +71,29 @@ def prepare(config: RobotConfig, task: TubeTask, store, log: Callable[[str], Non
         f"(tube in the session: {session.verdict.outcome}; largest push {session.max_push:.1f} N, "
         f"hand's resistance {session.max_hold:.1f} N, turn {session.max_turn:.2f} N·m)"
     )
-    return {"1x": demo, "3x": fast, "3x+retouch": session.name}
+    return {"1x": demo, "3x": fast, "3x+retouch": session.name}, session
+
+
+def run_conditions(
+    config: RobotConfig,
+    task: TubeTask,
+    store,
+    names: dict[str, str],
+    seeds: list[int],
+    progress: Callable[[str, int], None] | None = None,
+    tag: str = "",
+) -> list[ConditionResult]:
+    """Every condition's recording copied once per seed; ``progress(tag + condition, seed)``."""
+    results = []
+    for key, label in CONDITIONS:
+        result = ConditionResult(key, label, names[key])
+        recording = store.load(names[key])
+        for s in seeds:
+            result.trials.append(run_trial(config, task, recording, seed=s))
+            if progress is not None:
+                progress(tag + key, s)
+        results.append(result)
+    return results
 
 
 def evaluate(
@@ -82,19 +106,10 @@ def evaluate(
     log: Callable[[str], None] = print,
 ) -> list[ConditionResult]:
     """Run the experiment; ``progress(condition, trial)`` after every trial."""
-    names = prepare(config, task, store, log)
+    names, _ = prepare(config, task, store, log)
     seeds = [seed + i for i in range(trials)]
     log(f"seeds: {', '.join(str(s) for s in seeds)}")
-    results = []
-    for key, label in CONDITIONS:
-        result = ConditionResult(key, label, names[key])
-        recording = store.load(names[key])
-        for s in seeds:
-            result.trials.append(run_trial(config, task, recording, seed=s))
-            if progress is not None:
-                progress(key, s)
-        results.append(result)
-    return results
+    return run_conditions(config, task, store, names, seeds, progress)
 
 
 @dataclass
@@ -123,30 +138,23 @@ def evaluate_demonstrations(
 
     from retouch_console.backend.store import RecordingStore
     from retouch_console.backend.tasks.demonstrator import record_demonstration
+    from retouch_console.errors import RecordingError
 
+    seeds = list(range(seed, seed + trials))
     out = []
     for noise_seed in noise_seeds:
         with tempfile.TemporaryDirectory() as scratch:
             store = RecordingStore(scratch)
-            demo, *_ = record_demonstration(config, store, task, noise_seed=noise_seed)
-            fast = speed_up_once(store, demo, SPEED)
-            session = run_retouch_session(config, task, store, store.load(fast), fast)
-            if session.name is None:
-                log(f"demonstration {noise_seed}: the ReTouch session saved nothing ({session.note})")
+            record_demonstration(config, store, task, noise_seed=noise_seed)
+            try:
+                names, session = prepare(config, task, store, lambda text: None)
+            except RecordingError as exc:
+                log(f"demonstration {noise_seed}: {exc}")
                 continue
-            names = {"1x": demo, "3x": fast, "3x+retouch": session.name}
-            demo_outcome = store.info(demo).meta.outcome
-            session_outcome = session.verdict.outcome
-            conditions = []
-            for key, label in CONDITIONS:
-                result = ConditionResult(key, label, names[key])
-                recording = store.load(names[key])
-                for s in range(seed, seed + trials):
-                    result.trials.append(run_trial(config, task, recording, seed=s))
-                    if progress is not None:
-                        progress(f"demo {noise_seed} {key}", s)
-                conditions.append(result)
-        result = DemoResult(noise_seed, demo_outcome, session_outcome, conditions)
+            demo_outcome = store.info(names["1x"]).meta.outcome
+            tag = f"demo {noise_seed} "
+            conditions = run_conditions(config, task, store, names, seeds, progress, tag)
+        result = DemoResult(noise_seed, demo_outcome, session.verdict.outcome, conditions)
         log(demo_line(result))
         out.append(result)
     return out

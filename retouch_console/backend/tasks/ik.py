@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from retouch_console.errors import RefusedError
+from retouch_console.robot.config import RobotConfig
 
 
 def rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -30,7 +31,7 @@ class SiteIK:
 
     model: a compiled model containing the arm; site: the site's name; qpos_adr / dof_adr: the
     addresses of the joints IK may move (the arm's 7, not the gripper); lower / upper: their
-    limits [rad]; mimic: (qpos_adr, source_qpos_adr, multiplier, offset) tuples to keep coupled.
+    limits [rad].
     """
 
     def __init__(self, model: mujoco.MjModel, site: str, qpos_adr, dof_adr, lower, upper) -> None:
@@ -40,6 +41,20 @@ class SiteIK:
         self.qpos_adr = np.asarray(qpos_adr)
         self.dof_adr = np.asarray(dof_adr)
         self.lower, self.upper = np.asarray(lower), np.asarray(upper)
+
+    @classmethod
+    def for_arm(cls, model: mujoco.MjModel, config: RobotConfig, site: str = "hand") -> SiteIK:
+        """IK over the arm's joints: every controlled joint but the gripper, within its limits."""
+        arm = [i for i in range(config.n_joints) if i != config.gripper_index]
+        names = [config.joint_names[i] for i in arm]
+        return cls(
+            model,
+            site,
+            [model.joint(n).qposadr[0] for n in names],
+            [model.joint(n).dofadr[0] for n in names],
+            config.lower[arm],
+            config.upper[arm],
+        )
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The site's position [m] and rotation matrix at joint angles ``q`` [rad]."""

@@ -41,7 +41,7 @@ def position_controlled_transfer(
     qpos = np.array([model.joint(n).qposadr[0] for n in names])
     dofs = np.array([model.joint(n).dofadr[0] for n in names])
     actuators = np.array([model.actuator(n).id for n in names])
-    ik = SiteIK(model, "hand", qpos[:-1], dofs[:-1], config.lower[:-1], config.upper[:-1])
+    ik = SiteIK.for_arm(model, config)
     w = demonstration_waypoints(config, task)
     # The gripper channel of the script carries the finger angle (shifted to stay >= 0).
     fingers = WaypointScript(w.times, w.positions, w.quaternions, w.fingers - w.fingers.min())

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control import NominalModel
-from retouch_console.backend.control.nominal import paper_coefficients
+from retouch_console.backend.control.nominal import paper_inertia_tables
 from retouch_console.robot.config import RobotConfig
 
 
@@ -47,17 +47,5 @@ def chain_moments(config: RobotConfig) -> np.ndarray:
 
 def description_model(config: RobotConfig) -> NominalModel:
     """Paper inertia and friction, gravity of the description's rigid chain (see module doc)."""
-    raw = config.load_profile("paper")
-    coeffs = paper_coefficients(raw["model"], config.control.gravity)
-    tables = {
-        "profile": {"name": "description", "structure": "extended"},
-        "inertia": {
-            "j1": coeffs["j1"].tolist(),
-            "j2": coeffs["j2"].tolist(),
-            "j3": coeffs["j3"].tolist(),
-            "j_const": raw["model"]["j_const"],
-        },
-        "friction": {"viscous": raw["model"]["d"]},
-        "gravity": {"chain": chain_moments(config).tolist()},
-    }
+    tables = paper_inertia_tables(config, "description", {"chain": chain_moments(config).tolist()})
     return NominalModel.from_tables(config, tables, "description")
