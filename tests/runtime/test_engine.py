@@ -87,14 +87,20 @@ def test_motion_copying_reproduces_the_take(take, config, params):
     assert np.all(np.abs(pressed - original) < 0.15 * np.abs(original).max())
 
 
-def retouch_take(config, params, store, name, push=None, window=(0.0, 0.0)):
-    """ReTouch of ``name`` at α = 0.5; ``push`` [N·m] on the editor's joints during ``window`` [s]."""
+def start_retouch(config, params, store, name):
+    """An engine whose ReTouch of ``name`` at α = 0.5 has eased in and runs."""
     engine = make_engine(config, params, store, units=("follower", "editor"))
     engine.handle(c.SelectRecording(name))
     engine.handle(c.SetAlpha(0.5))
     engine.handle(c.SetMode("retouch"))
     run(engine, config.safety.ease_in_seconds)
     assert engine.phase == RUN
+    return engine
+
+
+def retouch_take(config, params, store, name, push=None, window=(0.0, 0.0)):
+    """ReTouch of ``name`` at α = 0.5; ``push`` [N·m] on the editor's joints during ``window`` [s]."""
+    engine = start_retouch(config, params, store, name)
 
     def editor_push(arm):
         if push is not None and window[0] <= engine.recording_time < window[1]:
@@ -212,12 +218,7 @@ def test_min_jerk_path_starts_and_ends_at_rest():
 
 def test_retouch_take_records_the_alpha_of_every_tick(take, config, params):
     store, name, _, _ = take
-    engine = make_engine(config, params, store, units=("follower", "editor"))
-    engine.handle(c.SelectRecording(name))
-    engine.handle(c.SetAlpha(0.5))
-    engine.handle(c.SetMode("retouch"))
-    run(engine, config.safety.ease_in_seconds)
-    assert engine.phase == RUN
+    engine = start_retouch(config, params, store, name)
     run(engine, 0.5)
     engine.handle(c.SetAlpha(0.9))  # live, mid-take
     run(engine, engine.recording_duration)
