@@ -13,7 +13,7 @@ import numpy as np
 
 from retouch_console.backend.control.nominal import NominalModel
 from retouch_console.backend.control.params import ControlParams
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 
 
 class NominalPlant:

@@ -24,7 +24,7 @@ from retouch_console.backend.control import (
     compiled,
 )
 from retouch_console.backend.control.observer_bank import ObserverBank
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 
 pytestmark = pytest.mark.skipif(compiled.numba is None, reason="numba is not installed")
 
@@ -132,7 +132,7 @@ import numba.core.caching as caching
 caching.CacheImpl._locator_classes = []  # no folder anywhere accepts a cache
 import numpy as np
 from retouch_console.backend.control import ControlParams, RetouchController, compiled
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.robot import load_robot
 assert compiled._tick._cache.__class__.__name__ == "NullCache"
 params = ControlParams.from_config(load_robot())

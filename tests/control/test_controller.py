@@ -9,7 +9,7 @@ from retouch_console.backend.control import (
     MotionCopyingController,
     RetouchController,
 )
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.errors import RefusedError
 
 

@@ -24,7 +24,7 @@ from retouch_console.backend.control import (
     UnilateralController,
     compiled,
 )
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 
 TICKS = 400
 TOL = 1e-12

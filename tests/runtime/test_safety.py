@@ -7,7 +7,7 @@ import pytest
 from runtime_helpers import make_engine, run
 
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.safety import OFF, OK, STOPPING, SafetyMonitor, check_start_poses
 from retouch_console.errors import RefusedError

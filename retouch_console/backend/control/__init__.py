@@ -1,4 +1,4 @@
-"""The control core: the paper's observers, its three controllers, and recording transforms.
+"""The control core: the paper's observers, and its three controllers.
 
 Pure numpy: no I/O, no threads, no clocks. Every block steps one tick of period T for all
 joints at once. See ``docs/control.md`` and the spec it implements.

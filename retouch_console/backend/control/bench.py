@@ -15,7 +15,7 @@ import numpy as np
 
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.retouch import RetouchController
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.robot import load_robot
 
 

@@ -31,8 +31,7 @@ from retouch_console.backend.control import compiled
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.safety import first_non_finite
-from retouch_console.backend.control.types import CommandValues, TickResult, UnitResponse
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import CommandValues, TickResult, UnitReading, UnitResponse
 from retouch_console.errors import RefusedError
 
 

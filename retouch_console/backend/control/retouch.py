@@ -4,7 +4,7 @@
     τ_e_ref = J/2 (K_p + s K_d){α θ_f + (1−α) θ_l − θ_e} − 1/3 K_f (τ_l + τ_f + τ_e) + τ̂_e_dis
 
 The velocity part uses α θ̇_e + (1−α) θ̇_l − θ̇_f (and the same for the editor). The leader is a
-recording: nothing moves it. What the session records is :func:`.transforms.retouch_output`:
+recording: nothing moves it. What the session records is ``edits.retouch_output``:
 θ_cmd = α θ_e + (1−α) θ_l, θ̇_cmd likewise, τ_cmd = τ_l + τ_e.
 
 Equilibria (derived, both units at rest, the same nominal J): subtracting the two laws gives
@@ -25,8 +25,7 @@ from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import force_p, position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
-from retouch_console.backend.control.types import CommandValues
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import CommandValues, UnitReading
 from retouch_console.errors import RefusedError
 
 

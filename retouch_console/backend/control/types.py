@@ -1,4 +1,4 @@
-"""The values that flow out of a control tick.
+"""The values that flow into and out of a control tick.
 
 All arrays have shape ``(n_joints,)`` in the robot's joint order. Units: rad, rad/s, N·m.
 ``slots`` dataclasses (not frozen) keep the per-tick cost of building a result small.
@@ -9,6 +9,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class UnitReading:
+    """One unit's sensor values at one tick.
+
+    angle: joint angles [rad], as the sensor reports them (quantized on encoders).
+    velocity: joint velocities [rad/s] where the device measures them, else None (the
+        controller's pseudo-differentiator makes them from the angle).
+    motor_torque: the motor's own torque [N·m] (present current × torque constant) where the
+        device measures it, else None.
+    reaction_torque: the reaction torque τ_res [N·m] where it is known without an observer (a
+        recording stores it), else None (the controller's reaction force observer estimates it).
+    """
+
+    angle: np.ndarray
+    velocity: np.ndarray | None = None
+    motor_torque: np.ndarray | None = None
+    reaction_torque: np.ndarray | None = None
 
 
 @dataclass(slots=True)
@@ -30,7 +49,7 @@ class CommandValues:
 
     Convention of a recording: the follower tracks θ_cmd, θ̇_cmd and drives its reaction torque
     towards −τ_cmd. In bilateral control these are the leader's responses; in ReTouch they are
-    α θ_e + (1−α) θ_l, α θ̇_e + (1−α) θ̇_l and τ_l + τ_e (see :mod:`.transforms`).
+    α θ_e + (1−α) θ_l, α θ̇_e + (1−α) θ̇_l and τ_l + τ_e (see ``edits.retouch_output``).
     """
 
     angle: np.ndarray

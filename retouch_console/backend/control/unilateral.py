@@ -17,8 +17,7 @@ from retouch_console.backend.control.controller import Controller
 from retouch_console.backend.control.laws import position_pd
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
-from retouch_console.backend.control.types import CommandValues
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import CommandValues, UnitReading
 
 
 class UnilateralController(Controller):

@@ -14,28 +14,10 @@ next row. Arrays have shape ``(n_joints,)`` in the robot's joint order.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class UnitReading:
-    """One unit's sensor values at one tick.
-
-    angle: joint angles [rad], as the sensor reports them (quantized on encoders).
-    velocity: joint velocities [rad/s] where the device measures them, else None (the
-        controller's pseudo-differentiator makes them from the angle).
-    motor_torque: the motor's own torque [N·m] (present current × torque constant) where the
-        device measures it, else None.
-    reaction_torque: the reaction torque τ_res [N·m] where it is known without an observer (a
-        recording stores it), else None (the controller's reaction force observer estimates it).
-    """
-
-    angle: np.ndarray
-    velocity: np.ndarray | None = None
-    motor_torque: np.ndarray | None = None
-    reaction_torque: np.ndarray | None = None
+from retouch_console.backend.control.types import UnitReading
 
 
 class Plant(ABC):

@@ -21,8 +21,9 @@ import weakref
 
 import numpy as np
 
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.dynamixel.driver import ServoArm, StartupReport
-from retouch_console.backend.plants.base import Plant, UnitReading
+from retouch_console.backend.plants.base import Plant
 from retouch_console.errors import HardwareError
 from retouch_console.robot.config import RobotConfig
 

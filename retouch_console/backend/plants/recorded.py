@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from retouch_console.backend.control.transforms import speed_up
-from retouch_console.backend.plants.base import Plant, UnitReading
+from retouch_console.backend.control.types import UnitReading
+from retouch_console.backend.edits.speed_up import speed_up
+from retouch_console.backend.plants.base import Plant
 from retouch_console.errors import RecordingError
 
 

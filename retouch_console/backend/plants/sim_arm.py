@@ -20,7 +20,8 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from retouch_console.backend.plants.base import Plant, UnitReading
+from retouch_console.backend.control.types import UnitReading
+from retouch_console.backend.plants.base import Plant
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import build_arm_spec

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from retouch_console.backend.control import ControlParams, TickResult, UnilateralController
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.errors import ConfigError
 
 KINDS = ("bilateral", "motion-copying", "retouch")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.control import ControlParams
-from retouch_console.backend.plants.base import UnitReading
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import Tracker, make_controller

@@ -19,7 +19,8 @@ from collections.abc import Mapping
 import mujoco
 import numpy as np
 
-from retouch_console.backend.plants.base import Plant, UnitReading
+from retouch_console.backend.control.types import UnitReading
+from retouch_console.backend.plants.base import Plant
 from retouch_console.backend.plants.hardware_arm import HardwareArm, open_hardware_units
 from retouch_console.errors import HardwareError, RefusedError
 from retouch_console.robot.description import build_arm_spec

@@ -159,9 +159,9 @@ class RecordingStore:
 
     def speed_up(self, name: str, k: float) -> str:
         """A new recording: ``name`` played ×k faster (every k-th tick, velocities × k, same tick
-        period; non-integer k by resampling, see :mod:`retouch_console.backend.control.transforms`).
+        period; non-integer k by resampling, see :mod:`retouch_console.backend.edits.speed_up`).
         Lineage: parent = name, speed factor multiplied by k. The original is untouched."""
-        from retouch_console.backend.control.transforms import speed_up, speed_up_time
+        from retouch_console.backend.edits.speed_up import speed_up, speed_up_time
 
         parent = self.load(name)
 

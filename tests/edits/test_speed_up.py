@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from retouch_console.backend.control.transforms import retouch_output, speed_up, speed_up_time
+from retouch_console.backend.edits.retouch_output import retouch_output
+from retouch_console.backend.edits.speed_up import speed_up, speed_up_time
 from retouch_console.errors import RefusedError
 
 RATE = 500.0

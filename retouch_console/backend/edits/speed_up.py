@@ -1,13 +1,10 @@
-"""Transforms of recorded motion data: speed-up by k, and what a ReTouch session records.
+"""Speed-up of recorded motion data by a factor k.
 
 Speed-up (paper, "Experimental steps"): keep every k-th sample, multiply only the
 angular-velocity commands by k, keep angles and torques as they are and keep the tick period:
 a 24 s recording becomes 8 s at k = 3. A non-integer k resamples honestly: the new sample i is
 the original signal at time i·k·T, linearly interpolated between the two recorded samples
 around it (integer k gives exactly every k-th sample).
-
-ReTouch output (spec, "What a ReTouch session records"): the follower's command values of the
-follower law, ``θ_cmd = α θ_e + (1−α) θ_l``, ``θ̇_cmd = α θ̇_e + (1−α) θ̇_l``, ``τ_cmd = τ_l + τ_e``.
 """
 
 from __future__ import annotations
@@ -16,7 +13,6 @@ import math
 
 import numpy as np
 
-from retouch_console.backend.control.types import CommandValues
 from retouch_console.errors import RefusedError
 
 
@@ -60,32 +56,6 @@ def speed_up_time(time: np.ndarray, k: float) -> np.ndarray:
         return time.copy()
     period = (time[-1] - time[0]) / (len(time) - 1)
     return time[0] + period * np.arange(sped_up_length(len(time), k))
-
-
-def retouch_output(
-    leader_angle: np.ndarray,
-    leader_velocity: np.ndarray,
-    leader_torque: np.ndarray,
-    editor_angle: np.ndarray,
-    editor_velocity: np.ndarray,
-    editor_torque: np.ndarray,
-    alpha: float | np.ndarray,
-) -> CommandValues:
-    """The ReTouch session's recorded command values from the leader's and editor's responses.
-
-    Works on one tick (n,) or a whole take (N, n); alpha a scalar or one value per tick (N,).
-    Angles [rad], velocities [rad/s], torques [N·m].
-    """
-    a = np.asarray(alpha, dtype=float)
-    if a.ndim == 1:
-        a = a[:, None]
-    if np.any(a < 0.0) or np.any(a > 1.0) or not np.all(np.isfinite(a)):
-        raise RefusedError("alpha must lie between 0 and 1")
-    return CommandValues(
-        angle=a * np.asarray(editor_angle) + (1.0 - a) * np.asarray(leader_angle),
-        velocity=a * np.asarray(editor_velocity) + (1.0 - a) * np.asarray(leader_velocity),
-        torque=np.asarray(leader_torque) + np.asarray(editor_torque),
-    )
 
 
 def _check_factor(k: float) -> float:
