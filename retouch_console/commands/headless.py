@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import ConfigError
 
 PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
@@ -178,16 +179,16 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     config = load_robot()
     store = _store(args)
     recording = store.load(args.name, config.joint_names)
-    units = ("follower",) if mode == "play" else ("follower", "editor")
-    save = mode == "retouch" or not args.no_save
-    hardware = _open_hardware(config, args, units, "copy" if mode == "play" else "retouch")
+    units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
+    save = mode == Mode.RETOUCH or not args.no_save
+    hardware = _open_hardware(config, args, units, "copy" if mode == Mode.PLAY else "retouch")
     bar = None
     try:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
         )
         total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
-        bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
+        bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
             mode,
@@ -208,8 +209,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
 
 
 def run_copy(args: argparse.Namespace) -> int:
-    return _replay(args, "play")
+    return _replay(args, Mode.PLAY)
 
 
 def run_retouch(args: argparse.Namespace) -> int:
-    return _replay(args, "retouch")
+    return _replay(args, Mode.RETOUCH)

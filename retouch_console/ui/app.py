@@ -31,6 +31,7 @@ import viser
 
 from retouch_console.backend.runtime import (
     EmergencyStop,
+    Mode,
     ResetSafety,
     Runtime,
     SelectRecording,
@@ -52,10 +53,8 @@ from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Modes in which a recording runs (the timeline follows it, scrubbing is refused).
-MOTION_MODES = ("play", "retouch")
 #: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {"record": "leader", "retouch": "editor"}
+HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -154,7 +153,7 @@ class ConsoleApp:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
-        self._last_mode = "idle"
+        self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
         self._last_message: str | None = None
@@ -260,7 +259,7 @@ class ConsoleApp:
             self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
 
     def _recording_time(self, state: StateSnapshot) -> float:
-        if state.mode in MOTION_MODES:
+        if state.mode.replays:  # the timeline follows the recording
             return state.recording_time
         return self.scrub_time
 
@@ -273,7 +272,7 @@ class ConsoleApp:
             self.scene.set_arm("follower", units["follower"].angle)
         if "editor" in units:
             self.scene.set_arm("editor", units["editor"].angle)
-        if state.mode != "idle" and "leader" in units:
+        if state.mode != Mode.IDLE and "leader" in units:
             self.scene.set_arm("leader", units["leader"].angle)
         elif self.loaded is not None:
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
@@ -282,18 +281,16 @@ class ConsoleApp:
 
     def _slow(self, state: StateSnapshot) -> None:
         t = self._recording_time(state)
-        running = state.mode in ("record", *MOTION_MODES)
+        running = state.mode.runs_motion
         if running:
-            angles = {u: s.angle for u, s in state.units.items() if u != "leader" or state.mode == "record"}
-            torques = {
-                u: s.reaction_torque
-                for u, s in state.units.items()
-                if u != "leader" or state.mode == "record"
-            }
-            self.plots.add_live(state.mode_time if state.mode == "record" else t, angles, torques)
-        if state.mode in MOTION_MODES and self.loaded is not None:
+            # the leader's live values are plotted only while it is recorded (else the recording is)
+            shown = [u for u in state.units if u != "leader" or state.mode == Mode.RECORD]
+            angles = {u: state.units[u].angle for u in shown}
+            torques = {u: state.units[u].reaction_torque for u in shown}
+            self.plots.add_live(state.mode_time if state.mode == Mode.RECORD else t, angles, torques)
+        if state.mode.replays and self.loaded is not None:
             self.controls.set_timeline(self.loaded.duration, t)
-        self.plots.set_cursor(None if state.mode == "record" else t)
+        self.plots.set_cursor(None if state.mode == Mode.RECORD else t)
         self._slow_count += 1
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
@@ -304,13 +301,13 @@ class ConsoleApp:
             u: (state.units[u].reaction_torque if u in state.units else None) for u in ("follower", "editor")
         }
         ahead = None
-        if state.mode != "idle" and "leader" in state.units:
+        if state.mode != Mode.IDLE and "leader" in state.units:
             torques["leader"] = state.units["leader"].reaction_torque
         elif self.loaded is not None:
             torques["leader"] = self.loaded.torque[self.loaded.index(t)]
         else:
             torques["leader"] = None
-        if self.loaded is not None and state.mode != "record":
+        if self.loaded is not None and state.mode != Mode.RECORD:
             horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
@@ -325,13 +322,13 @@ class ConsoleApp:
     def _transitions(self, state: StateSnapshot) -> None:
         if state.mode != self._last_mode:
             log.info("mode %s -> %s", self._last_mode, state.mode)
-            if state.mode in ("record", *MOTION_MODES):
+            if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved and state.mode == "idle":
+        if state.last_saved and state.last_saved != self._last_saved and state.mode == Mode.IDLE:
             self._announce("info", f"saved recording '{state.last_saved}'")
             try:
                 self._open_saved(state.last_saved)
@@ -375,7 +372,7 @@ class ConsoleApp:
         """Load recording ``name``: the ghost, plots and timeline show it; Play/ReTouch use it."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
@@ -450,7 +447,7 @@ class ConsoleApp:
         """Pose the ghost at time ``t`` [s] of the selected recording (only when no motion runs)."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
@@ -467,8 +464,8 @@ class ConsoleApp:
 
         return self._act("scrub", client, run)
 
-    def _start(self, mode: str, before: Callable[[], None] | None = None) -> str:
-        if mode in MOTION_MODES and self.loaded is None:
+    def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
+        if mode.replays and self.loaded is None:
             raise RefusedError(f"{mode}: select a recording first")
         if before is not None:
             before()
@@ -479,14 +476,14 @@ class ConsoleApp:
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start("record"))
+        return self._act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
         return self._act(
             "play",
             client,
-            lambda: self._start("play", lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
@@ -496,11 +493,11 @@ class ConsoleApp:
             self._send(SetSpeed(self.controls.speed.value))
             self._send(SetAlpha(self.controls.alpha.value))
 
-        return self._act("retouch", client, lambda: self._start("retouch", before))
+        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start("home"))
+        return self._act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
@@ -510,7 +507,7 @@ class ConsoleApp:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
 
         def run() -> str:
-            if self.state.mode not in ("record", "retouch"):
+            if self.state.mode not in (Mode.RECORD, Mode.RETOUCH):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 

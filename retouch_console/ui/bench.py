@@ -39,6 +39,8 @@ import time
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
+
 PROBE = """() => {
   window.__stateTimes = [];
   let last = null;
@@ -207,7 +209,7 @@ def ensure_recording(app, seconds: float) -> str:
     if app._names:
         return app._latest()
     app.home()
-    wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+    wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
     outcome = app.record()
     if not outcome.ok:
         raise RuntimeError(f"could not record a take: {outcome.message}")
@@ -308,7 +310,7 @@ def run(argv: list[str]) -> int:
             retouches = 0
             while time.monotonic() - t0 < args.seconds:
                 state = app.runtime.state()
-                if state.mode == "idle" and state.safety.state == "ok":
+                if state.mode == Mode.IDLE and state.safety.state == "ok":
                     app.select(name)
                     outcome = app.retouch()
                     retouches += 1

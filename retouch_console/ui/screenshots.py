@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.ui.bench import CircleOperator, ensure_recording, free_port, wait
 
 
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             shoot(page, out / "idle-scrub.png", args.settle)
 
             app.home()  # ReTouch refuses to start where the follower's pose differs from the editor's
-            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
             app.select(name)
             outcome = app.retouch()
             if not outcome.ok:
@@ -72,20 +73,20 @@ def main(argv: list[str] | None = None) -> int:
             time.sleep(0.3)
             shoot(page, out / "retouch.png", 1.0)
             app.save()
-            wait(lambda: app.runtime.state().mode == "idle", 30, "saved")
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
 
             app.home()
-            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
             app.select(name)
             app.play()
             wait(lambda: app.runtime.state().phase == "run", 30, "play")
             time.sleep(4.0)
             shoot(page, out / "play.png", 3.0)
             app.stop()
-            wait(lambda: app.runtime.state().mode == "idle", 30, "idle")
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "idle")
 
             app.home()
-            wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
             operator = CircleOperator(app, radius=0.04, period=4.0)
             app.record()
             operator.start()

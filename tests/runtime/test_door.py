@@ -20,6 +20,7 @@ from retouch_console.backend.runtime import (
     SetMode,
     Stop,
 )
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import RecordingError, RefusedError
 
 
@@ -37,7 +38,7 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
     runtime.start()
     try:
         first = runtime.state()
-        assert first.running and first.mode == "idle" and first.stats.paced
+        assert first.running and first.mode == Mode.IDLE and first.stats.paced
         # Stamped with the loop's wall clock when published (comparable with this process's).
         assert before <= first.wall_time <= time.time()
         assert set(first.units) == {"leader", "follower", "editor"}
@@ -47,14 +48,14 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         with pytest.raises(RefusedError, match="alpha"):
             send(runtime, SetAlpha(2.0))
         with pytest.raises(RefusedError, match="select a recording"):
-            send(runtime, SetMode("play"))
-        send(runtime, SetMode("record"))
+            send(runtime, SetMode(Mode.PLAY))
+        send(runtime, SetMode(Mode.RECORD))
         hand = runtime.state().hands["leader"]
         for k in range(40):
             runtime.send(SetHandTarget("leader", hand + np.array([0.0, 0.001 * k, 0.0])), wait=False)
             time.sleep(0.025)
         state = runtime.state()
-        assert state.mode == "record" and state.alpha == 0.3
+        assert state.mode == Mode.RECORD and state.alpha == 0.3
         assert state.hand_targets["leader"] is not None
         assert state.stats.ticks > 100 and state.stats.rate_hz > 0
         send(runtime, Stop())
@@ -65,10 +66,10 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         assert saved is not None and list(tmp_path.glob("*.h5"))
         send(runtime, SelectRecording(saved))
         assert runtime.state().recording == saved
-        send(runtime, SetMode("play"))
+        send(runtime, SetMode(Mode.PLAY))
         time.sleep(0.3)
         state = runtime.state()
-        assert state.mode == "play" and state.phase == "ease-in" and state.recording_duration > 0
+        assert state.mode == Mode.PLAY and state.phase == "ease-in" and state.recording_duration > 0
         send(runtime, Stop())
         with pytest.raises(RecordingError, match="no-such"):
             send(runtime, SelectRecording("no-such"))

@@ -12,7 +12,8 @@ from runtime_helpers import make_engine, run
 
 from retouch_console.backend.plants.virtual_hand import WaypointScript
 from retouch_console.backend.runtime import commands as c
-from retouch_console.backend.runtime.engine import EASE_IN, IDLE, RUN, min_jerk_path
+from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.engine import EASE_IN, RUN, min_jerk_path
 from retouch_console.errors import RefusedError
 
 PRESS = slice(-200, None)  # the last 0.4 s of the take: the follower pressing the desk
@@ -26,7 +27,7 @@ def take(config, params, tmp_path_factory):
     store = RecordingStore(tmp_path_factory.mktemp("take"))
     engine = make_engine(config, params, store, units=("leader", "follower"))
     hand = engine.rig.hands["leader"]
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     start = engine.arms["leader"].hand_pose()[0]
     down = start + np.array([0.0, 0.0, -0.2])
     hand.follow(WaypointScript([0.0, 1.0, 2.0], [start, down, down]))
@@ -74,10 +75,10 @@ def test_motion_copying_reproduces_the_take(take, config, params):
     store, name, rec, _ = take
     engine = make_engine(config, params, store, units=("follower",), save_play=True)
     engine.handle(c.SelectRecording(name))
-    engine.handle(c.SetMode("play"))
+    engine.handle(c.SetMode(Mode.PLAY))
     assert engine.phase == EASE_IN
     run(engine, config.safety.ease_in_seconds + rec.duration + 0.01)
-    assert engine.mode == IDLE and engine.safety.reason is None
+    assert engine.mode == Mode.IDLE and engine.safety.reason is None
     copy = store.load(engine.last_saved)
     assert copy.meta.parent == name and copy.meta.controller == "motion-copying"
     follower = copy.units["follower"]
@@ -92,7 +93,7 @@ def start_retouch(config, params, store, name):
     engine = make_engine(config, params, store, units=("follower", "editor"))
     engine.handle(c.SelectRecording(name))
     engine.handle(c.SetAlpha(0.5))
-    engine.handle(c.SetMode("retouch"))
+    engine.handle(c.SetMode(Mode.RETOUCH))
     run(engine, config.safety.ease_in_seconds)
     assert engine.phase == RUN
     return engine
@@ -108,7 +109,7 @@ def retouch_take(config, params, store, name, push=None, window=(0.0, 0.0)):
 
     engine.arms["editor"].add_hook(editor_push)
     run(engine, engine.recording_duration + 0.01)
-    assert engine.mode == IDLE and engine.last_saved != name
+    assert engine.mode == Mode.IDLE and engine.last_saved != name
     return store.load(engine.last_saved)
 
 
@@ -136,7 +137,7 @@ def test_alpha_changes_live_and_bad_alpha_is_refused(take, config, params):
     store, name, _, _ = take
     engine = make_engine(config, params, store, units=("follower", "editor"))
     engine.handle(c.SelectRecording(name))
-    engine.handle(c.SetMode("retouch"))
+    engine.handle(c.SetMode(Mode.RETOUCH))
     run(engine, config.safety.ease_in_seconds + 0.02)
     engine.handle(c.SetAlpha(0.9))
     assert engine.controller.alpha == 0.9
@@ -144,7 +145,7 @@ def test_alpha_changes_live_and_bad_alpha_is_refused(take, config, params):
         engine.handle(c.SetAlpha(1.5))
     assert engine.controller.alpha == 0.9
     engine.handle(c.Stop())
-    assert engine.mode == IDLE and store.load(engine.last_saved).meta.operation == "retouched"
+    assert engine.mode == Mode.IDLE and store.load(engine.last_saved).meta.operation == "retouched"
 
 
 def test_record_is_refused_when_the_units_poses_differ(config, params, store):
@@ -153,13 +154,13 @@ def test_record_is_refused_when_the_units_poses_differ(config, params, store):
     q[0] += math.radians(config.safety.start_pose_margin * 180 / math.pi + 5)
     engine.arms["leader"].set_angles(q)
     with pytest.raises(RefusedError, match="differ"):
-        engine.handle(c.SetMode("record"))
-    assert engine.mode == IDLE and engine.writer is None
-    engine.handle(c.SetMode("home"))
+        engine.handle(c.SetMode(Mode.RECORD))
+    assert engine.mode == Mode.IDLE and engine.writer is None
+    engine.handle(c.SetMode(Mode.HOME))
     run(engine, config.safety.release_seconds + config.safety.ease_in_seconds + 0.02)
-    assert engine.mode == IDLE
-    engine.handle(c.SetMode("record"))  # aligned now
-    assert engine.mode == "record"
+    assert engine.mode == Mode.IDLE
+    engine.handle(c.SetMode(Mode.RECORD))  # aligned now
+    assert engine.mode == Mode.RECORD
 
 
 def test_play_eases_into_the_first_pose_without_a_jump(take, config, params):
@@ -170,7 +171,7 @@ def test_play_eases_into_the_first_pose_without_a_jump(take, config, params):
     q[0] += 0.5
     arm.set_angles(q)
     engine.handle(c.SelectRecording(name))
-    engine.handle(c.SetMode("play"))
+    engine.handle(c.SetMode(Mode.PLAY))
     steps = []
     last = arm.angle
     while engine.phase == EASE_IN:
@@ -185,9 +186,9 @@ def test_play_eases_into_the_first_pose_without_a_jump(take, config, params):
 def test_commands_that_cannot_be_done_now_are_refused(take, config, params, store):
     engine = make_engine(config, params, store, units=("follower",))
     with pytest.raises(RefusedError, match="select a recording"):
-        engine.handle(c.SetMode("play"))
+        engine.handle(c.SetMode(Mode.PLAY))
     with pytest.raises(RefusedError, match="needs the leader"):
-        engine.handle(c.SetMode("record"))
+        engine.handle(c.SetMode(Mode.RECORD))
     with pytest.raises(RefusedError):
         engine.handle(c.SetSpeed(0.5))
     with pytest.raises(RefusedError):
@@ -201,7 +202,7 @@ def test_play_at_speed_k_is_k_times_shorter(take, config, params):
     engine = make_engine(config, params, store, units=("follower",))
     engine.handle(c.SelectRecording(name))
     engine.handle(c.SetSpeed(2.0))
-    engine.handle(c.SetMode("play"))
+    engine.handle(c.SetMode(Mode.PLAY))
     run(engine, config.safety.ease_in_seconds + 0.01)
     assert engine.recording_duration == pytest.approx(rec.duration / 2, abs=engine.period)
 
@@ -241,7 +242,7 @@ def test_home_opens_the_gripper_before_it_moves_the_arm(config, params, store):
     away[0] += 0.4
     away[g] = 0.05  # nearly closed, as round a tube
     arm.set_angles(away)
-    engine.handle(c.SetMode("home"))
+    engine.handle(c.SetMode(Mode.HOME))
     assert engine.phase == RELEASE
     run(engine, config.safety.release_seconds * 0.9)
     q = engine.values["follower"].angle
@@ -250,7 +251,7 @@ def test_home_opens_the_gripper_before_it_moves_the_arm(config, params, store):
     run(engine, config.safety.release_seconds * 0.2)
     assert engine.phase == EASE_IN
     run(engine, config.safety.ease_in_seconds + 0.05)
-    assert engine.mode == IDLE and engine.safety.reason is None
+    assert engine.mode == Mode.IDLE and engine.safety.reason is None
     assert np.allclose(engine.values["follower"].angle[:g], home_pose(config)[:g], atol=0.03)
 
 

@@ -12,6 +12,7 @@ from retouch_console.backend.dynamixel.emulator import BusEmulator
 from retouch_console.backend.dynamixel.pty_bus import PtyBus
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.hardware_unit import open_units
 from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
 from retouch_console.backend.runtime.rig import home_pose
@@ -75,7 +76,7 @@ def test_motion_copying_with_an_emulated_hardware_follower(hw_config, bus, take)
         engine = make_engine(hw_config, store, ("follower",), save_play=True, hardware=hardware)
         assert engine.rig.describe() == f"follower: hardware {pty.port}"
         start = emulator.physics.arm.angle
-        out = replay(engine, "play", recording, name, paced=False)
+        out = replay(engine, Mode.PLAY, recording, name, paced=False)
         assert out.safety is None, out.safety
         assert hardware["follower"].arm.driver.state == "current"
     finally:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from runtime_helpers import make_engine
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.headless import record_take, replay, script_for
 from retouch_console.commands.headless import parse_push
 from retouch_console.errors import ConfigError
@@ -34,7 +35,7 @@ def test_copy_at_speed_k_saves_a_child_recording(recorded, config, params):
     store, summary, _ = recorded
     engine = make_engine(config, params, store, units=("follower",), save_play=True)
     rec = store.load(summary.name)
-    out = replay(engine, "play", rec, summary.name, speed=2.0)
+    out = replay(engine, Mode.PLAY, rec, summary.name, speed=2.0)
     assert out.safety is None, out.safety
     copy = store.load(out.name)
     assert copy.meta.parent == summary.name and copy.meta.speed_factor == pytest.approx(2.0)
@@ -46,7 +47,8 @@ def test_retouch_with_a_push_saves_the_edit(recorded, config, params):
     store, summary, _ = recorded
     rec = store.load(summary.name)
     engine = make_engine(config, params, store, units=("follower", "editor"))
-    out = replay(engine, "retouch", rec, summary.name, alpha=0.7, push=(np.array([0.0, 0.0, 4.0]), 0.4, 0.9))
+    push = (np.array([0.0, 0.0, 4.0]), 0.4, 0.9)
+    out = replay(engine, Mode.RETOUCH, rec, summary.name, alpha=0.7, push=push)
     edit = store.load(out.name)
     assert edit.meta.operation == "retouched" and edit.meta.alpha == 0.7 and out.safety is None
     lifted = np.abs(edit.command.torque - rec.command.torque).max()

@@ -9,6 +9,7 @@ from runtime_helpers import make_engine, run
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.safety import OFF, OK, STOPPING, SafetyMonitor, check_start_poses
 from retouch_console.errors import RefusedError
 
@@ -88,11 +89,11 @@ def test_overrun_watchdog_trips_after_consecutive_misses(config, params, store):
 
 def test_safe_stop_damps_then_switches_torque_off_and_keeps_the_reason(config, params, store):
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     run(engine, 0.1)
     engine.handle(c.EmergencyStop())
     assert engine.safety.state == STOPPING and engine.safety.reason == "emergency stop"
-    assert engine.mode == "idle" and engine.last_saved is not None  # the take so far is kept
+    assert engine.mode == Mode.IDLE and engine.last_saved is not None  # the take so far is kept
     run(engine, 0.1)
     follower = engine.arms["follower"]
     assert engine.safety.state == STOPPING
@@ -102,7 +103,7 @@ def test_safe_stop_damps_then_switches_torque_off_and_keeps_the_reason(config, p
     assert engine.safety.state == OFF and engine.safety.reason == "emergency stop"
     assert np.all(follower.data.ctrl[follower.actuator_ids] == 0.0)
     with pytest.raises(RefusedError, match="reset safety"):
-        engine.handle(c.SetMode("record"))
+        engine.handle(c.SetMode(Mode.RECORD))
     engine.handle(c.ResetSafety())
     assert engine.safety.state == OK and engine.safety.reason is None
     run(engine, 0.05)
@@ -111,10 +112,10 @@ def test_safe_stop_damps_then_switches_torque_off_and_keeps_the_reason(config, p
 
 def test_emergency_stop_works_in_every_mode(take_name_store, config, params):
     store, name = take_name_store
-    for mode, units in (("idle", ("follower",)), ("home", ("follower",)), ("play", ("follower",))):
+    for mode, units in ((Mode.IDLE, ("follower",)), (Mode.HOME, ("follower",)), (Mode.PLAY, ("follower",))):
         engine = make_engine(config, params, store, units=units)
         engine.handle(c.SelectRecording(name))
-        if mode != "idle":
+        if mode != Mode.IDLE:
             engine.handle(c.SetMode(mode))
         run(engine, 0.05)
         engine.handle(c.EmergencyStop())
@@ -124,7 +125,7 @@ def test_emergency_stop_works_in_every_mode(take_name_store, config, params):
 @pytest.fixture
 def take_name_store(config, params, store):
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     run(engine, 0.2)
     engine.handle(c.Stop())
     return store, engine.last_saved
@@ -160,7 +161,7 @@ def test_a_take_cut_by_a_safe_stop_is_saved_marked_with_the_reason(config, param
     from retouch_console.backend.store.info import list_line
 
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     run(engine, 0.2)
     engine.handle(c.EmergencyStop("operator pressed stop"))
     rec = store.load(engine.last_saved)

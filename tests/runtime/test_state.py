@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.state import StateBoard, board_fields, snapshot
 
 
@@ -23,7 +24,7 @@ def test_written_fields_are_read_back(board):
     board.end()
     arrays, text = board.read_raw()
     snap = snapshot(arrays, text, running=True)
-    assert snap.time == 1.5 and snap.mode_time == 0.5 and snap.mode == "record"
+    assert snap.time == 1.5 and snap.mode_time == 0.5 and snap.mode == Mode.RECORD
     assert np.array_equal(snap.units["follower"].reaction_torque, np.arange(8))
     assert "leader" not in snap.units
     assert snap.replies[0].id == 3 and not snap.replies[0].ok and snap.replies[0].message == "no"

@@ -15,6 +15,7 @@ import pytest
 import viser
 
 from retouch_console.backend.runtime import Runtime, RuntimeOptions
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
 from retouch_console.commands.console import TASK_SCENE
 from retouch_console.robot import load_robot
@@ -49,11 +50,11 @@ def settle(app: ConsoleApp, timeout: float = 60.0) -> None:
     while time.monotonic() < deadline:
         app.frame()
         state = app.state
-        if state.mode == "idle" and state.safety.state == "ok":
+        if state.mode == Mode.IDLE and state.safety.state == "ok":
             return
         if state.safety.state == "off":
             app.reset_safety()
-        elif state.safety.state == "ok" and state.mode != "idle":
+        elif state.safety.state == "ok" and state.mode != Mode.IDLE:
             app.stop()
         time.sleep(0.01)
     raise AssertionError(f"could not settle: mode {app.state.mode}, safety {app.state.safety}")
@@ -64,7 +65,7 @@ def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) 
     settle(app)
     outcome = app.home()
     assert outcome.ok, outcome.message
-    wait_for(app, lambda s: s.mode == "idle", what="home")
+    wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
     outcome = app.record()
     assert outcome.ok, outcome.message
     start = app.state.mode_time

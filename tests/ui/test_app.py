@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from retouch_console.backend.runtime.commands import Mode
 from tests.ui.conftest import record_take, settle, wait_for
 
 
@@ -45,7 +46,7 @@ def test_play_while_recording_is_refused(console):
     assert console.record().ok
     outcome = console.play()
     assert not outcome.ok and "record" in outcome.message
-    assert console.state.mode == "record"
+    assert console.state.mode == Mode.RECORD
     assert console.events.items[-1][0] == "error"
     console.stop()
 
@@ -78,13 +79,13 @@ def test_play_moves_the_follower_and_the_timeline(console, take):
     assert console.select(take).ok
     before = console.state.units["follower"].angle.copy()
     assert console.play().ok
-    state = wait_for(console, lambda s: s.mode == "play" and s.phase == "run", what="play to run")
+    state = wait_for(console, lambda s: s.mode == Mode.PLAY and s.phase == "run", what="play to run")
     state = wait_for(console, lambda s: s.recording_time > 0.2, what="play to advance")
     assert np.max(np.abs(state.units["follower"].angle - before)) > 1e-3
     console.frame()
     assert console.controls.timeline.value > 0.0
     assert console.plots.live.time, "live samples are collected while playing"
-    wait_for(console, lambda s: s.mode == "idle", what="play to end")
+    wait_for(console, lambda s: s.mode == Mode.IDLE, what="play to end")
 
 
 def test_retouch_alpha_is_live_and_save_keeps_the_lineage(console, take):
@@ -93,7 +94,7 @@ def test_retouch_alpha_is_live_and_save_keeps_the_lineage(console, take):
     assert console.set_alpha(0.5).ok
     assert console.retouch().ok
     assert console.scene.handle_unit == "editor"
-    wait_for(console, lambda s: s.mode == "retouch" and s.phase == "run", what="retouch to run")
+    wait_for(console, lambda s: s.mode == Mode.RETOUCH and s.phase == "run", what="retouch to run")
     assert console.set_alpha(0.3).ok
     wait_for(console, lambda s: s.alpha == pytest.approx(0.3), what="the new alpha")
     outcome = console.set_alpha(1.5)
@@ -165,7 +166,7 @@ def test_a_bad_file_is_a_message_and_the_console_keeps_running(console):
     outcome = console.select("broken")
     assert not outcome.ok and "broken" in outcome.message
     console.frame()
-    assert console.runtime.running and console.state.mode == "idle"
+    assert console.runtime.running and console.state.mode == Mode.IDLE
 
 
 def test_a_second_take_is_a_new_file(console, take):

@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from retouch_console.backend.runtime.commands import Mode
 from tests.ui.conftest import record_take, running_console, settle
 
 pytestmark = pytest.mark.browser
@@ -153,13 +154,13 @@ def test_play_moves_the_follower(operator, live):
     page, _ = operator
     before = live.runtime.state().units["follower"].angle.copy()
     page.get_by_role("button", name="Play", exact=True).click()
-    until(lambda: live.runtime.state().mode == "play", what="play")
+    until(lambda: live.runtime.state().mode == Mode.PLAY, what="play")
     until(
         lambda: np.max(np.abs(live.runtime.state().units["follower"].angle - before)) > 1e-3,
         what="the follower to move",
     )
     page.get_by_role("button", name="Stop", exact=True).click()
-    until(lambda: live.runtime.state().mode == "idle", what="idle")
+    until(lambda: live.runtime.state().mode == Mode.IDLE, what="idle")
 
 
 def test_retouch_alpha_handle_and_save(operator, live, take):
@@ -167,7 +168,7 @@ def test_retouch_alpha_handle_and_save(operator, live, take):
     settle_live(live)
     live.select(take)
     page.get_by_role("button", name="ReTouch", exact=True).click()
-    until(lambda: live.runtime.state().mode == "retouch", what="retouch")
+    until(lambda: live.runtime.state().mode == Mode.RETOUCH, what="retouch")
     until(lambda: live.runtime.state().phase == "run", what="retouch to run")
     # The 3D drag cannot be scripted in a headless canvas: move the handle as a drag does.
     target = live.scene.handle.position + np.array([0.0, 0.0, 0.015])
@@ -207,9 +208,9 @@ def test_a_second_client_acts_only_after_taking_control(browser, operator, live,
         watcher.get_by_role("button", name="Take control").click()
         until(lambda: live.arbiter.holder == other, what="the hand-over")
         watcher.get_by_role("button", name="Play", exact=True).click()
-        until(lambda: live.runtime.state().mode == "play", what="the watcher's play")
+        until(lambda: live.runtime.state().mode == Mode.PLAY, what="the watcher's play")
         watcher.get_by_role("button", name="Stop", exact=True).click()
-        until(lambda: live.runtime.state().mode == "idle", what="idle")
+        until(lambda: live.runtime.state().mode == Mode.IDLE, what="idle")
     finally:
         watcher.close()
         if cid in live.arbiter.clients:
@@ -221,8 +222,9 @@ def settle_live(app) -> None:
     until(lambda: app.runtime.state().safety.state in ("ok", "off"), what="the safe stop to end")
     if app.runtime.state().safety.state == "off":
         app.reset_safety()
-    if app.runtime.state().mode != "idle":
+    if app.runtime.state().mode != Mode.IDLE:
         app.stop()
     until(
-        lambda: app.runtime.state().mode == "idle" and app.runtime.state().safety.state == "ok", what="idle"
+        lambda: app.runtime.state().mode == Mode.IDLE and app.runtime.state().safety.state == "ok",
+        what="idle",
     )

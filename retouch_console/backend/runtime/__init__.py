@@ -6,8 +6,8 @@ same loop in their own process with :class:`~retouch_console.backend.runtime.eng
 """
 
 from retouch_console.backend.runtime.commands import (
-    MODES,
     EmergencyStop,
+    Mode,
     ResetSafety,
     SelectRecording,
     SetAlpha,
@@ -28,11 +28,11 @@ from retouch_console.backend.runtime.state import (
 )
 
 __all__ = [
-    "MODES",
     "CommandState",
     "EmergencyStop",
     "HandTarget",
     "LoopStats",
+    "Mode",
     "Reply",
     "ResetSafety",
     "Runtime",

@@ -24,6 +24,8 @@ import time
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
+
 UI_RATE = 30.0  # Hz, the console's update rate
 
 
@@ -195,7 +197,7 @@ def runtime(argv: list[str]) -> int:
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
         try:
-            rt.send(SetMode("record"))
+            rt.send(SetMode(Mode.RECORD))
             start_hand = rt.state().hands["leader"].copy()
             if args.ui_load:
                 load.start()
@@ -317,12 +319,12 @@ def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, flo
     return best
 
 
-def steady_engine(config, store, recording, name, mode: str, scene=None):
-    """An engine running ``mode`` ("play" or "retouch") of ``recording``, past its ease-in."""
+def steady_engine(config, store, recording, name, mode: Mode, scene=None):
+    """An engine running ``mode`` (play or retouch) of ``recording``, past its ease-in."""
     from retouch_console.backend.runtime import commands as c
     from retouch_console.backend.runtime.headless import make_engine
 
-    units = ("follower",) if mode == "play" else ("follower", "editor")
+    units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     engine = make_engine(config, store, units, scene=scene, save_play=True)
     engine.use_recording(recording, name)
     engine.handle(c.SetMode(mode))
@@ -352,14 +354,14 @@ def headless(argv: list[str]) -> int:
         recording = store.load(take.name)
         copy = replay(
             make_engine(config, store, ("follower",), scene=args.scene, save_play=True),
-            "play",
+            Mode.PLAY,
             recording,
             take.name,
             speed=args.speed,
         )
         edit = replay(
             make_engine(config, store, ("follower", "editor"), scene=args.scene),
-            "retouch",
+            Mode.RETOUCH,
             recording,
             take.name,
             speed=args.speed,
@@ -369,7 +371,7 @@ def headless(argv: list[str]) -> int:
         store = RecordingStore(folder)
         name = store.save(recording)
         parts = {}
-        for mode in ("play", "retouch"):
+        for mode in (Mode.PLAY, Mode.RETOUCH):
             running = steady_engine(config, store, recording, name, mode, args.scene)
             parts[mode] = tick_breakdown(running)
             running.stop()
@@ -388,7 +390,7 @@ def headless(argv: list[str]) -> int:
             f" {s.cpu_factor:>6.1f}  {s.safety or 'ok'}"
         )
     period_us = 1e6 * config.control.period
-    for mode, label in (("play", "copy tick"), ("retouch", "retouch tick")):
+    for mode, label in ((Mode.PLAY, "copy tick"), (Mode.RETOUCH, "retouch tick")):
         figures = parts[mode]
         print(
             f"{label} [µs]: "

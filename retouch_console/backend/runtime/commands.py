@@ -22,12 +22,32 @@ Modes:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 
-Mode = Literal["idle", "record", "play", "retouch", "home"]
-MODES: tuple[str, ...] = ("idle", "record", "play", "retouch", "home")
+
+class Mode(StrEnum):
+    """The runtime's modes (see the module's docstring); a ``str``, so it prints and compares as its name."""
+
+    IDLE = "idle"
+    RECORD = "record"
+    PLAY = "play"
+    RETOUCH = "retouch"
+    HOME = "home"
+
+    @property
+    def replays(self) -> bool:
+        """A recording runs in this mode (motion copying or ReTouch)."""
+        return self in (Mode.PLAY, Mode.RETOUCH)
+
+    @property
+    def runs_motion(self) -> bool:
+        """A controller drives the arms along a take or a recording (record, play, retouch)."""
+        return self in (Mode.RECORD, Mode.PLAY, Mode.RETOUCH)
+
+
 HandUnit = Literal["leader", "editor"]
 
 
@@ -35,7 +55,7 @@ HandUnit = Literal["leader", "editor"]
 class SetMode:
     """Start a mode (see the module's docstring). Refused unless the runtime is idle (or homing)."""
 
-    mode: Mode
+    mode: Mode | str  # a name that is no mode is refused by the runtime with the known ones
 
 
 @dataclass(frozen=True)

@@ -2,10 +2,10 @@
 
 This is the only thing the console imports from the backend besides the store::
 
-    from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetMode, SetHandTarget
+    from retouch_console.backend.runtime import Runtime, RuntimeOptions, Mode, SetMode, SetHandTarget
 
     with Runtime(RuntimeOptions()) as runtime:     # spawns the loop process (simulation)
-        runtime.send(SetMode("record"))            # raises RefusedError if it cannot be done now
+        runtime.send(SetMode(Mode.RECORD))         # raises RefusedError if it cannot be done now
         runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
         state = runtime.state()                    # StateSnapshot, never blocks the loop
         runtime.send(Stop())                       # saves the take; state.last_saved names it

@@ -23,6 +23,7 @@ from retouch_console.backend.control import ControlParams
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
 from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
@@ -30,8 +31,13 @@ from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.errors import HardwareError, RefusedError, RetouchError
 
-IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
 EASE_IN, RUN = "ease-in", "run"
+#: The units each motion mode drives (the leader of play and retouch is the recording).
+UNITS_NEEDED = {
+    Mode.RECORD: ("leader", "follower"),
+    Mode.PLAY: ("follower",),
+    Mode.RETOUCH: ("follower", "editor"),
+}
 #: Home's first phase: the grippers open where the arms are, so nothing held is dragged along.
 RELEASE = "release"
 
@@ -81,7 +87,7 @@ class Engine:
         self.track = None  # a shared track in use (closed when replaced)
         self.safety = SafetyMonitor(self.config, self.period)
         self.n = self.config.n_joints
-        self.mode, self.phase = IDLE, ""
+        self.mode, self.phase = Mode.IDLE, ""
         self.time = 0.0
         self.ticks = 0
         self.mode_start = 0.0
@@ -120,7 +126,7 @@ class Engine:
         self.message = message
         self.text_version += 1
 
-    def _set_mode(self, mode: str, phase: str = "") -> None:
+    def _set_mode(self, mode: Mode, phase: str = "") -> None:
         self.mode, self.phase = mode, phase
         self.mode_start = self.time
         self.text_version += 1
@@ -213,13 +219,13 @@ class Engine:
         if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
             raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
         self.alpha = float(alpha)
-        if self.mode == RETOUCH and self.phase == RUN and self.controller is not None:
+        if self.mode == Mode.RETOUCH and self.phase == RUN and self.controller is not None:
             self.controller.set_alpha(self.alpha)
         self.text_version += 1
         return f"alpha = {self.alpha:g}"
 
     def _speed(self, speed: float) -> str:
-        if self.mode in (PLAY, RETOUCH):
+        if self.mode.replays:
             raise RefusedError(f"cannot change the speed during {self.mode}; stop first")
         if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 1.0):
             raise RefusedError(f"speed factor must be a number >= 1, not {speed}")
@@ -228,7 +234,7 @@ class Engine:
 
     def select(self, name: str) -> str:
         """Select (load and check) the store's recording ``name`` for play and ReTouch."""
-        if self.mode in (PLAY, RETOUCH):
+        if self.mode.replays:
             raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
         if self.store is None:
             raise RefusedError("no recording store is open")
@@ -236,7 +242,7 @@ class Engine:
         return self.use_recording(recording, name)
 
     def _use_track(self, spec) -> str:
-        if self.mode in (PLAY, RETOUCH):
+        if self.mode.replays:
             raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
         track = open_track(spec)
         try:
@@ -260,15 +266,17 @@ class Engine:
         self.text_version += 1
         return f"selected '{name}' ({recording.duration:.2f} s)"
 
-    def _start(self, mode: str) -> str:
-        if mode not in c.MODES:
-            raise RefusedError(f"unknown mode '{mode}' (known: {', '.join(c.MODES)})")
-        if mode == IDLE:
+    def _start(self, name: Mode | str) -> str:
+        try:
+            mode = Mode(name)
+        except ValueError:
+            raise RefusedError(f"unknown mode '{name}' (known: {', '.join(Mode)})") from None
+        if mode == Mode.IDLE:
             return self.stop()
-        if self.mode not in (IDLE, HOME):
+        if self.mode not in (Mode.IDLE, Mode.HOME):
             raise RefusedError(f"cannot start {mode} during {self.mode}; stop first")
         readings = self._read()
-        if mode == HOME:
+        if mode == Mode.HOME:
             # Open the hands first, then move: an arm that leaves with its fingers still round a
             # tube held in a rack pries them open, and they snap past the velocity limit.
             gripper, opened = self.config.gripper_index, self.rig.release
@@ -276,21 +284,20 @@ class Engine:
                 goal = np.array(readings[unit].angle, dtype=float)
                 goal[gripper] = max(goal[gripper], opened)
                 self._track(unit, readings[unit], goal, self.config.safety.release_seconds)
-            self._set_mode(HOME, RELEASE)
+            self._set_mode(Mode.HOME, RELEASE)
             return "easing home (opening the grippers first)"
-        needs = {RECORD: ("leader", "follower"), PLAY: ("follower",), RETOUCH: ("follower", "editor")}[mode]
-        missing = [u for u in needs if u not in self.arms]
+        missing = [u for u in UNITS_NEEDED[mode] if u not in self.arms]
         if missing:
             raise RefusedError(f"{mode} needs the {' and '.join(missing)}, which this runtime does not have")
-        if mode == RECORD:
+        if mode == Mode.RECORD:
             return self._start_record(readings)
         if self.recording is None:
             raise RefusedError(f"select a recording before {mode}")
         leader = RecordedLeader.from_recording(self.recording, self.speed)
         first = leader.read().angle
         ease = self.config.safety.ease_in_seconds
-        units = ("follower",) if mode == PLAY else ("follower", "editor")
-        if mode == RETOUCH and self.begin_take is None:
+        units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
+        if mode == Mode.RETOUCH and self.begin_take is None:
             raise RefusedError("no recording store is open to save the ReTouch result")
         for unit in units:
             self._track(unit, readings[unit], first, ease)
@@ -310,12 +317,12 @@ class Engine:
         self.controller, self.take_start = controller, self.ticks
         for unit in controller.units:
             self.trackers.pop(unit, None)
-        self._set_mode(RECORD, RUN)
+        self._set_mode(Mode.RECORD, RUN)
         return "recording (bilateral)"
 
     def _begin_motion(self, readings: Mapping[str, UnitReading]) -> None:
         """Ease-in done: start motion copying or ReTouch from the recording's first row."""
-        units = ("leader", "follower") if self.mode == PLAY else ("leader", "follower", "editor")
+        units = ("leader", "follower") if self.mode == Mode.PLAY else ("leader", "follower", "editor")
         present = {u: (self.leader.read() if u == "leader" else readings[u]) for u in units}
         try:
             self.safety.check_start({u: present[u].angle for u in units})
@@ -324,25 +331,25 @@ class Engine:
             self._to_idle()
             self._say(f"{self.mode} refused: {exc}")
             return
-        if self.mode == PLAY:
+        if self.mode == Mode.PLAY:
             controller = make_controller("motion-copying", self.params)
         else:
             controller = make_controller("retouch", self.params, alpha=self.alpha)
         controller.reset(present)
         rec = self.recording
         speed_factor = rec.meta.speed_factor * self.speed
-        if (self.mode == RETOUCH or self.save_play) and self.begin_take is not None:
-            kind = "retouch" if self.mode == RETOUCH else "motion-copying"
+        if (self.mode == Mode.RETOUCH or self.save_play) and self.begin_take is not None:
+            kind = "retouch" if self.mode == Mode.RETOUCH else "motion-copying"
             # meta.alpha: the α at the take's start; the α of every tick is the take's /alpha
             meta = self.meta(
                 kind,
-                alpha=self.alpha if self.mode == RETOUCH else None,
+                alpha=self.alpha if self.mode == Mode.RETOUCH else None,
                 speed_factor=speed_factor,
                 parent=self.recording_name,
-                operation="retouched" if self.mode == RETOUCH else "recorded",
+                operation="retouched" if self.mode == Mode.RETOUCH else "recorded",
             )
             rate = 1.0 / self.period
-            if self.mode == RETOUCH:  # α can change live: the take records it at every tick
+            if self.mode == Mode.RETOUCH:  # α can change live: the take records it at every tick
                 self.writer = self.begin_take(
                     meta, controller.units, self.config.joint_names, rate, scalars=("alpha",)
                 )
@@ -357,7 +364,7 @@ class Engine:
 
     def stop(self) -> str:
         """End the running mode (save a take in progress) and hold every unit where it is."""
-        if self.mode == IDLE:
+        if self.mode == Mode.IDLE:
             return "idle"
         had_take = self.writer is not None
         saved = self._finish_take()
@@ -392,7 +399,7 @@ class Engine:
         self.leader = None
         for unit in [u for u in self.values if u not in self.arms]:
             del self.values[unit]
-        self._set_mode(IDLE)
+        self._set_mode(Mode.IDLE)
         self._hold_all()
 
     def trip(self, reason: str) -> None:
@@ -408,7 +415,7 @@ class Engine:
         self.controller = None
         self.leader = None
         self.trackers.clear()
-        self._set_mode(IDLE)
+        self._set_mode(Mode.IDLE)
         self._say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else ""))
 
     def _reset_safety(self) -> str:
@@ -497,7 +504,7 @@ class Engine:
         for unit, arm in self.rig.arms.items():
             arm.apply(torques[unit])
         if self.writer is not None and result is not None:
-            if self.mode == RETOUCH:  # the α this tick's command was computed with
+            if self.mode == Mode.RETOUCH:  # the α this tick's command was computed with
                 self.writer.append_tick(
                     (self.ticks - self.take_start) * self.period, result, (controller.alpha,)
                 )
@@ -526,9 +533,12 @@ class Engine:
             self.phase = EASE_IN
             self.text_version += 1
         elif self.phase == EASE_IN:
-            units = list(self.arms) if self.mode == HOME else [u for u in self.paths if self.paths[u][3] > 0]
+            if self.mode == Mode.HOME:
+                units = list(self.arms)
+            else:
+                units = [u for u in self.paths if self.paths[u][3] > 0]
             if self._eased(units):
-                if self.mode == HOME:
+                if self.mode == Mode.HOME:
                     self._to_idle()
                     self._say("home")
                 else:

@@ -20,8 +20,9 @@ import numpy as np
 
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
-from retouch_console.backend.runtime.engine import IDLE, RUN, Engine
+from retouch_console.backend.runtime.engine import RUN, Engine
 from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.backend.runtime.rig import build_sim_rig
 from retouch_console.backend.runtime.timing import LoopClock
@@ -150,7 +151,7 @@ def run_engine(
         engine.tick()
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, seconds)
-        if until_idle and engine.mode == IDLE:
+        if until_idle and engine.mode == Mode.IDLE:
             break
     if progress is not None:
         progress(seconds, seconds)
@@ -181,7 +182,7 @@ def record_take(
 
 def _record(engine, script, seconds, progress, clock) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     hand = engine.rig.hands.get("leader")
     if hand is not None and script is not None:
         hand.follow(script)
@@ -189,13 +190,13 @@ def _record(engine, script, seconds, progress, clock) -> RunSummary:
     ticks = int(round(seconds / engine.period))
     for k in range(ticks):
         _tick(engine, clock)
-        if engine.mode != "record":
+        if engine.mode != Mode.RECORD:
             break
         leader.append(engine.values["leader"].angle)
         follower.append(engine.values["follower"].angle)
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, seconds)
-    if engine.mode == "record":
+    if engine.mode == Mode.RECORD:
         engine.handle(c.Stop())
     if progress is not None:
         progress(seconds, seconds)
@@ -213,7 +214,7 @@ def _record(engine, script, seconds, progress, clock) -> RunSummary:
 
 def replay(
     engine: Engine,
-    mode: str,
+    mode: Mode,
     recording,
     name: str | None,
     *,
@@ -223,7 +224,7 @@ def replay(
     progress: Progress | None = None,
     paced: bool | None = None,
 ) -> RunSummary:
-    """Motion copying ("play") or ReTouch of a recording at ×speed, after the ease-in.
+    """Motion copying (Mode.PLAY) or ReTouch (Mode.RETOUCH) of a recording at ×speed, after the ease-in.
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
     paced: hold real time (None: when a unit is a real arm).
@@ -250,20 +251,20 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
     ticks = int(round(total / engine.period))
     for k in range(ticks):
         _tick(engine, clock)
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
         if engine.phase == RUN and engine.last_result is not None:
             command.append(engine.last_result.command.angle)
             follower.append(engine.values["follower"].angle)
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, total)
-    if engine.mode != IDLE:
+    if engine.mode != Mode.IDLE:
         engine.handle(c.Stop())
     if progress is not None:
         progress(total, total)
-    saved = engine.last_saved if (mode == "retouch" or engine.save_play) else None
+    saved = engine.last_saved if (mode == Mode.RETOUCH or engine.save_play) else None
     return RunSummary(
-        "copy" if mode == "play" else "retouch",
+        "copy" if mode == Mode.PLAY else "retouch",
         saved,
         engine.time,
         time.perf_counter() - start,

@@ -19,6 +19,8 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
+
 UNITS: tuple[str, ...] = ("leader", "follower", "editor")
 HAND_UNITS: tuple[str, ...] = ("leader", "editor")
 MAX_OBJECTS = 4
@@ -115,7 +117,7 @@ class StateSnapshot:
 
     running: bool
     backend: str
-    mode: str
+    mode: Mode
     phase: str
     time: float
     mode_time: float
@@ -295,7 +297,7 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
     return StateSnapshot(
         running=running,
         backend=text.get("backend", "simulation"),
-        mode=text.get("mode", "idle"),
+        mode=Mode(text.get("mode", Mode.IDLE)),
         phase=text.get("phase", ""),
         time=float(sc["time"]),
         mode_time=float(sc["mode_time"]),

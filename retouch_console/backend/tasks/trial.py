@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.runtime import commands as c
-from retouch_console.backend.runtime.engine import IDLE, RUN
+from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.engine import RUN
 from retouch_console.backend.runtime.headless import make_engine, run_engine
 from retouch_console.backend.tasks.detector import TubePose, Verdict, bottom_height, judge
 from retouch_console.backend.tasks.scene import TUBE_BODY, SceneVariation
@@ -93,12 +94,12 @@ def run_trial(
         arm.noise_std = noise
     watch = TubeWatch(task, engine.rig)
     engine.use_recording(recording, recording.meta.name)
-    engine.handle(c.SetMode("play"))
+    engine.handle(c.SetMode(Mode.PLAY))
     times, angles, torques = [], [], []
     limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
         if engine.phase == RUN:
             if observer is not None:
@@ -141,7 +142,7 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
 
     operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
     engine.use_recording(recording, name)
-    engine.handle(c.SetMode("retouch"))
+    engine.handle(c.SetMode(Mode.RETOUCH))
     most = hold = turn = 0.0
     limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
     for _ in range(limit):
@@ -149,7 +150,7 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
         most = max(most, float(np.linalg.norm(operator.pushing)))
         hold = max(hold, float(np.linalg.norm(operator.force - operator.pushing)))
         turn = max(turn, float(np.linalg.norm(operator.torque)))
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
     run_engine(engine, task.settle_seconds)
     verdict = judge_rig(task, engine.rig, watch)
