@@ -138,8 +138,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_emulate(args: argparse.Namespace) -> int:
-    from retouch_console.backend.dynamixel.emulator import BusEmulator
-    from retouch_console.backend.dynamixel.pty_bus import PtyBus
+    from retouch_console.backend.emulator.bus_emulator import BusEmulator
+    from retouch_console.backend.emulator.pty_bus import PtyBus
 
     config = load_robot(args.robot)
     emulator = BusEmulator(config)

@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from retouch_console.backend.dynamixel.emulator import BusEmulator
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
 from retouch_console.backend.dynamixel.settings import bus_settings
+from retouch_console.backend.emulator.bus_emulator import BusEmulator
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.robot import load_robot
 

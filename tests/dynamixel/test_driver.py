@@ -6,7 +6,7 @@ from conftest import LATENCY_MS, POSE, make_emulator
 from dynamixel_sdk import port_handler
 
 from retouch_console.backend.dynamixel.driver import ServoArm
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.cli import main
 from retouch_console.errors import HardwareError

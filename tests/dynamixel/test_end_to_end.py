@@ -12,7 +12,7 @@ import pytest
 from conftest import LATENCY_MS, make_emulator
 
 from retouch_console.backend.control import BilateralController, ControlParams
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.sim_arm import SimArm
 

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from retouch_console.backend.dynamixel.emulator import BusEmulator
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
+from retouch_console.backend.emulator.bus_emulator import BusEmulator
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode

@@ -22,9 +22,9 @@ import numpy as np
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.driver import ServoArm
-from retouch_console.backend.dynamixel.emulator import BusEmulator
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
 from retouch_console.backend.dynamixel.settings import BusSettings
+from retouch_console.backend.emulator.bus_emulator import BusEmulator
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.robot import load_robot
 
 

@@ -3,7 +3,7 @@
 It answers ping, read, write, reboot, sync read, sync write and fast sync read exactly as
 servos on a real bus would (byte stuffing, CRC, per-servo control tables, return delay), and
 a sync write of Goal Current is the host's tick: the coupled MuJoCo arm
-(:class:`~retouch_console.backend.dynamixel.physics.ArmPhysics`) advances one control period,
+(:class:`~retouch_console.backend.emulator.physics.ArmPhysics`) advances one control period,
 so the emulated arm runs exactly as fast as the host drives it. :meth:`BusEmulator.advance`
 moves time on without a tick (an idle host, or the real-time server).
 
@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.control_table import EmulatedServo
-from retouch_console.backend.dynamixel.physics import ArmPhysics
 from retouch_console.backend.dynamixel.settings import BusSettings, bus_settings
+from retouch_console.backend.emulator.physics import ArmPhysics
 from retouch_console.robot.config import RobotConfig
 
 RETURN_DELAY_UNIT = 2e-6  # s per Return Delay Time unit

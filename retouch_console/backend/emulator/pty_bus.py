@@ -14,8 +14,8 @@ import threading
 import time
 import tty
 
-from retouch_console.backend.dynamixel.emulator import BusEmulator
 from retouch_console.backend.dynamixel.protocol import PacketParser
+from retouch_console.backend.emulator.bus_emulator import BusEmulator
 from retouch_console.errors import HardwareError
 
 SWITCH_INTERVAL = 2e-4  # s: the interpreter's thread switch interval while serving in-process
