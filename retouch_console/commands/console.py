@@ -1,8 +1,9 @@
 """``retouch-console console`` (the default): the operator console in the browser, on the simulation.
 
-Starts the control loop (its own process), opens the recording store, serves the page and
-prints its URL. The server binds 127.0.0.1 unless told otherwise and warns when it listens
-elsewhere: anyone who reaches the page can move the robot.
+Parses the options and starts a :class:`~retouch_console.ui.session.ConsoleSession` (the control
+loop in its own process, the recording store, the page), then prints its URL. The server binds
+127.0.0.1 unless told otherwise and warns when it listens elsewhere: anyone who reaches the page
+can move the robot.
 """
 
 from __future__ import annotations
@@ -16,17 +17,7 @@ import time
 
 from retouch_console.errors import RetouchError
 
-#: The follower's scene the console runs on: the test-tube transfer.
-TASK_SCENE = "retouch_console.commands.console:tube_scene"
 LOCAL_HOSTS = ("localhost",)
-
-
-def tube_scene(config):
-    """The test-tube transfer's scene for the runtime (``RuntimeOptions.scene``): (MjSpec, prefix)."""
-    from retouch_console.backend.tasks.scene import build_scene_spec
-    from retouch_console.backend.tasks.task_config import load_task
-
-    return build_scene_spec(config, load_task()), ""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -95,6 +86,7 @@ def run_console(args: argparse.Namespace) -> int:
 
 def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
     from retouch_console.commands.hw import unit_ports
+    from retouch_console.ui.session import ConsoleSession
 
     with ConsoleSession(
         args.host,
@@ -116,91 +108,3 @@ def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
         except KeyboardInterrupt:
             print("stopping", file=sys.stderr)
     return 0
-
-
-class ConsoleSession:
-    """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together."""
-
-    def __init__(
-        self,
-        host: str,
-        port: int,
-        data_dir: str | None,
-        *,
-        paced: bool = True,
-        scene: str | None = TASK_SCENE,
-        profile: str | None = None,
-        watchdog: bool | None = None,
-        ports: dict[str, str | None] | None = None,
-        demo: bool = True,
-    ) -> None:
-        self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
-        self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
-        self.demo = demo
-        self.runtime = self.server = self.app = None
-
-    def __enter__(self):
-        try:
-            return self._open()
-        except BaseException:  # Ctrl-C or a failure while starting: close what was opened
-            self.__exit__(None, None, None)
-            raise
-
-    def _open(self):
-        import viser
-
-        from retouch_console.backend.runtime import Runtime, RuntimeOptions
-        from retouch_console.backend.store import RecordingStore
-        from retouch_console.robot import load_robot
-        from retouch_console.ui.app import ConsoleApp
-
-        config = load_robot()
-        self.store = RecordingStore(self.data_dir)
-        if self.demo:
-            ensure_demo(self.store, config)
-        self.runtime = Runtime(
-            RuntimeOptions(
-                data_root=str(self.store.root),
-                paced=self.paced,
-                scene=self.scene,
-                profile=self.profile,
-                overrun_watchdog=self.watchdog,
-                ports=self.ports,
-            )
-        )
-        self.runtime.start()
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
-        self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
-        self.app.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        try:
-            if self.app is not None:
-                self.app.close()
-            if self.server is not None:
-                self.server.stop()
-        finally:
-            if self.runtime is not None:
-                self.runtime.stop()
-
-
-def ensure_demo(store, config) -> None:
-    """A first run has something to show: the task's demonstration, recorded if it is missing.
-
-    A failure to make it is logged and the console starts without it.
-    """
-    log = logging.getLogger("retouch_console.console")
-    try:
-        from retouch_console.backend.tasks.demonstrator import DEMO_NAME, record_demonstration
-    except ImportError:
-        return  # no demonstrator in this build
-    if store.exists(DEMO_NAME):
-        return
-    log.info("recording the demonstration '%s' in the simulation (first run, about a minute)", DEMO_NAME)
-    try:
-        name, *_ = record_demonstration(config, store)
-    except RetouchError as exc:
-        log.warning("could not record the demonstration: %s", exc)
-        return
-    log.info("demonstration saved as '%s'", name)

@@ -39,7 +39,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
     )
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     p.add_argument("--profile", default=None, help="nominal-model profile (default: [control].profile)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -148,6 +148,7 @@ def _store(args):
 
 def run_record(args: argparse.Namespace) -> int:
     from retouch_console.backend.runtime.headless import make_engine, record_take, script_for
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     config = load_robot()
@@ -157,7 +158,8 @@ def run_record(args: argparse.Namespace) -> int:
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, seed=args.seed, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), seed=args.seed,
+            hardware=hardware,
         )
         script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
         if "leader" in hardware:
@@ -172,8 +174,9 @@ def run_record(args: argparse.Namespace) -> int:
     return 1 if summary.safety else 0
 
 
-def _replay(args: argparse.Namespace, mode: str) -> int:
+def _replay(args: argparse.Namespace, mode: Mode) -> int:
     from retouch_console.backend.runtime.headless import make_engine, replay
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     config = load_robot()
@@ -185,7 +188,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), save_play=save,
+            hardware=hardware,
         )
         total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
         bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)

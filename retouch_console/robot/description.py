@@ -9,6 +9,7 @@ it, and a test fails when the file on disk is stale.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from xml.sax.saxutils import quoteattr
 
 import mujoco
@@ -22,6 +23,10 @@ from retouch_console.robot.config import GeometryConfig, JointConfig, LinkConfig
 # overlap at the joints); world objects collide with the arm and with each other.
 ARM_CONTYPE, ARM_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+
+#: A follower's scene: config -> an MjSpec with the arm inside under :func:`build_arm_spec`'s
+#: names. Module-level builders are picklable, so one crosses into the loop's process as it is.
+SceneBuilder = Callable[[RobotConfig], mujoco.MjSpec]
 
 
 def rpy_to_quat(rpy: tuple[float, float, float]) -> np.ndarray:

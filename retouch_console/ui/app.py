@@ -17,7 +17,6 @@ the loop (the loop runs in its own process behind :class:`Runtime`).
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 import threading
@@ -44,6 +43,7 @@ from retouch_console.backend.runtime import (
 )
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
@@ -117,8 +117,8 @@ def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
 class ConsoleApp:
     """The operator console on a running :class:`Runtime` and a recording store.
 
-    server: the viser server to draw on. scene: "module:function" building the follower's
-    scene (the runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
+    server: the viser server to draw on. scene: the builder of the follower's scene (the
+    runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
     """
 
     def __init__(
@@ -128,7 +128,7 @@ class ConsoleApp:
         server: viser.ViserServer,
         config: RobotConfig,
         *,
-        scene: str | None = None,
+        scene: SceneBuilder | None = None,
         frame_rate: float = 30.0,
         slow_rate: float = 10.0,
         plot_rate: float = 5.0,
@@ -754,13 +754,11 @@ class ConsoleApp:
         )
 
     # ---------------------------------------------------------------------------- world
-    def _draw_world(self, scene: str) -> None:
+    def _draw_world(self, scene: SceneBuilder) -> None:
         """Draw the follower's task scene (desk, racks, tube) from its MjSpec builder."""
-        module_name, function_name = scene.split(":")
-        spec, prefix = getattr(importlib.import_module(module_name), function_name)(self.config)
-        model = spec.compile()
+        model = scene(self.config).compile()
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        link_names = {f"{prefix}{link.name}" for link in self.config.links}
+        link_names = {link.name for link in self.config.links}
         skip = {b for b in range(model.nbody) if model.body(b).name in link_names}
         self.scene.add_world(model, data, skip)

@@ -226,9 +226,9 @@ def percentiles(values, *qs: float) -> list[float]:
 
 
 def run(argv: list[str]) -> int:
-    from retouch_console.commands.console import ConsoleSession
     from retouch_console.robot import load_robot
     from retouch_console.ui.browser import headless_browser, open_page
+    from retouch_console.ui.session import ConsoleSession
 
     parser = argparse.ArgumentParser(prog="retouch-console bench console")
     parser.add_argument("--seconds", type=float, default=10.0, help="measured time [s]")

@@ -1,27 +1,51 @@
 """The control panel's widgets, and how each one calls the console's actions.
 
-Widgets only forward to :class:`~retouch_console.ui.app.ConsoleApp` methods with the acting
-client's id; all checks (who holds control, what the runtime accepts) happen there. A value
-the console sets itself (the timeline following a motion) arrives with ``event.client is
-None`` and is ignored, so only an operator's move acts.
+Widgets only forward to the console's actions (:class:`ConsoleActions`, which
+:class:`~retouch_console.ui.app.ConsoleApp` implements) with the acting client's id; all checks
+(who holds control, what the runtime accepts) happen there. A value the console sets itself
+(the timeline following a motion) arrives with ``event.client is None`` and is ignored, so only
+an operator's move acts.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import viser
 
-if TYPE_CHECKING:
-    from retouch_console.ui.app import ConsoleApp
+from retouch_console.robot.config import RobotConfig
 
 NO_RECORDING = "(no recordings)"
+
+
+class ConsoleActions(Protocol):
+    """What the widgets call (the console app); ``client`` is the acting client's id."""
+
+    config: RobotConfig
+
+    def select(self, name: str, client: int | None = None) -> object: ...
+    def refresh_recordings(self, client: int | None = None) -> object: ...
+    def scrub(self, t: float, client: int | None = None) -> object: ...
+    def record(self, client: int | None = None) -> object: ...
+    def play(self, client: int | None = None) -> object: ...
+    def retouch(self, client: int | None = None) -> object: ...
+    def home(self, client: int | None = None) -> object: ...
+    def stop(self, client: int | None = None) -> object: ...
+    def save(self, client: int | None = None) -> object: ...
+    def speed_up(self, client: int | None = None) -> object: ...
+    def set_alpha(self, alpha: float, client: int | None = None) -> object: ...
+    def set_speed(self, speed: float, client: int | None = None) -> object: ...
+    def let_go(self, client: int | None = None) -> object: ...
+    def set_gripper(self, closed: bool, client: int | None = None) -> object: ...
+    def reset_safety(self, client: int | None = None) -> object: ...
+    def set_visible(self, unit: str, visible: bool) -> None: ...
+    def set_plot_joint(self, joint: int) -> None: ...
 
 
 class Controls:
     """The widgets of the main panel. ``app`` receives every action."""
 
-    def __init__(self, gui: viser.GuiApi, app: ConsoleApp) -> None:
+    def __init__(self, gui: viser.GuiApi, app: ConsoleActions) -> None:
         self.app = app
         joint_names = app.config.joint_names
         with gui.add_folder("Recordings"):

@@ -31,8 +31,8 @@ def shoot(page, path: Path, settle: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from retouch_console.commands.console import ConsoleSession
     from retouch_console.ui.browser import headless_browser, open_page
+    from retouch_console.ui.session import ConsoleSession
 
     parser = argparse.ArgumentParser(prog="python -m retouch_console.ui.screenshots")
     parser.add_argument("--out", default="docs/screenshots", help="folder for the PNG files")

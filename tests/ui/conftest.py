@@ -17,9 +17,9 @@ import viser
 from retouch_console.backend.runtime import Runtime, RuntimeOptions
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
-from retouch_console.commands.console import TASK_SCENE
 from retouch_console.robot import load_robot
 from retouch_console.ui.app import ConsoleApp
+from retouch_console.ui.session import TASK_SCENE
 
 
 def free_port() -> int:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import viser
 
-from retouch_console.commands.console import tube_scene
+from retouch_console.backend.tasks.scenes import tube_scene
 from retouch_console.robot import load_robot
 from retouch_console.ui.arm_geometry import BOX, CYLINDER, SPHERE
 from retouch_console.ui.bench import free_port
@@ -44,7 +44,7 @@ def drawn_world():
         return add(name, *args, **kwargs)
 
     server.scene.add_batched_meshes_simple = recording_add
-    spec, _ = tube_scene(config)
+    spec = tube_scene(config)
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

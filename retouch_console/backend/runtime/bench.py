@@ -169,6 +169,7 @@ def machine_baseline(rate: float, seconds: float) -> tuple[float, float, float, 
 def runtime(argv: list[str]) -> int:
     """``bench runtime [--rate HZ] [--seconds S] [--ui-load]``."""
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
+    from retouch_console.backend.tasks.scenes import scene_named
 
     p = argparse.ArgumentParser(prog="retouch-console bench runtime")
     p.add_argument("--rate", type=float, default=500.0, help="loop rate [Hz]")
@@ -177,7 +178,7 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--ui-work-ms", type=float, default=8.0, help="Python work per UI frame [ms] (with --ui-load)"
     )
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     p.add_argument(
         "--in-thread", action="store_true", help="for comparison: run the loop as a thread of this process"
     )
@@ -192,7 +193,7 @@ def runtime(argv: list[str]) -> int:
     baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
 
     with tempfile.TemporaryDirectory() as folder:
-        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene)
+        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=scene_named(args.scene))
         rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
@@ -337,30 +338,32 @@ def headless(argv: list[str]) -> int:
     """``bench headless [--seconds S] [--speed K]``: copy and ReTouch speed as × real time."""
     from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
     from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     p = argparse.ArgumentParser(prog="retouch-console bench headless")
     p.add_argument("--seconds", type=float, default=12.0, help="length of the recorded take [s]")
     p.add_argument("--speed", type=float, default=1.0, help="speed-up of the replays")
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     args = p.parse_args(argv)
     command = "retouch-console bench headless " + shlex.join(argv)
     config = load_robot()
     with tempfile.TemporaryDirectory() as folder:
         store = RecordingStore(folder)
-        engine = make_engine(config, store, ("leader", "follower"), scene=args.scene)
+        scene = scene_named(args.scene)
+        engine = make_engine(config, store, ("leader", "follower"), scene=scene)
         script = script_for("press", engine.arms["leader"].hand_pose()[0], args.seconds)
         take = record_take(engine, script, args.seconds)
         recording = store.load(take.name)
         copy = replay(
-            make_engine(config, store, ("follower",), scene=args.scene, save_play=True),
+            make_engine(config, store, ("follower",), scene=scene, save_play=True),
             Mode.PLAY,
             recording,
             take.name,
             speed=args.speed,
         )
         edit = replay(
-            make_engine(config, store, ("follower", "editor"), scene=args.scene),
+            make_engine(config, store, ("follower", "editor"), scene=scene),
             Mode.RETOUCH,
             recording,
             take.name,
@@ -372,7 +375,7 @@ def headless(argv: list[str]) -> int:
         name = store.save(recording)
         parts = {}
         for mode in (Mode.PLAY, Mode.RETOUCH):
-            running = steady_engine(config, store, recording, name, mode, args.scene)
+            running = steady_engine(config, store, recording, name, mode, scene)
             parts[mode] = tick_breakdown(running)
             running.stop()
     rows = [

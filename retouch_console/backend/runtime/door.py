@@ -32,10 +32,14 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from multiprocessing import resource_tracker, shared_memory
+from typing import TYPE_CHECKING
 
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot import load_robot
+
+if TYPE_CHECKING:  # the description imports MuJoCo, which this side of the door does not need
+    from retouch_console.robot.description import SceneBuilder
 
 
 @dataclass(frozen=True)
@@ -44,9 +48,9 @@ class RuntimeOptions:
 
     robot: robot name (robots/<name>/robot.toml). data_root: the recording store's folder (None
     = the store's default). rate: loop rate [Hz] (None = 1 / [control].period). paced: hold real
-    time (else as fast as possible). scene: "module:function" building the follower's scene,
-    ``function(config) -> (mujoco.MjSpec, prefix)`` with the arm attached under ``prefix``
-    (None = the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
+    time (else as fast as possible). scene: the builder of the follower's scene, a module-level
+    function ``builder(config) -> mujoco.MjSpec`` (by name: ``tasks.scenes.scene_named``; None =
+    the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
     seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
     realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
     overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses.
@@ -63,7 +67,7 @@ class RuntimeOptions:
     data_root: str | None = None
     rate: float | None = None
     paced: bool = True
-    scene: str | None = None
+    scene: SceneBuilder | None = None
     profile: str | None = None
     seed: int | None = None
     noise_std: float | None = None

@@ -9,8 +9,7 @@ simulated scene (no objects).
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mujoco
@@ -21,9 +20,12 @@ from retouch_console.backend.plants.virtual_hand import VirtualHand
 from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
-from retouch_console.robot.description import WORLD_CONAFFINITY, WORLD_CONTYPE, build_arm_spec
-
-SceneBuilder = Callable[[RobotConfig], "mujoco.MjSpec | tuple[mujoco.MjSpec, str]"]
+from retouch_console.robot.description import (
+    WORLD_CONAFFINITY,
+    WORLD_CONTYPE,
+    SceneBuilder,
+    build_arm_spec,
+)
 
 
 def home_pose(config: RobotConfig) -> np.ndarray:
@@ -67,19 +69,6 @@ def desk_scene(config: RobotConfig) -> mujoco.MjSpec:
         conaffinity=WORLD_CONAFFINITY,
     )
     return spec
-
-
-def resolve_scene(scene: str | SceneBuilder | None) -> SceneBuilder:
-    """A scene builder from "module:function", a callable, or None (the desk)."""
-    if scene is None:
-        return desk_scene
-    if callable(scene):
-        return scene
-    module_name, _, function_name = scene.partition(":")
-    try:
-        return getattr(importlib.import_module(module_name), function_name)
-    except (ImportError, AttributeError, ValueError):
-        raise ConfigError(f"scene '{scene}' is not an importable 'module:function'") from None
 
 
 @dataclass
@@ -128,7 +117,7 @@ class SimRig:
 def build_sim_rig(
     config: RobotConfig,
     *,
-    scene: str | SceneBuilder | None = None,
+    scene: SceneBuilder | None = None,
     seed: int | None = None,
     noise_std: float | None = None,
     period: float | None = None,
@@ -149,11 +138,8 @@ def build_sim_rig(
     if unused:
         raise ConfigError(f"this run does not use the {' and '.join(unused)}; leave out its port")
     order = ("leader", "follower", "editor")
-    if "follower" in hardware:
-        spec, prefix = None, ""  # the real follower's scene is the real world
-    else:
-        built = resolve_scene(scene)(config)
-        spec, prefix = built if isinstance(built, tuple) else (built, "")
+    # a real follower's scene is the real world; a simulated one stands in ``scene`` (None: a desk)
+    spec = None if "follower" in hardware else (scene or desk_scene)(config)
     arms: dict[str, SimArm | HardwareUnit] = {}
     for k, unit in enumerate(order):
         if unit in hardware:
@@ -162,7 +148,6 @@ def build_sim_rig(
             arms[unit] = SimArm(
                 config,
                 spec if unit == "follower" else None,
-                prefix=prefix if unit == "follower" else "",
                 seed=None if seed is None else seed + k,
                 noise_std=noise_std,
                 period=period,

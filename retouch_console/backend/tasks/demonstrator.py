@@ -10,7 +10,6 @@ tube through the bilateral force channel.
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -21,7 +20,7 @@ from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.tasks.detector import axis_at_height
 from retouch_console.backend.tasks.ik import SiteIK
 from retouch_console.backend.tasks.plan import TransferPlan, Waypoints
-from retouch_console.backend.tasks.scene import SceneVariation, build_scene_spec
+from retouch_console.backend.tasks.scenes import task_scene
 from retouch_console.backend.tasks.task_config import TubeTask, load_task
 from retouch_console.backend.tasks.trial import TubeWatch, judge_rig, tube_pose
 from retouch_console.robot.config import RobotConfig
@@ -173,15 +172,6 @@ def demonstration_script(config: RobotConfig, task: TubeTask) -> tuple[WaypointS
     return WaypointScript(w.times, w.positions, w.quaternions, commands), w
 
 
-def scene_builder(task: TubeTask, variation: SceneVariation | None = None) -> Callable:
-    """A rig scene builder (config -> MjSpec) of the task's scene."""
-
-    def build(config: RobotConfig):
-        return build_scene_spec(config, task, variation)
-
-    return build
-
-
 def record_demonstration(
     config: RobotConfig,
     store,
@@ -208,7 +198,7 @@ def record_demonstration(
             config,
             scratch_store,
             ("leader", "follower"),
-            scene=scene_builder(task),
+            scene=task_scene(task),
             seed=noise_seed,
         )
         if noise_seed is not None:

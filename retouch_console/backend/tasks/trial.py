@@ -14,6 +14,7 @@ from retouch_console.backend.runtime.engine import RUN
 from retouch_console.backend.runtime.headless import make_engine, run_engine
 from retouch_console.backend.tasks.detector import TubePose, Verdict, bottom_height, judge
 from retouch_console.backend.tasks.scene import TUBE_BODY, SceneVariation
+from retouch_console.backend.tasks.scenes import task_scene
 from retouch_console.backend.tasks.task_config import TubeTask
 from retouch_console.robot.config import RobotConfig
 
@@ -85,8 +86,6 @@ def run_trial(
     tube settles for ``settle_seconds``; the tube is judged then. observer(engine), if given,
     is called every tick of the motion.
     """
-    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
-
     variation, noise = variation_for(task, seed) if randomize else (SceneVariation(), 0.0)
     builder = scene_builder or task_scene(task, variation)
     engine = make_engine(config, None, ("follower",), scene=builder, seed=seed)
@@ -131,7 +130,6 @@ class SessionResult:
 def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, name: str, *, seed: int = 0):
     """ReTouch ``recording`` once with the scripted editor operator; the result is saved in
     ``store`` (the engine names it). The follower's scene is the task's nominal scene."""
-    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
     from retouch_console.backend.tasks.editor_operator import EditorOperator
 
     engine = make_engine(config, store, ("follower", "editor"), scene=task_scene(task), seed=seed)
