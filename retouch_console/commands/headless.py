@@ -123,7 +123,7 @@ def _print_summary(summary, store, what: str) -> None:
 
 def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], command: str) -> dict:
     """The real arms the flags name, among the run's ``units`` (checked before any is opened)."""
-    from retouch_console.backend.runtime.hardware_unit import open_units
+    from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.commands.hw import unit_ports
 
     ports = {u: port for u, port in unit_ports(args).items() if port}
@@ -132,7 +132,7 @@ def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], com
         raise ConfigError(
             f"{command} does not use the {' and '.join(unused)}: leave out --{' --'.join(unused)}"
         )
-    return open_units(config, ports)
+    return open_hardware_units(config, ports)
 
 
 def _close(hardware: dict) -> None:

@@ -143,7 +143,8 @@ def test_hardware_error_stops_at_once_with_the_servo_and_error_named(
         tick(running)
     assert not any(registers.torque())
     with pytest.raises(HardwareError, match="stopped"):
-        running.read()
+        running.driver.read_tick()
+    assert running.read().angle is not None and running.fault  # the arm repeats its last reading
 
 
 def test_joint_beyond_its_tick_limits_stops(running, registers, emulator):
@@ -169,6 +170,9 @@ def test_non_finite_torque_stops(running, registers, emulator):
 def test_torque_off_then_resume_holds_first(running, registers, emulator, bus):
     running.torque_off()
     assert not any(registers.torque())
+    tick(running)  # torque off is sticky: nothing is sent until resume
+    assert not any(registers.torque())
+    running.resume()
     tick(running)  # holds the arm where it is, no torque from the controller yet
     assert all(s.mode == bus.operating_mode["position"] and s.torque_on for s in emulator.ordered)
     tick(running)

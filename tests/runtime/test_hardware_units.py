@@ -10,10 +10,10 @@ import pytest
 
 from retouch_console.backend.emulator.bus_emulator import BusEmulator
 from retouch_console.backend.emulator.pty_bus import PtyBus
+from retouch_console.backend.plants.hardware_arm import open_hardware_units
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.backend.runtime.hardware_unit import open_units
 from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
 from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.store import RecordingStore
@@ -71,14 +71,14 @@ def test_motion_copying_with_an_emulated_hardware_follower(hw_config, bus, take)
     emulator, pty = bus
     store, name = take
     recording = store.load(name, hw_config.joint_names)
-    hardware = open_units(hw_config, {"follower": pty.port}, latency_timer_ms=LATENCY_MS)
+    hardware = open_hardware_units(hw_config, {"follower": pty.port}, latency_timer_ms=LATENCY_MS)
     try:
         engine = make_engine(hw_config, store, ("follower",), save_play=True, hardware=hardware)
         assert engine.rig.describe() == f"follower: hardware {pty.port}"
         start = emulator.physics.arm.angle
         out = replay(engine, Mode.PLAY, recording, name, paced=False)
         assert out.safety is None, out.safety
-        assert hardware["follower"].arm.driver.state == "current"
+        assert hardware["follower"].driver.state == "current"
     finally:
         for unit in hardware.values():
             unit.close()
@@ -97,7 +97,7 @@ def test_motion_copying_with_an_emulated_hardware_follower(hw_config, bus, take)
 
 def test_a_real_leader_takes_no_hand_command_and_shows_its_pose(hw_config, bus, store_root):
     emulator, pty = bus
-    hardware = open_units(hw_config, {"leader": pty.port}, latency_timer_ms=LATENCY_MS)
+    hardware = open_hardware_units(hw_config, {"leader": pty.port}, latency_timer_ms=LATENCY_MS)
     try:
         engine = make_engine(hw_config, RecordingStore(store_root), ("leader", "follower"), hardware=hardware)
         assert "leader" not in engine.rig.hands and "follower" not in engine.rig.hands

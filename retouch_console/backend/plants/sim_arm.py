@@ -66,6 +66,9 @@ class SimArm(Plant):
     [simulation].timestep; the rig gives the free leader and editor :func:`free_arm_timestep`).
     """
 
+    simulated = True
+    backend = "simulation"
+
     def __init__(
         self,
         config: RobotConfig,

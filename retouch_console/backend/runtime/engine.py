@@ -165,7 +165,7 @@ class Engine:
             "cutoff": p.cutoff.tolist(),
             "profile": p.model.name,
         }
-        backend = "simulation" if self.rig.describe() == "simulation" else "hardware"
+        backend = "simulation" if self.rig.simulated else "hardware"
         return RecordingMeta(
             robot=self.config.name, backend=backend, controller=controller, params=params, **fields
         )
@@ -422,9 +422,7 @@ class Engine:
         if self.safety.state == OK:
             return "safety is ok"
         for arm in self.arms.values():
-            resume = getattr(arm, "resume", None)  # a real arm stays limp until told
-            if resume is not None:
-                resume()
+            arm.resume()  # a real arm stays limp until told
         self.safety.reset()
         self._hold_all()
         self._say("safety reset; holding")

@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
 from retouch_console.backend.runtime.engine import RUN, Engine
-from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.backend.runtime.rig import build_sim_rig
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
@@ -112,7 +112,7 @@ def make_engine(
     scene=None,
     seed: int | None = None,
     save_play: bool = False,
-    hardware: dict[str, HardwareUnit] | None = None,
+    hardware: dict[str, HardwareArm] | None = None,
 ) -> Engine:
     """An engine over a rig of just ``units`` (headless runs drive no unit they do not need).
 
@@ -126,7 +126,7 @@ def make_engine(
 def _clock(engine: Engine, paced: bool | None) -> LoopClock | None:
     """A real-time clock when ``paced`` (None: when a unit is a real arm), else None."""
     if paced is None:
-        paced = engine.rig.describe() != "simulation"
+        paced = not engine.rig.simulated
     return LoopClock(engine.period, True) if paced else None
 
 
@@ -242,7 +242,7 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
     if push is not None:
         if "editor" not in engine.arms:
             raise RefusedError("a push needs the editor")
-        if isinstance(engine.arms["editor"], HardwareUnit):
+        if not engine.arms["editor"].simulated:
             raise RefusedError("a push needs a simulated editor (a real one is pushed by hand)")
         HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
     engine.handle(c.SetMode(mode))

@@ -3,8 +3,9 @@
 The follower stands in a scene (a desk by default, the task's scene when given); the leader and
 the editor are bare arms that touch nothing but the virtual hand. Every simulated arm starts at
 the home pose ([runtime].home_deg in robot.toml). Any unit may instead be a real arm
-(:class:`HardwareUnit`): it stays where it is, has no virtual hand, and a real follower has no
-simulated scene (no objects).
+(:class:`~retouch_console.backend.plants.hardware_arm.HardwareArm`): it stays where it is, has
+no virtual hand, and a real follower has no simulated scene (no objects). The rig calls on every
+arm only what :class:`~retouch_console.backend.plants.base.RigArm` declares.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from retouch_console.backend.plants.base import RigArm
+from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.sim_arm import SimArm, free_arm_timestep
 from retouch_console.backend.plants.virtual_hand import VirtualHand
-from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import (
@@ -80,32 +82,37 @@ class SimRig:
     """
 
     config: RobotConfig
-    arms: dict[str, SimArm | HardwareUnit]
+    arms: dict[str, RigArm]
     hands: dict[str, VirtualHand]
     home: np.ndarray
     objects: dict[str, int]
     release: float
 
     @property
-    def follower(self) -> SimArm | HardwareUnit:
+    def follower(self) -> RigArm:
         return self.arms["follower"]
+
+    @property
+    def simulated(self) -> bool:
+        """Every unit is a simulated arm (nothing real moves; no clock to keep)."""
+        return all(arm.simulated for arm in self.arms.values())
 
     @property
     def backends(self) -> dict[str, str]:
         """unit -> "simulation" or "hardware PORT"."""
-        return {u: getattr(arm, "backend", "simulation") for u, arm in self.arms.items()}
+        return {u: arm.backend for u, arm in self.arms.items()}
 
     def describe(self) -> str:
-        """ "simulation" when every unit is simulated, else each unit's backend on one line."""
-        backends = self.backends
-        if all(b == "simulation" for b in backends.values()):
+        """ "simulation" when every unit is simulated, else each unit's backend on one line (for
+        the status line; test :attr:`simulated` instead of this text)."""
+        if self.simulated:
             return "simulation"
-        return ", ".join(f"{u}: {b}" for u, b in backends.items())
+        return ", ".join(f"{u}: {b}" for u, b in self.backends.items())
 
     def close(self) -> None:
         """Torque off and release every real arm (simulated ones need nothing)."""
         for arm in self.arms.values():
-            if isinstance(arm, HardwareUnit):
+            if not arm.simulated:
                 arm.close()
 
     def object_poses(self) -> tuple[np.ndarray, np.ndarray]:
@@ -122,7 +129,7 @@ def build_sim_rig(
     noise_std: float | None = None,
     period: float | None = None,
     units: tuple[str, ...] = ("leader", "follower", "editor"),
-    hardware: Mapping[str, HardwareUnit] | None = None,
+    hardware: Mapping[str, HardwareArm] | None = None,
 ) -> SimRig:
     """The ``units`` at the home pose, a virtual hand on the simulated leader and editor.
 
@@ -140,7 +147,7 @@ def build_sim_rig(
     order = ("leader", "follower", "editor")
     # a real follower's scene is the real world; a simulated one stands in ``scene`` (None: a desk)
     spec = None if "follower" in hardware else (scene or desk_scene)(config)
-    arms: dict[str, SimArm | HardwareUnit] = {}
+    arms: dict[str, RigArm] = {}
     for k, unit in enumerate(order):
         if unit in hardware:
             arms[unit] = hardware[unit]
@@ -159,10 +166,12 @@ def build_sim_rig(
         if isinstance(arm, SimArm):
             arm.set_angles(home)
     hands = {u: VirtualHand(arms[u]) for u in ("leader", "editor") if isinstance(arms.get(u), SimArm)}
-    model = arms["follower"].model
     objects = {}
-    for body in range(1, model.nbody):
-        joint = model.body_jntadr[body]
-        if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
-            objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
+    follower = arms["follower"]
+    if isinstance(follower, SimArm):  # a real follower's objects are real: none to show
+        model = follower.model
+        for body in range(1, model.nbody):
+            joint = model.body_jntadr[body]
+            if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
+                objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
     return SimRig(config, arms, hands, home, objects, release_gripper(config))

@@ -226,9 +226,9 @@ def watchdog_active(options) -> bool:
 
 def build_engine(options, takes=None):
     """The engine the options describe; ``takes`` starts takes (the recorder's in the loop)."""
+    from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.backend.runtime.controllers import load_params
     from retouch_console.backend.runtime.engine import Engine
-    from retouch_console.backend.runtime.hardware_unit import open_units
     from retouch_console.backend.runtime.rig import build_sim_rig
     from retouch_console.backend.store import RecordingStore
     from retouch_console.robot import load_robot
@@ -236,7 +236,7 @@ def build_engine(options, takes=None):
     config = load_robot(options.robot)
     period = None if options.rate is None else 1.0 / options.rate
     params, note = load_params(config, options.profile, period)
-    hardware = open_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
+    hardware = open_hardware_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
     try:
         rig = build_sim_rig(
             config,
