@@ -1,13 +1,16 @@
 """The runtime's door: the loop in its own process, paced in real time, for a few seconds.
 
 No timing is asserted (the machine may be busy); the test checks that the loop runs, answers
-commands, refuses what it must, publishes state and stops cleanly.
+commands, refuses what it must, publishes state and stops cleanly. What takes time (ticks to
+pass, a take to be saved, the safe stop's damping) is waited for by polling the published state
+up to a deadline that is a hang guard only.
 """
 
 import time
 
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.runtime import (
     EmergencyStop,
@@ -50,24 +53,27 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
             send(runtime, SetMode("play"))
         send(runtime, SetMode("record"))
         hand = runtime.state().hands["leader"]
+        last = hand + np.array([0.0, 0.039, 0.0])
         for k in range(40):
             runtime.send(SetHandTarget("leader", hand + np.array([0.0, 0.001 * k, 0.0])), wait=False)
-            time.sleep(0.025)
-        state = runtime.state()
+            time.sleep(0.025)  # a hand moving for a second: pacing the input, not waiting for a result
+
+        def moved():
+            state = runtime.state()
+            target = state.hand_targets["leader"]
+            arrived = target is not None and np.allclose(target.position, last)
+            return state if arrived and state.stats.ticks > 100 else None
+
+        state = wait_until(moved, what="the last hand target and 100 ticks", describe=runtime.state)
         assert state.mode == "record" and state.alpha == 0.3
-        assert state.hand_targets["leader"] is not None
-        assert state.stats.ticks > 100 and state.stats.rate_hz > 0
+        assert state.stats.rate_hz > 0
         send(runtime, Stop())
-        deadline = time.monotonic() + 5
-        while runtime.state().last_saved is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        saved = runtime.state().last_saved
-        assert saved is not None and list(tmp_path.glob("*.h5"))
+        saved = wait_until(lambda: runtime.state().last_saved, what="the take to be saved")
+        assert list(tmp_path.glob("*.h5"))
         send(runtime, SelectRecording(saved))
         assert runtime.state().recording == saved
         send(runtime, SetMode("play"))
-        time.sleep(0.3)
-        state = runtime.state()
+        state = runtime.state()  # the reply comes with the state that carried it out
         assert state.mode == "play" and state.phase == "ease-in" and state.recording_duration > 0
         send(runtime, Stop())
         with pytest.raises(RecordingError, match="no-such"):
@@ -75,7 +81,8 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         send(runtime, EmergencyStop())
         assert runtime.state().safety.state in ("stopping", "off")
         assert runtime.state().safety.reason == "emergency stop"
-        time.sleep(0.8)
+        # The safe stop damps for its configured time, then switches torque off: reset after that.
+        wait_until(lambda: runtime.state().safety.state == "off", what="torque off after the damping")
         send(runtime, ResetSafety())
         assert runtime.state().safety.state == "ok"
     finally:

@@ -160,6 +160,8 @@ def test_record_is_refused_when_the_units_poses_differ(config, params, store):
     assert engine.mode == IDLE
     engine.handle(c.SetMode("record"))  # aligned now
     assert engine.mode == "record"
+    engine.handle(c.Stop())  # the take ends (and its journal's writer with it)
+    assert engine.writer is None
 
 
 def test_play_eases_into_the_first_pose_without_a_jump(take, config, params):

@@ -1,0 +1,96 @@
+"""Checks every test and test module gets: nothing it started is left running afterwards.
+
+A loop process, an emulator or a browser left behind by one test takes CPU from every later one,
+and a later test then fails on a busy machine where it passes alone. After each test, the child
+processes it started must have ended; after each module (its fixtures torn down), the processes
+and Python threads started in it must have ended. Ending takes a moment (a loop process saves
+its take first), so each check polls for a while before it fails.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import pytest
+from waiting import wait_until
+
+#: How long [s] leftovers get to end before the check fails (a loaded machine is slow to reap).
+GRACE_S = 20.0
+#: Helpers the interpreter starts once and keeps for its life (not leftovers of a test).
+LIFELONG = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Live descendants of ``pid``: pid -> command line (zombies, already dead, are left out)."""
+    found: dict[int, str] = {}
+    parents: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            parents.setdefault(int(fields[1]), []).append(int(entry))
+    todo = [pid]
+    while todo:
+        for child in parents.get(todo.pop(), []):
+            try:
+                with open(f"/proc/{child}/cmdline", "rb") as f:
+                    command = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
+            except OSError:
+                continue
+            if not any(name in command for name in LIFELONG):
+                found[child] = command
+            todo.append(child)
+    return found
+
+
+def _threads() -> dict[int, str]:
+    return {t.ident: t.name for t in threading.enumerate() if t.is_alive() and t.ident is not None}
+
+
+def _left(before: dict, now) -> dict:
+    return {key: value for key, value in now().items() if key not in before}
+
+
+def _check_processes(before: dict[int, str], where: str) -> None:
+    if not os.path.isdir("/proc"):
+        return
+
+    def left() -> dict[int, str]:
+        return _left(before, lambda: _children(os.getpid()))
+
+    wait_until(
+        lambda: not left(),
+        GRACE_S,
+        f"the processes started by {where} to end",
+        interval=0.05,
+        describe=lambda: "still running: " + "; ".join(f"{pid} {cmd[:120]}" for pid, cmd in left().items()),
+    )
+
+
+@pytest.fixture(autouse=True)
+def _no_process_left_by_the_test(request):
+    before = _children(os.getpid()) if os.path.isdir("/proc") else {}
+    yield
+    _check_processes(before, request.node.nodeid)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _nothing_left_by_the_module(request):
+    processes = _children(os.getpid()) if os.path.isdir("/proc") else {}
+    threads = _threads()
+    yield
+    where = f"the module {request.node.nodeid}"
+    _check_processes(processes, where)
+    wait_until(
+        lambda: not _left(threads, _threads),
+        GRACE_S,
+        f"the threads started by {where} to end",
+        interval=0.05,
+        describe=lambda: f"still running: {sorted(_left(threads, _threads).values())}",
+    )
