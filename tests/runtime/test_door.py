@@ -23,6 +23,7 @@ from retouch_console.backend.runtime import (
     SetMode,
     Stop,
 )
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import RecordingError, RefusedError
 
 
@@ -40,7 +41,7 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
     runtime.start()
     try:
         first = runtime.state()
-        assert first.running and first.mode == "idle" and first.stats.paced
+        assert first.running and first.mode == Mode.IDLE and first.stats.paced
         # Stamped with the loop's wall clock when published (comparable with this process's).
         assert before <= first.wall_time <= time.time()
         assert set(first.units) == {"leader", "follower", "editor"}
@@ -50,8 +51,8 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         with pytest.raises(RefusedError, match="alpha"):
             send(runtime, SetAlpha(2.0))
         with pytest.raises(RefusedError, match="select a recording"):
-            send(runtime, SetMode("play"))
-        send(runtime, SetMode("record"))
+            send(runtime, SetMode(Mode.PLAY))
+        send(runtime, SetMode(Mode.RECORD))
         hand = runtime.state().hands["leader"]
         last = hand + np.array([0.0, 0.039, 0.0])
         for k in range(40):
@@ -65,16 +66,16 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
             return state if arrived and state.stats.ticks > 100 else None
 
         state = wait_until(moved, what="the last hand target and 100 ticks", describe=runtime.state)
-        assert state.mode == "record" and state.alpha == 0.3
+        assert state.mode == Mode.RECORD and state.alpha == 0.3
         assert state.stats.rate_hz > 0
         send(runtime, Stop())
         saved = wait_until(lambda: runtime.state().last_saved, what="the take to be saved")
         assert list(tmp_path.glob("*.h5"))
         send(runtime, SelectRecording(saved))
         assert runtime.state().recording == saved
-        send(runtime, SetMode("play"))
+        send(runtime, SetMode(Mode.PLAY))
         state = runtime.state()  # the reply comes with the state that carried it out
-        assert state.mode == "play" and state.phase == "ease-in" and state.recording_duration > 0
+        assert state.mode == Mode.PLAY and state.phase == "ease-in" and state.recording_duration > 0
         send(runtime, Stop())
         with pytest.raises(RecordingError, match="no-such"):
             send(runtime, SelectRecording("no-such"))
