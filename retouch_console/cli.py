@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "retouch_console.commands.info",
     "retouch_console.commands.bench",
     "retouch_console.commands.recordings",
+    "retouch_console.commands.export",
     "retouch_console.commands.hw",
     "retouch_console.commands.headless",
     "retouch_console.commands.evaluate",

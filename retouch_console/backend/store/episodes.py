@@ -1,0 +1,147 @@
+"""Recordings as training episodes: the follower's and the command's signals at one rate.
+
+Both dataset exports (ALOHA/ACT HDF5, LeRobot) go through here, so they agree on what an episode
+holds: the follower's angle [rad], velocity [rad/s] and reaction torque [N·m] as the
+observation, the command values (the leader's side: angle, velocity, torque) as the action, the
+ReTouch ratio α when the recording has it, and each camera's frame in effect at each sample.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from retouch_console.backend.store.cameras import CameraStream, camera_streams
+from retouch_console.backend.store.quality import is_accepted
+from retouch_console.backend.store.recording import Recording
+from retouch_console.backend.store.resample import (
+    check_output_rate,
+    held_frame_index,
+    hold_resample,
+    output_count,
+)
+from retouch_console.backend.store.resample import lowpass_resample as _lowpass
+from retouch_console.backend.store.store import RecordingStore
+from retouch_console.errors import RecordingError
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """One recording at the export rate ``rate`` [Hz]: M samples at ``time`` = k / rate [s] from
+    the recording's first tick. Arrays are float64 (M, J) unless noted; the exporters cast."""
+
+    name: str
+    rate: float
+    joint_names: tuple[str, ...]
+    time: np.ndarray  # (M,) [s]
+    state: np.ndarray  # follower angle [rad]
+    velocity: np.ndarray  # follower velocity [rad/s]
+    effort: np.ndarray  # follower reaction torque [N·m]
+    action: np.ndarray  # command angle [rad]
+    action_velocity: np.ndarray  # command velocity [rad/s]
+    action_effort: np.ndarray  # command torque [N·m]
+    alpha: np.ndarray | None  # (M,) the ReTouch ratio in effect, or None
+    recording: Recording
+    cameras: dict[str, CameraStream] = field(default_factory=dict)
+    #: per camera, the frame (index into its stream) in effect at each sample (M,)
+    frame_index: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time.shape[0])
+
+
+def common_rate(recordings: Sequence[Recording], fps: float | None) -> float:
+    """The export rate [Hz]: ``fps`` when given (checked against every recording), else the
+    recordings' own rate when they share one (an error otherwise: give ``--fps``)."""
+    if not recordings:
+        raise RecordingError("no recordings to export")
+    if fps is None:
+        rates = sorted({float(r.rate) for r in recordings})
+        if len(rates) > 1:
+            listed = ", ".join(f"{r:g}" for r in rates)
+            raise RecordingError(f"the recordings have different rates ({listed} Hz): give --fps")
+        return rates[0]
+    for rec in recordings:
+        check_output_rate(rec.rate, float(fps))
+    return float(fps)
+
+
+def episode(rec: Recording, rate: float, cameras: dict[str, CameraStream] | None = None) -> Episode:
+    """``rec`` at ``rate`` [Hz]: continuous signals low-passed and resampled (anti-aliased, see
+    :mod:`resample`), α held, each camera's frame held (the last frame taken at or before a sample)."""
+
+    def smooth(values: np.ndarray) -> np.ndarray:
+        return _lowpass(values, rec.rate, rate)
+
+    f, c = rec.follower, rec.command
+    n_out = output_count(rec.n_samples, rec.rate, rate)
+    time = rec.time[0] + np.arange(n_out) / rate
+    alpha = None if rec.alpha is None else hold_resample(rec.alpha, rec.rate, rate)
+    cameras = cameras or {}
+    return Episode(
+        name=rec.meta.name or "recording",
+        rate=rate,
+        joint_names=rec.joint_names,
+        time=time,
+        state=smooth(f.angle),
+        velocity=smooth(f.velocity),
+        effort=smooth(f.reaction_torque),
+        action=smooth(c.angle),
+        action_velocity=smooth(c.velocity),
+        action_effort=smooth(c.torque),
+        alpha=alpha,
+        recording=rec,
+        cameras=cameras,
+        frame_index={name: held_frame_index(cam.time, time) for name, cam in cameras.items()},
+    )
+
+
+def load_episodes(
+    store: RecordingStore, names: Sequence[str], fps: float | None, *, accepted_only: bool = False
+) -> tuple[list[Episode], list[str]]:
+    """Load ``names`` from ``store`` as episodes at one rate; returns (episodes, names skipped as
+    not accepted). Every recording must share the joints of the first, and the cameras too."""
+    if not names:
+        raise RecordingError("name at least one recording to export")
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if list(names).count(n) > 1})
+        raise RecordingError(f"recording named twice: {', '.join(twice)}")
+    skipped = [n for n in names if accepted_only and not is_accepted(store, n)]
+    chosen = [n for n in names if n not in skipped]
+    if not chosen:
+        raise RecordingError(f"none of the {len(names)} recordings is labelled accepted")
+    recordings = [store.load(n) for n in chosen]
+    first = recordings[0]
+    for rec in recordings[1:]:
+        if rec.joint_names != first.joint_names:
+            raise RecordingError(
+                f"'{rec.meta.name}' has joints {list(rec.joint_names)}, '{first.meta.name}' has"
+                f" {list(first.joint_names)}: one dataset needs one joint set"
+            )
+    rate = common_rate(recordings, fps)
+    streams = [camera_streams(store.path(n)) for n in chosen]
+    for name, cams in zip(chosen[1:], streams[1:]):
+        if {k: v.shape for k, v in cams.items()} != {k: v.shape for k, v in streams[0].items()}:
+            raise RecordingError(
+                f"'{name}' has cameras {_describe(cams)}, '{chosen[0]}' has {_describe(streams[0])}:"
+                " one dataset needs the same cameras in every episode"
+            )
+    return [episode(rec, rate, cams) for rec, cams in zip(recordings, streams)], skipped
+
+
+def _describe(cams: dict[str, CameraStream]) -> str:
+    if not cams:
+        return "none"
+    return ", ".join(f"{k} {v.shape[1]}×{v.shape[0]}" for k, v in cams.items())
+
+
+def integer_fps(rate: float) -> int:
+    """``rate`` [Hz] as the whole number of frames per second a dataset format stores."""
+    rounded = round(rate)
+    if rounded < 1 or not math.isclose(rate, rounded, rel_tol=0, abs_tol=1e-6):
+        raise RecordingError(f"rate {rate:g} Hz is not a whole number of frames per second: give --fps")
+    return int(rounded)

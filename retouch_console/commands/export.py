@@ -1,0 +1,61 @@
+"""Dataset exports for imitation learning: ``export-aloha`` (ACT's HDF5 episodes) and
+``export-lerobot`` (a LeRobot dataset, through LeRobot's own API). Both resample to ``--fps``
+anti-aliased; see ``docs/recording-format.md``, "Datasets for imitation learning"."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from retouch_console.backend.store import RecordingStore, add_data_dir_argument
+
+
+def _common_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("names", nargs="+", metavar="NAME", help="recordings, one episode each, in this order")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder to write the dataset into")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="sample rate of the dataset [Hz], at most the recordings' (default: their common rate);"
+        " low-passed before sampling, so nothing above fps/2 aliases in",
+    )
+    p.add_argument(
+        "--accepted-only",
+        action="store_true",
+        help="keep only recordings labelled accepted (unlabelled: a complete take whose outcome is success)",
+    )
+    add_data_dir_argument(p)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "export-aloha", help="write recordings as ALOHA/ACT episodes (episode_0.hdf5 …, float32)"
+    )
+    _common_arguments(p)
+    p.add_argument("--force", action="store_true", help="replace the episode files already in DIR")
+    p.set_defaults(func=run_export_aloha)
+
+
+def _store(args: argparse.Namespace) -> RecordingStore:
+    store = RecordingStore(args.data_dir)
+    for problem in store.problems:
+        print(f"warning: {problem}", file=sys.stderr)
+    return store
+
+
+def _report_skipped(skipped: list[str]) -> None:
+    for name in skipped:
+        print(f"skipped '{name}' (not labelled accepted)")
+
+
+def run_export_aloha(args: argparse.Namespace) -> int:
+    from retouch_console.backend.store.export_aloha import export_aloha
+
+    written, skipped = export_aloha(
+        _store(args), args.names, args.out, fps=args.fps, accepted_only=args.accepted_only, force=args.force
+    )
+    _report_skipped(skipped)
+    for name, path in written:
+        print(f"wrote {path} from '{name}'")
+    return 0

@@ -1,0 +1,178 @@
+"""export-aloha: files ACT's loader reads (checked against what its utils.py documents it reads).
+
+ACT's loader (utils.py of the ACT repository: ``get_norm_stats``, ``EpisodicDataset``) opens
+``<dir>/episode_{i}.hdf5`` for i in 0 … n-1, reads ``attrs['sim']``, ``/observations/qpos`` and
+``/observations/qvel`` (T, D), ``/action`` (T, D) and ``/observations/images/<cam>`` (T, H, W, 3)
+uint8 (channel last, divided by 255); it stacks qpos and action of all episodes into one tensor
+(equal T) and keeps their dtype, so float64 files give float64 statistics that its float32 model
+rejects. These tests check exactly those keys, dtypes and shapes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import h5py
+import numpy as np
+import pytest
+
+from retouch_console.backend.store import RecordingMeta
+from retouch_console.backend.store.export_aloha import export_aloha
+from retouch_console.backend.store.resample import lowpass_resample
+from retouch_console.backend.store.synthetic import synthetic_recording
+from retouch_console.cli import main
+from retouch_console.errors import RecordingError
+
+CAM_SHAPE = (6, 8, 3)
+
+
+def _take(n: int, seed: int, *, backend: str = "simulation", outcome: str | None = "success", alpha=False):
+    meta = RecordingMeta(robot="crane_x7", backend=backend, controller="bilateral", outcome=outcome)
+    rec = synthetic_recording(n, seed=seed, meta=meta, joint_names=("j1", "j2", "j3"))
+    if alpha:
+        rec = dataclasses.replace(rec, alpha=np.where(np.arange(n) < n // 2, 0.25, 0.75))
+        rec = rec.with_meta(controller="retouch", alpha=0.25, operation="retouched")
+    return rec
+
+
+def _add_camera(store, name: str, cam: str, rate: float = 30.0) -> np.ndarray:
+    """Give a saved recording a camera stream (as the recorder lays it out); frame k is all k."""
+    path = store.path(name)
+    with h5py.File(path, "r") as f:
+        duration = f["time"][-1] - f["time"][0]
+        t0 = f["time"][0]
+    times = t0 + np.arange(int(duration * rate) + 1) / rate
+    numbers = np.arange(times.shape[0], dtype=np.uint8)[:, None, None, None]
+    frames = np.broadcast_to(numbers, (len(times), *CAM_SHAPE))
+    with h5py.File(path, "a") as f:
+        group = f.create_group(f"cameras/{cam}")
+        group["frames"] = frames
+        group["time"] = times
+    return times
+
+
+def _act_expectations(folder, n_episodes: int, cameras: tuple[str, ...] = ()) -> list[int]:
+    """What ACT's loader reads, asserted; returns each episode's length."""
+    lengths = []
+    for i in range(n_episodes):
+        with h5py.File(folder / f"episode_{i}.hdf5", "r") as root:
+            assert isinstance(root.attrs["sim"], np.bool_)
+            action = root["/action"]
+            qpos, qvel = root["/observations/qpos"], root["/observations/qvel"]
+            effort = root["/observations/effort"]
+            assert action.dtype == qpos.dtype == qvel.dtype == effort.dtype == np.float32
+            assert action.ndim == 2 and qpos.shape == qvel.shape == action.shape
+            t = action.shape[0]
+            start = t // 3  # what EpisodicDataset reads for one sample
+            assert root["/observations/qpos"][start].shape == (action.shape[1],)
+            assert root["/action"][start:].shape == (t - start, action.shape[1])
+            for cam in cameras:
+                image = root[f"/observations/images/{cam}"]
+                assert image.dtype == np.uint8 and image.shape == (t, *CAM_SHAPE)
+                assert image.chunks == (1, *CAM_SHAPE)  # one frame read touches one chunk
+            lengths.append(t)
+    return lengths
+
+
+def test_episodes_float32_and_at_the_rate(store, tmp_path):
+    recs = [_take(1000, 1), _take(1500, 2, backend="hardware", alpha=True)]
+    names = [store.save(r, f"take-{i}") for i, r in enumerate(recs)]
+    written, skipped = export_aloha(store, names, tmp_path / "act", fps=50)
+    assert skipped == [] and [n for n, _ in written] == names
+    lengths = _act_expectations(tmp_path / "act", 2)
+    assert lengths == [100, 150]  # 2 s and 3 s at 50 Hz
+    with h5py.File(tmp_path / "act/episode_1.hdf5", "r") as f:
+        assert f.attrs["sim"] == np.False_ and f.attrs["rate"] == 50.0 and f.attrs["source"] == b"take-1"
+        assert [j.decode() for j in f.attrs["joint_names"]] == ["j1", "j2", "j3"]
+        expected = lowpass_resample(recs[1].follower.angle, 500.0, 50.0).astype(np.float32)
+        np.testing.assert_array_equal(f["/observations/qpos"][()], expected)
+        np.testing.assert_array_equal(
+            f["/action_effort"][()], lowpass_resample(recs[1].command.torque, 500, 50).astype(np.float32)
+        )
+        assert set(np.unique(f["alpha"][()])) == {0.25, 0.75}  # held, not smeared
+        np.testing.assert_allclose(f["time"][()], np.arange(150) / 50.0, atol=1e-6)
+    with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
+        assert f.attrs["sim"] == np.True_ and "alpha" not in f
+
+
+def test_equal_lengths_stack_as_acts_statistics_do(store, tmp_path):
+    names = [store.save(_take(600, s), f"t{s}") for s in range(3)]
+    export_aloha(store, names, tmp_path / "act")  # default: the recordings' own 500 Hz
+    lengths = _act_expectations(tmp_path / "act", 3)
+    assert lengths == [600, 600, 600]
+    stacked = []
+    for i in range(3):
+        with h5py.File(tmp_path / f"act/episode_{i}.hdf5", "r") as root:
+            stacked.append(root["/action"][()])
+            angle = store.load(names[i]).follower.angle
+            np.testing.assert_array_equal(root["/observations/qpos"][()], angle.astype(np.float32))
+    stats = np.stack(stacked)
+    assert stats.shape == (3, 600, 3) and stats.mean(axis=(0, 1)).dtype == np.float32
+
+
+def test_cameras_go_under_observations_images(store, tmp_path):
+    name = store.save(_take(1000, 3), "with-cam")
+    frame_times = _add_camera(store, name, "front")
+    export_aloha(store, [name], tmp_path / "act", fps=100)
+    _act_expectations(tmp_path / "act", 1, cameras=("front",))
+    with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
+        images = f["/observations/images/front"][()]
+    sample_times = np.arange(images.shape[0]) / 100.0
+    held = np.searchsorted(frame_times, sample_times, side="right") - 1  # the frame in effect
+    np.testing.assert_array_equal(images[:, 0, 0, 0], held)
+
+
+def test_refusals(store, tmp_path):
+    a = store.save(_take(500, 1), "a")
+    b = store.save(_take(500, 2).with_meta(), "b")
+    out = tmp_path / "act"
+    export_aloha(store, [a], out)
+    with pytest.raises(RecordingError, match="already holds 1 episode file.*--force"):
+        export_aloha(store, [a, b], out)
+    export_aloha(store, [b], out, force=True)
+    assert sorted(p.name for p in out.iterdir()) == ["episode_0.hdf5"]
+    with pytest.raises(RecordingError, match="above the recording's 500 Hz"):
+        export_aloha(store, [a], tmp_path / "x", fps=1000)
+    with pytest.raises(RecordingError, match="named twice"):
+        export_aloha(store, [a, a], tmp_path / "x")
+    other = synthetic_recording(500, seed=4, meta=_take(1, 0).meta, joint_names=("k1", "k2", "k3"))
+    store.save(other, "other")
+    with pytest.raises(RecordingError, match="one joint set"):
+        export_aloha(store, [a, "other"], tmp_path / "x")
+    slow = synthetic_recording(500, rate=250.0, seed=5, meta=_take(1, 0).meta, joint_names=("j1", "j2", "j3"))
+    store.save(slow, "slow")
+    with pytest.raises(RecordingError, match="different rates.*--fps"):
+        export_aloha(store, [a, "slow"], tmp_path / "x")
+    export_aloha(store, [a, "slow"], tmp_path / "mixed", fps=50)
+    assert _act_expectations(tmp_path / "mixed", 2) == [50, 100]
+    _add_camera(store, "b", "front")
+    with pytest.raises(RecordingError, match="same cameras"):
+        export_aloha(store, [a, "b"], tmp_path / "x")
+
+
+def test_accepted_only(store, tmp_path):
+    good = store.save(_take(500, 1), "good")
+    failed = store.save(_take(500, 2, outcome="dropped the tube"), "failed")
+    labelled = store.save(_take(500, 3, outcome=None), "labelled")
+    with h5py.File(store.path(labelled), "a") as f:
+        f.attrs["quality"] = np.bytes_(b"accepted")
+    with h5py.File(store.path(good), "a") as f:
+        f.attrs["quality"] = np.bytes_(b"rejected")  # a label overrides the outcome
+    written, skipped = export_aloha(store, [good, failed, labelled], tmp_path / "act", accepted_only=True)
+    assert [n for n, _ in written] == ["labelled"] and skipped == ["good", "failed"]
+    with pytest.raises(RecordingError, match="none of the 2 recordings is labelled accepted"):
+        export_aloha(store, [good, failed], tmp_path / "y", accepted_only=True)
+
+
+def test_command_line(store, tmp_path, capsys):
+    name = store.save(_take(500, 1), "cli-take")
+    out = tmp_path / "act"
+    argv = ["export-aloha", name, "--out", str(out), "--fps", "30", "--data-dir", str(store.root)]
+    assert main(argv) == 0
+    assert f"wrote {out / 'episode_0.hdf5'} from 'cli-take'" in capsys.readouterr().out
+    assert _act_expectations(out, 1) == [30]
+    assert main(argv) == 2
+    assert "nothing was overwritten" in capsys.readouterr().err
+    assert main([*argv, "--force"]) == 0
+    assert main(["export-aloha", "missing", "--out", str(out), "--data-dir", str(store.root)]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
