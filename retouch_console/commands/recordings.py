@@ -34,6 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("export-csv", help="write a recording as CSV (one row per tick)")
     p.add_argument("name", help="recording name")
     p.add_argument("output", nargs="?", help="CSV file to write (default: NAME.csv here)")
+    p.add_argument("--force", action="store_true", help="replace the CSV and its sidecar if they exist")
     add_data_dir_argument(p)
     p.set_defaults(func=run_export_csv)
 
@@ -41,11 +42,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("file", help="CSV file")
     p.add_argument("--name", default=None, help="recording name (default: from the file's name)")
     p.add_argument(
-        "--rate", type=float, default=None, help="control rate [Hz] (default: from the time column)"
+        "--rate",
+        type=float,
+        default=None,
+        help="control rate [Hz] (default: the sidecar's, else from the time column)",
     )
-    p.add_argument("--robot", default="unknown", help="robot the data is from")
-    p.add_argument("--backend", default="unknown", choices=["simulation", "hardware", "unknown"])
-    p.add_argument("--controller", default="unknown", help="controller that recorded it")
+    p.add_argument("--robot", default=None, help="robot the data is from (default: the sidecar's or unknown)")
+    p.add_argument("--backend", default=None, choices=["simulation", "hardware", "unknown"])
+    p.add_argument("--controller", default=None, help="controller that recorded it")
     add_data_dir_argument(p)
     p.set_defaults(func=run_import_csv)
 
@@ -95,8 +99,10 @@ def run_speed_up(args: argparse.Namespace) -> int:
 
 
 def run_export_csv(args: argparse.Namespace) -> int:
-    out = _open(args).export_csv(args.name, args.output or f"{args.name}.csv")
-    print(f"wrote {out}")
+    from retouch_console.backend.store.csv_io import sidecar_path
+
+    out = _open(args).export_csv(args.name, args.output or f"{args.name}.csv", force=args.force)
+    print(f"wrote {out} and {sidecar_path(out)}")
     return 0
 
 

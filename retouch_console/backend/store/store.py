@@ -189,10 +189,11 @@ class RecordingStore:
 
     # ---- CSV ------------------------------------------------------------------------------
 
-    def export_csv(self, name: str, path: str | os.PathLike) -> Path:
-        """Write recording ``name`` as CSV to ``path`` (a file outside the store, the user's)."""
+    def export_csv(self, name: str, path: str | os.PathLike, *, force: bool = False) -> Path:
+        """Write recording ``name`` as CSV to ``path`` (a file outside the store, the user's) with
+        its sidecar ``NAME.meta.json``; an existing file is refused unless ``force``."""
         out = Path(path)
-        csv_io.write_csv(self.load(name), out)
+        csv_io.write_csv(self.load(name), out, force=force)
         return out
 
     def import_csv(self, path: str | os.PathLike, name: str | None = None, **meta: str | float | None) -> str:
