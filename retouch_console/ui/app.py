@@ -472,10 +472,11 @@ class ConsoleApp:
             raise RefusedError(f"{mode}: select a recording first")
         if before is not None:
             before()
-        self._send(SetMode(mode))
+        reply = self.runtime.send(SetMode(mode))
         self.state = self.runtime.state()
         self._transitions(self.state)
-        return ""
+        # Record waits for the leader to be held: say so (the take has not started yet).
+        return reply.message if reply is not None and "starts when" in reply.message else ""
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""

@@ -173,15 +173,24 @@ def test_a_second_take_is_a_new_file(console, take):
     assert second != take and console.store.exists(take)
 
 
-def test_a_drag_that_ends_lets_go_of_the_arm(console):
+def test_a_drag_that_ends_rests_the_hand_on_the_leader(console):
+    """In Record a drag's end leaves the hand resting on the leader where it is (a bilateral
+    pair left alone falls: docs/runtime.md); so does Let go."""
     settle(console)
     assert console.record().ok
     handle = console.scene.handle
-    assert console.move_hand(handle.position + np.array([0.0, 0.01, 0.0]), handle.wxyz).ok
-    wait_for(console, lambda s: s.hand_targets["leader"] is not None, what="the hold")
-    assert console.move_hand(handle.position, handle.wxyz, phase="end").ok
-    wait_for(console, lambda s: s.hand_targets["leader"] is None, what="the let-go")
+    dragged = handle.position + np.array([0.0, 0.03, 0.0])
+    assert console.move_hand(dragged, handle.wxyz).ok
+    expected = console._unit_base["leader"][0] + dragged
+    wait_for(console, lambda s: s.phase == "run", what="the take to start")
+    assert console.move_hand(dragged, handle.wxyz, phase="end").ok
+
+    def rests(s):
+        target = s.hand_targets["leader"]
+        return target is not None and not np.allclose(target.position, expected)
+
+    wait_for(console, rests, what="the hand to rest where the arm is")
     assert console.set_gripper(False).ok and console.holding
     assert console.let_go().ok and not console.holding
-    wait_for(console, lambda s: s.hand_targets["leader"] is None, what="Let go")
+    wait_for(console, rests, what="Let go: the hand rests")
     settle(console)

@@ -34,6 +34,12 @@ IDLE, RECORD, PLAY, RETOUCH, HOME = "idle", "record", "play", "retouch", "home"
 EASE_IN, RUN = "ease-in", "run"
 #: Home's first phase: the grippers open where the arms are, so nothing held is dragged along.
 RELEASE = "release"
+#: Record's first phase while nobody holds the simulated leader: both arms are held where they
+#: are and no take is written; the take starts at the tick the leader's hand takes hold. A
+#: bilateral pair left alone is not held by anything in its common mode (force control with a
+#: zero reference): the DOB's lag on gravity is a negative damping there, and the pair falls
+#: (docs/runtime.md, "Record: why a pair left alone falls").
+WAIT_HAND = "waiting for the leader to be held"
 
 
 @dataclass
@@ -201,6 +207,11 @@ class Engine:
         if hand is None:
             raise RefusedError(f"no virtual hand on '{command.unit}'")
         if command.position is None:
+            if self.mode == RECORD and self.phase == RUN and command.unit == "leader":
+                # A bilateral pair left alone falls (WAIT_HAND): the hand rests on the arm instead.
+                gripper = None if hand.target is None else hand.target.gripper
+                hand.hold_here(gripper)
+                return "leader hand rests where it is (a bilateral pair left alone falls)"
             hand.release()
             return f"{command.unit} hand released"
         try:
@@ -302,6 +313,18 @@ class Engine:
         if self.begin_take is None:
             raise RefusedError("no recording store is open to save the take")
         self.safety.check_start({u: readings[u].angle for u in ("leader", "follower")})
+        hand = self.rig.hands.get("leader")
+        if hand is not None and hand.target is None:
+            self._hold_all()
+            self._set_mode(RECORD, WAIT_HAND)
+            return (
+                "record: the take starts when the leader is held (drag its handle); "
+                "until then both arms hold still"
+            )
+        return self._begin_record(readings)
+
+    def _begin_record(self, readings: Mapping[str, UnitReading]) -> str:
+        """Start the bilateral take now, from the units' ``readings``."""
         controller = make_controller("bilateral", self.params)
         controller.reset({u: readings[u] for u in controller.units})
         self.writer = self.begin_take(
@@ -443,6 +466,12 @@ class Engine:
         if safety.state != OK:
             self._safe_stop_tick(readings)
             return
+        if self.phase == WAIT_HAND and self.rig.hands["leader"].target is not None:
+            try:
+                self._say(self._begin_record(readings))
+            except RetouchError as exc:
+                self._to_idle()
+                self._say(f"record refused: {exc}")
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
         reason = safety.check_overruns(consecutive_misses)
