@@ -362,7 +362,7 @@ class Engine:
                 alpha=self.alpha if self.mode == RETOUCH else None,
                 speed_factor=speed_factor,
                 parent=self.recording_name,
-                operation="retouched" if self.mode == RETOUCH else "recorded",
+                operation="retouched" if self.mode == RETOUCH else "copied",
             )
             rate = 1.0 / self.period
             if self.mode == RETOUCH:  # α can change live: the take records it at every tick

@@ -65,6 +65,7 @@ def write_h5(path: Path, rec: Recording) -> None:
         for key in ("parent", "outcome"):
             if getattr(meta, key) is not None:
                 f.attrs[key] = _text(str(getattr(meta, key)))
+        write_labels(f.attrs, meta.quality, meta.notes, meta.tags)
         params = f.create_group("params")
         for key, value in meta.params.items():
             if value is not None:  # HDF5 has no null: an unset parameter is simply absent
@@ -73,6 +74,17 @@ def write_h5(path: Path, rec: Recording) -> None:
             f.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
         for alias, target in ALOHA_LINKS.items():
             f[alias] = f[target]
+
+
+def write_labels(attrs, quality: str, notes: str, tags: tuple[str, ...]) -> None:
+    """The curator's labels as attributes: ``quality`` (always, text), ``notes`` and ``tags``
+    (only when not empty; an empty value removes the attribute)."""
+    attrs["quality"] = _text(quality)
+    for key, value in (("notes", notes), ("tags", list(tags))):
+        if value:
+            attrs[key] = _text(value)
+        elif key in attrs:
+            del attrs[key]
 
 
 def _text(value: str | list[str]) -> np.ndarray:
@@ -219,7 +231,15 @@ def _meta(f: h5py.File, attrs: dict[str, Any], where: str, name: str | None) -> 
         outcome=_attr(attrs, where, "outcome", str, None),
         incomplete=_attr(attrs, where, "incomplete", bool),
         name=name,
+        quality=_attr(attrs, where, "quality", str, "unlabelled"),
+        notes=_attr(attrs, where, "notes", str, ""),
+        tags=_tags(attrs, where),
     )
+
+
+def _tags(attrs: dict[str, Any], where: str) -> tuple[str, ...]:
+    tags = _attr(attrs, where, "tags", (list, str), [])
+    return tuple([tags] if isinstance(tags, str) else tags)
 
 
 def _joint_names(attrs: dict[str, Any], where: str) -> tuple[str, ...]:

@@ -21,7 +21,9 @@ UNIT_SIGNALS = ("angle", "velocity", "reaction_torque", "torque_ref")
 #: The follower's command values, as stored under ``/command/``.
 COMMAND_SIGNALS = ("angle", "velocity", "torque")
 #: How a recording came to be.
-OPERATIONS = ("recorded", "sped-up", "retouched", "imported")
+OPERATIONS = ("recorded", "copied", "sped-up", "retouched", "imported")
+#: A curator's verdict on a recording (the file's ``quality`` attribute; absent = unlabelled).
+QUALITIES = ("accepted", "rejected", "unlabelled")
 
 
 def now_iso() -> str:
@@ -69,7 +71,9 @@ class RecordingMeta:
     operation: one of :data:`OPERATIONS`; created: ISO 8601 time; outcome: the task's result when
     known ("success" or the reason it failed; "safe stop: <reason>" for a take a safe stop cut
     short); incomplete: True when a take was cut short (a crash, a fault, a safe stop); name: the
-    recording's name in its store (the file's stem, set on save and load). For a ReTouch take
+    recording's name in its store (the file's stem, set on save and load); quality: one of
+    :data:`QUALITIES` (a curator's label, editable: :mod:`.labels`), notes: free text, tags: short
+    labels (editable too). For a ReTouch take
     alpha is the α at its start; the α of every tick is :attr:`Recording.alpha`.
     """
 
@@ -86,6 +90,9 @@ class RecordingMeta:
     outcome: str | None = None
     incomplete: bool = False
     name: str | None = None
+    quality: str = "unlabelled"
+    notes: str = ""
+    tags: tuple[str, ...] = ()
 
     def with_(self, **changes: Any) -> RecordingMeta:
         """A copy with some fields changed."""

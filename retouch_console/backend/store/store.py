@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from retouch_console.backend.store import csv_io
+from retouch_console.backend.store import csv_io, labels
 from retouch_console.backend.store.atomic import write_new
 from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
 from retouch_console.backend.store.info import RecordingInfo, summary_lines
@@ -122,6 +122,28 @@ class RecordingStore:
     def inspect(self, name: str) -> list[str]:
         """A human summary (lines) of a validated recording."""
         return summary_lines(self.load(name), self.path(name))
+
+    # ---- a curator's edits (labels.py: the data is never touched) --------------------------
+
+    def set_labels(self, name: str, quality: str, notes: str = "", tags: Sequence[str] = ()) -> None:
+        """Label recording ``name``: quality (accepted / rejected / unlabelled), notes, tags."""
+        labels.set_labels(self.path(name), quality, notes, tags)
+
+    def rename(self, old: str, new: str) -> None:
+        """Rename a recording (refused if ``new`` is taken); its children's parent follows."""
+        labels.rename(self.root, old, new, labels.children_of(self.list(), check_name(old)))
+
+    def trash(self, name: str) -> str:
+        """Move a recording into the trash; returns its name there (:meth:`restore` undoes it)."""
+        return labels.trash(self.root, name)
+
+    def restore(self, trashed: str, name: str) -> None:
+        """Bring ``trashed`` back from the trash as ``name``."""
+        labels.restore(self.root, trashed, name)
+
+    def trashed(self) -> list[str]:
+        """Names in the trash."""
+        return labels.trashed(self.root)
 
     # ---- writing -------------------------------------------------------------------------
 

@@ -10,7 +10,14 @@ import math
 
 import numpy as np
 
-from retouch_console.backend.store.recording import OPERATIONS, SCALARS, UNITS, Recording, RecordingMeta
+from retouch_console.backend.store.recording import (
+    OPERATIONS,
+    QUALITIES,
+    SCALARS,
+    UNITS,
+    Recording,
+    RecordingMeta,
+)
 from retouch_console.errors import RecordingError
 
 #: How far the mean period of the time vector may stray from 1/rate (relative). Loose enough for
@@ -112,6 +119,10 @@ def check_meta(meta: RecordingMeta, where: str) -> None:
         value = getattr(meta, key)
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
             raise fail(where, f"metadata '{key}' must be a number")
+    if meta.quality not in QUALITIES:
+        raise fail(where, f"quality '{meta.quality}' is not one of {', '.join(QUALITIES)}")
+    if not isinstance(meta.notes, str) or not all(isinstance(t, str) and t for t in meta.tags):
+        raise fail(where, "metadata 'notes' must be text and 'tags' non-empty texts")
     if meta.operation not in OPERATIONS:
         raise fail(where, f"operation '{meta.operation}' is not one of {', '.join(OPERATIONS)}")
     if not (math.isfinite(meta.speed_factor) and meta.speed_factor > 0):
