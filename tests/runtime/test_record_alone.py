@@ -27,7 +27,7 @@ def gravity_engine(config, root):
 def test_record_waits_for_the_leader_and_the_arms_stay(config, tmp_path):
     engine = gravity_engine(config, tmp_path)
     start = engine.arms["leader"].angle.copy()
-    assert "waiting" in engine.handle(c.SetMode("record"))
+    assert "starts when the leader is held" in engine.handle(c.SetMode("record"))
     run(engine, 6.0)  # the pair used to fall within ≈ 3.3 s
     assert engine.mode == "record" and engine.phase == WAIT_HAND
     assert engine.writer is None, "no take is written while nobody holds the leader"
