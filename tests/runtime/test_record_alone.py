@@ -11,6 +11,7 @@ import numpy as np
 from runtime_helpers import run
 
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
 from retouch_console.backend.runtime.engine import RUN, WAIT_HAND, Engine
 from retouch_console.backend.runtime.rig import build_sim_rig
@@ -27,9 +28,9 @@ def gravity_engine(config, root):
 def test_record_waits_for_the_leader_and_the_arms_stay(config, tmp_path):
     engine = gravity_engine(config, tmp_path)
     start = engine.arms["leader"].angle.copy()
-    assert "starts when the leader is held" in engine.handle(c.SetMode("record"))
+    assert "starts when the leader is held" in engine.handle(c.SetMode(Mode.RECORD))
     run(engine, 6.0)  # the pair used to fall within ≈ 3.3 s
-    assert engine.mode == "record" and engine.phase == WAIT_HAND
+    assert engine.mode == Mode.RECORD and engine.phase == WAIT_HAND
     assert engine.writer is None, "no take is written while nobody holds the leader"
     for unit in ("leader", "follower"):
         assert np.max(np.abs(engine.arms[unit].angle[:7] - start[:7])) < 0.01
@@ -39,7 +40,7 @@ def test_record_waits_for_the_leader_and_the_arms_stay(config, tmp_path):
 
 def test_the_take_starts_when_the_hand_holds_and_rests_after_the_drag(config, tmp_path):
     engine = gravity_engine(config, tmp_path)
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     run(engine, 0.5)
     hand = engine.arms["leader"].hand_pose()[0]
     engine.handle(c.SetHandTarget("leader", tuple(hand + np.array([0.0, 0.02, 0.0]))))
