@@ -103,7 +103,7 @@ def time_cycles(arm: ServoArm, cycles: int) -> tuple[np.ndarray, int]:
     times, failed = [], 0
     for _ in range(cycles):
         start = time.perf_counter()
-        failed += not link.sync_read(arm._read_address, arm._read_length, arm.ids, arm.fast).ok
+        failed += not link.sync_read(arm.read_address, arm.read_length, arm.ids, arm.fast).ok
         link.sync_write(goal, values)
         times.append(time.perf_counter() - start)
     return np.array(times), failed

@@ -1,7 +1,7 @@
 """The emulated servo's access rules: EEPROM, read-only, indirect address, watchdog, shutdown."""
 
 from retouch_console.backend.dynamixel import protocol as p
-from retouch_console.backend.dynamixel.control_table import WATCHDOG_UNIT, EmulatedServo
+from retouch_console.backend.emulator.control_table import WATCHDOG_UNIT, EmulatedServo
 
 
 def servo(bus, k=0):

@@ -2,7 +2,6 @@
 
 :mod:`.driver` (start-up checks, current mode, the per-tick transactions, faults) on the
 ``dynamixel-sdk``; :mod:`.protocol` (packets, CRC), :mod:`.conversions` (units),
-:mod:`.control_table` (the servos' registers), :mod:`.settings` (robot.toml). The bus emulator
-that proves it needs a simulated arm, so it is a room above the plants:
-:mod:`retouch_console.backend.emulator`.
+:mod:`.settings` (robot.toml, the servos' registers). The bus emulator that proves it needs a
+simulated arm, so it is a room above the plants: :mod:`retouch_console.backend.emulator`.
 """

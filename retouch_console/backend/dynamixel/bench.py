@@ -138,7 +138,7 @@ def run(argv: list[str]) -> int:
 
     wire = arm.wire_time()
     method = "Fast Sync Read" if arm.fast else "Sync Read"
-    print(f"per tick: one {method} of {arm._read_length} bytes from {arm.bus.n} servos + one Sync Write")
+    print(f"per tick: one {method} of {arm.read_length} bytes from {arm.bus.n} servos + one Sync Write")
     print(f"{'measurement':<34} {'median':>8} {'p90':>8} {'p99':>8}  [ms]")
     for name, times in (
         (f"driver (replayed replies), n={len(driver)}", driver),

@@ -131,7 +131,8 @@ class ServoArm:
         self.report: StartupReport | None = None
         a = self.bus.reg("present_current").address
         b = self.bus.reg("present_position")
-        self._read_address, self._read_length = a, b.address + b.size - a
+        # the tick's read: present current .. present position, one span [address, bytes]
+        self.read_address, self.read_length = a, b.address + b.size - a
         margin = int(math.ceil(self.bus.joint_limit_margin / self.bus.tick_position_unit))
         self._tick_low = np.array([s.tick_min for s in self.bus.servos]) - margin
         self._tick_high = np.array([s.tick_max for s in self.bus.servos]) + margin
@@ -324,7 +325,7 @@ class ServoArm:
         self._require_running()
         result = None
         for attempt in range(1 + self.bus.retries):
-            result = self.link.sync_read(self._read_address, self._read_length, self.ids, self.fast)
+            result = self.link.sync_read(self.read_address, self.read_length, self.ids, self.fast)
             if result.ok:
                 break
             self.retries_used += attempt == 0
@@ -411,7 +412,7 @@ class ServoArm:
 
     def tick_bytes(self) -> tuple[int, int]:
         """(read bytes, write bytes) of one tick on the wire: instruction + replies, Sync Write."""
-        n, length = self.bus.n, self._read_length
+        n, length = self.bus.n, self.read_length
         read = p.fast_sync_read_bytes(n, length) if self.fast else p.sync_read_bytes(n, length)
         return sum(read), p.sync_write_bytes(n, self.bus.reg("goal_current").size)
 

@@ -20,8 +20,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 from retouch_console.backend.dynamixel import protocol as p
-from retouch_console.backend.dynamixel.control_table import EmulatedServo
 from retouch_console.backend.dynamixel.settings import BusSettings, bus_settings
+from retouch_console.backend.emulator.control_table import EmulatedServo
 from retouch_console.backend.emulator.physics import ArmPhysics
 from retouch_console.robot.config import RobotConfig
 

@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 
 from retouch_console.backend.dynamixel import conversions as cv
-from retouch_console.backend.dynamixel.control_table import EmulatedServo
 from retouch_console.backend.dynamixel.settings import BusSettings
+from retouch_console.backend.emulator.control_table import EmulatedServo
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.robot.config import RobotConfig
 
@@ -70,7 +70,7 @@ class ArmPhysics:
             live = (
                 s.torque_on
                 and not s.watchdog_tripped
-                and not s.hardware_error & s.table[s._shutdown_address()]
+                and not s.shut_down
             )
             if not live:
                 continue

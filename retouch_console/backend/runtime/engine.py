@@ -128,7 +128,8 @@ class Engine:
     def _read(self) -> dict[str, UnitReading]:
         return {u: arm.read() for u, arm in self.arms.items()}
 
-    def _say(self, message: str | None) -> None:
+    def say(self, message: str | None) -> None:
+        """Show ``message`` as the state's message (the loop's process says refusals with it too)."""
         self.message = message
         self.text_version += 1
 
@@ -352,7 +353,7 @@ class Engine:
         except RefusedError as exc:
             self.leader = None
             self._to_idle()
-            self._say(f"{self.mode} refused: {exc}")
+            self.say(f"{self.mode} refused: {exc}")
             return
         if self.mode == Mode.PLAY:
             controller = make_controller("motion-copying", self.params)
@@ -396,7 +397,7 @@ class Engine:
         text = f"{mode} stopped" + (
             f"; saved as '{saved}'" if saved else "; saving the take" if had_take else ""
         )
-        self._say(text)
+        self.say(text)
         return text
 
     def _finish_take(self, stopped: str | None = None) -> str | None:
@@ -415,7 +416,7 @@ class Engine:
     def saved(self, name: str) -> None:
         """A take was saved as ``name`` (called at once, or later for the recorder's takes)."""
         self.last_saved = name
-        self._say(f"saved as '{name}'")
+        self.say(f"saved as '{name}'")
 
     def _to_idle(self) -> None:
         self.controller = None
@@ -434,12 +435,12 @@ class Engine:
             saved = self._finish_take(stopped=reason)
         except RetouchError as exc:
             saved = None
-            self._say(f"safe stop: {reason}; the take could not be saved ({exc})")
+            self.say(f"safe stop: {reason}; the take could not be saved ({exc})")
         self.controller = None
         self.leader = None
         self.trackers.clear()
         self._set_mode(Mode.IDLE)
-        self._say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else ""))
+        self.say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else ""))
 
     def _reset_safety(self) -> str:
         if self.safety.state == OK:
@@ -448,7 +449,7 @@ class Engine:
             arm.resume()  # a real arm stays limp until told
         self.safety.reset()
         self._hold_all()
-        self._say("safety reset; holding")
+        self.say("safety reset; holding")
         return "safety reset"
 
     # ------------------------------------------------------------------ the tick
@@ -473,10 +474,10 @@ class Engine:
             return
         if self.phase == WAIT_HAND and self.rig.hands["leader"].target is not None:
             try:
-                self._say(self._begin_record(readings))
+                self.say(self._begin_record(readings))
             except RetouchError as exc:
                 self._to_idle()
-                self._say(f"record refused: {exc}")
+                self.say(f"record refused: {exc}")
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
         reason = safety.check_overruns(consecutive_misses)
@@ -567,7 +568,7 @@ class Engine:
             if self._eased(units):
                 if self.mode == Mode.HOME:
                     self._to_idle()
-                    self._say("home")
+                    self.say("home")
                 else:
                     self._begin_motion(self._read())
         elif self.leader is not None and self.leader.finished:

@@ -336,7 +336,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                 if envelope.reply:
                     publisher.reply(envelope.id, ok, text)
                 elif not ok:
-                    engine._say(f"refused: {text}")
+                    engine.say(f"refused: {text}")
             engine.tick(clock.consecutive_misses if watchdog else 0)
             if clock.ticks % POLL_EVERY == 0:
                 _collect(engine, recorder.poll())
@@ -384,4 +384,4 @@ def _collect(engine, replies: list[tuple]) -> None:
         if kind == "saved":
             engine.saved(value)
         elif kind == "error":
-            engine._say(f"take not saved: {value}")
+            engine.say(f"take not saved: {value}")

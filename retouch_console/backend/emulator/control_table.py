@@ -103,6 +103,11 @@ class EmulatedServo:
         if now - self.last_heard > value * WATCHDOG_UNIT:
             self.table[self.bus.reg("bus_watchdog").address] = WATCHDOG_TRIPPED
 
+    @property
+    def shut_down(self) -> bool:
+        """A hardware error whose bit is in Shutdown is set: torque is off and stays off."""
+        return bool(self.hardware_error & self.table[self._shutdown_address()])
+
     def raise_hardware_error(self, bits: int) -> None:
         """Set Hardware Error Status bits; bits in Shutdown switch torque off and keep it off."""
         self._set("hardware_error_status", self.hardware_error | bits)
@@ -142,7 +147,7 @@ class EmulatedServo:
             if a in goals and self.watchdog_tripped:
                 return p.ERR_ACCESS | self.error_byte
         if torque in targets and data[targets.index(torque)] == 1:
-            if self.hardware_error & self.table[self._shutdown_address()]:
+            if self.shut_down:
                 return p.ERR_RESULT_FAIL | self.error_byte
         if watchdog in targets and data[targets.index(watchdog)] not in (0,) and self.watchdog_tripped:
             return p.ERR_ACCESS | self.error_byte  # clear it with 0 first
