@@ -97,7 +97,8 @@ class LinkConfig:
 
 @dataclass(frozen=True)
 class ControlConfig:
-    """Controller parameters. period [s], kp [1/s²], kd [1/s], kf [-], cutoff [rad/s]."""
+    """Controller parameters. period [s], kp [1/s²], kd [1/s], kf [-], cutoff [rad/s] of the
+    observers; velocity_cutoff [rad/s] of the pseudo-differentiator (``cutoff`` when absent)."""
 
     period: float
     kp: float
@@ -108,6 +109,7 @@ class ControlConfig:
     inertia_floor: float
     profile: str
     gravity: float
+    velocity_cutoff: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,34 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class RuntimeConfig:
+    """Where simulated units start and where Home eases them: home [rad] (n_joints,), inside
+    the joint limits; release_gripper [rad]: the gripper angle Home first opens to."""
+
+    home: np.ndarray
+    release_gripper: float
+
+
+@dataclass(frozen=True)
+class HandGains:
+    """The operator's virtual hand ([virtual_hand]): stiffness [N/m], damping [N·s/m],
+    rotation_stiffness [N·m/rad], rotation_damping [N·m·s/rad], max_force [N], max_torque [N·m],
+    gripper_stiffness [N·m/rad], gripper_damping [N·m·s/rad], gripper_open / gripper_closed:
+    gripper angles [rad] for commands 0 and 1."""
+
+    stiffness: float
+    damping: float
+    rotation_stiffness: float
+    rotation_damping: float
+    max_force: float
+    max_torque: float
+    gripper_stiffness: float
+    gripper_damping: float
+    gripper_open: float
+    gripper_closed: float
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """Everything ``robot.toml`` says, with the 8 controlled joints in the software's order."""
 
@@ -151,6 +181,10 @@ class RobotConfig:
     control: ControlConfig
     safety: SafetyConfig
     simulation: SimulationConfig
+    runtime: RuntimeConfig
+    virtual_hand: HandGains
+    #: The file's tables as read: only for the [dynamixel] section, which the hardware backend
+    #: reads with its own typed loader (dynamixel/settings.py) when a real arm is used.
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -162,11 +196,7 @@ class RobotConfig:
     def gripper_index(self) -> int:
         """Index of the gripper's joint among the controlled joints: the one a mimic joint follows
         (finger B follows finger A), else the last."""
-        names = self.joint_names
-        for joint in self.all_joints:
-            if joint.mimic is not None and joint.mimic.joint in names:
-                return names.index(joint.mimic.joint)
-        return len(names) - 1
+        return _gripper_index(self.joints, self.all_joints)
 
     @property
     def joint_names(self) -> list[str]:
@@ -208,6 +238,29 @@ class RobotConfig:
     def load_profile(self, name: str | None = None) -> dict[str, Any]:
         """The raw tables of a plant profile (nominal-model parameters) as a dict."""
         return read_toml(self.profile_path(name))
+
+
+def _gripper_index(joints: tuple[JointConfig, ...], all_joints: tuple[JointConfig, ...]) -> int:
+    names = [j.name for j in joints]
+    for joint in all_joints:
+        if joint.mimic is not None and joint.mimic.joint in names:
+            return names.index(joint.mimic.joint)
+    return len(names) - 1
+
+
+#: The [virtual_hand] keys, in :class:`HandGains`' order (angles in degrees in the file).
+HAND_KEYS = (
+    "stiffness",
+    "damping",
+    "rotation_stiffness",
+    "rotation_damping",
+    "max_force",
+    "max_torque",
+    "gripper_stiffness",
+    "gripper_damping",
+    "gripper_open_deg",
+    "gripper_closed_deg",
+)
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -263,7 +316,8 @@ class _Reader:
     def sub(self, key: str, default: Any = ...) -> _Reader | None:
         if key not in self.table and default is not ...:
             return default
-        return _Reader(self.path, self.get(key, dict), f"{self.where}.{key}")
+        where = key if self.where == "root" else f"{self.where}.{key}"  # as the file spells it
+        return _Reader(self.path, self.get(key, dict), where)
 
 
 def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotConfig:
@@ -306,6 +360,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         inertia_floor=c.get("inertia_floor", float),
         profile=c.get("profile", str),
         gravity=c.get("gravity", float),
+        velocity_cutoff=np.array(c.vector("velocity_cutoff", n, c.vector("cutoff", n))),
     )
     if control.period <= 0 or not 0.0 <= control.alpha <= 1.0:
         raise ConfigError(f"{path}: [control] needs period > 0 and 0 <= alpha <= 1")
@@ -329,6 +384,26 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
     )
     if simulation.timestep <= 0 or simulation.free_arm_timestep <= 0:
         m.fail("[simulation] 'timestep' and 'free_arm_timestep' must be positive")
+    lower = np.array([j.lower for j in joints])
+    upper = np.array([j.upper for j in joints])
+    r = root.sub("runtime")
+    if not isinstance(r.table.get("home_deg"), list) or len(r.table["home_deg"]) != n:
+        r.fail(f"[runtime] home_deg must list {n} angles")
+    home = np.radians(np.array(r.vector("home_deg", n)))
+    if np.any(home < lower) or np.any(home > upper):
+        r.fail("[runtime] home_deg is outside the joint limits")
+    if isinstance(r.table.get("release_gripper_deg"), bool) or not isinstance(
+        r.table.get("release_gripper_deg"), (int, float)
+    ):
+        r.fail("[runtime] release_gripper_deg must be a number")
+    release = math.radians(r.get("release_gripper_deg", float))
+    gripper = _gripper_index(joints, all_joints)
+    if not lower[gripper] <= release <= upper[gripper]:
+        r.fail("[runtime] release_gripper_deg is outside the gripper's limits")
+    h = root.sub("virtual_hand")
+    hand = {key: h.get(key, float) for key in HAND_KEYS}
+    hand["gripper_open"] = math.radians(hand.pop("gripper_open_deg"))
+    hand["gripper_closed"] = math.radians(hand.pop("gripper_closed_deg"))
     return RobotConfig(
         name=robot.get("name", str),
         description=robot.get("description", str, ""),
@@ -342,6 +417,8 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         control=control,
         safety=safety,
         simulation=simulation,
+        runtime=RuntimeConfig(home=home, release_gripper=release),
+        virtual_hand=HandGains(**hand),
         raw=root.table,
     )
 

@@ -19,9 +19,13 @@ def test_params_come_from_the_configuration(config):
     assert np.all(params.kp == config.control.kp) and np.all(params.kf == config.control.kf)
 
 
-def test_without_velocity_cutoff_the_paper_shares_one_cutoff(config):
-    raw = {k: v for k, v in config.raw["control"].items() if k != "velocity_cutoff"}
-    bare = dataclasses.replace(config, raw={**config.raw, "control": raw})
+def test_without_velocity_cutoff_the_paper_shares_one_cutoff(config, tmp_path):
+    from retouch_console.robot import load_robot
+
+    text = (config.directory / "robot.toml").read_text(encoding="utf-8")
+    lines = [line for line in text.splitlines() if not line.startswith("velocity_cutoff =")]
+    (tmp_path / "robot.toml").write_text("\n".join(lines), encoding="utf-8")
+    bare = dataclasses.replace(load_robot(directory=tmp_path), directory=config.directory)  # its profiles
     np.testing.assert_array_equal(
         ControlParams.from_config(bare, "paper").velocity_cutoff, config.control.cutoff
     )

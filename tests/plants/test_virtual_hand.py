@@ -8,7 +8,6 @@ import pytest
 
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.plants.virtual_hand import (
-    HandGains,
     HandPush,
     VirtualHand,
     WaypointScript,
@@ -39,7 +38,7 @@ def run(arm, seconds):
 
 
 def test_gains_come_from_robot_toml(config):
-    gains = HandGains.from_config(config)
+    gains = config.virtual_hand
     assert gains.stiffness == config.raw["virtual_hand"]["stiffness"]
     assert gains.gripper_open == pytest.approx(math.radians(config.raw["virtual_hand"]["gripper_open_deg"]))
 

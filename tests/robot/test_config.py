@@ -29,6 +29,11 @@ def test_configuration_has_servos_gains_and_limits():
     joint1 = config.joints[0]
     assert config.torque_limit[0] == pytest.approx(joint1.servo.torque_constant * joint1.servo.current_limit)
     assert config.load_profile("paper")["model"]["m4"] == 0.4505
+    # The sections other rooms read are typed here too (nothing reads the file raw).
+    np.testing.assert_allclose(np.degrees(config.runtime.home), [0, 10, 0, -130, 0, -60, 0, 0])
+    hand = config.virtual_hand
+    assert hand.max_force == 30.0 and hand.gripper_open == pytest.approx(np.pi / 4)
+    np.testing.assert_allclose(config.control.velocity_cutoff, [50, 50, 50, 50, 90, 90, 90, 90])
 
 
 @pytest.mark.parametrize(
@@ -45,6 +50,11 @@ def test_configuration_has_servos_gains_and_limits():
         (lambda t: t.replace("lower_deg = -159.0", "lower_deg = 10.0"), "lower_deg must be below upper_deg"),
         (lambda t: t.replace("free_arm_timestep = 0.002", "free_arm_timestep = 0.0"), "must be positive"),
         (lambda t: t.replace("free_arm_timestep = 0.002", "free_arm_timestep = 'x'"), "must be float"),
+        (lambda t: t.replace("stiffness = 300.0", "stiffness = 'x'"), "[virtual_hand] 'stiffness' must be"),
+        (
+            lambda t: t.replace("velocity_cutoff = [50.0, 50.0,", "velocity_cutoff = [50.0,"),
+            "'velocity_cutoff' must be 8 finite numbers",
+        ),
     ],
 )
 def test_malformed_configuration_gives_one_line_naming_the_file(robot_copy, edit, message):

@@ -265,14 +265,17 @@ def test_home_opens_the_gripper_before_it_moves_the_arm(config, params, store):
         ({"release_gripper_deg": 400.0}, "release_gripper_deg is outside the gripper's limits"),
     ],
 )
-def test_a_bad_home_or_release_gives_one_line_naming_the_file(config, runtime, message):
-    from dataclasses import replace
+def test_a_bad_home_or_release_gives_one_line_naming_the_file(config, runtime, message, tmp_path):
+    import json
+    import re
 
-    from retouch_console.backend.runtime.rig import home_pose, release_gripper
     from retouch_console.errors import ConfigError
+    from retouch_console.robot import load_robot
 
-    raw = {**config.raw, "runtime": {**config.raw["runtime"], **runtime}}
-    bad = replace(config, raw=raw)
+    text = (config.directory / "robot.toml").read_text(encoding="utf-8")
+    for key, value in runtime.items():  # the [runtime] keys are unique in the file
+        text = re.sub(rf"^{key} = .*$", f"{key} = {json.dumps(value)}", text, count=1, flags=re.M)
+    (tmp_path / "robot.toml").write_text(text, encoding="utf-8")
     with pytest.raises(ConfigError, match=message) as error:
-        home_pose(bad) if "home_deg" in runtime else release_gripper(bad)
+        load_robot(directory=tmp_path)  # the loader checks them: nothing reads robot.toml raw
     assert "robot.toml" in str(error.value) and "\n" not in str(error.value)

@@ -53,22 +53,13 @@ class ControlParams:
         n = config.n_joints
         c = config.control
         model = profile if isinstance(profile, NominalModel) else NominalModel.from_profile(config, profile)
-        velocity_cutoff = config.raw.get("control", {}).get("velocity_cutoff", None)
-        try:
-            velocity_cutoff = np.asarray(
-                c.cutoff if velocity_cutoff is None else velocity_cutoff, dtype=float
-            )
-        except (TypeError, ValueError):
-            raise ConfigError(
-                f"{config.directory / 'robot.toml'}: [control] velocity_cutoff must be numbers"
-            ) from None
         params = cls(
             period=float(c.period if period is None else period),
             kp=np.full(n, c.kp),
             kd=np.full(n, c.kd),
             kf=np.full(n, c.kf),
             cutoff=np.asarray(c.cutoff, dtype=float).copy(),
-            velocity_cutoff=velocity_cutoff.copy(),
+            velocity_cutoff=c.velocity_cutoff.copy(),
             torque_limit=np.asarray(config.torque_limit, dtype=float).copy(),
             alpha=float(c.alpha),
             model=model,

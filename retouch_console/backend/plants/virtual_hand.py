@@ -18,55 +18,7 @@ import numpy as np
 
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.errors import ConfigError
-from retouch_console.robot.config import RobotConfig
-
-GAIN_KEYS = (
-    "stiffness",
-    "damping",
-    "rotation_stiffness",
-    "rotation_damping",
-    "max_force",
-    "max_torque",
-    "gripper_stiffness",
-    "gripper_damping",
-    "gripper_open_deg",
-    "gripper_closed_deg",
-)
-
-
-@dataclass(frozen=True)
-class HandGains:
-    """stiffness [N/m], damping [N·s/m], rotation_stiffness [N·m/rad], rotation_damping
-    [N·m·s/rad], max_force [N], max_torque [N·m], gripper_stiffness [N·m/rad], gripper_damping
-    [N·m·s/rad], gripper_open / gripper_closed: gripper angles [rad] for commands 0 and 1."""
-
-    stiffness: float
-    damping: float
-    rotation_stiffness: float
-    rotation_damping: float
-    max_force: float
-    max_torque: float
-    gripper_stiffness: float
-    gripper_damping: float
-    gripper_open: float
-    gripper_closed: float
-
-    @classmethod
-    def from_config(cls, config: RobotConfig) -> HandGains:
-        table = config.raw.get("virtual_hand")
-        if not isinstance(table, dict):
-            raise ConfigError(f"{config.directory / 'robot.toml'}: lacks the [virtual_hand] table")
-        values = {}
-        for key in GAIN_KEYS:
-            value = table.get(key)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ConfigError(
-                    f"{config.directory / 'robot.toml'}: [virtual_hand] '{key}' must be a number"
-                )
-            values[key] = float(value)
-        values["gripper_open"] = math.radians(values.pop("gripper_open_deg"))
-        values["gripper_closed"] = math.radians(values.pop("gripper_closed_deg"))
-        return cls(**values)
+from retouch_console.robot.config import HandGains
 
 
 def _unit_quat(q: np.ndarray) -> np.ndarray:
@@ -171,7 +123,7 @@ class VirtualHand:
 
     def __init__(self, arm: SimArm, gains: HandGains | None = None) -> None:
         self.arm = arm
-        self.gains = gains or HandGains.from_config(arm.config)
+        self.gains = gains or arm.config.virtual_hand
         self.target: HandTarget | None = None
         self.script: WaypointScript | None = None
         self._script_start = 0.0

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,6 +47,16 @@ RELEASE = "release"
 #: zero reference): the DOB's lag on gravity is a negative damping there, and the pair falls
 #: (docs/runtime.md, "Record: why a pair left alone falls").
 WAIT_HAND = "waiting for the leader to be held"
+
+
+class EasePath(NamedTuple):
+    """A unit's unilateral reference: a minimum-jerk move start -> goal [rad] (n_joints,) each,
+    begun at t0 [s] of engine time and lasting duration [s] (0: hold at goal)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    t0: float
+    duration: float
 
 
 @dataclass
@@ -109,7 +120,7 @@ class Engine:
         self.last_saved: str | None = None
         self.last_result = None
         self.trackers: dict[str, Tracker] = {}
-        self.paths: dict[str, tuple[np.ndarray, np.ndarray, float, float]] = {}
+        self.paths: dict[str, EasePath] = {}
         zeros = np.zeros(self.n)
         self._zeros = np.zeros(self.n)
         self._zeros.flags.writeable = False  # shared by every tick that needs zeros (never written)
@@ -145,7 +156,8 @@ class Engine:
             tracker = self.trackers[unit] = Tracker(self.params, unit)
         tracker.reset(reading)
         start = np.array(reading.angle, dtype=float)
-        self.paths[unit] = (start, start if goal is None else np.asarray(goal, float), self.time, duration)
+        goal = start if goal is None else np.asarray(goal, dtype=float)
+        self.paths[unit] = EasePath(start, goal, self.time, duration)
 
     def _hold_all(self) -> None:
         readings = self._read()
@@ -153,13 +165,13 @@ class Engine:
             self._track(unit, readings[unit], None)
 
     def _reference(self, unit: str) -> tuple[np.ndarray, np.ndarray]:
-        start, goal, t0, duration = self.paths[unit]
-        if self.time - t0 >= duration:  # held (the common case): no new arrays
-            return goal, self._zeros
-        return min_jerk_path(start, goal, duration, self.time - t0)
+        path = self.paths[unit]
+        if self.time - path.t0 >= path.duration:  # held (the common case): no new arrays
+            return path.goal, self._zeros
+        return min_jerk_path(path.start, path.goal, path.duration, self.time - path.t0)
 
     def _eased(self, units) -> bool:
-        return all(self.time - self.paths[u][2] >= self.paths[u][3] for u in units)
+        return all(self.time - self.paths[u].t0 >= self.paths[u].duration for u in units)
 
     def meta(self, controller: str, **fields):
         """Recording metadata for a take of this engine."""
@@ -564,7 +576,7 @@ class Engine:
             if self.mode == Mode.HOME:
                 units = list(self.arms)
             else:
-                units = [u for u in self.paths if self.paths[u][3] > 0]
+                units = [u for u, path in self.paths.items() if path.duration > 0]
             if self._eased(units):
                 if self.mode == Mode.HOME:
                     self._to_idle()

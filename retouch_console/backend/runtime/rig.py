@@ -31,31 +31,13 @@ from retouch_console.robot.description import (
 
 
 def home_pose(config: RobotConfig) -> np.ndarray:
-    """The home pose [rad] (n_joints,) from [runtime].home_deg."""
-    values = config.raw.get("runtime", {}).get("home_deg")
-    if not isinstance(values, list) or len(values) != config.n_joints:
-        raise ConfigError(
-            f"{config.directory / 'robot.toml'}: [runtime] home_deg must list {config.n_joints} angles"
-        )
-    home = np.radians(np.array(values, dtype=float))
-    if np.any(home < config.lower) or np.any(home > config.upper):
-        raise ConfigError(
-            f"{config.directory / 'robot.toml'}: [runtime] home_deg is outside the joint limits"
-        )
-    return home
+    """The home pose [rad] (n_joints,) from [runtime].home_deg (checked by the loader)."""
+    return config.runtime.home.copy()
 
 
 def release_gripper(config: RobotConfig) -> float:
     """The gripper angle [rad] Home opens to before it moves the arm ([runtime].release_gripper_deg)."""
-    where = f"{config.directory / 'robot.toml'}: [runtime] release_gripper_deg"
-    value = config.raw.get("runtime", {}).get("release_gripper_deg")
-    index = config.gripper_index
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where} must be a number")
-    angle = float(np.radians(value))
-    if not config.lower[index] <= angle <= config.upper[index]:
-        raise ConfigError(f"{where} is outside the gripper's limits")
-    return angle
+    return config.runtime.release_gripper
 
 
 def desk_scene(config: RobotConfig) -> mujoco.MjSpec:

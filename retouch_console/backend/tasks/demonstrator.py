@@ -165,7 +165,7 @@ def demonstration_waypoints(config: RobotConfig, task: TubeTask) -> Waypoints:
 def demonstration_script(config: RobotConfig, task: TubeTask) -> tuple[WaypointScript, Waypoints]:
     """The leader hand's script (positions, orientations, gripper commands) and its waypoints."""
     w = demonstration_waypoints(config, task)
-    commands = gripper_command(HandGains.from_config(config), w.fingers)
+    commands = gripper_command(config.virtual_hand, w.fingers)
     # A hand that squeezes a tube closes fully: the tube, not the hand, stops the fingers.
     squeeze = w.fingers <= TransferPlan(config, task).finger_squeeze + 1e-9
     commands[squeeze] = 1.0
