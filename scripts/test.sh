@@ -14,6 +14,12 @@ if [ ! -x /usr/bin/chromium ]; then
 fi
 
 python3 -m pip install -q --disable-pip-version-check -e '.[test]'
+# LeRobot's dataset API for the export-lerobot round trip (a few GB; RETOUCH_SKIP_LEROBOT=1 skips
+# it, and those tests then skip). Why not '.[lerobot]': scripts/lerobot-test-requirements.txt.
+if [ "${RETOUCH_SKIP_LEROBOT:-0}" != 1 ]; then
+  python3 -m pip install -q --disable-pip-version-check -r scripts/lerobot-test-requirements.txt
+  python3 -m pip install -q --disable-pip-version-check --no-deps 'lerobot==0.4.4'
+fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 python3 -m ruff check .
 python3 -m pytest "$@"

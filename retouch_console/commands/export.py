@@ -36,6 +36,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace the episode files already in DIR")
     p.set_defaults(func=run_export_aloha)
 
+    p = subparsers.add_parser(
+        "export-lerobot",
+        help="write recordings as a LeRobot dataset through LeRobot's API (extra: retouch-console[lerobot])",
+    )
+    _common_arguments(p)
+    p.add_argument("--task", default=None, help="the task text of every frame (LeRobot's 'task')")
+    p.add_argument("--repo-id", default=None, help="the dataset's repo id (default: local/<DIR's name>)")
+    p.set_defaults(func=run_export_lerobot)
+
 
 def _store(args: argparse.Namespace) -> RecordingStore:
     store = RecordingStore(args.data_dir)
@@ -58,4 +67,24 @@ def run_export_aloha(args: argparse.Namespace) -> int:
     _report_skipped(skipped)
     for name, path in written:
         print(f"wrote {path} from '{name}'")
+    return 0
+
+
+def run_export_lerobot(args: argparse.Namespace) -> int:
+    from retouch_console.backend.store.export_lerobot import export_lerobot
+
+    dataset, skipped = export_lerobot(
+        _store(args),
+        args.names,
+        args.out,
+        fps=args.fps,
+        accepted_only=args.accepted_only,
+        task=args.task,
+        repo_id=args.repo_id,
+    )
+    _report_skipped(skipped)
+    print(
+        f"wrote {dataset.meta.total_episodes} episode(s), {dataset.meta.total_frames} frames at"
+        f" {dataset.fps} fps into {args.out}"
+    )
     return 0

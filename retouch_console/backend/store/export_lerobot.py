@@ -1,0 +1,138 @@
+"""Export recordings as a LeRobot dataset, through LeRobot's own API (no hand-written parquet).
+
+One episode per recording, in the order given, at one integer rate (``--fps``, anti-aliased,
+see :mod:`resample`). Features, each float32 and named by joint:
+
+- ``observation.state`` / ``observation.velocity`` / ``observation.effort``: the follower's
+  angle [rad], velocity [rad/s] and reaction torque [N·m];
+- ``action`` / ``action.velocity`` / ``action.effort``: the command values (the leader's side)
+  θ_cmd [rad], θ̇_cmd [rad/s], τ_cmd [N·m];
+- ``observation.alpha``: the ReTouch ratio in effect, the same for every joint, when any
+  recording has one (0 for a recording without: a bilateral take's command is the leader's
+  alone, α = 0);
+- ``observation.images.<cam>``: a video per camera, when the recordings have cameras.
+
+LeRobot is an optional dependency (``pip install 'retouch-console[lerobot]'``): it is imported
+only here, when an export runs.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retouch_console.backend.store.episodes import Episode, integer_fps, load_episodes
+from retouch_console.backend.store.store import RecordingStore
+from retouch_console.errors import RecordingError
+
+#: The one-line hint when LeRobot is not installed.
+MISSING_LEROBOT = (
+    "export-lerobot needs LeRobot, which is not installed: pip install 'retouch-console[lerobot]'"
+)
+#: The task text of every frame when none is given.
+DEFAULT_TASK = "bilateral teleoperation demonstration"
+#: Joint-named features: feature key → (Episode attribute, what it is).
+JOINT_FEATURES = {
+    "observation.state": "state",
+    "observation.velocity": "velocity",
+    "observation.effort": "effort",
+    "action": "action",
+    "action.velocity": "action_velocity",
+    "action.effort": "action_effort",
+}
+
+
+def lerobot_dataset_class() -> Any:
+    """LeRobot's ``LeRobotDataset``, or a one-line RecordingError saying how to install it."""
+    try:
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    except ImportError:
+        raise RecordingError(MISSING_LEROBOT) from None
+    return LeRobotDataset
+
+
+def features(episodes: Sequence[Episode]) -> dict[str, dict[str, Any]]:
+    """LeRobot's feature description of these episodes (same joints and cameras in all)."""
+    first = episodes[0]
+    joints = list(first.joint_names)
+    out: dict[str, dict[str, Any]] = {
+        key: {"dtype": "float32", "shape": (len(joints),), "names": joints} for key in JOINT_FEATURES
+    }
+    if any(ep.alpha is not None for ep in episodes):
+        out["observation.alpha"] = {"dtype": "float32", "shape": (len(joints),), "names": joints}
+    for name, cam in first.cameras.items():
+        out[f"observation.images.{name}"] = {
+            "dtype": "video",
+            "shape": cam.shape,
+            "names": ["height", "width", "channels"],
+        }
+    return out
+
+
+def episode_frames(ep: Episode, with_alpha: bool) -> dict[str, np.ndarray]:
+    """The non-image features of ``ep`` as (M, …) float32 arrays, by feature key."""
+    out = {key: getattr(ep, attr).astype(np.float32) for key, attr in JOINT_FEATURES.items()}
+    if with_alpha:
+        alpha = ep.alpha if ep.alpha is not None else np.zeros(ep.n_samples)
+        # One value per joint: the ratio each joint's command was mixed with. (A (1,) feature
+        # would be the natural shape, but LeRobot 0.4 stores one through float(array), which
+        # numpy ≥ 2.4 refuses.)
+        out["observation.alpha"] = np.repeat(alpha.astype(np.float32)[:, None], len(ep.joint_names), axis=1)
+    return out
+
+
+def export_lerobot(
+    store: RecordingStore,
+    names: Sequence[str],
+    out: str | os.PathLike,
+    *,
+    fps: float | None = None,
+    accepted_only: bool = False,
+    task: str | None = None,
+    repo_id: str | None = None,
+) -> tuple[Any, list[str]]:
+    """Write ``names`` as a LeRobot dataset in the new folder ``out``; returns (the finalized
+    ``LeRobotDataset``, names skipped as not accepted). ``repo_id`` defaults to
+    ``local/<folder name>`` (the dataset stays on disk; nothing is uploaded)."""
+    LeRobotDataset = lerobot_dataset_class()
+    root = Path(out)
+    if root.exists():
+        raise RecordingError(f"{root}: already exists; a LeRobot dataset is written into a new folder")
+    episodes, skipped = load_episodes(store, names, fps, accepted_only=accepted_only)
+    rate = integer_fps(episodes[0].rate)
+    feats = features(episodes)
+    with_alpha = "observation.alpha" in feats
+    robot = {ep.recording.meta.robot for ep in episodes}
+    dataset = LeRobotDataset.create(
+        repo_id=repo_id or f"local/{root.name}",
+        fps=rate,
+        features=feats,
+        root=root,
+        robot_type=robot.pop() if len(robot) == 1 else None,
+        use_videos=bool(episodes[0].cameras),
+    )
+    text = task or DEFAULT_TASK
+    try:
+        for ep in episodes:
+            arrays = episode_frames(ep, with_alpha)
+            images = {name: _frames_of(ep, name) for name in ep.cameras}
+            for row in range(ep.n_samples):
+                frame: dict[str, Any] = {key: values[row] for key, values in arrays.items()}
+                for name, frames in images.items():
+                    frame[f"observation.images.{name}"] = next(frames)
+                frame["task"] = text
+                dataset.add_frame(frame)
+            dataset.save_episode()
+    finally:
+        dataset.finalize()
+    return dataset, skipped
+
+
+def _frames_of(ep: Episode, camera: str):
+    """Camera ``camera``'s frame at each sample of ``ep``, one (H, W, 3) uint8 at a time."""
+    for block in ep.cameras[camera].frames(ep.frame_index[camera]):
+        yield from block

@@ -1,0 +1,112 @@
+"""export-lerobot: a dataset written through LeRobot's API and read back by LeRobot's own
+``LeRobotDataset``, frame for frame. The round trip needs LeRobot (scripts/test.sh installs its
+dataset module); the missing-extra message is tested without it."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+import numpy as np
+import pytest
+
+from retouch_console.backend.store import RecordingMeta
+from retouch_console.backend.store.episodes import load_episodes
+from retouch_console.backend.store.export_lerobot import MISSING_LEROBOT, export_lerobot
+from retouch_console.backend.store.synthetic import synthetic_recording
+from retouch_console.cli import main
+from retouch_console.errors import RecordingError
+
+JOINTS = ("j1", "j2", "j3")
+
+
+def _take(n: int, seed: int, *, alpha: float | None = None, outcome: str | None = "success"):
+    meta = RecordingMeta(robot="crane_x7", backend="simulation", controller="bilateral", outcome=outcome)
+    rec = synthetic_recording(n, seed=seed, meta=meta, joint_names=JOINTS)
+    if alpha is not None:
+        rec = dataclasses.replace(rec, alpha=np.where(np.arange(n) < n // 3, 0.0, alpha))
+    return rec
+
+
+def test_missing_lerobot_is_one_line(store, tmp_path, monkeypatch, capsys):
+    name = store.save(_take(100, 1), "t")
+    monkeypatch.setitem(sys.modules, "lerobot", None)  # import lerobot now raises ImportError
+    monkeypatch.setitem(sys.modules, "lerobot.datasets", None)
+    monkeypatch.setitem(sys.modules, "lerobot.datasets.lerobot_dataset", None)
+    with pytest.raises(RecordingError, match="pip install 'retouch-console\\[lerobot\\]'"):
+        export_lerobot(store, [name], tmp_path / "ds")
+    assert main(["export-lerobot", name, "--out", str(tmp_path / "ds"), "--data-dir", str(store.root)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {MISSING_LEROBOT}\n"
+    assert not (tmp_path / "ds").exists()
+
+
+@pytest.fixture
+def lerobot(monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")  # everything is local; never ask the Hub
+    return pytest.importorskip("lerobot.datasets.lerobot_dataset")
+
+
+def test_round_trip_frame_for_frame(store, tmp_path, lerobot):
+    names = [store.save(_take(1000, 1), "bilateral"), store.save(_take(1500, 2, alpha=0.6), "retouched")]
+    dataset, skipped = export_lerobot(store, names, tmp_path / "ds", fps=50, task="hand over the tube")
+    assert skipped == [] and dataset.meta.total_episodes == 2 and dataset.meta.total_frames == 100 + 150
+
+    back = lerobot.LeRobotDataset("local/ds", root=tmp_path / "ds")
+    assert back.fps == 50 and back.meta.robot_type == "crane_x7" and len(back) == 250
+    for key in ("observation.state", "observation.velocity", "observation.effort", "action"):
+        assert back.features[key]["names"] == list(JOINTS) and back.features[key]["dtype"] == "float32"
+    episodes, _ = load_episodes(store, names, 50)
+    row = 0
+    for index, ep in enumerate(episodes):
+        alpha = ep.alpha if ep.alpha is not None else np.zeros(ep.n_samples)
+        expected = {
+            "observation.state": ep.state,
+            "observation.velocity": ep.velocity,
+            "observation.effort": ep.effort,
+            "action": ep.action,
+            "action.velocity": ep.action_velocity,
+            "action.effort": ep.action_effort,
+            "observation.alpha": np.repeat(alpha[:, None], len(JOINTS), axis=1),
+        }
+        for k in range(ep.n_samples):
+            frame = back[row]
+            assert int(frame["episode_index"]) == index and int(frame["frame_index"]) == k
+            assert float(frame["timestamp"]) == pytest.approx(k / 50)
+            assert frame["task"] == "hand over the tube"
+            for key, values in expected.items():
+                got = frame[key].numpy()
+                assert got.dtype == np.float32
+                np.testing.assert_array_equal(got, values[k].astype(np.float32), err_msg=f"{key} row {row}")
+            row += 1
+    assert set(np.unique(back.hf_dataset["observation.alpha"])) == {0.0, np.float32(0.6)}
+
+
+def test_action_chunks_and_stats(store, tmp_path, lerobot):
+    names = [store.save(_take(700, s), f"t{s}") for s in (3, 4)]
+    export_lerobot(store, names, tmp_path / "ds", fps=100)
+    chunk = [k / 100 for k in range(20)]
+    back = lerobot.LeRobotDataset("local/ds", root=tmp_path / "ds", delta_timestamps={"action": chunk})
+    last = back[back.meta.episodes["dataset_to_index"][0] - 5]  # five frames before episode 0 ends
+    assert tuple(last["action"].shape) == (20, len(JOINTS))
+    assert last["action_is_pad"].tolist() == [False] * 5 + [True] * 15  # padded, not the next episode
+    stats = back.meta.stats["observation.effort"]
+    every = np.concatenate([e.effort for e in load_episodes(store, names, 100)[0]])
+    np.testing.assert_allclose(np.asarray(stats["mean"]).ravel(), every.mean(axis=0), rtol=1e-4, atol=1e-6)
+
+
+def test_accepted_only_and_refusals(store, tmp_path, lerobot, capsys):
+    good = store.save(_take(500, 1), "good")
+    bad = store.save(_take(500, 2, outcome="dropped the tube"), "bad")
+    out = tmp_path / "ds"
+    argv = ["export-lerobot", good, bad, "--out", str(out), "--accepted-only", "--fps", "50"]
+    assert main([*argv, "--data-dir", str(store.root)]) == 0
+    printed = capsys.readouterr().out
+    assert "skipped 'bad' (not labelled accepted)" in printed
+    assert "wrote 1 episode(s), 50 frames at 50 fps" in printed
+    assert lerobot.LeRobotDataset("local/ds", root=out).meta.total_episodes == 1
+    with pytest.raises(RecordingError, match="already exists"):
+        export_lerobot(store, [good], out)
+    with pytest.raises(RecordingError, match="not a whole number of frames per second"):
+        export_lerobot(store, [good], tmp_path / "odd", fps=29.97)
+    assert not (tmp_path / "odd").exists()
