@@ -43,6 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common_arguments(p)
     p.add_argument("--task", default=None, help="the task text of every frame (LeRobot's 'task')")
     p.add_argument("--repo-id", default=None, help="the dataset's repo id (default: local/<DIR's name>)")
+    p.add_argument(
+        "--images", action="store_true", help="store camera frames as PNG images (lossless) instead of videos"
+    )
     p.set_defaults(func=run_export_lerobot)
 
 
@@ -81,6 +84,7 @@ def run_export_lerobot(args: argparse.Namespace) -> int:
         accepted_only=args.accepted_only,
         task=args.task,
         repo_id=args.repo_id,
+        videos=not args.images,
     )
     _report_skipped(skipped)
     print(

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 
+import h5py
 import numpy as np
 import pytest
 
@@ -110,3 +111,37 @@ def test_accepted_only_and_refusals(store, tmp_path, lerobot, capsys):
     with pytest.raises(RecordingError, match="not a whole number of frames per second"):
         export_lerobot(store, [good], tmp_path / "odd", fps=29.97)
     assert not (tmp_path / "odd").exists()
+
+
+def _add_camera(store, name: str, n_frames: int, shape=(48, 64, 3)) -> None:
+    """A 30 Hz camera stream in a saved recording; frame k is a flat grey of level 4k."""
+    levels = (np.arange(n_frames) * 4).astype(np.uint8)
+    with h5py.File(store.path(name), "a") as f:
+        f["cameras/front/frames"] = np.broadcast_to(levels[:, None, None, None], (n_frames, *shape))
+        f["cameras/front/time"] = np.arange(n_frames) / 30.0
+
+
+def test_cameras_as_images_round_trip(store, tmp_path, lerobot):
+    name = store.save(_take(500, 5), "cam")
+    _add_camera(store, name, 30)
+    export_lerobot(store, [name], tmp_path / "ds", fps=30, videos=False)
+    back = lerobot.LeRobotDataset("local/ds", root=tmp_path / "ds")
+    assert back.features["observation.images.front"]["dtype"] == "image"
+    for k in (0, 10, 29):
+        image = back[k]["observation.images.front"]  # (3, H, W) float in [0, 1]
+        assert tuple(image.shape) == (3, 48, 64)
+        np.testing.assert_array_equal(np.round(image.numpy() * 255), 4 * k)
+
+
+def test_cameras_as_video(store, tmp_path, lerobot):
+    av = pytest.importorskip("av")
+    name = store.save(_take(500, 6), "cam")
+    _add_camera(store, name, 30)
+    export_lerobot(store, [name], tmp_path / "ds", fps=30)
+    videos = list((tmp_path / "ds/videos/observation.images.front").rglob("*.mp4"))
+    assert len(videos) == 1
+    with av.open(str(videos[0])) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == 30 and frames[0].shape == (48, 64, 3)
+    means = np.array([f.mean() for f in frames])
+    np.testing.assert_allclose(means, 4 * np.arange(30), atol=3)  # lossy, but each frame in place

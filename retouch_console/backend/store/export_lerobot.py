@@ -10,7 +10,8 @@ see :mod:`resample`). Features, each float32 and named by joint:
 - ``observation.alpha``: the ReTouch ratio in effect, the same for every joint, when any
   recording has one (0 for a recording without: a bilateral take's command is the leader's
   alone, α = 0);
-- ``observation.images.<cam>``: a video per camera, when the recordings have cameras.
+- ``observation.images.<cam>``: a video per camera (or PNG images, lossless), when the
+  recordings have cameras.
 
 LeRobot is an optional dependency (``pip install 'retouch-console[lerobot]'``): it is imported
 only here, when an export runs.
@@ -55,8 +56,9 @@ def lerobot_dataset_class() -> Any:
     return LeRobotDataset
 
 
-def features(episodes: Sequence[Episode]) -> dict[str, dict[str, Any]]:
-    """LeRobot's feature description of these episodes (same joints and cameras in all)."""
+def features(episodes: Sequence[Episode], videos: bool = True) -> dict[str, dict[str, Any]]:
+    """LeRobot's feature description of these episodes (same joints and cameras in all); camera
+    frames as videos, or with ``videos`` False as lossless PNG images."""
     first = episodes[0]
     joints = list(first.joint_names)
     out: dict[str, dict[str, Any]] = {
@@ -66,7 +68,7 @@ def features(episodes: Sequence[Episode]) -> dict[str, dict[str, Any]]:
         out["observation.alpha"] = {"dtype": "float32", "shape": (len(joints),), "names": joints}
     for name, cam in first.cameras.items():
         out[f"observation.images.{name}"] = {
-            "dtype": "video",
+            "dtype": "video" if videos else "image",
             "shape": cam.shape,
             "names": ["height", "width", "channels"],
         }
@@ -94,17 +96,19 @@ def export_lerobot(
     accepted_only: bool = False,
     task: str | None = None,
     repo_id: str | None = None,
+    videos: bool = True,
 ) -> tuple[Any, list[str]]:
     """Write ``names`` as a LeRobot dataset in the new folder ``out``; returns (the finalized
     ``LeRobotDataset``, names skipped as not accepted). ``repo_id`` defaults to
-    ``local/<folder name>`` (the dataset stays on disk; nothing is uploaded)."""
+    ``local/<folder name>`` (the dataset stays on disk; nothing is uploaded). Camera frames are
+    encoded as videos (LeRobot's encoder), or with ``videos`` False stored as PNG images."""
     LeRobotDataset = lerobot_dataset_class()
     root = Path(out)
     if root.exists():
         raise RecordingError(f"{root}: already exists; a LeRobot dataset is written into a new folder")
     episodes, skipped = load_episodes(store, names, fps, accepted_only=accepted_only)
     rate = integer_fps(episodes[0].rate)
-    feats = features(episodes)
+    feats = features(episodes, videos)
     with_alpha = "observation.alpha" in feats
     robot = {ep.recording.meta.robot for ep in episodes}
     dataset = LeRobotDataset.create(
@@ -113,7 +117,7 @@ def export_lerobot(
         features=feats,
         root=root,
         robot_type=robot.pop() if len(robot) == 1 else None,
-        use_videos=bool(episodes[0].cameras),
+        use_videos=videos and bool(episodes[0].cameras),
     )
     text = task or DEFAULT_TASK
     try:
