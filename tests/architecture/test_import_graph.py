@@ -125,5 +125,6 @@ def test_rooms_import_only_rooms_below_them():
 
 
 def test_the_control_core_imports_only_errors_and_the_robot_description():
-    reached = {room_of(b) for a, targets in import_graph().items() if room_of(a) == "control" for b in targets}
+    graph = import_graph()
+    reached = {room_of(b) for a, targets in graph.items() if room_of(a) == "control" for b in targets}
     assert reached <= {"control", "errors", "robot"}
