@@ -18,6 +18,7 @@ import pytest
 
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.backend.store.export_aloha import export_aloha
+from retouch_console.backend.store.labels import set_labels
 from retouch_console.backend.store.resample import lowpass_resample
 from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.cli import main
@@ -154,10 +155,8 @@ def test_accepted_only(store, tmp_path):
     good = store.save(_take(500, 1), "good")
     failed = store.save(_take(500, 2, outcome="dropped the tube"), "failed")
     labelled = store.save(_take(500, 3, outcome=None), "labelled")
-    with h5py.File(store.path(labelled), "a") as f:
-        f.attrs["quality"] = np.bytes_(b"accepted")
-    with h5py.File(store.path(good), "a") as f:
-        f.attrs["quality"] = np.bytes_(b"rejected")  # a label overrides the outcome
+    set_labels(store.path(labelled), "accepted", "", ())
+    set_labels(store.path(good), "rejected", "", ())  # a label overrides the outcome
     written, skipped = export_aloha(store, [good, failed, labelled], tmp_path / "act", accepted_only=True)
     assert [n for n, _ in written] == ["labelled"] and skipped == ["good", "failed"]
     with pytest.raises(RecordingError, match="none of the 2 recordings is labelled accepted"):
