@@ -47,6 +47,7 @@ from retouch_console.robot.config import RobotConfig
 from retouch_console.ui import bars
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.status import status_markdown
@@ -167,6 +168,7 @@ class ConsoleApp:
         server.initial_camera.look_at = (0.2, 0.0, 0.2)
         state = runtime.state()
         self.state = state
+        self._last_saved = state.last_saved
         self._read_bases(state)
         base_pos, base_quat = self._unit_base.get("follower", (np.zeros(3), np.array([1.0, 0, 0, 0])))
         self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
@@ -182,6 +184,8 @@ class ConsoleApp:
             self.status = server.gui.add_markdown("")
             self.clock = server.gui.add_html("")
             self.bars = server.gui.add_html("")
+        with self.side.add_tab("Library", viser.Icon.BOOKS):
+            self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
@@ -250,8 +254,11 @@ class ConsoleApp:
                 if slow:
                     self._slow(state)
                 if status:
+                    shown = None
+                    if self.loaded is not None:
+                        shown = (self.loaded.name, self._recording_time(state), self.loaded.duration)
                     self.status.content = status_markdown(
-                        state, self.arbiter.holder, len(self.arbiter.clients)
+                        state, self.arbiter.holder, len(self.arbiter.clients), shown
                     )
             if self.scene.updates > sent_before:
                 self.frames += 1
@@ -259,8 +266,8 @@ class ConsoleApp:
             self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
 
     def _recording_time(self, state: StateSnapshot) -> float:
-        if state.mode.replays:  # the timeline follows the recording
-            return state.recording_time
+        if state.mode.replays:  # the timeline follows the recording, in the recording's own time
+            return state.recording_time * state.speed  # the runtime counts played (wall) seconds
         return self.scrub_time
 
     def _pose_arms(self, state: StateSnapshot) -> None:
@@ -308,7 +315,7 @@ class ConsoleApp:
         else:
             torques["leader"] = None
         if self.loaded is not None and state.mode != Mode.RECORD:
-            horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
+            horizon = PREVIEW_SECONDS * state.speed  # 0.5 s of wall time, in recording time
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
         scale = bars.joint_scales(recorded, self.config.n_joints)
@@ -321,27 +328,34 @@ class ConsoleApp:
     # --------------------------------------------------------------------- transitions
     def _transitions(self, state: StateSnapshot) -> None:
         if state.mode != self._last_mode:
-            log.info("mode %s -> %s", self._last_mode, state.mode)
+            log.debug("mode %s -> %s", self._last_mode, state.mode)
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved and state.mode == Mode.IDLE:
-            self._announce("info", f"saved recording '{state.last_saved}'")
+        if (
+            state.last_saved
+            and state.last_saved != self._last_saved
+            and state.mode == Mode.IDLE
+        ):
+            # a take that ended by itself (the end of the recording, a safe stop)
             try:
                 self._open_saved(state.last_saved)
+                self._announce("info", self._saved_line(state.last_saved))
             except RetouchError as exc:
                 self._announce("error", str(exc))
         safety = (state.safety.state, state.safety.reason)
         if safety != self._last_safety:
-            if state.safety.state != "ok":
-                self._announce("error", f"safety {state.safety.state}: {state.safety.reason}")
+            if state.safety.state != "ok" and self._last_safety[0] == "ok":
+                self._announce("stop", f"safe stop: {state.safety.reason}")
                 self.scene.show_handle(None)
             self._last_safety = safety
         if state.message and state.message != self._last_message:
-            log.info("runtime: %s", state.message)
+            # saves and safe stops are reported by the console itself, once
+            quiet = "sav" in state.message or state.message.startswith("safe stop")
+            (log.debug if quiet else log.info)("runtime: %s", state.message)
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
@@ -397,6 +411,7 @@ class ConsoleApp:
         self.controls.set_recordings(self._names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.library.show_selected(name, recording.meta)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -409,7 +424,7 @@ class ConsoleApp:
         outcome = "" if not m.outcome else f" · outcome {m.outcome}"
         return (
             f"**{name}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
-            f" · {m.operation}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
+            f" · {origin_label(m)}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
         )
 
     def refresh_recordings(self, client: int | None = None) -> Outcome:
@@ -418,17 +433,12 @@ class ConsoleApp:
         def run() -> str:
             infos = self.store.list()
             self._names = [i.name for i in infos]
-            rows = []
-            for i in infos:
-                if i.error is not None or i.meta is None:
-                    rows.append(f"- **{i.name}**: unreadable ({i.error})")
-                    continue
-                m = i.meta
-                incomplete = " (incomplete)" if m.incomplete else ""
-                parent = f" of {m.parent}" if m.parent else ""
-                line = f"- **{i.name}**: {i.duration:.1f} s · ×{m.speed_factor:g} · {m.operation}"
-                rows.append(line + incomplete + parent)
-            self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
+            bad = [i for i in infos if i.meta is None]
+            summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
+            if bad:
+                summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
+            self.controls.listing.content = summary if infos else "*no recordings yet*"
+            self.library.set_infos(infos)
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
             return ""
 
@@ -467,6 +477,8 @@ class ConsoleApp:
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
             raise RefusedError(f"{mode}: select a recording first")
+        if self.state.mode not in (Mode.IDLE, Mode.HOME):
+            raise RefusedError(f"cannot start {mode} while {self.state.mode} runs; Stop first")
         if before is not None:
             before()
         reply = self.runtime.send(SetMode(mode))
@@ -519,6 +531,8 @@ class ConsoleApp:
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
+        if message == Mode.IDLE:  # the take had just ended by itself: its save is under way or done
+            message = self.runtime.state().message or ""
         saved = _saved_name(message)
         if saved is None and "saving" in message:
             # The take is written by the runtime's recorder: its name arrives with a later state.
@@ -534,11 +548,18 @@ class ConsoleApp:
         if saved is None:
             self._transitions(self.state)
             return message
-        if not (self.loaded is not None and self.loaded.name == saved):
-            self._open_saved(saved)
+        self._open_saved(saved)
         self._transitions(self.state)
-        parent = self.loaded.meta.parent if self.loaded is not None else None
-        return f"saved '{saved}'" + (f" (parent '{parent}')" if parent else "")
+        return self._saved_line(saved)
+
+    def _saved_line(self, name: str) -> str:
+        """The one message of a save: what was saved, how it was made and from what."""
+        meta = self.loaded.meta if self.loaded is not None and self.loaded.name == name else None
+        if meta is None:
+            return f"saved '{name}'"
+        source = f" from '{meta.parent}'" if meta.parent else ""
+        cut = f", cut short: {meta.outcome}" if meta.incomplete and meta.outcome else ""
+        return f"saved '{name}' ({origin_label(meta)}{source}{cut})"
 
     def _open_saved(self, name: str) -> None:
         """A take was saved: list it and select it (the ghost and plots show it)."""
@@ -579,7 +600,7 @@ class ConsoleApp:
         return self._act("α", client, run)
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
-        """Set the speed factor k (>= 1) for the next Play or ReTouch."""
+        """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
 
         def run() -> str:
             value = float(speed)
@@ -732,7 +753,7 @@ class ConsoleApp:
     def _tell(self, client: int | None, level: str, message: str) -> None:
         """Show ``message`` to one client (or log only, for the console itself)."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         if client is None:
             return
         handle = self.server.get_clients().get(client)
@@ -742,16 +763,16 @@ class ConsoleApp:
     def _announce(self, level: str, message: str) -> None:
         """Show ``message`` to every client."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         for handle in self.server.get_clients().values():
             self._notify(handle, level, message)
 
     @staticmethod
     def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
-        title = "Refused or failed" if level == "error" else "Console"
-        color = "red" if level == "error" else "blue"
+        title = {"error": "Refused or failed", "stop": "Safe stop"}.get(level, "Console")
+        color = "blue" if level == "info" else "red"
         handle.add_notification(
-            title, message, color=color, auto_close_seconds=8.0 if level != "error" else 15.0
+            title, message, color=color, auto_close_seconds=8.0 if level == "info" else 15.0
         )
 
     # ---------------------------------------------------------------------------- world

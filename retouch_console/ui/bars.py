@@ -81,6 +81,7 @@ def bars_html(
     )
     preview_colour = theme.hex_rgb(theme.PREVIEW_RGB)
     legend += f' <span style="color:{preview_colour};font-weight:600">■ τl next {horizon:g} s</span>'
+    legend += ' <span style="color:#666">· reaction torque [N·m], scale ±N·m per joint</span>'
     rows.append(f'<div style="font-size:11px;margin-bottom:4px">{legend}</div>')
     for j, name in enumerate(joint_names):
         s = float(scale[j])
@@ -88,7 +89,7 @@ def bars_html(
         numbers = []
         for lane, (unit, label, rgb) in enumerate(LANES):
             values = torques.get(unit)
-            top = 2 + lane * 7
+            top = 1 + lane * 6
             if unit == "leader" and ahead is not None:
                 band_left = _position(float(ahead.low[j]), s)
                 band_right = _position(float(ahead.high[j]), s)
@@ -108,7 +109,7 @@ def bars_html(
             edge = ";border-right:2px solid #d00" if clipped and v > 0 else ""
             edge = ";border-left:2px solid #d00" if clipped and v < 0 else edge
             lanes.append(
-                f'<div style="position:absolute;top:{top}px;height:5px;left:{left:.1f}%;width:{width:.1f}%;'
+                f'<div style="position:absolute;top:{top}px;height:4px;left:{left:.1f}%;width:{width:.1f}%;'
                 f'background:{theme.hex_rgb(rgb)}{edge}"></div>'
             )
             numbers.append(f'<span style="color:{theme.hex_rgb(rgb)}">{label} {v:+.2f}</span>')
@@ -116,13 +117,13 @@ def bars_html(
             '<div style="display:flex;align-items:center;gap:6px;margin:1px 0 0 0">'
             f'<div style="width:112px;font-size:11px;overflow:hidden;white-space:nowrap" '
             f'title="{html.escape(name)}">J{j + 1} {html.escape(name)}</div>'
-            '<div style="position:relative;flex:1;height:23px;background:#f1f3f5;border-radius:3px">'
+            '<div style="position:relative;flex:1;height:19px;background:#f1f3f5;border-radius:3px">'
             '<div style="position:absolute;left:50%;top:0;bottom:0;width:1px;background:#868e96"></div>'
             + "".join(lanes)
             + "</div>"
-            f'<div style="width:44px;font-size:10px;text-align:right;color:#666">±{s:.2g}</div>'
+            f'<div style="width:58px;font-size:10px;text-align:right;color:#666">±{s:.2g} N·m</div>'
             "</div>"
-            '<div style="font-size:9px;line-height:11px;margin:0 0 2px 118px;display:flex;gap:8px">'
+            '<div style="font-size:9px;line-height:10px;margin:0 0 1px 118px;display:flex;gap:8px">'
             + "".join(numbers)
             + "</div>"
         )

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
     from retouch_console.ui.app import ConsoleApp
 
 NO_RECORDING = "(no recordings)"
+#: The speed factor's slider: slower than recorded (k < 1) is as valid as faster.
+SPEED_RANGE = (0.25, 5.0)
 
 
 class Controls:
@@ -36,10 +38,12 @@ class Controls:
             )
         with gui.add_folder("Motion"):
             self.speed = gui.add_slider(
-                "Speed ×k", 1.0, 5.0, 0.1, 1.0, hint="Play/ReTouch speed; Speed up saves ×k"
+                "Speed ×k", SPEED_RANGE[0], SPEED_RANGE[1], 0.05, 1.0,
+                hint="Play/ReTouch speed (below 1 slows down); Speed up saves ×k",
             )
             self.alpha = gui.add_slider(
-                "α", 0.0, 1.0, 0.01, app.config.control.alpha, hint="ReTouch ratio, live"
+                "α (0 rec · 1 editor)", 0.0, 1.0, 0.01, app.config.control.alpha,
+                hint="ReTouch ratio, live: 0 keeps the recording, 1 takes the editor's motion",
             )
             row1 = gui.add_button_group("Mode", ("Record", "Play", "ReTouch", "Home"))
             row2 = gui.add_button_group("Take", ("Stop", "Save", "Speed up"))
@@ -51,7 +55,7 @@ class Controls:
                 for unit, label in (
                     ("follower", "Follower (solid)"),
                     ("leader", "Leader ghost (blue)"),
-                    ("editor", "Editor ghost (orange)"),
+                    ("editor", "Editor ghost (magenta)"),
                 )
             }
         self.control_folder = gui.add_folder("Control")

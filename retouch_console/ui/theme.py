@@ -1,14 +1,15 @@
 """The console's colours, shared by the scene, the force bars and the plots.
 
 One colour per unit, so that the leader's ghost, its force bar and its plot line read as one
-thing: leader (recorded) blue, follower dark grey, editor orange. Colours are 0-255 RGB.
+thing: leader (recorded) blue, follower dark grey, editor magenta (an orange ghost read as tan over
+the grey follower). Colours are 0-255 RGB.
 """
 
 from __future__ import annotations
 
 LEADER_RGB = (40, 120, 230)
 FOLLOWER_RGB = (70, 72, 80)
-EDITOR_RGB = (240, 130, 20)
+EDITOR_RGB = (200, 30, 170)  # magenta: apart from the grey follower and the blue leader
 PREVIEW_RGB = (150, 185, 240)
 CURSOR_RGB = (210, 30, 60)
 

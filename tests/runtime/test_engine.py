@@ -189,8 +189,9 @@ def test_commands_that_cannot_be_done_now_are_refused(take, config, params, stor
         engine.handle(c.SetMode(Mode.PLAY))
     with pytest.raises(RefusedError, match="needs the leader"):
         engine.handle(c.SetMode(Mode.RECORD))
-    with pytest.raises(RefusedError):
-        engine.handle(c.SetSpeed(0.5))
+    with pytest.raises(RefusedError, match="positive"):
+        engine.handle(c.SetSpeed(0.0))
+    assert engine.handle(c.SetSpeed(0.5)) == "speed ×0.5"  # slower than recorded is valid
     with pytest.raises(RefusedError):
         engine.handle(c.SetMode("dance"))
     with pytest.raises(RefusedError):

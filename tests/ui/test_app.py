@@ -126,7 +126,8 @@ def test_speed_up_saves_a_derived_recording(console, take):
     assert derived.meta.parent == take and derived.meta.operation == "sped-up"
     assert derived.meta.speed_factor == pytest.approx(2.0)
     assert console.controls.speed.value == 1.0
-    assert not console.set_speed(0.5).ok
+    assert not console.set_speed(0.0).ok and console.set_speed(0.5).ok  # slower is valid, not zero
+    assert console.set_speed(1.0).ok
 
 
 def test_emergency_stop_from_any_client_then_reset(console):

@@ -1,8 +1,10 @@
 """What a new user hit in the first hour, through the console's Python side (simulation, unpaced)."""
 
 import numpy as np
+import pytest
 
-from tests.ui.conftest import settle, wait_for
+from retouch_console.ui.library import origin_label
+from tests.ui.conftest import record_take, settle, wait_for
 
 
 def test_record_with_nobody_holding_the_leader_keeps_the_arms_still(console):
@@ -37,3 +39,73 @@ def test_the_take_starts_with_the_drag_and_the_arm_rests_after_it(console):
     # shoulder and elbow stay; the wrist's redundant twists settle a little in the hand's null space
     assert moved[:4].max() < 0.01 and moved[4:7].max() < 0.06, moved
     assert console.save().ok
+
+
+def test_at_speed_2_the_timeline_and_cursor_are_in_recording_time(console, take):
+    settle(console)
+    assert console.select(take).ok and console.set_speed(2.0).ok
+    assert console.play().ok
+    state = wait_for(console, lambda s: s.phase == "run" and s.recording_time > 0.2, what="play at ×2")
+    console.frame()
+    t = console.controls.timeline.value
+    assert t == pytest.approx(console.state.recording_time * 2.0, abs=0.05)
+    assert console.plots.cursor == pytest.approx(t, abs=0.05)
+    assert f"/ {console.loaded.duration:.2f} s (wall" in console.status.content
+    assert state.recording_duration == pytest.approx(console.loaded.duration / 2, abs=0.01)
+    wait_for(console, lambda s: s.mode == "idle", what="the end of play")
+    assert console.set_speed(1.0).ok
+
+
+def test_starting_during_a_motion_says_why_not_the_speed(console, take):
+    settle(console)
+    assert console.select(take).ok and console.play().ok
+    for action in (console.retouch, console.play):
+        outcome = action()
+        assert not outcome.ok and "while play runs; Stop first" in outcome.message
+        assert "speed" not in outcome.message
+    console.stop()
+
+
+def test_an_emergency_stop_is_said_once(console):
+    settle(console)
+    before = len(console.events.items)
+    assert console.emergency_stop().ok
+    wait_for(console, lambda s: s.safety.state == "off", what="torque off")
+    console.frame()
+    said = console.events.items[before:]
+    assert [level for level, _ in said] == ["stop"], said
+    assert "emergency stop" in said[0][1]
+    settle(console)
+
+
+def test_a_save_is_said_once_naming_the_new_recording(console):
+    settle(console)
+    before = len(console.events.items)
+    name = record_take(console, seconds=0.5)
+    said = [m for _, m in console.events.items[before:] if "saved" in m]
+    assert len(said) == 1 and f"'{name}'" in said[0] and "recorded" in said[0], said
+
+
+def test_status_follows_the_scrub_and_names_the_take_during_record(console, take):
+    settle(console)
+    assert console.select(take).ok
+    t = round(0.5 * console.loaded.duration, 2)
+    assert console.scrub(t).ok
+    console.frame()
+    assert f"at {t:.2f} / {console.loaded.duration:.2f} s" in console.status.content
+    assert console.record().ok
+    console.frame()
+    assert "**Take** not started" in console.status.content and take not in console.status.content
+    console.stop()
+
+
+def test_origins_are_named_by_what_made_them(console, take):
+    settle(console)
+    assert console.select(take).ok and console.set_speed(2.0).ok
+    assert console.speed_up().ok
+    assert "re-timed" in console.controls.info.content
+    assert "re-timed" in console.library.listing.content
+    meta = console.store.load(take).meta
+    assert origin_label(meta) == "recorded"
+    assert origin_label(meta.with_(operation="recorded", controller="motion-copying")) == "copied"
+    assert origin_label(meta.with_(operation="copied")) == "copied"

@@ -72,7 +72,7 @@ class SetAlpha:
 
 @dataclass(frozen=True)
 class SetSpeed:
-    """Speed-up factor k >= 1 of the recording for the next ``play`` or ``retouch``."""
+    """Speed factor k > 0 of the recording (k < 1 slows it down) for the next ``play`` or ``retouch``."""
 
     speed: float
 

@@ -238,8 +238,8 @@ class Engine:
     def _speed(self, speed: float) -> str:
         if self.mode.replays:
             raise RefusedError(f"cannot change the speed during {self.mode}; stop first")
-        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 1.0):
-            raise RefusedError(f"speed factor must be a number >= 1, not {speed}")
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0.0):
+            raise RefusedError(f"speed factor must be a positive number (< 1 slows down), not {speed}")
         self.speed = float(speed)
         return f"speed ×{self.speed:g}"
 
