@@ -1,8 +1,8 @@
 """``retouch-console bench NAME``: benchmarks that print figures (never timed tests).
 
-Each benchmark is a function ``run(argv: list[str]) -> int`` in the room it measures, listed
-here by name; it parses its own options and prints a table, the command line to reproduce it,
-and a last line summing up the result.
+Each benchmark is a function ``(argv: list[str]) -> int`` in the tools room
+(``retouch_console/tools/``), listed here by name; it parses its own options and prints a table,
+the command line to reproduce it, and a last line summing up the result.
 """
 
 from __future__ import annotations
@@ -12,16 +12,17 @@ import importlib
 
 from retouch_console.errors import RetouchError
 
-# name -> "module:function"; each room adds its own line.
-BENCHMARKS: dict[str, str] = {}
-BENCHMARKS["recordings"] = "retouch_console.backend.store.bench:run"
-BENCHMARKS["bus"] = "retouch_console.backend.dynamixel.bench:run"
-BENCHMARKS["console"] = "retouch_console.ui.bench:run"
-BENCHMARKS["runtime"] = "retouch_console.backend.runtime.bench:runtime"
-BENCHMARKS["headless"] = "retouch_console.backend.runtime.bench:headless"
-BENCHMARKS["free-arm"] = "retouch_console.backend.runtime.bench:free_arm"
-BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
-BENCHMARKS["tube-pd"] = "retouch_console.backend.tasks.physics_proof:run"
+#: name -> (module in the tools room, function); imported only when that benchmark runs.
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "control": ("retouch_console.tools.bench_control", "run"),
+    "bus": ("retouch_console.tools.bench_bus", "run"),
+    "recordings": ("retouch_console.tools.bench_recordings", "run"),
+    "runtime": ("retouch_console.tools.bench_runtime", "runtime"),
+    "headless": ("retouch_console.tools.bench_runtime", "headless"),
+    "free-arm": ("retouch_console.tools.bench_runtime", "free_arm"),
+    "console": ("retouch_console.tools.bench_console", "run"),
+    "tube-pd": ("retouch_console.tools.physics_proof", "run"),
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,5 +39,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_bench(args: argparse.Namespace) -> int:
     if args.name not in BENCHMARKS:
         raise RetouchError(f"unknown benchmark '{args.name}' (known: {', '.join(sorted(BENCHMARKS))})")
-    module_name, function_name = BENCHMARKS[args.name].split(":")
+    module_name, function_name = BENCHMARKS[args.name]
     return int(getattr(importlib.import_module(module_name), function_name)(args.options) or 0)

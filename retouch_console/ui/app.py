@@ -52,6 +52,7 @@ from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
+
 #: Modes in which a recording runs (the timeline follows it, scrubbing is refused).
 MOTION_MODES = ("play", "retouch")
 #: Which unit the drag handle drives in each mode.
@@ -96,6 +97,15 @@ class ConsoleEvents:
     def add(self, level: str, message: str) -> None:
         self.items.append((level, message))
         del self.items[:-200]
+
+
+@dataclass(frozen=True)
+class FrameTiming:
+    """One console frame's timing, for who measures the console (see :meth:`ConsoleApp.on_frame`)."""
+
+    read_at: float  #: wall clock when the frame read the runtime's state [s]
+    state_wall_time: float  #: the loop's wall-clock stamp on that state [s]
+    python_seconds: float  #: the frame's own Python time [s]
 
 
 def _saved_name(message: str) -> str | None:
@@ -147,9 +157,7 @@ class ConsoleApp:
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
         self.frames = 0  # frames in which at least one arm pose was sent
-        #: When a list, each frame appends (wall clock when it read the state [s], the state's
-        #: own wall-clock stamp [s], the frame's Python time [s]) (benchmark).
-        self.frame_log: list[tuple[float, float, float]] | None = None
+        self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -256,8 +264,16 @@ class ConsoleApp:
                     )
             if self.scene.updates > sent_before:
                 self.frames += 1
-        if self.frame_log is not None:
-            self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
+        if self._frame_listeners:
+            timing = FrameTiming(read_at, state.wall_time, time.perf_counter() - started)
+            for listener in list(self._frame_listeners):
+                listener(timing)
+
+    def on_frame(self, listener: Callable[[FrameTiming], None]) -> Callable[[], None]:
+        """Call ``listener`` with each frame's :class:`FrameTiming` (on the update thread, after
+        the frame's batch went out); returns the function that removes it again."""
+        self._frame_listeners.append(listener)
+        return lambda: self._frame_listeners.remove(listener)
 
     def _recording_time(self, state: StateSnapshot) -> float:
         if state.mode in MOTION_MODES:

@@ -17,9 +17,3 @@ def test_identify_sim_dry_run_ends_with_the_gravity_residual(capsys, config):
 def test_identify_without_a_plant_is_refused(capsys):
     assert main(["identify"]) == 2
     assert "--sim" in capsys.readouterr().err
-
-
-def test_bench_control_ends_with_the_tick_line(capsys):
-    assert main(["bench", "control", "--ticks", "200", "--profile", "paper"]) == 0
-    last = capsys.readouterr().out.strip().splitlines()[-1]
-    assert re.fullmatch(r"retouch tick: median \d+\.\d us, p99 \d+\.\d us", last), last

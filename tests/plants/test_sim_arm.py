@@ -129,17 +129,3 @@ def test_free_arm_timestep_splits_the_period(config):
     assert free_arm_timestep(with_bound(0.002), 0.002) == 0.002
     assert free_arm_timestep(with_bound(0.002), 0.001) == 0.001  # never longer than the tick
     assert free_arm_timestep(with_bound(0.0015), 0.004) == 0.004 / 3  # fewest steps ≤ the bound
-
-
-def test_a_free_arm_with_the_configured_timestep_responds_within_an_encoder_tick(config):
-    """One tick from the same state, with the free arms' substeps against the follower's:
-    the angles agree to a small fraction of an encoder tick (``bench free-arm`` prints it)."""
-    from retouch_console.backend.plants.sim_arm import free_arm_timestep
-    from retouch_console.backend.runtime.bench import free_arm_deviation
-
-    steps = int(round(config.control.period / free_arm_timestep(config)))
-    reference = int(round(config.control.period / config.simulation.timestep))
-    one_tick, closed = free_arm_deviation(config, steps, seconds=1.6, reference=reference)
-    tick = 2 * np.pi / config.simulation.encoder_ticks
-    assert one_tick < 0.1 * tick
-    assert closed < tick

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.store import Recording, RecordingMeta, RecordingStore
-from retouch_console.backend.store.synthetic import synthetic_recording
+from retouch_console.tools.synthetic import synthetic_recording
 
 
 @pytest.fixture

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
 from retouch_console.backend.store.recording import RecordingMeta
 from retouch_console.backend.store.store import RecordingStore
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.errors import RecordingError
+from retouch_console.tools.synthetic import synthetic_recording
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 JOINTS = ("a", "b", "c")

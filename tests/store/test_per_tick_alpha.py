@@ -10,8 +10,8 @@ import pytest
 
 from retouch_console.backend.store import RecordingMeta, RecordingStore
 from retouch_console.backend.store.info import list_line, summary_lines
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.errors import RecordingError
+from retouch_console.tools.synthetic import synthetic_recording
 
 JOINTS = ("j1", "j2", "j3")
 UNITS = ("leader", "follower", "editor")

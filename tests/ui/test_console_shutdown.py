@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from retouch_console.ui.bench import free_port
+from retouch_console.tools.console_driver import free_port
 
 
 @pytest.mark.slow

@@ -7,8 +7,8 @@ import viser
 
 from retouch_console.commands.console import tube_scene
 from retouch_console.robot import load_robot
+from retouch_console.tools.console_driver import free_port
 from retouch_console.ui.arm_geometry import BOX, CYLINDER, SPHERE
-from retouch_console.ui.bench import free_port
 from retouch_console.ui.scene import ConsoleScene, world_shape
 
 

@@ -194,6 +194,11 @@ class Runtime:
         """True while the loop's process is alive."""
         return self._process is not None and self._process.is_alive()
 
+    @property
+    def pid(self) -> int | None:
+        """The loop process's id while it runs (to measure its CPU time), else None."""
+        return self._process.pid if self.running else None
+
     def send(self, command: object, *, wait: bool = True, timeout: float = 2.0) -> Reply | None:
         """Queue a command for the loop (applied between two ticks).
 

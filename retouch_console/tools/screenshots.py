@@ -1,6 +1,6 @@
 """The documentation's screenshots of the console, one per mode, taken in headless Chromium.
 
-    python -m retouch_console.ui.screenshots [--out docs/screenshots] [--data-dir DIR]
+    python -m retouch_console.tools.screenshots [--out docs/screenshots] [--data-dir DIR]
 
 Runs the console on the simulation (paced), selects the newest recording (or records one with
 a scripted drag), then shows: scrubbing (idle), Record, Play, ReTouch with the editor pushed
@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from retouch_console.ui.bench import CircleOperator, ensure_recording, free_port, wait
+from retouch_console.tools.console_driver import CircleOperator, ensure_recording, free_port, wait
 
 
 def shoot(page, path: Path, settle: float) -> None:
-    from retouch_console.ui.browser import dismiss_notifications
+    from retouch_console.tools.browser import dismiss_notifications
 
     time.sleep(settle)
     dismiss_notifications(page)
@@ -31,9 +31,9 @@ def shoot(page, path: Path, settle: float) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     from retouch_console.commands.console import ConsoleSession
-    from retouch_console.ui.browser import headless_browser, open_page
+    from retouch_console.tools.browser import headless_browser, open_page
 
-    parser = argparse.ArgumentParser(prog="python -m retouch_console.ui.screenshots")
+    parser = argparse.ArgumentParser(prog="python -m retouch_console.tools.screenshots")
     parser.add_argument("--out", default="docs/screenshots", help="folder for the PNG files")
     parser.add_argument("--data-dir", default=None, help="store to use (default: a temporary one)")
     parser.add_argument("--settle", type=float, default=6.0, help="seconds to let the page render")

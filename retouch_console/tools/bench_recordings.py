@@ -18,7 +18,7 @@ import numpy as np
 
 from retouch_console.backend.store.recording import UNITS
 from retouch_console.backend.store.store import RecordingStore
-from retouch_console.backend.store.synthetic import synthetic_recording
+from retouch_console.tools.synthetic import synthetic_recording
 
 
 def run(argv: list[str]) -> int:

@@ -30,14 +30,15 @@ from __future__ import annotations
 
 import argparse
 import collections
-import math
 import os
-import socket
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
+
+from retouch_console.tools.console_driver import CircleOperator, ensure_recording, free_port
 
 PROBE = """() => {
   window.__stateTimes = [];
@@ -73,21 +74,6 @@ DRAWN_PROBE = """() => {
   }).observe(document.body, {subtree: true, childList: true, attributes: true});
 }"""
 HIDE_CANVAS = "canvas { display: none !important; }"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.02)
-    raise RuntimeError(f"timed out waiting for {what}")
 
 
 def cpu_seconds(pids: list[int]) -> float:
@@ -133,23 +119,36 @@ def message_bytes(message) -> int:
     return len(meta) + sum(b.nbytes for b in buffers)
 
 
+def watch_broadcasts(server, watcher: Callable[[object], None]) -> None:
+    """Call ``watcher`` with every message the viser ``server`` broadcasts, before it is queued.
+
+    viser (1.1) has no public hook on its outgoing messages: every broadcast goes through its
+    websocket server's ``queue_message``, a private member, so this one adapter wraps it and
+    is the only place that knows of it.
+    """
+    interface = server._websock_server
+    queue = interface.queue_message
+
+    def watched(message) -> None:
+        watcher(message)
+        queue(message)
+
+    interface.queue_message = watched
+
+
 class MessageMeter:
-    """Counts the viser messages the console queues and their serialized bytes, by kind (wraps
-    the server's queue; serializing again costs the console a little while it measures)."""
+    """Counts the viser messages the console queues and their serialized bytes, by kind
+    (serializing again costs the console a little while it measures)."""
 
     def __init__(self, server) -> None:
         self.counts: collections.Counter[str] = collections.Counter()
         self.bytes: collections.Counter[str] = collections.Counter()
-        interface = server._websock_server  # the one queue every broadcast message goes through
-        queue = interface.queue_message
+        watch_broadcasts(server, self._count)
 
-        def counted(message) -> None:
-            kind = type(message).__name__
-            self.counts[kind] += 1
-            self.bytes[kind] += message_bytes(message)
-            queue(message)
-
-        interface.queue_message = counted
+    def _count(self, message) -> None:
+        kind = type(message).__name__
+        self.counts[kind] += 1
+        self.bytes[kind] += message_bytes(message)
 
     def clear(self) -> None:
         self.counts.clear()
@@ -171,53 +170,6 @@ class WireMeter:
         self.bytes += len(payload)
 
 
-class CircleOperator(threading.Thread):
-    """Moves the console's handle in a small horizontal circle at 30 Hz (a scripted drag)."""
-
-    def __init__(self, app, radius: float = 0.015, period: float = 3.0) -> None:
-        super().__init__(daemon=True)
-        self.app, self.radius, self.period = app, radius, period
-        self.stop_event = threading.Event()
-
-    def run(self) -> None:
-        centre = None
-        start = time.monotonic()
-        while not self.stop_event.wait(1 / 30):
-            if self.app.scene.handle_unit is None:
-                centre = None
-                continue
-            if centre is None:
-                centre, wxyz = self.app.scene.handle.position.copy(), self.app.scene.handle.wxyz.copy()
-                start = time.monotonic()
-            phase = 2 * math.pi * (time.monotonic() - start) / self.period
-            offset = self.radius * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
-            self.app.move_hand(centre + offset, wxyz)
-
-
-def ensure_recording(app, seconds: float) -> str:
-    """The task's demonstration if the store has it, else the newest recording, else a take
-    recorded now by a scripted leader drag. (Not simply the newest: in a store used before,
-    that is the last run's output, and each run would edit the previous one's.)"""
-    try:
-        from retouch_console.backend.tasks.demonstrator import DEMO_NAME
-    except ImportError:
-        DEMO_NAME = None
-    if DEMO_NAME in app._names:
-        return DEMO_NAME
-    if app._names:
-        return app._latest()
-    app.home()
-    wait(lambda: app.runtime.state().mode == "idle", 30, "home")
-    outcome = app.record()
-    if not outcome.ok:
-        raise RuntimeError(f"could not record a take: {outcome.message}")
-    time.sleep(seconds)
-    outcome = app.save()
-    if not outcome.ok:
-        raise RuntimeError(f"could not save the take: {outcome.message}")
-    return app.loaded.name
-
-
 def percentiles(values, *qs: float) -> list[float]:
     values = np.asarray(values, dtype=float)
     return [float(np.percentile(values, q)) if values.size else float("nan") for q in qs]
@@ -226,7 +178,7 @@ def percentiles(values, *qs: float) -> list[float]:
 def run(argv: list[str]) -> int:
     from retouch_console.commands.console import ConsoleSession
     from retouch_console.robot import load_robot
-    from retouch_console.ui.browser import headless_browser, open_page
+    from retouch_console.tools.browser import headless_browser, open_page
 
     parser = argparse.ArgumentParser(prog="retouch-console bench console")
     parser.add_argument("--seconds", type=float, default=10.0, help="measured time [s]")
@@ -265,7 +217,7 @@ def run(argv: list[str]) -> int:
         return verify_drawn(args.dpr)
     baseline = None
     if args.baseline_seconds > 0:
-        from retouch_console.backend.runtime.bench import machine_baseline
+        from retouch_console.tools.bench_runtime import machine_baseline
 
         rate = 1.0 / load_robot().control.period
         baseline = machine_baseline(rate, args.baseline_seconds)
@@ -293,13 +245,14 @@ def run(argv: list[str]) -> int:
             cdp = page.context.new_cdp_session(page)
             cdp.send("Performance.enable")
             app.select(name)
-            app.frame_log = []
+            log = []
+            stop_logging = app.on_frame(log.append)
             meter.clear()
             wire.frames = wire.bytes = 0
             browser_pids = descendants(browser.process.pid) if hasattr(browser, "process") else []
             if not browser_pids:
                 browser_pids = [p for p in descendants(os.getpid()) if _is_chromium(p)]
-            loop_pid = session.runtime._process.pid
+            loop_pid = session.runtime.pid
             cpu0 = (cpu_seconds(browser_pids), cpu_seconds([os.getpid()]), cpu_seconds([loop_pid]))
             busy0 = _task_seconds(cdp)
             seen0 = page.evaluate("() => window.__stateTimes.length")
@@ -323,7 +276,7 @@ def run(argv: list[str]) -> int:
             frames = app.frames - frames0
             counts, sizes = dict(meter.counts), dict(meter.bytes)
             wire_bytes, wire_frames = wire.bytes, wire.frames
-            log, app.frame_log = app.frame_log, None
+            stop_logging()
             stamps = page.evaluate("() => window.__stateTimes")[seen0:]
             operator.stop_event.set()
             final = app.runtime.state()
@@ -332,8 +285,8 @@ def run(argv: list[str]) -> int:
     drawn_ms = [seen - wall * 1000.0 for seen, _, wall in stamps if wall > 0]
     next_ms = [after - wall * 1000.0 for _, after, wall in stamps if wall > 0]
     p50, p95 = percentiles(drawn_ms, 50, 95)
-    read_ms = [1000.0 * (entry[0] - entry[1]) for entry in log if entry[1] > 0]
-    frame_ms = [1000.0 * entry[2] for entry in log]
+    read_ms = [1000.0 * (f.read_at - f.state_wall_time) for f in log if f.state_wall_time > 0]
+    frame_ms = [1000.0 * f.python_seconds for f in log]
     n_frames = max(len(log), 1)
     stats = final.stats
     misses = stats.misses - misses0
@@ -422,8 +375,8 @@ def verify_drawn(dpr: float, seconds: float = 6.0) -> int:
     as the arms' links are) and read the canvas's centre when the batch's text shows."""
     import viser
 
+    from retouch_console.tools.browser import headless_browser, open_page
     from retouch_console.ui.arm_geometry import unit_box
-    from retouch_console.ui.browser import headless_browser, open_page
 
     server = viser.ViserServer(host="127.0.0.1", port=(port := free_port()), verbose=False)
     server.scene.configure_environment_map(None)
