@@ -332,11 +332,11 @@ def run(argv: list[str]) -> int:
         ("loop scheduler", stats.scheduler),
     ]
     if baseline is not None:
-        b50, b99, bmax, bmisses = baseline
         rows.append(
             (
                 "machine baseline (empty paced loop)",
-                f"p99 {1e3 * b99:.2f} ms, misses {bmisses} in {args.baseline_seconds:g} s",
+                f"p99 {1e3 * baseline.error_p99:.2f} ms, "
+                f"misses {baseline.misses} in {args.baseline_seconds:g} s",
             )
         )
     rows += [

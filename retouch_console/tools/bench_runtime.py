@@ -13,6 +13,7 @@ and ReTouch of it (follower and editor), as fast as possible; speed = simulated 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -21,6 +22,7 @@ import shlex
 import tempfile
 import threading
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -113,7 +115,7 @@ class InThreadRuntime:
     def _run(self) -> None:
         engine, clock = self.engine, self.clock
         while self._running:
-            clock.wait()
+            clock.wait(idle=self.publisher.refresh_figures)
             while True:
                 try:
                     command = self._commands.get_nowait()
@@ -138,6 +140,38 @@ class InThreadRuntime:
         self.board.unlink()
 
 
+def handle_offset(t: float) -> np.ndarray:
+    """The drag handle's scripted move at time t [s]: a 3 cm circle in 8 s, from where it starts [m]."""
+    phase = 2 * math.pi * t / 8.0
+    return 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
+
+
+@dataclass(frozen=True)
+class LoopFigures:
+    """A loop run's own measurement [s]: period error, wall time and thread CPU time per tick."""
+
+    error_p50: float
+    error_p99: float
+    error_max: float
+    misses: int
+    ticks: int
+    compute_p50: float
+    compute_p99: float
+    cpu_p50: float
+    cpu_p99: float
+    cpu_max: float
+
+    @classmethod
+    def of(cls, clock) -> LoopFigures:
+        return cls(
+            *clock.total_percentiles(),
+            clock.misses,
+            clock.ticks,
+            *clock.compute_percentiles(),
+            *clock.cpu_percentiles(),
+        )
+
+
 def _empty_loop(rate: float, seconds: float, out) -> None:
     """The loop's clock and priority with no work in the tick: what the machine itself allows."""
     from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
@@ -147,21 +181,77 @@ def _empty_loop(rate: float, seconds: float, out) -> None:
     for _ in range(int(rate * seconds)):
         clock.wait()
         clock.done()
-    p50, p99, worst = clock.total_percentiles()
-    out.put((p50, p99, worst, clock.misses))
+    out.put(LoopFigures.of(clock))
 
 
-def machine_baseline(rate: float, seconds: float) -> tuple[float, float, float, int]:
-    """(p50, p99, max) period error [s] and misses of an empty paced loop in its own process."""
+def machine_baseline(rate: float, seconds: float) -> LoopFigures:
+    """An empty paced loop in its own process: the machine's own period error and misses (its
+    CPU per tick is what the measurement itself costs)."""
+    return _in_own_process(_empty_loop, (rate, seconds), seconds + 60.0)
+
+
+def _free_running(options, ticks: int, out) -> None:
+    """The paced loop's units and work per tick (record mode: leader, follower, held editor;
+    the drag handle's circle, the take's ring, the state's publish), run as fast as possible,
+    at the same priority."""
+    from retouch_console.backend.runtime import SetHandTarget, SetMode
+    from retouch_console.backend.runtime.recorder import Recorder
+    from retouch_console.backend.runtime.state import StateBoard
+    from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
+    from retouch_console.backend.runtime.worker import Publisher, build_engine
+
+    recorder = Recorder(options.data_root)
+    engine = build_engine(options, takes=recorder.begin_take)
+    board = StateBoard(engine.n, len(engine.config.links), create=True)
+    try:
+        fifo = try_realtime_priority()
+        clock = LoopClock(engine.period, paced=False)
+        publisher = Publisher(board, engine, clock, fifo)
+        engine.handle(SetMode("record"))
+        for _ in range(500):  # past the start of the take, as the paced run's first ticks are
+            engine.tick()
+        start_hand = engine.rig.arms["leader"].hand_pose()[0]
+        every = max(1, round(1.0 / (UI_RATE * engine.period)))
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        for k in range(ticks):
+            clock.wait()
+            if k % every == 0:
+                engine.handle(SetHandTarget("leader", start_hand + handle_offset(k * engine.period)))
+            engine.tick()
+            publisher.publish()
+            clock.done()
+        out.put(LoopFigures.of(clock))
+    finally:
+        engine.stop()
+        recorder.close(timeout=10.0)
+        board.close()
+        board.unlink()
+
+
+def free_running_tick(options, ticks: int) -> LoopFigures:
+    """The same tick unpaced in its own process (see :func:`_free_running`)."""
+    return _in_own_process(_free_running, (options, ticks), 120.0 + ticks * 0.01)
+
+
+def _in_own_process(target, args: tuple, timeout: float):
     import multiprocessing as mp
 
     context = mp.get_context("spawn")
     out = context.Queue()
-    process = context.Process(target=_empty_loop, args=(rate, seconds, out), daemon=True)
+    process = context.Process(target=target, args=(*args, out), daemon=False)
     process.start()
-    result = out.get(timeout=seconds + 60.0)
-    process.join(5.0)
-    return result
+    try:
+        return out.get(timeout=timeout)
+    finally:
+        process.join(15.0)
+        if process.is_alive():
+            process.kill()
+
+
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:.0f}"
 
 
 def runtime(argv: list[str]) -> int:
@@ -185,12 +275,21 @@ def runtime(argv: list[str]) -> int:
         default=10.0,
         help="length of the empty-loop run that measures the machine itself [s] (0: skip)",
     )
+    p.add_argument(
+        "--free-ticks",
+        type=int,
+        default=5000,
+        help="ticks of the same work run unpaced, for comparison with the paced tick (0: skip)",
+    )
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
     baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
 
     with tempfile.TemporaryDirectory() as folder:
         options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene)
+        free = None
+        if args.free_ticks > 0:
+            free = free_running_tick(replace(options, paced=False), args.free_ticks)
         rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
@@ -203,10 +302,11 @@ def runtime(argv: list[str]) -> int:
             first = rt.state().stats.ticks
             while (elapsed := time.perf_counter() - begin) < args.seconds:
                 # The drag handle: a slow circle at the leader's hand, 30 Hz like the console.
-                phase = 2 * math.pi * elapsed / 8.0
-                offset = 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
-                rt.send(SetHandTarget("leader", start_hand + offset), wait=False)
+                rt.send(SetHandTarget("leader", start_hand + handle_offset(elapsed)), wait=False)
                 time.sleep(1.0 / UI_RATE)
+            ran = rt.state().stats.ticks - first
+            # The whole-run percentiles are refreshed about once a second: wait for a fresh set.
+            time.sleep(1.5)
             stats = rt.state().stats
             safety = rt.state().safety
             if args.ui_load:
@@ -220,7 +320,7 @@ def runtime(argv: list[str]) -> int:
                 load.stop()
             rt.stop()
 
-    ticks = stats.ticks - first
+    ticks = ran
     rows = [
         ("loop", "thread of the console's process" if args.in_thread else "own process"),
         ("rate [Hz]", f"{args.rate:g} (measured {ticks / args.seconds:.1f} over the run)"),
@@ -231,6 +331,32 @@ def runtime(argv: list[str]) -> int:
         ("period error max [ms]", f"{stats.total_max_ms:.3f}"),
         ("missed deadlines", f"{stats.misses}"),
         ("compute per tick mean / max [ms]", f"{stats.compute_mean_ms:.3f} / {stats.compute_max_ms:.3f}"),
+        (
+            "tick wall p50 / p99 [µs]",
+            f"{1e3 * stats.compute_p50_ms:.0f} / {1e3 * stats.compute_p99_ms:.0f}",
+        ),
+        (
+            "tick thread CPU p50 / p99 / max [µs]",
+            f"{1e3 * stats.tick_cpu_p50_ms:.0f} / {1e3 * stats.tick_cpu_p99_ms:.0f}"
+            f" / {1e3 * stats.tick_cpu_max_ms:.0f}",
+        ),
+    ]
+    if free is not None:
+        rows += [
+            (
+                "free-running tick wall p50 / p99 [µs]",
+                f"{_us(free.compute_p50)} / {_us(free.compute_p99)} ({free.ticks} ticks unpaced, same work)",
+            ),
+            (
+                "free-running tick CPU p50 / p99 [µs]",
+                f"{_us(free.cpu_p50)} / {_us(free.cpu_p99)}",
+            ),
+        ]
+        if free.compute_p50 > 0:
+            rows.append(
+                ("paced / free-running wall p50", f"{stats.compute_p50_ms * 1e-3 / free.compute_p50:.2f}")
+            )
+    rows += [
         ("loop scheduler", stats.scheduler),
         ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),
         (
@@ -243,16 +369,18 @@ def runtime(argv: list[str]) -> int:
         ),
     ]
     if baseline is not None:
-        b50, b99, bmax, bmisses = baseline
         rows.append(
             (
                 "machine baseline (empty tick)",
-                f"p50 {1e3 * b50:.3f} ms, p99 {1e3 * b99:.3f} ms, max {1e3 * bmax:.3f} ms, "
-                f"misses {bmisses} in {args.baseline_seconds:g} s",
+                f"p50 {1e3 * baseline.error_p50:.3f} ms, p99 {1e3 * baseline.error_p99:.3f} ms, "
+                f"max {1e3 * baseline.error_max:.3f} ms, misses {baseline.misses} in "
+                f"{args.baseline_seconds:g} s; CPU per empty tick p50 {_us(baseline.cpu_p50)} µs",
             )
         )
-        if b99 > 0:
-            rows.append(("p99 ratio, loop / baseline", f"{stats.total_p99_ms / (1e3 * b99):.2f}"))
+        if baseline.error_p99 > 0:
+            ratio = stats.total_p99_ms / (1e3 * baseline.error_p99)
+            rows.append(("p99 ratio, loop / baseline", f"{ratio:.2f}"))
+    rows.append(("machine load average (1 min), cores", f"{os.getloadavg()[0]:.2f}, {os.cpu_count()}"))
     width = max(len(k) for k, _ in rows)
     print(f"{'figure':<{width}}  value")
     for key, value in rows:
@@ -260,7 +388,8 @@ def runtime(argv: list[str]) -> int:
     print(f"reproduce: {command}")
     print(
         f"{args.rate:g} Hz: p99 period error {stats.total_p99_ms:.2f} ms, max {stats.total_max_ms:.2f} ms, "
-        f"misses {stats.misses}"
+        f"misses {stats.misses}; tick CPU p50 {1e3 * stats.tick_cpu_p50_ms:.0f} µs, "
+        f"p99 {1e3 * stats.tick_cpu_p99_ms:.0f} µs"
     )
     return 0
 

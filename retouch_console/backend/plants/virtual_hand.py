@@ -181,6 +181,14 @@ class VirtualHand:
         self._error_quat = np.zeros(4)
         self._rotvec = np.zeros(3)
         self._current_quat = np.zeros(4)
+        # The hook runs every tick of the loop: its buffers are made once.
+        self._jacp = np.zeros((3, arm.model.nv))
+        self._jacr = np.zeros((3, arm.model.nv))
+        self._jacobian = np.zeros((6, arm.n_joints))
+        adr = arm.dof_adr  # the controlled joints' dofs: a slice when contiguous (cheaper to index)
+        contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
+        self._dofs = slice(int(adr[0]), int(adr[0]) + len(adr)) if contiguous else adr
+        self._gripper_force = np.zeros(arm.n_joints)
         arm.add_hook(self._push)
 
     # ------------------------------------------------------------------ targets
@@ -230,31 +238,49 @@ class VirtualHand:
 
         jacobian: the arm's :meth:`SimArm.hand_jacobian` at this state (6, n_joints).
         """
-        g, arm = self.gains, self.arm
-        position, rotation = arm.hand_pose()
-        twist = jacobian @ arm.data.qvel[arm.dof_adr]
-        linear, angular = twist[:3], twist[3:]
-        force = g.stiffness * (target.position - position) - g.damping * linear
-        norm = np.linalg.norm(force)
+        # On Python floats: a dozen numpy calls on 3-vectors cost more than the physics step.
+        g, arm, data = self.gains, self.arm, self.arm.data
+        vx, vy, vz, wx, wy, wz = (jacobian @ data.qvel[self._dofs]).tolist()
+        px, py, pz = data.site_xpos[arm.hand_site].tolist()
+        tx, ty, tz = target.position.tolist()
+        k, d = g.stiffness, g.damping
+        fx, fy, fz = k * (tx - px) - d * vx, k * (ty - py) - d * vy, k * (tz - pz) - d * vz
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         if norm > g.max_force:
-            force *= g.max_force / norm
-        torque = np.zeros(3)
-        if target.rotation is not None:
-            mujoco.mju_mat2Quat(self._current_quat, rotation.ravel())
+            scale = g.max_force / norm
+            fx, fy, fz = fx * scale, fy * scale, fz * scale
+        force = np.array((fx, fy, fz))
+        if target.rotation is None:
+            torque = np.zeros(3)
+        else:
+            mujoco.mju_mat2Quat(self._current_quat, data.site_xmat[arm.hand_site])
             mujoco.mju_negQuat(self._error_quat, self._current_quat)
             mujoco.mju_mulQuat(self._error_quat, target.rotation, self._error_quat)
             mujoco.mju_quat2Vel(self._rotvec, self._error_quat, 1.0)
-            torque = g.rotation_stiffness * self._rotvec - g.rotation_damping * angular
-            norm = np.linalg.norm(torque)
+            rx, ry, rz = self._rotvec.tolist()
+            k, d = g.rotation_stiffness, g.rotation_damping
+            mx, my, mz = k * rx - d * wx, k * ry - d * wy, k * rz - d * wz
+            norm = math.sqrt(mx * mx + my * my + mz * mz)
             if norm > g.max_torque:
-                torque *= g.max_torque / norm
+                scale = g.max_torque / norm
+                mx, my, mz = mx * scale, my * scale, mz * scale
+            torque = np.array((mx, my, mz))
         gripper = 0.0
         if target.gripper is not None:
             goal = g.gripper_open + target.gripper * (g.gripper_closed - g.gripper_open)
-            angle, speed = arm.data.qpos[arm.qpos_adr[-1]], arm.data.qvel[arm.dof_adr[-1]]
+            angle, speed = float(data.qpos[arm.qpos_adr[-1]]), float(data.qvel[arm.dof_adr[-1]])
             gripper = g.gripper_stiffness * (goal - angle) - g.gripper_damping * speed
-            gripper = float(np.clip(gripper, -g.max_torque, g.max_torque))
+            gripper = min(max(gripper, -g.max_torque), g.max_torque)
         return force, torque, gripper
+
+    def _hand_jacobian(self) -> np.ndarray:
+        """:meth:`SimArm.hand_jacobian` into this hand's own buffer (valid until the next call)."""
+        arm = self.arm
+        mujoco.mj_jacSite(arm.model, arm.data, self._jacp, self._jacr, arm.hand_site)
+        jacobian = self._jacobian
+        jacobian[:3] = self._jacp[:, self._dofs]
+        jacobian[3:] = self._jacr[:, self._dofs]
+        return jacobian
 
     def _push(self, arm: SimArm) -> None:
         if self.script is not None:
@@ -264,14 +290,16 @@ class VirtualHand:
             self.torque[:] = 0.0
             self.joint_torque[:] = 0.0
             return
-        jacobian = arm.hand_jacobian()
+        jacobian = self._hand_jacobian()
         force, torque, gripper = self.wrench(self.target, jacobian)
         arm.add_hand_wrench(force, torque)
-        extra = np.zeros(arm.n_joints)
-        extra[-1] = gripper
-        arm.add_joint_force(extra)
+        if gripper:
+            self._gripper_force[-1] = gripper
+            arm.add_joint_force(self._gripper_force)
         self.force, self.torque = force, torque
-        self.joint_torque = jacobian.T @ np.concatenate([force, torque]) + extra
+        joint_torque = jacobian.T @ np.concatenate((force, torque))
+        joint_torque[-1] += gripper
+        self.joint_torque = joint_torque
 
 
 _NO_TORQUE = np.zeros(3)

@@ -30,6 +30,19 @@ MAX_WIDTH = 1 + (4 * 3 + 3) * 16 + 4  # up to three units of 16 joints, and 4 pe
 DRAIN_INTERVAL = 0.005  # s between the recorder's drains
 
 
+def may_hold_items(q) -> bool:
+    """Whether a multiprocessing queue may hold an item (cheap enough for every tick).
+
+    An empty ``get_nowait`` costs 15-30 µs (a lock and a poll of the queue's pipe); its size is
+    one semaphore read. An item counted but not yet in the pipe is taken at the next look.
+    Where the size is unknown (macOS), every look tries.
+    """
+    try:
+        return q.qsize() > 0
+    except NotImplementedError:
+        return True
+
+
 class RowRing:
     """Single-producer single-consumer ring of float64 rows in shared memory.
 
@@ -50,18 +63,26 @@ class RowRing:
     def name(self) -> str:
         return self.shm.name
 
-    def push(self, parts: list[np.ndarray], time_s: float, scalars: tuple[float, ...] = ()) -> None:
-        """Append one row: ``time_s``, the concatenated ``parts``, then ``scalars`` (producer side)."""
+    def push(
+        self,
+        parts: list[np.ndarray],
+        time_s: float,
+        scalars: tuple[float, ...] = (),
+        parts_width: int | None = None,
+    ) -> None:
+        """Append one row: ``time_s``, the concatenated ``parts``, then ``scalars`` (producer side).
+
+        parts_width: the parts' total length, when the caller knows it (saves summing it)."""
         written, read = int(self.header[0]), int(self.header[1])
         if written - read >= RING_ROWS:
             self.header[3] += 1
             return
         row = self.rows[written % RING_ROWS]
         row[0] = time_s
-        width = 1
-        for part in parts:
-            row[width : width + part.shape[0]] = part
-            width += part.shape[0]
+        if parts_width is None:
+            parts_width = sum(part.shape[0] for part in parts)
+        width = 1 + parts_width
+        np.concatenate(parts, out=row[1:width])  # one call, not one slice assignment per part
         if scalars:
             row[width : width + len(scalars)] = scalars
         self.header[0] = written + 1
@@ -159,6 +180,7 @@ class RemoteTake:
     def __init__(self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int) -> None:
         self.recorder, self.ident, self.units = recorder, ident, units
         self._zeros = np.zeros(n)
+        self._parts_width = (4 * len(units) + 3) * n
         self.n_rows = 0
 
     def append_tick(self, time_s: float, result, scalars: tuple[float, ...] = ()) -> None:
@@ -168,7 +190,7 @@ class RemoteTake:
             parts += [r.angle, r.velocity, r.reaction_torque, result.torque_ref.get(unit, self._zeros)]
         c = result.command
         parts += [c.angle, c.velocity, c.torque]
-        self.recorder.ring.push(parts, time_s, scalars)
+        self.recorder.ring.push(parts, time_s, scalars, self._parts_width)
         self.n_rows += 1
 
     def finish(self, stopped: str | None = None) -> None:
@@ -210,11 +232,12 @@ class Recorder:
     def poll(self) -> list[tuple]:
         """Replies that arrived: ("saved", id, name), ("error", id, message), ... (never blocks)."""
         out = []
-        while True:
+        while may_hold_items(self.replies):
             try:
                 out.append(self.replies.get_nowait())
             except queue.Empty:
-                return out
+                break
+        return out
 
     def close(self, timeout: float = 30.0) -> list[tuple]:
         """Let pending saves finish, stop the process, release the ring; returns the last replies."""

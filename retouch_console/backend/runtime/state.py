@@ -59,9 +59,10 @@ class LoopStats:
     """Measured loop timing. Period error = |interval between tick starts − T| [ms].
 
     window_*: over the last ``window`` ticks; total_*: since the loop started (histogram with
-    1 µs bins). misses: ticks that ended after the next tick's start time. compute: time inside
-    a tick [ms]. paced: real-time pacing (else as fast as possible); scheduler: "fifo" when the
-    loop got a real-time priority, else "normal".
+    1 µs bins). misses: ticks that ended after the next tick's start time. compute: wall-clock
+    time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
+    since the loop started). paced: real-time pacing (else as fast as possible); scheduler:
+    "fifo" when the loop got a real-time priority, else "normal".
     """
 
     rate_hz: float
@@ -77,6 +78,11 @@ class LoopStats:
     ticks: int
     paced: bool
     scheduler: str
+    compute_p50_ms: float = 0.0
+    compute_p99_ms: float = 0.0
+    tick_cpu_p50_ms: float = 0.0
+    tick_cpu_p99_ms: float = 0.0
+    tick_cpu_max_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -143,7 +149,7 @@ def board_fields(n_joints: int, n_links: int) -> dict[str, tuple[int, ...]]:
     """Name -> shape of every float64 field of the board."""
     fields: dict[str, tuple[int, ...]] = {
         "scalars": (16,),
-        "stats": (16,),
+        "stats": (24,),
         "command": (3, n_joints),
         "objects_pos": (MAX_OBJECTS, 3),
         "objects_quat": (MAX_OBJECTS, 4),
@@ -184,6 +190,11 @@ STATS = (
     "ticks",
     "paced",
     "fifo",
+    "compute_p50",
+    "compute_p99",
+    "cpu_p50",
+    "cpu_p99",
+    "cpu_max",
 )
 
 
@@ -325,6 +336,11 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
             ticks=int(st["ticks"]),
             paced=bool(st["paced"]),
             scheduler="fifo" if st["fifo"] else "normal",
+            compute_p50_ms=float(st["compute_p50"]),
+            compute_p99_ms=float(st["compute_p99"]),
+            tick_cpu_p50_ms=float(st["cpu_p50"]),
+            tick_cpu_p99_ms=float(st["cpu_p99"]),
+            tick_cpu_max_ms=float(st["cpu_max"]),
         ),
         safety=SafetyState(text.get("safety", "ok"), text.get("reason")),
         message=text.get("message"),

@@ -6,8 +6,10 @@ tick that ends after the next deadline is a miss; the next tick then starts at o
 loop more than one period behind drops the deadlines it cannot meet instead of bunching ticks.
 
 Measured per tick: the period error |start_k − start_(k−1) − T| [s], the compute time
-(start to end of the tick's work) [s] and misses. A window of recent ticks gives live
-percentiles; a histogram with 1 µs bins gives the whole run's percentiles without storing it.
+(start to end of the tick's work, wall clock) [s], the loop thread's own CPU time over the
+same span [s] (``time.thread_time_ns``: what the tick costs, apart from the time other
+processes took the CPU meanwhile) and misses. A window of recent ticks gives live
+percentiles; histograms with 1 µs bins give the whole run's percentiles without storing it.
 """
 
 from __future__ import annotations
@@ -63,6 +65,10 @@ class LoopClock:
         self.max_compute = 0.0
         self._compute_sum = 0.0
         self.histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
+        self.compute_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
+        self.cpu_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
+        self.max_cpu = 0.0
+        self._cpu_start = 0
         self.window_error = np.zeros(WINDOW)
         self.window_compute = np.zeros(WINDOW)
         self._deadline = 0.0
@@ -94,15 +100,22 @@ class LoopClock:
             self.histogram[min(int(error * 1e6), HISTOGRAM_BINS - 1)] += 1
             self.window_error[self.ticks % WINDOW] = error
         self._last_start = self._start = start
+        self._cpu_start = time.thread_time_ns()
         return start
 
     def done(self) -> bool:
         """End of the tick's work; returns True if it missed its deadline."""
+        cpu_ns = time.thread_time_ns() - self._cpu_start
         end = time.perf_counter()
         compute = end - self._start
         self.window_compute[self.ticks % WINDOW] = compute
         self._compute_sum += compute
-        self.max_compute = max(self.max_compute, compute)
+        if compute > self.max_compute:
+            self.max_compute = compute
+        self.compute_histogram[min(int(compute * 1e6), HISTOGRAM_BINS - 1)] += 1
+        self.cpu_histogram[min(cpu_ns // 1000, HISTOGRAM_BINS - 1)] += 1
+        if cpu_ns > self.max_cpu * 1e9:
+            self.max_cpu = cpu_ns * 1e-9
         self.ticks += 1
         self._deadline += self.period
         missed = self.paced and end > self._deadline
@@ -139,6 +152,21 @@ class LoopClock:
             percentile_from_histogram(self.histogram, 50),
             percentile_from_histogram(self.histogram, 99),
             self.max_error,
+        )
+
+    def compute_percentiles(self) -> tuple[float, float]:
+        """(p50, p99) wall-clock time inside a tick [s] over the whole run."""
+        return (
+            percentile_from_histogram(self.compute_histogram, 50),
+            percentile_from_histogram(self.compute_histogram, 99),
+        )
+
+    def cpu_percentiles(self) -> tuple[float, float, float]:
+        """(p50, p99, max) of the loop thread's CPU time inside a tick [s] over the whole run."""
+        return (
+            percentile_from_histogram(self.cpu_histogram, 50),
+            percentile_from_histogram(self.cpu_histogram, 99),
+            self.max_cpu,
         )
 
     @property

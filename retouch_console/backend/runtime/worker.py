@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from retouch_console.backend.runtime.recorder import Recorder
+from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
 from retouch_console.errors import RetouchError
@@ -39,6 +39,9 @@ POLL_EVERY = 10  # ticks between looks at the recorder's replies
 SWITCH_INTERVAL = 1e-4  # s: the journal thread gets the lock briefly, the loop gets it back soon
 STATS_EVERY = 50  # ticks between window-percentile updates
 TOTALS_EVERY = 500  # ticks between whole-run percentile updates
+# Percentiles are computed in a tick's slack (tens to hundreds of µs: they never land inside a
+# tick); a loop that has no slack for this many ticks computes them in the tick instead.
+FIGURES_OVERDUE = 4 * TOTALS_EVERY
 SCENE_EVERY = 4  # ticks between link-pose updates (125 Hz at 500 Hz: the console draws at 30 Hz)
 
 
@@ -94,11 +97,28 @@ class Publisher:
         self._text_version = -1
         self._window = (0.0, 0.0, 0.0)
         self._totals = (0.0, 0.0, 0.0)
+        self._compute = (0.0, 0.0)
+        self._cpu = (0.0, 0.0, 0.0)
         self._rate = 0.0
         self._rate_mark = (0, time.perf_counter())
+        self._window_tick = self._totals_tick = 0
         rig = engine.rig
         self.object_names = list(rig.objects)[:MAX_OBJECTS]
         self.link_names = list(next(iter(rig.arms.values())).link_names)
+        v = board.views
+        # Each unit's views, looked up once (not a formatted key per field and tick).
+        self._unit_views = [
+            (
+                unit,
+                v[f"{unit}/present"],
+                v[f"{unit}/values"],
+                v[f"{unit}/links_pos"],
+                v[f"{unit}/links_quat"],
+                v[f"{unit}/hand"],
+            )
+            for unit in UNITS
+        ]
+        self._target_views = [(unit, v[f"{unit}/target"]) for unit in HAND_UNITS]
 
     def reply(self, ident: int, ok: bool, message: str) -> None:
         self.replies = [*self.replies[-(REPLIES_KEPT - 1) :], (ident, ok, message)]
@@ -120,21 +140,29 @@ class Publisher:
             "link_names": self.link_names,
         }
 
-    def _update_figures(self) -> None:
+    def refresh_figures(self) -> None:
+        """Update the published percentiles that are due: the window's every STATS_EVERY ticks,
+        the whole run's every TOTALS_EVERY. Called in a tick's slack (see :meth:`publish`)."""
         clock = self.clock
-        if clock.ticks % STATS_EVERY == 0:
+        if clock.ticks - self._window_tick >= STATS_EVERY:
+            self._window_tick = clock.ticks
             self._window = clock.window_percentiles()
             ticks, mark = self._rate_mark
             now = time.perf_counter()
             if clock.ticks > ticks and now > mark:
                 self._rate = (clock.ticks - ticks) / (now - mark)
             self._rate_mark = (clock.ticks, now)
-        if clock.ticks % TOTALS_EVERY == 0:
+        elif clock.ticks - self._totals_tick >= TOTALS_EVERY:
+            self._totals_tick = clock.ticks
             self._totals = clock.total_percentiles()
+            self._compute = clock.compute_percentiles()
+            self._cpu = clock.cpu_percentiles()
 
     def publish(self) -> None:
         e, clock, v = self.engine, self.clock, self.board.views
-        self._update_figures()
+        # Unpaced there is no slack; paced, only a loop that never has any computes them here.
+        if not clock.paced or clock.ticks - self._window_tick >= FIGURES_OVERDUE:
+            self.refresh_figures()
         self.board.begin()
         v["scalars"][:8] = (
             e.time,
@@ -148,7 +176,8 @@ class Publisher:
         )
         p50, p99, pmax = self._window
         t50, t99, tmax = self._totals
-        v["stats"][:13] = (
+        (c50, c99), (u50, u99, umax) = self._compute, self._cpu
+        v["stats"][:18] = (
             self._rate,
             p50 * 1e3,
             p99 * 1e3,
@@ -162,14 +191,19 @@ class Publisher:
             clock.ticks,
             clock.paced,
             self.fifo,
+            c50 * 1e3,
+            c99 * 1e3,
+            u50 * 1e3,
+            u99 * 1e3,
+            umax * 1e3,
         )
         scene = clock.ticks % SCENE_EVERY == 0
-        for unit in UNITS:
-            values = e.values.get(unit)
-            arm = e.rig.arms.get(unit)
-            v[f"{unit}/present"][:] = (values is not None, arm is not None)
+        unit_values, arms = e.values, e.rig.arms
+        for unit, present, rows, links_pos, links_quat, hand in self._unit_views:
+            values = unit_values.get(unit)
+            arm = arms.get(unit)
+            present[0], present[1] = values is not None, arm is not None
             if values is not None:
-                rows = v[f"{unit}/values"]
                 rows[0], rows[1], rows[2], rows[3] = (
                     values.angle,
                     values.velocity,
@@ -178,14 +212,13 @@ class Publisher:
                 )
             if arm is not None and scene:
                 data, bodies = arm.data, arm.link_bodies
-                v[f"{unit}/links_pos"][:] = data.xpos[bodies]
-                v[f"{unit}/links_quat"][:] = data.xquat[bodies]
-                v[f"{unit}/hand"][:] = data.site_xpos[arm.hand_site]
+                links_pos[:] = data.xpos[bodies]
+                links_quat[:] = data.xquat[bodies]
+                hand[:] = data.site_xpos[arm.hand_site]
         if not scene:
             self._finish_publish(e)
             return
-        for unit in HAND_UNITS:
-            row = v[f"{unit}/target"]
+        for unit, row in self._target_views:
             hand = e.rig.hands.get(unit)
             target = None if hand is None else hand.target
             if target is None:
@@ -259,11 +292,14 @@ def build_engine(options, takes=None):
     return engine
 
 
-def _housekeeping(state: dict) -> None:
+def _housekeeping(state: dict, publisher: Publisher) -> None:
+    """A tick's slack: the young generation's garbage once a second, the due percentiles."""
     now = time.perf_counter()
     if now - state["gc"] > 1.0:
         gc.collect(0)
         state["gc"] = now
+    else:
+        publisher.refresh_figures()
 
 
 def run_worker(options, board_name: str, commands, ready) -> None:
@@ -318,8 +354,8 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     running = True
     try:
         while running and not stop.requested:
-            clock.wait(idle=lambda: _housekeeping(house))
-            while True:
+            clock.wait(idle=lambda: _housekeeping(house, publisher))
+            while may_hold_items(commands):
                 try:
                     envelope = commands.get_nowait()
                 except queue.Empty:
