@@ -57,6 +57,13 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         assert state.mode == "record" and state.alpha == 0.3
         assert state.hand_targets["leader"] is not None
         assert state.stats.ticks > 100 and state.stats.rate_hz > 0
+        # The whole run's figures, the tick's CPU time among them, are published about once a second.
+        deadline = time.monotonic() + 15
+        while runtime.state().stats.tick_cpu_p99_ms == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        stats = runtime.state().stats
+        assert 0 < stats.tick_cpu_p50_ms <= stats.tick_cpu_p99_ms <= stats.tick_cpu_max_ms + 1e-3
+        assert 0 < stats.compute_p50_ms <= stats.compute_p99_ms
         send(runtime, Stop())
         deadline = time.monotonic() + 5
         while runtime.state().last_saved is None and time.monotonic() < deadline:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
-from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing
+from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing, may_hold_items
 
 
 def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
@@ -27,6 +27,35 @@ def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
     finally:
         ring.close()
         ring.shm.unlink()
+
+
+def test_a_row_of_parts_of_a_known_width_is_the_same_row():
+    ring = RowRing(create=True)
+    try:
+        parts = [np.arange(3.0), np.arange(3.0, 5.0)]
+        ring.push(parts, 1.0, (9.0,))
+        ring.push(parts, 2.0, (9.0,), parts_width=5)
+        rows = ring.pop_all(7)
+        assert rows[0].tolist() == [1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 9.0]
+        assert np.array_equal(rows[1, 1:], rows[0, 1:])
+    finally:
+        ring.close()
+        ring.shm.unlink()
+
+
+def test_a_queue_is_looked_into_only_once_something_was_put():
+    import multiprocessing as mp
+
+    q = mp.get_context("spawn").Queue()
+    try:
+        assert not may_hold_items(q)
+        q.put("command")
+        assert may_hold_items(q)
+        assert q.get(timeout=5.0) == "command"
+        assert not may_hold_items(q)
+    finally:
+        q.close()
+        q.join_thread()
 
 
 @pytest.mark.slow

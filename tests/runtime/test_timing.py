@@ -39,3 +39,16 @@ def test_paced_clock_counts_a_tick_that_overruns_as_a_miss_and_drops_the_backlog
     assert clock.misses == 1 and clock.consecutive_misses == 1
     # Resynchronised: the next deadline is at most one period behind, not three.
     assert clock._deadline > end - clock.period
+
+
+def test_the_clock_counts_each_ticks_thread_cpu_apart_from_its_wall_time():
+    clock = LoopClock(0.002, paced=False)
+    for _ in range(3):
+        clock.wait()
+        time.sleep(0.02)  # wall time passes, the thread's CPU time hardly does
+        clock.done()
+    assert int(clock.cpu_histogram.sum()) == 3 == int(clock.compute_histogram.sum())
+    wall_p50, wall_p99 = clock.compute_percentiles()
+    cpu_p50, cpu_p99, cpu_max = clock.cpu_percentiles()
+    assert 0.02 <= wall_p50 <= wall_p99
+    assert 0 < cpu_p50 <= cpu_p99 and cpu_max < 0.02
