@@ -38,6 +38,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.tools.console_driver import CircleOperator, ensure_recording, free_port
 
 PROBE = """() => {
@@ -176,9 +177,9 @@ def percentiles(values, *qs: float) -> list[float]:
 
 
 def run(argv: list[str]) -> int:
-    from retouch_console.commands.console import ConsoleSession
     from retouch_console.robot import load_robot
     from retouch_console.tools.browser import headless_browser, open_page
+    from retouch_console.ui.session import ConsoleSession
 
     parser = argparse.ArgumentParser(prog="retouch-console bench console")
     parser.add_argument("--seconds", type=float, default=10.0, help="measured time [s]")
@@ -261,7 +262,7 @@ def run(argv: list[str]) -> int:
             retouches = 0
             while time.monotonic() - t0 < args.seconds:
                 state = app.runtime.state()
-                if state.mode == "idle" and state.safety.state == "ok":
+                if state.mode == Mode.IDLE and state.safety.state == "ok":
                     app.select(name)
                     outcome = app.retouch()
                     retouches += 1

@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.tasks.demonstrator import DEMO_NAME
 
 
@@ -69,7 +70,7 @@ def ensure_recording(app, seconds: float) -> str:
     if readable:
         return max(readable, key=lambda info: info.meta.created).name
     app.home()
-    wait(lambda: app.runtime.state().mode == "idle", 30, "home")
+    wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
     outcome = app.record()
     if not outcome.ok:
         raise RuntimeError(f"could not record a take: {outcome.message}")

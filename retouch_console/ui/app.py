@@ -17,7 +17,6 @@ the loop (the loop runs in its own process behind :class:`Runtime`).
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 import threading
@@ -31,6 +30,7 @@ import viser
 
 from retouch_console.backend.runtime import (
     EmergencyStop,
+    Mode,
     ResetSafety,
     Runtime,
     SelectRecording,
@@ -43,6 +43,7 @@ from retouch_console.backend.runtime import (
 )
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
@@ -52,11 +53,8 @@ from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-
-#: Modes in which a recording runs (the timeline follows it, scrubbing is refused).
-MOTION_MODES = ("play", "retouch")
 #: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {"record": "leader", "retouch": "editor"}
+HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -128,8 +126,8 @@ def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
 class ConsoleApp:
     """The operator console on a running :class:`Runtime` and a recording store.
 
-    server: the viser server to draw on. scene: "module:function" building the follower's
-    scene (the runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
+    server: the viser server to draw on. scene: the builder of the follower's scene (the
+    runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
     """
 
     def __init__(
@@ -139,7 +137,7 @@ class ConsoleApp:
         server: viser.ViserServer,
         config: RobotConfig,
         *,
-        scene: str | None = None,
+        scene: SceneBuilder | None = None,
         frame_rate: float = 30.0,
         slow_rate: float = 10.0,
         plot_rate: float = 5.0,
@@ -162,7 +160,7 @@ class ConsoleApp:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
-        self._last_mode = "idle"
+        self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
         self._last_message: str | None = None
@@ -276,7 +274,7 @@ class ConsoleApp:
         return lambda: self._frame_listeners.remove(listener)
 
     def _recording_time(self, state: StateSnapshot) -> float:
-        if state.mode in MOTION_MODES:
+        if state.mode.replays:  # the timeline follows the recording
             return state.recording_time
         return self.scrub_time
 
@@ -289,7 +287,7 @@ class ConsoleApp:
             self.scene.set_arm("follower", units["follower"].angle)
         if "editor" in units:
             self.scene.set_arm("editor", units["editor"].angle)
-        if state.mode != "idle" and "leader" in units:
+        if state.mode != Mode.IDLE and "leader" in units:
             self.scene.set_arm("leader", units["leader"].angle)
         elif self.loaded is not None:
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
@@ -298,18 +296,16 @@ class ConsoleApp:
 
     def _slow(self, state: StateSnapshot) -> None:
         t = self._recording_time(state)
-        running = state.mode in ("record", *MOTION_MODES)
+        running = state.mode.runs_motion
         if running:
-            angles = {u: s.angle for u, s in state.units.items() if u != "leader" or state.mode == "record"}
-            torques = {
-                u: s.reaction_torque
-                for u, s in state.units.items()
-                if u != "leader" or state.mode == "record"
-            }
-            self.plots.add_live(state.mode_time if state.mode == "record" else t, angles, torques)
-        if state.mode in MOTION_MODES and self.loaded is not None:
+            # the leader's live values are plotted only while it is recorded (else the recording is)
+            shown = [u for u in state.units if u != "leader" or state.mode == Mode.RECORD]
+            angles = {u: state.units[u].angle for u in shown}
+            torques = {u: state.units[u].reaction_torque for u in shown}
+            self.plots.add_live(state.mode_time if state.mode == Mode.RECORD else t, angles, torques)
+        if state.mode.replays and self.loaded is not None:
             self.controls.set_timeline(self.loaded.duration, t)
-        self.plots.set_cursor(None if state.mode == "record" else t)
+        self.plots.set_cursor(None if state.mode == Mode.RECORD else t)
         self._slow_count += 1
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
@@ -320,13 +316,13 @@ class ConsoleApp:
             u: (state.units[u].reaction_torque if u in state.units else None) for u in ("follower", "editor")
         }
         ahead = None
-        if state.mode != "idle" and "leader" in state.units:
+        if state.mode != Mode.IDLE and "leader" in state.units:
             torques["leader"] = state.units["leader"].reaction_torque
         elif self.loaded is not None:
             torques["leader"] = self.loaded.torque[self.loaded.index(t)]
         else:
             torques["leader"] = None
-        if self.loaded is not None and state.mode != "record":
+        if self.loaded is not None and state.mode != Mode.RECORD:
             horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
@@ -341,13 +337,13 @@ class ConsoleApp:
     def _transitions(self, state: StateSnapshot) -> None:
         if state.mode != self._last_mode:
             log.info("mode %s -> %s", self._last_mode, state.mode)
-            if state.mode in ("record", *MOTION_MODES):
+            if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved and state.mode == "idle":
+        if state.last_saved and state.last_saved != self._last_saved and state.mode == Mode.IDLE:
             self._announce("info", f"saved recording '{state.last_saved}'")
             try:
                 self._open_saved(state.last_saved)
@@ -391,7 +387,7 @@ class ConsoleApp:
         """Load recording ``name``: the ghost, plots and timeline show it; Play/ReTouch use it."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
@@ -466,7 +462,7 @@ class ConsoleApp:
         """Pose the ghost at time ``t`` [s] of the selected recording (only when no motion runs)."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
@@ -483,26 +479,27 @@ class ConsoleApp:
 
         return self._act("scrub", client, run)
 
-    def _start(self, mode: str, before: Callable[[], None] | None = None) -> str:
-        if mode in MOTION_MODES and self.loaded is None:
+    def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
+        if mode.replays and self.loaded is None:
             raise RefusedError(f"{mode}: select a recording first")
         if before is not None:
             before()
-        self._send(SetMode(mode))
+        reply = self.runtime.send(SetMode(mode))
         self.state = self.runtime.state()
         self._transitions(self.state)
-        return ""
+        # Record waits for the leader to be held: say so (the take has not started yet).
+        return reply.message if reply is not None and "starts when" in reply.message else ""
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start("record"))
+        return self._act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
         return self._act(
             "play",
             client,
-            lambda: self._start("play", lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
@@ -512,11 +509,11 @@ class ConsoleApp:
             self._send(SetSpeed(self.controls.speed.value))
             self._send(SetAlpha(self.controls.alpha.value))
 
-        return self._act("retouch", client, lambda: self._start("retouch", before))
+        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start("home"))
+        return self._act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
@@ -526,7 +523,7 @@ class ConsoleApp:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
 
         def run() -> str:
-            if self.state.mode not in ("record", "retouch"):
+            if self.state.mode not in (Mode.RECORD, Mode.RETOUCH):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
@@ -773,13 +770,11 @@ class ConsoleApp:
         )
 
     # ---------------------------------------------------------------------------- world
-    def _draw_world(self, scene: str) -> None:
+    def _draw_world(self, scene: SceneBuilder) -> None:
         """Draw the follower's task scene (desk, racks, tube) from its MjSpec builder."""
-        module_name, function_name = scene.split(":")
-        spec, prefix = getattr(importlib.import_module(module_name), function_name)(self.config)
-        model = spec.compile()
+        model = scene(self.config).compile()
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        link_names = {f"{prefix}{link.name}" for link in self.config.links}
+        link_names = {link.name for link in self.config.links}
         skip = {b for b in range(model.nbody) if model.body(b).name in link_names}
         self.scene.add_world(model, data, skip)
