@@ -4,7 +4,10 @@
 and a held editor: three simulated arms) while this process plays the console: it pulls the
 state at 30 Hz, serializes it and does Python work like a viser update thread (--ui-load), and
 sends a drag-handle target to the leader at 30 Hz. Figures are the loop's own measurement of
-every tick (period error = |interval between tick starts − T|).
+every tick (period error = |interval between tick starts − T|; the tick's wall time and the loop
+thread's CPU time over it, p50/p99), beside two references: an empty paced loop in its own
+process (what the machine itself allows) and the same tick's work run unpaced in its own
+process at the same priority (what the tick costs when nothing runs between two ticks).
 
 ``headless``: a bilateral take recorded with a scripted hand, then motion copying of it (one arm)
 and ReTouch of it (follower and editor), as fast as possible; speed = simulated / wall time.
@@ -342,6 +345,11 @@ def runtime(argv: list[str]) -> int:
             "tick thread CPU p50 / p99 / max [µs]",
             f"{1e3 * stats.tick_cpu_p50_ms:.0f} / {1e3 * stats.tick_cpu_p99_ms:.0f}"
             f" / {1e3 * stats.tick_cpu_max_ms:.0f}",
+        ),
+        (
+            "sleep woke late p50 / p99 [µs]",
+            f"{1e3 * stats.wake_late_p50_ms:.0f} / {1e3 * stats.wake_late_p99_ms:.0f}"
+            " (the last 300 µs are spun: less costs nothing)",
         ),
     ]
     if free is not None:

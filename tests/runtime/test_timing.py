@@ -52,3 +52,13 @@ def test_the_clock_counts_each_ticks_thread_cpu_apart_from_its_wall_time():
     cpu_p50, cpu_p99, cpu_max = clock.cpu_percentiles()
     assert 0.02 <= wall_p50 <= wall_p99
     assert 0 < cpu_p50 <= cpu_p99 and cpu_max < 0.02
+
+
+def test_a_paced_clock_notes_how_late_each_sleep_woke():
+    clock = LoopClock(0.05, paced=True)
+    for _ in range(3):  # empty ticks: every wait after the first sleeps most of a period
+        clock.wait()
+        clock.done()
+    assert int(clock.wake_histogram.sum()) >= 1
+    p50, p99 = clock.wake_percentiles()
+    assert 0 < p50 <= p99

@@ -63,8 +63,10 @@ class LoopStats:
     window_*: over the last ``window`` ticks; total_*: since the loop started (histogram with
     1 µs bins). misses: ticks that ended after the next tick's start time. compute: wall-clock
     time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
-    since the loop started). paced: real-time pacing (else as fast as possible); scheduler:
-    "fifo" when the loop got a real-time priority, else "normal".
+    since the loop started); wake_late: how late the sleep before a paced tick woke up [ms]
+    (the loop spins the last 0.3 ms, so less than that costs nothing). paced: real-time pacing
+    (else as fast as possible); scheduler: "fifo" when the loop got a real-time priority, else
+    "normal".
     """
 
     rate_hz: float
@@ -85,6 +87,8 @@ class LoopStats:
     tick_cpu_p50_ms: float = 0.0
     tick_cpu_p99_ms: float = 0.0
     tick_cpu_max_ms: float = 0.0
+    wake_late_p50_ms: float = 0.0
+    wake_late_p99_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -197,6 +201,8 @@ STATS = (
     "cpu_p50",
     "cpu_p99",
     "cpu_max",
+    "wake_p50",
+    "wake_p99",
 )
 
 
@@ -343,6 +349,8 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
             tick_cpu_p50_ms=float(st["cpu_p50"]),
             tick_cpu_p99_ms=float(st["cpu_p99"]),
             tick_cpu_max_ms=float(st["cpu_max"]),
+            wake_late_p50_ms=float(st["wake_p50"]),
+            wake_late_p99_ms=float(st["wake_p99"]),
         ),
         safety=SafetyState(text.get("safety", "ok"), text.get("reason")),
         message=text.get("message"),

@@ -68,6 +68,8 @@ class LoopClock:
         self.compute_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
         self.cpu_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
         self.max_cpu = 0.0
+        # How late the sleep before each paced tick woke up, past the moment asked for [s].
+        self.wake_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
         self._cpu_start = 0
         self.window_error = np.zeros(WINDOW)
         self.window_compute = np.zeros(WINDOW)
@@ -91,6 +93,8 @@ class LoopClock:
                 remaining = self._deadline - time.perf_counter()
             if remaining > self.spin:
                 time.sleep(remaining - self.spin)
+                late = time.perf_counter() - (self._deadline - self.spin)
+                self.wake_histogram[min(max(int(late * 1e6), 0), HISTOGRAM_BINS - 1)] += 1
             while time.perf_counter() < self._deadline:
                 pass
         start = time.perf_counter()
@@ -159,6 +163,14 @@ class LoopClock:
         return (
             percentile_from_histogram(self.compute_histogram, 50),
             percentile_from_histogram(self.compute_histogram, 99),
+        )
+
+    def wake_percentiles(self) -> tuple[float, float]:
+        """(p50, p99) of how late the sleeps woke up [s] (a paced loop spins the rest: up to
+        ``spin`` late costs nothing)."""
+        return (
+            percentile_from_histogram(self.wake_histogram, 50),
+            percentile_from_histogram(self.wake_histogram, 99),
         )
 
     def cpu_percentiles(self) -> tuple[float, float, float]:

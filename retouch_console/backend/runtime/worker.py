@@ -99,6 +99,7 @@ class Publisher:
         self._totals = (0.0, 0.0, 0.0)
         self._compute = (0.0, 0.0)
         self._cpu = (0.0, 0.0, 0.0)
+        self._wake = (0.0, 0.0)
         self._rate = 0.0
         self._rate_mark = (0, time.perf_counter())
         self._window_tick = self._totals_tick = 0
@@ -157,6 +158,7 @@ class Publisher:
             self._totals = clock.total_percentiles()
             self._compute = clock.compute_percentiles()
             self._cpu = clock.cpu_percentiles()
+            self._wake = clock.wake_percentiles()
 
     def publish(self) -> None:
         e, clock, v = self.engine, self.clock, self.board.views
@@ -176,8 +178,8 @@ class Publisher:
         )
         p50, p99, pmax = self._window
         t50, t99, tmax = self._totals
-        (c50, c99), (u50, u99, umax) = self._compute, self._cpu
-        v["stats"][:18] = (
+        (c50, c99), (u50, u99, umax), (w50, w99) = self._compute, self._cpu, self._wake
+        v["stats"][:20] = (
             self._rate,
             p50 * 1e3,
             p99 * 1e3,
@@ -196,6 +198,8 @@ class Publisher:
             u50 * 1e3,
             u99 * 1e3,
             umax * 1e3,
+            w50 * 1e3,
+            w99 * 1e3,
         )
         scene = clock.ticks % SCENE_EVERY == 0
         unit_values, arms = e.values, e.rig.arms
