@@ -197,21 +197,21 @@ def machine_baseline(rate: float, seconds: float) -> LoopFigures:
 
 def _free_running(options, ticks: int, out) -> None:
     """The paced loop's units and work per tick (record mode: leader, follower, held editor;
-    the drag handle's circle, the take's ring, the state's publish), run as fast as possible,
-    at the same priority."""
+    the drag handle's circle, the take's ring, the state's publish), run as fast as possible.
+    At normal priority (a FIFO loop that never sleeps would take a CPU from everything else):
+    its CPU time per tick is the figure to compare, its wall time grows with the machine's load."""
     from retouch_console.backend.runtime import SetHandTarget, SetMode
     from retouch_console.backend.runtime.recorder import Recorder
     from retouch_console.backend.runtime.state import StateBoard
-    from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
+    from retouch_console.backend.runtime.timing import LoopClock
     from retouch_console.backend.runtime.worker import Publisher, build_engine
 
     recorder = Recorder(options.data_root)
     engine = build_engine(options, takes=recorder.begin_take)
     board = StateBoard(engine.n, len(engine.config.links), create=True)
     try:
-        fifo = try_realtime_priority()
         clock = LoopClock(engine.period, paced=False)
-        publisher = Publisher(board, engine, clock, fifo)
+        publisher = Publisher(board, engine, clock, fifo=False)
         engine.handle(SetMode("record"))
         for _ in range(500):  # past the start of the take, as the paced run's first ticks are
             engine.tick()
@@ -356,17 +356,19 @@ def runtime(argv: list[str]) -> int:
         rows += [
             (
                 "free-running tick wall p50 / p99 [µs]",
-                f"{_us(free.compute_p50)} / {_us(free.compute_p99)} ({free.ticks} ticks unpaced, same work)",
+                f"{_us(free.compute_p50)} / {_us(free.compute_p99)} "
+                f"({free.ticks} ticks unpaced, same work, normal priority)",
             ),
             (
                 "free-running tick CPU p50 / p99 [µs]",
                 f"{_us(free.cpu_p50)} / {_us(free.cpu_p99)}",
             ),
         ]
-        if free.compute_p50 > 0:
-            rows.append(
-                ("paced / free-running wall p50", f"{stats.compute_p50_ms * 1e-3 / free.compute_p50:.2f}")
-            )
+        if free.cpu_p50 > 0:
+            # The paced loop's wall time (at FIFO nothing preempts it) against the free-running
+            # tick's CPU time (at normal priority its wall time also counts other processes).
+            ratio = stats.compute_p50_ms * 1e-3 / free.cpu_p50
+            rows.append(("paced wall p50 / free-running CPU p50", f"{ratio:.2f}"))
     rows += [
         ("loop scheduler", stats.scheduler),
         ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),

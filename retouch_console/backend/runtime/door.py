@@ -52,7 +52,8 @@ class RuntimeOptions:
     function ``builder(config) -> mujoco.MjSpec`` (by name: ``tasks.scenes.scene_named``; None =
     the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
     seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
-    realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
+    realtime_priority: ask the OS for a real-time (FIFO) priority for a paced loop, if allowed
+    (never for an unpaced one: it has no deadlines, and would take a whole CPU from the rest).
     overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses.
     None (the default) = on when a unit is a real arm: a late tick of a simulated rig only
     delays the simulated world (misses are still counted and shown), while a real arm left

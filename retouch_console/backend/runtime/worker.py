@@ -325,7 +325,9 @@ def run_worker(options, board_name: str, commands, ready) -> None:
         engine = build_engine(options, takes=recorder.begin_take)
         # The parent owns the block and unlinks it (spawned children share its resource tracker).
         board = StateBoard(engine.n, len(engine.config.links), name=board_name)
-        fifo = try_realtime_priority() if options.realtime_priority else False
+        # Only a paced loop: an unpaced one has no deadline to keep, and at FIFO priority it
+        # would take a whole CPU from everything else (other loops' ticks included) while it runs.
+        fifo = try_realtime_priority() if options.realtime_priority and options.paced else False
         clock = LoopClock(engine.period, options.paced)
         publisher = Publisher(board, engine, clock, fifo)
         publisher.publish()
