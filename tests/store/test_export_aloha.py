@@ -20,9 +20,9 @@ from retouch_console.backend.store import RecordingMeta
 from retouch_console.backend.store.export_aloha import export_aloha
 from retouch_console.backend.store.labels import set_labels
 from retouch_console.backend.store.resample import lowpass_resample
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.cli import main
 from retouch_console.errors import RecordingError
+from retouch_console.tools.synthetic import synthetic_recording
 
 CAM_SHAPE = (6, 8, 3)
 
