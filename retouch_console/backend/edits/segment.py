@@ -41,7 +41,7 @@ def raised_cosine(x: np.ndarray) -> np.ndarray:
 
 
 def _ramp(t: np.ndarray, start: float, width: float) -> np.ndarray:
-    if width <= 0:
+    if width <= 1e-12:  # no ramp: a step
         return (np.asarray(t) >= start).astype(float)
     return raised_cosine((np.asarray(t, dtype=float) - start) / width)
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from retouch_console.backend.store.recording import (
     COMMAND_SIGNALS,
+    LINEAGE_FIELDS,
     UNIT_SIGNALS,
     UNITS,
     CommandTrack,
@@ -41,7 +42,10 @@ ALOHA_LINKS = {
 }
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # Optional metadata that is simply absent from the file when None.
-_OPTIONAL_META = ("alpha", "parent", "outcome")
+_OPTIONAL_META = ("alpha", "parent", "outcome", *LINEAGE_FIELDS, "lineage")
+# Optional text and number lineage attributes, by kind.
+_LINEAGE_TEXT = ("alpha_schedule", "speed_profile", "lineage")
+_LINEAGE_NUMBERS = ("edit_speed", "blend", "pre_roll", "post_roll", "profile_border")
 
 
 def write_h5(path: Path, rec: Recording) -> None:
@@ -62,15 +66,21 @@ def write_h5(path: Path, rec: Recording) -> None:
         f.attrs["incomplete"] = bool(meta.incomplete)
         if meta.alpha is not None:
             f.attrs["alpha"] = float(meta.alpha)
-        for key in ("parent", "outcome"):
+        for key in ("parent", "outcome", *_LINEAGE_TEXT):
             if getattr(meta, key) is not None:
                 f.attrs[key] = _text(str(getattr(meta, key)))
+        for key in _LINEAGE_NUMBERS:
+            if getattr(meta, key) is not None:
+                f.attrs[key] = float(getattr(meta, key))
+        if meta.segment is not None:
+            f.attrs["segment"] = np.asarray(meta.segment, dtype=np.float64)
         params = f.create_group("params")
         for key, value in meta.params.items():
             if value is not None:  # HDF5 has no null: an unset parameter is simply absent
                 params.attrs[key] = _encode_param(path, key, value)
         for key, values in rec.arrays().items():
-            f.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
+            dtype = np.uint8 if key == "edited" else np.float64  # the mask: 0/1 per row
+            f.create_dataset(key, data=np.ascontiguousarray(values, dtype=dtype))
         for alias, target in ALOHA_LINKS.items():
             f[alias] = f[target]
 
@@ -205,7 +215,19 @@ def _meta(f: h5py.File, attrs: dict[str, Any], where: str, name: str | None) -> 
     speed = _attr(attrs, where, "speed_factor", float)
     if not (math.isfinite(speed) and speed > 0):
         raise fail(where, f"attribute 'speed_factor' must be positive and finite, not {speed}")
+    lineage: dict[str, Any] = {key: _attr(attrs, where, key, str, None) for key in _LINEAGE_TEXT}
+    for key in _LINEAGE_NUMBERS:
+        value = _attr(attrs, where, key, float, None)
+        if value is not None and not math.isfinite(value):
+            raise fail(where, f"attribute '{key}' must be finite")
+        lineage[key] = value
+    segment = _attr(attrs, where, "segment", list, None)
+    if segment is not None:
+        if len(segment) != 2 or not all(isinstance(v, float) and math.isfinite(v) for v in segment):
+            raise fail(where, "attribute 'segment' must be two finite times [t0, t1]")
+        lineage["segment"] = (segment[0], segment[1])
     return RecordingMeta(
+        **lineage,
         robot=_attr(attrs, where, "robot", str),
         backend=_attr(attrs, where, "backend", str),
         controller=_attr(attrs, where, "controller", str),
@@ -334,13 +356,20 @@ def read_h5(path: Path, name: str | None = None) -> Recording:
             time = read("time", (n,))
             # optional (files written before α was recorded per tick have none)
             alpha = read("alpha", (n,)) if "alpha" in f else None
+            # provenance of derived recordings (absent from originals and older files)
+            source_time = read("source_time", (n,)) if "source_time" in f else None
+            edited = read("edited", (n,)) if "edited" in f else None
+            if edited is not None:
+                if not np.isin(edited, (0.0, 1.0)).all():
+                    raise fail(where, "'/edited' must hold only 0 and 1")
+                edited = edited.astype(bool)
             tracks = {u: UnitTrack(**{s: read(f"units/{u}/{s}", shape) for s in UNIT_SIGNALS}) for u in units}
             command = CommandTrack(**{s: read(f"command/{s}", shape) for s in COMMAND_SIGNALS})
             for alias, target in ALOHA_LINKS.items():
                 ds = _dataset(f, where, alias, checked)
                 if ds.id != f[target].id and not np.array_equal(read(alias, shape), read(target, shape)):
                     raise fail(where, f"'/{alias}' disagrees with '/{target}'")
-        rec = Recording(time, rate, joint_names, tracks, command, meta, alpha)
+        rec = Recording(time, rate, joint_names, tracks, command, meta, alpha, source_time, edited)
         check_recording(rec, where)
         return rec
     except RecordingError:

@@ -73,6 +73,7 @@ def summary_lines(rec: Recording, path: Path) -> list[str]:
         f"created     {m.created} by retouch-console {m.software_version}",
         f"outcome     {m.outcome or 'unknown'}" + ("; INCOMPLETE (take cut short)" if m.incomplete else ""),
     ]
+    lines += edit_lines(rec)
     if m.params:
         lines.append("params      " + ", ".join(f"{k}={_short(v)}" for k, v in m.params.items()))
     lines.append(f"{'joint':<20} {'θ_cmd min':>10} {'max':>8} [rad]  {'|τ_cmd| max':>11} [N·m]")
@@ -80,6 +81,33 @@ def summary_lines(rec: Recording, path: Path) -> list[str]:
     for j, joint in enumerate(rec.joint_names):
         low, high, peak = angle[:, j].min(), angle[:, j].max(), torque[:, j].max()
         lines.append(f"{joint:<20} {low:>10.3f} {high:>8.3f}        {peak:>11.3f}")
+    return lines
+
+
+def edit_lines(rec: Recording) -> list[str]:
+    """The edit's own lineage (segment, edit speed, blend, profile), the provenance arrays and
+    the chain of earlier steps, for ``inspect``."""
+    m, lines = rec.meta, []
+    if m.segment is not None:
+        lines.append(
+            f"segment     {m.segment[0]:g}-{m.segment[1]:g} s edited at ×{m.edit_speed:g},"
+            f" blend {m.blend:g} s, pre-roll {m.pre_roll:g} s, post-roll {m.post_roll:g} s"
+        )
+    if m.alpha_schedule:
+        lines.append(f"alpha(t)    {m.alpha_schedule}")
+    if m.speed_profile:
+        lines.append(f"profile     {m.speed_profile} (borders {m.profile_border:g} s)")
+    if rec.edited is not None:
+        lines.append(f"edited      {int(rec.edited.sum())} of {rec.n_samples} rows ({rec.edited.mean():.1%})")
+    if rec.source_time is not None:
+        lines.append(f"source time {rec.source_time[0]:.3f} .. {rec.source_time[-1]:.3f} s of the parent")
+    for i, step in enumerate(m.history(), 1):
+        extra = ", ".join(
+            f"{k} {_short(step[k])}" for k in ("segment", "edit_speed", "speed_profile") if k in step
+        )
+        lines.append(
+            f"history {i:<3} {step.get('name')}: {step.get('operation')}" + (f" ({extra})" if extra else "")
+        )
     return lines
 
 

@@ -21,7 +21,7 @@ UNIT_SIGNALS = ("angle", "velocity", "reaction_torque", "torque_ref")
 #: The follower's command values, as stored under ``/command/``.
 COMMAND_SIGNALS = ("angle", "velocity", "torque")
 #: How a recording came to be.
-OPERATIONS = ("recorded", "sped-up", "retouched", "imported")
+OPERATIONS = ("recorded", "sped-up", "retouched", "re-timed", "imported")
 
 
 def now_iso() -> str:
@@ -71,6 +71,14 @@ class RecordingMeta:
     short); incomplete: True when a take was cut short (a crash, a fault, a safe stop); name: the
     recording's name in its store (the file's stem, set on save and load). For a ReTouch take
     alpha is the α at its start; the α of every tick is :attr:`Recording.alpha`.
+
+    Lineage of an edit (absent, None, when not used): segment (t0, t1) [s] of the parent's time
+    that a segment ReTouch edited; edit_speed: the speed it was replayed at, relative to the
+    parent's timing; blend [s]: the α ramps' time; pre_roll, post_roll [s]: the context
+    replayed around it; alpha_schedule: the schedule in words; speed_profile: a re-timing's
+    profile ``"T0-T1:K,…"`` (parent seconds) and profile_border [s] its smooth borders;
+    lineage: every earlier step of the chain as JSON text (a list of objects, oldest first;
+    "[]" or None for an original), so a chain's history is readable from its last file alone.
     """
 
     robot: str
@@ -86,14 +94,70 @@ class RecordingMeta:
     outcome: str | None = None
     incomplete: bool = False
     name: str | None = None
+    segment: tuple[float, float] | None = None
+    edit_speed: float | None = None
+    blend: float | None = None
+    pre_roll: float | None = None
+    post_roll: float | None = None
+    alpha_schedule: str | None = None
+    speed_profile: str | None = None
+    profile_border: float | None = None
+    lineage: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.segment is not None and not isinstance(self.segment, tuple):
+            try:  # a journal's JSON header gives a list
+                object.__setattr__(self, "segment", tuple(float(v) for v in self.segment))
+            except (TypeError, ValueError):
+                pass  # check_meta reports it
+
+    def step(self) -> dict[str, Any]:
+        """This recording's own step of its lineage (what :attr:`lineage` of a child appends)."""
+        keys = ("operation", "parent", "created", "controller", "speed_factor", "alpha", *LINEAGE_FIELDS)
+        out: dict[str, Any] = {"name": self.name}
+        for key in keys:
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    def history(self) -> list[dict[str, Any]]:
+        """The lineage before this recording, oldest first ([] for an original or an old file)."""
+        import json
+
+        if not self.lineage:
+            return []
+        try:
+            steps = json.loads(self.lineage)
+        except ValueError:
+            return []
+        return steps if isinstance(steps, list) else []
+
+    def child_lineage(self) -> str:
+        """The ``lineage`` text of a recording made from this one: its history plus this step."""
+        import json
+
+        return json.dumps([*self.history(), self.step()])
 
     def with_(self, **changes: Any) -> RecordingMeta:
         """A copy with some fields changed."""
         return replace(self, **changes)
 
 
-#: Optional per-tick scalar signals (N,), stored as ``/<name>`` when present.
-SCALARS = ("alpha",)
+#: Optional per-tick scalar signals (N,), stored as ``/<name>`` when present (and journaled by
+#: takes that record them): α, and the parent time each row came from.
+SCALARS = ("alpha", "source_time")
+#: Lineage fields of an edit (see :class:`RecordingMeta`).
+LINEAGE_FIELDS = (
+    "segment",
+    "edit_speed",
+    "blend",
+    "pre_roll",
+    "post_roll",
+    "alpha_schedule",
+    "speed_profile",
+    "profile_border",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +166,9 @@ class Recording:
 
     alpha: the ReTouch ratio α in effect at every tick (N,), or None (not a ReTouch take, or a
     file written before α was recorded per tick; ``meta.alpha`` is then the only value known).
+    source_time: the parent time [s] each row came from (N,), monotone, or None (an original, or
+    a file from before provenance). edited: the per-row intervention mask (N,) bool, true where
+    the row is not the parent's own (an edit changed it), or None.
     """
 
     time: np.ndarray
@@ -111,6 +178,8 @@ class Recording:
     command: CommandTrack
     meta: RecordingMeta
     alpha: np.ndarray | None = None
+    source_time: np.ndarray | None = None
+    edited: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -140,6 +209,8 @@ class Recording:
         for name in SCALARS:
             if getattr(self, name) is not None:
                 out[name] = getattr(self, name)
+        if self.edited is not None:
+            out["edited"] = self.edited
         return out
 
     @property

@@ -14,21 +14,17 @@ import time as _time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-import numpy as np
-
 from retouch_console.backend.store import csv_io
 from retouch_console.backend.store.atomic import write_new
+from retouch_console.backend.store.derive import retime_recording, splice_recording
 from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
 from retouch_console.backend.store.info import RecordingInfo, summary_lines
 from retouch_console.backend.store.journal import JOURNAL_SUFFIX, TakeLayout, TakeWriter, journal_to_recording
 from retouch_console.backend.store.paths import SUFFIX, check_name, recording_path, resolve_data_dir
 from retouch_console.backend.store.recording import (
     UNITS,
-    CommandTrack,
     Recording,
     RecordingMeta,
-    UnitTrack,
-    now_iso,
 )
 from retouch_console.backend.store.validate import check_recording, fail
 from retouch_console.errors import RecordingError
@@ -159,33 +155,37 @@ class RecordingStore:
 
     def speed_up(self, name: str, k: float) -> str:
         """A new recording: ``name`` played ×k faster (every k-th tick, velocities × k, same tick
-        period; non-integer k by resampling, see :mod:`retouch_console.backend.edits.speed_up`).
-        Lineage: parent = name, speed factor multiplied by k. The original is untouched."""
-        from retouch_console.backend.edits.speed_up import speed_up, speed_up_time
+        period; non-integer k by resampling, see :mod:`retouch_console.backend.edits.speed_up`):
+        the uniform re-timing. Lineage: parent = name, speed factor multiplied by k. The
+        original is untouched."""
+        from retouch_console.backend.edits.time_warp import SpeedProfile, check_factor
 
+        k = check_factor(k)
         parent = self.load(name)
-
-        def fast(values: np.ndarray, velocity: bool = False) -> np.ndarray:
-            return np.ascontiguousarray(speed_up(values, k, velocity=velocity), dtype=np.float64)
-
-        units = {
-            u: UnitTrack(fast(t.angle), fast(t.velocity, True), fast(t.reaction_torque), fast(t.torque_ref))
-            for u, t in parent.units.items()
-        }
-        c = parent.command
-        command = CommandTrack(fast(c.angle), fast(c.velocity, True), fast(c.torque))
-        time = np.ascontiguousarray(speed_up_time(parent.time, k), dtype=np.float64)
-        meta = parent.meta.with_(
-            operation="sped-up",
-            parent=parent.meta.name,
-            speed_factor=parent.meta.speed_factor * float(k),
-            created=now_iso(),
-            outcome=None,
-            name=None,
-        )
-        alpha = None if parent.alpha is None else fast(parent.alpha[:, None])[:, 0]
-        rec = Recording(time, parent.rate, parent.joint_names, units, command, meta, alpha)
+        rec = retime_recording(parent, SpeedProfile.uniform(k), operation="sped-up")
         return self._save(rec, f"{parent.meta.name}-x{float(k):g}", strict=False)
+
+    def retime(self, name: str, profile) -> str:
+        """A new recording: ``name`` re-timed by a ``SpeedProfile`` (:mod:`.edits.time_warp`), saved
+        as ``NAME-rt``; the lineage keeps the profile, ``source_time`` the parent time of each row."""
+        parent = self.load(name)
+        return self._save(retime_recording(parent, profile), f"{parent.meta.name}-rt", strict=False)
+
+    def splice_take(self, take: Recording) -> str:
+        """Save the child of a segment ReTouch ``take`` (see
+        :func:`~retouch_console.backend.store.derive.splice_recording`) as ``PARENT-edit``."""
+        if take.meta.parent is None:
+            raise RecordingError("a segment take names no parent recording; nothing to splice into")
+        parent = self.load(take.meta.parent)
+        child = splice_recording(parent, take)
+        return self._save(child, f"{parent.meta.name}-edit", strict=False)
+
+    def _publish_take(self, rec: Recording) -> str:
+        """Where a finished take goes: a segment ReTouch is spliced into its parent, any other
+        take is saved as it is."""
+        if rec.meta.segment is not None and rec.source_time is not None and rec.meta.operation == "retouched":
+            return self.splice_take(rec)
+        return self._save(rec, _auto_stem(rec.meta), strict=False)
 
     # ---- CSV ------------------------------------------------------------------------------
 
@@ -225,7 +225,7 @@ class RecordingStore:
         stem = _auto_stem(meta)
         path = self.journal_dir / f"{stem}-{os.getpid()}-{secrets.token_hex(3)}{JOURNAL_SUFFIX}"
         layout = TakeLayout(ordered, tuple(joint_names), float(rate), tuple(scalars))
-        return TakeWriter(path, meta, layout, lambda rec: self._save(rec, _auto_stem(rec.meta), strict=False))
+        return TakeWriter(path, meta, layout, self._publish_take)
 
     def recover(self) -> list[str]:
         """Save every journal left by a killed take as a recording marked incomplete; returns the

@@ -84,7 +84,7 @@ def check_recording(rec: Recording, where: str) -> None:
     check_array(where, "time", time, time.shape)
     shape = (time.shape[0], len(names))
     for key, values in rec.arrays().items():
-        if key != "time" and key not in SCALARS:
+        if key != "time" and key not in SCALARS and key != "edited":
             check_array(where, key, np.asarray(values), shape)
     if rec.alpha is not None:
         alpha = np.asarray(rec.alpha)
@@ -92,6 +92,16 @@ def check_recording(rec: Recording, where: str) -> None:
         if ((alpha < 0.0) | (alpha > 1.0)).any():
             tick = int(np.argmax((alpha < 0.0) | (alpha > 1.0)))
             raise fail(where, f"'alpha' {alpha[tick]!r} at tick {tick} is outside [0, 1]")
+    if rec.source_time is not None:
+        source = np.asarray(rec.source_time)
+        check_array(where, "source_time", source, time.shape)
+        if (np.diff(source) < 0).any():
+            tick = int(np.argmax(np.diff(source) < 0)) + 1
+            raise fail(where, f"'source_time' goes back at tick {tick} (it must be monotone)")
+    if rec.edited is not None:
+        edited = np.asarray(rec.edited)
+        if edited.shape != time.shape or edited.dtype != np.bool_:
+            raise fail(where, f"'edited' must be a boolean mask of shape {time.shape}")
     check_time(where, time, rate)
     check_meta(rec.meta, where)
 
@@ -118,3 +128,27 @@ def check_meta(meta: RecordingMeta, where: str) -> None:
         raise fail(where, f"speed factor {meta.speed_factor} must be positive and finite")
     if meta.alpha is not None and not 0.0 <= meta.alpha <= 1.0:
         raise fail(where, f"alpha {meta.alpha} must be within [0, 1]")
+    for key in ("edit_speed", "blend", "pre_roll", "post_roll", "profile_border"):
+        value = getattr(meta, key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise fail(where, f"metadata '{key}' must be a finite number")
+        if value < 0 or (key == "edit_speed" and value <= 0):
+            raise fail(
+                where, f"metadata '{key}' {value} must be {'positive' if key == 'edit_speed' else '>= 0'}"
+            )
+    for key in ("alpha_schedule", "speed_profile", "lineage"):
+        if getattr(meta, key) is not None and not isinstance(getattr(meta, key), str):
+            raise fail(where, f"metadata '{key}' must be text or absent")
+    if meta.segment is not None:
+        seg = meta.segment
+        if (
+            not isinstance(seg, tuple)
+            or len(seg) != 2
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in seg
+            )
+            or not seg[1] > seg[0]
+        ):
+            raise fail(where, f"metadata 'segment' must be two finite times t0 < t1, not {seg!r}")
