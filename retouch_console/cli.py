@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "retouch_console.commands.recordings",
     "retouch_console.commands.hw",
     "retouch_console.commands.headless",
+    "retouch_console.commands.edit",
     "retouch_console.commands.evaluate",
     "retouch_console.commands.identify",
 ]

@@ -66,6 +66,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1 applied first")
     p.add_argument("--push", default=None, help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0")
+    from retouch_console.commands.edit import add_segment_arguments
+
+    add_segment_arguments(p)
     _common(p)
     p.set_defaults(func=run_retouch)
 
@@ -174,11 +177,16 @@ def run_record(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace, mode: str) -> int:
     from retouch_console.backend.runtime.headless import make_engine, replay
+    from retouch_console.commands.edit import checked_alpha, segment_command
     from retouch_console.robot import load_robot
 
     config = load_robot()
     store = _store(args)
     recording = store.load(args.name, config.joint_names)
+    # every refusal before any work: the segment against the recording, α, the speeds
+    segment = segment_command(args, recording.duration) if mode == Mode.RETOUCH else None
+    alpha = checked_alpha(getattr(args, "alpha", None))
+    push = parse_push(getattr(args, "push", None))
     units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     save = mode == Mode.RETOUCH or not args.no_save
     hardware = _open_hardware(config, args, units, "copy" if mode == Mode.PLAY else "retouch")
@@ -187,7 +195,12 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
         )
-        total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
+        played = recording.duration / max(args.speed, 1.0)
+        if segment is not None:
+            played = (
+                min(segment.end + 2, recording.duration) - max(segment.start - 2, 0)
+            ) / segment.edit_speed
+        total = config.safety.ease_in_seconds + played
         bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
@@ -195,10 +208,11 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
             recording,
             args.name,
             speed=args.speed,
-            alpha=getattr(args, "alpha", None),
-            push=parse_push(getattr(args, "push", None)),
+            alpha=alpha,
+            push=push,
             progress=bar,
             paced=False if args.no_pace else None,
+            segment=segment,
         )
     finally:
         if bar is not None:

@@ -78,6 +78,25 @@ class SetSpeed:
 
 
 @dataclass(frozen=True)
+class SetSegment:
+    """The segment the next ``retouch`` edits (``docs/time-domain-editing.md``).
+
+    start, end: the segment [s] of the selected recording's own time (``start`` None: clear it,
+    ReTouch edits the whole recording); edit_speed: the replay's speed relative to the
+    recording's timing (×0.25 … ×5; ×0.5 plays it twice as slowly); blend: the α ramps' time
+    [s]; pre_roll, post_roll: context [s] (None: the blend, at least 0.5 s). Refused during
+    play and retouch.
+    """
+
+    start: float | None
+    end: float | None = None
+    edit_speed: float = 1.0
+    blend: float = 0.5
+    pre_roll: float | None = None
+    post_roll: float | None = None
+
+
+@dataclass(frozen=True)
 class SelectRecording:
     """Choose the store's recording ``name`` for ``play`` and ``retouch`` (loaded and checked now)."""
 

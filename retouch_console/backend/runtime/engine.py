@@ -27,6 +27,13 @@ from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
 from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
+from retouch_console.backend.runtime.segment_edit import (
+    DISCARD,
+    FALL,
+    EditorKeeper,
+    SegmentRun,
+    keeps_editor,
+)
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.errors import HardwareError, RefusedError, RetouchError
@@ -95,6 +102,9 @@ class Engine:
         self.speed = 1.0
         self.recording = None
         self.recording_name: str | None = None
+        self.segment = None  # the Segment the next ReTouch edits (None: the whole recording)
+        self.segment_run: SegmentRun | None = None
+        self.keeper: EditorKeeper | None = None
         self.leader: RecordedLeader | None = None
         self.controller = None
         self.writer = None
@@ -188,7 +198,9 @@ class Engine:
         if isinstance(command, c.SetMode):
             return self._start(command.mode)
         if isinstance(command, c.Stop):
-            return self.stop()
+            return self._stop_command()
+        if isinstance(command, c.SetSegment):
+            return self._set_segment(command)
         if isinstance(command, c.SetSpeed):
             return self._speed(command.speed)
         if isinstance(command, c.SelectRecording):
@@ -293,7 +305,14 @@ class Engine:
             return self._start_record(readings)
         if self.recording is None:
             raise RefusedError(f"select a recording before {mode}")
-        leader = RecordedLeader.from_recording(self.recording, self.speed)
+        self.segment_run = None
+        if mode == Mode.RETOUCH and self.segment is not None:
+            if self.speed != 1.0:
+                raise RefusedError("a segment edit plays at its edit speed: set the speed to ×1 first")
+            self.segment_run = SegmentRun(self.recording, self.segment, self.period)
+            leader = self.segment_run.leader
+        else:
+            leader = RecordedLeader.from_recording(self.recording, self.speed)
         first = leader.read().angle
         ease = self.config.safety.ease_in_seconds
         units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
@@ -303,6 +322,8 @@ class Engine:
             self._track(unit, readings[unit], first, ease)
         self.leader = leader
         self._set_mode(mode, EASE_IN)
+        if self.segment_run is not None:
+            return f"{mode} {self.segment_run.describe()}; easing into the window's first pose ({ease:g} s)"
         return f"{mode}: easing into the recording's first pose ({ease:g} s)"
 
     def _start_record(self, readings: Mapping[str, UnitReading]) -> str:
@@ -334,7 +355,10 @@ class Engine:
         if self.mode == Mode.PLAY:
             controller = make_controller("motion-copying", self.params)
         else:
-            controller = make_controller("retouch", self.params, alpha=self.alpha)
+            run = self.segment_run
+            controller = make_controller(
+                "retouch", self.params, alpha=self.alpha if run is None else run.alpha(self.alpha)
+            )
         controller.reset(present)
         rec = self.recording
         speed_factor = rec.meta.speed_factor * self.speed
@@ -349,7 +373,21 @@ class Engine:
                 operation="retouched" if self.mode == Mode.RETOUCH else "recorded",
             )
             rate = 1.0 / self.period
-            if self.mode == Mode.RETOUCH:  # α can change live: the take records it at every tick
+            run = self.segment_run
+            if run is not None:  # the store splices it into the parent when it is finished
+                seg = run.segment
+                meta = meta.with_(
+                    speed_factor=rec.meta.speed_factor,
+                    segment=(seg.start, seg.end),
+                    edit_speed=seg.edit_speed,
+                    blend=seg.blend,
+                    pre_roll=seg.pre,
+                    post_roll=seg.post,
+                )
+                self.writer = self.begin_take(
+                    meta, controller.units, self.config.joint_names, rate, scalars=("alpha", "source_time")
+                )
+            elif self.mode == Mode.RETOUCH:  # α can change live: the take records it at every tick
                 self.writer = self.begin_take(
                     meta, controller.units, self.config.joint_names, rate, scalars=("alpha",)
                 )
@@ -361,6 +399,66 @@ class Engine:
         self.phase = RUN
         self.mode_start = self.time
         self.text_version += 1
+
+    def _set_segment(self, command: c.SetSegment) -> str:
+        from retouch_console.backend.edits.segment import Segment
+
+        if self.mode in (Mode.PLAY, Mode.RETOUCH):
+            raise RefusedError(f"cannot change the segment during {self.mode}; stop first")
+        if command.start is None:
+            self.segment = None
+            self.text_version += 1
+            return "segment cleared: ReTouch edits the whole recording"
+        if command.end is None:
+            raise RefusedError("a segment needs its end t1")
+        segment = Segment(
+            command.start,
+            command.end,
+            command.edit_speed,
+            command.blend,
+            command.pre_roll,
+            command.post_roll,
+            alpha=self.alpha,
+        )
+        if self.recording is not None:
+            segment.check_within(self.recording.duration)
+        self.segment = segment
+        self.text_version += 1
+        return (
+            f"segment {segment.start:g}-{segment.end:g} s at ×{segment.edit_speed:g},"
+            f" blend {segment.blend:g} s"
+        )
+
+    def _stop_command(self) -> str:
+        """The operator's Stop. Inside a segment edit it follows the rules of
+        :mod:`.segment_edit` (discard before the segment; α falls, then splice, inside it)."""
+        run = self.segment_run
+        if run is None or self.mode != Mode.RETOUCH or self.phase != RUN:
+            return self.stop()
+        action = run.request_stop()
+        if action == DISCARD:
+            return self.discard("stopped before the segment began" if run.stops == 1 else "stopped twice")
+        if action == FALL:
+            text = (
+                f"stopping inside the segment: α falls to 0 over {run.segment.ramp:g} s, the post-roll "
+                f"({run.segment.post:g} s) plays, then what was done is spliced (Stop again discards it)"
+            )
+        else:
+            text = (
+                "stopping: the post-roll plays to its end, then the edit is spliced (Stop again discards it)"
+            )
+        self._say(text)
+        return text
+
+    def discard(self, why: str) -> str:
+        """End a segment edit without saving anything (the parent stays as it is)."""
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            writer.abort()
+        self._to_idle()
+        text = f"segment edit discarded ({why}); the recording is unchanged"
+        self._say(text)
+        return text
 
     def stop(self) -> str:
         """End the running mode (save a take in progress) and hold every unit where it is."""
@@ -397,6 +495,10 @@ class Engine:
     def _to_idle(self) -> None:
         self.controller = None
         self.leader = None
+        self.segment_run = None
+        if self.keeper is not None:
+            self.keeper.let_go()
+            self.keeper = None
         for unit in [u for u in self.values if u not in self.arms]:
             del self.values[unit]
         self._set_mode(Mode.IDLE)
@@ -407,6 +509,14 @@ class Engine:
         if self.safety.state != OK:
             return
         self.safety.trip(reason)
+        if self.segment_run is not None and self.writer is not None:
+            self.writer.abort()  # a segment edit cut short is discarded, never spliced half-done
+            self.writer = None
+            reason = f"{reason}; the segment edit was discarded"
+        self.segment_run = None
+        if self.keeper is not None:
+            self.keeper.let_go()
+            self.keeper = None
         try:
             saved = self._finish_take(stopped=reason)
         except RetouchError as exc:
@@ -462,6 +572,10 @@ class Engine:
             present = {
                 u: (leader.read() if u == "leader" and leader else readings[u]) for u in controller.units
             }
+            if self.mode == Mode.RETOUCH and self.phase == RUN:
+                if self.segment_run is not None:  # the α schedule, at this tick's parent time
+                    controller.set_alpha(self.segment_run.alpha(self.alpha))
+                self._keep_editor(controller.alpha)
             result = controller.step(present)
             self.last_result = result
             if result.fault:
@@ -504,7 +618,13 @@ class Engine:
         for unit, arm in self.rig.arms.items():
             arm.apply(torques[unit])
         if self.writer is not None and result is not None:
-            if self.mode == Mode.RETOUCH:  # the α this tick's command was computed with
+            if self.segment_run is not None:  # α, and the parent time of this tick's row
+                self.writer.append_tick(
+                    (self.ticks - self.take_start) * self.period,
+                    result,
+                    (controller.alpha, self.segment_run.parent_time()),
+                )
+            elif self.mode == Mode.RETOUCH:  # the α this tick's command was computed with
                 self.writer.append_tick(
                     (self.ticks - self.take_start) * self.period, result, (controller.alpha,)
                 )
@@ -515,6 +635,29 @@ class Engine:
         self.ticks += 1
         self.time = self.ticks * self.period
         self._advance_mode(readings)
+
+    def _keep_editor(self, alpha: float) -> None:
+        """At α = 1 the follower-editor pair has no anchor to the recording: a simulated editor
+        nobody holds is held by its virtual hand along the recorded motion (never left to drift
+        into a safe stop). A real editor is held by its operator."""
+        hand = self.rig.hands.get("editor")
+        if hand is None:
+            return
+        if not keeps_editor(alpha):
+            if self.keeper is not None:
+                self.keeper.let_go()
+                self.keeper = None
+            return
+        if self.keeper is None:
+            keeper = EditorKeeper(self.arms["editor"], hand)
+            if not keeper.free:
+                return  # someone holds the editor
+            self.keeper = keeper
+            self._say("α = 1 and nobody holds the editor: its virtual hand keeps it on the recorded motion")
+        if self.keeper.free:
+            self.keeper.keep(self.leader.read().angle)
+        else:
+            self.keeper = None  # someone took the editor's hand
 
     def _store_values(self, unit: str, response, torque_ref) -> None:
         v = self.values.get(unit)
@@ -543,7 +686,9 @@ class Engine:
                     self._say("home")
                 else:
                     self._begin_motion(self._read())
-        elif self.leader is not None and self.leader.finished:
+        elif self.leader is not None and (
+            self.leader.finished or (self.segment_run is not None and self.segment_run.done)
+        ):
             self.stop()
 
     def _safe_stop_tick(self, readings: Mapping[str, UnitReading], observe: bool = True) -> None:
@@ -569,11 +714,16 @@ class Engine:
 
     @property
     def recording_time(self) -> float:
-        """Position in the playing recording [s] (0 when none plays)."""
-        return self.leader.time if self.leader is not None and self.phase == RUN else 0.0
+        """Position in the playing recording [s] (0 when none plays); in a segment edit, the
+        parent's own time of the row being replayed."""
+        if self.leader is None or self.phase != RUN:
+            return 0.0
+        return self.segment_run.parent_time() if self.segment_run is not None else self.leader.time
 
     @property
     def recording_duration(self) -> float:
+        if self.segment_run is not None and self.recording is not None:
+            return self.recording.duration  # the parent's own timeline
         if self.leader is not None:
             return self.leader.duration
         if self.recording is not None:

@@ -223,22 +223,28 @@ def replay(
     push: tuple[np.ndarray, float, float] | None = None,
     progress: Progress | None = None,
     paced: bool | None = None,
+    segment: c.SetSegment | None = None,
 ) -> RunSummary:
     """Motion copying (Mode.PLAY) or ReTouch (Mode.RETOUCH) of a recording at ×speed, after the ease-in.
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
-    paced: hold real time (None: when a unit is a real arm).
+    paced: hold real time (None: when a unit is a real arm). segment: ReTouch only that
+    segment, at its edit speed; the result saved is the spliced recording.
     """
     with quick_lock_handover():
-        return _replay(engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced))
+        return _replay(
+            engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced), segment
+        )
 
 
-def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) -> RunSummary:
+def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock, segment=None) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
     if alpha is not None:
         engine.handle(c.SetAlpha(alpha))
+    if segment is not None:
+        engine.handle(segment)
     if push is not None:
         if "editor" not in engine.arms:
             raise RefusedError("a push needs the editor")
@@ -246,7 +252,8 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
             raise RefusedError("a push needs a simulated editor (a real one is pushed by hand)")
         HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
     engine.handle(c.SetMode(mode))
-    total = engine.config.safety.ease_in_seconds + recording.duration / speed + 2 * engine.period
+    played = engine.leader.duration if engine.leader is not None else recording.duration / speed
+    total = engine.config.safety.ease_in_seconds + played + 2 * engine.period
     command, follower = [], []
     ticks = int(round(total / engine.period))
     for k in range(ticks):
@@ -264,7 +271,7 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
         progress(total, total)
     saved = engine.last_saved if (mode == Mode.RETOUCH or engine.save_play) else None
     return RunSummary(
-        "copy" if mode == Mode.PLAY else "retouch",
+        "copy" if mode == Mode.PLAY else "retouched",
         saved,
         engine.time,
         time.perf_counter() - start,
