@@ -216,3 +216,22 @@ def test_cli_refuses_bad_input_before_any_work(take, capsys, argv):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ")
     assert set(store.names()) == before
+
+
+def test_a_lead_in_plays_from_the_start_at_x1_and_splices_only_the_window(config, params, take):
+    store, name = take
+    parent = store.load(name)
+    engine, child = _edit(
+        config,
+        params,
+        store,
+        name,
+        c.SetSegment(1.5, 2.2, 0.5, 0.2, lead_in=True),
+        alpha=0.5,
+        push=(np.array([0, 3.0, 0]), 1.6, 2.1),
+    )
+    i0 = int(1.0 * 500)
+    for key, values in parent.arrays().items():
+        np.testing.assert_array_equal(child.arrays()[key][:i0], values[:i0], err_msg=key)
+    assert child.n_samples == parent.n_samples and child.edited[i0:].any() and not child.edited[:i0].any()
+    assert np.abs(child.command.angle - parent.command.angle).max() > 1e-3

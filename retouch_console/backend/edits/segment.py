@@ -152,6 +152,39 @@ def map_back(samples: np.ndarray, edit_speed: float, *, velocity: bool, rows: in
     return warp(samples, positions, np.full(len(positions), k) if velocity else None)
 
 
+def map_to_parent(
+    samples: np.ndarray, source_rows: np.ndarray, rows: np.ndarray, *, velocity: bool
+) -> np.ndarray:
+    """An edit take's rows (M, …), each taken at parent row ``source_rows[m]`` (fractional,
+    increasing), resampled at the parent ``rows``: the speed-up rule in reverse. Velocities are
+    divided by the take's local speed factor k = d source_rows / dm (a take played ×0.5 has half
+    the parent's velocities). Works for any take: a uniform edit speed or a lead-in at ×1 that
+    slows into the window."""
+    source_rows = np.asarray(source_rows, dtype=float)
+    if len(source_rows) < 2 or (np.diff(source_rows) <= 0).any():
+        raise RefusedError("an edit take's parent times must increase")
+    positions = np.interp(rows, source_rows, np.arange(len(source_rows), dtype=float))
+    if not velocity:
+        return warp(samples, positions, None)
+    k = np.gradient(source_rows)
+    return warp(samples, positions, 1.0 / np.interp(positions, np.arange(len(k), dtype=float), k))
+
+
+def lead_in_positions(segment: Segment, n_rows: int, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Parent row positions and speed factors of a segment edit with a lead-in: the recording
+    from its start at its own speed, slowing (smoothly, over the pre-roll's first half) to the
+    edit speed before the window begins, played to the window's end."""
+    from retouch_console.backend.edits.time_warp import SpeedInterval, SpeedProfile, warp_positions
+
+    w0, w1 = segment.window(n_rows * period)
+    border = min(segment.pre, w0) if w0 > 0 else 0.0
+    start = max(0.0, w0 - border / 2)
+    profile = SpeedProfile((SpeedInterval(start, np.inf, segment.edit_speed),), border)
+    positions, factor = warp_positions(profile, n_rows, period)
+    keep = positions <= w1 / period + 1e-9
+    return positions[keep], factor[keep]
+
+
 def splice(parent: np.ndarray, edit: np.ndarray, i0: int, weight: np.ndarray) -> np.ndarray:
     """The child rows: ``parent`` (N, …) with rows i0 .. i0+len(weight) blended towards
     ``edit`` (already on the parent's time base, at least len(weight) rows) by ``weight``.

@@ -84,8 +84,9 @@ class SetSegment:
     start, end: the segment [s] of the selected recording's own time (``start`` None: clear it,
     ReTouch edits the whole recording); edit_speed: the replay's speed relative to the
     recording's timing (×0.25 … ×5; ×0.5 plays it twice as slowly); blend: the α ramps' time
-    [s]; pre_roll, post_roll: context [s] (None: the blend, at least 0.5 s). Refused during
-    play and retouch.
+    [s]; pre_roll, post_roll: context [s] (None: the blend, at least 0.5 s); lead_in: play the
+    recording from its start at its own speed up to the window, so the scene (a grasped
+    object) is in the state the recording leaves it in. Refused during play and retouch.
     """
 
     start: float | None
@@ -94,6 +95,7 @@ class SetSegment:
     blend: float = 0.5
     pre_roll: float | None = None
     post_roll: float | None = None
+    lead_in: bool = False
 
 
 @dataclass(frozen=True)

@@ -103,6 +103,7 @@ class Engine:
         self.recording = None
         self.recording_name: str | None = None
         self.segment = None  # the Segment the next ReTouch edits (None: the whole recording)
+        self.segment_lead_in = False  # play the recording from its start up to the window
         self.segment_run: SegmentRun | None = None
         self.keeper: EditorKeeper | None = None
         self.leader: RecordedLeader | None = None
@@ -309,7 +310,7 @@ class Engine:
         if mode == Mode.RETOUCH and self.segment is not None:
             if self.speed != 1.0:
                 raise RefusedError("a segment edit plays at its edit speed: set the speed to ×1 first")
-            self.segment_run = SegmentRun(self.recording, self.segment, self.period)
+            self.segment_run = SegmentRun(self.recording, self.segment, self.period, self.segment_lead_in)
             leader = self.segment_run.leader
         else:
             leader = RecordedLeader.from_recording(self.recording, self.speed)
@@ -422,7 +423,7 @@ class Engine:
         )
         if self.recording is not None:
             segment.check_within(self.recording.duration)
-        self.segment = segment
+        self.segment, self.segment_lead_in = segment, bool(command.lead_in)
         self.text_version += 1
         return (
             f"segment {segment.start:g}-{segment.end:g} s at ×{segment.edit_speed:g},"

@@ -20,8 +20,8 @@ import math
 import mujoco
 import numpy as np
 
-from retouch_console.backend.edits.segment import Segment, raised_cosine
-from retouch_console.backend.edits.speed_up import speed_up
+from retouch_console.backend.edits.segment import Segment, lead_in_positions, raised_cosine
+from retouch_console.backend.edits.time_warp import uniform_positions, warp
 from retouch_console.backend.plants.recorded import RecordedLeader
 
 #: What a Stop does, by where the edit is.
@@ -31,21 +31,26 @@ DISCARD, FALL, FINISH = "discard", "fall", "finish"
 class SegmentRun:
     """One segment edit of ``recording`` (its command rows) by ``segment``, at ``period`` [s]."""
 
-    def __init__(self, recording, segment: Segment, period: float) -> None:
+    def __init__(self, recording, segment: Segment, period: float, lead_in: bool = False) -> None:
         self.segment = segment
         self.period = float(period)
         segment.check_within(recording.duration)
-        self.i0, self.i1 = segment.window_rows(recording.n_samples, self.period)
+        n = recording.n_samples
+        self.i0, self.i1 = segment.window_rows(n, self.period)
+        if lead_in:  # from the recording's start at its own speed, slowing into the window
+            positions, factor = lead_in_positions(segment, n, self.period)
+        else:
+            positions = self.i0 + uniform_positions(self.i1 - self.i0, segment.edit_speed)
+            factor = np.full(len(positions), segment.edit_speed)
         c = recording.command
-        window = slice(self.i0, self.i1)
-        k = segment.edit_speed
+        self.positions = positions  # the parent row of every leader row (fractional)
         self.leader = RecordedLeader(
-            speed_up(c.angle[window], k, velocity=False),
-            speed_up(c.velocity[window], k, velocity=True),
-            speed_up(c.torque[window], k, velocity=False),
+            warp(c.angle, positions, None),
+            warp(c.velocity, positions, factor),
+            warp(c.torque, positions, None),
             self.period,
         )
-        self.start_time = self.i0 * self.period  # parent time of the leader's first row [s]
+        self.lead_in = lead_in
         self.fall_from: float | None = None  # parent time where a Stop made α fall
         self.finish_at: float | None = None  # parent time where the edit ends after a Stop
         self.stops = 0
@@ -53,7 +58,7 @@ class SegmentRun:
     def parent_time(self, index: int | None = None) -> float:
         """The parent time [s] of the leader's row ``index`` (default: the current one)."""
         i = self.leader.index if index is None else index
-        return self.start_time + min(i, self.leader.n_samples - 1) * self.segment.edit_speed * self.period
+        return float(self.positions[min(i, len(self.positions) - 1)]) * self.period
 
     def alpha(self, level: float) -> float:
         """This tick's α: the schedule's shape at the current parent time × ``level`` (the α the
@@ -86,9 +91,10 @@ class SegmentRun:
 
     def describe(self) -> str:
         s = self.segment
-        w0, w1 = self.start_time, (self.i1 - 1) * self.period
+        w0, w1 = self.i0 * self.period, (self.i1 - 1) * self.period
+        lead = ", from the start at ×1 (lead-in)" if self.lead_in else ""
         return (
-            f"segment {s.start:g}-{s.end:g} s at ×{s.edit_speed:g} (window {w0:.2f}-{w1:.2f} s, "
+            f"segment {s.start:g}-{s.end:g} s at ×{s.edit_speed:g} (window {w0:.2f}-{w1:.2f} s{lead}, "
             f"blend {s.ramp:g} s): {self.leader.duration:.2f} s to play"
         )
 

@@ -6,9 +6,11 @@ this module applies them to every track of a :class:`Recording` and writes the p
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from retouch_console.backend.edits.segment import Segment, map_back, splice
+from retouch_console.backend.edits.segment import Segment, map_to_parent, splice
 from retouch_console.backend.edits.time_warp import SpeedProfile, warp, warp_mask, warp_positions
 from retouch_console.backend.store.recording import CommandTrack, Recording, UnitTrack, now_iso
 from retouch_console.errors import RecordingError
@@ -93,10 +95,14 @@ def splice_recording(parent: Recording, take: Recording) -> Recording:
     if take.source_time is None:
         raise RecordingError("a segment take needs the parent time of each row (source_time)")
     period = 1.0 / parent.rate
-    i0 = int(round((take.source_time[0] - parent.time[0]) / period))
-    _, i1 = seg.window_rows(parent.n_samples, period)
-    mapped_rows = len(map_back(take.command.angle[:, :1], seg.edit_speed, velocity=False, rows=i1 - i0))
-    i1 = i0 + mapped_rows
+    source_rows = (take.source_time - parent.time[0]) / period
+    i0, i1 = seg.window_rows(parent.n_samples, period)
+    # the rows the take covers (a lead-in starts before the window; a Stop may end it early)
+    i0 = max(i0, int(math.ceil(source_rows[0] - 1e-6)))
+    i1 = min(i1, int(math.floor(source_rows[-1] + 1e-6)) + 1)
+    if i1 - i0 < 2:
+        raise RecordingError("the segment take covers none of its window: nothing to splice")
+    rows = np.arange(i0, i1, dtype=float)
     covered_end = (i1 - 1) * period
     end = min(seg.end, covered_end - seg.post) if covered_end < seg.end + seg.post - 1e-9 else seg.end
     if end <= seg.start:
@@ -105,14 +111,17 @@ def splice_recording(parent: Recording, take: Recording) -> Recording:
         seg = Segment(seg.start, end, seg.edit_speed, seg.blend, seg.pre_roll, seg.post_roll, seg.alpha)
     t = parent.time[i0:i1] - parent.time[0]
     weight = seg.splice_weight(t, covered_end + period)
+    if i0 * period > seg.start - seg.pre + 1e-9 and seg.start - seg.pre > 0:
+        raise RecordingError("the segment take starts after its pre-roll began; not spliced")
     alpha = np.zeros(parent.n_samples) if parent.alpha is None else parent.alpha
     take_alpha = np.zeros(take.n_samples) if take.alpha is None else take.alpha
-    mapped_alpha = map_back(take_alpha[:, None], seg.edit_speed, velocity=False, rows=mapped_rows)[:, 0]
-    if (mapped_alpha[weight < 1] > 1e-9).any():
+    mapped_alpha = map_to_parent(take_alpha[:, None], source_rows, rows, velocity=False)[:, 0]
+    # (a row's worth of the ramp may be interpolated across a border: ≈ 1e-5 of α)
+    if (mapped_alpha[weight < 1] > 1e-3).any():
         raise RecordingError("the segment take's α is not 0 where the splice fades out; not spliced")
 
     def spliced(parent_values: np.ndarray, take_values: np.ndarray, velocity: bool) -> np.ndarray:
-        edit = map_back(take_values, seg.edit_speed, velocity=velocity, rows=mapped_rows)
+        edit = map_to_parent(take_values, source_rows, rows, velocity=velocity)
         return np.ascontiguousarray(splice(parent_values, edit, i0, weight))
 
     units = {}
@@ -132,7 +141,7 @@ def splice_recording(parent: Recording, take: Recording) -> Recording:
     )
     child_alpha = alpha.copy()
     inside = np.arange(i0, i1)[weight > 0]
-    child_alpha[inside] = mapped_alpha[weight > 0]
+    child_alpha[inside] = np.where(weight[weight > 0] < 1, 0.0, mapped_alpha[weight > 0])
     edited = np.zeros(parent.n_samples, dtype=bool) if parent.edited is None else parent.edited.copy()
     edited[inside] = True
     source = parent.time.copy()
