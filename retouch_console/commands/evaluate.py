@@ -40,6 +40,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="instead: repeat the whole experiment on N independently recorded demonstrations "
         "(encoder-noise seeds 1..N, scratch stores) and pool the trials",
     )
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="instead: the task faster than the paper by time-domain editing (re-timing + a segment "
+        "edit) against the uniform speed-up of the same duration, copied and retouched in real time; "
+        "ends with 'fast: task S s, copy N/n, realtime-retouch N/n, time-domain N/n'",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_data_dir_argument(p)
     p.set_defaults(func=run_evaluate)
@@ -77,7 +84,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if not args.no_progress:
         from tqdm import tqdm
 
-        runs = args.trials * len(CONDITIONS) * max(args.demos, 1)
+        from retouch_console.backend.tasks.fast import FAST_CONDITIONS
+
+        runs = args.trials * len(FAST_CONDITIONS if args.fast else CONDITIONS) * max(args.demos, 1)
         bar = tqdm(total=runs, unit="trial", file=sys.stderr, leave=False)
 
     def progress(condition: str, seed: int) -> None:
@@ -88,6 +97,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     def log(text: str) -> None:
         (bar.write if bar is not None else print)(text)
 
+    if args.fast:
+        return _run_fast(args, config, task, store, start, bar, progress, log)
     if args.demos:
         flags = f"--demos {args.demos} --trials {args.trials} --seed {args.seed}"
         print(f"command: retouch-console evaluate {flags}")
@@ -111,4 +122,44 @@ def run_evaluate(args: argparse.Namespace) -> int:
     print(f"figure: {path}")
     print(f"wall time: {time.perf_counter() - start:.0f} s")
     print(summary_line(results))
+    return 0
+
+
+def _run_fast(args, config, task, store, start, bar, progress, log) -> int:
+    """``evaluate --fast`` (and ``--fast --demos N``): see docs/evaluation.md."""
+    from retouch_console.backend.tasks.evaluation import per_trial, table
+    from retouch_console.backend.tasks.fast import (
+        evaluate_fast_demonstrations,
+        fast_line,
+        pooled_fast_line,
+        prepare_fast,
+        run_fast_conditions,
+    )
+
+    if args.demos:
+        print(
+            f"command: retouch-console evaluate --fast --demos {args.demos} --trials {args.trials}"
+            f" --seed {args.seed}"
+        )
+        studies = evaluate_fast_demonstrations(
+            config, task, list(range(1, args.demos + 1)), args.trials, args.seed, progress, log
+        )
+        if bar is not None:
+            bar.close()
+        print(f"wall time: {time.perf_counter() - start:.0f} s")
+        print(pooled_fast_line(studies))
+        return 0
+    print(f"store: {store.root}")
+    print(f"command: retouch-console evaluate --fast --trials {args.trials} --seed {args.seed}")
+    prepared = prepare_fast(config, task, store, log)
+    seeds = [args.seed + i for i in range(args.trials)]
+    log(f"seeds: {', '.join(str(s) for s in seeds)}")
+    results = run_fast_conditions(config, task, store, prepared, seeds, progress)
+    if bar is not None:
+        bar.close()
+    print(per_trial(results))
+    print()
+    print(table(results))
+    print(f"wall time: {time.perf_counter() - start:.0f} s")
+    print(fast_line(prepared, results))
     return 0

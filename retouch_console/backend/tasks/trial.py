@@ -127,9 +127,21 @@ class SessionResult:
     max_turn: float = 0.0
 
 
-def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, name: str, *, seed: int = 0):
+def run_retouch_session(
+    config: RobotConfig,
+    task: TubeTask,
+    store,
+    recording,
+    name: str,
+    *,
+    seed: int = 0,
+    segment=None,
+    alpha: float | None = None,
+):
     """ReTouch ``recording`` once with the scripted editor operator; the result is saved in
-    ``store`` (the engine names it). The follower's scene is the task's nominal scene."""
+    ``store`` (the engine names it). The follower's scene is the task's nominal scene.
+    segment: a ``SetSegment`` to edit only that segment (the result is the spliced recording);
+    alpha: the ReTouch ratio (None: the configured one)."""
     from retouch_console.backend.tasks.editor_operator import EditorOperator
 
     engine = make_engine(config, store, ("follower", "editor"), scene=task_scene(task), seed=seed)
@@ -140,9 +152,13 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
 
     operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
     engine.use_recording(recording, name)
+    if alpha is not None:
+        engine.handle(c.SetAlpha(alpha))
+    if segment is not None:
+        engine.handle(segment)
     engine.handle(c.SetMode(Mode.RETOUCH))
     most = hold = turn = 0.0
-    limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
+    limit = int(round((config.safety.ease_in_seconds + engine.leader.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
         most = max(most, float(np.linalg.norm(operator.pushing)))

@@ -1,0 +1,236 @@
+"""``evaluate --fast``: the task faster than the paper, by time-domain editing.
+
+The paper's best is the whole task at ×3 (8 s of our 24 s demonstration) with ReTouch done in
+real time at ×3. Here (numbers in ``[fast]`` of the task file):
+
+1. **re-timing**: the demonstration re-timed by a piecewise speed profile, fast where the motion is
+   free, slower through the grasp, the snatch out of rack A and the insertion;
+2. **segment edit**: one segment of the re-timed recording (carry, alignment, insertion) ReTouched
+   by the scripted editor operator (its 200 ms delay and force limits unchanged) at a slower edit
+   speed, after a lead-in at the recording's own speed, and spliced back;
+3. against the **uniform speed-up** of the same duration, copied as it is (``copy``) and ReTouched
+   in real time at that speed by the same operator, the paper's way (``realtime-retouch``).
+
+Every recording is copied ``trials`` times with the usual randomized trials and detector. The
+re-timed recording alone is copied too, so the table says what each part gave.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from retouch_console.backend.tasks.demonstrator import ensure_demo_recording
+from retouch_console.backend.tasks.evaluation import ConditionResult
+from retouch_console.backend.tasks.task_config import TASK_FILE, TubeTask
+from retouch_console.backend.tasks.trial import SessionResult, run_retouch_session, run_trial
+from retouch_console.errors import ConfigError, RecordingError
+from retouch_console.robot.config import RobotConfig, read_toml
+
+#: Table rows: (key, label). The last line names copy, realtime-retouch and time-domain.
+FAST_CONDITIONS = (
+    ("copy", "uniform speed-up, copied"),
+    ("realtime-retouch", "uniform, ReTouch in real time"),
+    ("re-timed", "re-timed only"),
+    ("time-domain", "re-timed + segment edit"),
+)
+
+
+@dataclass(frozen=True)
+class FastSchedule:
+    """``[fast]`` of the task file: the profile (demonstration seconds), its border [s], the
+    segment [s of the demonstration], edit speed, blend [s] and α of the segment edit."""
+
+    profile: str
+    border: float
+    segment: tuple[float, float]
+    edit_speed: float
+    blend: float
+    alpha: float
+
+    @classmethod
+    def load(cls, raw: dict | None = None) -> FastSchedule:
+        table = (raw if raw is not None else read_toml(TASK_FILE)).get("fast")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{TASK_FILE}: lacks the [fast] table")
+        try:
+            segment = tuple(float(v) for v in table["segment"])
+            schedule = cls(
+                str(table["profile"]),
+                float(table["border"]),
+                (segment[0], segment[1]),
+                float(table["edit_speed"]),
+                float(table["blend"]),
+                float(table["alpha"]),
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ConfigError(
+                f"{TASK_FILE}: [fast] needs profile, border, segment [t0, t1], edit_speed, blend,"
+                f" alpha ({exc})"
+            ) from None
+        return schedule
+
+
+def retimed_once(store, demo: str, schedule: FastSchedule) -> str:
+    """The store's re-timing of ``demo`` by the schedule's profile (made if missing)."""
+    from retouch_console.backend.edits.time_warp import SpeedProfile
+
+    for info in store.list():
+        m = info.meta
+        if (
+            m is not None
+            and m.parent == demo
+            and m.speed_profile == SpeedProfile.parse(schedule.profile).__str__()
+        ):
+            if m.profile_border == schedule.border and not m.incomplete:
+                return info.name
+    return store.retime(demo, SpeedProfile.parse(schedule.profile, schedule.border))
+
+
+def segment_in(recording, demo_times: tuple[float, float]) -> tuple[float, float]:
+    """Demonstration times [s] as times of a re-timed recording (by its ``source_time``)."""
+    if recording.source_time is None:
+        raise RecordingError("the re-timed recording has no source_time")
+    own = recording.time - recording.time[0]
+    t0, t1 = (float(np.interp(t, recording.source_time, own)) for t in demo_times)
+    return round(t0, 3), round(t1, 3)
+
+
+@dataclass
+class FastPrepared:
+    """The recordings of ``--fast`` (condition key -> name), their sessions and durations [s]."""
+
+    names: dict[str, str]
+    sessions: dict[str, SessionResult]
+    duration: float
+    uniform_factor: float
+
+
+def prepare_fast(
+    config: RobotConfig, task: TubeTask, store, log: Callable[[str], None] = print
+) -> FastPrepared:
+    """Make the re-timed recording, its segment edit, the uniform speed-up of the same duration
+    and its real-time ReTouch."""
+    from retouch_console.backend.runtime import commands as c
+    from retouch_console.backend.tasks.evaluation import speed_up_once
+
+    schedule = FastSchedule.load()
+    demo = ensure_demo_recording(store, config)
+    demo_rec = store.load(demo)
+    timed = retimed_once(store, demo, schedule)
+    timed_rec = store.load(timed)
+    log(
+        f"re-timed: '{timed}' ({timed_rec.duration:.2f} s from {demo_rec.duration:.1f} s;"
+        f" profile {schedule.profile})"
+    )
+    t0, t1 = segment_in(timed_rec, schedule.segment)
+    segment = c.SetSegment(t0, t1, schedule.edit_speed, schedule.blend, lead_in=True)
+    edit = run_retouch_session(config, task, store, timed_rec, timed, segment=segment, alpha=schedule.alpha)
+    if edit.name is None:
+        raise RecordingError(f"the segment edit saved nothing ({edit.note or 'no take'})")
+    log(
+        f"segment edit {t0:g}-{t1:g} s at ×{schedule.edit_speed:g} (demonstration {schedule.segment[0]:g}-"
+        f"{schedule.segment[1]:g} s) by the scripted editor operator: '{edit.name}' (tube in the session: "
+        f"{edit.verdict.outcome}; largest push {edit.max_push:.1f} N, turn {edit.max_turn:.2f} N·m)"
+    )
+    k = round(demo_rec.duration / timed_rec.duration, 3)
+    uniform = speed_up_once(store, demo, k)
+    uniform_rec = store.load(uniform)
+    log(f"uniform speed-up of the same duration: ×{k:g}, '{uniform}' ({uniform_rec.duration:.2f} s)")
+    realtime = run_retouch_session(config, task, store, uniform_rec, uniform)
+    log(
+        f"ReTouch in real time of '{uniform}' (the paper's way): '{realtime.name}' "
+        f"(tube in the session: {realtime.verdict.outcome}{'; ' + realtime.note if realtime.note else ''})"
+    )
+    names = {"copy": uniform, "realtime-retouch": realtime.name, "re-timed": timed, "time-domain": edit.name}
+    return FastPrepared(names, {"time-domain": edit, "realtime-retouch": realtime}, timed_rec.duration, k)
+
+
+def run_fast_conditions(
+    config: RobotConfig,
+    task: TubeTask,
+    store,
+    prepared: FastPrepared,
+    seeds: list[int],
+    progress: Callable[[str, int], None] | None = None,
+) -> list[ConditionResult]:
+    """Every condition's recording copied once per seed (a condition with no recording, e.g. a
+    real-time session a safe stop ended before anything was saved, counts every trial failed)."""
+    from retouch_console.backend.tasks.detector import Verdict
+    from retouch_console.backend.tasks.trial import TrialResult
+
+    results = []
+    for key, label in FAST_CONDITIONS:
+        name = prepared.names.get(key)
+        result = ConditionResult(key, label, name or "-")
+        recording = store.load(name) if name else None
+        for s in seeds:
+            if recording is None:
+                verdict = Verdict("missed", 0.0, 0.0, 0.0, None)  # nothing to copy: a failed trial
+                empty = np.zeros((0, config.n_joints))
+                result.trials.append(
+                    TrialResult(s, verdict, "no recording to copy", np.zeros(0), empty, empty)
+                )
+            else:
+                result.trials.append(run_trial(config, task, recording, seed=s))
+            if progress is not None:
+                progress(key, s)
+        results.append(result)
+    return results
+
+
+def fast_line(prepared: FastPrepared, results: list[ConditionResult]) -> str:
+    """``fast: task S s, copy N/n, realtime-retouch N/n, time-domain N/n``."""
+    by_key = {r.key: r for r in results}
+    rows = ", ".join(
+        f"{k} {by_key[k].successes}/{len(by_key[k].trials)}"
+        for k in ("copy", "realtime-retouch", "time-domain")
+    )
+    return f"fast: task {prepared.duration:.2f} s, {rows}"
+
+
+def evaluate_fast_demonstrations(
+    config: RobotConfig,
+    task: TubeTask,
+    noise_seeds: list[int],
+    trials: int,
+    seed: int,
+    progress: Callable[[str, int], None] | None = None,
+    log: Callable[[str], None] = print,
+) -> list[tuple[int, FastPrepared, list[ConditionResult]]]:
+    """``--fast`` repeated on independently recorded demonstrations (scratch stores), the same
+    schedule for each: does the schedule found on one demonstration hold on others?"""
+    import tempfile
+
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.demonstrator import record_demonstration
+
+    seeds = list(range(seed, seed + trials))
+    out = []
+    for noise_seed in noise_seeds:
+        with tempfile.TemporaryDirectory() as scratch:
+            store = RecordingStore(scratch)
+            record_demonstration(config, store, task, noise_seed=noise_seed)
+            try:
+                prepared = prepare_fast(config, task, store, lambda text: None)
+            except RecordingError as exc:
+                log(f"demonstration {noise_seed}: {exc}")
+                continue
+            results = run_fast_conditions(config, task, store, prepared, seeds, progress)
+        log(f"demonstration {noise_seed}: " + fast_line(prepared, results).removeprefix("fast: "))
+        out.append((noise_seed, prepared, results))
+    return out
+
+
+def pooled_fast_line(studies: list[tuple[int, FastPrepared, list[ConditionResult]]]) -> str:
+    """``fast demonstrations N: task S s, copy a/n, realtime-retouch b/n, time-domain c/n``
+    (S: the longest fast recording)."""
+    rows = []
+    for key in ("copy", "realtime-retouch", "time-domain"):
+        done = sum(r.successes for _, _, results in studies for r in results if r.key == key)
+        total = sum(len(r.trials) for _, _, results in studies for r in results if r.key == key)
+        rows.append(f"{key} {done}/{total}")
+    longest = max((p.duration for _, p, _ in studies), default=0.0)
+    return f"fast demonstrations {len(studies)}: task {longest:.2f} s, " + ", ".join(rows)
