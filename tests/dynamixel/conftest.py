@@ -16,8 +16,10 @@ from retouch_console.robot import load_robot
 # The SDK's reply allowance on the pty [ms]: generous, because the machine running the tests is
 # shared and a busy scheduler can hold a reply back for tens of ms (a real adapter needs 1 ms).
 LATENCY_MS = 300.0
-# ... and so the bus watchdog must outlast a failed read and its retry [ms].
-WATCHDOG_MS = 900.0
+# ... and so the bus watchdog must outlast a failed read and its retry [ms]. The register's
+# longest (127 × 20 ms): a loaded machine has been seen to hold the host back for over a second
+# between two writes, and tests of the watchdog itself age the servo's clock instead of waiting.
+WATCHDOG_MS = 2540.0
 
 # A pose with gravity load on the shoulder, elbow and wrist [rad].
 POSE = np.array([0.3, 0.5, 0.0, -0.8, 0.0, 0.4, 0.0, 0.2])

@@ -16,7 +16,7 @@ the trajectory as it is.
 
 import numpy as np
 import pytest
-from conftest import LATENCY_MS, make_emulator
+from conftest import WATCHDOG_MS, make_emulator
 
 from retouch_console.backend.control import BilateralController, ControlParams
 from retouch_console.backend.dynamixel.pty_bus import PtyBus
@@ -25,6 +25,10 @@ from retouch_console.backend.plants.sim_arm import SimArm
 
 START = np.array([0.1, 0.3, 0.0, -1.0, 0.0, 0.5, 0.0, 0.2])  # rad
 TICKS = 300  # 0.6 s at 500 Hz
+# The SDK's reply allowance [ms]: nothing here waits for it (no reply is dropped), so it can be
+# long; a read and its retry still fit in the bus watchdog.
+REPLY_ALLOWANCE_MS = 1000.0
+assert 2 * REPLY_ALLOWANCE_MS < WATCHDOG_MS
 #: The follower's read after which its next reply is corrupted (mid-push, not a status poll's).
 CORRUPT_AFTER_READ = 101
 PUSH = np.array([0.25, 0.3, 0.05, 0.2, 0.02, 0.05, 0.02, 0.0])  # N·m on the leader's joints
@@ -82,7 +86,7 @@ def test_bilateral_on_emulated_hardware_matches_the_simulation(config, bus):
     with PtyBus(emulators["leader"]) as leader_bus, PtyBus(emulators["follower"]) as follower_bus:
         ports = {"leader": leader_bus.port, "follower": follower_bus.port}
         hardware = {
-            name: HardwareArm(config, port, name=name, latency_timer_ms=LATENCY_MS)
+            name: HardwareArm(config, port, name=name, latency_timer_ms=REPLY_ALLOWANCE_MS)
             for name, port in ports.items()
         }
         failed = []  # (unit, tick) of every read that failed even after its retry

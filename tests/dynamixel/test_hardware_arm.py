@@ -4,7 +4,6 @@ Every injected fault must get its reaction within two ticks, and no tick may sen
 from stale state (or a NaN): a failed tick sends zero current.
 """
 
-import time
 
 import numpy as np
 import pytest
@@ -126,7 +125,8 @@ def test_silent_servo_is_named_and_the_watchdog_stops_it(running, registers, emu
         tick(running)
     torque = registers.torque()
     assert torque[3] and not any(torque[:3] + torque[4:])  # it cannot hear the torque-off ...
-    time.sleep(1.5 * bus.bus_watchdog_ms / 1e3)
+    with emulator.lock:  # it last heard the host 1.5 watchdog periods ago (no waiting for it)
+        emulator.servos[5].last_heard -= 1.5 * bus.bus_watchdog_ms / 1e3
     emulator.advance(bus.period)
     assert emulator.servos[5].watchdog_tripped  # ... so its bus watchdog stops it
     assert emulator.physics.torque[3] == 0.0

@@ -20,9 +20,11 @@ from retouch_console.backend.store import RecordingStore
 from retouch_console.cli import main
 from retouch_console.errors import ConfigError, RefusedError
 
-# The SDK's reply allowance [ms] and the bus watchdog [ms]: generous, the test machine is shared.
+# The SDK's reply allowance [ms] and the bus watchdog [ms]: generous, the test machine is shared
+# (the watchdog at the register's longest, 127 × 20 ms: a loaded machine can hold the host back
+# for over a second).
 LATENCY_MS = 300.0
-WATCHDOG_MS = 900.0
+WATCHDOG_MS = 2540.0
 EASE_IN = 0.3  # s: a short ease-in keeps the run short
 
 
