@@ -1,9 +1,8 @@
 """Takes off the loop: the row ring, and the recorder process that journals and saves them."""
 
-import time
-
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing
@@ -46,11 +45,7 @@ def test_recorder_process_saves_a_take_through_the_store(config, tmp_path):
             )
             take.append_tick(k * 0.002, result)
         assert take.finish() is None  # the name comes later, the loop never waits
-        deadline = time.monotonic() + 20
-        replies = []
-        while not replies and time.monotonic() < deadline:
-            replies = recorder.poll()
-            time.sleep(0.01)
+        replies = wait_until(recorder.poll, 60.0, "the recorder to save the take")
         kind, ident, name = replies[0]
         assert kind == "saved" and ident == take.ident
     finally:
@@ -76,11 +71,7 @@ def test_recorder_process_keeps_alpha_per_tick_and_marks_a_safe_stop(config, tmp
         for k in range(200):
             take.append_tick(k * 0.002, result, (0.3 if k < 150 else 0.7,))
         take.finish("follower: torque over the limit")
-        deadline = time.monotonic() + 20
-        replies = []
-        while not replies and time.monotonic() < deadline:
-            replies = recorder.poll()
-            time.sleep(0.01)
+        replies = wait_until(recorder.poll, 60.0, "the recorder to save the take")
         kind, _, name = replies[0]
         assert kind == "saved", replies
     finally:

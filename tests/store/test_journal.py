@@ -9,11 +9,11 @@ import struct
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.control.types import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.store import RecordingMeta, RecordingStore
@@ -224,16 +224,22 @@ def test_kill_9_mid_take_loses_at_most_one_second(tmp_path):
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD, str(root), str(counter)], stdout=subprocess.PIPE, text=True, env=env
     )
+
+    def ticks_appended() -> int:
+        with open(counter, "rb") as f:
+            return struct.unpack("<q", mmap.mmap(f.fileno(), 8, access=mmap.ACCESS_READ)[:8])[0]
+
     try:
         assert child.stdout.readline().strip() == "ready"
-        time.sleep(1.6)
+        # Kill it once it has appended 1.6 s of take, however long a busy machine needs for that.
+        wait_until(lambda: ticks_appended() >= 800, 60.0, "800 ticks appended by the child", interval=0.01)
         child.send_signal(signal.SIGKILL)
         child.wait(timeout=10)
     finally:
         child.kill()
-    with open(counter, "rb") as f:
-        appended = struct.unpack("<q", mmap.mmap(f.fileno(), 8, access=mmap.ACCESS_READ)[:8])[0]
-    assert appended > 300  # the loop really ran for a while
+        child.wait(timeout=10)
+        child.stdout.close()
+    appended = ticks_appended()
 
     store = RecordingStore(root)  # recovery on open
     assert len(store.recovered) == 1 and store.problems == []
