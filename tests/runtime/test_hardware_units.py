@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.dynamixel.emulator import BusEmulator
 from retouch_console.backend.dynamixel.pty_bus import PtyBus
@@ -155,13 +156,34 @@ def test_copy_refuses_a_leader_port(tmp_path, take, capsys):
     assert "copy does not use the leader: leave out --leader" in capsys.readouterr().err
 
 
+def robots_with_the_test_watchdog(root):
+    """A copy of the robot folders whose bus watchdog is :data:`WATCHDOG_MS` (for a loop process,
+    which loads its robot by name): a loop held back on a loaded machine must not trip it."""
+    import re
+    import shutil
+
+    from retouch_console.robot import robot_dir
+
+    shutil.copytree(robot_dir("crane_x7"), root / "crane_x7")
+    toml = root / "crane_x7" / "robot.toml"
+    line = f"bus_watchdog_ms = {WATCHDOG_MS:g}"
+    text, count = re.subn(r"^bus_watchdog_ms = [0-9.]+", line, toml.read_text(), flags=re.M)
+    assert count == 1
+    toml.write_text(text)
+    return root
+
+
 @pytest.mark.slow
-def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tmp_path):
+def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tmp_path, monkeypatch):
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget
 
+    monkeypatch.setenv("RETOUCH_ROBOTS_DIR", str(robots_with_the_test_watchdog(tmp_path / "robots")))
     emulator, pty = bus
     options = RuntimeOptions(
-        data_root=str(tmp_path), overrun_watchdog=False, ports={"leader": pty.port}, latency_ms=LATENCY_MS
+        data_root=str(tmp_path / "data"),
+        overrun_watchdog=False,
+        ports={"leader": pty.port},
+        latency_ms=LATENCY_MS,
     )
     runtime = Runtime(options)
     runtime.start()
@@ -171,6 +193,8 @@ def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tm
         assert state.link_poses["leader"][0].shape == (len(state.link_names), 3)
         assert state.units["leader"].angle.shape == (8,)
         assert any(s.torque_on for s in emulator.ordered)  # opened in the loop's process, holding
+        units = round(WATCHDOG_MS / 20.0)  # the copy's watchdog reached the servos (current mode)
+        wait_until(lambda: all(s.get("bus_watchdog") == units for s in emulator.ordered), what="the watchdog")
         with pytest.raises(RefusedError, match="leader is a real arm"):
             runtime.send(SetHandTarget("leader", (0.2, 0.0, 0.3)), timeout=15.0)
     finally:
