@@ -32,10 +32,14 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from multiprocessing import resource_tracker, shared_memory
+from typing import TYPE_CHECKING
 
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot import load_robot
+
+if TYPE_CHECKING:  # the description imports MuJoCo, which this side of the door does not need
+    from retouch_console.robot.description import SceneBuilder
 
 
 @dataclass(frozen=True)
@@ -44,11 +48,12 @@ class RuntimeOptions:
 
     robot: robot name (robots/<name>/robot.toml). data_root: the recording store's folder (None
     = the store's default). rate: loop rate [Hz] (None = 1 / [control].period). paced: hold real
-    time (else as fast as possible). scene: "module:function" building the follower's scene,
-    ``function(config) -> (mujoco.MjSpec, prefix)`` with the arm attached under ``prefix``
-    (None = the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
+    time (else as fast as possible). scene: the builder of the follower's scene, a module-level
+    function ``builder(config) -> mujoco.MjSpec`` (by name: ``tasks.scenes.scene_named``; None =
+    the arm on a plain desk). profile: nominal-model profile (None = [control].profile).
     seed, noise_std: the simulated encoders' noise (None = [simulation].noise_std).
-    realtime_priority: ask the OS for a real-time (FIFO) priority for the loop, if allowed.
+    realtime_priority: ask the OS for a real-time (FIFO) priority for a paced loop, if allowed
+    (never for an unpaced one: it has no deadlines, and would take a whole CPU from the rest).
     overrun_watchdog: trip a safe stop after [safety].missed_deadlines_trip consecutive misses.
     None (the default) = on when a unit is a real arm: a late tick of a simulated rig only
     delays the simulated world (misses are still counted and shown), while a real arm left
@@ -63,7 +68,7 @@ class RuntimeOptions:
     data_root: str | None = None
     rate: float | None = None
     paced: bool = True
-    scene: str | None = None
+    scene: SceneBuilder | None = None
     profile: str | None = None
     seed: int | None = None
     noise_std: float | None = None
@@ -193,6 +198,11 @@ class Runtime:
     def running(self) -> bool:
         """True while the loop's process is alive."""
         return self._process is not None and self._process.is_alive()
+
+    @property
+    def pid(self) -> int | None:
+        """The loop process's id while it runs (to measure its CPU time), else None."""
+        return self._process.pid if self.running else None
 
     def send(self, command: object, *, wait: bool = True, timeout: float = 2.0) -> Reply | None:
         """Queue a command for the loop (applied between two ticks).

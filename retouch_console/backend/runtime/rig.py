@@ -3,27 +3,31 @@
 The follower stands in a scene (a desk by default, the task's scene when given); the leader and
 the editor are bare arms that touch nothing but the virtual hand. Every simulated arm starts at
 the home pose ([runtime].home_deg in robot.toml). Any unit may instead be a real arm
-(:class:`HardwareUnit`): it stays where it is, has no virtual hand, and a real follower has no
-simulated scene (no objects).
+(:class:`~retouch_console.backend.plants.hardware_arm.HardwareArm`): it stays where it is, has
+no virtual hand, and a real follower has no simulated scene (no objects). The rig calls on every
+arm only what :class:`~retouch_console.backend.plants.base.RigArm` declares.
 """
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from retouch_console.backend.plants.base import RigArm
+from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.sim_arm import SimArm, free_arm_timestep
 from retouch_console.backend.plants.virtual_hand import VirtualHand
-from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
-from retouch_console.robot.description import WORLD_CONAFFINITY, WORLD_CONTYPE, build_arm_spec
-
-SceneBuilder = Callable[[RobotConfig], "mujoco.MjSpec | tuple[mujoco.MjSpec, str]"]
+from retouch_console.robot.description import (
+    WORLD_CONAFFINITY,
+    WORLD_CONTYPE,
+    SceneBuilder,
+    build_arm_spec,
+)
 
 
 def home_pose(config: RobotConfig) -> np.ndarray:
@@ -69,19 +73,6 @@ def desk_scene(config: RobotConfig) -> mujoco.MjSpec:
     return spec
 
 
-def resolve_scene(scene: str | SceneBuilder | None) -> SceneBuilder:
-    """A scene builder from "module:function", a callable, or None (the desk)."""
-    if scene is None:
-        return desk_scene
-    if callable(scene):
-        return scene
-    module_name, _, function_name = scene.partition(":")
-    try:
-        return getattr(importlib.import_module(module_name), function_name)
-    except (ImportError, AttributeError, ValueError):
-        raise ConfigError(f"scene '{scene}' is not an importable 'module:function'") from None
-
-
 @dataclass
 class SimRig:
     """The units (simulated or real arms) and the virtual hands on the simulated leader and editor.
@@ -91,32 +82,37 @@ class SimRig:
     """
 
     config: RobotConfig
-    arms: dict[str, SimArm | HardwareUnit]
+    arms: dict[str, RigArm]
     hands: dict[str, VirtualHand]
     home: np.ndarray
     objects: dict[str, int]
     release: float
 
     @property
-    def follower(self) -> SimArm | HardwareUnit:
+    def follower(self) -> RigArm:
         return self.arms["follower"]
+
+    @property
+    def simulated(self) -> bool:
+        """Every unit is a simulated arm (nothing real moves; no clock to keep)."""
+        return all(arm.simulated for arm in self.arms.values())
 
     @property
     def backends(self) -> dict[str, str]:
         """unit -> "simulation" or "hardware PORT"."""
-        return {u: getattr(arm, "backend", "simulation") for u, arm in self.arms.items()}
+        return {u: arm.backend for u, arm in self.arms.items()}
 
     def describe(self) -> str:
-        """ "simulation" when every unit is simulated, else each unit's backend on one line."""
-        backends = self.backends
-        if all(b == "simulation" for b in backends.values()):
+        """ "simulation" when every unit is simulated, else each unit's backend on one line (for
+        the status line; test :attr:`simulated` instead of this text)."""
+        if self.simulated:
             return "simulation"
-        return ", ".join(f"{u}: {b}" for u, b in backends.items())
+        return ", ".join(f"{u}: {b}" for u, b in self.backends.items())
 
     def close(self) -> None:
         """Torque off and release every real arm (simulated ones need nothing)."""
         for arm in self.arms.values():
-            if isinstance(arm, HardwareUnit):
+            if not arm.simulated:
                 arm.close()
 
     def object_poses(self) -> tuple[np.ndarray, np.ndarray]:
@@ -128,12 +124,12 @@ class SimRig:
 def build_sim_rig(
     config: RobotConfig,
     *,
-    scene: str | SceneBuilder | None = None,
+    scene: SceneBuilder | None = None,
     seed: int | None = None,
     noise_std: float | None = None,
     period: float | None = None,
     units: tuple[str, ...] = ("leader", "follower", "editor"),
-    hardware: Mapping[str, HardwareUnit] | None = None,
+    hardware: Mapping[str, HardwareArm] | None = None,
 ) -> SimRig:
     """The ``units`` at the home pose, a virtual hand on the simulated leader and editor.
 
@@ -149,12 +145,9 @@ def build_sim_rig(
     if unused:
         raise ConfigError(f"this run does not use the {' and '.join(unused)}; leave out its port")
     order = ("leader", "follower", "editor")
-    if "follower" in hardware:
-        spec, prefix = None, ""  # the real follower's scene is the real world
-    else:
-        built = resolve_scene(scene)(config)
-        spec, prefix = built if isinstance(built, tuple) else (built, "")
-    arms: dict[str, SimArm | HardwareUnit] = {}
+    # a real follower's scene is the real world; a simulated one stands in ``scene`` (None: a desk)
+    spec = None if "follower" in hardware else (scene or desk_scene)(config)
+    arms: dict[str, RigArm] = {}
     for k, unit in enumerate(order):
         if unit in hardware:
             arms[unit] = hardware[unit]
@@ -162,7 +155,6 @@ def build_sim_rig(
             arms[unit] = SimArm(
                 config,
                 spec if unit == "follower" else None,
-                prefix=prefix if unit == "follower" else "",
                 seed=None if seed is None else seed + k,
                 noise_std=noise_std,
                 period=period,
@@ -174,10 +166,12 @@ def build_sim_rig(
         if isinstance(arm, SimArm):
             arm.set_angles(home)
     hands = {u: VirtualHand(arms[u]) for u in ("leader", "editor") if isinstance(arms.get(u), SimArm)}
-    model = arms["follower"].model
     objects = {}
-    for body in range(1, model.nbody):
-        joint = model.body_jntadr[body]
-        if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
-            objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
+    follower = arms["follower"]
+    if isinstance(follower, SimArm):  # a real follower's objects are real: none to show
+        model = follower.model
+        for body in range(1, model.nbody):
+            joint = model.body_jntadr[body]
+            if model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
+                objects[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)] = body
     return SimRig(config, arms, hands, home, objects, release_gripper(config))

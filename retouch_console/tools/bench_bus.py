@@ -22,9 +22,9 @@ import numpy as np
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.driver import ServoArm
-from retouch_console.backend.dynamixel.emulator import BusEmulator
-from retouch_console.backend.dynamixel.pty_bus import PtyBus
 from retouch_console.backend.dynamixel.settings import BusSettings
+from retouch_console.backend.emulator.bus_emulator import BusEmulator
+from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.robot import load_robot
 
 
@@ -138,7 +138,7 @@ def run(argv: list[str]) -> int:
 
     wire = arm.wire_time()
     method = "Fast Sync Read" if arm.fast else "Sync Read"
-    print(f"per tick: one {method} of {arm._read_length} bytes from {arm.bus.n} servos + one Sync Write")
+    print(f"per tick: one {method} of {arm.read_length} bytes from {arm.bus.n} servos + one Sync Write")
     print(f"{'measurement':<34} {'median':>8} {'p90':>8} {'p99':>8}  [ms]")
     for name, times in (
         (f"driver (replayed replies), n={len(driver)}", driver),
