@@ -27,15 +27,40 @@ def test_unpaced_clock_counts_ticks_and_never_misses():
     assert 0 <= p50 <= p99 <= largest
 
 
-def test_paced_clock_counts_a_tick_that_overruns_as_a_miss_and_drops_the_backlog():
+class StepClock:
+    """Stands in for the clock module's ``time``: time passes only by ``sleep``, ``work`` and a
+    microsecond per reading (so a spin-wait ends), whatever else the machine is doing."""
+
+    def __init__(self) -> None:
+        self.now, self.cpu_ns = 100.0, 0
+
+    def perf_counter(self) -> float:
+        self.now += 1e-6
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += max(seconds, 0.0)
+
+    def thread_time_ns(self) -> int:
+        return self.cpu_ns
+
+    def work(self, seconds: float) -> None:
+        self.now += seconds
+        self.cpu_ns += int(seconds * 1e9)
+
+
+def test_paced_clock_counts_a_tick_that_overruns_as_a_miss_and_drops_the_backlog(monkeypatch):
+    from retouch_console.backend.runtime import timing
+
+    steps = StepClock()  # a real clock would count a preempted first tick as a miss too
+    monkeypatch.setattr(timing, "time", steps)
     clock = LoopClock(0.001, paced=True)
     clock.wait()
-    clock.done()
+    assert not clock.done()
     clock.wait()
-    while clock._start + 0.0035 > time.perf_counter():  # work for 3.5 periods
-        pass
+    steps.work(0.0035)  # work for 3.5 periods
     assert clock.done()
-    end = time.perf_counter()
+    end = steps.now
     assert clock.misses == 1 and clock.consecutive_misses == 1
     # Resynchronised: the next deadline is at most one period behind, not three.
     assert clock._deadline > end - clock.period
