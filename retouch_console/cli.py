@@ -3,12 +3,14 @@
 Each command lives in its own module under :mod:`retouch_console.commands` and exposes
 ``register(subparsers)``, which adds its sub-parser and sets ``func`` (taking the parsed args,
 returning an exit status). A :class:`RetouchError` anywhere ends as one ``error:`` line, exit 2.
+Output piped into a reader that stops early (``| head``) ends quietly, as a C tool's would.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from retouch_console import __version__
@@ -52,6 +54,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        _quiet_stdout()
+        return 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
+
+
+def _quiet_stdout() -> None:
+    """The reader of stdout has gone: later writes (and the flush at exit) go nowhere."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":

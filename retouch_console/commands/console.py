@@ -1,24 +1,36 @@
 """``retouch-console console`` (the default): the operator console in the browser, on the simulation.
 
 Starts the control loop (its own process), opens the recording store, serves the page and
-prints its URL. The server binds 127.0.0.1 unless told otherwise and warns when it listens
-elsewhere: anyone who reaches the page can move the robot.
+prints its URL. The server binds 127.0.0.1 unless told otherwise; bound to any other address it
+requires a token (printed in the URL, or set with ``--token``; see :mod:`retouch_console.ui.access`).
+Every flag is checked before anything starts: an address that cannot be bound, a port in use or
+a data folder that cannot be written is one ``error:`` line.
 """
 
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import logging
+import os
 import signal
 import sys
 import time
 
-from retouch_console.errors import RetouchError
+from retouch_console.errors import ConfigError, RecordingError, RetouchError
+from retouch_console.ui.access import (
+    check_bindable,
+    check_token,
+    console_urls,
+    is_loopback,
+    new_token,
+    open_server,
+    stop_server,
+)
 
 #: The follower's scene the console runs on: the test-tube transfer.
 TASK_SCENE = "retouch_console.commands.console:tube_scene"
-LOCAL_HOSTS = ("localhost",)
+#: The environment variable that may hold the token instead of ``--token`` (not seen by ``ps``).
+TOKEN_ENV = "RETOUCH_CONSOLE_TOKEN"
 
 
 def tube_scene(config):
@@ -39,7 +51,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Serve the ReTouch console on the simulation and print its URL.",
     )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = any free port)")
+    p.add_argument(
+        "--token",
+        default=None,
+        help=f"secret a browser must present (default: ${TOKEN_ENV}; off the loopback a new one"
+        " is made and printed in the URL)",
+    )
     add_data_dir_argument(p)
     p.add_argument("--profile", default=None, help="nominal-model profile (default: robot.toml's)")
     p.add_argument(
@@ -62,38 +80,57 @@ def _already_stopping(signum, frame) -> None:
     print("already stopping", file=sys.stderr, flush=True)
 
 
-def is_loopback(host: str) -> bool:
-    """True when ``host`` only reaches this machine (127.0.0.0/8, ::1, localhost)."""
-    if host in LOCAL_HOSTS:
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+def check_data_folder(data_dir: str | None) -> None:
+    """A RecordingError unless the data folder (or the folder it will be made in) is writable."""
+    from retouch_console.backend.store.paths import resolve_data_dir
+
+    root = resolve_data_dir(data_dir)
+    existing = root
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise RecordingError(f"{root}: not a folder ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        where = "the data folder" if existing == root else f"{existing}, where the data folder would be made"
+        raise RecordingError(f"{root}: cannot write to {where}")
+
+
+def check_console_args(args: argparse.Namespace) -> str | None:
+    """Check every flag before anything starts; returns the token the page will require (or None)."""
+    token = args.token if args.token is not None else os.environ.get(TOKEN_ENV) or None
+    if token is not None:
+        check_token(token)
+    elif not is_loopback(args.host):
+        token = new_token()
+    check_bindable(args.host, args.port)
+    check_data_folder(args.data_dir)
+    if args.seconds is not None and not args.seconds > 0:
+        raise ConfigError("--seconds must be > 0")
+    return token
 
 
 def run_console(args: argparse.Namespace) -> int:
-    if not 0 < args.port < 65536:
-        raise RetouchError(f"--port {args.port}: not a port number (1..65535)")
+    token = check_console_args(args)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     log = logging.getLogger("retouch_console.console")
     if not is_loopback(args.host):
+        # The token itself is only ever printed in the URL on stdout, never logged.
         log.warning(
-            "listening on %s: anyone who can reach this address can move the robot "
-            "(use the default 127.0.0.1 unless the network is yours)",
+            "listening on %s: a browser needs the token in the printed URL; whoever has it can move"
+            " the robot",
             args.host,
         )
     # A polite kill (SIGTERM) ends the console as Ctrl-C does: the loop's process is stopped too.
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:
-        return _serve(args, log)
+        return _serve(args, log, token)
     except KeyboardInterrupt:  # stopped while starting
         print("stopping", file=sys.stderr)
         return 0
 
 
-def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
+def _serve(args: argparse.Namespace, log: logging.Logger, token: str | None) -> int:
     from retouch_console.commands.hw import unit_ports
 
     with ConsoleSession(
@@ -103,8 +140,10 @@ def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
         profile=args.profile,
         ports=unit_ports(args),
         demo=not args.no_demo,
+        token=token,
     ) as console:
-        print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
+        for url in console_urls(args.host, console.server.get_port(), token):
+            print(f"ReTouch console: {url}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
         deadline = None if args.seconds is None else time.monotonic() + args.seconds
         try:
@@ -133,10 +172,11 @@ class ConsoleSession:
         watchdog: bool | None = None,
         ports: dict[str, str | None] | None = None,
         demo: bool = True,
+        token: str | None = None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
         self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
-        self.demo = demo
+        self.demo, self.token = demo, token
         self.runtime = self.server = self.app = None
 
     def __enter__(self):
@@ -147,8 +187,6 @@ class ConsoleSession:
             raise
 
     def _open(self):
-        import viser
-
         from retouch_console.backend.runtime import Runtime, RuntimeOptions
         from retouch_console.backend.store import RecordingStore
         from retouch_console.robot import load_robot
@@ -156,6 +194,7 @@ class ConsoleSession:
 
         config = load_robot()
         self.store = RecordingStore(self.data_dir)
+        self.store.check_writable()
         if self.demo:
             ensure_demo(self.store, config)
         self.runtime = Runtime(
@@ -169,7 +208,7 @@ class ConsoleSession:
             )
         )
         self.runtime.start()
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+        self.server = open_server(self.host, self.port, self.token)
         self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
         self.app.start()
         return self
@@ -179,7 +218,7 @@ class ConsoleSession:
             if self.app is not None:
                 self.app.close()
             if self.server is not None:
-                self.server.stop()
+                stop_server(self.server)
         finally:
             if self.runtime is not None:
                 self.runtime.stop()

@@ -12,12 +12,14 @@ run holds real time, and the operator moves the real arm (it has no scripted han
   command values are saved as a new recording whose parent is NAME.
 
 Each prints a summary (saved name, tracking, simulated vs wall time) and a progress bar on runs
-longer than a few seconds.
+longer than a few seconds. Every flag and the recording's name are checked before anything is
+loaded; the bar appears only once the run moves, so an error is never glued to it.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import numpy as np
@@ -79,22 +81,41 @@ def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
         t0, t1 = (float(v) for v in window.split("-"))
     except ValueError:
         raise ConfigError(f"--push '{text}' must look like fx,fy,fz@t0-t1 (e.g. 0,3,0@1.0-2.0)") from None
-    if force.shape != (3,) or not t1 > t0 >= 0:
-        raise ConfigError(f"--push '{text}': three force components and 0 <= t0 < t1")
+    if force.shape != (3,) or not np.all(np.isfinite(force)) or not math.isfinite(t1) or not t1 > t0 >= 0:
+        raise ConfigError(f"--push '{text}': three finite force components and 0 <= t0 < t1")
     return force, t0, t1
 
 
+def check_speed(speed: float) -> float:
+    """``--speed``: a finite factor >= 1 (a ConfigError otherwise)."""
+    if not (math.isfinite(speed) and speed >= 1.0):
+        raise ConfigError(f"--speed {speed:g}: the speed-up factor must be a number >= 1")
+    return speed
+
+
+def check_alpha(alpha: float | None) -> float | None:
+    """``--alpha``: None (the configured α) or a ratio in [0, 1]."""
+    if alpha is not None and not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        raise ConfigError(f"--alpha {alpha:g}: the internal-division ratio must lie in [0, 1]")
+    return alpha
+
+
 class _Bar:
-    """A tqdm bar over simulated seconds, only for runs longer than a few seconds."""
+    """A tqdm bar over simulated seconds, only for runs longer than a few seconds; it appears
+    with the first progress past zero (nothing is drawn for a run that fails while starting)."""
 
     def __init__(self, total: float, label: str, enabled: bool) -> None:
         self.bar = None
-        if enabled and total > PROGRESS_SECONDS:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=round(total, 2), desc=label, unit="s", file=sys.stderr, leave=False)
+        self.total, self.label = total, label
+        self.enabled = enabled and total > PROGRESS_SECONDS
 
     def __call__(self, done: float, total: float) -> None:
+        if self.bar is None and self.enabled and done > 0:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=round(self.total, 2), desc=self.label, unit="s", file=sys.stderr, leave=False
+            )
         if self.bar is not None:
             self.bar.update(round(done, 2) - self.bar.n)
 
@@ -146,11 +167,16 @@ def _store(args):
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from retouch_console.backend.runtime.headless import make_engine, record_take, script_for
+    from retouch_console.backend.runtime.headless import SCRIPTS, make_engine, record_take, script_for
     from retouch_console.robot import load_robot
 
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise ConfigError(f"--seconds {args.seconds:g}: a take needs a duration > 0 s")
+    if args.script not in SCRIPTS:
+        raise ConfigError(f"--script {args.script}: unknown hand script (known: {', '.join(SCRIPTS)})")
     config = load_robot()
     store = _store(args)
+    store.check_writable()
     units = ("leader", "follower")
     hardware = _open_hardware(config, args, units, "record")
     bar = None
@@ -158,7 +184,19 @@ def run_record(args: argparse.Namespace) -> int:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=args.scene, seed=args.seed, hardware=hardware
         )
-        script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
+        leader = engine.arms["leader"]
+        script = None
+        if "leader" not in hardware:
+            # The scripted hand plans each joint up to a share of the limit the safety monitor trips at.
+            limit = np.minimum(config.velocity_limit, config.safety.velocity_limit)
+            arm = [i for i in range(config.n_joints) if i != config.gripper_index]
+            script = script_for(
+                args.script,
+                leader.hand_pose()[0],
+                args.seconds,
+                jacobian=leader.hand_jacobian()[:3, arm],
+                velocity_limit=limit[arm] * config.safety.scripted_velocity_fraction,
+            )
         if "leader" in hardware:
             print(f"the leader is a real arm: move it by hand for {args.seconds:g} s", flush=True)
         bar = _Bar(args.seconds, "record", not args.no_progress)
@@ -173,13 +211,24 @@ def run_record(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace, mode: str) -> int:
     from retouch_console.backend.runtime.headless import make_engine, replay
+    from retouch_console.backend.store.paths import check_name
     from retouch_console.robot import load_robot
 
+    check_name(args.name)
+    check_speed(args.speed)
+    alpha = check_alpha(getattr(args, "alpha", None))
+    push = parse_push(getattr(args, "push", None))
     config = load_robot()
     store = _store(args)
-    recording = store.load(args.name, config.joint_names)
     units = ("follower",) if mode == "play" else ("follower", "editor")
     save = mode == "retouch" or not args.no_save
+    if save:
+        store.check_writable()
+    recording = store.load(args.name, config.joint_names)
+    if push is not None and push[1] > recording.duration:
+        raise ConfigError(
+            f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{args.name}' ({recording.duration:.2f} s)"
+        )
     hardware = _open_hardware(config, args, units, "copy" if mode == "play" else "retouch")
     bar = None
     try:
@@ -194,8 +243,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
             recording,
             args.name,
             speed=args.speed,
-            alpha=getattr(args, "alpha", None),
-            push=parse_push(getattr(args, "push", None)),
+            alpha=alpha,
+            push=push,
             progress=bar,
             paced=False if args.no_pace else None,
         )

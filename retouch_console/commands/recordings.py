@@ -1,14 +1,23 @@
 """Recordings from the command line: ``list``, ``inspect``, ``recover``, ``speed-up``,
 ``export-csv`` and ``import-csv``. Each takes ``--data-dir`` (else ``RETOUCH_DATA_DIR``, else the
-default folder); a bad file or name ends as one ``error:`` line with exit status 2."""
+default folder); a bad file or name ends as one ``error:`` line with exit status 2.
+
+Reading commands (``list``, ``inspect``, ``export-csv``) never create the data folder: a folder
+named by flag or environment that does not exist is an error; the default one not made yet holds
+no recordings. ``inspect`` also takes the path of a file anywhere.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 
 from retouch_console.backend.store import RecordingStore, add_data_dir_argument
-from retouch_console.backend.store.info import LIST_HEADER, list_line
+from retouch_console.backend.store.info import LIST_HEADER, list_line, summary_lines
+from retouch_console.backend.store.paths import DATA_DIR_ENV, SUFFIX, check_name, resolve_data_dir
+from retouch_console.errors import RecordingError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_list)
 
     p = subparsers.add_parser("inspect", help="validate one recording and print its summary")
-    p.add_argument("name", help="recording name (the file's name without .h5)")
+    p.add_argument("name", help="recording name (the file's name without .h5), or the path of a .h5 file")
     add_data_dir_argument(p)
     p.set_defaults(func=run_inspect)
 
@@ -50,8 +59,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_import_csv)
 
 
-def _open(args: argparse.Namespace) -> RecordingStore:
-    store = RecordingStore(args.data_dir)
+def _open(args: argparse.Namespace, *, create: bool = True) -> RecordingStore:
+    store = RecordingStore(args.data_dir, create=create)
     for name in store.recovered:
         print(f"recovered an interrupted take as '{name}' (marked incomplete)", file=sys.stderr)
     for problem in store.problems:
@@ -59,8 +68,17 @@ def _open(args: argparse.Namespace) -> RecordingStore:
     return store
 
 
+def _named_folder(args: argparse.Namespace) -> bool:
+    """True when the user named the data folder (flag or environment), not the default."""
+    return bool(args.data_dir or os.environ.get(DATA_DIR_ENV))
+
+
 def run_list(args: argparse.Namespace) -> int:
-    store = _open(args)
+    root = resolve_data_dir(args.data_dir)
+    if not root.exists() and not _named_folder(args):
+        print(f"0 recordings in {root} (the folder is made with the first recording)")
+        return 0
+    store = _open(args, create=False)
     infos = store.list()
     if infos:
         print(LIST_HEADER)
@@ -72,9 +90,24 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_inspect(args: argparse.Namespace) -> int:
-    for line in _open(args).inspect(args.name):
+    for line in _inspect_lines(args):
         print(line)
     return 0
+
+
+def _inspect_lines(args: argparse.Namespace) -> list[str]:
+    """The summary of a recording by name, or of a file by path (inside the data folder or not)."""
+    from retouch_console.backend.store.h5file import read_h5
+
+    text = args.name
+    looks_like_path = os.sep in text or (text.endswith(SUFFIX) and Path(text).is_file())
+    if not looks_like_path:
+        check_name(text)  # a bad name is refused before the folder is opened
+        return _open(args, create=False).inspect(text)
+    path = Path(text).expanduser()
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such file")
+    return summary_lines(read_h5(path, path.stem), path)
 
 
 def run_recover(args: argparse.Namespace) -> int:
@@ -89,13 +122,18 @@ def run_recover(args: argparse.Namespace) -> int:
 
 
 def run_speed_up(args: argparse.Namespace) -> int:
-    name = _open(args).speed_up(args.name, args.k)
+    from retouch_console.backend.edits.speed_up import check_factor
+
+    check_name(args.name)
+    check_factor(args.k)
+    name = _open(args, create=False).speed_up(args.name, args.k)
     print(f"wrote '{name}' (×{args.k:g} of '{args.name}')")
     return 0
 
 
 def run_export_csv(args: argparse.Namespace) -> int:
-    out = _open(args).export_csv(args.name, args.output or f"{args.name}.csv")
+    check_name(args.name)
+    out = _open(args, create=False).export_csv(args.name, args.output or f"{args.name}.csv")
     print(f"wrote {out}")
     return 0
 

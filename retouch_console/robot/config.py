@@ -122,6 +122,8 @@ class SafetyConfig:
     damping_seconds: float
     ease_in_seconds: float
     release_seconds: float
+    #: share of the velocity limit a scripted hand (headless ``record``) may plan for a joint
+    scripted_velocity_fraction: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -319,6 +321,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         damping_seconds=s.get("damping_seconds", float),
         ease_in_seconds=s.get("ease_in_seconds", float),
         release_seconds=s.get("release_seconds", float),
+        scripted_velocity_fraction=s.get("scripted_velocity_fraction", float, 0.8),
     )
     m = root.sub("simulation")
     simulation = SimulationConfig(

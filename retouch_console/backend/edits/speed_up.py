@@ -30,7 +30,7 @@ def speed_up(samples: np.ndarray, k: float, *, velocity: bool) -> np.ndarray:
     copy). Non-integer k interpolates linearly at fractional rows i·k. Refuses a k that is not a
     positive finite number or samples that are not a 2-D array.
     """
-    k = _check_factor(k)
+    k = check_factor(k)
     samples = np.asarray(samples, dtype=float)
     if samples.ndim != 2:
         raise RefusedError(f"speed-up needs samples of shape (N, joints), not {samples.shape}")
@@ -50,7 +50,7 @@ def speed_up(samples: np.ndarray, k: float, *, velocity: bool) -> np.ndarray:
 
 def speed_up_time(time: np.ndarray, k: float) -> np.ndarray:
     """The time stamps [s] of a sped-up recording: the same tick period, N/k samples from t0."""
-    k = _check_factor(k)
+    k = check_factor(k)
     time = np.asarray(time, dtype=float)
     if len(time) < 2:
         return time.copy()
@@ -58,7 +58,8 @@ def speed_up_time(time: np.ndarray, k: float) -> np.ndarray:
     return time[0] + period * np.arange(sped_up_length(len(time), k))
 
 
-def _check_factor(k: float) -> float:
+def check_factor(k: float) -> float:
+    """``k`` as a float, or a RefusedError unless it is a positive finite number."""
     try:
         k = float(k)
     except (TypeError, ValueError):

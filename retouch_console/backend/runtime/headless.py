@@ -10,6 +10,7 @@ The same functions serve ``retouch-console record / copy / retouch`` and the hea
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -91,12 +92,52 @@ def quick_lock_handover(interval: float = 1e-4):
         sys.setswitchinterval(previous)
 
 
-def script_for(name: str, start: np.ndarray, seconds: float) -> WaypointScript:
-    """A built-in script (see :data:`SCRIPTS`) from the hand's start [m], lasting ``seconds``."""
+#: Peak speed of a minimum-jerk blend over its mean speed (15/8).
+MIN_JERK_PEAK = 1.875
+
+
+def script_minimum_seconds(name: str, jacobian: np.ndarray, velocity_limit: np.ndarray) -> float:
+    """The shortest take [s] in which script ``name`` keeps every joint within ``velocity_limit``.
+
+    jacobian (3, n) [m/rad]: the hand's linear velocity per joint at the start pose;
+    velocity_limit (n,) [rad/s]: what each joint may plan. Each segment's peak hand velocity
+    (a minimum-jerk blend peaks at 15/8 of its mean) is mapped to joint speeds by the
+    Jacobian's pseudo-inverse (the least joint motion that moves the hand so).
+    """
+    fractions, offsets, _ = SCRIPTS[name]
+    inverse = np.linalg.pinv(np.asarray(jacobian, dtype=float))
+    steps = np.diff(np.asarray(offsets, dtype=float), axis=0)
+    shares = np.diff(np.asarray(fractions, dtype=float))
+    joint_steps = np.abs(steps @ inverse.T)  # (segments, n) [rad] per segment
+    needed = MIN_JERK_PEAK * joint_steps / shares[:, None] / np.asarray(velocity_limit, dtype=float)
+    return float(needed.max()) if needed.size else 0.0
+
+
+def script_for(
+    name: str,
+    start: np.ndarray,
+    seconds: float,
+    *,
+    jacobian: np.ndarray | None = None,
+    velocity_limit: np.ndarray | None = None,
+) -> WaypointScript:
+    """A built-in script (see :data:`SCRIPTS`) from the hand's start [m], lasting ``seconds``.
+
+    With the hand's ``jacobian`` (3, n) at the start and the joints' planned ``velocity_limit``
+    (n,) [rad/s], a take too short for the script to stay within them is refused.
+    """
     if name not in SCRIPTS:
         raise ConfigError(f"unknown hand script '{name}' (known: {', '.join(SCRIPTS)})")
-    if not seconds > 0:
+    if not (np.isfinite(seconds) and seconds > 0):
         raise ConfigError("a take needs a duration > 0 s")
+    if jacobian is not None and velocity_limit is not None:
+        shortest = script_minimum_seconds(name, jacobian, velocity_limit)
+        if seconds < shortest:
+            at_least = math.ceil(shortest * 10) / 10
+            raise ConfigError(
+                f"--seconds {seconds:g}: the '{name}' script needs at least {at_least:.1f} s"
+                f" to keep every joint within {float(np.min(velocity_limit)):.2f} rad/s"
+            )
     fractions, offsets, grippers = SCRIPTS[name]
     times = np.array(fractions) * seconds
     return WaypointScript(times, start + np.array(offsets, dtype=float), grippers=np.array(grippers))

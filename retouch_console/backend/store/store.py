@@ -40,6 +40,8 @@ JOURNAL_DIR = ".takes"
 # A leftover journal header that never got renamed (a crash inside begin_take) is removed
 # once it is older than this [s]; younger ones may belong to a take starting right now.
 _STALE_TMP_SECONDS = 60.0
+#: Fewest samples a speed-up may leave: fewer is no motion to replay, so it is refused.
+MIN_SPED_UP_SAMPLES = 10
 
 
 class RecordingStore:
@@ -47,11 +49,16 @@ class RecordingStore:
 
     Opening a store recovers the journals of takes that were killed (``recover=False`` skips it);
     the names recovered are in :attr:`recovered`, journals that could not be recovered are
-    described in :attr:`problems` (and renamed ``*.broken``, never deleted).
+    described in :attr:`problems` (and renamed ``*.broken``, never deleted). ``create=False``
+    (read-only commands) refuses a folder that does not exist instead of creating it.
     """
 
-    def __init__(self, root: str | os.PathLike | None = None, *, recover: bool = True) -> None:
+    def __init__(
+        self, root: str | os.PathLike | None = None, *, recover: bool = True, create: bool = True
+    ) -> None:
         self.root = resolve_data_dir(root)
+        if not create and not self.root.exists():
+            raise RecordingError(f"{self.root}: no such data folder")
         try:
             self.root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -62,6 +69,15 @@ class RecordingStore:
         self.problems: list[str] = []
         self._info_cache: dict[str, tuple[tuple[int, int, int], RecordingInfo]] = {}
         self.recovered: list[str] = self.recover() if recover else []
+
+    def check_writable(self) -> None:
+        """RecordingError unless a new file can be made in the folder (checked before a take)."""
+        probe = self.root / f".write-check-{os.getpid()}-{secrets.token_hex(3)}"
+        try:
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            raise RecordingError(f"{self.root}: cannot write to the data folder ({exc.strerror})") from None
 
     # ---- reading -------------------------------------------------------------------------
 
@@ -161,8 +177,21 @@ class RecordingStore:
         """A new recording: ``name`` played ×k faster (every k-th tick, velocities × k, same tick
         period; non-integer k by resampling, see :mod:`retouch_console.backend.edits.speed_up`).
         Lineage: parent = name, speed factor multiplied by k. The original is untouched."""
-        from retouch_console.backend.edits.speed_up import speed_up, speed_up_time
+        from retouch_console.backend.edits.speed_up import (
+            check_factor,
+            sped_up_length,
+            speed_up,
+            speed_up_time,
+        )
 
+        k = check_factor(k)
+        info = self.info(name)
+        if info.error is None and sped_up_length(info.n_samples, k) < MIN_SPED_UP_SAMPLES:
+            left = sped_up_length(info.n_samples, k)
+            raise RecordingError(
+                f"speed-up ×{k:g} of '{name}' ({info.n_samples} samples) would leave {left},"
+                f" fewer than {MIN_SPED_UP_SAMPLES}; choose a smaller factor"
+            )
         parent = self.load(name)
 
         def fast(values: np.ndarray, velocity: bool = False) -> np.ndarray:
@@ -185,7 +214,8 @@ class RecordingStore:
         )
         alpha = None if parent.alpha is None else fast(parent.alpha[:, None])[:, 0]
         rec = Recording(time, parent.rate, parent.joint_names, units, command, meta, alpha)
-        return self._save(rec, f"{parent.meta.name}-x{float(k):g}", strict=False)
+        # 1e+06 has a '+', which no name may hold.
+        return self._save(rec, f"{parent.meta.name}-x{float(k):g}".replace("+", ""), strict=False)
 
     # ---- CSV ------------------------------------------------------------------------------
 

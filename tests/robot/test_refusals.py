@@ -1,0 +1,207 @@
+"""Bad input on the command line: one ``error:`` line naming what is wrong, exit 2, no work done.
+
+Each case is one a new user met: an address that cannot be bound, a port in use, a read-only
+command on a missing folder, a degenerate speed-up, a file outside the data folder, output
+piped into ``head``, flags of copy/retouch checked only after loading, a too short scripted take.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from retouch_console.backend.store import RecordingMeta, RecordingStore
+from retouch_console.backend.store.synthetic import synthetic_recording
+from retouch_console.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def one_error(capsys, code: int, *words: str) -> str:
+    """Assert exit 2 and exactly one ``error:`` line on stderr containing ``words``; return it."""
+    captured = capsys.readouterr()
+    assert code == 2, captured
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("error: "), lines
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    return lines[0]
+
+
+def cli(*args: str, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run(
+        [sys.executable, "-m", "retouch_console.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        **kwargs,
+    )
+
+
+@pytest.fixture
+def data(tmp_path) -> Path:
+    store = RecordingStore(tmp_path / "data")
+    meta = RecordingMeta(robot="crane_x7", backend="simulation", controller="bilateral")
+    store.save(synthetic_recording(200, units=("leader", "follower"), seed=2, meta=meta), "take")
+    return store.root
+
+
+# ---- console: where it listens ---------------------------------------------------------------
+
+
+def test_an_address_this_machine_cannot_bind_is_an_error(tmp_path, capsys):
+    code = main(["console", "--host", "10.255.255.254", "--data-dir", str(tmp_path / "d"), "--no-demo"])
+    one_error(capsys, code, "--host 10.255.255.254", "cannot listen")
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_name_that_does_not_resolve_is_an_error(tmp_path, capsys):
+    code = main(["console", "--host", "no-such-host.invalid", "--data-dir", str(tmp_path), "--no-demo"])
+    one_error(capsys, code, "--host no-such-host.invalid")
+
+
+def test_a_port_in_use_is_an_error_not_the_next_port(tmp_path, capsys):
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        code = main(["console", "--port", str(port), "--data-dir", str(tmp_path), "--no-demo"])
+    one_error(capsys, code, f"--port {port}", "already in use", "--port 0")
+
+
+@pytest.mark.parametrize("port", ["-1", "65536"])
+def test_a_port_out_of_range_is_an_error(tmp_path, capsys, port):
+    one_error(capsys, main(["console", "--port", port, "--data-dir", str(tmp_path)]), f"--port {port}")
+
+
+def test_a_bad_token_is_an_error(tmp_path, capsys):
+    one_error(capsys, main(["console", "--token", "short", "--data-dir", str(tmp_path)]), "--token")
+
+
+def test_a_data_folder_that_cannot_be_written_is_an_error_before_the_demo(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code = main(["console", "--port", "0", "--data-dir", str(blocker / "data")])
+    one_error(capsys, code, str(blocker / "data"), "not a folder")
+
+
+def test_port_0_serves_on_a_free_port_and_prints_the_real_url(tmp_path):
+    result = cli("console", "--port", "0", "--data-dir", str(tmp_path), "--no-demo", "--seconds", "0.5")
+    assert result.returncode == 0, result.stderr
+    urls = [line.split()[-1] for line in result.stdout.splitlines() if line.startswith("ReTouch console:")]
+    assert len(urls) == 1 and urls[0].startswith("http://127.0.0.1:")
+    assert not urls[0].endswith(":0") and "viser" not in result.stdout  # viser's own banner is not shown
+
+
+# ---- recordings --------------------------------------------------------------------------------
+
+
+def test_list_of_a_missing_folder_refuses_and_creates_nothing(tmp_path, capsys):
+    missing = tmp_path / "no" / "dir"
+    one_error(capsys, main(["list", "--data-dir", str(missing)]), str(missing), "no such data folder")
+    assert not missing.exists() and not missing.parent.exists()
+
+
+def test_list_of_the_default_folder_not_made_yet_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("RETOUCH_DATA_DIR", raising=False)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    assert main(["list"]) == 0
+    assert "0 recordings in" in capsys.readouterr().out
+    assert not (tmp_path / "xdg").exists()
+
+
+@pytest.mark.parametrize("k", ["100000", "1e9"])
+def test_a_speed_up_leaving_too_few_samples_is_refused_and_writes_nothing(data, capsys, k):
+    before = sorted(p.name for p in data.iterdir())
+    line = one_error(capsys, main(["speed-up", "take", k, "--data-dir", str(data)]), "fewer than 10")
+    assert "name" not in line
+    assert sorted(p.name for p in data.iterdir()) == before
+
+
+@pytest.mark.parametrize("k", ["0", "-2", "nan", "inf"])
+def test_a_speed_up_factor_that_is_not_a_positive_number_is_refused(data, capsys, k):
+    one_error(capsys, main(["speed-up", "take", k, "--data-dir", str(data)]), "speed factor")
+
+
+def test_inspect_takes_the_path_of_a_file_outside_the_data_folder(data, tmp_path, capsys):
+    outside = tmp_path / "elsewhere" / "my take.h5"
+    outside.parent.mkdir()
+    outside.write_bytes((data / "take.h5").read_bytes())
+    assert main(["inspect", str(outside), "--data-dir", str(data)]) == 0
+    out = capsys.readouterr().out
+    assert "200 samples at 500 Hz" in out and str(outside) in out
+
+
+def test_inspect_of_a_missing_path_says_so(tmp_path, capsys):
+    one_error(capsys, main(["inspect", str(tmp_path / "x" / "y.h5")]), "no such file")
+
+
+def test_inspect_piped_into_head_ends_quietly(data):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    command = f"{sys.executable} -m retouch_console.cli inspect take --data-dir {data} | head -n 1"
+    result = subprocess.run(["bash", "-c", command], capture_output=True, text=True, env=env, timeout=60)
+    assert result.stdout.startswith("name") and result.stdout.count("\n") == 1
+    assert result.stderr == ""
+
+
+# ---- headless runs ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["copy", "take", "--speed", "0.5"], ["--speed 0.5", ">= 1"]),
+        (["copy", "take", "--speed", "nan"], ["--speed nan"]),
+        (["retouch", "take", "--alpha", "1.5"], ["--alpha 1.5", "[0, 1]"]),
+        (["retouch", "take", "--alpha", "nan"], ["--alpha nan"]),
+        (["retouch", "take", "--push", "0,3@1-2"], ["--push '0,3@1-2'"]),
+        (["retouch", "take", "--push", "0,3,0@2-1"], ["--push", "t0 < t1"]),
+        (["retouch", "take", "--push", "0,nan,0@1-2"], ["--push", "finite"]),
+        (["copy", "../take"], ["not a valid recording name"]),
+        (["record", "--seconds", "0"], ["--seconds 0"]),
+        (["record", "--seconds", "nan"], ["--seconds nan"]),
+        (["record", "--script", "dance"], ["--script dance", "press"]),
+    ],
+)
+def test_headless_flags_are_checked_before_anything_is_loaded(tmp_path, capsys, argv, words):
+    """The data folder does not exist: a check that came after opening the store would say so."""
+    missing = tmp_path / "missing"
+    code = main([*argv, "--data-dir", str(missing)])
+    line = one_error(capsys, code, *words)
+    assert "folder" not in line
+    assert not missing.exists()
+
+
+def test_no_progress_bar_is_glued_to_an_error(data):
+    result = cli("retouch", "take", "--push", "0,3,0@9-10", "--data-dir", str(data))
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "error: --push window 9-10 s lies beyond 'take' (0.40 s)"
+    ], result.stderr
+
+
+def test_a_take_too_short_for_the_scripted_hand_is_refused(tmp_path, capsys):
+    code = main(["record", "--seconds", "1", "--data-dir", str(tmp_path / "d")])
+    line = one_error(capsys, code, "--seconds 1", "'press' script needs at least", "rad/s")
+    assert "safe stop" not in line
+    assert not any(p.suffix == ".h5" for p in (tmp_path / "d").iterdir())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", ["press", "reach"])
+def test_the_shortest_take_allowed_keeps_within_the_velocity_limit(tmp_path, capsys, script):
+    """At the minimum duration the refusal names, the take runs without a safe stop."""
+    main(["record", "--script", script, "--seconds", "0.01", "--data-dir", str(tmp_path)])
+    line = capsys.readouterr().err
+    shortest = line.split("needs at least ")[1].split(" s")[0]
+    assert main(["record", "--script", script, "--seconds", shortest, "--data-dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "safe stop" not in out and "record: saved" in out
