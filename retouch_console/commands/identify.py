@@ -1,28 +1,45 @@
 """``retouch-console identify``: identify a plant profile (the controller's nominal model).
 
 ``--sim`` excites the simulated arm by unilateral control, fits the extended paper structure by
-least squares (:mod:`retouch_console.backend.control.identification`) and writes
-``profiles/sim.toml``. It then checks the identified gravity against the simulator's own gravity
-torques at random poses within the limits and prints the residual.
+least squares (:mod:`retouch_console.backend.control.identification`) and writes the profile as
+the user's file: ``--out PATH``, else ``NAME.toml`` in the user's profiles folder
+(:func:`retouch_console.robot.paths.user_profiles_dir`), where a profile name finds it first; the
+profiles shipped with the robot are never rewritten. It then checks the identified gravity
+against the simulator's own gravity torques at random poses within the limits and prints the
+residual.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import math
+import os
+import re
+from pathlib import Path
 
 import numpy as np
 
-from retouch_console.errors import RefusedError
+from retouch_console.errors import ConfigError, RefusedError
+
+_PROFILE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("identify", help="identify a plant profile (nominal model) by least squares")
-    p.add_argument("--sim", action="store_true", help="identify the simulated arm (writes profiles/sim.toml)")
+    p.add_argument(
+        "--sim", action="store_true", help="identify the simulated arm (writes the user's NAME.toml)"
+    )
     p.add_argument("--robot", default="crane_x7")
     p.add_argument("--seconds", type=float, default=60.0, help="excitation length [s] (default 60)")
     p.add_argument("--seed", type=int, default=0, help="excitation seed")
     p.add_argument("--name", default="sim", help="profile name to write (default sim)")
+    p.add_argument(
+        "--out",
+        metavar="PATH",
+        default=None,
+        help="profile file to write (default: the user's profiles folder)",
+    )
     p.add_argument("--dry-run", action="store_true", help="fit and report, write nothing")
     p.add_argument("--no-rfob", action="store_true", help="skip the RFOB honesty runs (0.05 and 0.2 Hz)")
     p.add_argument(
@@ -39,11 +56,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_identify)
 
 
+def profile_destination(config, name: str, out: str | None) -> Path:
+    """Where ``identify`` writes: ``out``, else the user's profiles folder; never a shipped profile."""
+    from retouch_console.robot.paths import user_profiles_dir
+
+    path = Path(out).expanduser() if out else user_profiles_dir(config.name) / f"{name}.toml"
+    shipped = config.directory.resolve() / "profiles"
+    if path.resolve().parent == shipped:
+        raise ConfigError(
+            f"--out {path}: a profile shipped with the robot is not rewritten; choose another file"
+        )
+    if path.is_dir():
+        raise ConfigError(f"--out {path}: a folder, not a file")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{path}: cannot write there ({folder} is not writable)")
+    return path
+
+
 def run_identify(args: argparse.Namespace) -> int:
     if not args.sim:
         raise RefusedError(
             "identify needs a plant: --sim (the simulated arm); hardware identification is not built yet"
         )
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise ConfigError(f"--seconds {args.seconds:g}: the excitation needs a duration > 0 s")
+    if not _PROFILE_NAME.fullmatch(args.name):
+        raise ConfigError(f"--name {args.name!r}: use letters, digits, '_' and '-' (at most 64)")
+    if args.figure and not Path(args.figure).expanduser().parent.is_dir():
+        raise ConfigError(f"--figure {args.figure}: no such folder")
     from retouch_console.backend.control.identification import (
         excitation_trajectory,
         fit_profile,
@@ -58,6 +101,7 @@ def run_identify(args: argparse.Namespace) -> int:
     from retouch_console.robot import load_robot
 
     config = load_robot(args.robot)
+    destination = None if args.dry_run else profile_destination(config, args.name, args.out)
     params = ControlParams.from_config(config, "paper")  # any nominal model can drive the excitation
     arm = SimArm(config, seed=args.seed)
     print(f"exciting the simulated arm by unilateral control for {args.seconds:.0f} s ...")
@@ -122,9 +166,11 @@ def run_identify(args: argparse.Namespace) -> int:
     if args.dry_run:
         print("dry run: nothing written")
     else:
-        path = config.profile_path(args.name)
-        write_profile(path, text)
-        print(f"wrote {path}")
+        write_profile(destination, text)
+        if not args.out and args.name == config.control.profile:
+            print(f"wrote {destination} (used by default: [control].profile is '{args.name}')")
+        else:
+            print(f"wrote {destination} (choose it with --profile {args.out or args.name})")
     print(f"gravity residual rms: {rms[worst]:.3f} N·m (worst joint {worst + 1})")
     return 0
 

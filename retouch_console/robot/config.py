@@ -8,6 +8,7 @@ it (:mod:`retouch_console.robot.description`). Errors name the file and the prob
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from retouch_console.errors import ConfigError
-from retouch_console.robot.paths import robot_dir
+from retouch_console.robot.paths import robot_dir, user_profiles_dir
 
 
 @dataclass(frozen=True)
@@ -205,7 +206,20 @@ class RobotConfig:
         return self.directory / f"{self.name}.urdf"
 
     def profile_path(self, name: str | None = None) -> Path:
-        return self.directory / "profiles" / f"{name or self.control.profile}.toml"
+        """The file of plant profile ``name`` (None: [control].profile).
+
+        A path (with a separator, or ending in .toml) is that file; a name is the user's
+        identified profile of that name if there is one, else the one shipped with the robot.
+        """
+        chosen = name or self.control.profile
+        if os.sep in chosen or chosen.endswith(".toml"):
+            return Path(chosen).expanduser()
+        user = user_profiles_dir(self.name) / f"{chosen}.toml"
+        return user if user.is_file() else self.shipped_profile_path(chosen)
+
+    def shipped_profile_path(self, name: str) -> Path:
+        """The profile ``name`` as shipped in the robot's folder (read only for the program)."""
+        return self.directory / "profiles" / f"{name}.toml"
 
     def load_profile(self, name: str | None = None) -> dict[str, Any]:
         """The raw tables of a plant profile (nominal-model parameters) as a dict."""

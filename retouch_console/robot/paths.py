@@ -2,6 +2,10 @@
 
 A checkout keeps them at ``<repo>/robots/``; the wheel ships the same folder inside the package
 as ``retouch_console/robots/``. ``RETOUCH_ROBOTS_DIR`` overrides both (a user's own arm).
+
+Plant profiles a user makes (``identify``) are the user's files, never written into the shipped
+folder: they live in ``$XDG_DATA_HOME/retouch-console/profiles/<robot>/`` (``~/.local/share/...``
+when ``XDG_DATA_HOME`` is unset), beside the recordings.
 """
 
 from __future__ import annotations
@@ -31,3 +35,9 @@ def robot_dir(name: str = "crane_x7") -> Path:
     if not path.is_dir():
         raise ConfigError(f"{path}: robot folder not found")
     return path
+
+
+def user_profiles_dir(robot: str) -> Path:
+    """The folder of the plant profiles the user identified for ``robot`` (may not exist yet)."""
+    base = os.environ.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local", "share")
+    return Path(base) / "retouch-console" / "profiles" / robot
