@@ -59,7 +59,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " is made and printed in the URL)",
     )
     add_data_dir_argument(p)
-    p.add_argument("--profile", default=None, help="nominal-model profile, a name or a .toml path (default: robot.toml's)")
+    p.add_argument(
+        "--profile",
+        default=None,
+        help="nominal-model profile, a name or a .toml path (default: robot.toml's)",
+    )
     p.add_argument(
         "--no-demo", action="store_true", help="do not record the demonstration when it is missing"
     )

@@ -41,7 +41,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
     )
     p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
-    p.add_argument("--profile", default=None, help="nominal-model profile, a name or a .toml path (default: [control].profile)")
+    p.add_argument(
+        "--profile",
+        default=None,
+        help="nominal-model profile, a name or a .toml path (default: [control].profile)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
