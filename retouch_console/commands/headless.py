@@ -24,6 +24,7 @@ import sys
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import ConfigError
 
 PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
@@ -224,8 +225,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     push = parse_push(getattr(args, "push", None))
     config = load_robot()
     store = _store(args)
-    units = ("follower",) if mode == "play" else ("follower", "editor")
-    save = mode == "retouch" or not args.no_save
+    units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
+    save = mode == Mode.RETOUCH or not args.no_save
     if save:
         store.check_writable()
     recording = store.load(args.name, config.joint_names)
@@ -233,14 +234,14 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
         raise ConfigError(
             f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{args.name}' ({recording.duration:.2f} s)"
         )
-    hardware = _open_hardware(config, args, units, "copy" if mode == "play" else "retouch")
+    hardware = _open_hardware(config, args, units, "copy" if mode == Mode.PLAY else "retouch")
     bar = None
     try:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
         )
         total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
-        bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
+        bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
             mode,
@@ -261,8 +262,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
 
 
 def run_copy(args: argparse.Namespace) -> int:
-    return _replay(args, "play")
+    return _replay(args, Mode.PLAY)
 
 
 def run_retouch(args: argparse.Namespace) -> int:
-    return _replay(args, "retouch")
+    return _replay(args, Mode.RETOUCH)
