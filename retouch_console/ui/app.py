@@ -44,7 +44,7 @@ from retouch_console.backend.runtime import (
 )
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
-from retouch_console.ui import bars
+from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.plots import PlotPanel
@@ -145,6 +145,12 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
+        # The last accepted speed factor and α: what Play, ReTouch and Speed up use (a widget's
+        # value is the page's, possibly refused).
+        self.speed_factor = 1.0
+        self.alpha_value = float(config.control.alpha)
+        self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
+        self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
         self.frames = 0  # frames in which at least one arm pose was sent
         #: When a list, each frame appends (wall clock when it read the state [s], the state's
         #: own wall-clock stamp [s], the frame's Python time [s]) (benchmark).
@@ -153,6 +159,7 @@ class ConsoleApp:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
+        self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
@@ -365,6 +372,14 @@ class ConsoleApp:
             self._tell(client, "info", message)
         return Outcome(True, message)
 
+    def refuse(self, client: int | None, action: str, message: str) -> Outcome:
+        """Refuse a page's request that names nothing the console knows (told to that client)."""
+
+        def run() -> str:
+            raise RefusedError(message)
+
+        return self._act(action, client, run, anyone=True)
+
     def _send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
@@ -374,6 +389,8 @@ class ConsoleApp:
         def run() -> str:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
+            if client is not None:
+                checks.choice(name, self._names, "recording")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
@@ -451,9 +468,8 @@ class ConsoleApp:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            if not math.isfinite(t):
-                raise RefusedError(f"time {t!r} is not a number")
-            self.scrub_time = float(np.clip(t, 0.0, self.loaded.duration))
+            value = checks.number(t, "time", -math.inf, math.inf)
+            self.scrub_time = float(np.clip(value, 0.0, self.loaded.duration))
             if client is None:
                 self.controls.set_timeline(self.loaded.duration, self.scrub_time)
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
@@ -483,15 +499,15 @@ class ConsoleApp:
         return self._act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
         """Start Motion ReTouch of the selected recording at the current α and speed factor."""
 
         def before() -> None:
-            self._send(SetSpeed(self.controls.speed.value))
-            self._send(SetAlpha(self.controls.alpha.value))
+            self._send(SetSpeed(self.speed_factor))
+            self._send(SetAlpha(self.alpha_value))
 
         return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
@@ -553,13 +569,15 @@ class ConsoleApp:
         def run() -> str:
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            k = float(self.controls.speed.value)
+            k = self.speed_factor
+            if k == 1.0:
+                raise RefusedError("the speed factor is 1: set it above 1 first")
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
-            self.controls.speed.value = 1.0  # the new recording is already ×k
+            self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
             self._send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
@@ -569,30 +587,39 @@ class ConsoleApp:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
-            value = float(alpha)
+            value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
             self._send(SetAlpha(value))
-            if client is None and 0.0 <= value <= 1.0:
+            self.alpha_value = value
+            if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        return self._act("α", client, run)
+        outcome = self._act("α", client, run)
+        if not outcome.ok:  # every page shows the α in force again
+            self.controls.alpha.value = self.alpha_value
+        return outcome
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
         """Set the speed factor k (>= 1) for the next Play or ReTouch."""
 
         def run() -> str:
-            value = float(speed)
+            value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
             self._send(SetSpeed(value))
-            if client is None and self.controls.speed.min <= value <= self.controls.speed.max:
+            self.speed_factor = value
+            if client is None:
                 self.controls.speed.value = value
             return ""
 
-        return self._act("speed", client, run)
+        outcome = self._act("speed", client, run)
+        if not outcome.ok:  # every page shows the factor in force again
+            self.controls.speed.value = self.speed_factor
+        return outcome
 
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
         self.gripper = None
         self.holding = False
+        self._hand_target = None
         for unit in set(HANDLE_UNIT.values()):
             if self.state.hand_targets.get(unit) is not None:
                 self._send(SetHandTarget(unit, None), wait=False)
@@ -630,11 +657,13 @@ class ConsoleApp:
                 self._send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
+            target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
+            self._hand_target = (target, rotation)
             self.holding = True
             if client is None:
-                self.scene.handle.position = np.asarray(position, dtype=float)
-                self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
-            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+                self.scene.handle.position = target
+                self.scene.handle.wxyz = rotation
+            self._send_target(unit, target, rotation)
             return ""
 
         return self._act("hand", client, run)
@@ -655,9 +684,18 @@ class ConsoleApp:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
-            self.gripper = 1.0 if closed else 0.0
+            # Where the holder's last drag put the hand, else where the arm's hand is: never the
+            # handle's own pose, which any page may have moved.
+            if self.holding and self._hand_target is not None:
+                position, wxyz = self._hand_target
+            elif unit in self.state.units:
+                position, wxyz = self.scene.kin.hand_pose(self.state.units[unit].angle)
+            else:
+                raise RefusedError(f"the {unit} is not running")
+            self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
-            self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
+            self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+            self._send_target(unit, *self._hand_target)
             return ""
 
         return self._act("gripper", client, run)
@@ -684,7 +722,7 @@ class ConsoleApp:
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
-        self.scene.set_visible(unit, visible)
+        self.scene.set_visible(unit, bool(visible))
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
@@ -708,7 +746,7 @@ class ConsoleApp:
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:
         self.arbiter.connect(client.client_id)
-        with self.controls.control_folder:
+        with self._folder_lock, self.controls.control_folder:
             who = client.gui.add_markdown("")
             take = client.gui.add_button("Take control", icon=viser.Icon.HAND_GRAB)
         take.on_click(lambda e: self.take_control(client.client_id))
@@ -724,8 +762,11 @@ class ConsoleApp:
 
     def _update_client_widgets(self) -> None:
         for cid, (_, who, take) in list(self._client_widgets.items()):
-            who.content = self.arbiter.describe(cid)
-            take.visible = cid != self.arbiter.holder
+            try:
+                who.content = self.arbiter.describe(cid)
+                take.visible = cid != self.arbiter.holder
+            except RuntimeError:  # the client left meanwhile: viser removed its widgets
+                self._client_widgets.pop(cid, None)
 
     # --------------------------------------------------------------------- messages
     def _tell(self, client: int | None, level: str, message: str) -> None:

@@ -1,9 +1,11 @@
 """The control panel's widgets, and how each one calls the console's actions.
 
 Widgets only forward to :class:`~retouch_console.ui.app.ConsoleApp` methods with the acting
-client's id; all checks (who holds control, what the runtime accepts) happen there. A value
-the console sets itself (the timeline following a motion) arrives with ``event.client is
-None`` and is ignored, so only an operator's move acts.
+client's id; all checks (who holds control, what the runtime accepts, the values' ranges) happen
+there. A value the console sets itself (the timeline following a motion) arrives with
+``event.client is None`` and is ignored, so only an operator's move acts. A button's label or a
+list's choice is compared with the console's own (a page may send any string, and may even
+change a widget's options), and anything else is refused with a message.
 """
 
 from __future__ import annotations
@@ -12,10 +14,15 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from retouch_console.ui.checks import SPEED_RANGE
+
 if TYPE_CHECKING:
     from retouch_console.ui.app import ConsoleApp
 
 NO_RECORDING = "(no recordings)"
+MODE_BUTTONS = ("Record", "Play", "ReTouch", "Home")
+TAKE_BUTTONS = ("Stop", "Save", "Speed up")
+HAND_BUTTONS = ("Open", "Close", "Let go")
 
 
 class Controls:
@@ -31,19 +38,18 @@ class Controls:
             self.refresh = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
         with gui.add_folder("Timeline"):
             self.timeline = gui.add_slider("Time [s]", 0.0, 1.0, 0.01, 0.0, hint="scrub the recording")
-            self.joint = gui.add_dropdown(
-                "Plot joint", tuple(f"J{i + 1} {n}" for i, n in enumerate(joint_names))
-            )
+            self.joint_options = tuple(f"J{i + 1} {n}" for i, n in enumerate(joint_names))
+            self.joint = gui.add_dropdown("Plot joint", self.joint_options)
         with gui.add_folder("Motion"):
             self.speed = gui.add_slider(
-                "Speed ×k", 1.0, 5.0, 0.1, 1.0, hint="Play/ReTouch speed; Speed up saves ×k"
+                "Speed ×k", *SPEED_RANGE, 0.1, 1.0, hint="Play/ReTouch speed; Speed up saves ×k"
             )
             self.alpha = gui.add_slider(
                 "α", 0.0, 1.0, 0.01, app.config.control.alpha, hint="ReTouch ratio, live"
             )
-            row1 = gui.add_button_group("Mode", ("Record", "Play", "ReTouch", "Home"))
-            row2 = gui.add_button_group("Take", ("Stop", "Save", "Speed up"))
-            self.gripper = gui.add_button_group("Hand", ("Open", "Close", "Let go"))
+            row1 = gui.add_button_group("Mode", MODE_BUTTONS)
+            row2 = gui.add_button_group("Take", TAKE_BUTTONS)
+            self.gripper = gui.add_button_group("Hand", HAND_BUTTONS)
             self.reset = gui.add_button("Reset safety", icon=viser.Icon.RESTORE, hint="after a safe stop")
         with gui.add_folder("View"):
             self.show = {
@@ -60,7 +66,7 @@ class Controls:
         self.recording.on_update(self._on_recording)
         self.refresh.on_click(lambda e: app.refresh_recordings(e.client_id))
         self.timeline.on_update(self._on_timeline)
-        self.joint.on_update(lambda e: app.set_plot_joint(self.joint.options.index(self.joint.value)))
+        self.joint.on_update(self._on_joint)
         self.speed.on_update(self._on_speed)
         self.alpha.on_update(self._on_alpha)
         row1.on_click(self._on_mode)
@@ -68,7 +74,7 @@ class Controls:
         self.gripper.on_click(self._on_gripper)
         self.reset.on_click(lambda e: app.reset_safety(e.client_id))
         for unit, box in self.show.items():
-            box.on_update(lambda e, unit=unit: app.set_visible(unit, e.target.value))
+            box.on_update(lambda e, unit=unit: app.set_visible(unit, e.target.value is True))
 
     # Operator events -> actions. event.client is None when the console set the value itself.
     def _on_recording(self, event: viser.GuiEvent) -> None:
@@ -87,24 +93,40 @@ class Controls:
         if event.client is not None:
             self.app.set_alpha(self.alpha.value, event.client_id)
 
+    def _on_joint(self, event: viser.GuiEvent) -> None:
+        value = self.joint.value
+        if value in self.joint_options:
+            self.app.set_plot_joint(self.joint_options.index(value))
+        else:
+            self.app.refuse(event.client_id, "plot joint", repr(value)[:60] + ": not a joint")
+
     def _on_mode(self, event: viser.GuiEvent) -> None:
         action = {
             "Record": self.app.record,
             "Play": self.app.play,
             "ReTouch": self.app.retouch,
             "Home": self.app.home,
-        }
-        action[event.target.value](event.client_id)
+        }.get(event.target.value)
+        self._press(event, action, "mode")
 
     def _on_take(self, event: viser.GuiEvent) -> None:
         action = {"Stop": self.app.stop, "Save": self.app.save, "Speed up": self.app.speed_up}
-        action[event.target.value](event.client_id)
+        self._press(event, action.get(event.target.value), "take")
 
     def _on_gripper(self, event: viser.GuiEvent) -> None:
-        if event.target.value == "Let go":
+        value = event.target.value
+        if value == "Let go":
             self.app.let_go(event.client_id)
+        elif value in ("Open", "Close"):
+            self.app.set_gripper(value == "Close", event.client_id)
         else:
-            self.app.set_gripper(event.target.value == "Close", event.client_id)
+            self._press(event, None, "hand")
+
+    def _press(self, event: viser.GuiEvent, action, group: str) -> None:
+        if action is None:
+            self.app.refuse(event.client_id, group, repr(event.target.value)[:60] + ": no such button")
+        else:
+            action(event.client_id)
 
     # Console -> widgets.
     def set_recordings(self, names: list[str], selected: str | None) -> None:
