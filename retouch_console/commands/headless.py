@@ -41,7 +41,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
     )
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     p.add_argument(
         "--profile",
         default=None,
@@ -72,6 +72,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1 applied first")
     p.add_argument("--push", default=None, help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0")
+    from retouch_console.commands.edit import add_segment_arguments
+
+    add_segment_arguments(p)
     _common(p)
     p.set_defaults(func=run_retouch)
 
@@ -92,17 +95,10 @@ def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
 
 
 def check_speed(speed: float) -> float:
-    """``--speed``: a finite factor >= 1 (a ConfigError otherwise)."""
-    if not (math.isfinite(speed) and speed >= 1.0):
-        raise ConfigError(f"--speed {speed:g}: the speed-up factor must be a number >= 1")
+    """``--speed``: a finite factor > 0 (< 1 slows down; a ConfigError otherwise)."""
+    if not (math.isfinite(speed) and speed > 0.0):
+        raise ConfigError(f"--speed {speed:g}: the speed factor must be a positive number")
     return speed
-
-
-def check_alpha(alpha: float | None) -> float | None:
-    """``--alpha``: None (the configured α) or a ratio in [0, 1]."""
-    if alpha is not None and not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-        raise ConfigError(f"--alpha {alpha:g}: the internal-division ratio must lie in [0, 1]")
-    return alpha
 
 
 class _Bar:
@@ -148,7 +144,7 @@ def _print_summary(summary, store, what: str) -> None:
 
 def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], command: str) -> dict:
     """The real arms the flags name, among the run's ``units`` (checked before any is opened)."""
-    from retouch_console.backend.runtime.hardware_unit import open_units
+    from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.commands.hw import unit_ports
 
     ports = {u: port for u, port in unit_ports(args).items() if port}
@@ -157,7 +153,7 @@ def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], com
         raise ConfigError(
             f"{command} does not use the {' and '.join(unused)}: leave out --{' --'.join(unused)}"
         )
-    return open_units(config, ports)
+    return open_hardware_units(config, ports)
 
 
 def _close(hardware: dict) -> None:
@@ -173,6 +169,7 @@ def _store(args):
 
 def run_record(args: argparse.Namespace) -> int:
     from retouch_console.backend.runtime.headless import SCRIPTS, make_engine, record_take, script_for
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     if not (math.isfinite(args.seconds) and args.seconds > 0):
@@ -187,7 +184,8 @@ def run_record(args: argparse.Namespace) -> int:
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, seed=args.seed, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), seed=args.seed,
+            hardware=hardware,
         )
         leader = engine.arms["leader"]
         script = None
@@ -214,14 +212,17 @@ def run_record(args: argparse.Namespace) -> int:
     return 1 if summary.safety else 0
 
 
-def _replay(args: argparse.Namespace, mode: str) -> int:
+def _replay(args: argparse.Namespace, mode: Mode) -> int:
     from retouch_console.backend.runtime.headless import make_engine, replay
     from retouch_console.backend.store.paths import check_name
+    from retouch_console.backend.tasks.scenes import scene_named
+    from retouch_console.commands.edit import checked_alpha, segment_command
     from retouch_console.robot import load_robot
 
+    # every refusal that needs no recording comes before any loading
     check_name(args.name)
     check_speed(args.speed)
-    alpha = check_alpha(getattr(args, "alpha", None))
+    alpha = checked_alpha(getattr(args, "alpha", None))
     push = parse_push(getattr(args, "push", None))
     config = load_robot()
     store = _store(args)
@@ -230,6 +231,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     if save:
         store.check_writable()
     recording = store.load(args.name, config.joint_names)
+    # then the segment against the recording
+    segment = segment_command(args, recording.duration) if mode == Mode.RETOUCH else None
     if push is not None and push[1] > recording.duration:
         raise ConfigError(
             f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{args.name}' ({recording.duration:.2f} s)"
@@ -238,9 +241,15 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), save_play=save,
+            hardware=hardware,
         )
-        total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
+        played = recording.duration / max(args.speed, 1.0)
+        if segment is not None:
+            played = (
+                min(segment.end + 2, recording.duration) - max(segment.start - 2, 0)
+            ) / segment.edit_speed
+        total = config.safety.ease_in_seconds + played
         bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
@@ -252,6 +261,7 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
             push=push,
             progress=bar,
             paced=False if args.no_pace else None,
+            segment=segment,
         )
     finally:
         if bar is not None:

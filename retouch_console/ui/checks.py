@@ -17,8 +17,9 @@ import numpy as np
 from retouch_console.errors import RefusedError
 from retouch_console.robot.config import RobotConfig
 
-#: The speed factor's range in the console (the slider's; Speed up saves ×k).
-SPEED_RANGE = (1.0, 5.0)
+#: The speed factor's range in the console (its slider's): slower than recorded (k < 1) is as
+#: valid as faster; Speed up saves ×k.
+SPEED_RANGE = (0.25, 5.0)
 #: ReTouch's internal-division ratio.
 ALPHA_RANGE = (0.0, 1.0)
 #: A hand target farther from the arm's base than this many times its reach is not a drag.

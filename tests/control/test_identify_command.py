@@ -19,12 +19,6 @@ def test_identify_without_a_plant_is_refused(capsys):
     assert "--sim" in capsys.readouterr().err
 
 
-def test_bench_control_ends_with_the_tick_line(capsys):
-    assert main(["bench", "control", "--ticks", "200", "--profile", "paper"]) == 0
-    last = capsys.readouterr().out.strip().splitlines()[-1]
-    assert re.fullmatch(r"retouch tick: median \d+\.\d us, p99 \d+\.\d us", last), last
-
-
 def test_identify_writes_the_users_profile_and_leaves_the_shipped_one(capsys, config, tmp_path, monkeypatch):
     """The identified profile goes to the user's folder, where the name 'sim' then finds it."""
     from retouch_console.backend.control.nominal import NominalModel

@@ -158,10 +158,11 @@ def test_inspect_piped_into_head_ends_quietly(data):
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
-        (["copy", "take", "--speed", "0.5"], ["--speed 0.5", ">= 1"]),
+        (["copy", "take", "--speed", "0"], ["--speed 0", "positive"]),
+        (["copy", "take", "--speed", "-2"], ["--speed -2"]),
         (["copy", "take", "--speed", "nan"], ["--speed nan"]),
-        (["retouch", "take", "--alpha", "1.5"], ["--alpha 1.5", "[0, 1]"]),
-        (["retouch", "take", "--alpha", "nan"], ["--alpha nan"]),
+        (["retouch", "take", "--alpha", "1.5"], ["--alpha 1.5", "between 0 and 1"]),
+        (["retouch", "take", "--alpha", "nan"], ["--alpha", "finite"]),
         (["retouch", "take", "--push", "0,3@1-2"], ["--push '0,3@1-2'"]),
         (["retouch", "take", "--push", "0,3,0@2-1"], ["--push", "t0 < t1"]),
         (["retouch", "take", "--push", "0,nan,0@1-2"], ["--push", "finite"]),

@@ -161,6 +161,8 @@ def test_record_is_refused_when_the_units_poses_differ(config, params, store):
     assert engine.mode == Mode.IDLE
     engine.handle(c.SetMode(Mode.RECORD))  # aligned now
     assert engine.mode == Mode.RECORD
+    engine.handle(c.Stop())  # the take ends (and its journal's writer with it)
+    assert engine.writer is None
 
 
 def test_play_eases_into_the_first_pose_without_a_jump(take, config, params):
@@ -189,8 +191,9 @@ def test_commands_that_cannot_be_done_now_are_refused(take, config, params, stor
         engine.handle(c.SetMode(Mode.PLAY))
     with pytest.raises(RefusedError, match="needs the leader"):
         engine.handle(c.SetMode(Mode.RECORD))
-    with pytest.raises(RefusedError):
-        engine.handle(c.SetSpeed(0.5))
+    with pytest.raises(RefusedError, match="positive"):
+        engine.handle(c.SetSpeed(0.0))
+    assert engine.handle(c.SetSpeed(0.5)) == "speed ×0.5"  # slower than recorded is valid
     with pytest.raises(RefusedError):
         engine.handle(c.SetMode("dance"))
     with pytest.raises(RefusedError):

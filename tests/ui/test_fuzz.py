@@ -87,7 +87,7 @@ def targets(app, *, estop: bool) -> dict[str, tuple[str, list]]:
         name: getattr(c, name)._impl.uuid for name in ("speed", "alpha", "timeline", "recording", "joint")
     }
     return {
-        uuid["speed"]: ("speed", [1.0, 2.0, 5.0, 0.99, 5.01]),
+        uuid["speed"]: ("speed", [0.25, 1.0, 2.0, 5.0, 0.2, 5.01]),
         uuid["alpha"]: ("alpha", [0.0, 0.3, 1.0, 1.01, -0.01]),
         uuid["timeline"]: ("timeline", [0.0, 0.2, 1e6, -5.0]),
         uuid["recording"]: ("recording", [app.loaded.name, "no-such-take", "../x"]),
