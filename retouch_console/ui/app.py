@@ -47,8 +47,10 @@ from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.status import status_markdown
 
@@ -190,6 +192,8 @@ class ConsoleApp:
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.push_pad = PushPad(server.gui, self)
+        self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -243,6 +247,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
                 # The state's wall-clock stamp lets a page on this machine measure how late it
@@ -302,6 +307,20 @@ class ConsoleApp:
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
         self._render_bars(state, t)
+        self._draw_forces(state, t)
+
+    def _draw_forces(self, state: StateSnapshot, t: float) -> None:
+        """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""
+        units = state.units
+        live = {u: (units[u].angle, units[u].reaction_torque) for u in ("follower", "editor") if u in units}
+        if state.mode != Mode.RETOUCH:
+            live["editor"] = None
+        if state.mode != Mode.IDLE and "leader" in units:
+            live["leader"] = (units["leader"].angle, units["leader"].reaction_torque)
+        elif self.loaded is not None:
+            k = self.loaded.index(t)
+            live["leader"] = (self.loaded.angle[k], self.loaded.torque[k])
+        self.force_arrows.update(live)
 
     def _render_bars(self, state: StateSnapshot, t: float) -> None:
         torques: dict[str, np.ndarray | None] = {
@@ -470,6 +489,7 @@ class ConsoleApp:
             self.plots.set_cursor(self.scrub_time)
             self.plots.refresh()
             self._render_bars(self.state, self.scrub_time)
+            self._draw_forces(self.state, self.scrub_time)
             return ""
 
         return self._act("scrub", client, run)

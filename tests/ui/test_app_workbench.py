@@ -109,3 +109,35 @@ def test_origins_are_named_by_what_made_them(console, take):
     assert origin_label(meta) == "recorded"
     assert origin_label(meta.with_(operation="recorded", controller="motion-copying")) == "copied"
     assert origin_label(meta.with_(operation="copied")) == "copied"
+
+
+def test_the_push_pad_pushes_the_leader_with_the_force_asked(console):
+    settle(console)
+    assert not console.push_pad.start("+y").ok  # nothing to push while idle: refused
+    assert console.record().ok
+    console.push_pad.hold.value = 3.0
+    kinematics = console.push_pad.kinematics
+    start = kinematics.hand_pose(console.state.units["leader"].angle)[0]
+    assert console.push_pad.start("+y", force=4.0).ok
+    first = wait_for(console, lambda s: s.hand_targets["leader"] is not None, what="the push").hand_targets
+    base = console._unit_base["leader"][0]
+    # the first target: the hand where it was, plus F / k along +y (the hand's spring pulls with F)
+    offset = np.asarray(first["leader"].position) - (base + start)
+    assert offset == pytest.approx([0.0, 4.0 / console.push_pad.stiffness, 0.0], abs=0.002)
+    state = wait_for(console, lambda s: s.phase == "run" and s.mode_time > 0.8, what="the push to act")
+    moved = kinematics.hand_pose(state.units["leader"].angle)[0] - start
+    assert moved[1] > 0.01 and abs(moved[1]) > 3 * max(abs(moved[0]), abs(moved[2])), moved
+    assert console.push_pad.stop_push().ok and console.push_pad.push is None
+    console.stop()
+
+
+def test_force_arrows_show_the_hands_force(console, take):
+    settle(console)
+    assert console.select(take).ok
+    loaded = console.loaded
+    k = int(np.argmax(np.abs(loaded.torque[:, 1])))
+    assert console.scrub(float(loaded.time[k])).ok
+    force = console.force_arrows.forces.get("leader")
+    assert force is not None
+    position, expected = console.force_arrows.force.at(loaded.angle[k], loaded.torque[k])
+    assert np.allclose(force, expected)

@@ -1,0 +1,170 @@
+"""A push pad and keyboard shortcuts: push the hand at speed, without dragging in the 3D view.
+
+A push is a direction (±x forward/back, ±y left/right, ±z up/down, in the arm's base frame) and a
+force [N], held for *Hold* seconds (viser's buttons and hotkeys report a press, not a release,
+so "held while pressed" is a press that lasts a set time; pressing again extends it, *Release*
+ends it). While it lasts, every console frame sets the virtual hand's target at the hand's
+present pose plus force / stiffness along the direction: the hand's spring then pulls with
+about that force, wherever the arm has got to. It drives the hand the drag handle drives (the
+leader in Record, the editor in ReTouch), through the same door as the drag.
+
+Keyboard (viser's command palette hotkeys, ``gui.add_command``): arrow keys push forward /
+back / left / right, PageUp / PageDown push up / down, K plays or stops, J / L step the
+timeline by STEP_SECONDS when idle, Escape is the emergency stop. What viser 1.1.1 does not
+give: key-up events (so no "held while the key is down"), any key outside its list (letters,
+digits, a few special keys: no "[" "]" for segment marks), and hotkeys while a text field has
+the focus.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+
+from retouch_console.backend.plants.virtual_hand import HandGains
+from retouch_console.backend.runtime import Mode, SetHandTarget
+from retouch_console.errors import RefusedError
+from retouch_console.ui.arm_geometry import ArmKinematics
+
+if TYPE_CHECKING:
+    from retouch_console.ui.app import ConsoleApp, Outcome
+
+DIRECTIONS = {
+    "+x": (1.0, 0.0, 0.0),
+    "−x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0),
+    "−y": (0.0, -1.0, 0.0),
+    "up": (0.0, 0.0, 1.0),
+    "down": (0.0, 0.0, -1.0),
+}
+KEYS = {
+    "arrowup": "+x",
+    "arrowdown": "−x",
+    "arrowleft": "+y",
+    "arrowright": "−y",
+    "pageup": "up",
+    "pagedown": "down",
+}
+#: Timeline step of J / L [s].
+STEP_SECONDS = 0.1
+#: The push pad's force range [N] and hold range [s].
+FORCE_RANGE, HOLD_RANGE = (0.5, 20.0), (0.1, 3.0)
+
+
+@dataclass
+class Push:
+    """A push in progress: unit, direction (unit vector, world), force [N], until (monotonic s)."""
+
+    unit: str
+    direction: np.ndarray
+    force: float
+    until: float
+
+
+class PushPad:
+    """The *Push* folder's widgets, the hotkeys and the push in progress."""
+
+    def __init__(self, gui: viser.GuiApi, app: ConsoleApp) -> None:
+        self.app = app
+        self.stiffness = HandGains.from_config(app.config).stiffness  # N/m, the hand's spring
+        self.push: Push | None = None
+        self.kinematics = ArmKinematics(app.config)
+        with gui.add_folder("Push (fast)"):
+            self.force = gui.add_slider("Force [N]", *FORCE_RANGE, 0.5, 3.0, hint="the push's force")
+            self.hold = gui.add_slider("Hold [s]", *HOLD_RANGE, 0.1, 0.6, hint="how long one press pushes")
+            self.pad = gui.add_button_group("Push", tuple(DIRECTIONS), hint="world x forward, y left, z up")
+            self.release = gui.add_button("Release push", icon=viser.Icon.HAND_OFF)
+            self.view_reset = gui.add_button("Reset view", icon=viser.Icon.CAMERA)
+            gui.add_markdown(
+                "Keys: ↑ ↓ ← → PgUp PgDn push · K play/stop · J / L step · Esc emergency stop"
+            )
+        self.pad.on_click(lambda e: self.start(e.target.value, e.client_id))
+        self.release.on_click(lambda e: self.stop_push(e.client_id))
+        self.view_reset.on_click(lambda e: self.reset_view(e.client))
+        self.commands = []
+        for key, direction in KEYS.items():
+            command = gui.add_command(f"Push {direction}", hotkey=key)
+            command.on_trigger(lambda e, d=direction: self.start(d, e.client_id))
+            self.commands.append(command)
+        for label, key, action in (
+            ("Play / stop", "K", lambda e: self.play_or_stop(e.client_id)),
+            ("Step back", "J", lambda e: self.step(-STEP_SECONDS, e.client_id)),
+            ("Step forward", "L", lambda e: self.step(STEP_SECONDS, e.client_id)),
+            ("Emergency stop", "escape", lambda e: app.emergency_stop(e.client_id)),
+        ):
+            command = gui.add_command(label, hotkey=key)
+            command.on_trigger(action)
+            self.commands.append(command)
+
+    # actions
+    def start(self, direction: str, client: int | None = None, force: float | None = None) -> Outcome:
+        """Push the driven hand along ``direction`` (a DIRECTIONS key) for *Hold* seconds."""
+
+        def run() -> str:
+            unit = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(self.app.state.mode)
+            if unit is None:
+                raise RefusedError("a push drives the leader in Record or the editor in ReTouch")
+            if direction not in DIRECTIONS:
+                raise RefusedError(f"unknown push direction {direction!r}")
+            newtons = float(self.force.value if force is None else force)
+            if not FORCE_RANGE[0] <= newtons <= FORCE_RANGE[1]:
+                raise RefusedError(f"a push is {FORCE_RANGE[0]:g} to {FORCE_RANGE[1]:g} N, not {newtons:g}")
+            until = time.monotonic() + float(self.hold.value)
+            self.push = Push(unit, np.array(DIRECTIONS[direction]), newtons, until)
+            self.app.holding = True
+            self.update(self.app.state)
+            return ""
+
+        return self.app._act("push", client, run)
+
+    def stop_push(self, client: int | None = None) -> Outcome:
+        """End the push now (the hand then lets go as at a drag's end)."""
+
+        def run() -> str:
+            self._end()
+            return ""
+
+        return self.app._act("release push", client, run)
+
+    def _end(self) -> None:
+        if self.push is None:
+            return
+        unit, self.push = self.push.unit, None
+        self.app.holding = False
+        self.app._send(SetHandTarget(unit, None), wait=False)
+
+    def update(self, state) -> None:
+        """A console frame: move the push's target with the hand (or end the push)."""
+        push = self.push
+        if push is None:
+            return
+        driven = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(state.mode)
+        if driven != push.unit or time.monotonic() >= push.until:
+            self._end()
+            return
+        if push.unit not in state.units:
+            return
+        position, wxyz = self.kinematics.hand_pose(state.units[push.unit].angle)  # base frame
+        # the direction is in the arm's base frame (x forward, y left, z up)
+        self.app._send_target(push.unit, position + push.direction * (push.force / self.stiffness), wxyz)
+
+    def play_or_stop(self, client: int | None = None) -> Outcome:
+        """K: Play when idle, Stop otherwise."""
+        return self.app.play(client) if self.app.state.mode == Mode.IDLE else self.app.stop(client)
+
+    def step(self, seconds: float, client: int | None = None) -> Outcome:
+        """J / L: move the timeline by ``seconds`` (when idle)."""
+        return self.app.scrub(self.app.scrub_time + seconds, client)
+
+    def reset_view(self, client: viser.ClientHandle | None) -> None:
+        """Put the camera of ``client`` (every client when None) back to the start view."""
+        initial = self.app.server.initial_camera
+        clients = [client] if client is not None else list(self.app.server.get_clients().values())
+        for handle in clients:
+            handle.camera.position = tuple(initial.position)
+            handle.camera.look_at = tuple(initial.look_at)
+            handle.camera.up_direction = (0.0, 0.0, 1.0)
