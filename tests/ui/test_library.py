@@ -1,7 +1,6 @@
 """The Library tab through the console's Python side: labels, rename, trash and undo, search, speed."""
 
-from retouch_console.backend.store.synthetic import synthetic_recording
-
+from retouch_console.tools.synthetic import synthetic_recording
 from retouch_console.ui.library import Query, filtered
 from tests.ui.conftest import settle
 
