@@ -4,7 +4,8 @@
 
 Runs the console on the simulation (paced), selects the newest recording (or records one with
 a scripted drag), then shows: scrubbing (idle), Record, Play, ReTouch with the editor pushed
-aside, and a safe stop after the emergency stop. Each picture waits for the software renderer.
+aside, a ReTouch pushed with the push pad (the hands' force arrows), the Library, and a safe
+stop after the emergency stop. Each picture waits for the software renderer.
 """
 
 from __future__ import annotations
@@ -94,6 +95,29 @@ def main(argv: list[str] | None = None) -> int:
             shoot(page, out / "record.png", 3.0)
             operator.stop_event.set()
             app.save()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+            # The push pad instead of a drag, with the hand's force as arrows at each hand.
+            app.home()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
+            app.select(name)
+            app.retouch()
+            wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
+            app.push_pad.hold.value = 3.0
+            app.push_pad.start("+y", force=6.0)
+            time.sleep(1.5)
+            page.get_by_text("Push (fast)").first.scroll_into_view_if_needed()
+            shoot(page, out / "push-and-force.png", 1.0)
+            app.save()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+            # The Library: labels, search, lineage.
+            app.library.set_quality("accepted")
+            app.library.save_labels("demo, tube", "the demonstration's ReTouch")
+            page.get_by_role("tab", name="Library").click()
+            page.get_by_text("Lineage").first.click()
+            shoot(page, out / "library.png", 2.0)
+            page.get_by_role("tab", name="Console").click()
 
             app.emergency_stop()
             time.sleep(1.0)
