@@ -468,7 +468,8 @@ class ConsoleApp:
             infos = self.store.list()
             self._names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
-            summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
+            count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
+            summary = f"{count} · the *Library* tab lists, labels and sorts them"
             if bad:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
