@@ -150,3 +150,51 @@ def test_frames_into_the_recording_and_out_to_act(scene, tmp_path):
         images = f["/observations/images/scene"]
         assert images.shape == (50, setup.height, setup.width, 3)
         np.testing.assert_array_equal(images[0], first)
+
+
+def test_a_paused_loop_gives_no_repeated_frames():
+    time = _SimulatedTime(0.1 / 30)
+    renderer = _CostlyRenderer(time)
+    taken = []
+    recorder = None
+
+    def sink(t, images):
+        taken.append(t)
+        if len(taken) == 3:
+            recorder.stop()
+
+    clock_at = iter([0.0] * 5 + [1.0] * 5 + [2.0] * 1000)  # the loop's time: two pauses
+    recorder = CameraRecorder(
+        lambda: renderer, lambda: (next(clock_at), np.zeros(1)), sink, 30.0, clock=time.clock, wait=time.wait
+    )
+    recorder.run()
+    assert taken == [0.0, 1.0, 2.0]
+
+
+def test_camera_process_renders_beside_the_loop(scene, tmp_path):
+    import time as wall
+
+    from retouch_console.backend.runtime.camera_process import CameraProcess
+
+    config, setup, arm, _ = scene
+    path = tmp_path / "take.cameras.h5"
+    cameras = CameraProcess(arm.model, setup, path)
+    qpos = arm.data.qpos.copy()
+    t = 0.0
+    cameras.start(t, qpos)
+    published = [t]
+    deadline = wall.monotonic() + 240  # a loaded machine may take long to start a process
+    while cameras.frames_written < 3 and wall.monotonic() < deadline:
+        t += 0.002
+        qpos[arm.qpos_adr[0]] = t
+        cameras.publish(t, qpos)
+        published.append(t)
+        wall.sleep(0.002)
+    frames, dropped, error = cameras.stop()
+    assert error is None and frames >= 3 and dropped >= 0
+    with h5py.File(path, "r") as f:
+        for name in setup.names:
+            times = f[f"cameras/{name}/time"][()]
+            assert f[f"cameras/{name}/frames"].shape == (frames, setup.height, setup.width, 3)
+            assert (np.diff(times) > 0).all() and set(times) <= set(published)
+            assert f[f"cameras/{name}"].attrs["dropped"] == dropped

@@ -6,6 +6,7 @@ CameraRenderer`, its own MjData) and hands the images to a sink (the take's
 :class:`~retouch_console.backend.store.camera_file.CameraFileWriter`). Rendering and
 compression run here, never in the loop. A frame whose instant has passed while the previous
 one was still being rendered is dropped and counted: a slow camera loses frames, never ticks.
+While the loop stands still (its time does not advance) no frame is taken.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ class CameraRecorder:
     sink: (time, {camera: image}) -> None. ``frames`` and ``dropped`` count what was taken and
     what was not; ``error`` holds the one-line reason if the thread stopped by itself.
     clock and wait are the wall clock [s] and a wait of so many seconds that returns True when
-    told to stop (tests pass a simulated clock).
+    told to stop (tests pass a simulated clock); stop_event: what ends the loop (another
+    process's event, when the recorder runs in a child).
     """
 
     def __init__(
@@ -56,13 +58,14 @@ class CameraRecorder:
         *,
         clock: Callable[[], float] = _time.monotonic,
         wait: Callable[[float], bool] | None = None,
+        stop_event: threading.Event | None = None,
     ) -> None:
         if not rate > 0:
             raise ValueError(f"camera rate must be positive, not {rate}")
         self.make_renderer, self.snapshot, self.sink = make_renderer, snapshot, sink
         self.period = 1.0 / rate
         self.clock = clock
-        self._stop = threading.Event()
+        self._stop = stop_event if stop_event is not None else threading.Event()
         self.wait = wait if wait is not None else self._stop.wait
         self.frames = 0
         self.dropped = 0
@@ -88,6 +91,7 @@ class CameraRecorder:
             return
         try:
             due = self.clock()
+            last: float | None = None  # time of the last frame taken [s]
             while not self._stop.is_set():
                 take, missed, due_next = next_frame(self.clock(), due, self.period)
                 if not take:
@@ -97,8 +101,11 @@ class CameraRecorder:
                 self.dropped += missed
                 due = due_next
                 t, qpos = self.snapshot()
+                if last is not None and t <= last:
+                    continue  # the loop has not moved on (paused): nothing new to see
                 self.sink(t, renderer.render(qpos))
                 self.frames += 1
+                last = t
         except Exception as exc:  # a camera failing must not end the take
             self.error = f"cameras stopped: {type(exc).__name__}: {exc}"
         finally:
