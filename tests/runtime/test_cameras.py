@@ -15,10 +15,10 @@ from retouch_console.backend.store import RecordingMeta, RecordingStore
 from retouch_console.backend.store.camera_file import CameraFileWriter, attach_cameras
 from retouch_console.backend.store.cameras import camera_streams
 from retouch_console.backend.store.export_aloha import export_aloha
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.errors import ConfigError
 from retouch_console.robot import load_robot
 from retouch_console.robot.cameras import load_cameras
+from retouch_console.tools.synthetic import synthetic_recording
 
 
 def test_schedule_takes_on_time_and_drops_what_passed():
