@@ -46,6 +46,7 @@ from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
+from retouch_console.ui.compare import ComparePanel
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.library import LibraryPanel, origin_label
@@ -203,9 +204,14 @@ class ConsoleApp:
         with self.side.add_tab("Library", viser.Icon.BOOKS):
             self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
-        with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
+        with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE) as plots_tab:
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.compare = ComparePanel(
+            server.gui, self.scene, self.plots, store, config.joint_names, on_choose=self.set_compare
+        )
+        with plots_tab:
+            self.compare.add_lane(server.gui)
         self.push_pad = PushPad(server.gui, self)
         self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
@@ -261,6 +267,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.compare.pose(self._recording_time(state))
                 self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
@@ -328,6 +335,7 @@ class ConsoleApp:
         self._slow_count += 1
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
+            self.compare.set_cursor(None if state.mode == Mode.RECORD else t)
         self._render_bars(state, t)
         self._draw_forces(state, t)
 
@@ -463,6 +471,7 @@ class ConsoleApp:
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.library.show_selected(name, recording.meta)
+        self.compare.show_selected(name, recording, self._names)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -492,6 +501,7 @@ class ConsoleApp:
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
+            self.compare.set_names(self._names)
             return ""
 
         return self._act("refresh", client, run, anyone=True)
@@ -781,6 +791,19 @@ class ConsoleApp:
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
         self.scene.set_visible(unit, bool(visible))
+
+    def set_compare(self, name: str, client: int | None = None) -> Outcome:
+        """Compare the selected recording with recording ``name`` (``"(none)"``: no comparison):
+        a green ghost, its traces in the plots and the difference lane (a view setting)."""
+
+        def run() -> str:
+            self.compare.choose(name, self._names)
+            return ""
+
+        outcome = self._act("compare", client, run, anyone=True)
+        if not outcome.ok:  # every page shows the comparison in force again
+            self.compare.set_names(self._names)
+        return outcome
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""

@@ -120,6 +120,9 @@ def _series() -> tuple[viser.uplot.Series, ...]:
     return (
         viser.uplot.Series(label="t [s]"),
         viser.uplot.Series(label="recorded", stroke=theme.hex_rgb(theme.LEADER_RGB), width=2),
+        viser.uplot.Series(
+            label="compared", stroke=theme.hex_rgb(theme.COMPARE_RGB), width=1.5, dash=(6.0, 3.0)
+        ),
         *(viser.uplot.Series(label=unit, stroke=theme.hex_rgb(rgb), width=1.5) for unit, rgb in LIVE_UNITS),
         viser.uplot.Series(
             label="now", stroke=theme.hex_rgb(theme.CURSOR_RGB), width=2, points={"show": False}
@@ -138,12 +141,13 @@ class PlotPanel:
         self.joint = 0
         self._lock = threading.Lock()
         self._recorded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._compared: tuple[np.ndarray, np.ndarray] | None = None  # on the recording's rows
         self.live = LiveTrace()
         self.cursor: float | None = None
         self._dirty = True
         self.sends = 0
         self._ranges: dict[str, tuple[float, float]] = {}
-        empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 2)))
+        empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 3)))
         self.handles = {
             signal: gui.add_uplot(
                 data=empty,
@@ -179,6 +183,14 @@ class PlotPanel:
             self._ranges.clear()
             self._dirty = True
 
+    def set_compare(self, angle: np.ndarray | None, torque: np.ndarray | None, label: str = "") -> None:
+        """A second recording's angle and torque (N, n), on the recorded traces' rows (NaN where
+        it has none); None clears it."""
+        with self._lock:
+            self._compared = None if angle is None else (np.asarray(angle), np.asarray(torque))
+            self._ranges.clear()
+            self._dirty = True
+
     def set_joint(self, joint: int) -> None:
         with self._lock:
             self.joint = int(joint)
@@ -203,7 +215,8 @@ class PlotPanel:
                 self._dirty = True
 
     def arrays(self, signal: str) -> tuple[np.ndarray, ...]:
-        """What the ``signal`` chart shows now: (x, recorded, leader, follower, editor, cursor)."""
+        """What the ``signal`` chart shows now: (x, recorded, compared, leader, follower, editor,
+        cursor)."""
         j = self.joint
         live_t = np.asarray(self.live.time)
         if self._recorded is not None and len(self._recorded[0]):
@@ -215,13 +228,20 @@ class PlotPanel:
                 grid = np.concatenate([grid, extra[stride_indices(len(extra), self.max_points // 4)]])
             values = (rec_angle if signal == "angle" else rec_torque)[:, j]
             recorded = on_grid(grid, rec_t, values)
+            compared = np.full(grid.shape, np.nan)
+            if self._compared is not None:
+                other = (self._compared[0] if signal == "angle" else self._compared[1])[:, j]
+                has = np.isfinite(other)
+                # on the recording's rows: NaN (not covered) stays NaN on the grid
+                compared = on_grid(grid, rec_t, np.where(has, other, 0.0))
+                compared[on_grid(grid, rec_t, has.astype(float)) < 1.0] = np.nan
         else:
             grid = live_t[stride_indices(len(live_t), self.max_points)] if len(live_t) else np.zeros(0)
-            recorded = np.full(grid.shape, np.nan)
+            recorded = compared = np.full(grid.shape, np.nan)
         live = [on_grid(grid, *self.live.column(signal, unit, j)) for unit, _ in LIVE_UNITS]
         if len(grid) < 2:
-            return (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 2)))
-        return with_cursor(grid, [recorded, *live], self.cursor)
+            return (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 3)))
+        return with_cursor(grid, [recorded, compared, *live], self.cursor)
 
     def refresh(self) -> bool:
         """Send the charts if anything changed since the last send; True when sent."""

@@ -185,6 +185,11 @@ class ConsoleScene:
             if self.arms[unit].set_angles(angles):
                 self.updates += 1
 
+    def add_ghost(self, unit: str, rgb: tuple[int, int, int]) -> None:
+        """Add one more translucent arm ``unit`` in colour ``rgb`` (a compared recording)."""
+        with self._lock:
+            self.arms[unit] = ArmView(self.scene, self.kin, unit, rgb)
+
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm."""
         with self._lock:

@@ -10,6 +10,7 @@ from __future__ import annotations
 LEADER_RGB = (40, 120, 230)
 FOLLOWER_RGB = (70, 72, 80)
 EDITOR_RGB = (200, 30, 170)  # magenta: apart from the grey follower and the blue leader
+COMPARE_RGB = (20, 150, 60)  # green: the second recording of a comparison
 PREVIEW_RGB = (150, 185, 240)
 CURSOR_RGB = (210, 30, 60)
 

@@ -67,7 +67,7 @@ def test_panel_widens_its_range_but_does_not_rebuild_for_every_sample():
         panel.refresh()
         assert panel._ranges["angle"][0][1] >= 5.0
         assert panel._ranges["angle"][1] == (0.0, 1.0)  # the x range is the recording's
-        x, recorded, leader, follower, editor, cursor = panel.arrays("angle")
+        x, recorded, compared, leader, follower, editor, cursor = panel.arrays("angle")
         assert np.nanmax(follower) > 4.0 and np.isnan(editor).all()  # on the grid, interpolated
     finally:
         server.stop()
