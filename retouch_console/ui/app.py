@@ -214,6 +214,8 @@ class ConsoleApp:
             self.compare.add_lane(server.gui)
         self.push_pad = PushPad(server.gui, self)
         self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
+        with self.controls.view_folder:
+            self.force_arrows.add_widgets(server.gui)
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()

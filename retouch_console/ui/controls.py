@@ -77,7 +77,8 @@ class Controls:
             row2 = gui.add_button_group("Take", TAKE_BUTTONS)
             self.gripper = gui.add_button_group("Hand", HAND_BUTTONS)
             self.reset = gui.add_button("Reset safety", icon=viser.Icon.RESTORE, hint="after a safe stop")
-        with gui.add_folder("View"):
+        self.view_folder = gui.add_folder("View")
+        with self.view_folder:
             self.show = {
                 unit: gui.add_checkbox(label, True)
                 for unit, label in (
