@@ -1,7 +1,7 @@
 """``retouch-console identify``: identify a plant profile (the controller's nominal model).
 
 ``--sim`` excites the simulated arm by unilateral control, fits the extended paper structure by
-least squares (:mod:`retouch_console.backend.control.identification`) and writes
+least squares (:mod:`retouch_console.backend.identify.identification`) and writes
 ``profiles/sim.toml``. It then checks the identified gravity against the simulator's own gravity
 torques at random poses within the limits and prints the residual.
 """
@@ -44,7 +44,8 @@ def run_identify(args: argparse.Namespace) -> int:
         raise RefusedError(
             "identify needs a plant: --sim (the simulated arm); hardware identification is not built yet"
         )
-    from retouch_console.backend.control.identification import (
+    from retouch_console.backend.control.params import ControlParams
+    from retouch_console.backend.identify.identification import (
         excitation_trajectory,
         fit_profile,
         paper_gravity_mapping,
@@ -52,8 +53,7 @@ def run_identify(args: argparse.Namespace) -> int:
         rfob_honesty,
         run_excitation,
     )
-    from retouch_console.backend.control.params import ControlParams
-    from retouch_console.backend.control.profile_file import profile_text, write_profile
+    from retouch_console.backend.identify.profile_file import profile_text, write_profile
     from retouch_console.backend.plants.sim_arm import SimArm
     from retouch_console.robot import load_robot
 
@@ -145,8 +145,8 @@ def _figure(path: str, config, model, poses: np.ndarray, truth: np.ndarray) -> N
         import matplotlib.pyplot as plt
     except ImportError:
         raise RefusedError("--figure needs matplotlib (pip install 'retouch-console[plots]')") from None
-    from retouch_console.backend.control.identification import rfob_trace
     from retouch_console.backend.control.nominal import NominalModel
+    from retouch_console.backend.identify.identification import rfob_trace
 
     paper = NominalModel.from_profile(config, "paper")
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)

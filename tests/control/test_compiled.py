@@ -1,9 +1,9 @@
-"""The compiled controller tick (numba) against the numpy path it replaces.
+"""The compiled controller tick (numba) against its uncompiled twin (the same source, interpreted).
 
 ``test_reference_ticks.py`` pins both paths against the plain reference (1e-12); here: the
-kernel's nominal model equals the model's own evaluation bit for bit, the two paths agree tick for
-tick (bit for bit without Coulomb friction; with it numpy's vectorised tanh and the C library's
-differ by an ulp), the switch, faults, and the fallback when no cache folder is writable.
+compiled nominal model equals its twin bit for bit, the two paths agree tick for tick (bit for
+bit without Coulomb friction; with it the compiled and the interpreter's tanh may differ by an
+ulp), the switch, faults, and the fallback when no cache folder is writable.
 """
 
 from __future__ import annotations
@@ -21,12 +21,14 @@ from retouch_console.backend.control import (
     ControlParams,
     MotionCopyingController,
     UnilateralController,
-    compiled,
+    jit,
+    nominal,
+    tick,
 )
-from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.types import UnitReading
 
-pytestmark = pytest.mark.skipif(compiled.numba is None, reason="numba is not installed")
+pytestmark = pytest.mark.skipif(jit.numba is None, reason="numba is not installed")
+ENV_SWITCH = jit.ENV_SWITCH
 
 
 @pytest.fixture(params=["paper", None], ids=["paper profile", "configured profile"])
@@ -35,44 +37,60 @@ def params(request, config):
 
 
 def build(monkeypatch, jit: bool, factory):
-    monkeypatch.setenv(compiled.ENV_SWITCH, "0" if jit else "1")
+    monkeypatch.setenv(ENV_SWITCH, "0" if jit else "1")
     controller = factory()
     assert controller.compiled == jit
     return controller
 
 
-def test_kernel_model_terms_equal_the_nominal_model(config, params):
+def test_compiled_model_terms_equal_the_uncompiled_twin(config, params):
     model = params.model
-    vector, chain = compiled.pack_model(model)
-    gravity = model.chain.gravity if model.chain is not None else 0.0
-    out = np.zeros((2, config.n_joints))
-    scratch = np.zeros((len(chain), 5))
+    vector, chain = model.vector, model.chain_table
+    frames = np.zeros((len(chain), 5))
     rng = np.random.default_rng(7)
     for _ in range(300):
         q = rng.uniform(config.lower, config.upper)
-        compiled._inertia_row(q, vector, config.n_joints, out, 0)
-        compiled._gravity_row(q, vector, chain, scratch, gravity, config.n_joints, out, 1)
-        np.testing.assert_array_equal(out[0], model.inertia(q))
-        np.testing.assert_array_equal(out[1], model.gravity(q))
+        for kernel, args in (
+            (nominal.inertia_into, (q, vector)),
+            (nominal.gravity_into, (q, vector, chain, frames)),
+        ):
+            fast, plain = np.zeros(config.n_joints), np.zeros(config.n_joints)
+            kernel(*args, fast)
+            jit.uncompiled(kernel)(*args, plain)
+            np.testing.assert_array_equal(fast, plain)
+
+
+def test_the_model_layout_is_computed_and_fills_the_vector(config, params):
+    """Every offset of the model vector is named and computed (no field overlaps another)."""
+    n = config.n_joints
+    at = nominal.model_layout(n)
+    assert at == jit.uncompiled(nominal.model_layout)(n)
+    assert len(params.model.vector) == at.size
+    sizes = {"sign": n, "j1": 6, "j2": 3, "j3": 2, "floor": n, "j_const": n - 3, "paper": 6, "viscous": n}
+    sizes |= {"coulomb": n, "has_paper": 1, "has_q": 1, "has_coulomb": 1, "coulomb_velocity": 1}
+    sizes |= {"chain_gravity": 1}
+    covered = sorted((getattr(at, k), getattr(at, k) + size) for k, size in sizes.items())
+    assert covered[0][0] == 0 and covered[-1][1] == at.size
+    assert all(a[1] == b[0] for a, b in zip(covered, covered[1:]))
 
 
 def test_both_paths_agree_tick_for_tick(config, params, monkeypatch):
     """A bilateral pair moving apart and together, with a NaN tick: same torques and estimates."""
     fast = build(monkeypatch, True, lambda: BilateralController(params))
     plain = build(monkeypatch, False, lambda: BilateralController(params))
-    tolerance = 1e-14 if params.model.has_coulomb else 0.0  # tanh: numpy's SIMD vs libm, ≤ 1 ulp
+    tolerance = 1e-14 if params.model.has_coulomb else 0.0  # tanh: compiled vs libm, ≤ 1 ulp
     rng = np.random.default_rng(3)
     start = {"leader": UnitReading(POSE.copy()), "follower": UnitReading(POSE.copy())}
     fast.reset(start)
     plain.reset(start)
     faults = 0
-    for tick in range(300):
-        offset = 0.3 * np.sin(0.02 * tick + np.arange(config.n_joints))
+    for k in range(300):
+        offset = 0.3 * np.sin(0.02 * k + np.arange(config.n_joints))
         readings = {
             "leader": UnitReading(POSE + offset + 1e-3 * rng.standard_normal(config.n_joints)),
             "follower": UnitReading(POSE - offset),
         }
-        if tick == 120:
+        if k == 120:
             readings["leader"].angle[5] = np.inf
         a, b = fast.step(readings), plain.step(readings)
         assert a.fault == b.fault
@@ -90,24 +108,25 @@ def test_both_paths_agree_tick_for_tick(config, params, monkeypatch):
     assert faults == 1
 
 
-def test_the_switch_selects_the_numpy_path(paper_params, monkeypatch):
-    monkeypatch.setenv(compiled.ENV_SWITCH, "1")
-    assert not compiled.enabled()
-    assert type(MotionCopyingController(paper_params).bank) is ObserverBank
-    monkeypatch.setenv(compiled.ENV_SWITCH, "0")
-    assert compiled.enabled()
-    assert type(MotionCopyingController(paper_params).bank) is compiled.CompiledBank
-    assert compiled.warm_up() == 0.0  # compiled (or loaded) once per process, by the first controller
+def test_the_switch_selects_the_uncompiled_twin(paper_params, monkeypatch):
+    monkeypatch.setenv(ENV_SWITCH, "1")
+    assert not jit.enabled()
+    bank = MotionCopyingController(paper_params).bank
+    assert bank._tick is jit.uncompiled(tick.tick) and not hasattr(bank._tick, "py_func")
+    monkeypatch.setenv(ENV_SWITCH, "0")
+    assert jit.enabled()
+    assert MotionCopyingController(paper_params).bank._tick is tick.tick
+    assert tick.warm_up() == 0.0  # compiled (or loaded) once per process, by the first controller
 
 
-@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "numpy"])
+@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "uncompiled"])
 def test_an_overflowing_torque_is_a_fault_with_zero_torque(paper_params, monkeypatch, jit):
     controller = build(monkeypatch, jit, lambda: MotionCopyingController(paper_params))
     follower = UnitReading(POSE.copy())
     controller.reset({"leader": recording_row(POSE, np.zeros(8), np.zeros(8)), "follower": follower})
     huge = np.full(8, 1e307)  # finite, and so is their sum, but K_p e + K_d ė overflows
     far = recording_row(huge, huge, np.zeros(8))
-    with np.errstate(over="ignore", invalid="ignore"):  # the numpy path's overflow warnings
+    with np.errstate(over="ignore", invalid="ignore"):  # numpy scalars' overflow warnings
         result = controller.step({"leader": far, "follower": follower})
     assert "non-finite torque reference" in result.fault
     np.testing.assert_array_equal(result.torque_ref["follower"], 0.0)
@@ -115,7 +134,7 @@ def test_an_overflowing_torque_is_a_fault_with_zero_torque(paper_params, monkeyp
     assert good.fault is None and np.all(np.abs(good.torque_ref["follower"]) <= paper_params.torque_limit)
 
 
-@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "numpy"])
+@pytest.mark.parametrize("jit", [True, False], ids=["compiled", "uncompiled"])
 def test_unilateral_stepped_before_reset_holds_where_it_is(paper_params, monkeypatch, jit):
     controller = build(monkeypatch, jit, lambda: UnilateralController(paper_params))
     result = controller.step({"follower": UnitReading(POSE.copy())})
@@ -131,10 +150,10 @@ def test_without_a_writable_cache_folder_the_kernel_compiles_in_memory(tmp_path)
 import numba.core.caching as caching
 caching.CacheImpl._locator_classes = []  # no folder anywhere accepts a cache
 import numpy as np
-from retouch_console.backend.control import ControlParams, RetouchController, compiled
+from retouch_console.backend.control import ControlParams, RetouchController, tick
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.robot import load_robot
-assert compiled._tick._cache.__class__.__name__ == "NullCache"
+assert tick.tick._cache.__class__.__name__ == "NullCache"
 params = ControlParams.from_config(load_robot())
 controller = RetouchController(params, 0.5)
 units = {"leader": UnitReading(np.full(8, 0.1), np.zeros(8), reaction_torque=np.zeros(8)),
@@ -144,7 +163,7 @@ assert controller.compiled and controller.step(units).fault is None
 print("ok")
 """
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    env[compiled.ENV_SWITCH] = "0"  # this test is about the compiled path whatever the run's switch
+    env[ENV_SWITCH] = "0"  # this test is about the compiled path whatever the run's switch
     done = subprocess.run(
         [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path
     )

@@ -2,14 +2,18 @@
 
 import numpy as np
 
-from retouch_console.backend.control.filters import lowpass_pole, pseudo_differentiate
+from retouch_console.backend.control import filters, jit
+from retouch_console.backend.control.filters import lowpass_pole
+
+# the kernel the controllers' tick runs per joint; its uncompiled twin steps all joints at once
+pseudo_differentiate = jit.uncompiled(filters.pseudo_differentiate)
 
 
 def differentiate(signal, cutoff, period):
     pole = lowpass_pole(cutoff, period)
     v, out = np.zeros_like(cutoff), []
     for k in range(1, len(signal)):
-        v = pseudo_differentiate(v, signal[k], signal[k - 1], pole, period)
+        v = pseudo_differentiate(v, signal[k], signal[k - 1], pole, (1 - pole) / period)
         out.append(v)
     return np.array(out)
 

@@ -1,12 +1,21 @@
-"""DOB and RFOB on a nominal plant, at T = 2 ms and one other T."""
+"""DOB and RFOB on a nominal plant, at T = 2 ms and one other T.
+
+The step functions are the kernels the controllers' tick runs per joint (:mod:`.tick`); here their
+uncompiled twins (the same code) step all joints at once. The last test runs them through a
+controller, as the loop does.
+"""
 
 import numpy as np
-from control_plants import NominalPlant
+from control_plants import POSE, NominalPlant
 
-from retouch_console.backend.control.filters import lowpass_pole, pseudo_differentiate
-from retouch_console.backend.control.observers import dob_state_for, dob_step, feed_gain, rfob, rfob_step
+from retouch_console.backend.control import ControlParams, UnilateralController, filters, jit, observers
+from retouch_console.backend.control.filters import lowpass_pole
+from retouch_console.backend.control.observers import feed_gain
 
-POSE = np.array([0.2, 0.4, 0.3, -1.2, 0.1, -0.4, 0.2, 0.3])
+pseudo_differentiate = jit.uncompiled(filters.pseudo_differentiate)
+dob_state_for = jit.uncompiled(observers.dob_state_for)
+dob_step = jit.uncompiled(observers.dob_step)
+rfob_step = jit.uncompiled(observers.rfob_step)
 
 
 def run_dob(params, plant, seconds, external, true_velocity=True):
@@ -19,17 +28,19 @@ def run_dob(params, plant, seconds, external, true_velocity=True):
     gain = feed_gain(pole, period)
     start = np.zeros(8)  # the plant is at rest and nothing acts on it yet
     state = dob_state_for(start, plant.inertia(plant.angle), np.zeros(8), gain)
+    modelled = np.zeros(8)  # the plant has no friction, no gravity: the RFOB subtracts nothing
     torque, previous, v_pseudo = start.copy(), plant.angle.copy(), np.zeros(8)
     estimates, reactions = [], []
     plant.external = external
     for _ in range(int(round(seconds / period))):
         plant.apply(torque)
-        v_pseudo = pseudo_differentiate(v_pseudo, plant.angle, previous, pole, period)
+        v_pseudo = pseudo_differentiate(v_pseudo, plant.angle, previous, pole, (1 - pole) / period)
         previous = plant.angle.copy()
         v = plant.velocity if true_velocity else v_pseudo
-        state, dis = dob_step(state, torque, plant.inertia(plant.angle), v, gain, pole)
+        state, dis = dob_step(state, torque, plant.inertia(plant.angle), v, gain, pole, 1 - pole)
+        modelled, reaction = rfob_step(modelled, dis, np.zeros(8), np.zeros(8), pole, 1 - pole)
         estimates.append(dis)
-        reactions.append(rfob(dis, np.zeros(8), np.zeros(8)))  # the plant has no friction, no gravity
+        reactions.append(reaction)
         torque = dis
     return np.array(estimates), np.array(reactions)
 
@@ -74,9 +85,9 @@ def test_pseudo_differentiated_velocity_gives_the_squared_lowpass_open_loop(pape
     state, v, previous, out = np.zeros(8), np.zeros(8), plant.angle.copy(), []
     for _ in range(int(round(0.5 / period))):
         plant.apply(np.zeros(8))  # open loop: nothing fed back
-        v = pseudo_differentiate(v, plant.angle, previous, pole, period)
+        v = pseudo_differentiate(v, plant.angle, previous, pole, (1 - pole) / period)
         previous = plant.angle.copy()
-        state, dis = dob_step(state, np.zeros(8), plant.inertia(plant.angle), v, gain, pole)
+        state, dis = dob_step(state, np.zeros(8), plant.inertia(plant.angle), v, gain, pole, 1 - pole)
         out.append(dis)
     t = (np.arange(len(out)) + 1) * period
     g = params.cutoff
@@ -97,8 +108,36 @@ def test_filtered_rfob_reads_no_force_from_a_changing_modelled_torque(paper_para
     plain, filtered = [], []
     for row in modelled_torque:
         disturbance = pole * disturbance + (1 - pole) * row  # an exact DOB sees only the model torque
-        state, reaction = rfob_step(state, disturbance, np.zeros(8), row, pole)
-        plain.append(rfob(disturbance, np.zeros(8), row))
+        state, reaction = rfob_step(state, disturbance, np.zeros(8), row, pole, 1 - pole)
+        plain.append(disturbance - row)  # the spec's τ̂_dis − D θ̇ − g(θ), unfiltered
         filtered.append(reaction)
     np.testing.assert_allclose(filtered[-1], 0.0, atol=1e-12)
     assert np.all(np.abs(plain[-1]) > 0.5 * 0.75 / g)  # the lag 0.75/g reads as a force
+
+
+def test_the_controllers_rfob_filters_what_it_subtracts(config):
+    """The RFOB the loop runs (a controller's tick) on a nominal plant with gravity, moved along a
+    ramp with nothing touching it: it reads ≈ 0, while the spec's unfiltered form on the same
+    tick's estimates, τ̂_dis − D θ̇ − g(θ), reads the DOB's lag on the changing gravity as a force.
+    An unfiltered RFOB in the tick makes the two equal and fails here."""
+    params = ControlParams.from_config(config, "sim")
+    model, period = params.model, params.period
+    plant = NominalPlant(model, period, POSE)
+    controller = UnilateralController(params, "unit")
+    controller.reset({"unit": plant.read()})
+    rate = np.full(8, 0.3)  # rad/s on every joint
+    read, unfiltered, gravity = [], [], []
+    for k in range(int(round(1.5 / period))):
+        controller.set_target(POSE + rate * k * period, rate)
+        result = controller.step({"unit": plant.read()})
+        plant.apply(result.torque_ref["unit"])
+        bank = controller.bank
+        read.append(result.responses["unit"].reaction_torque.copy())
+        unfiltered.append(bank.disturbance[0] - model.friction(bank.velocity[0]) - bank.gravity[0])
+        gravity.append(bank.gravity[0].copy())
+    settled = slice(int(round(0.75 / period)), None)  # ≥ 5/g of the slowest observer (10 rad/s)
+    read_rms = np.sqrt((np.array(read)[settled] ** 2).mean(axis=0))
+    lag_rms = np.sqrt((np.array(unfiltered)[settled] ** 2).mean(axis=0))
+    moving_gravity = np.ptp(np.array(gravity)[settled], axis=0) > 0.1  # N·m along the ramp
+    assert moving_gravity[1] and np.all(lag_rms[moving_gravity] > 0.01), lag_rms
+    assert np.all(read_rms[moving_gravity] < 0.25 * lag_rms[moving_gravity]), (read_rms, lag_rms)

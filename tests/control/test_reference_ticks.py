@@ -5,8 +5,8 @@ equation, from the public nominal model (``inertia``, ``gravity``, ``friction``)
 runs a few hundred ticks on the same deterministic inputs (moving, quantized angles; a recorded
 leader; torques that hit the clamp; a NaN tick; α changed live) and every output of every tick
 must agree within 1e-12: the tuned hot path may regroup the arithmetic, never change it. Every
-test runs on both paths of the controllers: the compiled tick (:mod:`.compiled`, numba) and the
-numpy path (``RETOUCH_NO_JIT=1``).
+test runs on both paths of the controllers: the compiled tick (:mod:`.tick`, numba) and its
+uncompiled twin (``RETOUCH_NO_JIT=1``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from retouch_console.backend.control import (
     MotionCopyingController,
     RetouchController,
     UnilateralController,
-    compiled,
+    jit,
 )
 from retouch_console.backend.control.types import UnitReading
 
@@ -190,12 +190,12 @@ def check(result, expected, driven, tick) -> None:
         assert close(a, b), f"tick {tick}: command {name}"
 
 
-@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+@pytest.fixture(autouse=True, params=["compiled", "uncompiled"])
 def path(request, monkeypatch):
     """The controllers' path for the whole test (decided when a controller is built)."""
-    if request.param == "compiled" and compiled.numba is None:
+    if request.param == "compiled" and jit.numba is None:
         pytest.skip("numba is not installed")
-    monkeypatch.setenv(compiled.ENV_SWITCH, "1" if request.param == "numpy" else "0")
+    monkeypatch.setenv(jit.ENV_SWITCH, "1" if request.param == "uncompiled" else "0")
     return request.param
 
 

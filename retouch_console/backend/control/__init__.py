@@ -1,7 +1,9 @@
 """The control core: the paper's observers, and its three controllers.
 
-Pure numpy: no I/O, no threads, no clocks. Every block steps one tick of period T for all
-joints at once. See ``docs/control.md`` and the spec it implements.
+numpy and numba only: no I/O, no threads, no clocks, nothing from the rooms above. The model, the
+observers, the laws and the clamp are written once, as kernels (:mod:`.jit`) that one tick
+(:mod:`.tick`) runs for every driven unit and joint. See ``docs/control.md`` and the spec it
+implements.
 """
 
 from retouch_console.backend.control.bilateral import BilateralController

@@ -5,29 +5,21 @@ torque to). A unit whose :class:`UnitReading` has ``reaction_torque`` set is a r
 angle, velocity and reaction torque are used as they are, without observers. Every driven unit
 gets the pseudo-differentiator, DOB and RFOB of an :class:`ObserverBank` row.
 
-Subclasses implement :meth:`Controller._law`: the torque references (m, n) of the driven units
-(before the clamp) and the follower's command values, from the responses of this tick.
-
-Two paths compute the same tick. Where numba imports (and ``RETOUCH_NO_JIT`` is not 1), one
-compiled call does the observers, the nominal model, the law and the clamp
-(:mod:`.compiled`; a subclass names its law by ``kind`` and builds its command values in
-:meth:`Controller._command`); else the numpy path below runs, which is also the reference.
-
-Per-tick cost of the numpy path: the gains are kept pre-scaled and broadcast to (m, n)
-(:class:`Gains`), finiteness is tested on one Python-float sum per input (a NaN or inf anywhere
-makes the sum non-finite; only then are the inputs searched), and the clamp is
-``minimum(maximum(·))`` in place.
+A tick is one call of the kernel :func:`.tick.tick` (observers, nominal model, law, clamp), which
+runs compiled or as its uncompiled twin (:mod:`.jit`); a subclass names its law by ``kind`` and
+builds its command values from the tick's output rows in :meth:`Controller._command`. Inputs are
+checked here, once, for both: a missing unit, a row of the wrong length or a recording without
+velocity and torque is a fault before the tick; a NaN or inf is found by the tick (one sum) and
+named here.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 import numpy as np
 
-from retouch_console.backend.control import compiled
+from retouch_console.backend.control import tick as kernels
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.safety import first_non_finite
@@ -35,71 +27,24 @@ from retouch_console.backend.control.types import CommandValues, TickResult, Uni
 from retouch_console.errors import RefusedError
 
 
-def _total(value) -> float:
-    """Sum of an input's values as a Python float (non-finite iff a value is NaN/inf, or the sum
-    overflows). ``ndarray.sum`` costs several times more than ``sum(tolist())`` on 8 values."""
-    if type(value) is np.ndarray and value.ndim == 1:
-        return sum(value.tolist())
-    return float(np.sum(value))
-
-
-@dataclass(frozen=True)
-class Gains:
-    """The laws' gains for m driven units, pre-scaled and broadcast to (m, n) once.
-
-    kp_half, kd_half [1/s², 1/s]: ½ K_p and ½ K_d (the position controller's J/2 share; scaling by
-    ½ is exact, so J (½K_p e + ½K_d ė) equals ½J (K_p e + K_d ė) bit for bit); kp, kd: the full
-    gains (unilateral control); kf [-] (n,); lower, upper [N·m]: the clamp's bounds.
-    """
-
-    kp: np.ndarray
-    kd: np.ndarray
-    kp_half: np.ndarray
-    kd_half: np.ndarray
-    kf: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-
-    @classmethod
-    def of(cls, params: ControlParams, count: int) -> Gains:
-        shape = (count, params.n_joints)
-
-        def full(value: np.ndarray) -> np.ndarray:
-            return np.ascontiguousarray(np.broadcast_to(value, shape))
-
-        return cls(
-            kp=full(params.kp),
-            kd=full(params.kd),
-            kp_half=full(0.5 * params.kp),
-            kd_half=full(0.5 * params.kd),
-            kf=params.kf,
-            lower=full(-params.torque_limit),
-            upper=full(params.torque_limit),
-        )
-
-
 class Controller:
     """Base of the bilateral, motion-copying, ReTouch and unilateral controllers."""
 
     units: tuple[str, ...] = ()
     driven: tuple[str, ...] = ()
-    #: the compiled kernel's law (compiled.BILATERAL, COPY, RETOUCH, UNILATERAL)
+    #: the tick's law (tick.BILATERAL, COPY, RETOUCH, UNILATERAL)
     kind: int = -1
-    #: how many rows :meth:`_extra_inputs` gives (the compiled kernel's input rows)
+    #: how many rows :meth:`_extra_inputs` gives (the tick's extra input rows)
     extra_rows: int = 0
 
     def __init__(self, params: ControlParams) -> None:
         self.params = params
         self.n = params.n_joints
         self._recorded_units = tuple(u for u in self.units if u not in self.driven)
-        #: True when ticks run compiled (decided at construction: see :func:`compiled.enabled`)
-        self.compiled = compiled.enabled()
-        if self.compiled:
-            extra = 3 * len(self._recorded_units) + self.extra_rows
-            self.bank = compiled.CompiledBank(params, len(self.driven), extra, self.kind)
-        else:
-            self.bank = ObserverBank(params, len(self.driven))
-        self.gains = Gains.of(params, len(self.driven))
+        extra = 3 * len(self._recorded_units) + self.extra_rows
+        self.bank = ObserverBank(params, len(self.driven), extra, self.kind)
+        #: True when ticks run compiled (decided at construction: see :func:`.jit.enabled`)
+        self.compiled = self.bank.compiled
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False  # handed out in results (shared, never written)
         self._rows = tuple(enumerate(self.driven))
@@ -122,47 +67,6 @@ class Controller:
 
     def step(self, readings: Mapping[str, UnitReading]) -> TickResult:
         """One tick: observers, the control law, the clamp. Never raises on bad numbers."""
-        if self.compiled:
-            return self._step_compiled(readings)
-        try:
-            driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
-            recorded = {u: readings[u] for u in self._recorded_units}
-        except KeyError:
-            missing = [u for u in self.units if u not in readings]
-            return self._fault(readings, f"no reading from unit '{missing[0]}'")
-        # one cheap test for the common case: a sum is finite only if every term is
-        total = sum(driven_angle.ravel().tolist())
-        for unit, r in recorded.items():
-            if r.reaction_torque is None or r.velocity is None:
-                return self._fault(
-                    readings, f"unit '{unit}' must be a recording (velocity and reaction torque)"
-                )
-            total += _total(r.angle) + _total(r.velocity) + _total(r.reaction_torque)
-        extra = self._extra_inputs()
-        for value in extra.values():
-            if value is not None:  # a unilateral controller without a target yet holds (its _law)
-                total += _total(value)
-        if not math.isfinite(total):
-            return self._input_fault(readings, driven_angle, recorded, extra)
-        bank = self.bank
-        if not bank.ready:
-            bank.reset(driven_angle)
-        bank.update(driven_angle)
-        torque, command = self._law(bank, recorded)
-        if not math.isfinite(sum(torque.ravel().tolist())) and not np.isfinite(torque).all():
-            return self._fault(readings, "non-finite torque reference (model or input out of range)")
-        g = self.gains
-        np.minimum(np.maximum(torque, g.lower, out=torque), g.upper, out=torque)  # the clamp
-        bank.record_applied(torque)
-        self.ticks += 1
-        angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
-        responses = {u: UnitResponse(angle[i], velocity[i], reaction[i]) for i, u in self._rows}
-        for unit, r in recorded.items():
-            responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        return TickResult({u: torque[i] for i, u in self._rows}, responses, command)
-
-    def _step_compiled(self, readings: Mapping[str, UnitReading]) -> TickResult:
-        """:meth:`step` as one compiled call (same checks, same faults, same numbers)."""
         bank = self.bank
         inputs = bank.inputs
         try:
@@ -195,18 +99,21 @@ class Controller:
         if not bank.ready and np.isfinite(inputs).all():
             bank.reset(inputs[: len(self._rows)].copy())
         status, out = bank.step(self._alpha())
-        if status != compiled.OK:
-            if status == compiled.BAD_INPUT:
+        if status != kernels.OK:
+            if status == kernels.BAD_INPUT:
                 driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
                 return self._input_fault(readings, driven_angle, recorded, extra)
             return self._fault(readings, "non-finite torque reference (model or input out of range)")
         self.ticks += 1
-        m = len(self._rows)
-        views = list(out)
-        responses = {u: UnitResponse(views[m + i], views[2 * m + i], views[3 * m + i]) for i, u in self._rows}
+        rows, views = bank.rows, list(out)
+        responses = {
+            u: UnitResponse(views[rows.angle[i]], views[rows.velocity[i]], views[rows.reaction[i]])
+            for i, u in self._rows
+        }
         for unit, r in recorded.items():
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        return TickResult({u: views[i] for i, u in self._rows}, responses, self._command(views, recorded))
+        torque = {u: views[rows.torque[i]] for i, u in self._rows}
+        return TickResult(torque, responses, self._command(views, recorded))
 
     def _input_fault(self, readings, driven_angle, recorded, extra) -> TickResult:
         """The fault of a non-finite input, naming the first one that is not finite."""
@@ -221,18 +128,13 @@ class Controller:
     # ------------------------------------------------------------------ subclass hooks
 
     def _alpha(self) -> float:
-        """The ReTouch ratio handed to the compiled kernel (0 for the other laws)."""
+        """The ReTouch ratio handed to the tick (0 for the other laws)."""
         return 0.0
 
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
-        """The compiled tick's command values from its output rows ``views`` (torque, angle,
-        velocity, reaction: m rows each; then θ_cmd, θ̇_cmd, τ_cmd) and the recorded units."""
+        """The tick's command values from its output rows ``views`` (named by
+        ``self.bank.rows``) and the recorded units."""
         raise NotImplementedError  # pragma: no cover - abstract
-
-    def _law(
-        self, bank: ObserverBank, recorded: dict[str, UnitReading]
-    ) -> tuple[np.ndarray, CommandValues]:  # pragma: no cover - abstract
-        raise NotImplementedError
 
     def _extra_inputs(self) -> dict[str, np.ndarray | None]:
         """Further inputs to check for NaN/inf (a unilateral controller's target)."""

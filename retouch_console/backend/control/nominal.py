@@ -23,22 +23,263 @@ torque gravity exerts, and used as written it makes the arm fall. Without the π
 choice fits with A and B of equal sign. The "extended" structure needs none of this: its
 coefficients are free (every J term is invariant under the offset up to a coefficient's sign)
 and its gravity is the chain's own, so identified profiles keep ``sign = +1``
-(:func:`retouch_console.backend.control.identification.paper_gravity_mapping`).
+(:func:`retouch_console.backend.identify.identification.paper_gravity_mapping`).
+
+One definition of J(θ), g(θ) and the friction: the :func:`~.jit.kernel` s below, which the tick
+(:mod:`.tick`), the public methods of :class:`NominalModel` and identification's regressors run.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from retouch_console.backend.control.jit import kernel, pick, uncompiled
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import RobotConfig
 
-# Number of coefficients of each formula (see the functions below).
+# Number of coefficients of each formula (see inertia_terms and the paper's gravity below).
 N_J1, N_J2, N_J3, N_GRAVITY_PAPER = 6, 3, 2, 6
+N_INERTIA_TERMS = N_J1 + N_J2 + N_J3
+
+# Columns of a chain table (k, 5): the joint's principal axis (0 x, 1 y, 2 z), its sign, and the
+# first mass moment w (x, y, z) [kg·m] its frame carries.
+CHAIN_AXIS, CHAIN_SIGN, CHAIN_MOMENT = 0, 1, 2
+# Columns of the chain's frames (k, 5): cos θ_i, sign·sin θ_i, and the row e_zᵀ R_i (x, y, z).
+FRAME_COS, FRAME_SIN, FRAME_ROW = 0, 1, 2
+
+
+class ModelLayout(NamedTuple):
+    """Offsets into the model vector of n joints (:func:`model_layout`, :meth:`NominalModel.vector`).
+
+    sign (n), j1 (6), j2 (3), j3 (2), floor (n), j_const (n − 3, already floored), paper (6),
+    viscous (n), coulomb (n); then one value each: has_paper, has_q (J1's Q term is used),
+    has_coulomb (flags, 0 or 1), coulomb_velocity [rad/s], chain_gravity [m/s²]; size: the length.
+    """
+
+    sign: int
+    j1: int
+    j2: int
+    j3: int
+    floor: int
+    j_const: int
+    paper: int
+    viscous: int
+    coulomb: int
+    has_paper: int
+    has_q: int
+    has_coulomb: int
+    coulomb_velocity: int
+    chain_gravity: int
+    size: int
+
+
+@kernel
+def model_layout(n):
+    """The :class:`ModelLayout` of n joints (the kernels compute it, packing reads it)."""
+    sign = 0
+    j1 = sign + n
+    j2 = j1 + N_J1
+    j3 = j2 + N_J2
+    floor = j3 + N_J3
+    j_const = floor + n
+    paper = j_const + n - 3
+    viscous = paper + N_GRAVITY_PAPER
+    coulomb = viscous + n
+    flags = coulomb + n
+    return ModelLayout(
+        sign,
+        j1,
+        j2,
+        j3,
+        floor,
+        j_const,
+        paper,
+        viscous,
+        coulomb,
+        flags,
+        flags + 1,
+        flags + 2,
+        flags + 3,
+        flags + 4,
+        flags + 5,
+    )
+
+
+# ---------------------------------------------------------------------- the model's kernels
+
+
+@kernel
+def inertia_terms(t2, t3, t4, with_q):
+    """The terms of the paper's J1 (6), J2 (3) and J3 (2) at θ2..θ4 [rad] (paper's convention).
+
+    J1: 1, s2², Q, s2²s3²s4² − 2s2²s4² + s4², s2² cos θ4, s2 c2 s4 c3 with
+    Q = cos(−2θ2+θ3+2θ4) − cos(2θ2−θ3+2θ4) + cos(2θ2+θ3−2θ4) − cos(2θ2+θ3+2θ4) (0 unless with_q);
+    J2: 1, s3²s4², cos θ4; J3: 1, s4².
+    """
+    s2, c2, s3, c3 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t3)
+    s4, c4 = math.sin(t4), math.cos(t4)
+    q = 0.0
+    if with_q:
+        q = (
+            math.cos(-2 * t2 + t3 + 2 * t4)
+            - math.cos(2 * t2 - t3 + 2 * t4)
+            + math.cos(2 * t2 + t3 - 2 * t4)
+            - math.cos(2 * t2 + t3 + 2 * t4)
+        )
+    s2s, s3s, s4s = s2 * s2, s3 * s3, s4 * s4
+    return (
+        1.0, s2s, q, s2s * s3s * s4s - 2 * s2s * s4s + s4s, s2s * c4, s2 * c2 * s4 * c3,
+        1.0, s3s * s4s, c4,
+        1.0, s4s,
+    )  # fmt: skip
+
+
+@kernel
+def inertia_into(angle, model, out):
+    """J_n(θ) [kg·m²] (n,) of one unit into ``out``, each floored; angle [rad] (n,)."""
+    at = model_layout(angle.shape[0])
+    sg = at.sign
+    terms = inertia_terms(
+        model[sg + 1] * angle[1], model[sg + 2] * angle[2], model[sg + 3] * angle[3], model[at.has_q] != 0.0
+    )
+    j1 = 0.0
+    for k in range(N_J1):
+        j1 += model[at.j1 + k] * terms[k]
+    j2 = 0.0
+    for k in range(N_J2):
+        j2 += model[at.j2 + k] * terms[N_J1 + k]
+    j3 = 0.0
+    for k in range(N_J3):
+        j3 += model[at.j3 + k] * terms[N_J1 + N_J2 + k]
+    out[0] = max(j1, model[at.floor])
+    out[1] = max(j2, model[at.floor + 1])
+    out[2] = max(j3, model[at.floor + 2])
+    for j in range(3, angle.shape[0]):
+        out[j] = model[at.j_const + j - 3]
+
+
+@kernel
+def chain_frames(angle, chain, frames):
+    """The chain's cos, sign·sin and rows e_zᵀ R_i at ``angle`` [rad] into ``frames`` (k, 5)."""
+    rx, ry, rz = 0.0, 0.0, 1.0  # e_zᵀ R_0 (the base frame is the world frame)
+    for i in range(chain.shape[0]):
+        c, sn = math.cos(angle[i]), chain[i, CHAIN_SIGN] * math.sin(angle[i])
+        axis = int(chain[i, CHAIN_AXIS])
+        # the row turns by −angle: r Rot = Rotᵀ r
+        if axis == 0:
+            ry, rz = c * ry + sn * rz, -sn * ry + c * rz
+        elif axis == 1:
+            rx, rz = c * rx - sn * rz, sn * rx + c * rz
+        else:
+            rx, ry = c * rx + sn * ry, -sn * rx + c * ry
+        frames[i, FRAME_COS], frames[i, FRAME_SIN] = c, sn
+        frames[i, FRAME_ROW], frames[i, FRAME_ROW + 1], frames[i, FRAME_ROW + 2] = rx, ry, rz
+
+
+@kernel
+def chain_torques_into(frames, chain, gravity, out):
+    """The chain's holding torques ``g s_i (e_zᵀ R_i)·(a_i × W_i)`` [N·m] into ``out[:k]``, from
+    :func:`chain_frames`' ``frames``; W_i = w_i + Rot_{i+1} W_{i+1}, backward (see ChainGravity)."""
+    k = chain.shape[0]
+    wx = wy = wz = 0.0
+    for i in range(k - 1, -1, -1):
+        if i < k - 1:
+            axis = int(chain[i + 1, CHAIN_AXIS])
+            c, sn = frames[i + 1, FRAME_COS], frames[i + 1, FRAME_SIN]  # W turns by +angle
+            if axis == 0:
+                wy, wz = c * wy - sn * wz, sn * wy + c * wz
+            elif axis == 1:
+                wx, wz = c * wx + sn * wz, -sn * wx + c * wz
+            else:
+                wx, wy = c * wx - sn * wy, sn * wx + c * wy
+        wx += chain[i, CHAIN_MOMENT]
+        wy += chain[i, CHAIN_MOMENT + 1]
+        wz += chain[i, CHAIN_MOMENT + 2]
+        rx, ry, rz = frames[i, FRAME_ROW], frames[i, FRAME_ROW + 1], frames[i, FRAME_ROW + 2]
+        axis = int(chain[i, CHAIN_AXIS])
+        # row · (s e_a × W): e_x×W = (0, −Wz, Wy), e_y×W = (Wz, 0, −Wx), e_z×W = (−Wy, Wx, 0)
+        if axis == 0:
+            dot = -ry * wz + rz * wy
+        elif axis == 1:
+            dot = rx * wz - rz * wx
+        else:
+            dot = -rx * wy + ry * wx
+        out[i] = gravity * chain[i, CHAIN_SIGN] * dot
+
+
+@kernel
+def gravity_into(angle, model, chain, frames, out):
+    """g(θ) [N·m] (n,) of one unit into ``out``: the chain's (our convention) plus the paper's
+    g2..g4 (paper's convention, mapped by the signs). frames: scratch (k, 5) of the chain."""
+    at = model_layout(angle.shape[0])
+    for j in range(angle.shape[0]):
+        out[j] = 0.0
+    if chain.shape[0] > 0:
+        chain_frames(angle, chain, frames)
+        chain_torques_into(frames, chain, model[at.chain_gravity], out)
+    if model[at.has_paper] != 0.0:
+        p, sg = at.paper, at.sign
+        sg1, sg2, sg3 = model[sg + 1], model[sg + 2], model[sg + 3]
+        t2, t3, t4 = sg1 * angle[1], sg2 * angle[2], sg3 * angle[3]
+        s2, c2, s3, c3 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t3)
+        s4, c4 = math.sin(t4), math.cos(t4)
+        out[1] += sg1 * (model[p] * s2 + model[p + 1] * s4 * c2 * c3 + model[p + 2] * c4 * s2)
+        out[2] += sg2 * model[p + 3] * s2 * s3 * s4
+        out[3] += sg3 * (model[p + 4] * s2 * c3 * c4 + model[p + 5] * s4 * c2)
+
+
+@kernel
+def friction_of(velocity, model, at, joint):
+    """The modelled friction ``D θ̇ + F_c tanh(θ̇ / v_c)`` [N·m] of ``joint`` at ``velocity``
+    [rad/s]; at: the :class:`ModelLayout`."""
+    out = model[at.viscous + joint] * velocity
+    if model[at.has_coulomb] != 0.0:
+        out += model[at.coulomb + joint] * math.tanh(velocity / model[at.coulomb_velocity])
+    return out
+
+
+@kernel
+def friction_into(velocity, model, out):
+    """Friction [N·m] of every row of ``velocity`` (N, n) [rad/s] into ``out`` (N, n)."""
+    at = model_layout(velocity.shape[1])
+    for r in range(velocity.shape[0]):
+        for j in range(velocity.shape[1]):
+            out[r, j] = friction_of(velocity[r, j], model, at, j)
+
+
+@kernel
+def inertia_features_into(angle, out):
+    """The terms of J1..J3 (:func:`inertia_terms`) of every row of ``angle`` (N, n) into ``out``
+    (N, 11): the regressor of the inertia (identification; our convention = the paper's here)."""
+    for r in range(angle.shape[0]):
+        terms = inertia_terms(angle[r, 1], angle[r, 2], angle[r, 3], True)
+        for c in range(N_INERTIA_TERMS):
+            out[r, c] = terms[c]
+
+
+@kernel
+def chain_regressor_into(angle, chain, gravity, out):
+    """The chain's holding torques for a unit mass moment on each frame (N, k, 3k) into ``out``:
+    column 3j + c is the torque vector when w_j = e_c (the chain is linear in its moments)."""
+    k = chain.shape[0]
+    frames = np.empty((k, 5))
+    unit = chain.copy()
+    column = np.empty(k)
+    for r in range(angle.shape[0]):
+        chain_frames(angle[r], chain, frames)
+        for j in range(k):
+            for c in range(3):
+                unit[:, CHAIN_MOMENT:] = 0.0
+                unit[j, CHAIN_MOMENT + c] = 1.0
+                chain_torques_into(frames, unit, gravity, column)
+                out[r, :, 3 * j + c] = column
+
+
+# ---------------------------------------------------------------------- the model
 
 
 @dataclass(frozen=True)
@@ -48,23 +289,18 @@ class ChainGravity:
     The potential is ``U = g Σ_j e_zᵀ R_j(θ) w_j`` (plus a constant), where R_j is the rotation of
     the frame after joint j and w_j [kg·m] the first mass moment carried by that frame (its links'
     m·c plus the joint offset to the next joint times all mass beyond). The holding torque is
-    ``τ_i = ∂U/∂θ_i = g (e_zᵀ R_i)·(a_i × W_i)`` with ``W_i = w_i + Rot_{i+1} W_{i+1}`` (backward).
-    The paper's g2..g4 are this formula for lumped point masses on links 2 and 4.
+    ``τ_i = ∂U/∂θ_i = g (e_zᵀ R_i)·(a_i × W_i)`` with ``W_i = w_i + Rot_{i+1} W_{i+1}`` (backward:
+    :func:`chain_torques_into`). The paper's g2..g4 are this formula for lumped point masses on
+    links 2 and 4.
 
-    axes: (n,) index of each joint's principal axis (0 x, 1 y, 2 z); axis_sign: (n,) ±1;
-    moments: (n, 3) w_j [kg·m]; gravity [m/s²].
+    axes: (k,) index of each joint's principal axis (0 x, 1 y, 2 z); axis_sign: (k,) ±1;
+    moments: (k, 3) w_j [kg·m]; gravity [m/s²].
     """
 
     axes: tuple[int, ...]
     axis_sign: tuple[float, ...]
     moments: np.ndarray
     gravity: float
-
-    def __post_init__(self) -> None:
-        # Python floats for the per-tick math (indexing a numpy array per element is slow)
-        object.__setattr__(self, "_w", np.asarray(self.moments, dtype=float).tolist())
-        object.__setattr__(self, "_plan", tuple(zip(self.axes, (float(s) for s in self.axis_sign))))
-        object.__setattr__(self, "_fast", _straight_line(self._plan, self._w, float(self.gravity)))
 
     @staticmethod
     def principal_axes(config: RobotConfig, count: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
@@ -78,112 +314,40 @@ class ChainGravity:
             signs.append(math.copysign(1.0, joint.axis[nonzero[0]]))
         return tuple(axes), tuple(signs)
 
-    def torques(self, angle: list[float]) -> list[float]:
-        """Holding torques [N·m] of the chain's joints at ``angle`` [rad] (Python floats, fast).
+    def __post_init__(self) -> None:
+        moments = np.asarray(self.moments, dtype=float).reshape(len(self.axes), 3)
+        rows = [(float(a), float(s), *w) for a, s, w in zip(self.axes, self.axis_sign, moments.tolist())]
+        table = np.ascontiguousarray(np.array(rows, dtype=float).reshape(-1, 5))
+        table.flags.writeable = False
+        object.__setattr__(self, "table", table)
 
-        Runs a straight-line function generated for this chain's axes and moments (no loops, no
-        branches): the same arithmetic as :meth:`torques_reference`, a few times faster.
-        """
-        return self._fast(angle)
-
-    def torques_reference(self, angle: list[float]) -> list[float]:
-        """The chain's holding torques [N·m], written as loops (the definition :meth:`torques` runs)."""
-        plan, w, n = self._plan, self._w, len(self.axes)
-        cos, sin = math.cos, math.sin
-        cs = [(cos(angle[i]), s * sin(angle[i])) for i, (_, s) in enumerate(plan)]
-        rows = []
-        rx, ry, rz = 0.0, 0.0, 1.0  # e_zᵀ R_0 (the base frame is the world frame)
-        for i in range(n):
-            a = plan[i][0]
-            c, sn = cs[i]  # the row turns by −angle: r Rot = Rotᵀ r
-            if a == 0:
-                ry, rz = c * ry + sn * rz, -sn * ry + c * rz
-            elif a == 1:
-                rx, rz = c * rx - sn * rz, sn * rx + c * rz
-            else:
-                rx, ry = c * rx + sn * ry, -sn * rx + c * ry
-            rows.append((rx, ry, rz))
-        out = [0.0] * n
-        wx = wy = wz = 0.0
-        g = self.gravity
-        for i in range(n - 1, -1, -1):
-            if i < n - 1:
-                a = plan[i + 1][0]
-                c, sn = cs[i + 1]  # W turns by +angle into the frame before
-                if a == 0:
-                    wy, wz = c * wy - sn * wz, sn * wy + c * wz
-                elif a == 1:
-                    wx, wz = c * wx + sn * wz, -sn * wx + c * wz
-                else:
-                    wx, wy = c * wx - sn * wy, sn * wx + c * wy
-            wi = w[i]
-            wx, wy, wz = wx + wi[0], wy + wi[1], wz + wi[2]
-            a, s = plan[i]
-            rx, ry, rz = rows[i]
-            # row · (s e_a × W): e_x×W = (0, −Wz, Wy), e_y×W = (Wz, 0, −Wx), e_z×W = (−Wy, Wx, 0)
-            if a == 0:
-                dot = -ry * wz + rz * wy
-            elif a == 1:
-                dot = rx * wz - rz * wx
-            else:
-                dot = -rx * wy + ry * wx
-            out[i] = g * s * dot
+    def torques(self, angle: np.ndarray) -> np.ndarray:
+        """Holding torques [N·m] (k,) of the chain's joints at ``angle`` [rad] (k,)."""
+        chain = self.table  # (k, 5) rows of axis, sign, w (x, y, z): what the kernels read
+        frames, out = np.empty((len(chain), 5)), np.empty(len(chain))
+        pick(chain_frames)(np.ascontiguousarray(angle, dtype=float), chain, frames)
+        pick(chain_torques_into)(frames, chain, float(self.gravity), out)
         return out
 
 
-def _straight_line(plan, moments, gravity: float):
-    """Compile ``angle -> torques`` for one chain as straight-line Python (see ChainGravity)."""
-    n = len(plan)
-    code = ["def chain(q):", "    cos, sin = _cos, _sin"]
-    for i, (_, s) in enumerate(plan):
-        code.append(f"    c{i} = cos(q[{i}]); s{i} = {s!r} * sin(q[{i}])")
-    code.append("    rx, ry, rz = 0.0, 0.0, 1.0")
-    rotate_row = {
-        0: "ry, rz = c{i} * ry + s{i} * rz, -s{i} * ry + c{i} * rz",
-        1: "rx, rz = c{i} * rx - s{i} * rz, s{i} * rx + c{i} * rz",
-        2: "rx, ry = c{i} * rx + s{i} * ry, -s{i} * rx + c{i} * ry",
-    }
-    for i, (a, _) in enumerate(plan):
-        code.append("    " + rotate_row[a].format(i=i))
-        code.append(f"    r{i}x, r{i}y, r{i}z = rx, ry, rz")
-    rotate_w = {
-        0: "wy, wz = c{i} * wy - s{i} * wz, s{i} * wy + c{i} * wz",
-        1: "wx, wz = c{i} * wx + s{i} * wz, -s{i} * wx + c{i} * wz",
-        2: "wx, wy = c{i} * wx - s{i} * wy, s{i} * wx + c{i} * wy",
-    }
-    dot = {
-        0: "-r{i}y * wz + r{i}z * wy",
-        1: "r{i}x * wz - r{i}z * wx",
-        2: "-r{i}x * wy + r{i}y * wx",
-    }
-    code.append("    wx = wy = wz = 0.0")
-    for i in range(n - 1, -1, -1):
-        if i < n - 1:
-            code.append("    " + rotate_w[plan[i + 1][0]].format(i=i + 1))
-        wx, wy, wz = (repr(float(v)) for v in moments[i])
-        code.append(f"    wx += {wx}; wy += {wy}; wz += {wz}")
-        code.append(f"    t{i} = {gravity * plan[i][1]!r} * ({dot[plan[i][0]].format(i=i)})")
-    code.append("    return [" + ", ".join(f"t{i}" for i in range(n)) + "]")
-    namespace = {"_cos": math.cos, "_sin": math.sin}
-    exec("\n".join(code), namespace)  # noqa: S102 - generated from numbers we own, not input text
-    return namespace["chain"]
+def chain_regressor(axes, signs, angle: np.ndarray, gravity: float) -> np.ndarray:
+    """Gravity torques of each joint for a unit mass moment on each frame, (N, k, 3k) [N·m per
+    kg·m]: column 3j + c is the torque vector when w_j = e_c (see :class:`ChainGravity`)."""
+    chain = ChainGravity(tuple(axes), tuple(signs), np.zeros((len(axes), 3)), gravity).table
+    angle = np.ascontiguousarray(angle, dtype=float)
+    out = np.empty((len(angle), len(axes), 3 * len(axes)))
+    pick(chain_regressor_into)(angle, chain, float(gravity), out)
+    return out
 
 
-def j1_terms(
-    s2: float, c2: float, s3: float, c3: float, s4: float, c4: float, t2: float, t3: float, t4: float
-):
-    """The paper's J1 as 6 terms: 1, s2², Q, s2²s3²s4² − 2s2²s4² + s4², s2² cos θ4, s2 c2 s4 c3.
-
-    Q = cos(−2θ2+θ3+2θ4) − cos(2θ2−θ3+2θ4) + cos(2θ2+θ3−2θ4) − cos(2θ2+θ3+2θ4).
-    """
-    q = (
-        math.cos(-2 * t2 + t3 + 2 * t4)
-        - math.cos(2 * t2 - t3 + 2 * t4)
-        + math.cos(2 * t2 + t3 - 2 * t4)
-        - math.cos(2 * t2 + t3 + 2 * t4)
-    )
-    s2s, s4s = s2 * s2, s4 * s4
-    return (1.0, s2s, q, s2s * s3 * s3 * s4s - 2 * s2s * s4s + s4s, s2s * c4, s2 * c2 * s4 * c3)
+def inertia_features(angle: np.ndarray) -> list[np.ndarray]:
+    """Per joint, the terms of J_i(θ) (N, k_i): J1 6 terms, J2 3, J3 2, J4.. 1 each."""
+    angle = np.ascontiguousarray(angle, dtype=float)
+    terms = np.empty((len(angle), N_INERTIA_TERMS))
+    pick(inertia_features_into)(angle, terms)
+    ones = np.ones((len(angle), 1))
+    cut = np.cumsum([0, N_J1, N_J2, N_J3])
+    return [terms[:, cut[i] : cut[i + 1]] for i in range(3)] + [ones] * (angle.shape[1] - 3)
 
 
 def paper_coefficients(model: dict[str, Any], gravity: float) -> dict[str, np.ndarray]:
@@ -224,14 +388,16 @@ class NominalModel:
     """Nominal model of one arm. Arrays are per controlled joint (n,) unless noted.
 
     sign: joint sign mapping to the paper's convention (±1). j1 (6,), j2 (3,), j3 (2,): the
-    coefficients [kg·m²] of the terms of J1..J3 (:func:`j1_terms`; J2 = j2·[1, s3²s4², cos θ4];
-    J3 = j3·[1, s4²]); j_const (n−3,): J4..Jn [kg·m²]; floor [kg·m²]: lower bound of every J_i
-    ([control].inertia_floor); joint_floor (n,) [kg·m²]: optional per-joint lower bounds from the
-    profile (identification sets them from the inertia seen over the excitation).
-    viscous [N·m·s/rad], coulomb [N·m], coulomb_velocity [rad/s]: friction
-    ``D θ̇ + F_c tanh(θ̇ / v_c)``. gravity_paper (6,) [N·m]: g2 = p0 s2 + p1 s4c2c3 + p2 cos4 s2,
-    g3 = p3 s2s3s4, g4 = p4 s2c3cos4 + p5 s4c2 (paper's convention). chain: optional
-    :class:`ChainGravity` (our convention), added to the paper's terms.
+    coefficients [kg·m²] of the terms of J1..J3 (:func:`inertia_terms`); j_const (n−3,): J4..Jn
+    [kg·m²]; floor [kg·m²]: lower bound of every J_i ([control].inertia_floor); joint_floor (n,)
+    [kg·m²]: optional per-joint lower bounds from the profile (identification sets them from the
+    inertia seen over the excitation). viscous [N·m·s/rad], coulomb [N·m], coulomb_velocity
+    [rad/s]: friction ``D θ̇ + F_c tanh(θ̇ / v_c)``. gravity_paper (6,) [N·m]: g2 = p0 s2 + p1
+    s4c2c3 + p2 cos4 s2, g3 = p3 s2s3s4, g4 = p4 s2c3cos4 + p5 s4c2 (paper's convention). chain:
+    optional :class:`ChainGravity` (our convention), added to the paper's terms.
+
+    The kernels read the model as :attr:`vector` (laid out by :func:`model_layout`) and
+    :attr:`chain_table` (:attr:`ChainGravity.table`), both made once here.
     """
 
     name: str
@@ -249,6 +415,35 @@ class NominalModel:
     chain: ChainGravity | None = None
     joint_floor: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        n = len(self.viscous)
+        at = uncompiled(model_layout)(n)
+        floors = np.full(n, float(self.floor))
+        if self.joint_floor is not None:
+            floors = np.maximum(floors, np.asarray(self.joint_floor, dtype=float))
+        vec = np.zeros(at.size)
+        vec[at.sign : at.sign + n] = self.sign
+        vec[at.j1 : at.j1 + N_J1] = self.j1
+        vec[at.j2 : at.j2 + N_J2] = self.j2
+        vec[at.j3 : at.j3 + N_J3] = self.j3
+        vec[at.floor : at.floor + n] = floors
+        vec[at.j_const : at.j_const + n - 3] = np.maximum(np.asarray(self.j_const, dtype=float), floors[3:])
+        vec[at.paper : at.paper + N_GRAVITY_PAPER] = self.gravity_paper
+        vec[at.viscous : at.viscous + n] = self.viscous
+        vec[at.coulomb : at.coulomb + n] = self.coulomb
+        vec[at.has_paper] = bool(np.any(np.asarray(self.gravity_paper) != 0.0))
+        vec[at.has_q] = float(self.j1[2]) != 0.0
+        vec[at.has_coulomb] = bool(np.any(np.asarray(self.coulomb) != 0.0))
+        vec[at.coulomb_velocity] = self.coulomb_velocity
+        chain = np.zeros((0, 5))
+        if self.chain is not None:
+            vec[at.chain_gravity] = self.chain.gravity
+            chain = self.chain.table
+        vec.flags.writeable = False
+        chain.flags.writeable = False
+        object.__setattr__(self, "vector", vec)
+        object.__setattr__(self, "chain_table", chain)
+
     @property
     def n_joints(self) -> int:
         return len(self.viscous)
@@ -256,98 +451,36 @@ class NominalModel:
     @property
     def has_coulomb(self) -> bool:
         """True when any joint has Coulomb friction (else friction is D θ̇ alone)."""
-        return self._has_coulomb
+        return bool(np.any(np.asarray(self.coulomb) != 0.0))
 
-    # ------------------------------------------------------------------ evaluation
+    # ------------------------------------------------------------------ evaluation (the kernels)
+
+    def _angle(self, angle: np.ndarray) -> np.ndarray:
+        q = np.ascontiguousarray(angle, dtype=float)
+        if q.shape != (self.n_joints,):
+            raise ValueError(f"a pose of {self.n_joints} angles is needed, not shape {q.shape}")
+        return q
 
     def inertia(self, angle: np.ndarray) -> np.ndarray:
-        """Nominal inertia J_i(θ) [kg·m²], (n,), floored at ``floor``."""
-        return np.array(self.inertia_list(np.asarray(angle, dtype=float).tolist()))
-
-    def inertia_list(self, angle: list[float]) -> list[float]:
-        """J(θ) [kg·m²] as a list, from ``angle`` as a list of floats (the per-tick path)."""
-        sg = self._sign_list
-        t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
-        s2, c2, s3, c4 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t4)
-        s4 = math.sin(t4)
-        k1, k2, k3 = self._j_lists
-        s2s, s4s, s3s = s2 * s2, s4 * s4, s3 * s3
-        if k1[2] != 0.0:
-            q = (
-                math.cos(-2 * t2 + t3 + 2 * t4)
-                - math.cos(2 * t2 - t3 + 2 * t4)
-                + math.cos(2 * t2 + t3 - 2 * t4)
-                - math.cos(2 * t2 + t3 + 2 * t4)
-            )
-        else:
-            q = 0.0
-        j1 = (
-            k1[0]
-            + k1[1] * s2s
-            + k1[2] * q
-            + k1[3] * (s2s * s3s * s4s - 2 * s2s * s4s + s4s)
-            + k1[4] * s2s * c4
-            + k1[5] * s2 * c2 * s4 * math.cos(t3)
-        )
-        j2 = k2[0] + k2[1] * s3s * s4s + k2[2] * c4
-        j3 = k3[0] + k3[1] * s4s
-        f = self._floors
-        return [max(j1, f[0]), max(j2, f[1]), max(j3, f[2]), *self._j_const_floored]
-
-    def inertia_into(self, angle: list[float], out: np.ndarray) -> None:
-        """Write J(θ) [kg·m²] into ``out`` (n,)."""
-        out[:] = self.inertia_list(angle)
+        """Nominal inertia J_i(θ) [kg·m²], (n,), floored at ``floor`` (and ``joint_floor``)."""
+        out = np.empty(self.n_joints)
+        pick(inertia_into)(self._angle(angle), self.vector, out)
+        return out
 
     def friction(self, velocity: np.ndarray) -> np.ndarray:
-        """Modelled friction torque D θ̇ + F_c tanh(θ̇/v_c) [N·m] at ``velocity`` [rad/s]."""
+        """Modelled friction torque D θ̇ + F_c tanh(θ̇/v_c) [N·m] at ``velocity`` [rad/s] (…, n)."""
         velocity = np.asarray(velocity, dtype=float)
-        out = self.viscous * velocity
-        if self._has_coulomb:
-            out += self.coulomb * np.tanh(velocity / self.coulomb_velocity)
-        return out
+        flat = np.ascontiguousarray(velocity.reshape(-1, self.n_joints))
+        out = np.empty_like(flat)
+        pick(friction_into)(flat, self.vector, out)
+        return out.reshape(velocity.shape)
 
     def gravity(self, angle: np.ndarray) -> np.ndarray:
         """Modelled gravity (holding) torque g(θ) [N·m], (n,)."""
-        return np.array(self.gravity_list(np.asarray(angle, dtype=float).tolist()))
-
-    def gravity_list(self, angle: list[float]) -> list[float]:
-        """g(θ) [N·m] as a list, from ``angle`` as a list of floats (the per-tick path)."""
-        if self.chain is not None:
-            out = self.chain.torques(angle)
-            out += [0.0] * (len(angle) - len(out))
-        else:
-            out = [0.0] * len(angle)
-        p = self._gp_list
-        if p is not None:
-            sg = self._sign_list
-            t2, t3, t4 = sg[1] * angle[1], sg[2] * angle[2], sg[3] * angle[3]
-            s2, c2, s3, c3 = math.sin(t2), math.cos(t2), math.sin(t3), math.cos(t3)
-            s4, c4 = math.sin(t4), math.cos(t4)
-            out[1] += sg[1] * (p[0] * s2 + p[1] * s4 * c2 * c3 + p[2] * c4 * s2)
-            out[2] += sg[2] * p[3] * s2 * s3 * s4
-            out[3] += sg[3] * (p[4] * s2 * c3 * c4 + p[5] * s4 * c2)
+        out = np.empty(self.n_joints)
+        frames = np.empty((len(self.chain_table), 5))
+        pick(gravity_into)(self._angle(angle), self.vector, self.chain_table, frames, out)
         return out
-
-    def gravity_into(self, angle: list[float], out: np.ndarray) -> None:
-        """Write g(θ) [N·m] into ``out`` (n,)."""
-        out[:] = self.gravity_list(angle)
-
-    # ------------------------------------------------------------------ cached lists
-
-    def __post_init__(self) -> None:
-        # Python-float copies for the per-tick math (indexing numpy scalars is slow).
-        object.__setattr__(self, "_sign_list", [float(v) for v in self.sign])
-        object.__setattr__(self, "_j_lists", (self.j1.tolist(), self.j2.tolist(), self.j3.tolist()))
-        floors = [float(self.floor)] * len(self.viscous)
-        if self.joint_floor is not None:
-            floors = [max(f, float(j)) for f, j in zip(floors, self.joint_floor)]
-        object.__setattr__(self, "_floors", floors)
-        object.__setattr__(
-            self, "_j_const_floored", [max(float(v), f) for v, f in zip(self.j_const, floors[3:])]
-        )
-        gp = self.gravity_paper
-        object.__setattr__(self, "_gp_list", gp.tolist() if np.any(gp != 0.0) else None)
-        object.__setattr__(self, "_has_coulomb", bool(np.any(self.coulomb != 0.0)))
 
     # ------------------------------------------------------------------ loading
 

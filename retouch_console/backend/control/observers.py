@@ -1,4 +1,4 @@
-"""Disturbance observer (DOB) and reaction force observer (RFOB), one step for all joints.
+"""Disturbance observer (DOB) and reaction force observer (RFOB), one step per joint.
 
 DOB (paper; spec "Building blocks" 2): ``τ̂_dis = g/(s+g)·(τ_ref + J_n g θ̇) − J_n g θ̇``, the
 low-pass of ``τ_ref − J_n θ̈`` written without a second derivative. ``τ_ref`` is the torque that
@@ -18,11 +18,17 @@ Fed with the plant's exact velocity, the estimate of a step disturbance follows 
 constant 1/g. Fed with the pseudo-differentiated velocity (cutoff g_v), the estimate of an
 *open-loop* step is ``L·L_v`` (L = g/(s+g), L_v = g_v/(s+g_v)), and on a nominal plant each joint
 becomes ``θ̈ (1 − βL + βL·L_v) = u`` in closed loop: see ``docs/control.md``.
+
+The steps are the kernels the tick (:mod:`.tick`) runs per joint; from Python they work
+element-wise on arrays as well.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from retouch_console.backend.control.filters import lowpass_step
+from retouch_console.backend.control.jit import kernel
 
 
 def feed_gain(pole: np.ndarray, period: float) -> np.ndarray:
@@ -30,42 +36,29 @@ def feed_gain(pole: np.ndarray, period: float) -> np.ndarray:
     return (1.0 - pole) / (pole * period)
 
 
-def dob_step(
-    state: np.ndarray,
-    torque_applied: np.ndarray,
-    inertia: np.ndarray,
-    velocity: np.ndarray,
-    gain: np.ndarray,
-    pole: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+@kernel
+def dob_step(state, torque_applied, inertia, velocity, gain, pole, rest):
     """One DOB step. Returns (new low-pass state [N·m], τ̂_dis [N·m]).
 
     state: the low-pass state; torque_applied: τ_ref over the last period [N·m]; inertia J_n
-    [kg·m²]; velocity θ̇ [rad/s]; gain g_d [rad/s] (:func:`feed_gain`); pole exp(−g T).
+    [kg·m²]; velocity θ̇ [rad/s]; gain g_d [rad/s] (:func:`feed_gain`); pole exp(−g T), rest 1 − pole.
     """
     feed = inertia * gain * velocity
-    new_state = pole * state + (1.0 - pole) * (torque_applied + feed)
+    new_state = lowpass_step(state, torque_applied + feed, pole, rest)
     return new_state, new_state - feed
 
 
-def dob_state_for(
-    estimate: np.ndarray, inertia: np.ndarray, velocity: np.ndarray, gain: np.ndarray
-) -> np.ndarray:
+@kernel
+def dob_state_for(estimate, inertia, velocity, gain):
     """The DOB state that makes τ̂_dis equal ``estimate`` [N·m] now (observer initialisation)."""
     return estimate + inertia * gain * velocity
 
 
-def rfob(disturbance: np.ndarray, friction: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-    """Reaction torque estimate τ̂_res = τ̂_dis − friction − gravity [N·m] (the spec's form)."""
-    return disturbance - friction - gravity
-
-
-def rfob_step(
-    modelled: np.ndarray, disturbance: np.ndarray, friction: np.ndarray, gravity: np.ndarray, pole: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+@kernel
+def rfob_step(modelled, disturbance, friction, gravity, pole, rest):
     """One step of the filtered RFOB. Returns (new low-pass of friction + gravity, τ̂_res) [N·m].
 
-    modelled: the low-pass state of the modelled friction + gravity; pole: exp(−g T).
+    modelled: the low-pass state of the modelled friction + gravity; pole: exp(−g T), rest 1 − pole.
     """
-    new = pole * modelled + (1.0 - pole) * (friction + gravity)
+    new = lowpass_step(modelled, friction + gravity, pole, rest)
     return new, disturbance - new

@@ -16,25 +16,21 @@ follower instead settles at the internal division α θ_e + (1 − α) θ_l. See
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from retouch_console.backend.control import compiled
+from retouch_console.backend.control import tick as kernels
 from retouch_console.backend.control.controller import Controller
-from retouch_console.backend.control.laws import force_p, position_pd
-from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
-from retouch_console.backend.control.types import CommandValues, UnitReading
-from retouch_console.errors import RefusedError
+from retouch_console.backend.control.types import CommandValues, UnitReading, checked_alpha
 
 
 class RetouchController(Controller):
-    """Follower (row 0) and editor (row 1) driven; the leader is a recording. ``alpha`` ∈ [0, 1]."""
+    """Follower (row 0) and editor (row 1) driven; the leader is a recording. ``alpha`` ∈ [0, 1]
+    (the law: :func:`.laws.paper_law`; the command values are computed by the tick)."""
 
     units = ("leader", "follower", "editor")
     driven = ("follower", "editor")
-    kind = compiled.RETOUCH
+    kind = kernels.RETOUCH
 
     def __init__(self, params: ControlParams, alpha: float | None = None) -> None:
         super().__init__(params)
@@ -44,32 +40,11 @@ class RetouchController(Controller):
     def set_alpha(self, alpha: float) -> None:
         """Set the internal-division ratio α (0: the recording dominates, 1: the editor); it takes
         effect at the next :meth:`step`. Refuses anything outside [0, 1]."""
-        try:
-            value = float(alpha)
-        except (TypeError, ValueError):
-            raise RefusedError(f"alpha must be a number between 0 and 1, not {alpha!r}") from None
-        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-            raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
-        self.alpha = value
-
-    def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        g, a = self.gains, self.alpha
-        leader = recorded["leader"]
-        angle, velocity, reaction = bank.angle, bank.velocity, bank.reaction
-        # row 0 (follower) aims at α θ_e + (1−α) θ_l, row 1 (editor) at α θ_f + (1−α) θ_l
-        target = a * angle[::-1] + (1.0 - a) * leader.angle
-        target_velocity = a * velocity[::-1] + (1.0 - a) * leader.velocity
-        # position_pd(J, K_p, K_d, e, ė, ½) with the ½ folded into the gains (exact)
-        position = position_pd(
-            bank.inertia, g.kp_half, g.kd_half, target - angle, target_velocity - velocity, 1.0
-        )
-        force = force_p(g.kf, leader.reaction_torque + reaction[0] + reaction[1], 1.0 / 3.0)
-        torque = position + (force + bank.disturbance)
-        command = CommandValues(target[0], target_velocity[0], leader.reaction_torque + reaction[1])
-        return torque, command
+        self.alpha = checked_alpha(alpha)
 
     def _alpha(self) -> float:
         return self.alpha
 
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
-        return CommandValues(views[8], views[9], views[10])  # computed by the kernel (rows 4m..)
+        angle, velocity, torque = self.bank.rows.command
+        return CommandValues(views[angle], views[velocity], views[torque])

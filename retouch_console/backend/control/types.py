@@ -6,9 +6,12 @@ All arrays have shape ``(n_joints,)`` in the robot's joint order. Units: rad, ra
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from retouch_console.errors import RefusedError
 
 
 @dataclass(frozen=True)
@@ -71,3 +74,23 @@ class TickResult:
     responses: dict[str, UnitResponse]
     command: CommandValues
     fault: str | None = None
+
+
+def checked_alpha(alpha: float | np.ndarray) -> float | np.ndarray:
+    """The ReTouch ratio α [-] (0: the recording, 1: the editor) as a float, or an array of one α
+    per tick as a float array; a one-line :class:`RefusedError` unless every value is a number in
+    [0, 1]. The one check of α: the controller, the runtime and the edits call it."""
+    if isinstance(alpha, (str, bytes, bool)):
+        raise RefusedError(f"alpha must be a number between 0 and 1, not {alpha!r}")
+    try:
+        value = np.asarray(alpha, dtype=float)
+    except (TypeError, ValueError):
+        raise RefusedError(f"alpha must be a number between 0 and 1, not {alpha!r}") from None
+    if value.ndim == 0:
+        number = float(value)
+        if not (math.isfinite(number) and 0.0 <= number <= 1.0):
+            raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
+        return number
+    if not (np.all(np.isfinite(value)) and np.all(value >= 0.0) and np.all(value <= 1.0)):
+        raise RefusedError("alpha must lie between 0 and 1")
+    return value

@@ -12,18 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from retouch_console.backend.control import compiled
+from retouch_console.backend.control import tick as kernels
 from retouch_console.backend.control.controller import Controller
-from retouch_console.backend.control.laws import position_pd
-from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.types import CommandValues, UnitReading
 
 
 class UnilateralController(Controller):
-    """Position PD + DOB for one unit (default name "follower")."""
+    """Position PD + DOB for one unit (default name "follower"; the law: :func:`.laws.unilateral_law`)."""
 
-    kind = compiled.UNILATERAL
+    kind = kernels.UNILATERAL
     extra_rows = 3  # target angle, velocity, acceleration
 
     def __init__(self, params: ControlParams, unit: str = "follower") -> None:
@@ -57,27 +55,7 @@ class UnilateralController(Controller):
             "target acceleration": self.target_acceleration,
         }
 
-    def _law(self, bank: ObserverBank, recorded: dict[str, UnitReading]) -> tuple[np.ndarray, CommandValues]:
-        g = self.gains
-        if self.target_angle is None:  # stepped before reset and without a target: hold
-            self.target_angle = bank.angle[0].copy()
-        # one driven row: (n,) views (an (n,) with (1, n) operation costs 3× one of equal shapes)
-        inertia = bank.inertia[0]
-        position = position_pd(
-            inertia,
-            g.kp[0],
-            g.kd[0],
-            self.target_angle - bank.angle[0],
-            self.target_velocity - bank.velocity[0],
-            1.0,
-        )
-        if self.target_acceleration is self._zero:  # no feed-forward: J·0 adds nothing
-            torque = position + bank.disturbance[0]
-        else:
-            torque = position + inertia * self.target_acceleration + bank.disturbance[0]
-        return torque[None, :], CommandValues(self.target_angle, self.target_velocity, self._zero)
-
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
         if self.target_angle is None:  # stepped before reset and without a target: it held this angle
-            self.target_angle = views[1].copy()
+            self.target_angle = views[self.bank.rows.angle[0]].copy()
         return CommandValues(self.target_angle, self.target_velocity, self._zero)

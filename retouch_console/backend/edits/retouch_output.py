@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from retouch_console.backend.control.types import CommandValues
-from retouch_console.errors import RefusedError
+from retouch_console.backend.control.types import CommandValues, checked_alpha
 
 
 def retouch_output(
@@ -26,11 +25,9 @@ def retouch_output(
     Works on one tick (n,) or a whole take (N, n); alpha a scalar or one value per tick (N,).
     Angles [rad], velocities [rad/s], torques [N·m].
     """
-    a = np.asarray(alpha, dtype=float)
+    a = np.asarray(checked_alpha(alpha), dtype=float)
     if a.ndim == 1:
         a = a[:, None]
-    if np.any(a < 0.0) or np.any(a > 1.0) or not np.all(np.isfinite(a)):
-        raise RefusedError("alpha must lie between 0 and 1")
     return CommandValues(
         angle=a * np.asarray(editor_angle) + (1.0 - a) * np.asarray(leader_angle),
         velocity=a * np.asarray(editor_velocity) + (1.0 - a) * np.asarray(leader_velocity),

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.control import ControlParams
-from retouch_console.backend.control.types import UnitReading
+from retouch_console.backend.control.types import UnitReading, checked_alpha
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
@@ -210,9 +210,7 @@ class Engine:
         return f"{command.unit} hand target set"
 
     def _alpha(self, alpha: float) -> str:
-        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-            raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
-        self.alpha = float(alpha)
+        self.alpha = checked_alpha(alpha)
         if self.mode == RETOUCH and self.phase == RUN and self.controller is not None:
             self.controller.set_alpha(self.alpha)
         self.text_version += 1

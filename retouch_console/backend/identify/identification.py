@@ -32,11 +32,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from retouch_console.backend.control.nominal import N_GRAVITY_PAPER, ChainGravity, NominalModel
+from retouch_console.backend.control.nominal import (
+    N_GRAVITY_PAPER,
+    ChainGravity,
+    NominalModel,
+    chain_regressor,
+    inertia_features,
+)
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.trajectory import ease
 from retouch_console.backend.control.unilateral import UnilateralController
 from retouch_console.backend.plants.base import Plant
+from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.errors import RefusedError
 from retouch_console.robot.config import RobotConfig
 
@@ -168,58 +175,8 @@ def derivatives(angle: np.ndarray, period: float, window: int = 40, order: int =
 # ------------------------------------------------------------------------------ regressors
 
 
-def _rotate_rows(v: np.ndarray, axis: int, angle: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (N, 3) by angles (N,) [rad] about a principal axis."""
-    c, s = np.cos(angle), np.sin(angle)
-    x, y, z = v[:, 0], v[:, 1], v[:, 2]
-    if axis == 0:
-        return np.stack([x, c * y - s * z, s * y + c * z], 1)
-    if axis == 1:
-        return np.stack([c * x + s * z, y, -s * x + c * z], 1)
-    return np.stack([c * x - s * y, s * x + c * y, z], 1)
-
-
-def chain_regressor(axes, signs, angle: np.ndarray, gravity: float) -> np.ndarray:
-    """Gravity torques of each joint for a unit mass moment on each frame, (N, m, 3m) [N·m per kg·m].
-
-    Column 3j + c is the torque vector when w_j = e_c (see :class:`ChainGravity`).
-    """
-    count, m = angle.shape[0], len(axes)
-    rows, r = [], np.tile([0.0, 0.0, 1.0], (count, 1))
-    for i in range(m):
-        r = _rotate_rows(r, axes[i], -signs[i] * angle[:, i])
-        rows.append(r)
-    out = np.zeros((count, m, 3 * m))
-    for j in range(m):
-        for c in range(3):
-            w = np.zeros((count, 3))
-            w[:, c] = 1.0
-            for i in range(j, -1, -1):
-                if i < j:
-                    w = _rotate_rows(w, axes[i + 1], signs[i + 1] * angle[:, i + 1])
-                row, a = rows[i], axes[i]
-                if a == 0:
-                    dot = -row[:, 1] * w[:, 2] + row[:, 2] * w[:, 1]
-                elif a == 1:
-                    dot = row[:, 0] * w[:, 2] - row[:, 2] * w[:, 0]
-                else:
-                    dot = -row[:, 0] * w[:, 1] + row[:, 1] * w[:, 0]
-                out[:, i, 3 * j + c] = gravity * signs[i] * dot
-    return out
-
-
-def inertia_features(angle: np.ndarray) -> list[np.ndarray]:
-    """Per joint, the terms of J_i(θ) (N, k_i): J1 6 terms, J2 3, J3 2, J4.. 1 each."""
-    t2, t3, t4 = angle[:, 1], angle[:, 2], angle[:, 3]
-    s2, c2, s3, c3, s4, c4 = np.sin(t2), np.cos(t2), np.sin(t3), np.cos(t3), np.sin(t4), np.cos(t4)
-    q = np.cos(-2 * t2 + t3 + 2 * t4) - np.cos(2 * t2 - t3 + 2 * t4) + np.cos(2 * t2 + t3 - 2 * t4)
-    q = q - np.cos(2 * t2 + t3 + 2 * t4)
-    s2s, s4s = s2 * s2, s4 * s4
-    ones = np.ones_like(t2)
-    j1 = np.stack([ones, s2s, q, s2s * s3 * s3 * s4s - 2 * s2s * s4s + s4s, s2s * c4, s2 * c2 * s4 * c3], 1)
-    j2 = np.stack([ones, s3 * s3 * s4s, c4], 1)
-    j3 = np.stack([ones, s4s], 1)
-    return [j1, j2, j3] + [ones[:, None]] * (angle.shape[1] - 3)
+# The regressors of the nominal model's structure (J's terms, the chain gravity per unit mass
+# moment) are the model's own kernels: retouch_console.backend.control.nominal.
 
 
 # ------------------------------------------------------------------------------ the fit
@@ -261,7 +218,7 @@ def _least_squares(
         gravity_cols = chain_regressor(axes, signs, angle[:, :chain_joints], config.control.gravity)
         n_gravity = gravity_cols.shape[2]
     else:
-        torque[:, :chain_joints] -= np.array([gravity.torques(q) for q in angle[:, :chain_joints].tolist()])
+        torque[:, :chain_joints] -= np.array([gravity.torques(q) for q in angle[:, :chain_joints]])
         n_gravity = 0
     features = inertia_features(angle)
     sizes = [f.shape[1] for f in features]
@@ -400,8 +357,6 @@ def rfob_trace(
     plant: Plant | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The run of :func:`rfob_honesty`: time [s] (N,) and RFOB readings [N·m] (N, n)."""
-    from retouch_console.backend.plants.sim_arm import SimArm
-
     params = ControlParams.from_config(config, model)
     arm = plant if plant is not None else SimArm(config)
     centre = 0.5 * (config.lower + config.upper)

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from control_plants import NominalPlant
 
-from retouch_console.backend.control import ControlParams, NominalModel
-from retouch_console.backend.control.identification import (
+from retouch_console.backend.control import ControlParams, NominalModel, jit
+from retouch_console.backend.control.nominal import ChainGravity, chain_regressor
+from retouch_console.backend.identify.identification import (
     chain_joint_count,
-    chain_regressor,
     derivatives,
     excitation_trajectory,
     fit_profile,
@@ -19,7 +19,6 @@ from retouch_console.backend.control.identification import (
     rfob_honesty,
     run_excitation,
 )
-from retouch_console.backend.control.nominal import ChainGravity
 from retouch_console.backend.plants.sim_arm import SimArm
 
 
@@ -47,12 +46,13 @@ def test_chain_regressor_matches_the_chain_gravity(config):
         np.testing.assert_allclose(rows @ moments.ravel(), chain.torques(q.tolist()), atol=1e-12)
 
 
-def test_compiled_chain_gravity_equals_its_loop_definition(config):
+def test_compiled_chain_gravity_equals_its_uncompiled_twin(config, monkeypatch):
     model = NominalModel.from_profile(config, "sim")
-    for q in random_poses(config, 20).tolist():
-        np.testing.assert_allclose(
-            model.chain.torques(q), model.chain.torques_reference(q), rtol=1e-12, atol=1e-14
-        )
+    poses = random_poses(config, 20)[:, : len(model.chain.axes)]
+    compiled = [model.chain.torques(q) for q in poses]
+    monkeypatch.setenv(jit.ENV_SWITCH, "1")
+    for q, fast in zip(poses, compiled):
+        np.testing.assert_allclose(fast, model.chain.torques(q), rtol=1e-12, atol=1e-14)
 
 
 def test_derivatives_of_a_polynomial_are_exact_at_mid_tick():
