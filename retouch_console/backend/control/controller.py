@@ -48,6 +48,11 @@ class Controller:
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False  # handed out in results (shared, never written)
         self._rows = tuple(enumerate(self.driven))
+        rows = self.bank.rows
+        #: per driven unit: its name and its rows of the tick's output (torque, angle, velocity, reaction)
+        self._out = tuple(
+            (u, rows.torque[i], rows.angle[i], rows.velocity[i], rows.reaction[i]) for i, u in self._rows
+        )
         self.ticks = 0
 
     # ------------------------------------------------------------------ public
@@ -89,7 +94,7 @@ class Controller:
             except (TypeError, ValueError):
                 return self._fault(readings, f"unit '{unit}': a recorded row is not {self.n} numbers")
             row += 3
-        extra = self._extra_inputs()
+        extra = self._extra_inputs() if self.extra_rows else {}
         for name, value in extra.items():
             try:
                 inputs[row] = inputs[0] if value is None else value  # no target yet: hold (_command)
@@ -98,21 +103,19 @@ class Controller:
             row += 1
         if not bank.ready and np.isfinite(inputs).all():
             bank.reset(inputs[: len(self._rows)].copy())
-        status, out = bank.step(self._alpha())
+        out = np.empty((bank.rows.count, self.n))  # new every tick: results are never overwritten
+        status = bank.tick(self._alpha(), out)
         if status != kernels.OK:
             if status == kernels.BAD_INPUT:
                 driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
                 return self._input_fault(readings, driven_angle, recorded, extra)
             return self._fault(readings, "non-finite torque reference (model or input out of range)")
         self.ticks += 1
-        rows, views = bank.rows, list(out)
-        responses = {
-            u: UnitResponse(views[rows.angle[i]], views[rows.velocity[i]], views[rows.reaction[i]])
-            for i, u in self._rows
-        }
+        views = list(out)
+        responses = {u: UnitResponse(views[a], views[v], views[r]) for u, _, a, v, r in self._out}
         for unit, r in recorded.items():
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        torque = {u: views[rows.torque[i]] for i, u in self._rows}
+        torque = {u: views[t] for u, t, _, _, _ in self._out}
         return TickResult(torque, responses, self._command(views, recorded))
 
     def _input_fault(self, readings, driven_angle, recorded, extra) -> TickResult:

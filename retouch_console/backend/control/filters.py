@@ -20,13 +20,13 @@ def lowpass_pole(cutoff: np.ndarray, period: float) -> np.ndarray:
     return np.exp(-np.asarray(cutoff, dtype=float) * period)
 
 
-@kernel
+@kernel(inline=True)
 def lowpass_step(state, value, pole, rest):
     """One step of the low-pass: ``a·state + (1 − a)·value``; pole a, rest 1 − a."""
     return pole * state + rest * value
 
 
-@kernel
+@kernel(inline=True)
 def pseudo_differentiate(velocity, angle, previous_angle, pole, rest_over_period):
     """One step of θ̇ = g s/(s+g) θ: the low-pass of the backward difference (θ_k − θ_{k−1})/T.
 

@@ -39,17 +39,23 @@ def enabled() -> bool:
     return numba is not None and os.environ.get(ENV_SWITCH, "0") in ("", "0")
 
 
-def kernel(function: types.FunctionType):
+def kernel(function: types.FunctionType | None = None, *, inline: bool = False):
     """``numba.njit(cache=True)``, or an in-memory compile where no cache folder is writable (a
     read-only install without a writable home or NUMBA_CACHE_DIR); the function itself without
-    numba. The plain function stays reachable through :func:`uncompiled`."""
+    numba. The plain function stays reachable through :func:`uncompiled`. ``@kernel(inline=True)``
+    inlines a small step into its callers (a call per joint costs more than its arithmetic)."""
+    if function is None:
+        return lambda f: kernel(f, inline=inline)
     if numba is None:
         compiled = function
     else:
+        # error_model "numpy": x/0 gives inf or nan (as the twin's numpy floats do, and the tick
+        # then reports a non-finite torque) instead of raising; it also saves a test per division
+        options = {"error_model": "numpy", **({"inline": "always"} if inline else {})}
         try:
-            compiled = numba.njit(cache=True)(function)
+            compiled = numba.njit(cache=True, **options)(function)
         except RuntimeError:  # "cannot cache function ...: no locator available"
-            compiled = numba.njit(function)
+            compiled = numba.njit(**options)(function)
     _KERNELS.append((compiled, function))
     return compiled
 

@@ -14,19 +14,19 @@ from __future__ import annotations
 from retouch_console.backend.control.jit import kernel
 
 
-@kernel
+@kernel(inline=True)
 def position_pd(inertia, kp, kd, angle_error, velocity_error):
     """Position controller torque [N·m]: J (K_p e + K_d ė); e [rad], ė [rad/s], J [kg·m²]."""
     return inertia * (kp * angle_error + kd * velocity_error)
 
 
-@kernel
+@kernel(inline=True)
 def force_p(kf, torque_sum, share):
     """Force controller torque [N·m]: −share · K_f · Σ τ_res (drives the sum towards zero)."""
     return -share * kf * torque_sum
 
 
-@kernel
+@kernel(inline=True)
 def paper_law(inertia, kp_half, kd_half, kf, share, angle_error, velocity_error, torque_sum, disturbance):
     """The paper's law of one driven unit [N·m]: ``J/2 (K_p e + K_d ė) − share·K_f Σ τ + τ̂_dis``.
 
@@ -37,13 +37,13 @@ def paper_law(inertia, kp_half, kd_half, kf, share, angle_error, velocity_error,
     return position + (force_p(kf, torque_sum, share) + disturbance)
 
 
-@kernel
+@kernel(inline=True)
 def unilateral_law(inertia, kp, kd, angle_error, velocity_error, acceleration, disturbance):
     """Unilateral control [N·m]: ``J (K_p e + K_d ė + θ̈_cmd) + τ̂_dis`` (full gains)."""
     return position_pd(inertia, kp, kd, angle_error, velocity_error) + inertia * acceleration + disturbance
 
 
-@kernel
+@kernel(inline=True)
 def clamp(torque, lower, upper):
     """``torque`` [N·m] limited to [lower, upper]."""
     return min(max(torque, lower), upper)

@@ -77,7 +77,7 @@ class ModelLayout(NamedTuple):
     size: int
 
 
-@kernel
+@kernel(inline=True)
 def model_layout(n):
     """The :class:`ModelLayout` of n joints (the kernels compute it, packing reads it)."""
     sign = 0
@@ -146,15 +146,17 @@ def inertia_into(angle, model, out):
     terms = inertia_terms(
         model[sg + 1] * angle[1], model[sg + 2] * angle[2], model[sg + 3] * angle[3], model[at.has_q] != 0.0
     )
-    j1 = 0.0
-    for k in range(N_J1):
-        j1 += model[at.j1 + k] * terms[k]
-    j2 = 0.0
-    for k in range(N_J2):
-        j2 += model[at.j2 + k] * terms[N_J1 + k]
-    j3 = 0.0
-    for k in range(N_J3):
-        j3 += model[at.j3 + k] * terms[N_J1 + N_J2 + k]
+    a, b, c = at.j1, at.j2, at.j3  # coefficients · terms, written out (a loop over a tuple is slower)
+    j1 = (
+        model[a] * terms[0]
+        + model[a + 1] * terms[1]
+        + model[a + 2] * terms[2]
+        + model[a + 3] * terms[3]
+        + model[a + 4] * terms[4]
+        + model[a + 5] * terms[5]
+    )
+    j2 = model[b] * terms[6] + model[b + 1] * terms[7] + model[b + 2] * terms[8]
+    j3 = model[c] * terms[9] + model[c + 1] * terms[10]
     out[0] = max(j1, model[at.floor])
     out[1] = max(j2, model[at.floor + 1])
     out[2] = max(j3, model[at.floor + 2])
@@ -232,7 +234,7 @@ def gravity_into(angle, model, chain, frames, out):
         out[3] += sg3 * (model[p + 4] * s2 * c3 * c4 + model[p + 5] * s4 * c2)
 
 
-@kernel
+@kernel(inline=True)
 def friction_of(velocity, model, at, joint):
     """The modelled friction ``D θ̇ + F_c tanh(θ̇ / v_c)`` [N·m] of ``joint`` at ``velocity``
     [rad/s]; at: the :class:`ModelLayout`."""

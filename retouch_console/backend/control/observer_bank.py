@@ -76,10 +76,6 @@ class ObserverBank:
         """The torque (count, n) [N·m] applied over the coming period (the DOB's next input)."""
         self.state[kernels.APPLIED] = torque
 
-    def step(self, alpha: float) -> tuple[int, np.ndarray]:
-        """One tick on :attr:`inputs`: (status, out) (tick.OK, BAD_INPUT or BAD_TORQUE)."""
-        out = np.empty((self.rows.count, self.n))
-        status = self._tick(
-            self.kind, alpha, self.inputs, self.state, self.const, self.model, self.chain, out
-        )
-        return status, out
+    def tick(self, alpha: float, out: np.ndarray) -> int:
+        """One tick on :attr:`inputs` into ``out`` (rows.count, n): tick.OK, BAD_INPUT or BAD_TORQUE."""
+        return self._tick(self.kind, alpha, self.inputs, self.state, self.const, self.model, self.chain, out)

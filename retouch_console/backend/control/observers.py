@@ -36,7 +36,7 @@ def feed_gain(pole: np.ndarray, period: float) -> np.ndarray:
     return (1.0 - pole) / (pole * period)
 
 
-@kernel
+@kernel(inline=True)
 def dob_step(state, torque_applied, inertia, velocity, gain, pole, rest):
     """One DOB step. Returns (new low-pass state [N·m], τ̂_dis [N·m]).
 
@@ -48,13 +48,13 @@ def dob_step(state, torque_applied, inertia, velocity, gain, pole, rest):
     return new_state, new_state - feed
 
 
-@kernel
+@kernel(inline=True)
 def dob_state_for(estimate, inertia, velocity, gain):
     """The DOB state that makes τ̂_dis equal ``estimate`` [N·m] now (observer initialisation)."""
     return estimate + inertia * gain * velocity
 
 
-@kernel
+@kernel(inline=True)
 def rfob_step(modelled, disturbance, friction, gravity, pole, rest):
     """One step of the filtered RFOB. Returns (new low-pass of friction + gravity, τ̂_res) [N·m].
 

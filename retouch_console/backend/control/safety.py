@@ -1,18 +1,14 @@
-"""Controller-side safety: a defined output for bad input, and the torque clamp.
+"""Controller-side safety: naming the input that was not finite.
 
 Any NaN or inf in an input (a unit's angle, a recording's velocity or torque, a command) gives
-zero torque on every driven unit and a fault reason; the torque is clamped per joint to the
-configured limit, so a torque reference is always finite and within ±torque_limit.
+zero torque on every driven unit and a fault reason that names the input found here; the torque
+is clamped per joint to the configured limit by the tick (:func:`.laws.clamp`), so a torque
+reference is always finite and within ±torque_limit.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-
-def clamp(torque: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Clip ``torque`` [N·m] (…, n) to ±``limit`` (n,) [N·m], in place, and return it."""
-    return np.clip(torque, -limit, limit, out=torque)
 
 
 def first_non_finite(named: dict[str, np.ndarray | None]) -> str | None:

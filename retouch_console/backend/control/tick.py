@@ -67,7 +67,7 @@ COMMAND_ANGLE, COMMAND_VELOCITY, COMMAND_TORQUE = range(3)
 OK, BAD_INPUT, BAD_TORQUE = 0, 1, 2
 
 
-@kernel
+@kernel(inline=True)
 def out_row(block, m, i):
     """Row of ``out`` of unit ``i`` in ``block`` (OUT_TORQUE..OUT_REACTION), or of command value
     ``i`` (COMMAND_*) for block OUT_COMMAND; m driven units."""
@@ -145,7 +145,7 @@ def reset_state(angle, velocity, state, const, model, chain):
             state[REACTION, i, j] = 0.0
 
 
-@kernel
+@kernel(inline=True)
 def observe(angle, state, i, const, model, at, chain, frames):
     """The observers of unit ``i`` at the new sensor ``angle`` [rad] (n,): velocity, J, g, τ̂_dis
     and the filtered τ̂_res, into ``state``."""
