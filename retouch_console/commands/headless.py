@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import ConfigError
 
 PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
@@ -38,7 +39,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
     )
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     p.add_argument("--profile", default=None, help="nominal-model profile (default: [control].profile)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -65,6 +66,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1 applied first")
     p.add_argument("--push", default=None, help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0")
+    from retouch_console.commands.edit import add_segment_arguments
+
+    add_segment_arguments(p)
     _common(p)
     p.set_defaults(func=run_retouch)
 
@@ -122,7 +126,7 @@ def _print_summary(summary, store, what: str) -> None:
 
 def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], command: str) -> dict:
     """The real arms the flags name, among the run's ``units`` (checked before any is opened)."""
-    from retouch_console.backend.runtime.hardware_unit import open_units
+    from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.commands.hw import unit_ports
 
     ports = {u: port for u, port in unit_ports(args).items() if port}
@@ -131,7 +135,7 @@ def _open_hardware(config, args: argparse.Namespace, units: tuple[str, ...], com
         raise ConfigError(
             f"{command} does not use the {' and '.join(unused)}: leave out --{' --'.join(unused)}"
         )
-    return open_units(config, ports)
+    return open_hardware_units(config, ports)
 
 
 def _close(hardware: dict) -> None:
@@ -147,6 +151,7 @@ def _store(args):
 
 def run_record(args: argparse.Namespace) -> int:
     from retouch_console.backend.runtime.headless import make_engine, record_take, script_for
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     config = load_robot()
@@ -156,7 +161,8 @@ def run_record(args: argparse.Namespace) -> int:
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, seed=args.seed, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), seed=args.seed,
+            hardware=hardware,
         )
         script = script_for(args.script, engine.arms["leader"].hand_pose()[0], args.seconds)
         if "leader" in hardware:
@@ -171,33 +177,46 @@ def run_record(args: argparse.Namespace) -> int:
     return 1 if summary.safety else 0
 
 
-def _replay(args: argparse.Namespace, mode: str) -> int:
+def _replay(args: argparse.Namespace, mode: Mode) -> int:
     from retouch_console.backend.runtime.headless import make_engine, replay
+    from retouch_console.backend.tasks.scenes import scene_named
+    from retouch_console.commands.edit import checked_alpha, segment_command
     from retouch_console.robot import load_robot
 
     config = load_robot()
     store = _store(args)
     recording = store.load(args.name, config.joint_names)
-    units = ("follower",) if mode == "play" else ("follower", "editor")
-    save = mode == "retouch" or not args.no_save
-    hardware = _open_hardware(config, args, units, "copy" if mode == "play" else "retouch")
+    # every refusal before any work: the segment against the recording, α, the speeds
+    segment = segment_command(args, recording.duration) if mode == Mode.RETOUCH else None
+    alpha = checked_alpha(getattr(args, "alpha", None))
+    push = parse_push(getattr(args, "push", None))
+    units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
+    save = mode == Mode.RETOUCH or not args.no_save
+    hardware = _open_hardware(config, args, units, "copy" if mode == Mode.PLAY else "retouch")
     bar = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=args.scene, save_play=save, hardware=hardware
+            config, store, units, profile=args.profile, scene=scene_named(args.scene), save_play=save,
+            hardware=hardware,
         )
-        total = config.safety.ease_in_seconds + recording.duration / max(args.speed, 1.0)
-        bar = _Bar(total, "copy" if mode == "play" else "retouch", not args.no_progress)
+        played = recording.duration / max(args.speed, 1.0)
+        if segment is not None:
+            played = (
+                min(segment.end + 2, recording.duration) - max(segment.start - 2, 0)
+            ) / segment.edit_speed
+        total = config.safety.ease_in_seconds + played
+        bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
             mode,
             recording,
             args.name,
             speed=args.speed,
-            alpha=getattr(args, "alpha", None),
-            push=parse_push(getattr(args, "push", None)),
+            alpha=alpha,
+            push=push,
             progress=bar,
             paced=False if args.no_pace else None,
+            segment=segment,
         )
     finally:
         if bar is not None:
@@ -208,8 +227,8 @@ def _replay(args: argparse.Namespace, mode: str) -> int:
 
 
 def run_copy(args: argparse.Namespace) -> int:
-    return _replay(args, "play")
+    return _replay(args, Mode.PLAY)
 
 
 def run_retouch(args: argparse.Namespace) -> int:
-    return _replay(args, "retouch")
+    return _replay(args, Mode.RETOUCH)

@@ -103,7 +103,7 @@ def time_cycles(arm: ServoArm, cycles: int) -> tuple[np.ndarray, int]:
     times, failed = [], 0
     for _ in range(cycles):
         start = time.perf_counter()
-        failed += not link.sync_read(arm._read_address, arm._read_length, arm.ids, arm.fast).ok
+        failed += not link.sync_read(arm.read_address, arm.read_length, arm.ids, arm.fast).ok
         link.sync_write(goal, values)
         times.append(time.perf_counter() - start)
     return np.array(times), failed
@@ -138,8 +138,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_emulate(args: argparse.Namespace) -> int:
-    from retouch_console.backend.dynamixel.emulator import BusEmulator
-    from retouch_console.backend.dynamixel.pty_bus import PtyBus
+    from retouch_console.backend.emulator.bus_emulator import BusEmulator
+    from retouch_console.backend.emulator.pty_bus import PtyBus
 
     config = load_robot(args.robot)
     emulator = BusEmulator(config)

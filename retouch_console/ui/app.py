@@ -17,7 +17,6 @@ the loop (the loop runs in its own process behind :class:`Runtime`).
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 import threading
@@ -31,6 +30,7 @@ import viser
 
 from retouch_console.backend.runtime import (
     EmergencyStop,
+    Mode,
     ResetSafety,
     Runtime,
     SelectRecording,
@@ -43,19 +43,19 @@ from retouch_console.backend.runtime import (
 )
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Modes in which a recording runs (the timeline follows it, scrubbing is refused).
-MOTION_MODES = ("play", "retouch")
 #: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {"record": "leader", "retouch": "editor"}
+HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -98,6 +98,15 @@ class ConsoleEvents:
         del self.items[:-200]
 
 
+@dataclass(frozen=True)
+class FrameTiming:
+    """One console frame's timing, for who measures the console (see :meth:`ConsoleApp.on_frame`)."""
+
+    read_at: float  #: wall clock when the frame read the runtime's state [s]
+    state_wall_time: float  #: the loop's wall-clock stamp on that state [s]
+    python_seconds: float  #: the frame's own Python time [s]
+
+
 def _saved_name(message: str) -> str | None:
     """The recording name in the runtime's "...; saved as 'NAME'" reply, or None."""
     marker = "saved as '"
@@ -118,8 +127,8 @@ def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
 class ConsoleApp:
     """The operator console on a running :class:`Runtime` and a recording store.
 
-    server: the viser server to draw on. scene: "module:function" building the follower's
-    scene (the runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
+    server: the viser server to draw on. scene: the builder of the follower's scene (the
+    runtime's ``RuntimeOptions.scene``), drawn as the world; None draws a grid only.
     """
 
     def __init__(
@@ -129,7 +138,7 @@ class ConsoleApp:
         server: viser.ViserServer,
         config: RobotConfig,
         *,
-        scene: str | None = None,
+        scene: SceneBuilder | None = None,
         frame_rate: float = 30.0,
         slow_rate: float = 10.0,
         plot_rate: float = 5.0,
@@ -147,14 +156,12 @@ class ConsoleApp:
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
         self.frames = 0  # frames in which at least one arm pose was sent
-        #: When a list, each frame appends (wall clock when it read the state [s], the state's
-        #: own wall-clock stamp [s], the frame's Python time [s]) (benchmark).
-        self.frame_log: list[tuple[float, float, float]] | None = None
+        self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
-        self._last_mode = "idle"
+        self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
         self._last_message: str | None = None
@@ -168,6 +175,7 @@ class ConsoleApp:
         server.initial_camera.look_at = (0.2, 0.0, 0.2)
         state = runtime.state()
         self.state = state
+        self._last_saved = state.last_saved
         self._read_bases(state)
         base_pos, base_quat = self._unit_base.get("follower", (np.zeros(3), np.array([1.0, 0, 0, 0])))
         self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
@@ -183,6 +191,8 @@ class ConsoleApp:
             self.status = server.gui.add_markdown("")
             self.clock = server.gui.add_html("")
             self.bars = server.gui.add_html("")
+        with self.side.add_tab("Library", viser.Icon.BOOKS):
+            self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
@@ -251,17 +261,28 @@ class ConsoleApp:
                 if slow:
                     self._slow(state)
                 if status:
+                    shown = None
+                    if self.loaded is not None:
+                        shown = (self.loaded.name, self._recording_time(state), self.loaded.duration)
                     self.status.content = status_markdown(
-                        state, self.arbiter.holder, len(self.arbiter.clients)
+                        state, self.arbiter.holder, len(self.arbiter.clients), shown
                     )
             if self.scene.updates > sent_before:
                 self.frames += 1
-        if self.frame_log is not None:
-            self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
+        if self._frame_listeners:
+            timing = FrameTiming(read_at, state.wall_time, time.perf_counter() - started)
+            for listener in list(self._frame_listeners):
+                listener(timing)
+
+    def on_frame(self, listener: Callable[[FrameTiming], None]) -> Callable[[], None]:
+        """Call ``listener`` with each frame's :class:`FrameTiming` (on the update thread, after
+        the frame's batch went out); returns the function that removes it again."""
+        self._frame_listeners.append(listener)
+        return lambda: self._frame_listeners.remove(listener)
 
     def _recording_time(self, state: StateSnapshot) -> float:
-        if state.mode in MOTION_MODES:
-            return state.recording_time
+        if state.mode.replays:  # the timeline follows the recording, in the recording's own time
+            return state.recording_time * state.speed  # the runtime counts played (wall) seconds
         return self.scrub_time
 
     def _pose_arms(self, state: StateSnapshot) -> None:
@@ -273,7 +294,7 @@ class ConsoleApp:
             self.scene.set_arm("follower", units["follower"].angle)
         if "editor" in units:
             self.scene.set_arm("editor", units["editor"].angle)
-        if state.mode != "idle" and "leader" in units:
+        if state.mode != Mode.IDLE and "leader" in units:
             self.scene.set_arm("leader", units["leader"].angle)
         elif self.loaded is not None:
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
@@ -282,18 +303,16 @@ class ConsoleApp:
 
     def _slow(self, state: StateSnapshot) -> None:
         t = self._recording_time(state)
-        running = state.mode in ("record", *MOTION_MODES)
+        running = state.mode.runs_motion
         if running:
-            angles = {u: s.angle for u, s in state.units.items() if u != "leader" or state.mode == "record"}
-            torques = {
-                u: s.reaction_torque
-                for u, s in state.units.items()
-                if u != "leader" or state.mode == "record"
-            }
-            self.plots.add_live(state.mode_time if state.mode == "record" else t, angles, torques)
-        if state.mode in MOTION_MODES and self.loaded is not None:
+            # the leader's live values are plotted only while it is recorded (else the recording is)
+            shown = [u for u in state.units if u != "leader" or state.mode == Mode.RECORD]
+            angles = {u: state.units[u].angle for u in shown}
+            torques = {u: state.units[u].reaction_torque for u in shown}
+            self.plots.add_live(state.mode_time if state.mode == Mode.RECORD else t, angles, torques)
+        if state.mode.replays and self.loaded is not None:
             self.controls.set_timeline(self.loaded.duration, t)
-        self.plots.set_cursor(None if state.mode == "record" else t)
+        self.plots.set_cursor(None if state.mode == Mode.RECORD else t)
         self._slow_count += 1
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
@@ -304,14 +323,14 @@ class ConsoleApp:
             u: (state.units[u].reaction_torque if u in state.units else None) for u in ("follower", "editor")
         }
         ahead = None
-        if state.mode != "idle" and "leader" in state.units:
+        if state.mode != Mode.IDLE and "leader" in state.units:
             torques["leader"] = state.units["leader"].reaction_torque
         elif self.loaded is not None:
             torques["leader"] = self.loaded.torque[self.loaded.index(t)]
         else:
             torques["leader"] = None
-        if self.loaded is not None and state.mode != "record":
-            horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
+        if self.loaded is not None and state.mode != Mode.RECORD:
+            horizon = PREVIEW_SECONDS * state.speed  # 0.5 s of wall time, in recording time
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
         scale = bars.joint_scales(recorded, self.config.n_joints)
@@ -324,27 +343,34 @@ class ConsoleApp:
     # --------------------------------------------------------------------- transitions
     def _transitions(self, state: StateSnapshot) -> None:
         if state.mode != self._last_mode:
-            log.info("mode %s -> %s", self._last_mode, state.mode)
-            if state.mode in ("record", *MOTION_MODES):
+            log.debug("mode %s -> %s", self._last_mode, state.mode)
+            if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved and state.mode == "idle":
-            self._announce("info", f"saved recording '{state.last_saved}'")
+        if (
+            state.last_saved
+            and state.last_saved != self._last_saved
+            and state.mode == Mode.IDLE
+        ):
+            # a take that ended by itself (the end of the recording, a safe stop)
             try:
                 self._open_saved(state.last_saved)
+                self._announce("info", self._saved_line(state.last_saved))
             except RetouchError as exc:
                 self._announce("error", str(exc))
         safety = (state.safety.state, state.safety.reason)
         if safety != self._last_safety:
-            if state.safety.state != "ok":
-                self._announce("error", f"safety {state.safety.state}: {state.safety.reason}")
+            if state.safety.state != "ok" and self._last_safety[0] == "ok":
+                self._announce("stop", f"safe stop: {state.safety.reason}")
                 self.scene.show_handle(None)
             self._last_safety = safety
         if state.message and state.message != self._last_message:
-            log.info("runtime: %s", state.message)
+            # saves and safe stops are reported by the console itself, once
+            quiet = "sav" in state.message or state.message.startswith("safe stop")
+            (log.debug if quiet else log.info)("runtime: %s", state.message)
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
@@ -375,7 +401,7 @@ class ConsoleApp:
         """Load recording ``name``: the ghost, plots and timeline show it; Play/ReTouch use it."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
@@ -400,6 +426,7 @@ class ConsoleApp:
         self.controls.set_recordings(self._names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.library.show_selected(name, recording.meta)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -412,7 +439,7 @@ class ConsoleApp:
         outcome = "" if not m.outcome else f" · outcome {m.outcome}"
         return (
             f"**{name}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
-            f" · {m.operation}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
+            f" · {origin_label(m)}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
         )
 
     def refresh_recordings(self, client: int | None = None) -> Outcome:
@@ -421,17 +448,12 @@ class ConsoleApp:
         def run() -> str:
             infos = self.store.list()
             self._names = [i.name for i in infos]
-            rows = []
-            for i in infos:
-                if i.error is not None or i.meta is None:
-                    rows.append(f"- **{i.name}**: unreadable ({i.error})")
-                    continue
-                m = i.meta
-                incomplete = " (incomplete)" if m.incomplete else ""
-                parent = f" of {m.parent}" if m.parent else ""
-                line = f"- **{i.name}**: {i.duration:.1f} s · ×{m.speed_factor:g} · {m.operation}"
-                rows.append(line + incomplete + parent)
-            self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
+            bad = [i for i in infos if i.meta is None]
+            summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
+            if bad:
+                summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
+            self.controls.listing.content = summary if infos else "*no recordings yet*"
+            self.library.set_infos(infos)
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
             return ""
 
@@ -450,7 +472,7 @@ class ConsoleApp:
         """Pose the ghost at time ``t`` [s] of the selected recording (only when no motion runs)."""
 
         def run() -> str:
-            if self.state.mode != "idle":
+            if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
@@ -467,26 +489,29 @@ class ConsoleApp:
 
         return self._act("scrub", client, run)
 
-    def _start(self, mode: str, before: Callable[[], None] | None = None) -> str:
-        if mode in MOTION_MODES and self.loaded is None:
+    def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
+        if mode.replays and self.loaded is None:
             raise RefusedError(f"{mode}: select a recording first")
+        if self.state.mode not in (Mode.IDLE, Mode.HOME):
+            raise RefusedError(f"cannot start {mode} while {self.state.mode} runs; Stop first")
         if before is not None:
             before()
-        self._send(SetMode(mode))
+        reply = self.runtime.send(SetMode(mode))
         self.state = self.runtime.state()
         self._transitions(self.state)
-        return ""
+        # Record waits for the leader to be held: say so (the take has not started yet).
+        return reply.message if reply is not None and "starts when" in reply.message else ""
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start("record"))
+        return self._act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
         return self._act(
             "play",
             client,
-            lambda: self._start("play", lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
@@ -496,11 +521,11 @@ class ConsoleApp:
             self._send(SetSpeed(self.controls.speed.value))
             self._send(SetAlpha(self.controls.alpha.value))
 
-        return self._act("retouch", client, lambda: self._start("retouch", before))
+        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start("home"))
+        return self._act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
@@ -510,7 +535,7 @@ class ConsoleApp:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
 
         def run() -> str:
-            if self.state.mode not in ("record", "retouch"):
+            if self.state.mode not in (Mode.RECORD, Mode.RETOUCH):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
@@ -521,6 +546,8 @@ class ConsoleApp:
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
+        if message == Mode.IDLE:  # the take had just ended by itself: its save is under way or done
+            message = self.runtime.state().message or ""
         saved = _saved_name(message)
         if saved is None and "saving" in message:
             # The take is written by the runtime's recorder: its name arrives with a later state.
@@ -536,11 +563,18 @@ class ConsoleApp:
         if saved is None:
             self._transitions(self.state)
             return message
-        if not (self.loaded is not None and self.loaded.name == saved):
-            self._open_saved(saved)
+        self._open_saved(saved)
         self._transitions(self.state)
-        parent = self.loaded.meta.parent if self.loaded is not None else None
-        return f"saved '{saved}'" + (f" (parent '{parent}')" if parent else "")
+        return self._saved_line(saved)
+
+    def _saved_line(self, name: str) -> str:
+        """The one message of a save: what was saved, how it was made and from what."""
+        meta = self.loaded.meta if self.loaded is not None and self.loaded.name == name else None
+        if meta is None:
+            return f"saved '{name}'"
+        source = f" from '{meta.parent}'" if meta.parent else ""
+        cut = f", cut short: {meta.outcome}" if meta.incomplete and meta.outcome else ""
+        return f"saved '{name}' ({origin_label(meta)}{source}{cut})"
 
     def _open_saved(self, name: str) -> None:
         """A take was saved: list it and select it (the ghost and plots show it)."""
@@ -581,7 +615,7 @@ class ConsoleApp:
         return self._act("α", client, run)
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
-        """Set the speed factor k (>= 1) for the next Play or ReTouch."""
+        """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
 
         def run() -> str:
             value = float(speed)
@@ -734,7 +768,7 @@ class ConsoleApp:
     def _tell(self, client: int | None, level: str, message: str) -> None:
         """Show ``message`` to one client (or log only, for the console itself)."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         if client is None:
             return
         handle = self.server.get_clients().get(client)
@@ -744,26 +778,24 @@ class ConsoleApp:
     def _announce(self, level: str, message: str) -> None:
         """Show ``message`` to every client."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         for handle in self.server.get_clients().values():
             self._notify(handle, level, message)
 
     @staticmethod
     def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
-        title = "Refused or failed" if level == "error" else "Console"
-        color = "red" if level == "error" else "blue"
+        title = {"error": "Refused or failed", "stop": "Safe stop"}.get(level, "Console")
+        color = "blue" if level == "info" else "red"
         handle.add_notification(
-            title, message, color=color, auto_close_seconds=8.0 if level != "error" else 15.0
+            title, message, color=color, auto_close_seconds=8.0 if level == "info" else 15.0
         )
 
     # ---------------------------------------------------------------------------- world
-    def _draw_world(self, scene: str) -> None:
+    def _draw_world(self, scene: SceneBuilder) -> None:
         """Draw the follower's task scene (desk, racks, tube) from its MjSpec builder."""
-        module_name, function_name = scene.split(":")
-        spec, prefix = getattr(importlib.import_module(module_name), function_name)(self.config)
-        model = spec.compile()
+        model = scene(self.config).compile()
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        link_names = {f"{prefix}{link.name}" for link in self.config.links}
+        link_names = {link.name for link in self.config.links}
         skip = {b for b in range(model.nbody) if model.body(b).name in link_names}
         self.scene.add_world(model, data, skip)

@@ -76,10 +76,10 @@ class TickResult:
     fault: str | None = None
 
 
-def checked_alpha(alpha: float | np.ndarray) -> float | np.ndarray:
-    """The ReTouch ratio α [-] (0: the recording, 1: the editor) as a float, or an array of one α
-    per tick as a float array; a one-line :class:`RefusedError` unless every value is a number in
-    [0, 1]. The one check of α: the controller, the runtime and the edits call it."""
+def checked_alpha(alpha: float | np.ndarray, *, per_tick: bool = False) -> float | np.ndarray:
+    """The ReTouch ratio α [-] (0: the recording, 1: the editor) as a float, or with ``per_tick``
+    an array of one α per tick as a float array; a one-line :class:`RefusedError` unless every
+    value is a number in [0, 1]. The one check of α: the controller, the runtime and the edits."""
     if isinstance(alpha, (str, bytes, bool)):
         raise RefusedError(f"alpha must be a number between 0 and 1, not {alpha!r}")
     try:
@@ -91,6 +91,8 @@ def checked_alpha(alpha: float | np.ndarray) -> float | np.ndarray:
         if not (math.isfinite(number) and 0.0 <= number <= 1.0):
             raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
         return number
+    if not per_tick or value.ndim != 1:
+        raise RefusedError(f"alpha must be one number between 0 and 1, not an array of shape {value.shape}")
     if not (np.all(np.isfinite(value)) and np.all(value >= 0.0) and np.all(value <= 1.0)):
         raise RefusedError("alpha must lie between 0 and 1")
     return value

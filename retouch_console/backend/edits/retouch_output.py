@@ -25,7 +25,7 @@ def retouch_output(
     Works on one tick (n,) or a whole take (N, n); alpha a scalar or one value per tick (N,).
     Angles [rad], velocities [rad/s], torques [N·m].
     """
-    a = np.asarray(checked_alpha(alpha), dtype=float)
+    a = np.asarray(checked_alpha(alpha, per_tick=True), dtype=float)
     if a.ndim == 1:
         a = a[:, None]
     return CommandValues(

@@ -22,12 +22,32 @@ Modes:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 
-Mode = Literal["idle", "record", "play", "retouch", "home"]
-MODES: tuple[str, ...] = ("idle", "record", "play", "retouch", "home")
+
+class Mode(StrEnum):
+    """The runtime's modes (see the module's docstring); a ``str``, so it prints and compares as its name."""
+
+    IDLE = "idle"
+    RECORD = "record"
+    PLAY = "play"
+    RETOUCH = "retouch"
+    HOME = "home"
+
+    @property
+    def replays(self) -> bool:
+        """A recording runs in this mode (motion copying or ReTouch)."""
+        return self in (Mode.PLAY, Mode.RETOUCH)
+
+    @property
+    def runs_motion(self) -> bool:
+        """A controller drives the arms along a take or a recording (record, play, retouch)."""
+        return self in (Mode.RECORD, Mode.PLAY, Mode.RETOUCH)
+
+
 HandUnit = Literal["leader", "editor"]
 
 
@@ -35,7 +55,7 @@ HandUnit = Literal["leader", "editor"]
 class SetMode:
     """Start a mode (see the module's docstring). Refused unless the runtime is idle (or homing)."""
 
-    mode: Mode
+    mode: Mode | str  # a name that is no mode is refused by the runtime with the known ones
 
 
 @dataclass(frozen=True)
@@ -52,9 +72,30 @@ class SetAlpha:
 
 @dataclass(frozen=True)
 class SetSpeed:
-    """Speed-up factor k >= 1 of the recording for the next ``play`` or ``retouch``."""
+    """Speed factor k > 0 of the recording (k < 1 slows it down) for the next ``play`` or ``retouch``."""
 
     speed: float
+
+
+@dataclass(frozen=True)
+class SetSegment:
+    """The segment the next ``retouch`` edits (``docs/time-domain-editing.md``).
+
+    start, end: the segment [s] of the selected recording's own time (``start`` None: clear it,
+    ReTouch edits the whole recording); edit_speed: the replay's speed relative to the
+    recording's timing (×0.25 … ×5; ×0.5 plays it twice as slowly); blend: the α ramps' time
+    [s]; pre_roll, post_roll: context [s] (None: the blend, at least 0.5 s); lead_in: play the
+    recording from its start at its own speed up to the window, so the scene (a grasped
+    object) is in the state the recording leaves it in. Refused during play and retouch.
+    """
+
+    start: float | None
+    end: float | None = None
+    edit_speed: float = 1.0
+    blend: float = 0.5
+    pre_roll: float | None = None
+    post_roll: float | None = None
+    lead_in: bool = False
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
-from retouch_console.backend.runtime.engine import IDLE, RUN, Engine
-from retouch_console.backend.runtime.hardware_unit import HardwareUnit
+from retouch_console.backend.runtime.engine import RUN, Engine
 from retouch_console.backend.runtime.rig import build_sim_rig
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
@@ -111,7 +112,7 @@ def make_engine(
     scene=None,
     seed: int | None = None,
     save_play: bool = False,
-    hardware: dict[str, HardwareUnit] | None = None,
+    hardware: dict[str, HardwareArm] | None = None,
 ) -> Engine:
     """An engine over a rig of just ``units`` (headless runs drive no unit they do not need).
 
@@ -125,7 +126,7 @@ def make_engine(
 def _clock(engine: Engine, paced: bool | None) -> LoopClock | None:
     """A real-time clock when ``paced`` (None: when a unit is a real arm), else None."""
     if paced is None:
-        paced = engine.rig.describe() != "simulation"
+        paced = not engine.rig.simulated
     return LoopClock(engine.period, True) if paced else None
 
 
@@ -150,7 +151,7 @@ def run_engine(
         engine.tick()
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, seconds)
-        if until_idle and engine.mode == IDLE:
+        if until_idle and engine.mode == Mode.IDLE:
             break
     if progress is not None:
         progress(seconds, seconds)
@@ -181,7 +182,7 @@ def record_take(
 
 def _record(engine, script, seconds, progress, clock) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
-    engine.handle(c.SetMode("record"))
+    engine.handle(c.SetMode(Mode.RECORD))
     hand = engine.rig.hands.get("leader")
     if hand is not None and script is not None:
         hand.follow(script)
@@ -189,13 +190,13 @@ def _record(engine, script, seconds, progress, clock) -> RunSummary:
     ticks = int(round(seconds / engine.period))
     for k in range(ticks):
         _tick(engine, clock)
-        if engine.mode != "record":
+        if engine.mode != Mode.RECORD:
             break
         leader.append(engine.values["leader"].angle)
         follower.append(engine.values["follower"].angle)
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, seconds)
-    if engine.mode == "record":
+    if engine.mode == Mode.RECORD:
         engine.handle(c.Stop())
     if progress is not None:
         progress(seconds, seconds)
@@ -213,7 +214,7 @@ def _record(engine, script, seconds, progress, clock) -> RunSummary:
 
 def replay(
     engine: Engine,
-    mode: str,
+    mode: Mode,
     recording,
     name: str | None,
     *,
@@ -222,48 +223,55 @@ def replay(
     push: tuple[np.ndarray, float, float] | None = None,
     progress: Progress | None = None,
     paced: bool | None = None,
+    segment: c.SetSegment | None = None,
 ) -> RunSummary:
-    """Motion copying ("play") or ReTouch of a recording at ×speed, after the ease-in.
+    """Motion copying (Mode.PLAY) or ReTouch (Mode.RETOUCH) of a recording at ×speed, after the ease-in.
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
-    paced: hold real time (None: when a unit is a real arm).
+    paced: hold real time (None: when a unit is a real arm). segment: ReTouch only that
+    segment, at its edit speed; the result saved is the spliced recording.
     """
     with quick_lock_handover():
-        return _replay(engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced))
+        return _replay(
+            engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced), segment
+        )
 
 
-def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) -> RunSummary:
+def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock, segment=None) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
     if alpha is not None:
         engine.handle(c.SetAlpha(alpha))
+    if segment is not None:
+        engine.handle(segment)
     if push is not None:
         if "editor" not in engine.arms:
             raise RefusedError("a push needs the editor")
-        if isinstance(engine.arms["editor"], HardwareUnit):
+        if not engine.arms["editor"].simulated:
             raise RefusedError("a push needs a simulated editor (a real one is pushed by hand)")
         HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
     engine.handle(c.SetMode(mode))
-    total = engine.config.safety.ease_in_seconds + recording.duration / speed + 2 * engine.period
+    played = engine.leader.duration if engine.leader is not None else recording.duration / speed
+    total = engine.config.safety.ease_in_seconds + played + 2 * engine.period
     command, follower = [], []
     ticks = int(round(total / engine.period))
     for k in range(ticks):
         _tick(engine, clock)
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
         if engine.phase == RUN and engine.last_result is not None:
             command.append(engine.last_result.command.angle)
             follower.append(engine.values["follower"].angle)
         if progress is not None and k % 250 == 0:
             progress(k * engine.period, total)
-    if engine.mode != IDLE:
+    if engine.mode != Mode.IDLE:
         engine.handle(c.Stop())
     if progress is not None:
         progress(total, total)
-    saved = engine.last_saved if (mode == "retouch" or engine.save_play) else None
+    saved = engine.last_saved if (mode == Mode.RETOUCH or engine.save_play) else None
     return RunSummary(
-        "copy" if mode == "play" else "retouch",
+        "copy" if mode == Mode.PLAY else "retouched",
         saved,
         engine.time,
         time.perf_counter() - start,

@@ -9,10 +9,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.runtime import commands as c
-from retouch_console.backend.runtime.engine import IDLE, RUN
+from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.engine import RUN
 from retouch_console.backend.runtime.headless import make_engine, run_engine
 from retouch_console.backend.tasks.detector import TubePose, Verdict, bottom_height, judge
 from retouch_console.backend.tasks.scene import TUBE_BODY, SceneVariation
+from retouch_console.backend.tasks.scenes import task_scene
 from retouch_console.backend.tasks.task_config import TubeTask
 from retouch_console.robot.config import RobotConfig
 
@@ -84,8 +86,6 @@ def run_trial(
     tube settles for ``settle_seconds``; the tube is judged then. observer(engine), if given,
     is called every tick of the motion.
     """
-    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
-
     variation, noise = variation_for(task, seed) if randomize else (SceneVariation(), 0.0)
     builder = scene_builder or task_scene(task, variation)
     engine = make_engine(config, None, ("follower",), scene=builder, seed=seed)
@@ -93,12 +93,12 @@ def run_trial(
         arm.noise_std = noise
     watch = TubeWatch(task, engine.rig)
     engine.use_recording(recording, recording.meta.name)
-    engine.handle(c.SetMode("play"))
+    engine.handle(c.SetMode(Mode.PLAY))
     times, angles, torques = [], [], []
     limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
         if engine.phase == RUN:
             if observer is not None:
@@ -127,10 +127,21 @@ class SessionResult:
     max_turn: float = 0.0
 
 
-def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, name: str, *, seed: int = 0):
+def run_retouch_session(
+    config: RobotConfig,
+    task: TubeTask,
+    store,
+    recording,
+    name: str,
+    *,
+    seed: int = 0,
+    segment=None,
+    alpha: float | None = None,
+):
     """ReTouch ``recording`` once with the scripted editor operator; the result is saved in
-    ``store`` (the engine names it). The follower's scene is the task's nominal scene."""
-    from retouch_console.backend.tasks.demonstrator import scene_builder as task_scene
+    ``store`` (the engine names it). The follower's scene is the task's nominal scene.
+    segment: a ``SetSegment`` to edit only that segment (the result is the spliced recording);
+    alpha: the ReTouch ratio (None: the configured one)."""
     from retouch_console.backend.tasks.editor_operator import EditorOperator
 
     engine = make_engine(config, store, ("follower", "editor"), scene=task_scene(task), seed=seed)
@@ -141,15 +152,19 @@ def run_retouch_session(config: RobotConfig, task: TubeTask, store, recording, n
 
     operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
     engine.use_recording(recording, name)
-    engine.handle(c.SetMode("retouch"))
+    if alpha is not None:
+        engine.handle(c.SetAlpha(alpha))
+    if segment is not None:
+        engine.handle(segment)
+    engine.handle(c.SetMode(Mode.RETOUCH))
     most = hold = turn = 0.0
-    limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
+    limit = int(round((config.safety.ease_in_seconds + engine.leader.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
         most = max(most, float(np.linalg.norm(operator.pushing)))
         hold = max(hold, float(np.linalg.norm(operator.force - operator.pushing)))
         turn = max(turn, float(np.linalg.norm(operator.torque)))
-        if engine.mode == IDLE:
+        if engine.mode == Mode.IDLE:
             break
     run_engine(engine, task.settle_seconds)
     verdict = judge_rig(task, engine.rig, watch)

@@ -4,7 +4,10 @@
 and a held editor: three simulated arms) while this process plays the console: it pulls the
 state at 30 Hz, serializes it and does Python work like a viser update thread (--ui-load), and
 sends a drag-handle target to the leader at 30 Hz. Figures are the loop's own measurement of
-every tick (period error = |interval between tick starts − T|).
+every tick (period error = |interval between tick starts − T|; the tick's wall time and the loop
+thread's CPU time over it, p50/p99), beside two references: an empty paced loop in its own
+process (what the machine itself allows) and the same tick's work run unpaced in its own
+process at the same priority (what the tick costs when nothing runs between two ticks).
 
 ``headless``: a bilateral take recorded with a scripted hand, then motion copying of it (one arm)
 and ReTouch of it (follower and editor), as fast as possible; speed = simulated / wall time.
@@ -13,6 +16,7 @@ and ReTouch of it (follower and editor), as fast as possible; speed = simulated 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -21,8 +25,11 @@ import shlex
 import tempfile
 import threading
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
+
+from retouch_console.backend.runtime.commands import Mode
 
 UI_RATE = 30.0  # Hz, the console's update rate
 
@@ -113,7 +120,7 @@ class InThreadRuntime:
     def _run(self) -> None:
         engine, clock = self.engine, self.clock
         while self._running:
-            clock.wait()
+            clock.wait(idle=self.publisher.refresh_figures)
             while True:
                 try:
                     command = self._commands.get_nowait()
@@ -138,6 +145,38 @@ class InThreadRuntime:
         self.board.unlink()
 
 
+def handle_offset(t: float) -> np.ndarray:
+    """The drag handle's scripted move at time t [s]: a 3 cm circle in 8 s, from where it starts [m]."""
+    phase = 2 * math.pi * t / 8.0
+    return 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
+
+
+@dataclass(frozen=True)
+class LoopFigures:
+    """A loop run's own measurement [s]: period error, wall time and thread CPU time per tick."""
+
+    error_p50: float
+    error_p99: float
+    error_max: float
+    misses: int
+    ticks: int
+    compute_p50: float
+    compute_p99: float
+    cpu_p50: float
+    cpu_p99: float
+    cpu_max: float
+
+    @classmethod
+    def of(cls, clock) -> LoopFigures:
+        return cls(
+            *clock.total_percentiles(),
+            clock.misses,
+            clock.ticks,
+            *clock.compute_percentiles(),
+            *clock.cpu_percentiles(),
+        )
+
+
 def _empty_loop(rate: float, seconds: float, out) -> None:
     """The loop's clock and priority with no work in the tick: what the machine itself allows."""
     from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
@@ -147,26 +186,83 @@ def _empty_loop(rate: float, seconds: float, out) -> None:
     for _ in range(int(rate * seconds)):
         clock.wait()
         clock.done()
-    p50, p99, worst = clock.total_percentiles()
-    out.put((p50, p99, worst, clock.misses))
+    out.put(LoopFigures.of(clock))
 
 
-def machine_baseline(rate: float, seconds: float) -> tuple[float, float, float, int]:
-    """(p50, p99, max) period error [s] and misses of an empty paced loop in its own process."""
+def machine_baseline(rate: float, seconds: float) -> LoopFigures:
+    """An empty paced loop in its own process: the machine's own period error and misses (its
+    CPU per tick is what the measurement itself costs)."""
+    return _in_own_process(_empty_loop, (rate, seconds), seconds + 60.0)
+
+
+def _free_running(options, ticks: int, out) -> None:
+    """The paced loop's units and work per tick (record mode: leader, follower, held editor;
+    the drag handle's circle, the take's ring, the state's publish), run as fast as possible.
+    At normal priority (a FIFO loop that never sleeps would take a CPU from everything else):
+    its CPU time per tick is the figure to compare, its wall time grows with the machine's load."""
+    from retouch_console.backend.runtime import SetHandTarget, SetMode
+    from retouch_console.backend.runtime.recorder import Recorder
+    from retouch_console.backend.runtime.state import StateBoard
+    from retouch_console.backend.runtime.timing import LoopClock
+    from retouch_console.backend.runtime.worker import Publisher, build_engine
+
+    recorder = Recorder(options.data_root)
+    engine = build_engine(options, takes=recorder.begin_take)
+    board = StateBoard(engine.n, len(engine.config.links), create=True)
+    try:
+        clock = LoopClock(engine.period, paced=False)
+        publisher = Publisher(board, engine, clock, fifo=False)
+        engine.handle(SetMode("record"))
+        for _ in range(500):  # past the start of the take, as the paced run's first ticks are
+            engine.tick()
+        start_hand = engine.rig.arms["leader"].hand_pose()[0]
+        every = max(1, round(1.0 / (UI_RATE * engine.period)))
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        for k in range(ticks):
+            clock.wait()
+            if k % every == 0:
+                engine.handle(SetHandTarget("leader", start_hand + handle_offset(k * engine.period)))
+            engine.tick()
+            publisher.publish()
+            clock.done()
+        out.put(LoopFigures.of(clock))
+    finally:
+        engine.stop()
+        recorder.close(timeout=10.0)
+        board.close()
+        board.unlink()
+
+
+def free_running_tick(options, ticks: int) -> LoopFigures:
+    """The same tick unpaced in its own process (see :func:`_free_running`)."""
+    return _in_own_process(_free_running, (options, ticks), 120.0 + ticks * 0.01)
+
+
+def _in_own_process(target, args: tuple, timeout: float):
     import multiprocessing as mp
 
     context = mp.get_context("spawn")
     out = context.Queue()
-    process = context.Process(target=_empty_loop, args=(rate, seconds, out), daemon=True)
+    process = context.Process(target=target, args=(*args, out), daemon=False)
     process.start()
-    result = out.get(timeout=seconds + 60.0)
-    process.join(5.0)
-    return result
+    try:
+        return out.get(timeout=timeout)
+    finally:
+        process.join(15.0)
+        if process.is_alive():
+            process.kill()
+
+
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:.0f}"
 
 
 def runtime(argv: list[str]) -> int:
     """``bench runtime [--rate HZ] [--seconds S] [--ui-load]``."""
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
+    from retouch_console.backend.tasks.scenes import scene_named
 
     p = argparse.ArgumentParser(prog="retouch-console bench runtime")
     p.add_argument("--rate", type=float, default=500.0, help="loop rate [Hz]")
@@ -175,7 +271,7 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--ui-work-ms", type=float, default=8.0, help="Python work per UI frame [ms] (with --ui-load)"
     )
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     p.add_argument(
         "--in-thread", action="store_true", help="for comparison: run the loop as a thread of this process"
     )
@@ -185,17 +281,26 @@ def runtime(argv: list[str]) -> int:
         default=10.0,
         help="length of the empty-loop run that measures the machine itself [s] (0: skip)",
     )
+    p.add_argument(
+        "--free-ticks",
+        type=int,
+        default=5000,
+        help="ticks of the same work run unpaced, for comparison with the paced tick (0: skip)",
+    )
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
     baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
 
     with tempfile.TemporaryDirectory() as folder:
-        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=args.scene)
+        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=scene_named(args.scene))
+        free = None
+        if args.free_ticks > 0:
+            free = free_running_tick(replace(options, paced=False), args.free_ticks)
         rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
         try:
-            rt.send(SetMode("record"))
+            rt.send(SetMode(Mode.RECORD))
             start_hand = rt.state().hands["leader"].copy()
             if args.ui_load:
                 load.start()
@@ -203,10 +308,11 @@ def runtime(argv: list[str]) -> int:
             first = rt.state().stats.ticks
             while (elapsed := time.perf_counter() - begin) < args.seconds:
                 # The drag handle: a slow circle at the leader's hand, 30 Hz like the console.
-                phase = 2 * math.pi * elapsed / 8.0
-                offset = 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
-                rt.send(SetHandTarget("leader", start_hand + offset), wait=False)
+                rt.send(SetHandTarget("leader", start_hand + handle_offset(elapsed)), wait=False)
                 time.sleep(1.0 / UI_RATE)
+            ran = rt.state().stats.ticks - first
+            # The whole-run percentiles are refreshed about once a second: wait for a fresh set.
+            time.sleep(1.5)
             stats = rt.state().stats
             safety = rt.state().safety
             if args.ui_load:
@@ -220,7 +326,7 @@ def runtime(argv: list[str]) -> int:
                 load.stop()
             rt.stop()
 
-    ticks = stats.ticks - first
+    ticks = ran
     rows = [
         ("loop", "thread of the console's process" if args.in_thread else "own process"),
         ("rate [Hz]", f"{args.rate:g} (measured {ticks / args.seconds:.1f} over the run)"),
@@ -231,6 +337,39 @@ def runtime(argv: list[str]) -> int:
         ("period error max [ms]", f"{stats.total_max_ms:.3f}"),
         ("missed deadlines", f"{stats.misses}"),
         ("compute per tick mean / max [ms]", f"{stats.compute_mean_ms:.3f} / {stats.compute_max_ms:.3f}"),
+        (
+            "tick wall p50 / p99 [µs]",
+            f"{1e3 * stats.compute_p50_ms:.0f} / {1e3 * stats.compute_p99_ms:.0f}",
+        ),
+        (
+            "tick thread CPU p50 / p99 / max [µs]",
+            f"{1e3 * stats.tick_cpu_p50_ms:.0f} / {1e3 * stats.tick_cpu_p99_ms:.0f}"
+            f" / {1e3 * stats.tick_cpu_max_ms:.0f}",
+        ),
+        (
+            "sleep woke late p50 / p99 [µs]",
+            f"{1e3 * stats.wake_late_p50_ms:.0f} / {1e3 * stats.wake_late_p99_ms:.0f}"
+            " (the last 300 µs are spun: less costs nothing)",
+        ),
+    ]
+    if free is not None:
+        rows += [
+            (
+                "free-running tick wall p50 / p99 [µs]",
+                f"{_us(free.compute_p50)} / {_us(free.compute_p99)} "
+                f"({free.ticks} ticks unpaced, same work, normal priority)",
+            ),
+            (
+                "free-running tick CPU p50 / p99 [µs]",
+                f"{_us(free.cpu_p50)} / {_us(free.cpu_p99)}",
+            ),
+        ]
+        if free.cpu_p50 > 0:
+            # The paced loop's wall time (at FIFO nothing preempts it) against the free-running
+            # tick's CPU time (at normal priority its wall time also counts other processes).
+            ratio = stats.compute_p50_ms * 1e-3 / free.cpu_p50
+            rows.append(("paced wall p50 / free-running CPU p50", f"{ratio:.2f}"))
+    rows += [
         ("loop scheduler", stats.scheduler),
         ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),
         (
@@ -243,16 +382,18 @@ def runtime(argv: list[str]) -> int:
         ),
     ]
     if baseline is not None:
-        b50, b99, bmax, bmisses = baseline
         rows.append(
             (
                 "machine baseline (empty tick)",
-                f"p50 {1e3 * b50:.3f} ms, p99 {1e3 * b99:.3f} ms, max {1e3 * bmax:.3f} ms, "
-                f"misses {bmisses} in {args.baseline_seconds:g} s",
+                f"p50 {1e3 * baseline.error_p50:.3f} ms, p99 {1e3 * baseline.error_p99:.3f} ms, "
+                f"max {1e3 * baseline.error_max:.3f} ms, misses {baseline.misses} in "
+                f"{args.baseline_seconds:g} s; CPU per empty tick p50 {_us(baseline.cpu_p50)} µs",
             )
         )
-        if b99 > 0:
-            rows.append(("p99 ratio, loop / baseline", f"{stats.total_p99_ms / (1e3 * b99):.2f}"))
+        if baseline.error_p99 > 0:
+            ratio = stats.total_p99_ms / (1e3 * baseline.error_p99)
+            rows.append(("p99 ratio, loop / baseline", f"{ratio:.2f}"))
+    rows.append(("machine load average (1 min), cores", f"{os.getloadavg()[0]:.2f}, {os.cpu_count()}"))
     width = max(len(k) for k, _ in rows)
     print(f"{'figure':<{width}}  value")
     for key, value in rows:
@@ -260,7 +401,8 @@ def runtime(argv: list[str]) -> int:
     print(f"reproduce: {command}")
     print(
         f"{args.rate:g} Hz: p99 period error {stats.total_p99_ms:.2f} ms, max {stats.total_max_ms:.2f} ms, "
-        f"misses {stats.misses}"
+        f"misses {stats.misses}; tick CPU p50 {1e3 * stats.tick_cpu_p50_ms:.0f} µs, "
+        f"p99 {1e3 * stats.tick_cpu_p99_ms:.0f} µs"
     )
     return 0
 
@@ -317,12 +459,12 @@ def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, flo
     return best
 
 
-def steady_engine(config, store, recording, name, mode: str, scene=None):
-    """An engine running ``mode`` ("play" or "retouch") of ``recording``, past its ease-in."""
+def steady_engine(config, store, recording, name, mode: Mode, scene=None):
+    """An engine running ``mode`` (play or retouch) of ``recording``, past its ease-in."""
     from retouch_console.backend.runtime import commands as c
     from retouch_console.backend.runtime.headless import make_engine
 
-    units = ("follower",) if mode == "play" else ("follower", "editor")
+    units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     engine = make_engine(config, store, units, scene=scene, save_play=True)
     engine.use_recording(recording, name)
     engine.handle(c.SetMode(mode))
@@ -335,31 +477,33 @@ def headless(argv: list[str]) -> int:
     """``bench headless [--seconds S] [--speed K]``: copy and ReTouch speed as × real time."""
     from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
     from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     p = argparse.ArgumentParser(prog="retouch-console bench headless")
     p.add_argument("--seconds", type=float, default=12.0, help="length of the recorded take [s]")
     p.add_argument("--speed", type=float, default=1.0, help="speed-up of the replays")
-    p.add_argument("--scene", default=None, help="follower scene as module:function (default: a desk)")
+    p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
     args = p.parse_args(argv)
     command = "retouch-console bench headless " + shlex.join(argv)
     config = load_robot()
     with tempfile.TemporaryDirectory() as folder:
         store = RecordingStore(folder)
-        engine = make_engine(config, store, ("leader", "follower"), scene=args.scene)
+        scene = scene_named(args.scene)
+        engine = make_engine(config, store, ("leader", "follower"), scene=scene)
         script = script_for("press", engine.arms["leader"].hand_pose()[0], args.seconds)
         take = record_take(engine, script, args.seconds)
         recording = store.load(take.name)
         copy = replay(
-            make_engine(config, store, ("follower",), scene=args.scene, save_play=True),
-            "play",
+            make_engine(config, store, ("follower",), scene=scene, save_play=True),
+            Mode.PLAY,
             recording,
             take.name,
             speed=args.speed,
         )
         edit = replay(
-            make_engine(config, store, ("follower", "editor"), scene=args.scene),
-            "retouch",
+            make_engine(config, store, ("follower", "editor"), scene=scene),
+            Mode.RETOUCH,
             recording,
             take.name,
             speed=args.speed,
@@ -369,8 +513,8 @@ def headless(argv: list[str]) -> int:
         store = RecordingStore(folder)
         name = store.save(recording)
         parts = {}
-        for mode in ("play", "retouch"):
-            running = steady_engine(config, store, recording, name, mode, args.scene)
+        for mode in (Mode.PLAY, Mode.RETOUCH):
+            running = steady_engine(config, store, recording, name, mode, scene)
             parts[mode] = tick_breakdown(running)
             running.stop()
     rows = [
@@ -388,7 +532,7 @@ def headless(argv: list[str]) -> int:
             f" {s.cpu_factor:>6.1f}  {s.safety or 'ok'}"
         )
     period_us = 1e6 * config.control.period
-    for mode, label in (("play", "copy tick"), ("retouch", "retouch tick")):
+    for mode, label in ((Mode.PLAY, "copy tick"), (Mode.RETOUCH, "retouch tick")):
         figures = parts[mode]
         print(
             f"{label} [µs]: "
