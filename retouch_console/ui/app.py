@@ -48,6 +48,7 @@ from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.force_arrows import ForceArrows
+from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
@@ -60,14 +61,6 @@ log = logging.getLogger("retouch_console.ui")
 HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """The result of an action: ok, and the one-line message shown for it."""
-
-    ok: bool
-    message: str = ""
 
 
 @dataclass
@@ -217,8 +210,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
-        if self._names:
-            self.select(self._latest(), None)
+        if self.recording_names:
+            self.select(self.latest_name(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -400,7 +393,7 @@ class ConsoleApp:
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
-    def _act(
+    def act(
         self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
     ) -> Outcome:
         """Run one operator action; a refusal or error becomes a message, never an exception."""
@@ -426,9 +419,9 @@ class ConsoleApp:
         def run() -> str:
             raise RefusedError(message)
 
-        return self._act(action, client, run, anyone=True)
+        return self.act(action, client, run, anyone=True)
 
-    def _send(self, command: object, **kwargs) -> None:
+    def send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
@@ -438,13 +431,13 @@ class ConsoleApp:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             if client is not None:
-                checks.choice(name, self._names, "recording")
+                checks.choice(name, self.recording_names, "recording")
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             return ""
 
-        return self._act("select", client, run)
+        return self.act("select", client, run)
 
     def _show_recording(self, name: str, recording) -> None:
         command = recording.command
@@ -459,7 +452,7 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
         self.plots.clear_live()
-        self.controls.set_recordings(self._names, name)
+        self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.library.show_selected(name, recording.meta)
@@ -483,7 +476,7 @@ class ConsoleApp:
 
         def run() -> str:
             infos = self.store.list()
-            self._names = [i.name for i in infos]
+            self.recording_names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
             count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
             summary = f"{count} · the *Library* tab lists, labels and sorts them"
@@ -491,18 +484,18 @@ class ConsoleApp:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
-            self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
+            self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
             return ""
 
-        return self._act("refresh", client, run, anyone=True)
+        return self.act("refresh", client, run, anyone=True)
 
-    _names: list[str] = []
+    recording_names: list[str] = []
 
-    def _latest(self) -> str:
+    def latest_name(self) -> str:
         """The most recently created recording's name (the one a first run shows)."""
         infos = [i for i in self.store.list() if i.meta is not None]
         if not infos:
-            return self._names[0]
+            return self.recording_names[0]
         return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
@@ -524,7 +517,7 @@ class ConsoleApp:
             self._draw_forces(self.state, self.scrub_time)
             return ""
 
-        return self._act("scrub", client, run)
+        return self.act("scrub", client, run)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
@@ -541,32 +534,32 @@ class ConsoleApp:
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start(Mode.RECORD))
+        return self.act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
-        return self._act(
+        return self.act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
+            lambda: self._start(Mode.PLAY, lambda: self.send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
         """Start Motion ReTouch of the selected recording at the current α and speed factor."""
 
         def before() -> None:
-            self._send(SetSpeed(self.speed_factor))
-            self._send(SetAlpha(self.alpha_value))
+            self.send(SetSpeed(self.speed_factor))
+            self.send(SetAlpha(self.alpha_value))
 
-        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
+        return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start(Mode.HOME))
+        return self.act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-        return self._act("stop", client, self._stop_take)
+        return self.act("stop", client, self._stop_take)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
@@ -576,7 +569,7 @@ class ConsoleApp:
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
-        return self._act("save", client, run)
+        return self.act("save", client, run)
 
     def _stop_take(self, timeout: float = 30.0) -> str:
         """Stop; when a take was kept, wait until it is saved, then select it."""
@@ -618,7 +611,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self._send(SelectRecording(name))
+        self.send(SelectRecording(name))
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -633,26 +626,26 @@ class ConsoleApp:
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
-            self._send(SetSpeed(1.0))
+            self.send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
-        return self._act("speed up", client, run)
+        return self.act("speed up", client, run)
 
     def set_alpha(self, alpha: float, client: int | None = None) -> Outcome:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
             value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
-            self._send(SetAlpha(value))
+            self.send(SetAlpha(value))
             self.alpha_value = value
             if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        outcome = self._act("α", client, run)
+        outcome = self.act("α", client, run)
         if not outcome.ok:  # every page shows the α in force again
             self.controls.alpha.value = self.alpha_value
         return outcome
@@ -662,13 +655,13 @@ class ConsoleApp:
 
         def run() -> str:
             value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
-            self._send(SetSpeed(value))
+            self.send(SetSpeed(value))
             self.speed_factor = value
             if client is None:
                 self.controls.speed.value = value
             return ""
 
-        outcome = self._act("speed", client, run)
+        outcome = self.act("speed", client, run)
         if not outcome.ok:  # every page shows the factor in force again
             self.controls.speed.value = self.speed_factor
         return outcome
@@ -680,14 +673,14 @@ class ConsoleApp:
         self._hand_target = None
         for unit in set(HANDLE_UNIT.values()):
             if self.state.hand_targets.get(unit) is not None:
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
 
-    def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+    def send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
         world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-        self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+        self.send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
 
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
@@ -712,7 +705,7 @@ class ConsoleApp:
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
             target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
@@ -721,10 +714,10 @@ class ConsoleApp:
             if client is None:
                 self.scene.handle.position = target
                 self.scene.handle.wxyz = rotation
-            self._send_target(unit, target, rotation)
+            self.send_target(unit, target, rotation)
             return ""
 
-        return self._act("hand", client, run)
+        return self.act("hand", client, run)
 
     def let_go(self, client: int | None = None) -> Outcome:
         """Release the virtual hand (the arm is left to the controller)."""
@@ -733,7 +726,7 @@ class ConsoleApp:
             self._release_hands()
             return ""
 
-        return self._act("let go", client, run)
+        return self.act("let go", client, run)
 
     def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
@@ -753,30 +746,30 @@ class ConsoleApp:
             self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
             self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
-            self._send_target(unit, *self._hand_target)
+            self.send_target(unit, *self._hand_target)
             return ""
 
-        return self._act("gripper", client, run)
+        return self.act("gripper", client, run)
 
     def emergency_stop(self, client: int | None = None) -> Outcome:
         """Safe stop now (damping, then torque off), from any client, in any mode."""
 
         def run() -> str:
             who = "the console" if client is None else f"client {client}"
-            self._send(EmergencyStop(f"emergency stop by {who}"))
+            self.send(EmergencyStop(f"emergency stop by {who}"))
             self.scene.show_handle(None)
             return ""
 
-        return self._act("emergency stop", client, run, anyone=True)
+        return self.act("emergency stop", client, run, anyone=True)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
         """Clear a finished safe stop: the arms hold their poses, idle."""
 
         def run() -> str:
-            self._send(ResetSafety())
+            self.send(ResetSafety())
             return ""
 
-        return self._act("reset safety", client, run)
+        return self.act("reset safety", client, run)
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
@@ -799,7 +792,7 @@ class ConsoleApp:
             log.info("client %s took control", client)
             return ""
 
-        return self._act("take control", client, run, anyone=True)
+        return self.act("take control", client, run, anyone=True)
 
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:

@@ -20,18 +20,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
 
-from retouch_console.backend.plants.virtual_hand import HandGains
 from retouch_console.backend.runtime import Mode, SetHandTarget
 from retouch_console.errors import RefusedError
 from retouch_console.ui.arm_geometry import ArmKinematics
-
-if TYPE_CHECKING:
-    from retouch_console.ui.app import ConsoleApp, Outcome
+from retouch_console.ui.host import ConsoleHost, Outcome
 
 DIRECTIONS = {
     "+x": (1.0, 0.0, 0.0),
@@ -68,9 +64,9 @@ class Push:
 class PushPad:
     """The *Push* folder's widgets, the hotkeys and the push in progress."""
 
-    def __init__(self, gui: viser.GuiApi, app: ConsoleApp) -> None:
+    def __init__(self, gui: viser.GuiApi, app: ConsoleHost) -> None:
         self.app = app
-        self.stiffness = HandGains.from_config(app.config).stiffness  # N/m, the hand's spring
+        self.stiffness = app.config.virtual_hand.stiffness  # N/m, the hand's spring
         self.push: Push | None = None
         self.kinematics = ArmKinematics(app.config)
         with gui.add_folder("Push (fast)"):
@@ -119,7 +115,7 @@ class PushPad:
             self.update(self.app.state)
             return ""
 
-        return self.app._act("push", client, run)
+        return self.app.act("push", client, run)
 
     def stop_push(self, client: int | None = None) -> Outcome:
         """End the push now (the hand then lets go as at a drag's end)."""
@@ -128,14 +124,14 @@ class PushPad:
             self._end()
             return ""
 
-        return self.app._act("release push", client, run)
+        return self.app.act("release push", client, run)
 
     def _end(self) -> None:
         if self.push is None:
             return
         unit, self.push = self.push.unit, None
         self.app.holding = False
-        self.app._send(SetHandTarget(unit, None), wait=False)
+        self.app.send(SetHandTarget(unit, None), wait=False)
 
     def update(self, state) -> None:
         """A console frame: move the push's target with the hand (or end the push)."""
@@ -150,7 +146,7 @@ class PushPad:
             return
         position, wxyz = self.kinematics.hand_pose(state.units[push.unit].angle)  # base frame
         # the direction is in the arm's base frame (x forward, y left, z up)
-        self.app._send_target(push.unit, position + push.direction * (push.force / self.stiffness), wxyz)
+        self.app.send_target(push.unit, position + push.direction * (push.force / self.stiffness), wxyz)
 
     def play_or_stop(self, client: int | None = None) -> Outcome:
         """K: Play when idle, Stop otherwise."""

@@ -38,3 +38,12 @@ def sideways_script(arm, distance=0.04, seconds=1.0, hold=0.5):
     start = arm.hand_pose()[0]
     side = start + np.array([0.0, distance, 0.0])
     return WaypointScript([0.0, seconds, seconds + hold, 2 * seconds + hold], [start, side, side, start])
+
+
+def start_take(engine):
+    """Record, with the leader's virtual hand holding it where it is (a take starts once held)."""
+    from retouch_console.backend.runtime import commands as c
+    from retouch_console.backend.runtime.commands import Mode
+
+    engine.handle(c.SetMode(Mode.RECORD))
+    engine.handle(c.SetHandTarget("leader", tuple(engine.arms["leader"].hand_pose()[0])))

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from runtime_helpers import make_engine, run
+from runtime_helpers import make_engine, run, start_take
 
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.control.types import UnitReading
@@ -89,7 +89,7 @@ def test_overrun_watchdog_trips_after_consecutive_misses(config, params, store):
 
 def test_safe_stop_damps_then_switches_torque_off_and_keeps_the_reason(config, params, store):
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode(Mode.RECORD))
+    start_take(engine)
     run(engine, 0.1)
     engine.handle(c.EmergencyStop())
     assert engine.safety.state == STOPPING and engine.safety.reason == "emergency stop"
@@ -125,7 +125,7 @@ def test_emergency_stop_works_in_every_mode(take_name_store, config, params):
 @pytest.fixture
 def take_name_store(config, params, store):
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode(Mode.RECORD))
+    start_take(engine)
     run(engine, 0.2)
     engine.handle(c.Stop())
     return store, engine.last_saved
@@ -161,7 +161,7 @@ def test_a_take_cut_by_a_safe_stop_is_saved_marked_with_the_reason(config, param
     from retouch_console.backend.store.info import list_line
 
     engine = make_engine(config, params, store, units=("leader", "follower"))
-    engine.handle(c.SetMode(Mode.RECORD))
+    start_take(engine)
     run(engine, 0.2)
     engine.handle(c.EmergencyStop("operator pressed stop"))
     rec = store.load(engine.last_saved)

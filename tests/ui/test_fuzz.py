@@ -203,7 +203,7 @@ def fuzzed(tmp_path_factory, crashes):
 
         app.runtime.send = recording_send
         acted, refused = [0], [0]
-        act, tell = app._act, app._tell
+        act, tell = app.act, app._tell
 
         def counting_act(*args, **kwargs):
             acted[0] += 1
@@ -213,7 +213,7 @@ def fuzzed(tmp_path_factory, crashes):
             refused[0] += level == "error" and client is not None
             return tell(client, level, message)
 
-        app._act, app._tell = counting_act, counting_tell
+        app.act, app._tell = counting_act, counting_tell
         yield app, sent_commands, phase, acted, refused
 
 
@@ -290,7 +290,7 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
     client.close()
     # Still a working console: back to idle, then a Play of the selected recording.
     settle(app)
-    assert app.select(app._latest()).ok
+    assert app.select(app.latest_name()).ok
     outcome = app.play()
     assert outcome.ok, outcome.message
     wait_for(app, lambda s: s.mode == Mode.IDLE, what="the play to end")

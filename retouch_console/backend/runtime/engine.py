@@ -482,7 +482,7 @@ class Engine:
             text = (
                 "stopping: the post-roll plays to its end, then the edit is spliced (Stop again discards it)"
             )
-        self._say(text)
+        self.say(text)
         return text
 
     def discard(self, why: str) -> str:
@@ -492,7 +492,7 @@ class Engine:
             writer.abort()
         self._to_idle()
         text = f"segment edit discarded ({why}); the recording is unchanged"
-        self._say(text)
+        self.say(text)
         return text
 
     def stop(self) -> str:
@@ -692,7 +692,7 @@ class Engine:
             if not keeper.free:
                 return  # someone holds the editor
             self.keeper = keeper
-            self._say("α = 1 and nobody holds the editor: its virtual hand keeps it on the recorded motion")
+            self.say("α = 1 and nobody holds the editor: its virtual hand keeps it on the recorded motion")
         if self.keeper.free:
             self.keeper.keep(self.leader.read().angle)
         else:
