@@ -71,7 +71,9 @@ def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) 
     start = app.state.mode_time
     position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
     assert app.move_hand(position + np.asarray(push), wxyz).ok
-    wait_for(app, lambda s: s.mode_time - start >= seconds, what="the take")
+    # A hang guard, not a timing margin: an unpaced take on a loaded machine may run slower than real time.
+    guard = max(60.0, 10.0 * seconds)
+    wait_for(app, lambda s: s.mode_time - start >= seconds, timeout=guard, what="the take")
     outcome = app.save()
     assert outcome.ok, outcome.message
     return app.loaded.name

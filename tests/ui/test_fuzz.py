@@ -279,7 +279,8 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
         elif isinstance(command, SetHandTarget) and command.position is not None:
             assert np.all(np.isfinite(command.position)) and np.linalg.norm(command.position) < reach
             assert np.all(np.isfinite(command.rotation))
-    assert 0.0 <= app.alpha_value <= 1.0 and 1.0 <= app.speed_factor <= 5.0
+    low, high = checks.SPEED_RANGE
+    assert 0.0 <= app.alpha_value <= 1.0 and low <= app.speed_factor <= high
     reached = sum(1 for p, _ in sent_commands if p == 2)
     print(
         f"\nholder: {MESSAGES_PER_PHASE} messages ({drops} malformed: connection dropped by viser), "
