@@ -45,6 +45,7 @@ from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars
+from retouch_console.ui.actions import Outcome
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.library import LibraryPanel, origin_label
@@ -58,14 +59,6 @@ log = logging.getLogger("retouch_console.ui")
 HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """The result of an action: ok, and the one-line message shown for it."""
-
-    ok: bool
-    message: str = ""
 
 
 @dataclass
@@ -206,8 +199,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
-        if self._names:
-            self.select(self._latest(), None)
+        if self.names:
+            self.select(self.latest(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -374,7 +367,7 @@ class ConsoleApp:
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
-    def _act(
+    def act(
         self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
     ) -> Outcome:
         """Run one operator action; a refusal or error becomes a message, never an exception."""
@@ -408,7 +401,7 @@ class ConsoleApp:
             self._show_recording(name, recording)
             return ""
 
-        return self._act("select", client, run)
+        return self.act("select", client, run)
 
     def _show_recording(self, name: str, recording) -> None:
         command = recording.command
@@ -423,7 +416,7 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
         self.plots.clear_live()
-        self.controls.set_recordings(self._names, name)
+        self.controls.set_recordings(self.names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.library.show_selected(name, recording.meta)
@@ -447,25 +440,26 @@ class ConsoleApp:
 
         def run() -> str:
             infos = self.store.list()
-            self._names = [i.name for i in infos]
+            self.names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
             summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
             if bad:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
-            self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
+            self.controls.set_recordings(self.names, self.loaded.name if self.loaded else None)
             return ""
 
-        return self._act("refresh", client, run, anyone=True)
+        return self.act("refresh", client, run, anyone=True)
 
-    _names: list[str] = []
+    #: The recordings' names, as the last refresh listed them.
+    names: list[str] = []
 
-    def _latest(self) -> str:
+    def latest(self) -> str:
         """The most recently created recording's name (the one a first run shows)."""
         infos = [i for i in self.store.list() if i.meta is not None]
         if not infos:
-            return self._names[0]
+            return self.names[0]
         return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
@@ -487,7 +481,7 @@ class ConsoleApp:
             self._render_bars(self.state, self.scrub_time)
             return ""
 
-        return self._act("scrub", client, run)
+        return self.act("scrub", client, run)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
@@ -504,11 +498,11 @@ class ConsoleApp:
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start(Mode.RECORD))
+        return self.act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
-        return self._act(
+        return self.act(
             "play",
             client,
             lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
@@ -521,15 +515,15 @@ class ConsoleApp:
             self._send(SetSpeed(self.controls.speed.value))
             self._send(SetAlpha(self.controls.alpha.value))
 
-        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
+        return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start(Mode.HOME))
+        return self.act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-        return self._act("stop", client, self._stop_take)
+        return self.act("stop", client, self._stop_take)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
@@ -539,7 +533,7 @@ class ConsoleApp:
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
-        return self._act("save", client, run)
+        return self.act("save", client, run)
 
     def _stop_take(self, timeout: float = 30.0) -> str:
         """Stop; when a take was kept, wait until it is saved, then select it."""
@@ -600,7 +594,7 @@ class ConsoleApp:
             self._send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
-        return self._act("speed up", client, run)
+        return self.act("speed up", client, run)
 
     def set_alpha(self, alpha: float, client: int | None = None) -> Outcome:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
@@ -612,7 +606,7 @@ class ConsoleApp:
                 self.controls.alpha.value = value
             return ""
 
-        return self._act("α", client, run)
+        return self.act("α", client, run)
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
         """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
@@ -624,7 +618,7 @@ class ConsoleApp:
                 self.controls.speed.value = value
             return ""
 
-        return self._act("speed", client, run)
+        return self.act("speed", client, run)
 
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
@@ -674,7 +668,7 @@ class ConsoleApp:
             self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
             return ""
 
-        return self._act("hand", client, run)
+        return self.act("hand", client, run)
 
     def let_go(self, client: int | None = None) -> Outcome:
         """Release the virtual hand (the arm is left to the controller)."""
@@ -683,7 +677,7 @@ class ConsoleApp:
             self._release_hands()
             return ""
 
-        return self._act("let go", client, run)
+        return self.act("let go", client, run)
 
     def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
@@ -697,7 +691,7 @@ class ConsoleApp:
             self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
             return ""
 
-        return self._act("gripper", client, run)
+        return self.act("gripper", client, run)
 
     def emergency_stop(self, client: int | None = None) -> Outcome:
         """Safe stop now (damping, then torque off), from any client, in any mode."""
@@ -708,7 +702,7 @@ class ConsoleApp:
             self.scene.show_handle(None)
             return ""
 
-        return self._act("emergency stop", client, run, anyone=True)
+        return self.act("emergency stop", client, run, anyone=True)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
         """Clear a finished safe stop: the arms hold their poses, idle."""
@@ -717,7 +711,7 @@ class ConsoleApp:
             self._send(ResetSafety())
             return ""
 
-        return self._act("reset safety", client, run)
+        return self.act("reset safety", client, run)
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
@@ -740,7 +734,7 @@ class ConsoleApp:
             log.info("client %s took control", client)
             return ""
 
-        return self._act("take control", client, run, anyone=True)
+        return self.act("take control", client, run, anyone=True)
 
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:

@@ -3,24 +3,40 @@
 Everything here reads metadata only (the store's listing, cached per file), so the tab stays
 fast with a thousand recordings; edits go through the store (:mod:`...store.labels`), which
 never touches the recorded arrays. The widgets forward to :class:`LibraryPanel` methods that
-take the acting client's id; the console checks who holds control (``app._act``).
+take the acting client's id; the console checks who holds control (``app.act``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import viser
 
+from retouch_console.backend.runtime import Mode, StateSnapshot
+from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.store.info import RecordingInfo
 from retouch_console.backend.store.labels import lineage, parse_tags
 from retouch_console.backend.store.recording import QUALITIES, RecordingMeta
 from retouch_console.errors import RefusedError
+from retouch_console.ui.actions import Outcome
 
-if TYPE_CHECKING:
-    from retouch_console.backend.store.info import RecordingInfo
-    from retouch_console.ui.app import ConsoleApp, Outcome
+
+class LibraryHost(Protocol):
+    """What the Library tab uses of the console (:class:`~retouch_console.ui.app.ConsoleApp`)."""
+
+    store: RecordingStore
+    state: StateSnapshot
+    names: list[str]
+    loaded: Any  # the selected recording (``ui.app.Loaded``: its ``name``), or None
+
+    def act(self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False) -> Outcome:
+        """Run one operator action for ``client``: refused or done whole, said in one line."""
+
+    def refresh_recordings(self, client: int | None = None) -> Outcome: ...
+    def select(self, name: str, client: int | None = None) -> Outcome: ...
+    def latest(self) -> str: ...
 
 #: Sort keys of the list: label -> key of a RecordingInfo (newest first for dates).
 SORTS = ("newest", "oldest", "name", "duration", "quality")
@@ -116,9 +132,9 @@ def _contains(node, name: str) -> bool:
 
 
 class LibraryPanel:
-    """The Library tab's widgets and actions. ``app`` is the console (store, selection, _act)."""
+    """The Library tab's widgets and actions. ``app`` is the console (store, selection, act)."""
 
-    def __init__(self, gui: viser.GuiApi, app: ConsoleApp) -> None:
+    def __init__(self, gui: viser.GuiApi, app: LibraryHost) -> None:
         self.app = app
         self.query = Query()
         self.undo: list[tuple[str, str]] = []  # (name in the trash, original name), newest last
@@ -164,7 +180,7 @@ class LibraryPanel:
         self.query = Query(**{**self.query.__dict__, **changes})
         self.render()
 
-    # actions (each refused or done whole, through the console's _act)
+    # actions (each refused or done whole, through the console's act)
     def _selected(self) -> str:
         loaded = self.app.loaded
         if loaded is None:
@@ -174,7 +190,7 @@ class LibraryPanel:
 
     def _idle(self) -> None:
         mode = self.app.state.mode
-        if mode != "idle":
+        if mode != Mode.IDLE:
             raise RefusedError(f"the library is editable when no motion runs ({mode} runs)")
 
     def set_quality(self, quality: str, client: int | None = None) -> Outcome:
@@ -187,7 +203,7 @@ class LibraryPanel:
             self._reload(name)
             return f"'{name}' is {quality}"
 
-        return self.app._act("quality", client, run)
+        return self.app.act("quality", client, run)
 
     def save_labels(self, tags: str, notes: str, client: int | None = None) -> Outcome:
         """Store the selected recording's tags (comma-separated) and notes."""
@@ -199,7 +215,7 @@ class LibraryPanel:
             self._reload(name)
             return f"labels of '{name}' saved"
 
-        return self.app._act("labels", client, run)
+        return self.app.act("labels", client, run)
 
     def rename(self, new: str, client: int | None = None) -> Outcome:
         """Rename the selected recording (its children's parent follows)."""
@@ -213,7 +229,7 @@ class LibraryPanel:
             self._reload(new_name)
             return f"renamed '{old}' to '{new_name}'"
 
-        return self.app._act("rename", client, run)
+        return self.app.act("rename", client, run)
 
     def delete(self, client: int | None = None) -> Outcome:
         """Move the selected recording into the trash (Undo delete brings it back)."""
@@ -225,12 +241,12 @@ class LibraryPanel:
             self.undo_button.disabled = False
             self.app.loaded = None
             self.app.refresh_recordings(None)
-            remaining = self.app._names
+            remaining = self.app.names
             if remaining:
-                self.app.select(self.app._latest(), None)
+                self.app.select(self.app.latest(), None)
             return f"'{name}' moved to the trash (Undo delete brings it back)"
 
-        return self.app._act("delete", client, run)
+        return self.app.act("delete", client, run)
 
     def undo_delete(self, client: int | None = None) -> Outcome:
         """Bring the last deleted recording back and select it."""
@@ -246,7 +262,7 @@ class LibraryPanel:
             self._reload(name)
             return f"'{name}' is back"
 
-        return self.app._act("undo delete", client, run)
+        return self.app.act("undo delete", client, run)
 
     def _reload(self, name: str) -> None:
         self.app.refresh_recordings(None)

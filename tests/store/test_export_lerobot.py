@@ -10,13 +10,13 @@ import sys
 import h5py
 import numpy as np
 import pytest
-from retouch_console.backend.store.synthetic import synthetic_recording
 
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.backend.store.episodes import load_episodes
 from retouch_console.backend.store.export_lerobot import MISSING_LEROBOT, export_lerobot
 from retouch_console.cli import main
 from retouch_console.errors import RecordingError
+from retouch_console.tools.synthetic import synthetic_recording
 
 JOINTS = ("j1", "j2", "j3")
 

@@ -7,13 +7,13 @@ import json
 import h5py
 import numpy as np
 import pytest
-from retouch_console.backend.store.synthetic import synthetic_recording
 
 from retouch_console.backend.edits.segment import Segment
 from retouch_console.backend.edits.speed_up import speed_up
 from retouch_console.backend.edits.time_warp import SpeedProfile
 from retouch_console.backend.store import CommandTrack, Recording, UnitTrack
 from retouch_console.errors import RecordingError
+from retouch_console.tools.synthetic import synthetic_recording
 
 RATE = 500.0
 

@@ -11,7 +11,7 @@ def test_record_drag_and_save_makes_a_recording(console, take):
     assert console.loaded.name == take
     meta = console.store.load(take).meta
     assert meta.operation == "recorded" and meta.controller == "bilateral"
-    assert take in console._names
+    assert take in console.names
     assert any("saved" in m for _, m in console.events.items)
 
 

@@ -1,7 +1,6 @@
 """The Library tab through the console's Python side: labels, rename, trash and undo, search, speed."""
 
-from retouch_console.backend.store.synthetic import synthetic_recording
-
+from retouch_console.tools.synthetic import synthetic_recording
 from retouch_console.ui.library import Query, filtered
 from tests.ui.conftest import settle
 
@@ -16,7 +15,7 @@ def test_label_rename_delete_and_undo(console, take):
     assert library.save_labels("grasp, slow", "a clean one").ok
     assert console.store.load(take).meta.tags == ("grasp", "slow")
     assert library.rename("clean-take").ok and console.loaded.name == "clean-take"
-    assert library.delete().ok and "clean-take" not in console._names
+    assert library.delete().ok and "clean-take" not in console.names
     assert library.undo_delete().ok and console.loaded.name == "clean-take"
     meta = console.store.load("clean-take").meta
     assert meta.quality == "accepted" and meta.notes == "a clean one"
