@@ -2,22 +2,26 @@
 
 Parses the options and starts a :class:`~retouch_console.ui.session.ConsoleSession` (the control
 loop in its own process, the recording store, the page), then prints its URL. The server binds
-127.0.0.1 unless told otherwise and warns when it listens elsewhere: anyone who reaches the page
-can move the robot.
+127.0.0.1 unless told otherwise; bound to any other address it requires a token (printed in the
+URL, or set with ``--token``; see :mod:`retouch_console.ui.access`). Every flag is checked before
+anything starts: an address that cannot be bound, a port in use or a data folder that cannot be
+written is one ``error:`` line.
 """
 
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import logging
+import os
 import signal
 import sys
 import time
 
-from retouch_console.errors import RetouchError
+from retouch_console.errors import ConfigError, RecordingError
+from retouch_console.ui.access import check_bindable, check_token, console_urls, is_loopback, new_token
 
-LOCAL_HOSTS = ("localhost",)
+#: The environment variable that may hold the token instead of ``--token`` (not seen by ``ps``).
+TOKEN_ENV = "RETOUCH_CONSOLE_TOKEN"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,9 +34,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Serve the ReTouch console on the simulation and print its URL.",
     )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = any free port)")
+    p.add_argument(
+        "--token",
+        default=None,
+        help=f"secret a browser must present (default: ${TOKEN_ENV}; off the loopback a new one"
+        " is made and printed in the URL)",
+    )
     add_data_dir_argument(p)
-    p.add_argument("--profile", default=None, help="nominal-model profile (default: robot.toml's)")
+    p.add_argument(
+        "--profile",
+        default=None,
+        help="nominal-model profile, a name or a .toml path (default: robot.toml's)",
+    )
     p.add_argument(
         "--no-demo", action="store_true", help="do not record the demonstration when it is missing"
     )
@@ -53,38 +67,57 @@ def _already_stopping(signum, frame) -> None:
     print("already stopping", file=sys.stderr, flush=True)
 
 
-def is_loopback(host: str) -> bool:
-    """True when ``host`` only reaches this machine (127.0.0.0/8, ::1, localhost)."""
-    if host in LOCAL_HOSTS:
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+def check_data_folder(data_dir: str | None) -> None:
+    """A RecordingError unless the data folder (or the folder it will be made in) is writable."""
+    from retouch_console.backend.store.paths import resolve_data_dir
+
+    root = resolve_data_dir(data_dir)
+    existing = root
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise RecordingError(f"{root}: not a folder ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        where = "the data folder" if existing == root else f"{existing}, where the data folder would be made"
+        raise RecordingError(f"{root}: cannot write to {where}")
+
+
+def check_console_args(args: argparse.Namespace) -> str | None:
+    """Check every flag before anything starts; returns the token the page will require (or None)."""
+    token = args.token if args.token is not None else os.environ.get(TOKEN_ENV) or None
+    if token is not None:
+        check_token(token)
+    elif not is_loopback(args.host):
+        token = new_token()
+    check_bindable(args.host, args.port)
+    check_data_folder(args.data_dir)
+    if args.seconds is not None and not args.seconds > 0:
+        raise ConfigError("--seconds must be > 0")
+    return token
 
 
 def run_console(args: argparse.Namespace) -> int:
-    if not 0 < args.port < 65536:
-        raise RetouchError(f"--port {args.port}: not a port number (1..65535)")
+    token = check_console_args(args)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     log = logging.getLogger("retouch_console.console")
     if not is_loopback(args.host):
+        # The token itself is only ever printed in the URL on stdout, never logged.
         log.warning(
-            "listening on %s: anyone who can reach this address can move the robot "
-            "(use the default 127.0.0.1 unless the network is yours)",
+            "listening on %s: a browser needs the token in the printed URL; whoever has it can move"
+            " the robot",
             args.host,
         )
     # A polite kill (SIGTERM) ends the console as Ctrl-C does: the loop's process is stopped too.
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:
-        return _serve(args, log)
+        return _serve(args, log, token)
     except KeyboardInterrupt:  # stopped while starting
         print("stopping", file=sys.stderr)
         return 0
 
 
-def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
+def _serve(args: argparse.Namespace, log: logging.Logger, token: str | None) -> int:
     from retouch_console.commands.hw import unit_ports
     from retouch_console.ui.session import ConsoleSession
 
@@ -95,8 +128,10 @@ def _serve(args: argparse.Namespace, log: logging.Logger) -> int:
         profile=args.profile,
         ports=unit_ports(args),
         demo=not args.no_demo,
+        token=token,
     ) as console:
-        print(f"ReTouch console: http://{'127.0.0.1' if args.host == '0.0.0.0' else args.host}:{args.port}")
+        for url in console_urls(args.host, console.server.get_port(), token):
+            print(f"ReTouch console: {url}")
         print(f"recordings in {console.store.root}; Ctrl-C stops the console", flush=True)
         deadline = None if args.seconds is None else time.monotonic() + args.seconds
         try:

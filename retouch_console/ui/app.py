@@ -44,19 +44,19 @@ from retouch_console.backend.runtime import (
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
-from retouch_console.ui import bars
+from retouch_console.ui import bars, checks
 from retouch_console.ui.actions import Outcome
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -148,12 +148,19 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
+        # The last accepted speed factor and α: what Play, ReTouch and Speed up use (a widget's
+        # value is the page's, possibly refused).
+        self.speed_factor = 1.0
+        self.alpha_value = float(config.control.alpha)
+        self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
+        self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
         self.frames = 0  # frames in which at least one arm pose was sent
         self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
+        self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
@@ -190,6 +197,8 @@ class ConsoleApp:
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.push_pad = PushPad(server.gui, self)
+        self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -243,6 +252,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
                 # The state's wall-clock stamp lets a page on this machine measure how late it
@@ -310,6 +320,20 @@ class ConsoleApp:
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
         self._render_bars(state, t)
+        self._draw_forces(state, t)
+
+    def _draw_forces(self, state: StateSnapshot, t: float) -> None:
+        """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""
+        units = state.units
+        live = {u: (units[u].angle, units[u].reaction_torque) for u in ("follower", "editor") if u in units}
+        if state.mode != Mode.RETOUCH:
+            live["editor"] = None
+        if state.mode != Mode.IDLE and "leader" in units:
+            live["leader"] = (units["leader"].angle, units["leader"].reaction_torque)
+        elif self.loaded is not None:
+            k = self.loaded.index(t)
+            live["leader"] = (self.loaded.angle[k], self.loaded.torque[k])
+        self.force_arrows.update(live)
 
     def _render_bars(self, state: StateSnapshot, t: float) -> None:
         torques: dict[str, np.ndarray | None] = {
@@ -340,7 +364,7 @@ class ConsoleApp:
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
-            unit = HANDLE_UNIT.get(state.mode)
+            unit = state.mode.hand_unit
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         if (
@@ -387,6 +411,14 @@ class ConsoleApp:
             self._tell(client, "info", message)
         return Outcome(True, message)
 
+    def refuse(self, client: int | None, action: str, message: str) -> Outcome:
+        """Refuse a page's request that names nothing the console knows (told to that client)."""
+
+        def run() -> str:
+            raise RefusedError(message)
+
+        return self.act(action, client, run, anyone=True)
+
     def _send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
@@ -396,6 +428,8 @@ class ConsoleApp:
         def run() -> str:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
+            if client is not None:
+                checks.choice(name, self.names, "recording")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
@@ -442,7 +476,8 @@ class ConsoleApp:
             infos = self.store.list()
             self.names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
-            summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
+            count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
+            summary = f"{count} · the *Library* tab lists, labels and sorts them"
             if bad:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
@@ -470,15 +505,15 @@ class ConsoleApp:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            if not math.isfinite(t):
-                raise RefusedError(f"time {t!r} is not a number")
-            self.scrub_time = float(np.clip(t, 0.0, self.loaded.duration))
+            value = checks.number(t, "time", -math.inf, math.inf)
+            self.scrub_time = float(np.clip(value, 0.0, self.loaded.duration))
             if client is None:
                 self.controls.set_timeline(self.loaded.duration, self.scrub_time)
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
             self.plots.set_cursor(self.scrub_time)
             self.plots.refresh()
             self._render_bars(self.state, self.scrub_time)
+            self._draw_forces(self.state, self.scrub_time)
             return ""
 
         return self.act("scrub", client, run)
@@ -505,15 +540,15 @@ class ConsoleApp:
         return self.act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
         """Start Motion ReTouch of the selected recording at the current α and speed factor."""
 
         def before() -> None:
-            self._send(SetSpeed(self.controls.speed.value))
-            self._send(SetAlpha(self.controls.alpha.value))
+            self._send(SetSpeed(self.speed_factor))
+            self._send(SetAlpha(self.alpha_value))
 
         return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
@@ -584,13 +619,15 @@ class ConsoleApp:
         def run() -> str:
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            k = float(self.controls.speed.value)
+            k = self.speed_factor
+            if k == 1.0:
+                raise RefusedError("the speed factor is 1: set it above 1 first")
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
-            self.controls.speed.value = 1.0  # the new recording is already ×k
+            self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
             self._send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
@@ -600,35 +637,44 @@ class ConsoleApp:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
-            value = float(alpha)
+            value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
             self._send(SetAlpha(value))
-            if client is None and 0.0 <= value <= 1.0:
+            self.alpha_value = value
+            if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        return self.act("α", client, run)
+        outcome = self.act("α", client, run)
+        if not outcome.ok:  # every page shows the α in force again
+            self.controls.alpha.value = self.alpha_value
+        return outcome
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
         """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
 
         def run() -> str:
-            value = float(speed)
+            value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
             self._send(SetSpeed(value))
-            if client is None and self.controls.speed.min <= value <= self.controls.speed.max:
+            self.speed_factor = value
+            if client is None:
                 self.controls.speed.value = value
             return ""
 
-        return self.act("speed", client, run)
+        outcome = self.act("speed", client, run)
+        if not outcome.ok:  # every page shows the factor in force again
+            self.controls.speed.value = self.speed_factor
+        return outcome
 
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
         self.gripper = None
         self.holding = False
-        for unit in set(HANDLE_UNIT.values()):
+        self._hand_target = None
+        for unit in (Mode.RECORD.hand_unit, Mode.RETOUCH.hand_unit):
             if self.state.hand_targets.get(unit) is not None:
                 self._send(SetHandTarget(unit, None), wait=False)
 
-    def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+    def send_hand_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
@@ -654,18 +700,20 @@ class ConsoleApp:
         """
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
                 self._send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
+            target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
+            self._hand_target = (target, rotation)
             self.holding = True
             if client is None:
-                self.scene.handle.position = np.asarray(position, dtype=float)
-                self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
-            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+                self.scene.handle.position = target
+                self.scene.handle.wxyz = rotation
+            self.send_hand_target(unit, target, rotation)
             return ""
 
         return self.act("hand", client, run)
@@ -683,12 +731,21 @@ class ConsoleApp:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
-            self.gripper = 1.0 if closed else 0.0
+            # Where the holder's last drag put the hand, else where the arm's hand is: never the
+            # handle's own pose, which any page may have moved.
+            if self.holding and self._hand_target is not None:
+                position, wxyz = self._hand_target
+            elif unit in self.state.units:
+                position, wxyz = self.scene.kin.hand_pose(self.state.units[unit].angle)
+            else:
+                raise RefusedError(f"the {unit} is not running")
+            self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
-            self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
+            self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+            self.send_hand_target(unit, *self._hand_target)
             return ""
 
         return self.act("gripper", client, run)
@@ -715,7 +772,7 @@ class ConsoleApp:
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
-        self.scene.set_visible(unit, visible)
+        self.scene.set_visible(unit, bool(visible))
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
@@ -739,7 +796,7 @@ class ConsoleApp:
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:
         self.arbiter.connect(client.client_id)
-        with self.controls.control_folder:
+        with self._folder_lock, self.controls.control_folder:
             who = client.gui.add_markdown("")
             take = client.gui.add_button("Take control", icon=viser.Icon.HAND_GRAB)
         take.on_click(lambda e: self.take_control(client.client_id))
@@ -755,8 +812,11 @@ class ConsoleApp:
 
     def _update_client_widgets(self) -> None:
         for cid, (_, who, take) in list(self._client_widgets.items()):
-            who.content = self.arbiter.describe(cid)
-            take.visible = cid != self.arbiter.holder
+            try:
+                who.content = self.arbiter.describe(cid)
+                take.visible = cid != self.arbiter.holder
+            except RuntimeError:  # the client left meanwhile: viser removed its widgets
+                self._client_widgets.pop(cid, None)
 
     # --------------------------------------------------------------------- messages
     def _tell(self, client: int | None, level: str, message: str) -> None:

@@ -141,7 +141,7 @@ class ArmKinematics:
             for j in config.all_joints
             if j.mimic is not None
         ]
-        self._hand = self.model.site("hand").id
+        self.hand_site = self.model.site("hand").id
         self.shapes = {kind: self._shape_set(kind) for kind in (BOX, CYLINDER)}
         self.links = self._links()
         self._bodies = np.array([link.body for link in self.links], dtype=int)
@@ -215,5 +215,5 @@ class ArmKinematics:
     def hand_pose(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hand link's origin: position (3,) [m] and orientation wxyz (4,), base frame."""
         self._pose(angles)
-        mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[self._hand])
-        return self.data.site_xpos[self._hand].copy(), self._quat.copy()
+        mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[self.hand_site])
+        return self.data.site_xpos[self.hand_site].copy(), self._quat.copy()

@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import logging
 
-import viser
-
 from retouch_console.backend.runtime import Runtime, RuntimeOptions
 from retouch_console.backend.store import RecordingStore
 from retouch_console.backend.tasks.scenes import tube_scene
 from retouch_console.errors import RetouchError
 from retouch_console.robot import load_robot
 from retouch_console.robot.description import SceneBuilder
+from retouch_console.ui.access import open_server, stop_server
 from retouch_console.ui.app import ConsoleApp
 
 #: The follower's scene the console runs on: the test-tube transfer.
@@ -23,7 +22,10 @@ TASK_SCENE: SceneBuilder = tube_scene
 
 
 class ConsoleSession:
-    """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together."""
+    """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together.
+
+    token: the secret every page and websocket must present (None: none; see ui/access.py).
+    """
 
     def __init__(
         self,
@@ -37,10 +39,11 @@ class ConsoleSession:
         watchdog: bool | None = None,
         ports: dict[str, str | None] | None = None,
         demo: bool = True,
+        token: str | None = None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
         self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
-        self.demo = demo
+        self.demo, self.token = demo, token
         self.runtime = self.server = self.app = None
 
     def __enter__(self):
@@ -53,6 +56,7 @@ class ConsoleSession:
     def _open(self):
         config = load_robot()
         self.store = RecordingStore(self.data_dir)
+        self.store.check_writable()
         if self.demo:
             ensure_demo(self.store, config)
         self.runtime = Runtime(
@@ -66,7 +70,7 @@ class ConsoleSession:
             )
         )
         self.runtime.start()
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+        self.server = open_server(self.host, self.port, self.token)
         self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
         self.app.start()
         return self
@@ -76,7 +80,7 @@ class ConsoleSession:
             if self.app is not None:
                 self.app.close()
             if self.server is not None:
-                self.server.stop()
+                stop_server(self.server)
         finally:
             if self.runtime is not None:
                 self.runtime.stop()
