@@ -45,10 +45,10 @@ from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars, checks
-from retouch_console.ui.actions import Outcome
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.force_arrows import ForceArrows
+from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
@@ -208,8 +208,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
-        if self.names:
-            self.select(self.latest(), None)
+        if self.recording_names:
+            self.select(self.latest_name(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -419,7 +419,7 @@ class ConsoleApp:
 
         return self.act(action, client, run, anyone=True)
 
-    def _send(self, command: object, **kwargs) -> None:
+    def send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
@@ -429,9 +429,9 @@ class ConsoleApp:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             if client is not None:
-                checks.choice(name, self.names, "recording")
+                checks.choice(name, self.recording_names, "recording")
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             return ""
 
@@ -450,7 +450,7 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
         self.plots.clear_live()
-        self.controls.set_recordings(self.names, name)
+        self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.library.show_selected(name, recording.meta)
@@ -474,7 +474,7 @@ class ConsoleApp:
 
         def run() -> str:
             infos = self.store.list()
-            self.names = [i.name for i in infos]
+            self.recording_names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
             count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
             summary = f"{count} · the *Library* tab lists, labels and sorts them"
@@ -482,19 +482,18 @@ class ConsoleApp:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
-            self.controls.set_recordings(self.names, self.loaded.name if self.loaded else None)
+            self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
             return ""
 
         return self.act("refresh", client, run, anyone=True)
 
-    #: The recordings' names, as the last refresh listed them.
-    names: list[str] = []
+    recording_names: list[str] = []
 
-    def latest(self) -> str:
+    def latest_name(self) -> str:
         """The most recently created recording's name (the one a first run shows)."""
         infos = [i for i in self.store.list() if i.meta is not None]
         if not infos:
-            return self.names[0]
+            return self.recording_names[0]
         return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
@@ -540,15 +539,15 @@ class ConsoleApp:
         return self.act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
+            lambda: self._start(Mode.PLAY, lambda: self.send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
         """Start Motion ReTouch of the selected recording at the current α and speed factor."""
 
         def before() -> None:
-            self._send(SetSpeed(self.speed_factor))
-            self._send(SetAlpha(self.alpha_value))
+            self.send(SetSpeed(self.speed_factor))
+            self.send(SetAlpha(self.alpha_value))
 
         return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
@@ -610,7 +609,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self._send(SelectRecording(name))
+        self.send(SelectRecording(name))
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -625,10 +624,10 @@ class ConsoleApp:
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
-            self._send(SetSpeed(1.0))
+            self.send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
         return self.act("speed up", client, run)
@@ -638,7 +637,7 @@ class ConsoleApp:
 
         def run() -> str:
             value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
-            self._send(SetAlpha(value))
+            self.send(SetAlpha(value))
             self.alpha_value = value
             if client is None:
                 self.controls.alpha.value = value
@@ -654,7 +653,7 @@ class ConsoleApp:
 
         def run() -> str:
             value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
-            self._send(SetSpeed(value))
+            self.send(SetSpeed(value))
             self.speed_factor = value
             if client is None:
                 self.controls.speed.value = value
@@ -672,14 +671,14 @@ class ConsoleApp:
         self._hand_target = None
         for unit in (Mode.RECORD.hand_unit, Mode.RETOUCH.hand_unit):
             if self.state.hand_targets.get(unit) is not None:
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
 
-    def send_hand_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+    def send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
         world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-        self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+        self.send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
 
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
@@ -704,7 +703,7 @@ class ConsoleApp:
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
             target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
@@ -713,7 +712,7 @@ class ConsoleApp:
             if client is None:
                 self.scene.handle.position = target
                 self.scene.handle.wxyz = rotation
-            self.send_hand_target(unit, target, rotation)
+            self.send_target(unit, target, rotation)
             return ""
 
         return self.act("hand", client, run)
@@ -745,7 +744,7 @@ class ConsoleApp:
             self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
             self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
-            self.send_hand_target(unit, *self._hand_target)
+            self.send_target(unit, *self._hand_target)
             return ""
 
         return self.act("gripper", client, run)
@@ -755,7 +754,7 @@ class ConsoleApp:
 
         def run() -> str:
             who = "the console" if client is None else f"client {client}"
-            self._send(EmergencyStop(f"emergency stop by {who}"))
+            self.send(EmergencyStop(f"emergency stop by {who}"))
             self.scene.show_handle(None)
             return ""
 
@@ -765,7 +764,7 @@ class ConsoleApp:
         """Clear a finished safe stop: the arms hold their poses, idle."""
 
         def run() -> str:
-            self._send(ResetSafety())
+            self.send(ResetSafety())
             return ""
 
         return self.act("reset safety", client, run)

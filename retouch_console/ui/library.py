@@ -10,33 +10,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING
 
 import viser
 
-from retouch_console.backend.runtime import Mode, StateSnapshot
-from retouch_console.backend.store import RecordingStore
-from retouch_console.backend.store.info import RecordingInfo
 from retouch_console.backend.store.labels import lineage, parse_tags
 from retouch_console.backend.store.recording import QUALITIES, RecordingMeta
 from retouch_console.errors import RefusedError
-from retouch_console.ui.actions import Outcome
+from retouch_console.ui.host import ConsoleHost, Outcome
 
-
-class LibraryHost(Protocol):
-    """What the Library tab uses of the console (:class:`~retouch_console.ui.app.ConsoleApp`)."""
-
-    store: RecordingStore
-    state: StateSnapshot
-    names: list[str]
-    loaded: Any  # the selected recording (``ui.app.Loaded``: its ``name``), or None
-
-    def act(self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False) -> Outcome:
-        """Run one operator action for ``client``: refused or done whole, said in one line."""
-
-    def refresh_recordings(self, client: int | None = None) -> Outcome: ...
-    def select(self, name: str, client: int | None = None) -> Outcome: ...
-    def latest(self) -> str: ...
+if TYPE_CHECKING:
+    from retouch_console.backend.store.info import RecordingInfo
 
 #: Sort keys of the list: label -> key of a RecordingInfo (newest first for dates).
 SORTS = ("newest", "oldest", "name", "duration", "quality")
@@ -134,7 +118,7 @@ def _contains(node, name: str) -> bool:
 class LibraryPanel:
     """The Library tab's widgets and actions. ``app`` is the console (store, selection, act)."""
 
-    def __init__(self, gui: viser.GuiApi, app: LibraryHost) -> None:
+    def __init__(self, gui: viser.GuiApi, app: ConsoleHost) -> None:
         self.app = app
         self.query = Query()
         self.undo: list[tuple[str, str]] = []  # (name in the trash, original name), newest last
@@ -190,7 +174,7 @@ class LibraryPanel:
 
     def _idle(self) -> None:
         mode = self.app.state.mode
-        if mode != Mode.IDLE:
+        if mode != "idle":
             raise RefusedError(f"the library is editable when no motion runs ({mode} runs)")
 
     def set_quality(self, quality: str, client: int | None = None) -> Outcome:
@@ -241,9 +225,9 @@ class LibraryPanel:
             self.undo_button.disabled = False
             self.app.loaded = None
             self.app.refresh_recordings(None)
-            remaining = self.app.names
+            remaining = self.app.recording_names
             if remaining:
-                self.app.select(self.app.latest(), None)
+                self.app.select(self.app.latest_name(), None)
             return f"'{name}' moved to the trash (Undo delete brings it back)"
 
         return self.app.act("delete", client, run)

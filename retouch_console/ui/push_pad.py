@@ -19,38 +19,15 @@ the focus.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import viser
 
-from retouch_console.backend.runtime import Mode, Runtime, SetHandTarget, StateSnapshot
+from retouch_console.backend.runtime import Mode, SetHandTarget
 from retouch_console.errors import RefusedError
-from retouch_console.robot.config import RobotConfig
-from retouch_console.ui.actions import Outcome
 from retouch_console.ui.arm_geometry import ArmKinematics
-
-
-class PushHost(Protocol):
-    """What the push pad uses of the console (:class:`~retouch_console.ui.app.ConsoleApp`)."""
-
-    config: RobotConfig
-    runtime: Runtime
-    server: viser.ViserServer
-    state: StateSnapshot
-    holding: bool  # the virtual hand holds a target (a drag, a push, a gripper command)
-    scrub_time: float
-
-    def act(self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False) -> Outcome:
-        """Run one operator action for ``client``: refused or done whole, said in one line."""
-
-    def send_hand_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None: ...
-    def play(self, client: int | None = None) -> Outcome: ...
-    def stop(self, client: int | None = None) -> Outcome: ...
-    def scrub(self, t: float, client: int | None = None) -> Outcome: ...
-    def emergency_stop(self, client: int | None = None) -> Outcome: ...
+from retouch_console.ui.host import ConsoleHost, Outcome
 
 DIRECTIONS = {
     "+x": (1.0, 0.0, 0.0),
@@ -87,7 +64,7 @@ class Push:
 class PushPad:
     """The *Push* folder's widgets, the hotkeys and the push in progress."""
 
-    def __init__(self, gui: viser.GuiApi, app: PushHost) -> None:
+    def __init__(self, gui: viser.GuiApi, app: ConsoleHost) -> None:
         self.app = app
         self.stiffness = app.config.virtual_hand.stiffness  # N/m, the hand's spring
         self.push: Push | None = None
@@ -154,7 +131,7 @@ class PushPad:
             return
         unit, self.push = self.push.unit, None
         self.app.holding = False
-        self.app.runtime.send(SetHandTarget(unit, None), wait=False)
+        self.app.send(SetHandTarget(unit, None), wait=False)
 
     def update(self, state) -> None:
         """A console frame: move the push's target with the hand (or end the push)."""
@@ -169,7 +146,7 @@ class PushPad:
             return
         position, wxyz = self.kinematics.hand_pose(state.units[push.unit].angle)  # base frame
         # the direction is in the arm's base frame (x forward, y left, z up)
-        self.app.send_hand_target(push.unit, position + push.direction * (push.force / self.stiffness), wxyz)
+        self.app.send_target(push.unit, position + push.direction * (push.force / self.stiffness), wxyz)
 
     def play_or_stop(self, client: int | None = None) -> Outcome:
         """K: Play when idle, Stop otherwise."""

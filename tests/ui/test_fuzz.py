@@ -290,7 +290,7 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
     client.close()
     # Still a working console: back to idle, then a Play of the selected recording.
     settle(app)
-    assert app.select(app.latest()).ok
+    assert app.select(app.latest_name()).ok
     outcome = app.play()
     assert outcome.ok, outcome.message
     wait_for(app, lambda s: s.mode == Mode.IDLE, what="the play to end")

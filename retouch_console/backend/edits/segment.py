@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.control.types import checked_alpha
 from retouch_console.backend.edits.time_warp import check_factor, uniform_positions, warp
 from retouch_console.errors import RefusedError
 
@@ -76,13 +77,7 @@ class Segment:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value >= 0):
                 raise RefusedError(f"{name.replace('_', '-')} {value} s must be a finite number >= 0")
-        a = self.alpha
-        if (
-            isinstance(a, bool)
-            or not isinstance(a, (int, float))
-            or not (math.isfinite(a) and 0.0 <= a <= 1.0)
-        ):
-            raise RefusedError(f"alpha must lie between 0 and 1, not {a}")
+        checked_alpha(self.alpha)
 
     # ---- derived ---------------------------------------------------------------------------
 
