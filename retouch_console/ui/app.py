@@ -57,8 +57,6 @@ from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -366,7 +364,7 @@ class ConsoleApp:
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
-            unit = HANDLE_UNIT.get(state.mode)
+            unit = state.mode.hand_unit
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         if (
@@ -671,7 +669,7 @@ class ConsoleApp:
         self.gripper = None
         self.holding = False
         self._hand_target = None
-        for unit in set(HANDLE_UNIT.values()):
+        for unit in (Mode.RECORD.hand_unit, Mode.RETOUCH.hand_unit):
             if self.state.hand_targets.get(unit) is not None:
                 self.send(SetHandTarget(unit, None), wait=False)
 
@@ -701,7 +699,7 @@ class ConsoleApp:
         """
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
@@ -732,7 +730,7 @@ class ConsoleApp:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
             # Where the holder's last drag put the hand, else where the arm's hand is: never the

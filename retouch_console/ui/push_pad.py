@@ -101,7 +101,7 @@ class PushPad:
         """Push the driven hand along ``direction`` (a DIRECTIONS key) for *Hold* seconds."""
 
         def run() -> str:
-            unit = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(self.app.state.mode)
+            unit = self.app.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("a push drives the leader in Record or the editor in ReTouch")
             if direction not in DIRECTIONS:
@@ -138,7 +138,7 @@ class PushPad:
         push = self.push
         if push is None:
             return
-        driven = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(state.mode)
+        driven = state.mode.hand_unit
         if driven != push.unit or time.monotonic() >= push.until:
             self._end()
             return

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from retouch_console.backend.runtime import StateSnapshot
+from retouch_console.backend.runtime import Mode, StateSnapshot
 
 
 def status_markdown(
@@ -19,7 +19,7 @@ def status_markdown(
     """
     phase = f" ({state.phase})" if state.phase and state.phase != "run" else ""
     lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s"]
-    if state.mode == "record":
+    if state.mode == Mode.RECORD:
         take = "not started" if phase else f"{state.mode_time:.1f} s"
         lines.append(f"**Take** {take} · bilateral, leader → follower")
     elif shown is not None:

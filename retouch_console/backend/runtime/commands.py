@@ -43,6 +43,12 @@ class Mode(StrEnum):
         return self in (Mode.PLAY, Mode.RETOUCH)
 
     @property
+    def hand_unit(self) -> str | None:
+        """The unit the operator's (virtual) hand drives in this mode: the leader in record, the
+        editor in retouch, else None."""
+        return {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(self)
+
+    @property
     def runs_motion(self) -> bool:
         """A controller drives the arms along a take or a recording (record, play, retouch)."""
         return self in (Mode.RECORD, Mode.PLAY, Mode.RETOUCH)
