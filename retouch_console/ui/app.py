@@ -44,10 +44,13 @@ from retouch_console.backend.runtime import (
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
-from retouch_console.ui import bars
+from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.force_arrows import ForceArrows
+from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.status import status_markdown
 
@@ -95,6 +98,15 @@ class ConsoleEvents:
     def add(self, level: str, message: str) -> None:
         self.items.append((level, message))
         del self.items[:-200]
+
+
+@dataclass(frozen=True)
+class FrameTiming:
+    """One console frame's timing, for who measures the console (see :meth:`ConsoleApp.on_frame`)."""
+
+    read_at: float  #: wall clock when the frame read the runtime's state [s]
+    state_wall_time: float  #: the loop's wall-clock stamp on that state [s]
+    python_seconds: float  #: the frame's own Python time [s]
 
 
 def _saved_name(message: str) -> str | None:
@@ -145,14 +157,19 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
+        # The last accepted speed factor and α: what Play, ReTouch and Speed up use (a widget's
+        # value is the page's, possibly refused).
+        self.speed_factor = 1.0
+        self.alpha_value = float(config.control.alpha)
+        self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
+        self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
         self.frames = 0  # frames in which at least one arm pose was sent
-        #: When a list, each frame appends (wall clock when it read the state [s], the state's
-        #: own wall-clock stamp [s], the frame's Python time [s]) (benchmark).
-        self.frame_log: list[tuple[float, float, float]] | None = None
+        self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
+        self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
@@ -167,6 +184,7 @@ class ConsoleApp:
         server.initial_camera.look_at = (0.2, 0.0, 0.2)
         state = runtime.state()
         self.state = state
+        self._last_saved = state.last_saved
         self._read_bases(state)
         base_pos, base_quat = self._unit_base.get("follower", (np.zeros(3), np.array([1.0, 0, 0, 0])))
         self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
@@ -182,10 +200,14 @@ class ConsoleApp:
             self.status = server.gui.add_markdown("")
             self.clock = server.gui.add_html("")
             self.bars = server.gui.add_html("")
+        with self.side.add_tab("Library", viser.Icon.BOOKS):
+            self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.push_pad = PushPad(server.gui, self)
+        self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -239,6 +261,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
                 # The state's wall-clock stamp lets a page on this machine measure how late it
@@ -250,17 +273,28 @@ class ConsoleApp:
                 if slow:
                     self._slow(state)
                 if status:
+                    shown = None
+                    if self.loaded is not None:
+                        shown = (self.loaded.name, self._recording_time(state), self.loaded.duration)
                     self.status.content = status_markdown(
-                        state, self.arbiter.holder, len(self.arbiter.clients)
+                        state, self.arbiter.holder, len(self.arbiter.clients), shown
                     )
             if self.scene.updates > sent_before:
                 self.frames += 1
-        if self.frame_log is not None:
-            self.frame_log.append((read_at, state.wall_time, time.perf_counter() - started))
+        if self._frame_listeners:
+            timing = FrameTiming(read_at, state.wall_time, time.perf_counter() - started)
+            for listener in list(self._frame_listeners):
+                listener(timing)
+
+    def on_frame(self, listener: Callable[[FrameTiming], None]) -> Callable[[], None]:
+        """Call ``listener`` with each frame's :class:`FrameTiming` (on the update thread, after
+        the frame's batch went out); returns the function that removes it again."""
+        self._frame_listeners.append(listener)
+        return lambda: self._frame_listeners.remove(listener)
 
     def _recording_time(self, state: StateSnapshot) -> float:
-        if state.mode.replays:  # the timeline follows the recording
-            return state.recording_time
+        if state.mode.replays:  # the timeline follows the recording, in the recording's own time
+            return state.recording_time * state.speed  # the runtime counts played (wall) seconds
         return self.scrub_time
 
     def _pose_arms(self, state: StateSnapshot) -> None:
@@ -295,6 +329,20 @@ class ConsoleApp:
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
         self._render_bars(state, t)
+        self._draw_forces(state, t)
+
+    def _draw_forces(self, state: StateSnapshot, t: float) -> None:
+        """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""
+        units = state.units
+        live = {u: (units[u].angle, units[u].reaction_torque) for u in ("follower", "editor") if u in units}
+        if state.mode != Mode.RETOUCH:
+            live["editor"] = None
+        if state.mode != Mode.IDLE and "leader" in units:
+            live["leader"] = (units["leader"].angle, units["leader"].reaction_torque)
+        elif self.loaded is not None:
+            k = self.loaded.index(t)
+            live["leader"] = (self.loaded.angle[k], self.loaded.torque[k])
+        self.force_arrows.update(live)
 
     def _render_bars(self, state: StateSnapshot, t: float) -> None:
         torques: dict[str, np.ndarray | None] = {
@@ -308,7 +356,7 @@ class ConsoleApp:
         else:
             torques["leader"] = None
         if self.loaded is not None and state.mode != Mode.RECORD:
-            horizon = PREVIEW_SECONDS * max(state.speed, 1.0)
+            horizon = PREVIEW_SECONDS * state.speed  # 0.5 s of wall time, in recording time
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
         recorded = self.loaded.torque if self.loaded is not None else None
         scale = bars.joint_scales(recorded, self.config.n_joints)
@@ -321,27 +369,34 @@ class ConsoleApp:
     # --------------------------------------------------------------------- transitions
     def _transitions(self, state: StateSnapshot) -> None:
         if state.mode != self._last_mode:
-            log.info("mode %s -> %s", self._last_mode, state.mode)
+            log.debug("mode %s -> %s", self._last_mode, state.mode)
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
             unit = HANDLE_UNIT.get(state.mode)
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
-        if state.last_saved and state.last_saved != self._last_saved and state.mode == Mode.IDLE:
-            self._announce("info", f"saved recording '{state.last_saved}'")
+        if (
+            state.last_saved
+            and state.last_saved != self._last_saved
+            and state.mode == Mode.IDLE
+        ):
+            # a take that ended by itself (the end of the recording, a safe stop)
             try:
                 self._open_saved(state.last_saved)
+                self._announce("info", self._saved_line(state.last_saved))
             except RetouchError as exc:
                 self._announce("error", str(exc))
         safety = (state.safety.state, state.safety.reason)
         if safety != self._last_safety:
-            if state.safety.state != "ok":
-                self._announce("error", f"safety {state.safety.state}: {state.safety.reason}")
+            if state.safety.state != "ok" and self._last_safety[0] == "ok":
+                self._announce("stop", f"safe stop: {state.safety.reason}")
                 self.scene.show_handle(None)
             self._last_safety = safety
         if state.message and state.message != self._last_message:
-            log.info("runtime: %s", state.message)
+            # saves and safe stops are reported by the console itself, once
+            quiet = "sav" in state.message or state.message.startswith("safe stop")
+            (log.debug if quiet else log.info)("runtime: %s", state.message)
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
@@ -365,6 +420,14 @@ class ConsoleApp:
             self._tell(client, "info", message)
         return Outcome(True, message)
 
+    def refuse(self, client: int | None, action: str, message: str) -> Outcome:
+        """Refuse a page's request that names nothing the console knows (told to that client)."""
+
+        def run() -> str:
+            raise RefusedError(message)
+
+        return self._act(action, client, run, anyone=True)
+
     def _send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
@@ -374,6 +437,8 @@ class ConsoleApp:
         def run() -> str:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
+            if client is not None:
+                checks.choice(name, self._names, "recording")
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
@@ -397,6 +462,7 @@ class ConsoleApp:
         self.controls.set_recordings(self._names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.library.show_selected(name, recording.meta)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -409,7 +475,7 @@ class ConsoleApp:
         outcome = "" if not m.outcome else f" · outcome {m.outcome}"
         return (
             f"**{name}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
-            f" · {m.operation}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
+            f" · {origin_label(m)}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
         )
 
     def refresh_recordings(self, client: int | None = None) -> Outcome:
@@ -418,17 +484,13 @@ class ConsoleApp:
         def run() -> str:
             infos = self.store.list()
             self._names = [i.name for i in infos]
-            rows = []
-            for i in infos:
-                if i.error is not None or i.meta is None:
-                    rows.append(f"- **{i.name}**: unreadable ({i.error})")
-                    continue
-                m = i.meta
-                incomplete = " (incomplete)" if m.incomplete else ""
-                parent = f" of {m.parent}" if m.parent else ""
-                line = f"- **{i.name}**: {i.duration:.1f} s · ×{m.speed_factor:g} · {m.operation}"
-                rows.append(line + incomplete + parent)
-            self.controls.listing.content = "\n".join(rows) if infos else "*no recordings yet*"
+            bad = [i for i in infos if i.meta is None]
+            count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
+            summary = f"{count} · the *Library* tab lists, labels and sorts them"
+            if bad:
+                summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
+            self.controls.listing.content = summary if infos else "*no recordings yet*"
+            self.library.set_infos(infos)
             self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
             return ""
 
@@ -451,15 +513,15 @@ class ConsoleApp:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            if not math.isfinite(t):
-                raise RefusedError(f"time {t!r} is not a number")
-            self.scrub_time = float(np.clip(t, 0.0, self.loaded.duration))
+            value = checks.number(t, "time", -math.inf, math.inf)
+            self.scrub_time = float(np.clip(value, 0.0, self.loaded.duration))
             if client is None:
                 self.controls.set_timeline(self.loaded.duration, self.scrub_time)
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
             self.plots.set_cursor(self.scrub_time)
             self.plots.refresh()
             self._render_bars(self.state, self.scrub_time)
+            self._draw_forces(self.state, self.scrub_time)
             return ""
 
         return self._act("scrub", client, run)
@@ -467,6 +529,8 @@ class ConsoleApp:
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
             raise RefusedError(f"{mode}: select a recording first")
+        if self.state.mode not in (Mode.IDLE, Mode.HOME):
+            raise RefusedError(f"cannot start {mode} while {self.state.mode} runs; Stop first")
         if before is not None:
             before()
         reply = self.runtime.send(SetMode(mode))
@@ -484,15 +548,15 @@ class ConsoleApp:
         return self._act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
         """Start Motion ReTouch of the selected recording at the current α and speed factor."""
 
         def before() -> None:
-            self._send(SetSpeed(self.controls.speed.value))
-            self._send(SetAlpha(self.controls.alpha.value))
+            self._send(SetSpeed(self.speed_factor))
+            self._send(SetAlpha(self.alpha_value))
 
         return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
@@ -519,6 +583,8 @@ class ConsoleApp:
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
+        if message == Mode.IDLE:  # the take had just ended by itself: its save is under way or done
+            message = self.runtime.state().message or ""
         saved = _saved_name(message)
         if saved is None and "saving" in message:
             # The take is written by the runtime's recorder: its name arrives with a later state.
@@ -534,11 +600,18 @@ class ConsoleApp:
         if saved is None:
             self._transitions(self.state)
             return message
-        if not (self.loaded is not None and self.loaded.name == saved):
-            self._open_saved(saved)
+        self._open_saved(saved)
         self._transitions(self.state)
-        parent = self.loaded.meta.parent if self.loaded is not None else None
-        return f"saved '{saved}'" + (f" (parent '{parent}')" if parent else "")
+        return self._saved_line(saved)
+
+    def _saved_line(self, name: str) -> str:
+        """The one message of a save: what was saved, how it was made and from what."""
+        meta = self.loaded.meta if self.loaded is not None and self.loaded.name == name else None
+        if meta is None:
+            return f"saved '{name}'"
+        source = f" from '{meta.parent}'" if meta.parent else ""
+        cut = f", cut short: {meta.outcome}" if meta.incomplete and meta.outcome else ""
+        return f"saved '{name}' ({origin_label(meta)}{source}{cut})"
 
     def _open_saved(self, name: str) -> None:
         """A take was saved: list it and select it (the ghost and plots show it)."""
@@ -554,13 +627,15 @@ class ConsoleApp:
         def run() -> str:
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            k = float(self.controls.speed.value)
+            k = self.speed_factor
+            if k == 1.0:
+                raise RefusedError("the speed factor is 1: set it above 1 first")
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
             self._send(SelectRecording(name))
             self._show_recording(name, recording)
-            self.controls.speed.value = 1.0  # the new recording is already ×k
+            self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
             self._send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
@@ -570,30 +645,39 @@ class ConsoleApp:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
-            value = float(alpha)
+            value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
             self._send(SetAlpha(value))
-            if client is None and 0.0 <= value <= 1.0:
+            self.alpha_value = value
+            if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        return self._act("α", client, run)
+        outcome = self._act("α", client, run)
+        if not outcome.ok:  # every page shows the α in force again
+            self.controls.alpha.value = self.alpha_value
+        return outcome
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
-        """Set the speed factor k (>= 1) for the next Play or ReTouch."""
+        """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
 
         def run() -> str:
-            value = float(speed)
+            value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
             self._send(SetSpeed(value))
-            if client is None and self.controls.speed.min <= value <= self.controls.speed.max:
+            self.speed_factor = value
+            if client is None:
                 self.controls.speed.value = value
             return ""
 
-        return self._act("speed", client, run)
+        outcome = self._act("speed", client, run)
+        if not outcome.ok:  # every page shows the factor in force again
+            self.controls.speed.value = self.speed_factor
+        return outcome
 
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
         self.gripper = None
         self.holding = False
+        self._hand_target = None
         for unit in set(HANDLE_UNIT.values()):
             if self.state.hand_targets.get(unit) is not None:
                 self._send(SetHandTarget(unit, None), wait=False)
@@ -631,11 +715,13 @@ class ConsoleApp:
                 self._send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
+            target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
+            self._hand_target = (target, rotation)
             self.holding = True
             if client is None:
-                self.scene.handle.position = np.asarray(position, dtype=float)
-                self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
-            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+                self.scene.handle.position = target
+                self.scene.handle.wxyz = rotation
+            self._send_target(unit, target, rotation)
             return ""
 
         return self._act("hand", client, run)
@@ -656,9 +742,18 @@ class ConsoleApp:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
-            self.gripper = 1.0 if closed else 0.0
+            # Where the holder's last drag put the hand, else where the arm's hand is: never the
+            # handle's own pose, which any page may have moved.
+            if self.holding and self._hand_target is not None:
+                position, wxyz = self._hand_target
+            elif unit in self.state.units:
+                position, wxyz = self.scene.kin.hand_pose(self.state.units[unit].angle)
+            else:
+                raise RefusedError(f"the {unit} is not running")
+            self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
-            self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
+            self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+            self._send_target(unit, *self._hand_target)
             return ""
 
         return self._act("gripper", client, run)
@@ -685,7 +780,7 @@ class ConsoleApp:
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
-        self.scene.set_visible(unit, visible)
+        self.scene.set_visible(unit, bool(visible))
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
@@ -709,7 +804,7 @@ class ConsoleApp:
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:
         self.arbiter.connect(client.client_id)
-        with self.controls.control_folder:
+        with self._folder_lock, self.controls.control_folder:
             who = client.gui.add_markdown("")
             take = client.gui.add_button("Take control", icon=viser.Icon.HAND_GRAB)
         take.on_click(lambda e: self.take_control(client.client_id))
@@ -725,14 +820,17 @@ class ConsoleApp:
 
     def _update_client_widgets(self) -> None:
         for cid, (_, who, take) in list(self._client_widgets.items()):
-            who.content = self.arbiter.describe(cid)
-            take.visible = cid != self.arbiter.holder
+            try:
+                who.content = self.arbiter.describe(cid)
+                take.visible = cid != self.arbiter.holder
+            except RuntimeError:  # the client left meanwhile: viser removed its widgets
+                self._client_widgets.pop(cid, None)
 
     # --------------------------------------------------------------------- messages
     def _tell(self, client: int | None, level: str, message: str) -> None:
         """Show ``message`` to one client (or log only, for the console itself)."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         if client is None:
             return
         handle = self.server.get_clients().get(client)
@@ -742,16 +840,16 @@ class ConsoleApp:
     def _announce(self, level: str, message: str) -> None:
         """Show ``message`` to every client."""
         self.events.add(level, message)
-        (log.warning if level == "error" else log.info)("%s", message)
+        (log.info if level == "info" else log.warning)("%s", message)
         for handle in self.server.get_clients().values():
             self._notify(handle, level, message)
 
     @staticmethod
     def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
-        title = "Refused or failed" if level == "error" else "Console"
-        color = "red" if level == "error" else "blue"
+        title = {"error": "Refused or failed", "stop": "Safe stop"}.get(level, "Console")
+        color = "blue" if level == "info" else "red"
         handle.add_notification(
-            title, message, color=color, auto_close_seconds=8.0 if level != "error" else 15.0
+            title, message, color=color, auto_close_seconds=8.0 if level == "info" else 15.0
         )
 
     # ---------------------------------------------------------------------------- world

@@ -4,7 +4,6 @@ Every injected fault must get its reaction within two ticks, and no tick may sen
 from stale state (or a NaN): a failed tick sends zero current.
 """
 
-import time
 
 import numpy as np
 import pytest
@@ -126,7 +125,8 @@ def test_silent_servo_is_named_and_the_watchdog_stops_it(running, registers, emu
         tick(running)
     torque = registers.torque()
     assert torque[3] and not any(torque[:3] + torque[4:])  # it cannot hear the torque-off ...
-    time.sleep(1.5 * bus.bus_watchdog_ms / 1e3)
+    with emulator.lock:  # it last heard the host 1.5 watchdog periods ago (no waiting for it)
+        emulator.servos[5].last_heard -= 1.5 * bus.bus_watchdog_ms / 1e3
     emulator.advance(bus.period)
     assert emulator.servos[5].watchdog_tripped  # ... so its bus watchdog stops it
     assert emulator.physics.torque[3] == 0.0
@@ -143,7 +143,8 @@ def test_hardware_error_stops_at_once_with_the_servo_and_error_named(
         tick(running)
     assert not any(registers.torque())
     with pytest.raises(HardwareError, match="stopped"):
-        running.read()
+        running.driver.read_tick()
+    assert running.read().angle is not None and running.fault  # the arm repeats its last reading
 
 
 def test_joint_beyond_its_tick_limits_stops(running, registers, emulator):
@@ -169,6 +170,9 @@ def test_non_finite_torque_stops(running, registers, emulator):
 def test_torque_off_then_resume_holds_first(running, registers, emulator, bus):
     running.torque_off()
     assert not any(registers.torque())
+    tick(running)  # torque off is sticky: nothing is sent until resume
+    assert not any(registers.torque())
+    running.resume()
     tick(running)  # holds the arm where it is, no torque from the controller yet
     assert all(s.mode == bus.operating_mode["position"] and s.torque_on for s in emulator.ordered)
     tick(running)

@@ -7,22 +7,25 @@ import time
 
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.emulator.bus_emulator import BusEmulator
 from retouch_console.backend.emulator.pty_bus import PtyBus
+from retouch_console.backend.plants.hardware_arm import open_hardware_units
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.backend.runtime.hardware_unit import open_units
 from retouch_console.backend.runtime.headless import make_engine, record_take, replay, script_for
 from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.store import RecordingStore
 from retouch_console.cli import main
 from retouch_console.errors import ConfigError, RefusedError
 
-# The SDK's reply allowance [ms] and the bus watchdog [ms]: generous, the test machine is shared.
+# The SDK's reply allowance [ms] and the bus watchdog [ms]: generous, the test machine is shared
+# (the watchdog at the register's longest, 127 × 20 ms: a loaded machine can hold the host back
+# for over a second).
 LATENCY_MS = 300.0
-WATCHDOG_MS = 900.0
+WATCHDOG_MS = 2540.0
 EASE_IN = 0.3  # s: a short ease-in keeps the run short
 
 
@@ -71,14 +74,14 @@ def test_motion_copying_with_an_emulated_hardware_follower(hw_config, bus, take)
     emulator, pty = bus
     store, name = take
     recording = store.load(name, hw_config.joint_names)
-    hardware = open_units(hw_config, {"follower": pty.port}, latency_timer_ms=LATENCY_MS)
+    hardware = open_hardware_units(hw_config, {"follower": pty.port}, latency_timer_ms=LATENCY_MS)
     try:
         engine = make_engine(hw_config, store, ("follower",), save_play=True, hardware=hardware)
         assert engine.rig.describe() == f"follower: hardware {pty.port}"
         start = emulator.physics.arm.angle
         out = replay(engine, Mode.PLAY, recording, name, paced=False)
         assert out.safety is None, out.safety
-        assert hardware["follower"].arm.driver.state == "current"
+        assert hardware["follower"].driver.state == "current"
     finally:
         for unit in hardware.values():
             unit.close()
@@ -97,7 +100,7 @@ def test_motion_copying_with_an_emulated_hardware_follower(hw_config, bus, take)
 
 def test_a_real_leader_takes_no_hand_command_and_shows_its_pose(hw_config, bus, store_root):
     emulator, pty = bus
-    hardware = open_units(hw_config, {"leader": pty.port}, latency_timer_ms=LATENCY_MS)
+    hardware = open_hardware_units(hw_config, {"leader": pty.port}, latency_timer_ms=LATENCY_MS)
     try:
         engine = make_engine(hw_config, RecordingStore(store_root), ("leader", "follower"), hardware=hardware)
         assert "leader" not in engine.rig.hands and "follower" not in engine.rig.hands
@@ -153,13 +156,34 @@ def test_copy_refuses_a_leader_port(tmp_path, take, capsys):
     assert "copy does not use the leader: leave out --leader" in capsys.readouterr().err
 
 
+def robots_with_the_test_watchdog(root):
+    """A copy of the robot folders whose bus watchdog is :data:`WATCHDOG_MS` (for a loop process,
+    which loads its robot by name): a loop held back on a loaded machine must not trip it."""
+    import re
+    import shutil
+
+    from retouch_console.robot import robot_dir
+
+    shutil.copytree(robot_dir("crane_x7"), root / "crane_x7")
+    toml = root / "crane_x7" / "robot.toml"
+    line = f"bus_watchdog_ms = {WATCHDOG_MS:g}"
+    text, count = re.subn(r"^bus_watchdog_ms = [0-9.]+", line, toml.read_text(), flags=re.M)
+    assert count == 1
+    toml.write_text(text)
+    return root
+
+
 @pytest.mark.slow
-def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tmp_path):
+def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tmp_path, monkeypatch):
     from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget
 
+    monkeypatch.setenv("RETOUCH_ROBOTS_DIR", str(robots_with_the_test_watchdog(tmp_path / "robots")))
     emulator, pty = bus
     options = RuntimeOptions(
-        data_root=str(tmp_path), overrun_watchdog=False, ports={"leader": pty.port}, latency_ms=LATENCY_MS
+        data_root=str(tmp_path / "data"),
+        overrun_watchdog=False,
+        ports={"leader": pty.port},
+        latency_ms=LATENCY_MS,
     )
     runtime = Runtime(options)
     runtime.start()
@@ -169,6 +193,8 @@ def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tm
         assert state.link_poses["leader"][0].shape == (len(state.link_names), 3)
         assert state.units["leader"].angle.shape == (8,)
         assert any(s.torque_on for s in emulator.ordered)  # opened in the loop's process, holding
+        units = round(WATCHDOG_MS / 20.0)  # the copy's watchdog reached the servos (current mode)
+        wait_until(lambda: all(s.get("bus_watchdog") == units for s in emulator.ordered), what="the watchdog")
         with pytest.raises(RefusedError, match="leader is a real arm"):
             runtime.send(SetHandTarget("leader", (0.2, 0.0, 0.3)), timeout=15.0)
     finally:

@@ -1,12 +1,11 @@
 """Takes off the loop: the row ring, and the recorder process that journals and saves them."""
 
-import time
-
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
-from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing
+from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing, may_hold_items
 
 
 def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
@@ -29,6 +28,35 @@ def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
         ring.shm.unlink()
 
 
+def test_a_row_of_parts_of_a_known_width_is_the_same_row():
+    ring = RowRing(create=True)
+    try:
+        parts = [np.arange(3.0), np.arange(3.0, 5.0)]
+        ring.push(parts, 1.0, (9.0,))
+        ring.push(parts, 2.0, (9.0,), parts_width=5)
+        rows = ring.pop_all(7)
+        assert rows[0].tolist() == [1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 9.0]
+        assert np.array_equal(rows[1, 1:], rows[0, 1:])
+    finally:
+        ring.close()
+        ring.shm.unlink()
+
+
+def test_a_queue_is_looked_into_only_once_something_was_put():
+    import multiprocessing as mp
+
+    q = mp.get_context("spawn").Queue()
+    try:
+        assert not may_hold_items(q)
+        q.put("command")
+        assert may_hold_items(q)
+        assert q.get(timeout=5.0) == "command"
+        assert not may_hold_items(q)
+    finally:
+        q.close()
+        q.join_thread()
+
+
 @pytest.mark.slow
 def test_recorder_process_saves_a_take_through_the_store(config, tmp_path):
     from retouch_console.backend.store import RecordingMeta, RecordingStore
@@ -46,11 +74,7 @@ def test_recorder_process_saves_a_take_through_the_store(config, tmp_path):
             )
             take.append_tick(k * 0.002, result)
         assert take.finish() is None  # the name comes later, the loop never waits
-        deadline = time.monotonic() + 20
-        replies = []
-        while not replies and time.monotonic() < deadline:
-            replies = recorder.poll()
-            time.sleep(0.01)
+        replies = wait_until(recorder.poll, 60.0, "the recorder to save the take")
         kind, ident, name = replies[0]
         assert kind == "saved" and ident == take.ident
     finally:
@@ -76,11 +100,7 @@ def test_recorder_process_keeps_alpha_per_tick_and_marks_a_safe_stop(config, tmp
         for k in range(200):
             take.append_tick(k * 0.002, result, (0.3 if k < 150 else 0.7,))
         take.finish("follower: torque over the limit")
-        deadline = time.monotonic() + 20
-        replies = []
-        while not replies and time.monotonic() < deadline:
-            replies = recorder.poll()
-            time.sleep(0.01)
+        replies = wait_until(recorder.poll, 60.0, "the recorder to save the take")
         kind, _, name = replies[0]
         assert kind == "saved", replies
     finally:

@@ -10,6 +10,7 @@ The same functions serve ``retouch-console record / copy / retouch`` and the hea
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -18,12 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
 from retouch_console.backend.runtime.engine import RUN, Engine
-from retouch_console.backend.runtime.hardware_unit import HardwareUnit
 from retouch_console.backend.runtime.rig import build_sim_rig
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
@@ -92,12 +93,52 @@ def quick_lock_handover(interval: float = 1e-4):
         sys.setswitchinterval(previous)
 
 
-def script_for(name: str, start: np.ndarray, seconds: float) -> WaypointScript:
-    """A built-in script (see :data:`SCRIPTS`) from the hand's start [m], lasting ``seconds``."""
+#: Peak speed of a minimum-jerk blend over its mean speed (15/8).
+MIN_JERK_PEAK = 1.875
+
+
+def script_minimum_seconds(name: str, jacobian: np.ndarray, velocity_limit: np.ndarray) -> float:
+    """The shortest take [s] in which script ``name`` keeps every joint within ``velocity_limit``.
+
+    jacobian (3, n) [m/rad]: the hand's linear velocity per joint at the start pose;
+    velocity_limit (n,) [rad/s]: what each joint may plan. Each segment's peak hand velocity
+    (a minimum-jerk blend peaks at 15/8 of its mean) is mapped to joint speeds by the
+    Jacobian's pseudo-inverse (the least joint motion that moves the hand so).
+    """
+    fractions, offsets, _ = SCRIPTS[name]
+    inverse = np.linalg.pinv(np.asarray(jacobian, dtype=float))
+    steps = np.diff(np.asarray(offsets, dtype=float), axis=0)
+    shares = np.diff(np.asarray(fractions, dtype=float))
+    joint_steps = np.abs(steps @ inverse.T)  # (segments, n) [rad] per segment
+    needed = MIN_JERK_PEAK * joint_steps / shares[:, None] / np.asarray(velocity_limit, dtype=float)
+    return float(needed.max()) if needed.size else 0.0
+
+
+def script_for(
+    name: str,
+    start: np.ndarray,
+    seconds: float,
+    *,
+    jacobian: np.ndarray | None = None,
+    velocity_limit: np.ndarray | None = None,
+) -> WaypointScript:
+    """A built-in script (see :data:`SCRIPTS`) from the hand's start [m], lasting ``seconds``.
+
+    With the hand's ``jacobian`` (3, n) at the start and the joints' planned ``velocity_limit``
+    (n,) [rad/s], a take too short for the script to stay within them is refused.
+    """
     if name not in SCRIPTS:
         raise ConfigError(f"unknown hand script '{name}' (known: {', '.join(SCRIPTS)})")
-    if not seconds > 0:
+    if not (np.isfinite(seconds) and seconds > 0):
         raise ConfigError("a take needs a duration > 0 s")
+    if jacobian is not None and velocity_limit is not None:
+        shortest = script_minimum_seconds(name, jacobian, velocity_limit)
+        if seconds < shortest:
+            at_least = math.ceil(shortest * 10) / 10
+            raise ConfigError(
+                f"--seconds {seconds:g}: the '{name}' script needs at least {at_least:.1f} s"
+                f" to keep every joint within {float(np.min(velocity_limit)):.2f} rad/s"
+            )
     fractions, offsets, grippers = SCRIPTS[name]
     times = np.array(fractions) * seconds
     return WaypointScript(times, start + np.array(offsets, dtype=float), grippers=np.array(grippers))
@@ -112,7 +153,7 @@ def make_engine(
     scene=None,
     seed: int | None = None,
     save_play: bool = False,
-    hardware: dict[str, HardwareUnit] | None = None,
+    hardware: dict[str, HardwareArm] | None = None,
 ) -> Engine:
     """An engine over a rig of just ``units`` (headless runs drive no unit they do not need).
 
@@ -126,7 +167,7 @@ def make_engine(
 def _clock(engine: Engine, paced: bool | None) -> LoopClock | None:
     """A real-time clock when ``paced`` (None: when a unit is a real arm), else None."""
     if paced is None:
-        paced = engine.rig.describe() != "simulation"
+        paced = not engine.rig.simulated
     return LoopClock(engine.period, True) if paced else None
 
 
@@ -223,30 +264,37 @@ def replay(
     push: tuple[np.ndarray, float, float] | None = None,
     progress: Progress | None = None,
     paced: bool | None = None,
+    segment: c.SetSegment | None = None,
 ) -> RunSummary:
     """Motion copying (Mode.PLAY) or ReTouch (Mode.RETOUCH) of a recording at ×speed, after the ease-in.
 
     push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
-    paced: hold real time (None: when a unit is a real arm).
+    paced: hold real time (None: when a unit is a real arm). segment: ReTouch only that
+    segment, at its edit speed; the result saved is the spliced recording.
     """
     with quick_lock_handover():
-        return _replay(engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced))
+        return _replay(
+            engine, mode, recording, name, speed, alpha, push, progress, _clock(engine, paced), segment
+        )
 
 
-def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) -> RunSummary:
+def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock, segment=None) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
     engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
     if alpha is not None:
         engine.handle(c.SetAlpha(alpha))
+    if segment is not None:
+        engine.handle(segment)
     if push is not None:
         if "editor" not in engine.arms:
             raise RefusedError("a push needs the editor")
-        if isinstance(engine.arms["editor"], HardwareUnit):
+        if not engine.arms["editor"].simulated:
             raise RefusedError("a push needs a simulated editor (a real one is pushed by hand)")
         HandPush(engine.arms["editor"], push[0], push[1], push[2], lambda: engine.recording_time)
     engine.handle(c.SetMode(mode))
-    total = engine.config.safety.ease_in_seconds + recording.duration / speed + 2 * engine.period
+    played = engine.leader.duration if engine.leader is not None else recording.duration / speed
+    total = engine.config.safety.ease_in_seconds + played + 2 * engine.period
     command, follower = [], []
     ticks = int(round(total / engine.period))
     for k in range(ticks):
@@ -264,7 +312,7 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock) 
         progress(total, total)
     saved = engine.last_saved if (mode == Mode.RETOUCH or engine.save_play) else None
     return RunSummary(
-        "copy" if mode == Mode.PLAY else "retouch",
+        "copy" if mode == Mode.PLAY else "retouched",
         saved,
         engine.time,
         time.perf_counter() - start,

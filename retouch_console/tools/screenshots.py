@@ -1,10 +1,11 @@
 """The documentation's screenshots of the console, one per mode, taken in headless Chromium.
 
-    python -m retouch_console.ui.screenshots [--out docs/screenshots] [--data-dir DIR]
+    python -m retouch_console.tools.screenshots [--out docs/screenshots] [--data-dir DIR]
 
 Runs the console on the simulation (paced), selects the newest recording (or records one with
 a scripted drag), then shows: scrubbing (idle), Record, Play, ReTouch with the editor pushed
-aside, and a safe stop after the emergency stop. Each picture waits for the software renderer.
+aside, a ReTouch pushed with the push pad (the hands' force arrows), the Library, and a safe
+stop after the emergency stop. Each picture waits for the software renderer.
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.ui.bench import CircleOperator, ensure_recording, free_port, wait
+from retouch_console.tools.console_driver import CircleOperator, ensure_recording, free_port, wait
 
 
 def shoot(page, path: Path, settle: float) -> None:
-    from retouch_console.ui.browser import dismiss_notifications
+    from retouch_console.tools.browser import dismiss_notifications
 
     time.sleep(settle)
     dismiss_notifications(page)
@@ -31,10 +32,10 @@ def shoot(page, path: Path, settle: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from retouch_console.ui.browser import headless_browser, open_page
+    from retouch_console.tools.browser import headless_browser, open_page
     from retouch_console.ui.session import ConsoleSession
 
-    parser = argparse.ArgumentParser(prog="python -m retouch_console.ui.screenshots")
+    parser = argparse.ArgumentParser(prog="python -m retouch_console.tools.screenshots")
     parser.add_argument("--out", default="docs/screenshots", help="folder for the PNG files")
     parser.add_argument("--data-dir", default=None, help="store to use (default: a temporary one)")
     parser.add_argument("--settle", type=float, default=6.0, help="seconds to let the page render")
@@ -94,6 +95,29 @@ def main(argv: list[str] | None = None) -> int:
             shoot(page, out / "record.png", 3.0)
             operator.stop_event.set()
             app.save()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+            # The push pad instead of a drag, with the hand's force as arrows at each hand.
+            app.home()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
+            app.select(name)
+            app.retouch()
+            wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
+            app.push_pad.hold.value = 3.0
+            app.push_pad.start("+y", force=6.0)
+            time.sleep(1.5)
+            page.get_by_text("Push (fast)").first.scroll_into_view_if_needed()
+            shoot(page, out / "push-and-force.png", 1.0)
+            app.save()
+            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+            # The Library: labels, search, lineage.
+            app.library.set_quality("accepted")
+            app.library.save_labels("demo, tube", "the demonstration's ReTouch")
+            page.get_by_role("tab", name="Library").click()
+            page.get_by_text("Lineage").first.click()
+            shoot(page, out / "library.png", 2.0)
+            page.get_by_role("tab", name="Console").click()
 
             app.emergency_stop()
             time.sleep(1.0)
