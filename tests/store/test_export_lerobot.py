@@ -45,7 +45,13 @@ def test_missing_lerobot_is_one_line(store, tmp_path, monkeypatch, capsys):
 @pytest.fixture
 def lerobot(monkeypatch):
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")  # everything is local; never ask the Hub
-    return pytest.importorskip("lerobot.datasets.lerobot_dataset")
+    module = pytest.importorskip("lerobot.datasets.lerobot_dataset")
+    import tqdm
+
+    # LeRobot's progress bars would start tqdm's monitor thread, which lives as long as the
+    # interpreter (the suite checks that a module leaves no thread behind).
+    monkeypatch.setattr(tqdm.std.tqdm, "monitor_interval", 0)
+    return module
 
 
 def test_round_trip_frame_for_frame(store, tmp_path, lerobot):
