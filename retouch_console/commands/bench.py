@@ -22,6 +22,7 @@ BENCHMARKS["headless"] = "retouch_console.backend.runtime.bench:headless"
 BENCHMARKS["free-arm"] = "retouch_console.backend.runtime.bench:free_arm"
 BENCHMARKS["control"] = "retouch_console.backend.control.bench:run"
 BENCHMARKS["tube-pd"] = "retouch_console.backend.tasks.physics_proof:run"
+BENCHMARKS["edits"] = "retouch_console.tools.bench_edits:run"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

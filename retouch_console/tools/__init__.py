@@ -1,0 +1,1 @@
+"""Tools that measure the product: benchmarks (``retouch-console bench NAME``)."""
