@@ -49,6 +49,7 @@ from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.scene import ConsoleScene
+from retouch_console.ui.segment_panel import SegmentPanel
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
@@ -186,6 +187,7 @@ class ConsoleApp:
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.segment = SegmentPanel(server.gui)
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -397,6 +399,7 @@ class ConsoleApp:
         self.controls.set_recordings(self._names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.segment.show_recording(recording)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -488,11 +491,14 @@ class ConsoleApp:
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
-        """Start Motion ReTouch of the selected recording at the current α and speed factor."""
+        """Start Motion ReTouch of the selected recording at the current α and speed factor; with
+        "Edit a segment only", ReTouch that segment at its edit speed and splice it back."""
 
         def before() -> None:
-            self._send(SetSpeed(self.controls.speed.value))
+            segment = self.segment.command()
+            self._send(SetSpeed(1.0 if segment.start is not None else self.controls.speed.value))
             self._send(SetAlpha(self.controls.alpha.value))
+            self._send(segment)  # refused (one line) when it does not fit the recording
 
         return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 

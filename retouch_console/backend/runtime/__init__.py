@@ -13,6 +13,7 @@ from retouch_console.backend.runtime.commands import (
     SetAlpha,
     SetHandTarget,
     SetMode,
+    SetSegment,
     SetSpeed,
     Stop,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "SetAlpha",
     "SetHandTarget",
     "SetMode",
+    "SetSegment",
     "SetSpeed",
     "StateSnapshot",
     "Stop",

@@ -1,0 +1,89 @@
+"""The console's segment edit: a range on the timeline, the edit speed, the blend, and what Stop
+does inside a segment (``docs/time-domain-editing.md``).
+
+The widgets only hold the operator's choice; :meth:`SegmentPanel.command` turns it into the
+runtime's ``SetSegment`` when ReTouch starts (the runtime checks it). The panel also shows the
+edited parts of the selected recording (its ``/edited`` mask) and, for a re-timed one, its
+profile: Play of a re-timed recording runs on that recording's own timeline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from retouch_console.backend.edits.segment import DEFAULT_BLEND, MAX_EDIT_SPEED, MIN_EDIT_SPEED
+from retouch_console.backend.runtime import SetSegment
+
+#: What the page says Stop does during a segment edit (the engine's rules, segment_edit.py).
+STOP_RULE = (
+    "Stop inside the segment: α falls to 0 over the blend, the post-roll plays, and what was done "
+    "is **spliced** into a new version. Stop before the segment starts, or Stop twice: the edit is "
+    "**discarded** (nothing saved). A safe stop discards it too."
+)
+
+
+def edited_ranges(time: np.ndarray, edited: np.ndarray | None) -> list[tuple[float, float]]:
+    """The runs of edited rows as (start, end) times [s] (empty without a mask)."""
+    if edited is None or not np.any(edited):
+        return []
+    mask = np.asarray(edited, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    t = np.asarray(time, dtype=float) - float(time[0])
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
+
+
+class SegmentPanel:
+    """The "Segment edit" folder of the main panel."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Segment edit"):
+            self.enabled = gui.add_checkbox(
+                "Edit a segment only", False, hint="ReTouch edits the range below and splices it back"
+            )
+            self.range = gui.add_multi_slider(
+                "Segment [s]", 0.0, 1.0, 0.01, (0.0, 1.0), min_range=0.02, hint="t0 .. t1 of the recording"
+            )
+            self.edit_speed = gui.add_slider(
+                "Edit speed ×",
+                MIN_EDIT_SPEED,
+                MAX_EDIT_SPEED,
+                0.05,
+                1.0,
+                hint="the segment's replay speed relative to the recording (0.5 = twice as slowly)",
+            )
+            self.blend = gui.add_slider("Blend [s]", 0.0, 2.0, 0.05, DEFAULT_BLEND, hint="α's ramp time")
+            self.lead_in = gui.add_checkbox(
+                "Lead-in from the start", False, hint="play the recording from its start up to the segment"
+            )
+            self.edited = gui.add_markdown("")
+            self.rule = gui.add_markdown(STOP_RULE)
+        self.duration = 1.0
+
+    def show_recording(self, recording) -> None:
+        """A recording was selected: the range spans its own timeline; list its edited parts."""
+        duration = max(float(recording.duration), 0.02)
+        if duration != self.duration:
+            self.duration = duration
+            self.range.max = duration
+            self.range.value = (0.0, duration)
+        parts = edited_ranges(recording.time, getattr(recording, "edited", None))
+        lines = []
+        if parts:
+            shown = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in parts[:6]) + (" …" if len(parts) > 6 else "")
+            lines.append(f"edited parts: {shown}")
+        m = recording.meta
+        if getattr(m, "segment", None) is not None:
+            lines.append(f"this version edited {m.segment[0]:g}–{m.segment[1]:g} s at ×{m.edit_speed:g}")
+        if getattr(m, "speed_profile", None):
+            lines.append(f"re-timed by {m.speed_profile}: its own timeline, {recording.duration:.2f} s")
+        self.edited.content = "  \n".join(lines) if lines else "*no edited parts*"
+
+    def command(self) -> SetSegment:
+        """The ``SetSegment`` for the next ReTouch (``SetSegment(None)`` when disabled)."""
+        if not self.enabled.value:
+            return SetSegment(None)
+        t0, t1 = (float(v) for v in self.range.value)
+        return SetSegment(
+            t0, t1, float(self.edit_speed.value), float(self.blend.value), lead_in=bool(self.lead_in.value)
+        )
