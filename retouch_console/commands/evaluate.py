@@ -160,6 +160,12 @@ def _run_fast(args, config, task, store, start, bar, progress, log) -> int:
     print(per_trial(results))
     print()
     print(table(results))
+    from retouch_console.backend.tasks.demonstrator import DEMO_NAME
+    from retouch_console.backend.tasks.fast import figure
+
+    default = args.figure == Path("evaluation_joint4.png")
+    path = figure(store, prepared, DEMO_NAME, Path("time_domain_editing.png") if default else args.figure)
+    print(f"figure: {path}")
     print(f"wall time: {time.perf_counter() - start:.0f} s")
     print(fast_line(prepared, results))
     return 0

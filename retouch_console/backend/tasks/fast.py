@@ -234,3 +234,68 @@ def pooled_fast_line(studies: list[tuple[int, FastPrepared, list[ConditionResult
         rows.append(f"{key} {done}/{total}")
     longest = max((p.duration for _, p, _ in studies), default=0.0)
     return f"fast demonstrations {len(studies)}: task {longest:.2f} s, " + ", ".join(rows)
+
+
+def figure(store, prepared: FastPrepared, demo: str, path, joint: int = 5):
+    """The time-domain edit in one figure (PNG): the speed profile over the demonstration's
+    time, then on the fast recording's timeline: joint ``joint`` (0-based) of the re-timed
+    parent and of the edited child with the edited rows shaded, and α(t)."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    timed = store.load(prepared.names["re-timed"])
+    child = store.load(prepared.names["time-domain"])
+    uniform = store.load(prepared.names["copy"])
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9))
+    k = np.gradient(timed.source_time) * timed.rate
+    ax = axes[0]
+    ax.plot(timed.source_time, k, color="tab:green", label=f"re-timing profile ({timed.duration:.2f} s)")
+    ax.axhline(
+        prepared.uniform_factor, color="tab:gray", ls="--", label=f"uniform ×{prepared.uniform_factor:g}"
+    )
+    ax.set_xlabel(f"time in the demonstration '{demo}' [s]")
+    ax.set_ylabel("speed factor k")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[1]
+    ax.plot(timed.source_time, timed.time, color="tab:green")
+    ax.set_xlabel("demonstration time [s]")
+    ax.set_ylabel("fast time [s]")
+    ax.set_title("source_time: where each row of the fast recording came from", fontsize=9)
+    ax = axes[2]
+    ax.plot(uniform.time, uniform.command.angle[:, joint], color="tab:gray", lw=1, label="uniform speed-up")
+    ax.plot(timed.time, timed.command.angle[:, joint], color="tab:green", label="re-timed (parent)")
+    ax.plot(
+        child.time, child.command.angle[:, joint], color="tab:blue", ls="--", label="segment-edited (child)"
+    )
+    edited = child.edited if child.edited is not None else np.zeros(child.n_samples, bool)
+    ax.fill_between(
+        child.time,
+        0,
+        1,
+        where=edited,
+        color="tab:orange",
+        alpha=0.15,
+        transform=ax.get_xaxis_transform(),
+        label="edited rows",
+    )
+    ax.set_ylabel(f"θ_cmd joint {joint + 1} [rad]")
+    ax.legend(loc="best", fontsize=8)
+    ax = axes[3]
+    ax.plot(
+        child.time, child.alpha if child.alpha is not None else np.zeros(child.n_samples), color="tab:purple"
+    )
+    ax.set_ylabel("α(t)")
+    ax.set_xlabel("time of the fast recording [s]")
+    ax.set_ylim(-0.05, 1.05)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
