@@ -63,7 +63,7 @@ def run(argv: list[str]) -> int:
     from retouch_console.backend.edits.segment import Segment
     from retouch_console.backend.edits.time_warp import SpeedProfile
     from retouch_console.backend.store.derive import retime_recording, splice_recording
-    from retouch_console.backend.store.synthetic import synthetic_recording
+    from retouch_console.tools.synthetic import synthetic_recording
 
     p = argparse.ArgumentParser(prog="retouch-console bench edits", description=__doc__)
     p.add_argument("--repeats", type=int, default=3, help="best of this many runs (default 3)")

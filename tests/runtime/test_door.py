@@ -68,6 +68,14 @@ def test_paced_runtime_runs_answers_and_stops(tmp_path):
         state = wait_until(moved, what="the last hand target and 100 ticks", describe=runtime.state)
         assert state.mode == Mode.RECORD and state.alpha == 0.3
         assert state.stats.rate_hz > 0
+        # The whole run's figures, the tick's CPU time among them, are published about once a second.
+        def figured():
+            stats = runtime.state().stats
+            return stats if stats.tick_cpu_p99_ms > 0 else None
+
+        stats = wait_until(figured, what="the whole run's tick figures")
+        assert 0 < stats.tick_cpu_p50_ms <= stats.tick_cpu_p99_ms <= stats.tick_cpu_max_ms + 1e-3
+        assert 0 < stats.compute_p50_ms <= stats.compute_p99_ms
         send(runtime, Stop())
         saved = wait_until(lambda: runtime.state().last_saved, what="the take to be saved")
         assert list(tmp_path.glob("*.h5"))

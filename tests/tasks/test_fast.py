@@ -5,10 +5,10 @@ import pytest
 
 from retouch_console.backend.edits.time_warp import SpeedProfile
 from retouch_console.backend.store.derive import retime_recording
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.backend.tasks.evaluation import ConditionResult
 from retouch_console.backend.tasks.fast import FastPrepared, FastSchedule, fast_line, segment_in
 from retouch_console.errors import ConfigError
+from retouch_console.tools.synthetic import synthetic_recording
 
 
 def test_the_schedule_of_the_task_file_beats_the_papers_8_s_within_the_velocity_limit():
