@@ -31,8 +31,8 @@ from retouch_console.robot.config import RobotConfig, read_toml
 
 #: Table rows: (key, label). The last line names copy, realtime-retouch and time-domain.
 FAST_CONDITIONS = (
-    ("copy", "uniform speed-up, copied"),
-    ("realtime-retouch", "uniform, ReTouch in real time"),
+    ("copy", "uniform speed-up"),
+    ("realtime-retouch", "uniform + live ReTouch"),
     ("re-timed", "re-timed only"),
     ("time-domain", "re-timed + segment edit"),
 )
