@@ -76,11 +76,16 @@ def test_a_segment_edited_at_half_speed_keeps_the_parents_duration_and_alpha_ris
     assert child.alpha[(t > 1.3) & (t < 1.7)].min() == pytest.approx(0.6)
     # the push moved the edited command, and the splice is continuous at both borders
     assert np.abs(child.command.angle - parent.command.angle).max() > 1e-3
-    step = np.abs(np.diff(child.command.angle, axis=0)).max(axis=1)
-    own = np.abs(np.diff(parent.command.angle, axis=0)).max(axis=1)
-    for border in (int(0.5 * 500), int(2.5 * 500)):
-        around = slice(border - 3, border + 3)
-        assert step[around].max() <= own[around].max() + 1e-4
+    # continuity in angle, velocity and force command: across each window border no step larger
+    # than the parent's own largest step there, plus β one row in times the edit's difference
+    # (≈ 4e-5 of it for a 0.5 s roll; see docs/time-domain-editing.md)
+    for signal in ("angle", "velocity", "torque"):
+        new, old = getattr(child.command, signal), getattr(parent.command, signal)
+        step, own = np.abs(np.diff(new, axis=0)).max(axis=1), np.abs(np.diff(old, axis=0)).max(axis=1)
+        diff = np.abs(new - old).max()
+        for border in (int(0.5 * 500), int(2.5 * 500)):
+            around = slice(border - 2, border + 2)
+            assert step[around].max() <= own[around].max() + 1e-4 * diff + 1e-9, signal
 
 
 def test_stop_inside_the_segment_lets_alpha_fall_then_splices(config, params, take):

@@ -15,7 +15,9 @@ Modes:
   follower first eases into the recording's first pose ([safety].ease_in_seconds).
 - ``retouch``: Motion ReTouch of the selected recording with the follower and the editor at the
   current α; follower and editor first ease into the first pose; the follower's command values
-  are saved as a new recording whose parent is the edited one.
+  are saved as a new recording whose parent is the edited one. After ``SetSegment`` only that
+  segment is replayed (at its edit speed, α ramped in and out) and spliced into the parent
+  (``segment_edit.py``, ``docs/time-domain-editing.md``).
 - ``home``: every simulated unit eases to the home pose (to align leader and follower).
 """
 
