@@ -37,13 +37,13 @@ class SegmentPanel:
     """The "Segment edit" folder of the main panel."""
 
     def __init__(self, gui: viser.GuiApi) -> None:
-        with gui.add_folder("Segment edit"):
+        self.gui = gui
+        self.folder = gui.add_folder("Segment edit")
+        with self.folder:
             self.enabled = gui.add_checkbox(
                 "Edit a segment only", False, hint="ReTouch edits the range below and splices it back"
             )
-            self.range = gui.add_multi_slider(
-                "Segment [s]", 0.0, 1.0, 0.01, (0.0, 1.0), min_range=0.02, hint="t0 .. t1 of the recording"
-            )
+            self.range = self._range_slider(1.0, None)
             self.edit_speed = gui.add_slider(
                 "Edit speed ×",
                 MIN_EDIT_SPEED,
@@ -60,14 +60,31 @@ class SegmentPanel:
             self.rule = gui.add_markdown(STOP_RULE)
         self.duration = 1.0
 
+    def _range_slider(self, duration: float, marks, order: float | None = None):
+        return self.gui.add_multi_slider(
+            "Segment [s]",
+            0.0,
+            duration,
+            0.01,
+            (0.0, duration),
+            min_range=0.02,
+            marks=marks,
+            order=order,
+            hint="t0 .. t1 of the recording; [ ] mark its edited parts",
+        )
+
     def show_recording(self, recording) -> None:
-        """A recording was selected: the range spans its own timeline; list its edited parts."""
+        """A recording was selected: the range spans its own timeline, its edited parts marked
+        on it (``[`` where one starts, ``]`` where it ends) and listed below."""
         duration = max(float(recording.duration), 0.02)
-        if duration != self.duration:
-            self.duration = duration
-            self.range.max = duration
-            self.range.value = (0.0, duration)
         parts = edited_ranges(recording.time, getattr(recording, "edited", None))
+        marks = tuple(mark for a, b in parts for mark in ((round(a, 2), "["), (round(b, 2), "]"))) or None
+        # the marks are fixed when a slider is made: a new recording gets a new slider in place
+        order = self.range.order
+        self.range.remove()
+        with self.folder:
+            self.range = self._range_slider(duration, marks, order)
+        self.duration = duration
         lines = []
         if parts:
             shown = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in parts[:6]) + (" …" if len(parts) > 6 else "")

@@ -43,6 +43,7 @@ def test_retouch_of_a_segment_saves_a_spliced_version_and_shows_its_edited_parts
     assert child.meta.parent == long_take and child.meta.segment == (0.8, 1.4)
     assert child.n_samples == parent.n_samples  # edited at ×0.5, the parent's duration
     assert "edited parts:" in console.segment.edited.content
+    assert console.segment.range.max == pytest.approx(child.duration)  # the range is remade, marked
     assert STOP_RULE == console.segment.rule.content and "discarded" in STOP_RULE
 
 
