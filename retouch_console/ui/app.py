@@ -44,11 +44,14 @@ from retouch_console.backend.runtime import (
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
-from retouch_console.ui import bars
+from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.force_arrows import ForceArrows
+from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.segment_panel import SegmentPanel
 from retouch_console.ui.status import status_markdown
@@ -59,14 +62,6 @@ log = logging.getLogger("retouch_console.ui")
 HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """The result of an action: ok, and the one-line message shown for it."""
-
-    ok: bool
-    message: str = ""
 
 
 @dataclass
@@ -156,12 +151,19 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
+        # The last accepted speed factor and α: what Play, ReTouch and Speed up use (a widget's
+        # value is the page's, possibly refused).
+        self.speed_factor = 1.0
+        self.alpha_value = float(config.control.alpha)
+        self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
+        self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
         self.frames = 0  # frames in which at least one arm pose was sent
         self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._client_widgets: dict[int, tuple] = {}
+        self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
@@ -199,6 +201,8 @@ class ConsoleApp:
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
         self.segment = SegmentPanel(server.gui)
+        self.push_pad = PushPad(server.gui, self)
+        self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -208,8 +212,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
-        if self._names:
-            self.select(self._latest(), None)
+        if self.recording_names:
+            self.select(self.latest_name(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -252,6 +256,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
                 # The state's wall-clock stamp lets a page on this machine measure how late it
@@ -319,6 +324,20 @@ class ConsoleApp:
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
         self._render_bars(state, t)
+        self._draw_forces(state, t)
+
+    def _draw_forces(self, state: StateSnapshot, t: float) -> None:
+        """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""
+        units = state.units
+        live = {u: (units[u].angle, units[u].reaction_torque) for u in ("follower", "editor") if u in units}
+        if state.mode != Mode.RETOUCH:
+            live["editor"] = None
+        if state.mode != Mode.IDLE and "leader" in units:
+            live["leader"] = (units["leader"].angle, units["leader"].reaction_torque)
+        elif self.loaded is not None:
+            k = self.loaded.index(t)
+            live["leader"] = (self.loaded.angle[k], self.loaded.torque[k])
+        self.force_arrows.update(live)
 
     def _render_bars(self, state: StateSnapshot, t: float) -> None:
         torques: dict[str, np.ndarray | None] = {
@@ -376,7 +395,7 @@ class ConsoleApp:
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
-    def _act(
+    def act(
         self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
     ) -> Outcome:
         """Run one operator action; a refusal or error becomes a message, never an exception."""
@@ -396,7 +415,15 @@ class ConsoleApp:
             self._tell(client, "info", message)
         return Outcome(True, message)
 
-    def _send(self, command: object, **kwargs) -> None:
+    def refuse(self, client: int | None, action: str, message: str) -> Outcome:
+        """Refuse a page's request that names nothing the console knows (told to that client)."""
+
+        def run() -> str:
+            raise RefusedError(message)
+
+        return self.act(action, client, run, anyone=True)
+
+    def send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
@@ -405,12 +432,14 @@ class ConsoleApp:
         def run() -> str:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
+            if client is not None:
+                checks.choice(name, self.recording_names, "recording")
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             return ""
 
-        return self._act("select", client, run)
+        return self.act("select", client, run)
 
     def _show_recording(self, name: str, recording) -> None:
         command = recording.command
@@ -425,7 +454,7 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
         self.plots.clear_live()
-        self.controls.set_recordings(self._names, name)
+        self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.segment.show_recording(recording)
@@ -450,25 +479,26 @@ class ConsoleApp:
 
         def run() -> str:
             infos = self.store.list()
-            self._names = [i.name for i in infos]
+            self.recording_names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
-            summary = f"{len(infos)} recordings · the *Library* tab lists, labels and sorts them"
+            count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
+            summary = f"{count} · the *Library* tab lists, labels and sorts them"
             if bad:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
-            self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
+            self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
             return ""
 
-        return self._act("refresh", client, run, anyone=True)
+        return self.act("refresh", client, run, anyone=True)
 
-    _names: list[str] = []
+    recording_names: list[str] = []
 
-    def _latest(self) -> str:
+    def latest_name(self) -> str:
         """The most recently created recording's name (the one a first run shows)."""
         infos = [i for i in self.store.list() if i.meta is not None]
         if not infos:
-            return self._names[0]
+            return self.recording_names[0]
         return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
@@ -479,18 +509,18 @@ class ConsoleApp:
                 raise RefusedError(f"scrubbing is available when no motion runs ({self.state.mode} runs)")
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            if not math.isfinite(t):
-                raise RefusedError(f"time {t!r} is not a number")
-            self.scrub_time = float(np.clip(t, 0.0, self.loaded.duration))
+            value = checks.number(t, "time", -math.inf, math.inf)
+            self.scrub_time = float(np.clip(value, 0.0, self.loaded.duration))
             if client is None:
                 self.controls.set_timeline(self.loaded.duration, self.scrub_time)
             self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
             self.plots.set_cursor(self.scrub_time)
             self.plots.refresh()
             self._render_bars(self.state, self.scrub_time)
+            self._draw_forces(self.state, self.scrub_time)
             return ""
 
-        return self._act("scrub", client, run)
+        return self.act("scrub", client, run)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
@@ -507,14 +537,14 @@ class ConsoleApp:
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start(Mode.RECORD))
+        return self.act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
-        return self._act(
+        return self.act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.controls.speed.value))),
+            lambda: self._start(Mode.PLAY, lambda: self.send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
@@ -523,19 +553,19 @@ class ConsoleApp:
 
         def before() -> None:
             segment = self.segment.command()
-            self._send(SetSpeed(1.0 if segment.start is not None else self.controls.speed.value))
-            self._send(SetAlpha(self.controls.alpha.value))
-            self._send(segment)  # refused (one line) when it does not fit the recording
+            self.send(SetSpeed(1.0 if segment.start is not None else self.speed_factor))
+            self.send(SetAlpha(self.alpha_value))
+            self.send(segment)  # refused (one line) when it does not fit the recording
 
-        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
+        return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start(Mode.HOME))
+        return self.act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-        return self._act("stop", client, self._stop_take)
+        return self.act("stop", client, self._stop_take)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
@@ -545,7 +575,7 @@ class ConsoleApp:
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
-        return self._act("save", client, run)
+        return self.act("save", client, run)
 
     def _stop_take(self, timeout: float = 30.0) -> str:
         """Stop; when a take was kept, wait until it is saved, then select it."""
@@ -587,7 +617,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self._send(SelectRecording(name))
+        self.send(SelectRecording(name))
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -596,56 +626,67 @@ class ConsoleApp:
         def run() -> str:
             if self.loaded is None:
                 raise RefusedError("select a recording first")
-            k = float(self.controls.speed.value)
+            k = self.speed_factor
+            if k == 1.0:
+                raise RefusedError("the speed factor is 1: set it above 1 first")
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
-            self.controls.speed.value = 1.0  # the new recording is already ×k
-            self._send(SetSpeed(1.0))
+            self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
+            self.send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
-        return self._act("speed up", client, run)
+        return self.act("speed up", client, run)
 
     def set_alpha(self, alpha: float, client: int | None = None) -> Outcome:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
-            value = float(alpha)
-            self._send(SetAlpha(value))
-            if client is None and 0.0 <= value <= 1.0:
+            value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
+            self.send(SetAlpha(value))
+            self.alpha_value = value
+            if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        return self._act("α", client, run)
+        outcome = self.act("α", client, run)
+        if not outcome.ok:  # every page shows the α in force again
+            self.controls.alpha.value = self.alpha_value
+        return outcome
 
     def set_speed(self, speed: float, client: int | None = None) -> Outcome:
         """Set the speed factor k (> 0; below 1 slows down) for the next Play or ReTouch."""
 
         def run() -> str:
-            value = float(speed)
-            self._send(SetSpeed(value))
-            if client is None and self.controls.speed.min <= value <= self.controls.speed.max:
+            value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
+            self.send(SetSpeed(value))
+            self.speed_factor = value
+            if client is None:
                 self.controls.speed.value = value
             return ""
 
-        return self._act("speed", client, run)
+        outcome = self.act("speed", client, run)
+        if not outcome.ok:  # every page shows the factor in force again
+            self.controls.speed.value = self.speed_factor
+        return outcome
 
     def _release_hands(self) -> None:
         """Let go of both virtual hands (no stale target pulls an arm when a mode starts)."""
         self.gripper = None
         self.holding = False
+        self._hand_target = None
         for unit in set(HANDLE_UNIT.values()):
             if self.state.hand_targets.get(unit) is not None:
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
 
-    def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+    def send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
         world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-        self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+        self.send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
 
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
@@ -670,17 +711,19 @@ class ConsoleApp:
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
+            target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
+            self._hand_target = (target, rotation)
             self.holding = True
             if client is None:
-                self.scene.handle.position = np.asarray(position, dtype=float)
-                self.scene.handle.wxyz = np.asarray(wxyz, dtype=float)
-            self._send_target(unit, np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+                self.scene.handle.position = target
+                self.scene.handle.wxyz = rotation
+            self.send_target(unit, target, rotation)
             return ""
 
-        return self._act("hand", client, run)
+        return self.act("hand", client, run)
 
     def let_go(self, client: int | None = None) -> Outcome:
         """Release the virtual hand (the arm is left to the controller)."""
@@ -689,7 +732,7 @@ class ConsoleApp:
             self._release_hands()
             return ""
 
-        return self._act("let go", client, run)
+        return self.act("let go", client, run)
 
     def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
@@ -698,36 +741,45 @@ class ConsoleApp:
             unit = HANDLE_UNIT.get(self.state.mode)
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
-            self.gripper = 1.0 if closed else 0.0
+            # Where the holder's last drag put the hand, else where the arm's hand is: never the
+            # handle's own pose, which any page may have moved.
+            if self.holding and self._hand_target is not None:
+                position, wxyz = self._hand_target
+            elif unit in self.state.units:
+                position, wxyz = self.scene.kin.hand_pose(self.state.units[unit].angle)
+            else:
+                raise RefusedError(f"the {unit} is not running")
+            self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
-            self._send_target(unit, self.scene.handle.position, self.scene.handle.wxyz)
+            self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
+            self.send_target(unit, *self._hand_target)
             return ""
 
-        return self._act("gripper", client, run)
+        return self.act("gripper", client, run)
 
     def emergency_stop(self, client: int | None = None) -> Outcome:
         """Safe stop now (damping, then torque off), from any client, in any mode."""
 
         def run() -> str:
             who = "the console" if client is None else f"client {client}"
-            self._send(EmergencyStop(f"emergency stop by {who}"))
+            self.send(EmergencyStop(f"emergency stop by {who}"))
             self.scene.show_handle(None)
             return ""
 
-        return self._act("emergency stop", client, run, anyone=True)
+        return self.act("emergency stop", client, run, anyone=True)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
         """Clear a finished safe stop: the arms hold their poses, idle."""
 
         def run() -> str:
-            self._send(ResetSafety())
+            self.send(ResetSafety())
             return ""
 
-        return self._act("reset safety", client, run)
+        return self.act("reset safety", client, run)
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
-        self.scene.set_visible(unit, visible)
+        self.scene.set_visible(unit, bool(visible))
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
@@ -746,12 +798,12 @@ class ConsoleApp:
             log.info("client %s took control", client)
             return ""
 
-        return self._act("take control", client, run, anyone=True)
+        return self.act("take control", client, run, anyone=True)
 
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:
         self.arbiter.connect(client.client_id)
-        with self.controls.control_folder:
+        with self._folder_lock, self.controls.control_folder:
             who = client.gui.add_markdown("")
             take = client.gui.add_button("Take control", icon=viser.Icon.HAND_GRAB)
         take.on_click(lambda e: self.take_control(client.client_id))
@@ -767,8 +819,11 @@ class ConsoleApp:
 
     def _update_client_widgets(self) -> None:
         for cid, (_, who, take) in list(self._client_widgets.items()):
-            who.content = self.arbiter.describe(cid)
-            take.visible = cid != self.arbiter.holder
+            try:
+                who.content = self.arbiter.describe(cid)
+                take.visible = cid != self.arbiter.holder
+            except RuntimeError:  # the client left meanwhile: viser removed its widgets
+                self._client_widgets.pop(cid, None)
 
     # --------------------------------------------------------------------- messages
     def _tell(self, client: int | None, level: str, message: str) -> None:
