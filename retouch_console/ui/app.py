@@ -53,6 +53,7 @@ from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
+from retouch_console.ui.segment_panel import SegmentPanel
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
@@ -197,6 +198,7 @@ class ConsoleApp:
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.segment = SegmentPanel(server.gui)
         self.push_pad = PushPad(server.gui, self)
         self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
@@ -453,6 +455,7 @@ class ConsoleApp:
         self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.segment.show_recording(recording)
         self.library.show_selected(name, recording.meta)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
@@ -543,11 +546,14 @@ class ConsoleApp:
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
-        """Start Motion ReTouch of the selected recording at the current α and speed factor."""
+        """Start Motion ReTouch of the selected recording at the current α and speed factor; with
+        "Edit a segment only", ReTouch that segment at its edit speed and splice it back."""
 
         def before() -> None:
-            self.send(SetSpeed(self.speed_factor))
+            segment = self.segment.command()
+            self.send(SetSpeed(1.0 if segment.start is not None else self.speed_factor))
             self.send(SetAlpha(self.alpha_value))
+            self.send(segment)  # refused (one line) when it does not fit the recording
 
         return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
