@@ -163,10 +163,23 @@ def test_play_moves_the_follower(operator, live):
     until(lambda: live.runtime.state().mode == Mode.IDLE, what="idle")
 
 
+#: ReTouch at the slowest speed in the save test: the take's 30 s last 120 s of real time, so
+#: Save from a slow software-rendered page on a busy machine still comes before the take's end.
+SLOWEST = 0.25
+
+
 def test_retouch_alpha_handle_and_save(operator, live, take):
     page, cid = operator
     settle_live(live)
     live.select(take)
+    assert live.set_speed(SLOWEST).ok
+    try:
+        retouch_and_save(page, cid, live, take)
+    finally:
+        live.set_speed(1.0)
+
+
+def retouch_and_save(page, cid, live, take):
     page.get_by_role("button", name="ReTouch", exact=True).click()
     until(lambda: live.runtime.state().mode == Mode.RETOUCH, what="retouch")
     until(lambda: live.runtime.state().phase == "run", what="retouch to run")
@@ -182,7 +195,9 @@ def test_retouch_alpha_handle_and_save(operator, live, take):
     until(lambda: live.loaded is not None and live.loaded.name != take, what="the new recording")
     edited = live.store.load(live.loaded.name)
     assert edited.meta.parent == take and edited.meta.operation == "retouched"
-    assert edited.duration < live.store.load(take).duration  # Save ended it, not the recording's end
+    assert edited.meta.speed_factor == pytest.approx(SLOWEST)  # recorded in real time at ×0.25
+    natural_end = live.store.load(take).duration / SLOWEST  # where the take would have ended itself
+    assert edited.duration < natural_end  # Save ended it, not the recording's end
     page.get_by_text(f"'{live.loaded.name}'").first.wait_for(timeout=TIMEOUT_S * 1000)
 
 
