@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from retouch_console.backend.control import ControlParams
-from retouch_console.backend.control.types import UnitReading
+from retouch_console.backend.control.types import UnitReading, checked_alpha
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
@@ -253,9 +253,7 @@ class Engine:
         return f"{command.unit} hand target set"
 
     def _alpha(self, alpha: float) -> str:
-        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-            raise RefusedError(f"alpha must lie between 0 and 1, not {alpha}")
-        self.alpha = float(alpha)
+        self.alpha = checked_alpha(alpha)
         if self.mode == Mode.RETOUCH and self.phase == RUN and self.controller is not None:
             self.controller.set_alpha(self.alpha)
         self.text_version += 1
@@ -484,7 +482,7 @@ class Engine:
             text = (
                 "stopping: the post-roll plays to its end, then the edit is spliced (Stop again discards it)"
             )
-        self._say(text)
+        self.say(text)
         return text
 
     def discard(self, why: str) -> str:
@@ -494,7 +492,7 @@ class Engine:
             writer.abort()
         self._to_idle()
         text = f"segment edit discarded ({why}); the recording is unchanged"
-        self._say(text)
+        self.say(text)
         return text
 
     def stop(self) -> str:
@@ -694,7 +692,7 @@ class Engine:
             if not keeper.free:
                 return  # someone holds the editor
             self.keeper = keeper
-            self._say("α = 1 and nobody holds the editor: its virtual hand keeps it on the recorded motion")
+            self.say("α = 1 and nobody holds the editor: its virtual hand keeps it on the recorded motion")
         if self.keeper.free:
             self.keeper.keep(self.leader.read().angle)
         else:
