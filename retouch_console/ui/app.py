@@ -49,26 +49,18 @@ from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.compare import ComparePanel
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.force_arrows import ForceArrows
+from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
+from retouch_console.ui.segment_panel import SegmentPanel
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """The result of an action: ok, and the one-line message shown for it."""
-
-    ok: bool
-    message: str = ""
 
 
 @dataclass
@@ -207,6 +199,7 @@ class ConsoleApp:
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE) as plots_tab:
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.segment = SegmentPanel(server.gui)
         self.compare = ComparePanel(
             server.gui, self.scene, self.plots, store, config.joint_names, on_choose=self.set_compare
         )
@@ -225,8 +218,8 @@ class ConsoleApp:
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.refresh_recordings(None)
-        if self._names:
-            self.select(self._latest(), None)
+        if self.recording_names:
+            self.select(self.latest_name(), None)
         self._render_idle()
 
     # ------------------------------------------------------------------------ lifecycle
@@ -383,7 +376,7 @@ class ConsoleApp:
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
-            unit = HANDLE_UNIT.get(state.mode)
+            unit = state.mode.hand_unit
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         if (
@@ -410,7 +403,7 @@ class ConsoleApp:
         self._last_message = state.message
 
     # ------------------------------------------------------------------------ actions
-    def _act(
+    def act(
         self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
     ) -> Outcome:
         """Run one operator action; a refusal or error becomes a message, never an exception."""
@@ -436,9 +429,9 @@ class ConsoleApp:
         def run() -> str:
             raise RefusedError(message)
 
-        return self._act(action, client, run, anyone=True)
+        return self.act(action, client, run, anyone=True)
 
-    def _send(self, command: object, **kwargs) -> None:
+    def send(self, command: object, **kwargs) -> None:
         self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
@@ -448,13 +441,13 @@ class ConsoleApp:
             if self.state.mode != Mode.IDLE:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             if client is not None:
-                checks.choice(name, self._names, "recording")
+                checks.choice(name, self.recording_names, "recording")
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             return ""
 
-        return self._act("select", client, run)
+        return self.act("select", client, run)
 
     def _show_recording(self, name: str, recording) -> None:
         command = recording.command
@@ -469,11 +462,12 @@ class ConsoleApp:
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
         self.plots.clear_live()
-        self.controls.set_recordings(self._names, name)
+        self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.segment.show_recording(recording)
         self.library.show_selected(name, recording.meta)
-        self.compare.show_selected(name, recording, self._names)
+        self.compare.show_selected(name, recording, self.recording_names)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -494,7 +488,7 @@ class ConsoleApp:
 
         def run() -> str:
             infos = self.store.list()
-            self._names = [i.name for i in infos]
+            self.recording_names = [i.name for i in infos]
             bad = [i for i in infos if i.meta is None]
             count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
             summary = f"{count} · the *Library* tab lists, labels and sorts them"
@@ -502,19 +496,19 @@ class ConsoleApp:
                 summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
-            self.controls.set_recordings(self._names, self.loaded.name if self.loaded else None)
-            self.compare.set_names(self._names)
+            self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
+            self.compare.set_names(self.recording_names)
             return ""
 
-        return self._act("refresh", client, run, anyone=True)
+        return self.act("refresh", client, run, anyone=True)
 
-    _names: list[str] = []
+    recording_names: list[str] = []
 
-    def _latest(self) -> str:
+    def latest_name(self) -> str:
         """The most recently created recording's name (the one a first run shows)."""
         infos = [i for i in self.store.list() if i.meta is not None]
         if not infos:
-            return self._names[0]
+            return self.recording_names[0]
         return max(infos, key=lambda i: i.meta.created).name
 
     def scrub(self, t: float, client: int | None = None) -> Outcome:
@@ -536,7 +530,7 @@ class ConsoleApp:
             self._draw_forces(self.state, self.scrub_time)
             return ""
 
-        return self._act("scrub", client, run)
+        return self.act("scrub", client, run)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
@@ -553,32 +547,35 @@ class ConsoleApp:
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
-        return self._act("record", client, lambda: self._start(Mode.RECORD))
+        return self.act("record", client, lambda: self._start(Mode.RECORD))
 
     def play(self, client: int | None = None) -> Outcome:
         """Motion-copy the selected recording at the speed factor (after easing into its first pose)."""
-        return self._act(
+        return self.act(
             "play",
             client,
-            lambda: self._start(Mode.PLAY, lambda: self._send(SetSpeed(self.speed_factor))),
+            lambda: self._start(Mode.PLAY, lambda: self.send(SetSpeed(self.speed_factor))),
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
-        """Start Motion ReTouch of the selected recording at the current α and speed factor."""
+        """Start Motion ReTouch of the selected recording at the current α and speed factor; with
+        "Edit a segment only", ReTouch that segment at its edit speed and splice it back."""
 
         def before() -> None:
-            self._send(SetSpeed(self.speed_factor))
-            self._send(SetAlpha(self.alpha_value))
+            segment = self.segment.command()
+            self.send(SetSpeed(1.0 if segment.start is not None else self.speed_factor))
+            self.send(SetAlpha(self.alpha_value))
+            self.send(segment)  # refused (one line) when it does not fit the recording
 
-        return self._act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
+        return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
     def home(self, client: int | None = None) -> Outcome:
         """Ease every simulated arm to the home pose (aligns leader and follower before Record)."""
-        return self._act("home", client, lambda: self._start(Mode.HOME))
+        return self.act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-        return self._act("stop", client, self._stop_take)
+        return self.act("stop", client, self._stop_take)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it)."""
@@ -588,7 +585,7 @@ class ConsoleApp:
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
-        return self._act("save", client, run)
+        return self.act("save", client, run)
 
     def _stop_take(self, timeout: float = 30.0) -> str:
         """Stop; when a take was kept, wait until it is saved, then select it."""
@@ -630,7 +627,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self._send(SelectRecording(name))
+        self.send(SelectRecording(name))
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -645,26 +642,26 @@ class ConsoleApp:
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
-            self._send(SelectRecording(name))
+            self.send(SelectRecording(name))
             self._show_recording(name, recording)
             self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
-            self._send(SetSpeed(1.0))
+            self.send(SetSpeed(1.0))
             return f"saved '{name}' (×{k:g} of '{recording.meta.parent}')"
 
-        return self._act("speed up", client, run)
+        return self.act("speed up", client, run)
 
     def set_alpha(self, alpha: float, client: int | None = None) -> Outcome:
         """Set ReTouch's α (0..1), live within one tick when ReTouch runs."""
 
         def run() -> str:
             value = checks.number(alpha, "α", *checks.ALPHA_RANGE)
-            self._send(SetAlpha(value))
+            self.send(SetAlpha(value))
             self.alpha_value = value
             if client is None:
                 self.controls.alpha.value = value
             return ""
 
-        outcome = self._act("α", client, run)
+        outcome = self.act("α", client, run)
         if not outcome.ok:  # every page shows the α in force again
             self.controls.alpha.value = self.alpha_value
         return outcome
@@ -674,13 +671,13 @@ class ConsoleApp:
 
         def run() -> str:
             value = checks.number(speed, "speed factor", *checks.SPEED_RANGE)
-            self._send(SetSpeed(value))
+            self.send(SetSpeed(value))
             self.speed_factor = value
             if client is None:
                 self.controls.speed.value = value
             return ""
 
-        outcome = self._act("speed", client, run)
+        outcome = self.act("speed", client, run)
         if not outcome.ok:  # every page shows the factor in force again
             self.controls.speed.value = self.speed_factor
         return outcome
@@ -690,16 +687,16 @@ class ConsoleApp:
         self.gripper = None
         self.holding = False
         self._hand_target = None
-        for unit in set(HANDLE_UNIT.values()):
+        for unit in (Mode.RECORD.hand_unit, Mode.RETOUCH.hand_unit):
             if self.state.hand_targets.get(unit) is not None:
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
 
-    def _send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
+    def send_target(self, unit: str, position: np.ndarray, wxyz: np.ndarray) -> None:
         """Send the virtual hand's target: ``position`` [m], ``wxyz`` in the arm's base frame."""
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
         world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-        self._send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+        self.send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
 
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
@@ -720,11 +717,11 @@ class ConsoleApp:
         """
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
-                self._send(SetHandTarget(unit, None), wait=False)
+                self.send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
             target, rotation = checks.hand_pose(position, wxyz, self.max_hand_distance)
@@ -733,10 +730,10 @@ class ConsoleApp:
             if client is None:
                 self.scene.handle.position = target
                 self.scene.handle.wxyz = rotation
-            self._send_target(unit, target, rotation)
+            self.send_target(unit, target, rotation)
             return ""
 
-        return self._act("hand", client, run)
+        return self.act("hand", client, run)
 
     def let_go(self, client: int | None = None) -> Outcome:
         """Release the virtual hand (the arm is left to the controller)."""
@@ -745,13 +742,13 @@ class ConsoleApp:
             self._release_hands()
             return ""
 
-        return self._act("let go", client, run)
+        return self.act("let go", client, run)
 
     def set_gripper(self, closed: bool, client: int | None = None) -> Outcome:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
             # Where the holder's last drag put the hand, else where the arm's hand is: never the
@@ -765,30 +762,30 @@ class ConsoleApp:
             self.gripper = 1.0 if bool(closed) else 0.0
             self.holding = True
             self._hand_target = (np.asarray(position, dtype=float), np.asarray(wxyz, dtype=float))
-            self._send_target(unit, *self._hand_target)
+            self.send_target(unit, *self._hand_target)
             return ""
 
-        return self._act("gripper", client, run)
+        return self.act("gripper", client, run)
 
     def emergency_stop(self, client: int | None = None) -> Outcome:
         """Safe stop now (damping, then torque off), from any client, in any mode."""
 
         def run() -> str:
             who = "the console" if client is None else f"client {client}"
-            self._send(EmergencyStop(f"emergency stop by {who}"))
+            self.send(EmergencyStop(f"emergency stop by {who}"))
             self.scene.show_handle(None)
             return ""
 
-        return self._act("emergency stop", client, run, anyone=True)
+        return self.act("emergency stop", client, run, anyone=True)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
         """Clear a finished safe stop: the arms hold their poses, idle."""
 
         def run() -> str:
-            self._send(ResetSafety())
+            self.send(ResetSafety())
             return ""
 
-        return self._act("reset safety", client, run)
+        return self.act("reset safety", client, run)
 
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
@@ -799,12 +796,12 @@ class ConsoleApp:
         a green ghost, its traces in the plots and the difference lane (a view setting)."""
 
         def run() -> str:
-            self.compare.choose(name, self._names)
+            self.compare.choose(name, self.recording_names)
             return ""
 
         outcome = self._act("compare", client, run, anyone=True)
         if not outcome.ok:  # every page shows the comparison in force again
-            self.compare.set_names(self._names)
+            self.compare.set_names(self.recording_names)
         return outcome
 
     def set_plot_joint(self, joint: int) -> None:
@@ -824,7 +821,7 @@ class ConsoleApp:
             log.info("client %s took control", client)
             return ""
 
-        return self._act("take control", client, run, anyone=True)
+        return self.act("take control", client, run, anyone=True)
 
     # ------------------------------------------------------------------------- clients
     def _on_connect(self, client: viser.ClientHandle) -> None:

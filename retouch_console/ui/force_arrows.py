@@ -61,7 +61,7 @@ class HandForce:
         kin = self.kinematics
         position, _ = kin.hand_pose(angles)
         mujoco.mj_comPos(kin.model, kin.data)
-        mujoco.mj_jacSite(kin.model, kin.data, self._jacp, self._jacr, kin._hand)
+        mujoco.mj_jacSite(kin.model, kin.data, self._jacp, self._jacr, kin.hand_site)
         jacobian = np.vstack([self._jacp[:, self._dofs], self._jacr[:, self._dofs]])  # (6, 7)
         tau = np.asarray(torques, dtype=float)[self._arm]
         wrench, *_ = np.linalg.lstsq(jacobian.T, tau, rcond=1e-6)

@@ -15,7 +15,9 @@ Modes:
   follower first eases into the recording's first pose ([safety].ease_in_seconds).
 - ``retouch``: Motion ReTouch of the selected recording with the follower and the editor at the
   current α; follower and editor first ease into the first pose; the follower's command values
-  are saved as a new recording whose parent is the edited one.
+  are saved as a new recording whose parent is the edited one. After ``SetSegment`` only that
+  segment is replayed (at its edit speed, α ramped in and out) and spliced into the parent
+  (``segment_edit.py``, ``docs/time-domain-editing.md``).
 - ``home``: every simulated unit eases to the home pose (to align leader and follower).
 """
 
@@ -41,6 +43,12 @@ class Mode(StrEnum):
     def replays(self) -> bool:
         """A recording runs in this mode (motion copying or ReTouch)."""
         return self in (Mode.PLAY, Mode.RETOUCH)
+
+    @property
+    def hand_unit(self) -> str | None:
+        """The unit the operator's (virtual) hand drives in this mode: the leader in record, the
+        editor in retouch, else None."""
+        return {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}.get(self)
 
     @property
     def runs_motion(self) -> bool:
