@@ -54,7 +54,7 @@ from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
-from retouch_console.ui.segment_panel import SegmentPanel
+from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
@@ -466,6 +466,7 @@ class ConsoleApp:
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
         self.segment.show_recording(recording)
+        self.controls.mark_edited(self.loaded.duration, edited_ranges(recording.time, recording.edited))
         self.library.show_selected(name, recording.meta)
         self.compare.show_selected(name, recording, self.recording_names)
         self.scene.set_arm("leader", self.loaded.angle[0])
@@ -799,7 +800,7 @@ class ConsoleApp:
             self.compare.choose(name, self.recording_names)
             return ""
 
-        outcome = self._act("compare", client, run, anyone=True)
+        outcome = self.act("compare", client, run, anyone=True)
         if not outcome.ok:  # every page shows the comparison in force again
             self.compare.set_names(self.recording_names)
         return outcome

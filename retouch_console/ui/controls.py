@@ -60,8 +60,11 @@ class Controls:
             self.info = gui.add_markdown("")
             self.listing = gui.add_markdown("")
             self.refresh = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
-        with gui.add_folder("Timeline"):
-            self.timeline = gui.add_slider("Time [s]", 0.0, 1.0, 0.01, 0.0, hint="scrub the recording")
+        self.gui = gui
+        self.timeline_folder = gui.add_folder("Timeline")
+        self.timeline_marks: tuple | None = None
+        with self.timeline_folder:
+            self.timeline = self._timeline_slider(1.0, None)
             self.joint_options = tuple(f"J{i + 1} {n}" for i, n in enumerate(joint_names))
             self.joint = gui.add_dropdown("Plot joint", self.joint_options)
         with gui.add_folder("Motion"):
@@ -92,7 +95,6 @@ class Controls:
 
         self.recording.on_update(self._on_recording)
         self.refresh.on_click(lambda e: app.refresh_recordings(e.client_id))
-        self.timeline.on_update(self._on_timeline)
         self.joint.on_update(self._on_joint)
         self.speed.on_update(self._on_speed)
         self.alpha.on_update(self._on_alpha)
@@ -102,6 +104,31 @@ class Controls:
         self.reset.on_click(lambda e: app.reset_safety(e.client_id))
         for unit, box in self.show.items():
             box.on_update(lambda e, unit=unit: app.set_visible(unit, e.target.value is True))
+
+    def _timeline_slider(self, duration: float, marks: tuple | None, order: float | None = None):
+        slider = self.gui.add_slider(
+            "Time [s]", 0.0, duration, 0.01, 0.0, marks=marks, order=order,
+            hint="scrub the recording; [ ] mark its edited rows",
+        )
+        slider.on_update(self._on_timeline)
+        return slider
+
+    def mark_edited(self, duration: float, parts: list[tuple[float, float]]) -> None:
+        """Mark the selected recording's edited rows, ``parts`` (start, end) [s], on the timeline
+        (``[`` where an edited run starts, ``]`` where it ends; none: the plain ends)."""
+        top = max(float(duration), 0.01)
+        marks = None
+        if parts:
+            ends = ((0.0, "0"), (round(top, 2), f"{top:.1f}"))
+            marks = ends + tuple(m for a, b in parts[:12] for m in ((round(a, 2), "["), (round(b, 2), "]")))
+        if marks == self.timeline_marks:
+            return
+        # viser fixes a slider's marks when it is made: the timeline is made anew in its place
+        self.timeline_marks = marks
+        order = self.timeline.order
+        self.timeline.remove()
+        with self.timeline_folder:
+            self.timeline = self._timeline_slider(top, marks, order)
 
     # Operator events -> actions. event.client is None when the console set the value itself.
     def _on_recording(self, event: viser.GuiEvent) -> None:

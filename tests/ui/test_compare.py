@@ -158,3 +158,23 @@ def test_a_comparison_with_an_unknown_or_the_same_recording_is_refused(console, 
         outcome = console.set_compare(name, client=None)
         assert not outcome.ok and "comparison" in outcome.message
         assert console.compare.other.name == first and console.compare.dropdown.value == first
+
+
+def test_the_edited_rows_are_marked_on_the_timeline(console, family):
+    import dataclasses
+
+    first, _, _ = family
+    recording = console.store.load(first)
+    edited = np.zeros(recording.n_samples, dtype=bool)
+    edited[100:200] = True
+    marked = dataclasses.replace(recording, edited=edited).with_meta(parent=first, operation="retouched")
+    name = console.store.save(marked, f"{first}-marked")
+    console.refresh_recordings()
+    assert console.select(name).ok
+    t = recording.time - recording.time[0]
+    marks = console.controls.timeline_marks
+    assert (round(t[100], 2), "[") in marks and (round(t[199], 2), "]") in marks
+    assert console.controls.timeline.max == pytest.approx(console.loaded.duration)
+    slider = console.controls.timeline
+    assert console.scrub(0.3).ok and slider.value == pytest.approx(0.3)  # the new slider scrubs
+    assert console.select(first).ok and console.controls.timeline_marks is None  # no edits: no marks
