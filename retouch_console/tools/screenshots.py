@@ -4,7 +4,8 @@
 
 Runs the console on the simulation (paced), selects the newest recording (or records one with
 a scripted drag), then shows: scrubbing (idle), Record, Play, ReTouch with the editor pushed
-aside, a ReTouch pushed with the push pad (the hands' force arrows), the Library, and a safe
+aside, a ReTouch pushed with the push pad (the hands' force arrows), that take compared with
+its original (the green ghost, the difference lane), the Library, and a safe
 stop after the emergency stop. Each picture waits for the software renderer.
 """
 
@@ -110,6 +111,13 @@ def main(argv: list[str] | None = None) -> int:
             shoot(page, out / "push-and-force.png", 1.0)
             app.save()
             wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+            # Compare: the pushed take (selected) beside its original, the difference lane in view.
+            edited = app.loaded
+            app.scrub(0.6 * edited.duration)
+            page.locator("[data-compare]").first.scroll_into_view_if_needed()
+            page.get_by_text("Compare with").first.scroll_into_view_if_needed()
+            shoot(page, out / "compare.png", 2.0)
 
             # The Library: labels, search, lineage.
             app.library.set_quality("accepted")
