@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from retouch_console.backend.store import RecordingMeta, RecordingStore
-from retouch_console.backend.store.synthetic import synthetic_recording
 from retouch_console.cli import main
+from retouch_console.tools.synthetic import synthetic_recording
 
 ROOT = Path(__file__).resolve().parents[2]
 
