@@ -146,6 +146,7 @@ class Runtime:
         self._commands: mp.Queue | None = None
         self._ids = itertools.count(1)
         self._resources = None  # worker.LoopResources, once the loop's process named them
+        self._ledger = None  # the file naming what this runtime owns, while it runs
 
     def start(self, timeout: float = 60.0) -> None:
         """Spawn the loop process; return once it publishes its first state.
@@ -154,8 +155,10 @@ class Runtime:
         """
         if self.running:
             raise RefusedError("the runtime is already running")
+        from retouch_console.backend.runtime.leftovers import release_dead
         from retouch_console.backend.runtime.worker import run_worker
 
+        release_dead()  # what a console killed with its whole process group left behind
         ctx = mp.get_context("spawn")
         self._board = StateBoard(self._n_joints, self._n_links, create=True)
         self._commands = ctx.Queue()
@@ -172,6 +175,7 @@ class Runtime:
                 self._process.start()
             child_end.close()
             message = self._await_ready(parent_end, timeout)
+            self._write_ledger()
         except BaseException:  # Ctrl-C while starting: stop what runs, release what was made
             self.stop(timeout=5.0)
             raise
@@ -180,6 +184,23 @@ class Runtime:
         if message != "ok":
             self._shutdown(timeout=2.0)
             raise RetouchError(str(message))
+
+    def _write_ledger(self) -> None:
+        """Name what this runtime owns, for the next start's clean-up should we be killed."""
+        from retouch_console.backend.runtime.leftovers import Ledger, start_time, write_ledger
+
+        # The queue's semaphores: multiprocessing names them, only its private locks know how.
+        locks = (getattr(self._commands, attr, None) for attr in ("_rlock", "_wlock", "_sem"))
+        semaphores = [lock._semlock.name for lock in locks if lock is not None]
+        blocks, pids = [self._board.name], [self._process.pid]
+        if self._resources is not None:
+            blocks += list(self._resources.blocks)
+            semaphores += list(self._resources.semaphores)
+            pids += list(self._resources.pids)
+        ledger = Ledger(
+            os.getpid(), start_time(os.getpid()) or "", tuple(blocks), tuple(semaphores), tuple(pids)
+        )
+        self._ledger = write_ledger(ledger)
 
     def _await_ready(self, connection, timeout: float) -> str:
         """The loop's first words: its resources, then "ok" or why it could not start."""
@@ -285,6 +306,10 @@ class Runtime:
                 self._board.close()
                 self._board.unlink()
                 self._board = None
+            from retouch_console.backend.runtime.leftovers import forget
+
+            forget(self._ledger)
+            self._ledger = None
 
     def __enter__(self) -> Runtime:
         self.start()
