@@ -132,8 +132,9 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
             request = False
         try:
             drain()
-        except RetouchError as exc:
-            replies.put(("error", None, str(exc)))
+        except RetouchError as exc:  # a full disk: what fitted stays in the journal, for recovery
+            writer.keep_for_recovery()
+            replies.put(("error", None, f"{exc}; the take so far is kept for recovery"))
             writer = None
         if request is False:
             continue

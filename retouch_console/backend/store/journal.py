@@ -453,6 +453,15 @@ class TakeWriter:
         finally:
             os.close(self._fd)
 
+    def keep_for_recovery(self) -> None:
+        """The journal cannot be written (a full disk): stop, close it, keep what fitted on disk.
+
+        The journal's lock goes with its file descriptor, so a recovery may take it from now on.
+        """
+        if not self._closed:
+            self._stop()
+            os.close(self._fd)
+
     def abort(self) -> None:
         """Discard the take: stop the writer and delete the journal."""
         self._stop()

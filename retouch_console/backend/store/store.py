@@ -9,6 +9,7 @@ from __future__ import annotations
 import fcntl
 import logging
 import os
+import re
 import secrets
 import time as _time
 from collections.abc import Iterator, Sequence
@@ -188,7 +189,7 @@ class RecordingStore:
         try:
             final = write_new(self.root, stem, candidates(), write, taken)
         except OSError as exc:  # disk full, permissions: still one line, and nothing published
-            raise RecordingError(f"{self.path(stem)}: cannot write ({exc.strerror or exc})") from None
+            raise RecordingError(f"{self.path(stem)}: cannot write ({_os_reason(exc)})") from None
         return final.name[: -len(SUFFIX)]
 
     def speed_up(self, name: str, k: float) -> str:
@@ -284,6 +285,11 @@ class RecordingStore:
         for path in sorted(self.journal_dir.glob(f"*{JOURNAL_SUFFIX}")):
             try:
                 name = self._recover_one(path)
+            except _SaveFailed as exc:  # a full disk: the journal is fine, keep it for next time
+                problem = f"could not save {path.name} yet: {exc} (kept for the next recovery)"
+                log.warning(problem)
+                self.problems.append(problem)
+                continue
             except RecordingError as exc:
                 problem = f"could not recover {path.name}: {exc}"
                 log.warning(problem)
@@ -323,11 +329,28 @@ class RecordingStore:
             if rec is None:
                 path.unlink()
                 return None
-            name = self._save(rec.with_meta(incomplete=True), _auto_stem(rec.meta), strict=False)
+            try:
+                name = self._save(rec.with_meta(incomplete=True), _auto_stem(rec.meta), strict=False)
+            except RecordingError as exc:
+                raise _SaveFailed(str(exc)) from None
             path.unlink()
             return name
         finally:
             os.close(fd)
+
+
+def _os_reason(exc: OSError) -> str:
+    """One line for an OSError (HDF5's are many lines, with the errno inside the text)."""
+    if exc.errno:
+        return os.strerror(exc.errno)
+    found = re.search(r"errno = (\d+)", str(exc))
+    if found:
+        return os.strerror(int(found.group(1)))
+    return " ".join(str(exc).split())[:200]
+
+
+class _SaveFailed(RecordingError):
+    """A journal that reads fine could not be saved (the disk is full): it is kept, not broken."""
 
 
 def _auto_stem(meta: RecordingMeta) -> str:
