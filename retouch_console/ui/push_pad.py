@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from retouch_console.backend.plants.virtual_hand import HandGains
 from retouch_console.backend.runtime import Mode, SetHandTarget
 from retouch_console.errors import RefusedError
 from retouch_console.ui.arm_geometry import ArmKinematics
@@ -70,7 +69,7 @@ class PushPad:
 
     def __init__(self, gui: viser.GuiApi, app: ConsoleApp) -> None:
         self.app = app
-        self.stiffness = HandGains.from_config(app.config).stiffness  # N/m, the hand's spring
+        self.stiffness = app.config.virtual_hand.stiffness  # N/m, the hand's spring
         self.push: Push | None = None
         self.kinematics = ArmKinematics(app.config)
         with gui.add_folder("Push (fast)"):
