@@ -22,6 +22,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "free-arm": ("retouch_console.tools.bench_runtime", "free_arm"),
     "console": ("retouch_console.tools.bench_console", "run"),
     "tube-pd": ("retouch_console.tools.physics_proof", "run"),
+    "soak": ("retouch_console.tools.soak", "run"),
 }
 
 
