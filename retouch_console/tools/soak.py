@@ -140,11 +140,11 @@ def run(argv: list[str]) -> int:
     leaks = sum(_in_shm(n) for n in ledger["blocks"] + ledger["semaphores"])
     leaks += len(list(ledger_dir().glob(f"{ledger['owner']}-*.json")))
     growth = 100.0 * (rss1 - rss0) / rss0 if rss0 else float("nan")
-    base = f"{1e3 * baseline.error_p99:.2f} ms" if baseline is not None else "not measured"
+    base = f"{1e3 * baseline.error_p99:.3f} ms" if baseline is not None else "not measured"
     print(f"reproduce: retouch-console bench soak --minutes {args.minutes:g} --speed {args.speed:g}")
     print(
         f"soak: {args.minutes:g} min, cycles {cycles}, RSS {growth:+.1f} %, shared-memory leaks {leaks}, "
-        f"errors {errors}, loop p99 {stats.total_p99_ms:.2f} ms (baseline {base})"
+        f"errors {errors}, loop p99 {stats.total_p99_ms:.3f} ms (baseline {base})"
     )
     return 0 if leaks == 0 and errors == 0 else 1
 

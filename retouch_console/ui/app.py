@@ -408,6 +408,8 @@ class ConsoleApp:
             if not anyone:
                 self.arbiter.check(client, action)
             with self._lock:
+                # Decide on the latest state, not the last frame's (a loaded update thread lags).
+                self.state = self.runtime.state()
                 message = fn()
         except RetouchError as exc:
             self._tell(client, "error", f"{action}: {exc}" if not str(exc).startswith(action) else str(exc))
