@@ -23,6 +23,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "console": ("retouch_console.tools.bench_console", "run"),
     "tube-pd": ("retouch_console.tools.physics_proof", "run"),
     "edits": ("retouch_console.tools.bench_edits", "run"),
+    "soak": ("retouch_console.tools.soak", "run"),
 }
 
 
