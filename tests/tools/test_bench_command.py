@@ -7,7 +7,9 @@ import pytest
 from retouch_console.cli import main
 from retouch_console.commands.bench import BENCHMARKS
 
-NAMES = ("bus", "console", "control", "edits", "free-arm", "headless", "recordings", "runtime", "tube-pd")
+NAMES = (
+    "bus", "console", "control", "edits", "free-arm", "headless", "recordings", "runtime", "soak", "tube-pd"
+)
 
 
 def test_the_benchmark_names_are_kept():
