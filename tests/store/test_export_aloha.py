@@ -96,6 +96,46 @@ def test_episodes_float32_and_at_the_rate(store, tmp_path):
         assert f.attrs["sim"] == np.True_ and "alpha" not in f
 
 
+def _derived(n: int, seed: int):
+    """A segment-ReTouch-like take: rows 400 … 409 and row 703 edited, the window replayed at
+    half speed (so ``source_time`` bends), on a parent clock that starts at 100 s."""
+    rec = _take(n, seed, alpha=True)
+    edited = np.zeros(n, dtype=bool)
+    edited[400:410] = True
+    edited[703] = True
+    step = np.where(edited, 0.5, 1.0) / 500.0
+    source_time = 100.0 + np.concatenate([[0.0], np.cumsum(step[:-1])])
+    return dataclasses.replace(rec, edited=edited, source_time=source_time)
+
+
+def test_edited_mask_and_source_time(store, tmp_path):
+    derived = _derived(1000, 5)
+    names = [store.save(derived, "derived"), store.save(_take(1000, 6), "original")]
+    export_aloha(store, names, tmp_path / "act", fps=50)
+    _act_expectations(tmp_path / "act", 2)
+    with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
+        edited, source_time = f["edited"][()], f["source_time"][()]
+    assert edited.dtype == np.uint8 and edited.shape == (100,)
+    # Output k (at tick 10 k) covers ticks 10 k - 5 … 10 k + 5: the window reaches outputs 40
+    # and 41, the one-tick edit at 703 output 70 (which a hold, taking tick 700, would drop).
+    assert np.flatnonzero(edited).tolist() == [40, 41, 70]
+    assert source_time.dtype == np.float64 and source_time.shape == (100,)
+    np.testing.assert_array_equal(source_time, derived.source_time[::10])  # the ticks themselves
+    assert np.all(np.diff(source_time) > 0) and source_time[0] == 100.0
+    with h5py.File(tmp_path / "act/episode_1.hdf5", "r") as f:
+        assert "edited" not in f and "source_time" not in f  # an original has neither
+
+
+def test_source_time_interpolated_between_ticks(store, tmp_path):
+    derived = _derived(1000, 7)
+    export_aloha(store, [store.save(derived, "derived")], tmp_path / "act", fps=30)
+    with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
+        source_time = f["source_time"][()]
+    ticks = np.arange(source_time.shape[0]) * 500 / 30
+    np.testing.assert_allclose(source_time, np.interp(ticks, np.arange(1000), derived.source_time), rtol=0, atol=1e-12)
+    assert source_time[0] == 100.0 and np.all(np.diff(source_time) > 0)
+
+
 def test_equal_lengths_stack_as_acts_statistics_do(store, tmp_path):
     names = [store.save(_take(600, s), f"t{s}") for s in range(3)]
     export_aloha(store, names, tmp_path / "act")  # default: the recordings' own 500 Hz

@@ -3,7 +3,8 @@
 Both dataset exports (ALOHA/ACT HDF5, LeRobot) go through here, so they agree on what an episode
 holds: the follower's angle [rad], velocity [rad/s] and reaction torque [N·m] as the
 observation, the command values (the leader's side: angle, velocity, torque) as the action, the
-ReTouch ratio α when the recording has it, and each camera's frame in effect at each sample.
+ReTouch ratio α, the parent time each sample came from and the per-sample edited mask when the
+recording has them, and each camera's frame in effect at each sample.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ from retouch_console.backend.store.cameras import CameraStream, camera_streams
 from retouch_console.backend.store.quality import is_accepted
 from retouch_console.backend.store.recording import Recording
 from retouch_console.backend.store.resample import (
+    any_resample,
     check_output_rate,
     held_frame_index,
     hold_resample,
+    linear_resample,
     output_count,
 )
 from retouch_console.backend.store.resample import lowpass_resample as _lowpass
@@ -45,6 +48,10 @@ class Episode:
     action_effort: np.ndarray  # command torque [N·m]
     alpha: np.ndarray | None  # (M,) the ReTouch ratio in effect, or None
     recording: Recording
+    #: (M,) [s] the parent's time each sample came from (a derived recording's), or None
+    source_time: np.ndarray | None = None
+    #: (M,) bool: true where the sample covers an edited row (a derived recording's), or None
+    edited: np.ndarray | None = None
     cameras: dict[str, CameraStream] = field(default_factory=dict)
     #: per camera, the frame (index into its stream) in effect at each sample (M,)
     frame_index: dict[str, np.ndarray] = field(default_factory=dict)
@@ -72,7 +79,11 @@ def common_rate(recordings: Sequence[Recording], fps: float | None) -> float:
 
 def episode(rec: Recording, rate: float, cameras: dict[str, CameraStream] | None = None) -> Episode:
     """``rec`` at ``rate`` [Hz]: continuous signals low-passed and resampled (anti-aliased, see
-    :mod:`resample`), α held, each camera's frame held (the last frame taken at or before a sample)."""
+    :mod:`resample`), α held, each camera's frame held (the last frame taken at or before a sample).
+
+    When ``rec`` has them, ``source_time`` [s] is linearly interpolated at each sample, and
+    ``edited`` is true at a sample when any tick it covers is edited (the ticks within half an
+    output period of it: a one-tick edit is never dropped, see :func:`resample.any_resample`)."""
 
     def smooth(values: np.ndarray) -> np.ndarray:
         return _lowpass(values, rec.rate, rate)
@@ -95,6 +106,8 @@ def episode(rec: Recording, rate: float, cameras: dict[str, CameraStream] | None
         action_effort=smooth(c.torque),
         alpha=alpha,
         recording=rec,
+        source_time=None if rec.source_time is None else linear_resample(rec.source_time, rec.rate, rate),
+        edited=None if rec.edited is None else any_resample(rec.edited, rec.rate, rate),
         cameras=cameras,
         frame_index={name: held_frame_index(cam.time, time) for name, cam in cameras.items()},
     )

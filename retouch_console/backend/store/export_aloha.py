@@ -11,7 +11,11 @@ One file per recording, in the order given, all at one rate. What ACT's loader r
 
 Beside them, for bilateral imitation learning (Bi-ACT and kin train on the leader's torque too):
 ``/action_velocity`` [rad/s], ``/action_effort`` [N·m], ``/time`` [s] (T,) and ``/alpha`` (T,)
-when the recording has a per-tick ReTouch ratio. Attributes name the source recording, the rate,
+when the recording has a per-tick ReTouch ratio; for a recording derived by a segment ReTouch
+or a re-timing, ``/edited`` (T,) uint8 (1 where the sample covers a row the edit changed, 0
+where it is the parent's own; the recording file's convention) and ``/source_time`` (T,)
+float64 [s] (the parent's time each sample came from, on the parent's clock: not rebased like
+``/time``, and float64 because that clock need not start at 0). Attributes name the source recording, the rate,
 joints and lineage. What ACT itself must still be told is in ``docs/recording-format.md``.
 """
 
@@ -72,6 +76,10 @@ def write_episode(ep: Episode, path: Path) -> None:
             f["time"] = (ep.time - ep.time[0]).astype(np.float32)
             if ep.alpha is not None:
                 f["alpha"] = ep.alpha.astype(np.float32)
+            if ep.edited is not None:
+                f["edited"] = ep.edited.astype(np.uint8)
+            if ep.source_time is not None:
+                f["source_time"] = ep.source_time.astype(np.float64)
             if ep.cameras:
                 images = obs.create_group("images")
                 for name, cam in ep.cameras.items():

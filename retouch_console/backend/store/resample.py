@@ -119,6 +119,36 @@ def hold_resample(values: np.ndarray, rate_in: float, rate_out: float) -> np.nda
     return values[np.minimum(index, values.shape[0] - 1)]
 
 
+def any_resample(mask: np.ndarray, rate_in: float, rate_out: float) -> np.ndarray:
+    """A per-tick boolean ``mask`` (N,) at k / rate_out: output k is true when any input tick it
+    covers is true. Output k covers the ticks within half an output period of its instant (the
+    span its centred low-pass speaks for; a tick exactly halfway counts for both neighbours), so
+    a flag as short as one tick is never dropped. Equal rates return a copy."""
+    check_output_rate(rate_in, rate_out)
+    mask = np.asarray(mask, dtype=bool)
+    n = mask.shape[0]
+    if n == 0:
+        return mask.copy()
+    positions = _positions(n, rate_in, rate_out)
+    half = 0.5 * rate_in / rate_out  # [ticks]
+    first = np.clip(np.ceil(positions - half - 1e-9), 0, n - 1).astype(np.int64)
+    last = np.clip(np.floor(positions + half + 1e-9), 0, n - 1).astype(np.int64)
+    counts = np.concatenate([[0], np.cumsum(mask)])  # flags before each tick
+    return counts[last + 1] > counts[first]
+
+
+def linear_resample(values: np.ndarray, rate_in: float, rate_out: float) -> np.ndarray:
+    """A smooth, monotone per-tick signal (N,) (a time axis such as ``source_time``) at
+    k / rate_out, linearly interpolated between the ticks either side: float64 (M,), monotone
+    when the input is (a low-pass would ring where it bends)."""
+    check_output_rate(rate_in, rate_out)
+    values = np.asarray(values, dtype=np.float64)
+    n = values.shape[0]
+    if n == 0:
+        return values.copy()
+    return np.interp(_positions(n, rate_in, rate_out), np.arange(n), values)
+
+
 def held_frame_index(frame_time: np.ndarray, sample_time: np.ndarray) -> np.ndarray:
     """For each sample instant [s], the index of the last frame taken at or before it (the first
     frame for instants before it): how a 30 Hz camera is put beside joint samples at another rate."""
