@@ -132,7 +132,8 @@ def test_source_time_interpolated_between_ticks(store, tmp_path):
     with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
         source_time = f["source_time"][()]
     ticks = np.arange(source_time.shape[0]) * 500 / 30
-    np.testing.assert_allclose(source_time, np.interp(ticks, np.arange(1000), derived.source_time), rtol=0, atol=1e-12)
+    expected = np.interp(ticks, np.arange(1000), derived.source_time)
+    np.testing.assert_allclose(source_time, expected, rtol=0, atol=1e-12)
     assert source_time[0] == 100.0 and np.all(np.diff(source_time) > 0)
 
 

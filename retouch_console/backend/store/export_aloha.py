@@ -15,8 +15,9 @@ when the recording has a per-tick ReTouch ratio; for a recording derived by a se
 or a re-timing, ``/edited`` (T,) uint8 (1 where the sample covers a row the edit changed, 0
 where it is the parent's own; the recording file's convention) and ``/source_time`` (T,)
 float64 [s] (the parent's time each sample came from, on the parent's clock: not rebased like
-``/time``, and float64 because that clock need not start at 0). Attributes name the source recording, the rate,
-joints and lineage. What ACT itself must still be told is in ``docs/recording-format.md``.
+``/time``, and float64 because that clock need not start at 0). Attributes name the source
+recording, the rate, joints and lineage. What ACT itself must still be told is in
+``docs/recording-format.md``.
 """
 
 from __future__ import annotations
