@@ -39,7 +39,7 @@ def _assert_same_data(a: Recording, b: Recording) -> None:
     arrays_a, arrays_b = a.arrays(), b.arrays()
     assert arrays_a.keys() == arrays_b.keys()
     for key, values in arrays_a.items():
-        assert arrays_b[key].dtype == np.float64
+        assert arrays_b[key].dtype == (np.bool_ if key == "edited" else np.float64)
         np.testing.assert_array_equal(arrays_b[key], values, err_msg=key)
 
 

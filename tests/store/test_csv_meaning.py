@@ -68,6 +68,47 @@ def test_import_keeps_the_metadata(store, rec, tmp_path, same_data):
     assert read_csv(out, robot="other", rate=500.0).meta.robot == "other"
 
 
+def _derived(rec):
+    """A segment-ReTouch-like take: rows 50 … 59 edited, replayed at half speed, on a parent clock
+    starting at 12 s."""
+    rec = _with_zeros_and_alpha(rec)
+    edited = (np.arange(rec.n_samples) >= 50) & (np.arange(rec.n_samples) < 60)
+    source_time = 12.0 + np.concatenate([[0.0], np.cumsum(np.where(edited, 0.5, 1.0)[:-1] / rec.rate)])
+    return dataclasses.replace(rec, edited=edited, source_time=source_time)
+
+
+def test_edited_and_source_time_columns(store, rec, tmp_path, same_data):
+    rec = _derived(rec)
+    store.save(rec, "take")
+    out = store.export_csv("take", tmp_path / "out.csv")
+    frame = pd.read_csv(out)
+    assert list(frame.columns)[-3:] == ["alpha", "source_time", "edited"]
+    assert all(dtype == np.float64 for dtype in frame.dtypes)  # the mask too: 0.0 / 1.0
+    np.testing.assert_array_equal(frame["edited"].to_numpy(), rec.edited.astype(float))
+    np.testing.assert_array_equal(frame["source_time"].to_numpy(), rec.source_time)
+    units = {c["name"]: c["unit"] for c in json.loads(sidecar_path(out).read_text())["columns"]}
+    assert units["source_time"] == "s" and units["edited"] == "1"
+    back = store.load(store.import_csv(out))
+    same_data(rec, back)  # source_time and the mask included, bit for bit
+    assert back.edited.dtype == np.bool_ and np.flatnonzero(back.edited).tolist() == list(range(50, 60))
+    # Without them (an original) neither column is written.
+    original = dataclasses.replace(rec, edited=None, source_time=None)
+    write_csv(original, tmp_path / "original.csv")
+    assert list(pd.read_csv(tmp_path / "original.csv").columns)[-1] == "alpha"
+
+
+def test_edited_column_must_be_zero_or_one(tmp_path, rec):
+    path = tmp_path / "take.csv"
+    write_csv(_derived(rec), path).unlink()
+    lines = path.read_text().splitlines()
+    row = lines[3].split(",")
+    row[-1] = "0.5"
+    lines[3] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordingError, match=r"column 'edited' must be 0 or 1, not 0.5 \(line 4\)"):
+        read_csv(path)
+
+
 def test_without_sidecar_as_before(tmp_path, rec):
     path = tmp_path / "take.csv"
     write_csv(rec, path).unlink()  # a CSV from elsewhere has no sidecar

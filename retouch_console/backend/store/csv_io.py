@@ -3,9 +3,12 @@
 Columns: ``time`` [s], then ``<unit>.<signal>.<joint>`` for every unit present (leader,
 follower, editor; signals angle [rad], velocity [rad/s], reaction_torque [N·m], torque_ref
 [N·m]), then ``command.<signal>.<joint>`` (angle, velocity, torque), then ``alpha`` when the
-recording has a per-tick ReTouch ratio. Each number is the shortest text that reads back as the
-same float64, always with a decimal point or exponent (``0.0``, never ``0``), so every column
-reads back as float (pandas too) and export then import gives back the same values.
+recording has a per-tick ReTouch ratio, then, for a recording derived by a segment ReTouch or a
+re-timing, ``source_time`` [s] (the parent's time each row came from) and ``edited`` (1.0 where
+an edit changed the row, 0.0 where it is the parent's own). Each number is the shortest text
+that reads back as the same float64, always with a decimal point or exponent (``0.0``, never
+``0``), so every column reads back as float (pandas too) and export then import gives back the
+same values.
 
 Beside ``NAME.csv`` goes the sidecar ``NAME.meta.json`` (:func:`sidecar_path`): each column's
 unit, the rate, joints, units present and the recording's metadata (robot, origin, lineage, α,
@@ -52,6 +55,8 @@ SIGNAL_UNITS = {
     "torque_ref": "N·m",
     "torque": "N·m",
 }
+#: The columns that are one value per row, not per joint, in the order written.
+ROW_COLUMNS = ("time", "alpha", "source_time", "edited")
 #: Metadata fields the sidecar carries back into an imported recording.
 _KEPT_META = ("robot", "backend", "controller", "params", "alpha", "speed_factor", "outcome", "incomplete")
 
@@ -68,16 +73,15 @@ def csv_columns(rec: Recording) -> list[str]:
         if unit in rec.units:
             columns += [f"{unit}.{s}.{j}" for s in UNIT_SIGNALS for j in rec.joint_names]
     columns += [f"command.{s}.{j}" for s in COMMAND_SIGNALS for j in rec.joint_names]
-    if rec.alpha is not None:
-        columns.append("alpha")
+    columns += [name for name in ROW_COLUMNS[1:] if getattr(rec, name) is not None]
     return columns
 
 
 def column_unit(column: str) -> str:
-    """The unit of a column of :func:`csv_columns` ("1" for the ratio α)."""
-    if column == "time":
+    """The unit of a column of :func:`csv_columns` ("1" for the ratio α and the edited mask)."""
+    if column in ("time", "source_time"):
         return "s"
-    if column == "alpha":
+    if column in ("alpha", "edited"):
         return "1"
     return SIGNAL_UNITS[column.split(".", 2)[1]]
 
@@ -113,8 +117,10 @@ def write_csv(rec: Recording, path: Path, *, force: bool = False) -> Path:
         if unit in rec.units:
             blocks += list(rec.units[unit].signals().values())
     blocks += list(rec.command.signals().values())
-    if rec.alpha is not None:
-        blocks.append(rec.alpha[:, None])
+    for name in ROW_COLUMNS[1:]:
+        values = getattr(rec, name)
+        if values is not None:
+            blocks.append(np.asarray(values, dtype=np.float64)[:, None])  # the mask as 0.0 / 1.0
     table = np.hstack(blocks)
     text = json.dumps(sidecar(rec, path.name), indent=2, ensure_ascii=False, default=_plain) + "\n"
     folder = path.parent if str(path.parent) else Path(".")
@@ -199,6 +205,8 @@ def read_csv(
         raise fail(where, "missing column 'time'")
     time = table[:, index.pop("time")]
     alpha = table[:, index.pop("alpha")] if "alpha" in index else None
+    source_time = table[:, index.pop("source_time")] if "source_time" in index else None
+    edited = _edited_mask(where, table[:, index.pop("edited")]) if "edited" in index else None
     joints = _joint_order(where, columns)
     if kept is not None and kept["columns"] != columns:
         raise fail(
@@ -216,7 +224,7 @@ def read_csv(
             picks.append(index[key])
         return table[:, picks]
 
-    groups = {c.split(".", 1)[0] for c in columns if c not in ("time", "alpha")}
+    groups = {c.split(".", 1)[0] for c in columns if c not in ROW_COLUMNS}
     units = {u: UnitTrack(**{s: block(u, s) for s in UNIT_SIGNALS}) for u in UNITS if u in groups}
     if "follower" not in units:
         raise fail(where, "has no follower columns ('follower.angle.<joint>' ...)")
@@ -236,9 +244,18 @@ def read_csv(
     fields.update({k: v for k, v in given.items() if v})
     rate = _infer_rate(where, time) if rate is None else check_rate(where, rate)
     meta = RecordingMeta(**{"parent": path.name, **fields, "operation": "imported"})
-    rec = Recording(time, rate, joints, units, command, meta, alpha)
+    rec = Recording(time, rate, joints, units, command, meta, alpha, source_time, edited)
     check_recording(rec, where)
     return rec
+
+
+def _edited_mask(where: str, values: np.ndarray) -> np.ndarray:
+    """The ``edited`` column as a boolean mask; anything but 0 and 1 is refused."""
+    bad = np.flatnonzero((values != 0) & (values != 1))
+    if bad.size:
+        value, line = float(values[bad[0]]), bad[0] + 2  # the header is line 1
+        raise fail(where, f"column 'edited' must be 0 or 1, not {value!r} (line {line})")
+    return values == 1
 
 
 def _index_columns(where: str, columns: list[str]) -> dict[str, int]:
@@ -247,7 +264,7 @@ def _index_columns(where: str, columns: list[str]) -> dict[str, int]:
     for i, column in enumerate(columns):
         if column in index:
             raise fail(where, f"column '{column}' appears twice")
-        if column not in ("time", "alpha"):
+        if column not in ROW_COLUMNS:
             parts = column.split(".", 2)
             if (
                 len(parts) != 3
@@ -258,7 +275,8 @@ def _index_columns(where: str, columns: list[str]) -> dict[str, int]:
                 raise fail(
                     where,
                     f"unknown column '{column}'"
-                    " (expected time, <unit>.<signal>.<joint>, command.<signal>.<joint> or alpha)",
+                    " (expected time, <unit>.<signal>.<joint>, command.<signal>.<joint>, alpha,"
+                    " source_time or edited)",
                 )
         index[column] = i
     return index
@@ -267,7 +285,7 @@ def _index_columns(where: str, columns: list[str]) -> dict[str, int]:
 def _joint_order(where: str, columns: list[str]) -> tuple[str, ...]:
     joints: list[str] = []
     for column in columns:
-        if column not in ("time", "alpha"):
+        if column not in ROW_COLUMNS:
             joint = column.split(".", 2)[2]
             if joint not in joints:
                 joints.append(joint)
