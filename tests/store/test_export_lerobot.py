@@ -13,7 +13,12 @@ import pytest
 
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.backend.store.episodes import load_episodes
-from retouch_console.backend.store.export_lerobot import MISSING_LEROBOT, export_lerobot
+from retouch_console.backend.store.export_lerobot import (
+    MISSING_LEROBOT,
+    episode_frames,
+    export_lerobot,
+    features,
+)
 from retouch_console.cli import main
 from retouch_console.errors import RecordingError
 from retouch_console.tools.synthetic import synthetic_recording
@@ -40,6 +45,23 @@ def test_missing_lerobot_is_one_line(store, tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err == f"error: {MISSING_LEROBOT}\n"
     assert not (tmp_path / "ds").exists()
+
+
+def test_edited_feature_description_without_lerobot(store):
+    """What is handed to LeRobot, checked where LeRobot is not installed."""
+    derived = _take(1000, 8)
+    edited = np.zeros(1000, dtype=bool)
+    edited[400:410] = True
+    names = [store.save(dataclasses.replace(derived, edited=edited), "d"), store.save(_take(500, 9), "o")]
+    episodes, _ = load_episodes(store, names, 50)
+    feats = features(episodes)
+    assert feats["edited"] == {"dtype": "float32", "shape": (len(JOINTS),), "names": list(JOINTS)}
+    assert "observation.alpha" not in feats and not any(k.startswith("observation.edited") for k in feats)
+    marks = episode_frames(episodes[0], False, True)["edited"]
+    assert marks.dtype == np.float32 and marks.shape == (100, len(JOINTS))
+    assert np.flatnonzero(marks[:, 0]).tolist() == [40, 41] and np.all(marks == marks[:, :1])
+    np.testing.assert_array_equal(episode_frames(episodes[1], False, True)["edited"], 0.0)  # the original
+    assert "edited" not in features(episodes[1:]) and "edited" not in episode_frames(episodes[1], False)
 
 
 @pytest.fixture
@@ -87,6 +109,29 @@ def test_round_trip_frame_for_frame(store, tmp_path, lerobot):
                 np.testing.assert_array_equal(got, values[k].astype(np.float32), err_msg=f"{key} row {row}")
             row += 1
     assert set(np.unique(back.hf_dataset["observation.alpha"])) == {0.0, np.float32(0.6)}
+
+
+def test_edited_mask_per_frame(store, tmp_path, lerobot):
+    derived = _take(1000, 5, alpha=0.4)
+    edited = np.zeros(1000, dtype=bool)
+    edited[400:410] = True
+    edited[703] = True  # one tick: still marks the frame that covers it
+    derived = dataclasses.replace(derived, edited=edited, source_time=100.0 + derived.time)
+    names = [store.save(derived, "derived"), store.save(_take(500, 6), "original")]
+    dataset, _ = export_lerobot(store, names, tmp_path / "ds", fps=50)
+    back = lerobot.LeRobotDataset("local/ds", root=tmp_path / "ds")
+    assert back.features["edited"]["names"] == list(JOINTS) and back.features["edited"]["dtype"] == "float32"
+    marks = np.stack([np.asarray(v) for v in back.hf_dataset["edited"]])
+    assert marks.shape == (100 + 50, len(JOINTS)) and np.all(marks == marks[:, :1])  # same per joint
+    # Frame k (at tick 10 k) covers ticks 10 k - 5 … 10 k + 5; the original is all its own.
+    assert np.flatnonzero(marks[:, 0]).tolist() == [40, 41, 70]
+    episodes, _ = load_episodes(store, names, 50)
+    np.testing.assert_array_equal(marks[:100, 0], episodes[0].edited.astype(np.float32))
+
+
+def test_no_edited_feature_without_a_mask(store, tmp_path, lerobot):
+    dataset, _ = export_lerobot(store, [store.save(_take(500, 7, alpha=0.3), "t")], tmp_path / "ds", fps=50)
+    assert "edited" not in dataset.features and "observation.alpha" in dataset.features
 
 
 def test_action_chunks_and_stats(store, tmp_path, lerobot):

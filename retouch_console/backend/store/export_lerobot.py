@@ -10,6 +10,10 @@ see :mod:`resample`). Features, each float32 and named by joint:
 - ``observation.alpha``: the ReTouch ratio in effect, the same for every joint, when any
   recording has one (0 for a recording without: a bilateral take's command is the leader's
   alone, α = 0);
+- ``edited``: 1 where the sample covers a row an edit changed, 0 where it is the parent's own,
+  the same for every joint, when any recording has ``/edited`` (0 throughout for one without:
+  an original is all its own). Not an ``observation.*`` key, so policies do not take it as an
+  input; it is there to weight or filter the edited samples in training;
 - ``observation.images.<cam>``: a video per camera (or PNG images, lossless), when the
   recordings have cameras.
 
@@ -66,6 +70,8 @@ def features(episodes: Sequence[Episode], videos: bool = True) -> dict[str, dict
     }
     if any(ep.alpha is not None for ep in episodes):
         out["observation.alpha"] = {"dtype": "float32", "shape": (len(joints),), "names": joints}
+    if any(ep.edited is not None for ep in episodes):
+        out["edited"] = {"dtype": "float32", "shape": (len(joints),), "names": joints}
     for name, cam in first.cameras.items():
         out[f"observation.images.{name}"] = {
             "dtype": "video" if videos else "image",
@@ -75,15 +81,20 @@ def features(episodes: Sequence[Episode], videos: bool = True) -> dict[str, dict
     return out
 
 
-def episode_frames(ep: Episode, with_alpha: bool) -> dict[str, np.ndarray]:
+def episode_frames(ep: Episode, with_alpha: bool, with_edited: bool = False) -> dict[str, np.ndarray]:
     """The non-image features of ``ep`` as (M, …) float32 arrays, by feature key."""
     out = {key: getattr(ep, attr).astype(np.float32) for key, attr in JOINT_FEATURES.items()}
+    joints = len(ep.joint_names)
     if with_alpha:
         alpha = ep.alpha if ep.alpha is not None else np.zeros(ep.n_samples)
         # One value per joint: the ratio each joint's command was mixed with. (A (1,) feature
         # would be the natural shape, but LeRobot 0.4 stores one through float(array), which
         # numpy ≥ 2.4 refuses.)
-        out["observation.alpha"] = np.repeat(alpha.astype(np.float32)[:, None], len(ep.joint_names), axis=1)
+        out["observation.alpha"] = np.repeat(alpha.astype(np.float32)[:, None], joints, axis=1)
+    if with_edited:
+        edited = ep.edited if ep.edited is not None else np.zeros(ep.n_samples, dtype=bool)
+        # One value per joint too, for the same reason (an edit changes every joint's row).
+        out["edited"] = np.repeat(edited.astype(np.float32)[:, None], joints, axis=1)
     return out
 
 
@@ -110,6 +121,7 @@ def export_lerobot(
     rate = integer_fps(episodes[0].rate)
     feats = features(episodes, videos)
     with_alpha = "observation.alpha" in feats
+    with_edited = "edited" in feats
     robot = {ep.recording.meta.robot for ep in episodes}
     dataset = LeRobotDataset.create(
         repo_id=repo_id or f"local/{root.name}",
@@ -122,7 +134,7 @@ def export_lerobot(
     text = task or DEFAULT_TASK
     try:
         for ep in episodes:
-            arrays = episode_frames(ep, with_alpha)
+            arrays = episode_frames(ep, with_alpha, with_edited)
             images = {name: _frames_of(ep, name) for name in ep.cameras}
             for row in range(ep.n_samples):
                 frame: dict[str, Any] = {key: values[row] for key, values in arrays.items()}
