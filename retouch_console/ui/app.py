@@ -46,6 +46,7 @@ from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars, checks
 from retouch_console.ui.clients import ControlArbiter
+from retouch_console.ui.compare import ComparePanel
 from retouch_console.ui.controls import Controls
 from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.host import Outcome
@@ -53,12 +54,11 @@ from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
+from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
 from retouch_console.ui.status import status_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
-#: Which unit the drag handle drives in each mode.
-HANDLE_UNIT = {Mode.RECORD: "leader", Mode.RETOUCH: "editor"}
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
 
@@ -196,11 +196,19 @@ class ConsoleApp:
         with self.side.add_tab("Library", viser.Icon.BOOKS):
             self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
-        with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE):
+        with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE) as plots_tab:
             self.plots = PlotPanel(server.gui, config.joint_names)
         self.controls = Controls(server.gui, self)
+        self.segment = SegmentPanel(server.gui)
+        self.compare = ComparePanel(
+            server.gui, self.scene, self.plots, store, config.joint_names, on_choose=self.set_compare
+        )
+        with plots_tab:
+            self.compare.add_lane(server.gui)
         self.push_pad = PushPad(server.gui, self)
         self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
+        with self.controls.view_folder:
+            self.force_arrows.add_widgets(server.gui)
         self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
         server.gui.main_panel.dock_right()
         self.side.dock_left()
@@ -254,6 +262,7 @@ class ConsoleApp:
             sent_before = self.scene.updates
             with self.server.atomic():
                 self._pose_arms(state)
+                self.compare.pose(self._recording_time(state))
                 self.push_pad.update(state)
                 for name, (position, quat) in state.objects.items():
                     self.scene.set_body_pose(name, position, quat)
@@ -321,6 +330,7 @@ class ConsoleApp:
         self._slow_count += 1
         if self._slow_count % self.plot_every == 0 or not running:
             self.plots.refresh()  # sends only when something changed
+            self.compare.set_cursor(None if state.mode == Mode.RECORD else t)
         self._render_bars(state, t)
         self._draw_forces(state, t)
 
@@ -366,7 +376,7 @@ class ConsoleApp:
             if state.mode.runs_motion:
                 self.plots.clear_live()
             self._release_hands()
-            unit = HANDLE_UNIT.get(state.mode)
+            unit = state.mode.hand_unit
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         if (
@@ -401,6 +411,8 @@ class ConsoleApp:
             if not anyone:
                 self.arbiter.check(client, action)
             with self._lock:
+                # Decide on the latest state, not the last frame's (a loaded update thread lags).
+                self.state = self.runtime.state()
                 message = fn()
         except RetouchError as exc:
             self._tell(client, "error", f"{action}: {exc}" if not str(exc).startswith(action) else str(exc))
@@ -455,7 +467,10 @@ class ConsoleApp:
         self.controls.set_recordings(self.recording_names, name)
         self.controls.set_timeline(self.loaded.duration, 0.0)
         self.controls.info.content = self._meta_markdown(name, recording)
+        self.segment.show_recording(recording)
+        self.controls.mark_edited(self.loaded.duration, edited_ranges(recording.time, recording.edited))
         self.library.show_selected(name, recording.meta)
+        self.compare.show_selected(name, recording, self.recording_names)
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)
@@ -485,6 +500,7 @@ class ConsoleApp:
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
             self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
+            self.compare.set_names(self.recording_names)
             return ""
 
         return self.act("refresh", client, run, anyone=True)
@@ -545,11 +561,14 @@ class ConsoleApp:
         )
 
     def retouch(self, client: int | None = None) -> Outcome:
-        """Start Motion ReTouch of the selected recording at the current α and speed factor."""
+        """Start Motion ReTouch of the selected recording at the current α and speed factor; with
+        "Edit a segment only", ReTouch that segment at its edit speed and splice it back."""
 
         def before() -> None:
-            self.send(SetSpeed(self.speed_factor))
+            segment = self.segment.command()
+            self.send(SetSpeed(1.0 if segment.start is not None else self.speed_factor))
             self.send(SetAlpha(self.alpha_value))
+            self.send(segment)  # refused (one line) when it does not fit the recording
 
         return self.act("retouch", client, lambda: self._start(Mode.RETOUCH, before))
 
@@ -671,7 +690,7 @@ class ConsoleApp:
         self.gripper = None
         self.holding = False
         self._hand_target = None
-        for unit in set(HANDLE_UNIT.values()):
+        for unit in (Mode.RECORD.hand_unit, Mode.RETOUCH.hand_unit):
             if self.state.hand_targets.get(unit) is not None:
                 self.send(SetHandTarget(unit, None), wait=False)
 
@@ -701,7 +720,7 @@ class ConsoleApp:
         """
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
@@ -732,7 +751,7 @@ class ConsoleApp:
         """Close (True) or open the gripper of the hand the handle drives (taking hold of it there)."""
 
         def run() -> str:
-            unit = HANDLE_UNIT.get(self.state.mode)
+            unit = self.state.mode.hand_unit
             if unit is None:
                 raise RefusedError("the gripper control drives the leader in Record or the editor in ReTouch")
             # Where the holder's last drag put the hand, else where the arm's hand is: never the
@@ -774,6 +793,19 @@ class ConsoleApp:
     def set_visible(self, unit: str, visible: bool) -> None:
         """Show or hide one arm (a view setting: anyone may change it)."""
         self.scene.set_visible(unit, bool(visible))
+
+    def set_compare(self, name: str, client: int | None = None) -> Outcome:
+        """Compare the selected recording with recording ``name`` (``"(none)"``: no comparison):
+        a green ghost, its traces in the plots and the difference lane (a view setting)."""
+
+        def run() -> str:
+            self.compare.choose(name, self.recording_names)
+            return ""
+
+        outcome = self.act("compare", client, run, anyone=True)
+        if not outcome.ok:  # every page shows the comparison in force again
+            self.compare.set_names(self.recording_names)
+        return outcome
 
     def set_plot_joint(self, joint: int) -> None:
         """Plot joint ``joint`` (0-based; a view setting); the *Plot joint* list shows it."""
