@@ -118,7 +118,7 @@ def run(argv: list[str]) -> int:
     cycles = 0
     with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
         app = session.app
-        ledger = json.loads(Path(session.runtime._ledger).read_text())
+        ledger = json.loads(Path(session.runtime.ledger_path).read_text())
         operator = CircleOperator(app)
         operator.start()
         name = ensure_recording(app, seconds=6.0)

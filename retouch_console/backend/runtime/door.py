@@ -185,6 +185,11 @@ class Runtime:
             self._shutdown(timeout=2.0)
             raise RetouchError(str(message))
 
+    @property
+    def ledger_path(self):
+        """The file naming the processes and shared blocks this runtime owns (None unless running)."""
+        return self._ledger
+
     def _write_ledger(self) -> None:
         """Name what this runtime owns, for the next start's clean-up should we be killed."""
         from retouch_console.backend.runtime.leftovers import Ledger, start_time, write_ledger
