@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         app = session.app
         name = ensure_recording(app, seconds=6.0)
         with headless_browser() as browser:
-            page = open_page(browser, f"http://127.0.0.1:{port}")
+            page = open_page(browser, f"http://127.0.0.1:{port}", timeout_s=300.0)  # a loaded machine
             cid = next(iter(app.server.get_clients()))
             app.arbiter.take(cid)
 
@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             # Compare: the pushed take (selected) beside its original, the difference lane in view.
             edited = app.loaded
             app.scrub(0.6 * edited.duration)
-            page.locator("[data-compare]").first.scroll_into_view_if_needed()
+            time.sleep(1.0)  # the lane is redrawn with its cursor: scroll to it in one step
+            page.wait_for_function("() => document.querySelector('[data-compare]') !== null")
+            page.evaluate("() => document.querySelector('[data-compare]').scrollIntoView()")
             page.get_by_text("Compare with").first.scroll_into_view_if_needed()
             shoot(page, out / "compare.png", 2.0)
 

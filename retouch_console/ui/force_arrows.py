@@ -29,6 +29,9 @@ MIN_FORCE = 0.2
 SAME = 0.002
 COLOURS = {"leader": theme.LEADER_RGB, "follower": theme.FOLLOWER_RGB, "editor": theme.EDITOR_RGB}
 NAMES = {"leader": "τl leader", "follower": "τf follower", "editor": "τe editor"}
+#: Where each label sits from its arrow's tip, so labels of arrows ending close together do not
+#: cover one another.
+ANCHORS = {"leader": "bottom-left", "follower": "top-left", "editor": "bottom-right"}
 LEGEND = (
     f"**Force arrows**: the hand's force, {100 * METRES_PER_NEWTON:g} cm per N (longest "
     f"{100 * MAX_LENGTH:g} cm), the newtons on each arrow; blue recorded leader, grey follower, "
@@ -134,7 +137,7 @@ class ForceArrows:
             f"{NAMES[unit]} {newtons:.1f} N",
             position=tuple(tip),
             font_screen_scale=0.8,
-            anchor="bottom-left",
+            anchor=ANCHORS[unit],
         )
         self.handles[unit] = (arrow, label)
 
