@@ -7,8 +7,10 @@ input evaluated at the output's instant, so the output rate need not divide the 
 (500 Hz → 30 Hz) and a component above the new Nyquist is attenuated by at least
 :data:`STOPBAND_DB`. The filter is linear-phase and centred on the output instant: no delay.
 
-Step-like signals (the ReTouch ratio α, masks) are not filtered — a sinc rings on a step and
-would leave α outside [0, 1] — but held: each output takes the value in effect at its instant.
+Step-like signals (the ReTouch ratio α) are not filtered — a sinc rings on a step and would
+leave α outside [0, 1] — but held: each output takes the value in effect at its instant. A mask
+(the edited rows) is true at an output when any tick it covers is; a time axis (the parent time
+each row came from) is interpolated linearly.
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ def lowpass_resample(values: np.ndarray, rate_in: float, rate_out: float) -> np.
 
 def hold_resample(values: np.ndarray, rate_in: float, rate_out: float) -> np.ndarray:
     """``values`` (N, ...) at k / rate_out: the input tick in effect at each output instant (the
-    last tick at or before it). For step-like signals (α, masks), which a low-pass would ring on."""
+    last tick at or before it). For step-like signals (α), which a low-pass would ring on."""
     check_output_rate(rate_in, rate_out)
     values = np.asarray(values)
     if values.shape[0] == 0:
