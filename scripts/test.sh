@@ -19,6 +19,10 @@ python3 -m pip install -q --disable-pip-version-check -e '.[test]'
 if [ "${RETOUCH_SKIP_LEROBOT:-0}" != 1 ]; then
   python3 -m pip install -q --disable-pip-version-check -r scripts/lerobot-test-requirements.txt
   python3 -m pip install -q --disable-pip-version-check --no-deps 'lerobot==0.4.4'
+  # torch's CUDA build brings triton (GPU kernels, bundling its own LLVM); importing it in a
+  # process that already compiled the controller's numba kernels crashed with a segmentation
+  # fault in the full suite. LeRobot's dataset code runs on the CPU without it.
+  python3 -m pip uninstall -y -q triton 2>/dev/null || true
 fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 python3 -m ruff check .
