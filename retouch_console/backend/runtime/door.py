@@ -31,7 +31,6 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from multiprocessing import resource_tracker, shared_memory
 from typing import TYPE_CHECKING
 
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
@@ -96,42 +95,15 @@ def _children_ignore_stop_signals():
             signal.signal(signum, handler)
 
 
-def _is_spawned_child(pid: int) -> bool:
-    """True when ``pid`` is alive and a process started by ``multiprocessing``'s spawn (not a reuse)."""
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as f:
-            return b"multiprocessing" in f.read()
-    except OSError:
-        return False
-
-
 def release_leftovers(resources) -> None:
     """Release what a loop process named and did not release (it died hard): idempotent.
 
     A name already gone was released by its owner and is left alone (unregistering it again
     would make the resource tracker raise KeyError).
     """
-    import _multiprocessing
+    from retouch_console.backend.runtime.leftovers import release
 
-    for pid in resources.pids:
-        if _is_spawned_child(pid):
-            try:
-                os.kill(pid, signal.SIGKILL)  # an orphaned recorder (it ignores SIGTERM)
-            except ProcessLookupError:
-                pass
-    for name in resources.blocks:
-        try:
-            block = shared_memory.SharedMemory(name=name)
-        except FileNotFoundError:
-            continue
-        block.close()
-        block.unlink()
-    for name in resources.semaphores:
-        try:
-            _multiprocessing.sem_unlink(name)
-        except FileNotFoundError:
-            continue
-        resource_tracker.unregister(name, "semaphore")
+    release(resources.pids, resources.blocks, resources.semaphores, tracked=True)
 
 
 class Runtime:

@@ -73,8 +73,6 @@ def forget(path: Path | None) -> None:
 
 def release_dead() -> list[str]:
     """Release what every ledger of a dead owner names; returns one line per resource released."""
-    import _multiprocessing
-
     released: list[str] = []
     folder = ledger_dir()
     if not folder.is_dir():
@@ -94,30 +92,47 @@ def release_dead() -> list[str]:
             continue
         if start_time(ledger.owner) == ledger.owner_start:
             continue  # its owner still runs
-        for pid in ledger.pids:
-            if _is_spawned(pid):
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                    released.append(f"process {pid}")
-                except ProcessLookupError:
-                    pass
-        for name in ledger.blocks:
-            try:
-                block = shared_memory.SharedMemory(name=name)
-            except FileNotFoundError:
-                continue
-            block.close()
-            block.unlink()
-            released.append(f"shared memory {name}")
-        for name in ledger.semaphores:
-            try:
-                _multiprocessing.sem_unlink(name)
-                released.append(f"semaphore {name}")
-            except FileNotFoundError:
-                pass
+        released += release(ledger.pids, ledger.blocks, ledger.semaphores)
         forget(path)
     if released:
         log.warning("released what a killed console left: %s", ", ".join(released))
+    return released
+
+
+def release(pids, blocks, semaphores, *, tracked: bool = False) -> list[str]:
+    """Kill the spawned processes, unlink the shared memory and semaphores named; idempotent.
+
+    A name already gone was released by its owner and is left alone. ``tracked``: this process
+    registered the semaphores with its resource tracker (a loop it started), so they are
+    unregistered there too. Returns one line per resource released.
+    """
+    import _multiprocessing
+    from multiprocessing import resource_tracker
+
+    released: list[str] = []
+    for pid in pids:
+        if _is_spawned(pid):
+            try:
+                os.kill(pid, signal.SIGKILL)  # an orphaned recorder ignores SIGTERM
+                released.append(f"process {pid}")
+            except ProcessLookupError:
+                pass
+    for name in blocks:
+        try:
+            block = shared_memory.SharedMemory(name=name)
+        except FileNotFoundError:
+            continue
+        block.close()
+        block.unlink()
+        released.append(f"shared memory {name}")
+    for name in semaphores:
+        try:
+            _multiprocessing.sem_unlink(name)
+        except FileNotFoundError:
+            continue
+        released.append(f"semaphore {name}")
+        if tracked:
+            resource_tracker.unregister(name, "semaphore")
     return released
 
 
