@@ -26,4 +26,11 @@ if [ "${RETOUCH_SKIP_LEROBOT:-0}" != 1 ]; then
 fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 python3 -m ruff check .
-python3 -m pytest "$@"
+# LeRobot's stack (torch, datasets) runs in a pytest process of its own, as export-lerobot runs
+# in a process of its own: loaded into the suite's process, it broke the real-browser tests that
+# came after it (playwright's calls timed out).
+LEROBOT_TESTS=tests/store/test_export_lerobot.py
+python3 -m pytest --ignore="$LEROBOT_TESTS" "$@"
+if [ $# -eq 0 ]; then
+  python3 -m pytest "$LEROBOT_TESTS"
+fi
