@@ -262,7 +262,13 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
     start_acted = acted[0]
     for _ in range(MESSAGES_PER_PHASE):
         message = hostile_message(rng, widgets, malformed=True)
-        assert client.send(message)
+        if not client.send(message):
+            # viser dropped this connection for a message it could not decode; its close can
+            # land after the next send. A drop is viser's answer, not a console crash: reconnect.
+            drops += 1
+            client.close()
+            client = connect_holder(app, port)
+            continue
         if is_malformed(message):
             # viser drops a connection that sends what it cannot parse: reconnect, take control.
             assert client.closed.wait(60), message
