@@ -45,6 +45,7 @@ from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars, checks
+from retouch_console.ui.camera_panel import CameraPanel
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.compare import ComparePanel
 from retouch_console.ui.controls import Controls
@@ -55,7 +56,7 @@ from retouch_console.ui.plots import PlotPanel
 from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
-from retouch_console.ui.status import status_markdown
+from retouch_console.ui.status import head_markdown, loop_markdown
 
 log = logging.getLogger("retouch_console.ui")
 
@@ -191,13 +192,18 @@ class ConsoleApp:
                 "EMERGENCY STOP", color="red", icon=viser.Icon.HAND_STOP, hint="safe stop now, in any mode"
             )
             self.status = server.gui.add_markdown("")
-            self.clock = server.gui.add_html("")
             self.bars = server.gui.add_html("")
+            # the loop's details and the state's stamp below the bars: every joint's bar stays in view
+            self.loop_status = server.gui.add_markdown("")
+            self.clock = server.gui.add_html("")
         with self.side.add_tab("Library", viser.Icon.BOOKS):
             self.library = LibraryPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE) as plots_tab:
             self.plots = PlotPanel(server.gui, config.joint_names)
+        with self.plots_panel.add_tab("Cameras", viser.Icon.CAMERA):
+            # the runtime's door gives the live frames (camera_names, latest_camera_frame)
+            self.cameras = CameraPanel(server.gui, self, runtime)
         self.controls = Controls(server.gui, self)
         self.segment = SegmentPanel(server.gui)
         self.compare = ComparePanel(
@@ -278,8 +284,9 @@ class ConsoleApp:
                     shown = None
                     if self.loaded is not None:
                         shown = (self.loaded.name, self._recording_time(state), self.loaded.duration)
-                    self.status.content = status_markdown(
-                        state, self.arbiter.holder, len(self.arbiter.clients), shown
+                    self.status.content = head_markdown(state, shown)
+                    self.loop_status.content = loop_markdown(
+                        state, self.arbiter.holder, len(self.arbiter.clients)
                     )
             if self.scene.updates > sent_before:
                 self.frames += 1
@@ -333,6 +340,7 @@ class ConsoleApp:
             self.compare.set_cursor(None if state.mode == Mode.RECORD else t)
         self._render_bars(state, t)
         self._draw_forces(state, t)
+        self.cameras.update(t, running)
 
     def _draw_forces(self, state: StateSnapshot, t: float) -> None:
         """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""
@@ -471,6 +479,7 @@ class ConsoleApp:
         self.controls.mark_edited(self.loaded.duration, edited_ranges(recording.time, recording.edited))
         self.library.show_selected(name, recording.meta)
         self.compare.show_selected(name, recording, self.recording_names)
+        self.cameras.show_recording(name, float(self.loaded.time[0]))
         self.scene.set_arm("leader", self.loaded.angle[0])
         self._render_bars(self.state, 0.0)
         self.plots.set_cursor(0.0)

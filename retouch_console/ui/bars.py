@@ -3,7 +3,9 @@
 The three bars of a joint share one scale (so they compare), drawn from a centre line at zero;
 the recorded torque's next ``horizon`` seconds are previewed on the leader's lane as a light band
 (its range) with a tick where it will be at the horizon, so the operator sees a force coming.
-Rendered as plain HTML (no script) in one GUI element, rebuilt a few times a second.
+Rendered as plain HTML (no script) in one GUI element, rebuilt a few times a second. A joint
+takes :data:`ROW_PX` of height, so all eight of the CRANE-X7's fit beside the status in the
+left panel of a 1280 × 800 page without scrolling (measured in Chromium: tests/ui/test_browser.py).
 """
 
 from __future__ import annotations
@@ -17,6 +19,12 @@ from retouch_console.ui import theme
 
 #: Smallest half-width of a joint's scale [N·m], so a joint at rest does not magnify noise.
 MIN_SCALE = 0.05
+#: Height of a joint's track [px]: three 4 px lanes, 5 px apart.
+TRACK_PX = 16
+#: Height of a joint's line of numbers under its track [px].
+NUMBERS_PX = 9
+#: A joint's height on the page [px]: its track, its numbers and 1 px between.
+ROW_PX = TRACK_PX + NUMBERS_PX + 1
 #: (unit, label, colour) of each lane, top to bottom.
 LANES = (
     ("leader", "τl", theme.LEADER_RGB),
@@ -89,7 +97,7 @@ def bars_html(
         numbers = []
         for lane, (unit, label, rgb) in enumerate(LANES):
             values = torques.get(unit)
-            top = 1 + lane * 6
+            top = 1 + lane * 5
             if unit == "leader" and ahead is not None:
                 band_left = _position(float(ahead.low[j]), s)
                 band_right = _position(float(ahead.high[j]), s)
@@ -114,17 +122,19 @@ def bars_html(
             )
             numbers.append(f'<span style="color:{theme.hex_rgb(rgb)}">{label} {v:+.2f}</span>')
         rows.append(
-            '<div style="display:flex;align-items:center;gap:6px;margin:1px 0 0 0">'
-            f'<div style="width:112px;font-size:11px;overflow:hidden;white-space:nowrap" '
-            f'title="{html.escape(name)}">J{j + 1} {html.escape(name)}</div>'
-            '<div style="position:relative;flex:1;height:19px;background:#f1f3f5;border-radius:3px">'
+            f'<div data-joint="J{j + 1}" style="margin-top:1px">'
+            '<div style="display:flex;align-items:center;gap:6px">'
+            f'<div style="width:112px;font-size:11px;line-height:{TRACK_PX}px;overflow:hidden;'
+            f'white-space:nowrap" title="{html.escape(name)}">J{j + 1} {html.escape(name)}</div>'
+            f'<div style="position:relative;flex:1;height:{TRACK_PX}px;background:#f1f3f5;border-radius:3px">'
             '<div style="position:absolute;left:50%;top:0;bottom:0;width:1px;background:#868e96"></div>'
             + "".join(lanes)
             + "</div>"
             f'<div style="width:58px;font-size:10px;text-align:right;color:#666">±{s:.2g} N·m</div>'
             "</div>"
-            '<div style="font-size:9px;line-height:10px;margin:0 0 1px 118px;display:flex;gap:8px">'
+            f'<div style="font-size:9px;line-height:{NUMBERS_PX}px;height:{NUMBERS_PX}px;margin-left:118px;'
+            'display:flex;gap:8px">'
             + "".join(numbers)
-            + "</div>"
+            + "</div></div>"
         )
     return '<div style="font-family:sans-serif">' + "".join(rows) + "</div>"

@@ -1,24 +1,26 @@
-"""The status lines: mode, time, backend, loop rate and jitter, misses, safety, who holds control."""
+"""The status lines: above the force bars what the operator acts on (mode, time, the recording's
+instant, safety); below them the loop's details (backend, rate, jitter, misses, who holds control),
+so the bars of every joint stay in view above the fold."""
 
 from __future__ import annotations
 
 from retouch_console.backend.runtime import Mode, StateSnapshot
 
 
-def status_markdown(
-    state: StateSnapshot,
-    holder: int | None,
-    n_clients: int,
-    shown: tuple[str, float, float] | None = None,
-) -> str:
-    """The status block as markdown, from one runtime state snapshot.
+def head_markdown(state: StateSnapshot, shown: tuple[str, float, float] | None = None) -> str:
+    """Mode, phase and time, safety, and the recording's instant (or the take during Record).
 
     shown: the recording the page shows (name, time [s] and duration [s], in the recording's
     own time: the scrubbed instant when idle, the replayed one in Play and ReTouch); None = none.
     During Record the take is named instead: the selected recording plays no part in it.
     """
     phase = f" ({state.phase})" if state.phase and state.phase != "run" else ""
-    lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s"]
+    safety = state.safety.state.upper()
+    if state.safety.state != "ok":
+        safety = f"<span style='color:#c92a2a'>**{safety}**</span>: {state.safety.reason or ''}"
+    elif state.safety.reason:
+        safety += f" (last trip: {state.safety.reason})"
+    lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s · **Safety** {safety}"]
     if state.mode == Mode.RECORD:
         take = "not started" if phase else f"{state.mode_time:.1f} s"
         lines.append(f"**Take** {take} · bilateral, leader → follower")
@@ -31,22 +33,23 @@ def status_markdown(
             f"**Recording** {name} at {t:.2f} / {duration:.2f} s{wall} · speed ×{state.speed:g}"
             f" · α {state.alpha:.2f}"
         )
-    stats = state.stats
-    pacing = "paced" if stats.paced else "as fast as possible"
-    lines.append(f"**Backend** {state.backend} · loop {stats.rate_hz:.0f} Hz ({pacing}, {stats.scheduler})")
-    lines.append(
-        f"**Period error** p50 {stats.period_error_p50_ms:.3f} ms · p99 {stats.period_error_p99_ms:.3f} ms"
-        f" · max {stats.period_error_max_ms:.3f} ms · **misses** {stats.misses}"
-        " since start (ticks late by over a period: the machine was busy; a simulated arm just waits)"
-    )
-    safety = state.safety.state.upper()
-    if state.safety.state != "ok":
-        safety = f"<span style='color:#c92a2a'>**{safety}**</span>: {state.safety.reason or ''}"
-    elif state.safety.reason:
-        safety += f" (last trip: {state.safety.reason})"
-    lines.append(f"**Safety** {safety}")
-    who = "nobody" if holder is None else f"client {holder}"
-    lines.append(f"**Control** {who} · {n_clients} connected")
     if not state.running:
         lines.append("<span style='color:#c92a2a'>**the control loop is not running**</span>")
     return "  \n".join(lines)
+
+
+def loop_markdown(state: StateSnapshot, holder: int | None, n_clients: int) -> str:
+    """Backend, loop rate, period error and misses since the start, who holds control."""
+    stats = state.stats
+    pacing = "paced" if stats.paced else "as fast as possible"
+    who = "nobody" if holder is None else f"client {holder}"
+    return "  \n".join(
+        [
+            f"**Backend** {state.backend} · loop {stats.rate_hz:.0f} Hz ({pacing}, {stats.scheduler})",
+            f"**Period error** p50 {stats.period_error_p50_ms:.3f} ms"
+            f" · p99 {stats.period_error_p99_ms:.3f} ms · max {stats.period_error_max_ms:.3f} ms"
+            f" · **misses** {stats.misses}"
+            " since start (ticks late by over a period: the machine was busy; a simulated arm just waits)",
+            f"**Control** {who} · {n_clients} connected",
+        ]
+    )

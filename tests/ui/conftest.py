@@ -17,6 +17,7 @@ import viser
 from retouch_console.backend.runtime import Runtime, RuntimeOptions
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.store.camera_file import CameraFileWriter, attach_cameras
 from retouch_console.robot import load_robot
 from retouch_console.ui.app import ConsoleApp
 from retouch_console.ui.session import TASK_SCENE
@@ -77,6 +78,39 @@ def record_take(app: ConsoleApp, seconds: float = 1.0, push=(0.03, 0.0, -0.02)) 
     outcome = app.save()
     assert outcome.ok, outcome.message
     return app.loaded.name
+
+
+#: The cameras of the test recordings, and the size of their frames (H, W, 3).
+CAMERAS = ("scene", "wrist")
+FRAME_SHAPE = (120, 160, 3)
+
+
+def frame_colour(camera: int, k: int) -> tuple[int, int, int]:
+    """The flat colour of frame ``k`` of camera number ``camera`` in a test recording: every frame
+    of every camera its own, so a frame on the page names its index."""
+    return ((40 * k + 20) % 256, (255 - 7 * k) % 256, 60 + 120 * camera)
+
+
+def held(stamps: np.ndarray, t: float) -> int:
+    """The frame in effect at ``t`` [s], counted plainly: the last taken at or before it, else the first."""
+    taken = [k for k, stamp in enumerate(stamps) if stamp <= t]
+    return taken[-1] if taken else 0
+
+
+def add_cameras(store: RecordingStore, name: str, side, rate: float = 30.0) -> np.ndarray:
+    """Give saved recording ``name`` the streams of :data:`CAMERAS` at ``rate`` [Hz], as a take
+    gets them (a side file, one gzip chunk per frame, then attached to the recording); ``side``
+    is a folder for the side file. Returns the frames' time stamps [s] (one clock for both)."""
+    time = store.load(name).time
+    stamps = time[0] + 0.004 + np.arange(int((time[-1] - time[0]) * rate)) / rate
+    path = side / f"{name}.cameras.h5"
+    writer = CameraFileWriter(path, CAMERAS, FRAME_SHAPE, rate)
+    for k, stamp in enumerate(stamps):
+        images = {cam: np.full(FRAME_SHAPE, frame_colour(c, k), np.uint8) for c, cam in enumerate(CAMERAS)}
+        writer.append(float(stamp), images)
+    writer.close()
+    attach_cameras(store.path(name), path)
+    return stamps
 
 
 @contextmanager

@@ -134,6 +134,34 @@ def test_page_has_estop_status_and_no_share_button(operator, live):
     assert page.get_by_text("Share").count() == 0
 
 
+#: Each joint's bar row, and the visible part of the panel that scrolls it, in page pixels.
+BAR_BOXES = """() => {
+  const rows = [...document.querySelectorAll('[data-joint]')];
+  if (rows.length === 0) return null;
+  let box = rows[0].parentElement;
+  while (box && !['auto', 'scroll'].includes(getComputedStyle(box).overflowY)) box = box.parentElement;
+  const view = box.getBoundingClientRect();
+  return {
+    rows: rows.map((r) => [r.dataset.joint, r.getBoundingClientRect().top, r.getBoundingClientRect().bottom]),
+    view: [view.top, view.top + box.clientHeight, box.scrollTop],
+    window: window.innerHeight,
+  };
+}"""
+
+
+def test_every_joints_force_bar_is_in_view_without_scrolling(operator, live):
+    page, _ = operator
+    n = live.config.n_joints
+    page.locator(f'[data-joint="J{n}"]').wait_for()
+    page.get_by_text("Safety").first.wait_for()  # the status above the bars is in
+    boxes = page.evaluate(BAR_BOXES)
+    top, bottom, scrolled = boxes["view"]
+    assert [r[0] for r in boxes["rows"]] == [f"J{j + 1}" for j in range(n)]
+    assert scrolled == 0
+    for joint, row_top, row_bottom in boxes["rows"]:
+        assert top <= row_top and row_bottom <= min(bottom, boxes["window"]), (joint, boxes)
+
+
 def test_select_and_scrub_pose_the_ghost(operator, live, take):
     page, _ = operator
     box = page.get_by_label("Recording")
