@@ -4,7 +4,8 @@
 update thread that reads the runtime's latest state ``frame_rate`` times a second and sends
 what changed: arm poses every frame, bars and the timeline at ``slow_rate``, the plots at
 ``plot_rate``, the status at a few hertz. A frame's messages go out as one batch (viser's
-atomic block), which the page applies together, in one render.
+atomic block), which the page applies together, in one render; a changed camera frame (at
+``slow_rate`` at most) follows the batch.
 
 Every operator action is a method taking the acting client's id (``None`` = the console
 itself: scripts and headless tests drive the console through these methods). An action that
@@ -288,6 +289,9 @@ class ConsoleApp:
                     self.loop_status.content = loop_markdown(
                         state, self.arbiter.holder, len(self.arbiter.clients)
                     )
+            if slow:
+                # After the batch: reading a camera frame (milliseconds) never delays the poses.
+                self.cameras.update(self._recording_time(state), state.mode.runs_motion)
             if self.scene.updates > sent_before:
                 self.frames += 1
         if self._frame_listeners:
@@ -340,7 +344,6 @@ class ConsoleApp:
             self.compare.set_cursor(None if state.mode == Mode.RECORD else t)
         self._render_bars(state, t)
         self._draw_forces(state, t)
-        self.cameras.update(t, running)
 
     def _draw_forces(self, state: StateSnapshot, t: float) -> None:
         """The hand's force of each arm as an arrow at its hand (the bars' torques, in 3D)."""

@@ -133,8 +133,6 @@ def bars_html(
             f'<div style="width:58px;font-size:10px;text-align:right;color:#666">±{s:.2g} N·m</div>'
             "</div>"
             f'<div style="font-size:9px;line-height:{NUMBERS_PX}px;height:{NUMBERS_PX}px;margin-left:118px;'
-            'display:flex;gap:8px">'
-            + "".join(numbers)
-            + "</div></div>"
+            'display:flex;gap:8px">' + "".join(numbers) + "</div></div>"
         )
     return '<div style="font-family:sans-serif">' + "".join(rows) + "</div>"

@@ -276,4 +276,3 @@ class CameraPanel:
         if self.live_shown is None:
             return f"{recorded}  \nlive: no frame of '{self.camera}' yet"
         return f"{recorded}  \nlive **{self.camera}** at {self.live_shown[1]:.2f} s"
-
