@@ -81,12 +81,24 @@ def wait_text(page, text: str) -> None:
     page.get_by_text(text).first.wait_for(timeout=TIMEOUT_S * 1000)
 
 
+def selected(live, name: str) -> bool:
+    """The console has finished selecting ``name``: the action holds the console's lock while it
+    runs, and ``loaded`` is set at its start (the timeline, marks and comparison come after)."""
+    with live._lock:
+        return live.loaded is not None and live.loaded.name == name
+
+
+def select_in_page(page, live, name: str) -> None:
+    """Pick recording ``name`` in the page; return once the console has shown it."""
+    choose(page, "Recording", name)
+    until(lambda: selected(live, name), what=f"the selection of {name}")
+
+
 def test_library_labels_renames_deletes_and_undoes(operator, live, family):
     page, _ = operator
     _, _, _, spare = family
     settle_live(live)
-    choose(page, "Recording", spare)
-    until(lambda: live.loaded is not None and live.loaded.name == spare, what="the selection")
+    select_in_page(page, live, spare)
     page.get_by_role("tab", name="Library").click()
     page.get_by_role("button", name="Accept", exact=True).click()
     until(lambda: live.store.info(spare).meta.quality == "accepted", what="the label")
@@ -110,8 +122,7 @@ def test_the_push_pad_pushes_the_editor_during_a_retouch(operator, live, family)
     page, _ = operator
     _, _, take, _ = family
     settle_live(live)
-    choose(page, "Recording", take)
-    until(lambda: live.loaded is not None and live.loaded.name == take, what="the selection")
+    select_in_page(page, live, take)
     for handle, value in ((live.push_pad.force, "8"), (live.push_pad.hold, "3")):
         field = slider_input(page, handle)
         field.fill(value)
@@ -138,8 +149,14 @@ def test_the_push_pad_pushes_the_editor_during_a_retouch(operator, live, family)
     settle_live(live)
 
 
+#: Green pixels in the 3D view when the comparison's ghost shows, and when it is gone: the ghost
+#: of the arm covers 3600-6600 px of this page's view (measured), the green arm of viser's axes
+#: gizmo in the corner about 120 px, whatever the ghost does.
+GHOST_PX, NO_GHOST_PX = 1000, 250
+
+
 def green_pixels(page) -> int:
-    """Pixels of the 3D view that are the comparison ghost's green (and nothing else's)."""
+    """Pixels of the 3D view that are green: the comparison ghost's, and the axes gizmo's y arm."""
     shot = Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("RGB")
     rgb = np.asarray(shot).astype(int)
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
@@ -153,16 +170,17 @@ def test_compare_shows_a_second_ghost_and_the_difference_lane(operator, live, fa
     for unit in ("follower", "leader", "editor"):  # only the comparison's ghost left to see
         live.set_visible(unit, False)
     try:
-        choose(page, "Recording", child)
-        until(lambda: live.compare.other is not None and live.compare.other.name == take, what="the parent")
+        select_in_page(page, live, child)
+        assert live.compare.other is not None and live.compare.other.name == take  # the parent
         page.locator(f'[data-compare="{take}"] img[data-lane="angle"]').wait_for(timeout=TIMEOUT_S * 1000)
-        assert page.locator(f'[data-compare="{take}"] img[data-lane="torque"]').is_visible()
+        assert page.locator(f'[data-compare="{take}"] img[data-lane="torque"]').is_visible()  # same element
         wait_text(page, f"green ghost: {take}")
-        shown = until(lambda: green_pixels(page) > 200 and green_pixels(page), what="the green ghost")
+        until(lambda: green_pixels(page) > GHOST_PX, what="the green ghost")
         choose(page, "Compare with", NONE)
         until(lambda: live.compare.other is None, what="no comparison")
-        until(lambda: green_pixels(page) < shown / 10, what="the green ghost to go")
-        assert page.locator("[data-compare]").count() == 0
+        until(lambda: green_pixels(page) < NO_GHOST_PX, what="the green ghost to go")
+        # the lane goes in a message of its own: the canvas may be drawn before the page takes it
+        until(lambda: page.locator("[data-compare]").count() == 0, what="the lane to go")
     finally:
         for unit in ("follower", "leader", "editor"):
             live.set_visible(unit, True)
@@ -172,8 +190,7 @@ def test_the_timeline_is_in_recording_time_at_speed_two(operator, live, family):
     page, _ = operator
     _, _, child, _ = family
     settle_live(live)
-    choose(page, "Recording", child)
-    until(lambda: live.loaded is not None and live.loaded.name == child, what="the selection")
+    select_in_page(page, live, child)
     duration = live.loaded.duration
     field = slider_input(page, live.controls.speed)
     field.fill("2")

@@ -39,7 +39,7 @@ def test_wide_frames_are_subsampled_to_the_panel():
     image = np.arange(480 * 640 * 3, dtype=np.uint32).astype(np.uint8).reshape(480, 640, 3)
     small = fit(image, 400)
     assert small.shape == (240, 320, 3) and np.array_equal(small, image[::2, ::2])
-    assert fit(image[:, :400], 400) is not None and fit(image[:, :400], 400).shape == (480, 400, 3)
+    assert fit(image[:, :400], 400).shape == (480, 400, 3)  # narrow enough: as it is
 
 
 @pytest.fixture(scope="module")
