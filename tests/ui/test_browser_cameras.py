@@ -25,7 +25,7 @@ from tests.ui.test_browser import (  # noqa: F401 (the browser fixture)
     slider_input,
     until,
 )
-from tests.ui.test_browser_workbench import choose
+from tests.ui.test_browser_workbench import choose, select_in_page
 
 pytestmark = pytest.mark.browser
 
@@ -81,8 +81,7 @@ def shows(page, colour: tuple[int, int, int]):
 
 def test_the_page_shows_the_frame_at_the_scrubbed_instant(page, live, filmed):
     _, name, stamps, plain = filmed
-    choose(page, "Recording", name)
-    until(lambda: live.loaded.name == name and live.cameras.recording == name, what="the selection")
+    select_in_page(page, live, name)
     page.get_by_role("tab", name="Cameras").click()
     until(lambda: shows(page, frame_colour(0, 0)), what="frame 0 of the scene camera in the page")
     start = live.loaded.time[0]
@@ -95,6 +94,6 @@ def test_the_page_shows_the_frame_at_the_scrubbed_instant(page, live, filmed):
         until(lambda k=k: shows(page, frame_colour(0, k)), what=f"frame {k} in the page")
     choose(page, "Camera", "wrist")
     until(lambda: shows(page, frame_colour(1, k)), what=f"the wrist's frame {k} in the page")
-    choose(page, "Recording", plain)
+    select_in_page(page, live, plain)
     page.get_by_text(f"'{plain}' has {NO_CAMERAS}").first.wait_for()
     until(lambda: page.get_by_text(RECORDED, exact=True).count() == 0, what="the image to go")

@@ -82,14 +82,23 @@ def wait_text(page, text: str) -> None:
 
 
 def selected(live, name: str) -> bool:
-    """The console has finished selecting ``name``: the action holds the console's lock while it
+    """The console has finished selecting ``name``: an action holds the console's lock while it
     runs, and ``loaded`` is set at its start (the timeline, marks and comparison come after)."""
     with live._lock:
         return live.loaded is not None and live.loaded.name == name
 
 
 def select_in_page(page, live, name: str) -> None:
-    """Pick recording ``name`` in the page; return once the console has shown it."""
+    """Pick recording ``name`` in the page; return once the console has shown it.
+
+    The page must first show the console's own selection: a take saved by the previous test
+    selects itself once its file is written, after the runtime is idle, and until the page shows
+    it, picking the option the page still shows as selected sends nothing.
+    """
+    box = page.get_by_label("Recording", exact=True)
+    with live._lock:  # the console's actions are done: its selection is final
+        current = live.controls.recording.value
+    until(lambda: box.input_value() == current, what=f"the page to show the selection {current}")
     choose(page, "Recording", name)
     until(lambda: selected(live, name), what=f"the selection of {name}")
 
