@@ -11,6 +11,10 @@ run holds real time, and the operator moves the real arm (it has no scripted han
   hand may be pushed (``--push fx,fy,fz@t0-t1``, N and s of the recording); the follower's
   command values are saved as a new recording whose parent is NAME.
 
+``--cameras`` records the robot's simulated cameras with every take (``--cameras scene,wrist``:
+those), ``--camera NAME=DEVICE`` a USB camera (OpenCV: an index such as 0, or a path; a video
+file plays as one); the frames go into the saved recording as ``/cameras/<cam>``.
+
 Each prints a summary (saved name, tracking, simulated vs wall time) and a progress bar on runs
 longer than a few seconds. Every flag and the recording's name are checked before anything is
 loaded; the bar appears only once the run moves, so an error is never glued to it.
@@ -48,6 +52,67 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="nominal-model profile, a name or a .toml path (default: [control].profile)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_camera_arguments(p)
+
+
+def add_camera_arguments(p: argparse.ArgumentParser, *, default_on: bool = False) -> None:
+    """``--cameras [NAME,…]``, ``--camera NAME=DEVICE`` (and ``--no-cameras`` where they are on
+    by default, as in the console)."""
+    what = "record the simulated cameras (default in the console)" if default_on else "record the simulated cameras"
+    p.add_argument(
+        "--cameras",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="NAME,...",
+        help=f"{what}: all of robot.toml's [cameras], or those named",
+    )
+    p.add_argument(
+        "--camera",
+        action="append",
+        default=[],
+        metavar="NAME=DEVICE",
+        help="a USB camera through OpenCV (DEVICE: an index such as 0, or a path); repeatable",
+    )
+    if default_on:
+        p.add_argument("--no-cameras", action="store_true", help="record no cameras")
+
+
+def camera_choice(args: argparse.Namespace, config, *, default_on: bool = False, real_follower: bool = False):
+    """The ``CameraChoice`` the flags ask for (None: no cameras), checked before any work: unknown
+    names, a bad ``NAME=DEVICE``, a device that gives no frame, OpenCV missing."""
+    from retouch_console.backend.runtime.cameras import CameraChoice, resolve_choice
+
+    if getattr(args, "no_cameras", False):
+        if args.cameras is not None or args.camera:
+            raise ConfigError("--no-cameras cannot go with --cameras or --camera")
+        return None
+    devices = []
+    for text in args.camera:
+        name, sep, device = text.partition("=")
+        if not sep or not name.strip() or not device.strip():
+            raise ConfigError(f"--camera {text}: must be NAME=DEVICE (e.g. wrist=0 or wrist=/dev/video2)")
+        devices.append((name.strip(), device.strip()))
+    if args.cameras is None and not devices and not default_on:
+        return None
+    if args.cameras is None:
+        # on by default or given devices only: every simulated camera, unless the follower is real
+        names = () if (devices and not default_on) or real_follower else None
+    elif args.cameras.strip() == "":
+        names = None
+    else:
+        names = tuple(n.strip() for n in args.cameras.split(",") if n.strip())
+        if not names:
+            raise ConfigError("--cameras: name at least one camera, or none for all")
+    choice = CameraChoice(names, tuple(devices))
+    resolve_choice(config.cameras, choice, not real_follower)
+    if devices:
+        from retouch_console.backend.plants.usb_camera import check_device, require_cv2
+
+        require_cv2()
+        for name, device in devices:
+            check_device(name, device)
+    return choice
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -125,7 +190,7 @@ class _Bar:
             self.bar.close()
 
 
-def _print_summary(summary, store, what: str) -> None:
+def _print_summary(summary, store, what: str, engine=None) -> None:
     joints = " ".join(f"{v:.4f}" for v in summary.tracking_rms)
     if summary.name:
         duration = getattr(store.info(summary.name), "duration", None)
@@ -133,6 +198,8 @@ def _print_summary(summary, store, what: str) -> None:
         print(f"{summary.operation}: saved '{summary.name}'{extra}")
     else:
         print(f"{summary.operation}: not saved")
+    for line in getattr(engine, "camera_lines", ()):
+        print(line)
     print(f"{what} rms per joint [rad]: {joints}")
     print(
         f"simulated {summary.simulated:.2f} s ({summary.motion:.2f} s of motion) "
@@ -161,6 +228,19 @@ def _close(hardware: dict) -> None:
         unit.close()
 
 
+def _close_run(engine, hardware: dict) -> None:
+    """The camera process (its last take's frames are in the file by now), then the real arms."""
+    from retouch_console.backend.runtime.headless import close_cameras
+
+    try:
+        if engine is not None:
+            problem = close_cameras(engine)
+            if problem is not None:
+                print(problem, file=sys.stderr)
+    finally:
+        _close(hardware)
+
+
 def _store(args):
     from retouch_console.backend.store import RecordingStore
 
@@ -176,16 +256,19 @@ def run_record(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seconds {args.seconds:g}: a take needs a duration > 0 s")
     if args.script not in SCRIPTS:
         raise ConfigError(f"--script {args.script}: unknown hand script (known: {', '.join(SCRIPTS)})")
+    from retouch_console.commands.hw import unit_ports
+
     config = load_robot()
+    cameras = camera_choice(args, config, real_follower=bool(unit_ports(args).get("follower")))
     store = _store(args)
     store.check_writable()
     units = ("leader", "follower")
     hardware = _open_hardware(config, args, units, "record")
-    bar = None
+    bar = engine = None
     try:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=scene_named(args.scene), seed=args.seed,
-            hardware=hardware,
+            hardware=hardware, cameras=cameras,
         )
         leader = engine.arms["leader"]
         script = None
@@ -207,8 +290,8 @@ def run_record(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-        _close(hardware)
-    _print_summary(summary, store, "leader-follower distance")
+        _close_run(engine, hardware)
+    _print_summary(summary, store, "leader-follower distance", engine)
     return 1 if summary.safety else 0
 
 
@@ -224,7 +307,10 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     check_speed(args.speed)
     alpha = checked_alpha(getattr(args, "alpha", None))
     push = parse_push(getattr(args, "push", None))
+    from retouch_console.commands.hw import unit_ports
+
     config = load_robot()
+    cameras = camera_choice(args, config, real_follower=bool(unit_ports(args).get("follower")))
     store = _store(args)
     units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     save = mode == Mode.RETOUCH or not args.no_save
@@ -237,12 +323,14 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
         raise ConfigError(
             f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{args.name}' ({recording.duration:.2f} s)"
         )
+    if cameras is not None and not save:
+        raise ConfigError("--cameras with --no-save: the cameras' frames would have no recording to go into")
     hardware = _open_hardware(config, args, units, "copy" if mode == Mode.PLAY else "retouch")
-    bar = None
+    bar = engine = None
     try:
         engine = make_engine(
             config, store, units, profile=args.profile, scene=scene_named(args.scene), save_play=save,
-            hardware=hardware,
+            hardware=hardware, cameras=cameras,
         )
         played = recording.duration / max(args.speed, 1.0)
         if segment is not None:
@@ -266,8 +354,8 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     finally:
         if bar is not None:
             bar.close()
-        _close(hardware)
-    _print_summary(summary, store, "follower tracking")
+        _close_run(engine, hardware)
+    _print_summary(summary, store, "follower tracking", engine)
     return 1 if summary.safety else 0
 
 

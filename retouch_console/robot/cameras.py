@@ -12,8 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from retouch_console.errors import ConfigError
-from retouch_console.robot.config import RobotConfig, _Reader
+
+if TYPE_CHECKING:  # the loader imports this module: no import of it at run time
+    from retouch_console.robot.config import RobotConfig, _Reader
 
 #: Where a camera may be fixed.
 MOUNTS = ("world", "hand")
@@ -64,19 +68,23 @@ class CameraSetup:
         return CameraSetup(tuple(by_name[n] for n in names), self.rate, self.width, self.height)
 
 
-def load_cameras(config: RobotConfig) -> CameraSetup:
-    """``[cameras]`` of the robot's ``robot.toml`` (no table: no cameras)."""
-    path = config.directory / "robot.toml"
-    if "cameras" not in config.raw:
-        return CameraSetup((), 30.0, 320, 240)
-    table = _Reader(path, config.raw["cameras"], "cameras")
+#: A robot without a [cameras] table has no cameras (the numbers are unused then).
+NO_CAMERAS = CameraSetup((), 30.0, 320, 240)
+
+
+def read_cameras(table: _Reader | None) -> CameraSetup:
+    """``[cameras]`` of ``robot.toml`` (``table`` None: no such table, no cameras); called by the
+    robot's loader, every error one line naming the file and the key."""
+    if table is None:
+        return NO_CAMERAS
+    path = table.path
     rate = table.get("rate", float)
     width, height = table.get("width", int), table.get("height", int)
     if not (rate > 0 and 8 <= width <= 4096 and 8 <= height <= 4096):
         table.fail("[cameras] needs rate > 0 Hz and width and height of 8 … 4096 px")
     cameras = []
     for i, entry in enumerate(table.get("camera", list, [])):
-        cam = _Reader(path, entry, f"cameras.camera[{i}]")
+        cam = type(table)(path, entry, f"cameras.camera[{i}]")  # the loader's _Reader
         spec = CameraSpec(
             name=cam.get("name", str),
             mount=cam.get("mount", str),
@@ -97,3 +105,8 @@ def load_cameras(config: RobotConfig) -> CameraSetup:
     if len(set(names)) != len(names) or not all(n.isidentifier() for n in names):
         table.fail("[cameras.camera] names must be distinct identifiers")
     return CameraSetup(tuple(cameras), rate, width, height)
+
+
+def load_cameras(config: RobotConfig) -> CameraSetup:
+    """The robot's cameras, as its loader read them (``config.cameras``)."""
+    return config.cameras

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from retouch_console.errors import ConfigError
+from retouch_console.robot.cameras import NO_CAMERAS, CameraSetup, read_cameras
 from retouch_console.robot.paths import robot_dir, user_profiles_dir
 
 
@@ -186,6 +187,8 @@ class RobotConfig:
     simulation: SimulationConfig
     runtime: RuntimeConfig
     virtual_hand: HandGains
+    #: [cameras]: the simulation's cameras, their rate [Hz] and image size [px].
+    cameras: CameraSetup = NO_CAMERAS
     #: The file's tables as read: only for the [dynamixel] section, which the hardware backend
     #: reads with its own typed loader (dynamixel/settings.py) when a real arm is used.
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
@@ -436,6 +439,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         simulation=simulation,
         runtime=RuntimeConfig(home=home, release_gripper=release),
         virtual_hand=HandGains(**hand),
+        cameras=read_cameras(root.sub("cameras", None)),
         raw=root.table,
     )
 

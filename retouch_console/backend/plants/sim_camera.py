@@ -45,6 +45,7 @@ class CameraRenderer:
 
     def __init__(self, model: mujoco.MjModel, setup: CameraSetup) -> None:
         self.setup = setup
+        self.names = setup.names
         self.model = model
         self.data = mujoco.MjData(model)
         for name in setup.names:

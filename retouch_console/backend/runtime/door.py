@@ -33,6 +33,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from retouch_console.backend.runtime.cameras import CameraChoice, FrameBoard, resolve_choice
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot import load_robot
@@ -61,6 +64,8 @@ class RuntimeOptions:
     ``commands.hw.unit_ports`` gives); units without one are simulated. The loop's process
     opens them and switches their torque off when it ends, however it ends. latency_ms: the
     serial driver's reply allowance [ms] on those ports (None = as ``hw check`` finds it).
+    cameras: the cameras every take records (``CameraChoice``: simulated ones by name, USB ones
+    by device), drawn in a process of their own; None (the default): no cameras.
     """
 
     robot: str = "crane_x7"
@@ -75,6 +80,7 @@ class RuntimeOptions:
     overrun_watchdog: bool | None = None
     ports: dict[str, str | None] = field(default_factory=dict)
     latency_ms: float | None = None
+    cameras: CameraChoice | None = None
 
 
 @contextmanager
@@ -106,6 +112,11 @@ def release_leftovers(resources) -> None:
     release(resources.pids, resources.blocks, resources.semaphores, tracked=True)
 
 
+def _merged(one, other):
+    """Two ``LoopResources`` as one (the recorder's, then the camera process's)."""
+    return type(one)(one.pids + other.pids, one.blocks + other.blocks, one.semaphores + other.semaphores)
+
+
 class Runtime:
     """Handle on the control loop's process. Not thread-safe for ``send``; ``state`` is."""
 
@@ -113,6 +124,14 @@ class Runtime:
         self.options = options or RuntimeOptions()
         config = load_robot(self.options.robot)
         self._n_joints, self._n_links = config.n_joints, len(config.links)
+        self._camera_names: tuple[str, ...] = ()
+        self._camera_shape = (config.cameras.height, config.cameras.width, 3)
+        if self.options.cameras is not None:  # an unknown name is refused here, before any start
+            sim, devices = resolve_choice(
+                config.cameras, self.options.cameras, not self.options.ports.get("follower")
+            )
+            self._camera_names = sim.names + tuple(n for n, _ in devices)
+        self._frames: FrameBoard | None = None
         self._board: StateBoard | None = None
         self._process: mp.process.BaseProcess | None = None
         self._commands: mp.Queue | None = None
@@ -133,11 +152,19 @@ class Runtime:
         release_dead()  # what a console killed with its whole process group left behind
         ctx = mp.get_context("spawn")
         self._board = StateBoard(self._n_joints, self._n_links, create=True)
+        if self._camera_names:
+            self._frames = FrameBoard(self._camera_names, self._camera_shape, create=True)
         self._commands = ctx.Queue()
         parent_end, child_end = ctx.Pipe(duplex=False)
         self._process = ctx.Process(
             target=run_worker,
-            args=(self.options, self._board.name, self._commands, child_end),
+            args=(
+                self.options,
+                self._board.name,
+                self._commands,
+                child_end,
+                None if self._frames is None else self._frames.name,
+            ),
             name="retouch-runtime",
             # Not a daemon: it starts the recorder process. It exits by itself if we vanish.
             daemon=False,
@@ -170,6 +197,8 @@ class Runtime:
         locks = (getattr(self._commands, attr, None) for attr in ("_rlock", "_wlock", "_sem"))
         semaphores = [lock._semlock.name for lock in locks if lock is not None]
         blocks, pids = [self._board.name], [self._process.pid]
+        if self._frames is not None:
+            blocks.append(self._frames.name)
         if self._resources is not None:
             blocks += list(self._resources.blocks)
             semaphores += list(self._resources.semaphores)
@@ -189,7 +218,7 @@ class Runtime:
                 return "the runtime's process ended while starting (see its output above)"
             if isinstance(message, str):
                 return message
-            self._resources = message
+            self._resources = message if self._resources is None else _merged(self._resources, message)
         return f"runtime did not start within {timeout:g} s"
 
     @property
@@ -247,6 +276,20 @@ class Runtime:
             block.close()
             block.unlink()
 
+    def camera_names(self) -> tuple[str, ...]:
+        """The cameras this runtime draws, in order (empty when it runs none, or they failed)."""
+        if self._frames is None or not self.running or self._frames.failed:
+            return ()
+        return self._camera_names
+
+    def latest_camera_frame(self, name: str) -> tuple[float, np.ndarray] | None:
+        """Camera ``name``'s latest frame: (time [s] on the loop's clock, as ``state().time``,
+        (H, W, 3) uint8 RGB, a copy); None before its first frame, or for a camera not running.
+        Never makes the loop or the cameras wait."""
+        if name not in self.camera_names():
+            return None
+        return self._frames.read(name)
+
     def state(self) -> StateSnapshot:
         """The latest published state (a consistent copy; never makes the loop wait)."""
         if self._board is None:
@@ -283,6 +326,10 @@ class Runtime:
                 self._board.close()
                 self._board.unlink()
                 self._board = None
+            if self._frames is not None:
+                self._frames.close()
+                self._frames.unlink()
+                self._frames = None
             from retouch_console.backend.runtime.leftovers import forget
 
             forget(self._ledger)

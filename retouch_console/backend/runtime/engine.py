@@ -96,10 +96,19 @@ class Engine:
     (default ``store.begin_take``; the loop's process passes the recorder's, whose ``finish``
     returns None and reports the name later through :meth:`saved`); without either, record and
     ReTouch are refused. save_play: also save the follower's run of every motion copying.
+    cameras: a ``CameraFeed`` (``runtime/cameras.py``): every take records the cameras, the
+    engine only asks for frames (None: no cameras).
     """
 
     def __init__(
-        self, rig: SimRig, params: ControlParams, store=None, *, takes=None, save_play: bool = False
+        self,
+        rig: SimRig,
+        params: ControlParams,
+        store=None,
+        *,
+        takes=None,
+        save_play: bool = False,
+        cameras=None,
     ) -> None:
         self.rig = rig
         self.config = rig.config
@@ -139,6 +148,11 @@ class Engine:
             u: UnitValues(arm.angle, zeros.copy(), zeros.copy(), zeros.copy()) for u, arm in rig.arms.items()
         }
         self.text_version = 0
+        self.cameras = cameras
+        self.camera_lines: list[str] = []  # what became of the cameras, one line each (headless prints them)
+        # What the cameras draw the scene from: the simulated follower's whole state (none real).
+        follower = rig.arms.get("follower")
+        self._scene_qpos = follower.data.qpos if follower is not None and follower.simulated else np.zeros(0)
         self._hold_all()
 
     # ------------------------------------------------------------------ helpers
@@ -367,9 +381,7 @@ class Engine:
         """Start the bilateral take now, from the units' ``readings``."""
         controller = make_controller("bilateral", self.params)
         controller.reset({u: readings[u] for u in controller.units})
-        self.writer = self.begin_take(
-            self.meta("bilateral"), controller.units, self.config.joint_names, 1.0 / self.period
-        )
+        self._open_take(self.meta("bilateral"), controller.units)
         self.controller, self.take_start = controller, self.ticks
         for unit in controller.units:
             self.trackers.pop(unit, None)
@@ -407,7 +419,6 @@ class Engine:
                 parent=self.recording_name,
                 operation="retouched" if self.mode == Mode.RETOUCH else "copied",
             )
-            rate = 1.0 / self.period
             run = self.segment_run
             if run is not None:  # the store splices it into the parent when it is finished
                 seg = run.segment
@@ -419,21 +430,34 @@ class Engine:
                     pre_roll=seg.pre,
                     post_roll=seg.post,
                 )
-                self.writer = self.begin_take(
-                    meta, controller.units, self.config.joint_names, rate, scalars=("alpha", "source_time")
-                )
+                self._open_take(meta, controller.units, ("alpha", "source_time"))
             elif self.mode == Mode.RETOUCH:  # α can change live: the take records it at every tick
-                self.writer = self.begin_take(
-                    meta, controller.units, self.config.joint_names, rate, scalars=("alpha",)
-                )
+                self._open_take(meta, controller.units, ("alpha",))
             else:
-                self.writer = self.begin_take(meta, controller.units, self.config.joint_names, rate)
+                self._open_take(meta, controller.units)
         self.controller, self.take_start = controller, self.ticks
         for unit in controller.driven:
             self.trackers.pop(unit, None)
         self.phase = RUN
         self.mode_start = self.time
         self.text_version += 1
+
+    def _open_take(self, meta, units, scalars: tuple[str, ...] = ()) -> None:
+        """Start writing a take now (and its cameras, whose first frame is of this instant)."""
+        cameras = None if self.cameras is None else self.cameras.begin_take(self.time, self._scene_qpos)
+        extra = {} if cameras is None else {"cameras": cameras}
+        try:
+            self.writer = self.begin_take(
+                meta, units, self.config.joint_names, 1.0 / self.period, scalars=scalars, **extra
+            )
+        except BaseException:
+            self._end_cameras(discard=True)
+            raise
+
+    def _end_cameras(self, discard: bool = False) -> None:
+        """The take's last frame was asked for (``discard``: its frames are not wanted)."""
+        if self.cameras is not None:
+            self.cameras.end_take(discard)
 
     def _set_segment(self, command: c.SetSegment) -> str:
         from retouch_console.backend.edits.segment import Segment
@@ -489,6 +513,7 @@ class Engine:
         """End a segment edit without saving anything (the parent stays as it is)."""
         writer, self.writer = self.writer, None
         if writer is not None:
+            self._end_cameras(discard=True)
             writer.abort()
         self._to_idle()
         text = f"segment edit discarded ({why}); the recording is unchanged"
@@ -515,17 +540,22 @@ class Engine:
         if writer is None:
             return None
         if writer.n_rows == 0:
+            self._end_cameras(discard=True)
             writer.abort()
             return None
+        self._end_cameras()
         name = writer.finish() if stopped is None else writer.finish(stopped)
         if name is not None:
-            self.saved(name)
+            self.saved(name, getattr(writer, "camera_note", None))
         return name
 
-    def saved(self, name: str) -> None:
-        """A take was saved as ``name`` (called at once, or later for the recorder's takes)."""
+    def saved(self, name: str, note: str | None = None) -> None:
+        """A take was saved as ``name`` (called at once, or later for the recorder's takes);
+        ``note``: one line on its cameras."""
         self.last_saved = name
-        self.say(f"saved as '{name}'")
+        if note:
+            self.camera_lines.append(note)
+        self.say(f"saved as '{name}'" + (f"; {note}" if note else ""))
 
     def _to_idle(self) -> None:
         self.controller = None
@@ -545,6 +575,7 @@ class Engine:
             return
         self.safety.trip(reason)
         if self.segment_run is not None and self.writer is not None:
+            self._end_cameras(discard=True)
             self.writer.abort()  # a segment edit cut short is discarded, never spliced half-done
             self.writer = None
             reason = f"{reason}; the segment edit was discarded"
@@ -673,7 +704,16 @@ class Engine:
             self.leader.apply(self._zeros)
         self.ticks += 1
         self.time = self.ticks * self.period
+        if self.cameras is not None:
+            self._camera_tick()
         self._advance_mode(readings)
+
+    def _camera_tick(self) -> None:
+        """Ask for a frame if one is due (the state now is the next row's: its take time)."""
+        failure = self.cameras.tick(self.time, (self.ticks - self.take_start) * self.period, self._scene_qpos)
+        if failure is not None:
+            self.camera_lines.append(failure)
+            self.say(failure)
 
     def _keep_editor(self, alpha: float) -> None:
         """At α = 1 the follower-editor pair has no anchor to the recording: a simulated editor
@@ -748,6 +788,8 @@ class Engine:
             self.text_version += 1
         self.ticks += 1
         self.time = self.ticks * self.period
+        if self.cameras is not None:
+            self._camera_tick()
 
     # ------------------------------------------------------------------ progress
 

@@ -22,6 +22,7 @@ import numpy as np
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.cameras import CameraChoice, resolve_choice
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
 from retouch_console.backend.runtime.engine import RUN, Engine
@@ -154,20 +155,45 @@ def make_engine(
     seed: int | None = None,
     save_play: bool = False,
     hardware: dict[str, HardwareArm] | None = None,
+    cameras: CameraChoice | None = None,
 ) -> Engine:
     """An engine over a rig of just ``units`` (headless runs drive no unit they do not need).
 
     hardware: units on real arms (opened by the caller, who closes them), among ``units``.
+    cameras: the cameras every take records (None: none); their process starts here and ends
+    with :func:`close_cameras`, which the caller calls.
     """
     params, _ = load_params(config, profile)
-    rig = build_sim_rig(config, scene=scene, seed=seed, period=params.period, units=units, hardware=hardware)
-    return Engine(rig, params, store, save_play=save_play)
+    hardware = hardware or {}
+    sim = devices = None
+    if cameras is not None:
+        sim, devices = resolve_choice(config.cameras, cameras, "follower" not in hardware)
+    rig = build_sim_rig(
+        config, scene=scene, seed=seed, period=params.period, units=units, hardware=hardware, cameras=sim
+    )
+    engine = Engine(rig, params, store, save_play=save_play)
+    engine.camera_process = None
+    if cameras is not None:
+        from retouch_console.backend.runtime.camera_process import start_cameras
+
+        process = start_cameras(config, rig, sim, devices, store.journal_dir, paced=not rig.simulated)
+        engine.camera_process, engine.cameras = process, process.feed
+    return engine
+
+
+def close_cameras(engine: Engine) -> str | None:
+    """Stop the engine's camera process, if it has one (after its last take); a problem or None."""
+    process = getattr(engine, "camera_process", None)
+    engine.camera_process = engine.cameras = None
+    return None if process is None else process.stop()
 
 
 def _clock(engine: Engine, paced: bool | None) -> LoopClock | None:
     """A real-time clock when ``paced`` (None: when a unit is a real arm), else None."""
     if paced is None:
         paced = not engine.rig.simulated
+    if engine.cameras is not None:  # a paced run drops late frames, an unpaced one waits for them
+        engine.cameras.paced = paced
     return LoopClock(engine.period, True) if paced else None
 
 

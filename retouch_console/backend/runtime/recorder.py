@@ -146,8 +146,10 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
         kind, ident = request[0], request[1]
         try:
             if kind == "begin":
-                meta, take_units, joint_names, rate, scalars = request[2:]
-                writer = store.begin_take(meta, take_units, joint_names, rate, scalars=scalars)
+                meta, take_units, joint_names, rate, scalars, cameras = request[2:]
+                writer = store.begin_take(
+                    meta, take_units, joint_names, rate, scalars=scalars, cameras=cameras
+                )
                 width = writer.layout.width
             elif kind == "finish" and writer is not None:
                 expected, stopped = request[2], request[3]
@@ -159,6 +161,8 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
                 done, writer = writer, None
                 ring.reset()
                 replies.put(("saved", ident, done.finish(stopped)))
+                if done.camera_note is not None:
+                    replies.put(("note", ident, done.camera_note))
             elif kind == "abort" and writer is not None:
                 writer.abort()
                 writer = None
@@ -219,19 +223,21 @@ class Recorder:
         self.process.start()
         self._ids = 0
 
-    def begin_take(self, meta, units, joint_names, rate, *, scalars=()) -> RemoteTake:
-        """Start a take in the recorder process (the same arguments as the store's)."""
+    def begin_take(self, meta, units, joint_names, rate, *, scalars=(), cameras=None) -> RemoteTake:
+        """Start a take in the recorder process (the same arguments as the store's; ``cameras``:
+        the take's camera file, attached there when the take is saved)."""
         if not self.process.is_alive():
             raise RecordingError("the recorder process is not running; cannot record")
         ordered = tuple(u for u in UNITS if u in units)
         self._ids += 1
         self.requests.put(
-            ("begin", self._ids, meta, ordered, tuple(joint_names), float(rate), tuple(scalars))
+            ("begin", self._ids, meta, ordered, tuple(joint_names), float(rate), tuple(scalars), cameras)
         )
         return RemoteTake(self, self._ids, ordered, len(joint_names))
 
     def poll(self) -> list[tuple]:
-        """Replies that arrived: ("saved", id, name), ("error", id, message), ... (never blocks)."""
+        """Replies that arrived: ("saved", id, name), ("note", id, line on the take's cameras),
+        ("error", id, message) (never blocks)."""
         out = []
         while may_hold_items(self.replies):
             try:

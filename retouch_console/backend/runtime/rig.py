@@ -19,8 +19,10 @@ import numpy as np
 from retouch_console.backend.plants.base import RigArm
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.sim_arm import SimArm, free_arm_timestep
+from retouch_console.backend.plants.sim_camera import add_cameras
 from retouch_console.backend.plants.virtual_hand import VirtualHand
 from retouch_console.errors import ConfigError
+from retouch_console.robot.cameras import CameraSetup
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import (
     WORLD_CONAFFINITY,
@@ -112,6 +114,7 @@ def build_sim_rig(
     period: float | None = None,
     units: tuple[str, ...] = ("leader", "follower", "editor"),
     hardware: Mapping[str, HardwareArm] | None = None,
+    cameras: CameraSetup | None = None,
 ) -> SimRig:
     """The ``units`` at the home pose, a virtual hand on the simulated leader and editor.
 
@@ -129,6 +132,8 @@ def build_sim_rig(
     order = ("leader", "follower", "editor")
     # a real follower's scene is the real world; a simulated one stands in ``scene`` (None: a desk)
     spec = None if "follower" in hardware else (scene or desk_scene)(config)
+    if spec is not None and cameras is not None and cameras.cameras:
+        add_cameras(spec, cameras, config)
     arms: dict[str, RigArm] = {}
     for k, unit in enumerate(order):
         if unit in hardware:

@@ -261,10 +261,15 @@ def watchdog_active(options) -> bool:
     return any(options.ports.values())
 
 
-def build_engine(options, takes=None):
-    """The engine the options describe; ``takes`` starts takes (the recorder's in the loop)."""
+def build_engine(options, takes=None, camera_board: str | None = None):
+    """The engine the options describe; ``takes`` starts takes (the recorder's in the loop).
+
+    With ``options.cameras`` the camera process starts too (``engine.camera_process``; stop it
+    with ``headless.close_cameras``), keeping the latest frames on the board ``camera_board``.
+    """
     from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.backend.runtime.controllers import load_params
+    from retouch_console.backend.runtime.cameras import resolve_choice
     from retouch_console.backend.runtime.engine import Engine
     from retouch_console.backend.runtime.rig import build_sim_rig
     from retouch_console.backend.store import RecordingStore
@@ -273,6 +278,9 @@ def build_engine(options, takes=None):
     config = load_robot(options.robot)
     period = None if options.rate is None else 1.0 / options.rate
     params, note = load_params(config, options.profile, period)
+    sim = devices = None
+    if options.cameras is not None:  # checked before any arm is opened
+        sim, devices = resolve_choice(config.cameras, options.cameras, not (options.ports or {}).get("follower"))
     hardware = open_hardware_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
     try:
         rig = build_sim_rig(
@@ -282,11 +290,23 @@ def build_engine(options, takes=None):
             noise_std=options.noise_std,
             period=params.period,
             hardware=hardware,
+            cameras=sim,
         )
         # The loop's own process never opens recording files: takes go to the recorder process,
         # recordings to replay come from the console's process through shared memory.
         store = None if takes is not None else RecordingStore(options.data_root)
         engine = Engine(rig, params, store, takes=takes)
+        engine.camera_process = None
+        if options.cameras is not None:
+            from retouch_console.backend.runtime.camera_process import start_cameras
+            from retouch_console.backend.store.paths import resolve_data_dir
+            from retouch_console.backend.store.store import JOURNAL_DIR
+
+            folder = resolve_data_dir(options.data_root) / JOURNAL_DIR  # beside the takes' journals
+            process = start_cameras(
+                config, rig, sim, devices, folder, paced=options.paced, board_name=camera_board
+            )
+            engine.camera_process, engine.cameras = process, process.feed
     except BaseException:
         for unit in hardware.values():
             unit.close()
@@ -306,11 +326,12 @@ def _housekeeping(state: dict, publisher: Publisher) -> None:
         publisher.refresh_figures()
 
 
-def run_worker(options, board_name: str, commands, ready) -> None:
+def run_worker(options, board_name: str, commands, ready, camera_board: str | None = None) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told.
 
-    ``ready`` first carries a :class:`LoopResources` (once the recorder runs), then "ok" or the
-    error message.
+    ``ready`` first carries a :class:`LoopResources` (once the recorder runs; another once the
+    camera process runs), then "ok" or the error message. camera_board: the shared block for
+    the cameras' latest frames (made by the console's process).
     """
     # Ignored before the recorder starts, so that it inherits both as ignored.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -322,7 +343,10 @@ def run_worker(options, board_name: str, commands, ready) -> None:
         recorder = Recorder(options.data_root)
         ready.send(recorder_resources(recorder))
         signal.signal(signal.SIGTERM, stop)
-        engine = build_engine(options, takes=recorder.begin_take)
+        engine = build_engine(options, takes=recorder.begin_take, camera_board=camera_board)
+        if engine.camera_process is not None:
+            cameras = engine.camera_process
+            ready.send(LoopResources(pids=(cameras.pid,), semaphores=cameras.semaphores))
         # The parent owns the block and unlinks it (spawned children share its resource tracker).
         board = StateBoard(engine.n, len(engine.config.links), name=board_name)
         # Only a paced loop: an unpaced one has no deadline to keep, and at FIFO priority it
@@ -338,6 +362,8 @@ def run_worker(options, board_name: str, commands, ready) -> None:
             if engine is not None:
                 engine.rig.close()  # real arms: torque off
         finally:
+            if engine is not None:
+                _close_cameras(engine)
             if board is not None:
                 board.close()
             if recorder is not None:
@@ -401,6 +427,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
                     engine.rig.close()
         finally:
             try:
+                _close_cameras(engine)  # after the take's last frame: its file is finished
                 _collect(engine, _close_recorder(recorder))
                 publisher.publish()
             finally:
@@ -420,10 +447,20 @@ def _close_recorder(recorder: Recorder, timeout: float = 30.0) -> list[tuple]:
             recorder.process.join(2.0)
 
 
+def _close_cameras(engine) -> None:
+    from retouch_console.backend.runtime.headless import close_cameras
+
+    problem = close_cameras(engine)
+    if problem is not None:
+        engine.say(problem)
+
+
 def _collect(engine, replies: list[tuple]) -> None:
     """Hand the recorder's answers to the engine (saved names, failures)."""
     for kind, _ident, value in replies:
         if kind == "saved":
             engine.saved(value)
+        elif kind == "note":
+            engine.say(f"{engine.message}; {value}" if engine.message else value)
         elif kind == "error":
             engine.say(f"take not saved: {value}")

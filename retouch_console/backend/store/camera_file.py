@@ -1,17 +1,22 @@
 """Camera frames of a take: written to a side file while it runs, then put into its recording.
 
 While a take runs, :class:`CameraFileWriter` appends each camera's frames (one gzip chunk per
-frame) and time stamps [s] to ``<journal>.cameras.h5`` beside the take's journal, from the
-camera thread, never from the control loop. When the take is saved, :func:`attach_cameras`
-copies the streams into the recording as ``/cameras/<cam>`` (layout:
-``docs/recording-format.md``, "Cameras") on a copy of the file that then replaces it
-atomically, like a label: the file is at every moment either without cameras or complete.
+frame) and time stamps [s] to ``<path>.part``, from the camera process, never from the control
+loop, holding a lock on ``<path>.lock`` (flock: HDF5 locks the data file itself) from before its
+first instant; it is renamed to ``<path>`` when it is finished, so a reader knows a finished
+file, one still being written and one whose writer died. When the take is saved, :func:`attach_take_cameras` waits for the finished file and
+copies the streams into the recording as ``/cameras/<cam>`` (layout: ``docs/recording-format.md``,
+"Cameras") on a copy of the file that then replaces it atomically, like a label: the file is at
+every moment either without cameras or complete. A segment edit's frames are mapped onto the
+parent's clock and spliced between the parent's own frames (:func:`splice_cameras`).
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
+import time as _time
 from pathlib import Path
 
 import h5py
@@ -23,10 +28,23 @@ from retouch_console.errors import RecordingError
 
 #: gzip level 1: fast enough for 30 Hz VGA on one core, every HDF5 tool reads it.
 FRAME_COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": False}
+#: The suffix of a camera file still being written.
+PARTIAL = ".part"
+#: How long [s] a saved take waits for a camera file nobody has started yet (the camera process
+#: may still be starting on a loaded machine); one being written is waited for as long as it takes.
+CAMERA_FILE_WAIT = 120.0
+
+
+def partial_path(path: Path) -> Path:
+    return path.with_name(path.name + PARTIAL)
+
+
+def lock_path(path: Path) -> Path:
+    return path.with_name(path.name + ".lock")
 
 
 class CameraFileWriter:
-    """Appends frames of named cameras, (H, W, 3) uint8 each, to a new HDF5 file at ``path``.
+    """Appends frames of named cameras, (H, W, 3) uint8 each, to a new HDF5 file for ``path``.
 
     rate: the cameras' nominal frame rate [Hz] (stored as an attribute); ``dropped`` per camera is
     stored on close: frames the camera could not take in time (the loop never waits for it).
@@ -37,9 +55,19 @@ class CameraFileWriter:
         self.names = names
         self.shape = shape
         self.count = 0
+        part = partial_path(self.path)
+        lock = lock_path(self.path)
+        tmp = lock.with_name(lock.name + ".new")
+        self._lock = None
         try:
-            self.file = h5py.File(self.path, "w-")
-        except (OSError, FileExistsError) as exc:
+            # Locked before it has its name: a reader never sees it unlocked while it is written.
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            os.rename(tmp, lock)
+            self._lock = fd
+            self.file = h5py.File(part, "w")
+        except OSError as exc:
+            self._release()
             raise RecordingError(f"{self.path}: cannot create the camera file ({exc})") from None
         group = self.file.create_group(CAMERAS_GROUP)
         self.frames, self.times = {}, {}
@@ -67,18 +95,76 @@ class CameraFileWriter:
             times[row] = time
         self.count += 1
 
-    def close(self, dropped: int = 0) -> None:
-        """Finish the file; ``dropped``: frames not taken in time (the same for every camera)."""
-        if self.file.id.valid:
-            for name in self.names:
-                self.file[f"{CAMERAS_GROUP}/{name}"].attrs["dropped"] = int(dropped)
-            self.file.close()
+    def close(self, dropped: int = 0, keep: bool = True) -> None:
+        """Finish the file (``dropped``: frames not taken in time, the same for every camera) and
+        give it its name; ``keep`` False deletes it instead (a discarded take)."""
+        if self._lock is None:
+            return
+        part = partial_path(self.path)
+        try:
+            if self.file.id.valid:
+                for name in self.names:
+                    self.file[f"{CAMERAS_GROUP}/{name}"].attrs["dropped"] = int(dropped)
+                self.file.close()
+            if keep:
+                fsync_path(part)
+                os.replace(part, self.path)
+            else:
+                part.unlink(missing_ok=True)
+        finally:
+            self._release()
+
+    def _release(self) -> None:
+        if self._lock is not None:
+            lock_path(self.path).unlink(missing_ok=True)
+            os.close(self._lock)
+            self._lock = None
 
 
-def attach_cameras(recording: Path, camera_file: Path, *, first_time: float | None = None) -> int:
+def wait_for_camera_file(path: Path, timeout: float = CAMERA_FILE_WAIT) -> str | None:
+    """Wait until the camera file ``path`` is finished; None, or why it will not be."""
+    deadline = _time.monotonic() + timeout
+    while True:
+        if path.exists():
+            return None
+        try:
+            fd = os.open(lock_path(path), os.O_RDONLY)
+        except FileNotFoundError:  # not begun yet (or finished just now: the next look sees it)
+            if _time.monotonic() > deadline:
+                return f"no camera file within {timeout:g} s (the camera process did not start?)"
+        else:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                pass  # being written
+            else:
+                if not path.exists():  # its writer let go without finishing it: it died
+                    partial_path(path).unlink(missing_ok=True)
+                    lock_path(path).unlink(missing_ok=True)
+                    return "the camera process ended before it finished the take's frames"
+            finally:
+                os.close(fd)
+        _time.sleep(0.02)
+
+
+def attach_cameras(
+    recording: Path,
+    camera_file: Path,
+    *,
+    first_time: float | None = None,
+    parent: Path | None = None,
+    source_time: tuple[np.ndarray, np.ndarray] | None = None,
+    span: tuple[float, float] | None = None,
+) -> int:
     """Copy the camera streams of ``camera_file`` into the recording file ``recording``
-    (atomically replaced); frames before ``first_time`` [s] (the take's first tick) are left out,
-    so every frame lies within the recording. Returns the frames copied per camera."""
+    (atomically replaced); frames before ``first_time`` [s] (the take's first tick) and after the
+    recording's end are left out, so every frame lies within the recording. Returns the frames
+    copied per camera.
+
+    A segment edit's child: ``source_time`` = (take time, parent time) [s] of the take's rows maps
+    the frames onto the parent's clock; only those inside ``span`` [s] (the spliced stretch) are
+    kept, and ``parent``'s own frames of the same camera fill the rest.
+    """
     tmp = temporary_path(recording.parent, recording.stem)
     copied = 0
     try:
@@ -86,26 +172,28 @@ def attach_cameras(recording: Path, camera_file: Path, *, first_time: float | No
         with h5py.File(camera_file, "r") as src, h5py.File(tmp, "r+") as dst:
             if CAMERAS_GROUP in dst:
                 raise RecordingError(f"{recording}: already has cameras")
-            end = float(dst["time"][-1])
-            for name, cam in src[CAMERAS_GROUP].items():
-                times = cam["time"][()]
-                keep = (times <= end) if first_time is None else (times >= first_time) & (times <= end)
-                index = np.flatnonzero(keep)
-                if index.size == 0:
-                    continue
-                frames = cam["frames"]
-                out = dst.create_group(f"{CAMERAS_GROUP}/{name}")
-                for key, value in cam.attrs.items():
-                    out.attrs[key] = value
-                shape = frames.shape[1:]
-                ds = out.create_dataset(
-                    "frames", (index.size, *shape), np.uint8, chunks=(1, *shape), **FRAME_COMPRESSION
-                )
-                for row, source_row in enumerate(index):  # compressed chunks as they are
-                    mask, chunk = frames.id.read_direct_chunk((int(source_row), 0, 0, 0))
-                    ds.id.write_direct_chunk((row, 0, 0, 0), chunk, mask)
-                out["time"] = times[index]
-                copied = int(index.size)
+            start, end = float(dst["time"][0]), float(dst["time"][-1])
+            parent_file = h5py.File(parent, "r") if parent is not None else None
+            try:
+                for name, cam in src[CAMERAS_GROUP].items():
+                    times = cam["time"][()]
+                    if source_time is not None:
+                        times = np.interp(times, source_time[0], source_time[1])
+                    low = start if first_time is None else max(first_time, start)
+                    keep = (times >= low - 1e-9) & (times <= end + 1e-9)
+                    if span is not None:
+                        keep &= (times >= span[0]) & (times <= span[1])
+                    pieces = [(cam, np.flatnonzero(keep), times)]
+                    other = None if parent_file is None else parent_file.get(f"{CAMERAS_GROUP}/{name}")
+                    if other is not None and span is not None:
+                        own = other["time"][()]
+                        outside = np.flatnonzero((own < span[0]) | (own > span[1]))
+                        pieces.append((other, outside, own))
+                    count = _write_stream(dst, name, cam, pieces)
+                    copied = max(copied, count)
+            finally:
+                if parent_file is not None:
+                    parent_file.close()
         fsync_path(tmp)
         os.replace(tmp, recording)
         fsync_path(recording.parent)
@@ -114,3 +202,55 @@ def attach_cameras(recording: Path, camera_file: Path, *, first_time: float | No
     finally:
         tmp.unlink(missing_ok=True)
     return copied
+
+
+def _write_stream(dst: h5py.File, name: str, cam: h5py.Group, pieces) -> int:
+    """``/cameras/<name>`` of ``dst`` from (group, rows, times) pieces, in time order; the
+    compressed chunks are copied as they are. Returns the frames written (none: no group)."""
+    rows = [(float(times[r]), group, int(r)) for group, index, times in pieces for r in index]
+    rows.sort(key=lambda row: row[0])
+    kept, last = [], -np.inf
+    for row in rows:  # strictly increasing time stamps
+        if row[0] > last:
+            kept.append(row)
+            last = row[0]
+    if not kept:
+        return 0
+    out = dst.create_group(f"{CAMERAS_GROUP}/{name}")
+    for key, value in cam.attrs.items():
+        out.attrs[key] = value
+    shape = cam["frames"].shape[1:]
+    ds = out.create_dataset("frames", (len(kept), *shape), np.uint8, chunks=(1, *shape), **FRAME_COMPRESSION)
+    for k, (_, group, source_row) in enumerate(kept):
+        frames = group["frames"]
+        if frames.shape[1:] != shape:
+            raise RecordingError(f"camera '{name}': the parent's frames are {frames.shape[1:]}, not {shape}")
+        mask, chunk = frames.id.read_direct_chunk((source_row, 0, 0, 0))
+        ds.id.write_direct_chunk((k, 0, 0, 0), chunk, mask)
+    out["time"] = np.array([row[0] for row in kept])
+    return len(kept)
+
+
+def attach_take_cameras(recording: Path, camera_file: Path, **mapping) -> str:
+    """Wait for a take's camera file, put its frames into the saved ``recording`` and remove it.
+
+    Never raises: the take is saved already; returns one line saying what happened (the frames
+    kept, or why none).
+    """
+    problem = wait_for_camera_file(camera_file)
+    if problem is not None:
+        return f"saved without cameras: {problem}"
+    try:
+        with h5py.File(camera_file, "r") as f:
+            group = f[CAMERAS_GROUP]
+            names = list(group)
+            dropped = max((int(group[n].attrs.get("dropped", 0)) for n in names), default=0)
+        copied = attach_cameras(recording, camera_file, first_time=0.0, **mapping)
+    except (OSError, KeyError, RecordingError) as exc:
+        return f"saved without cameras: {exc}"
+    finally:
+        camera_file.unlink(missing_ok=True)
+    if copied == 0:
+        return "saved without cameras: no frame was taken"
+    late = f", {dropped} dropped (too slow)" if dropped else ""
+    return f"cameras: {copied} frames of {', '.join(names)}{late}"

@@ -218,9 +218,10 @@ class TakeWriter:
         path: Path,
         meta: RecordingMeta,
         layout: TakeLayout,
-        publish: Callable[[Recording], str],
+        publish: Callable[[Recording, Path | None], tuple[str, str | None]],
         *,
         flush_interval: float = FLUSH_INTERVAL,
+        cameras: Path | None = None,
     ) -> None:
         unknown = [u for u in layout.units if u not in UNITS]
         if unknown or "follower" not in layout.units or len(set(layout.units)) != len(layout.units):
@@ -234,6 +235,8 @@ class TakeWriter:
             raise RecordingError(f"{path}: per-tick scalars {list(layout.scalars)} must be among {SCALARS}")
         self.path, self.meta, self.layout = path, meta, layout
         self._publish = publish
+        self.cameras = cameras  # the take's camera file, if its cameras run
+        self.camera_note: str | None = None  # what became of them, once saved
         self._flush_interval = flush_interval
         self._capacity = max(1, int(np.ceil(flush_interval * layout.rate)))
         try:
@@ -446,7 +449,7 @@ class TakeWriter:
             changes: dict[str, Any] = {"incomplete": rec.meta.incomplete or cut}
             if stopped is not None:
                 changes.update(incomplete=True, outcome=f"safe stop: {stopped}")
-            name = self._publish(rec.with_meta(**changes))
+            name, self.camera_note = self._publish(rec.with_meta(**changes), self.cameras)
             self.path.unlink(missing_ok=True)
             fsync_path(self.path.parent)
             return name
@@ -463,7 +466,8 @@ class TakeWriter:
             os.close(self._fd)
 
     def abort(self) -> None:
-        """Discard the take: stop the writer and delete the journal."""
+        """Discard the take: stop the writer and delete the journal (the camera process deletes
+        a discarded take's camera file itself)."""
         self._stop()
         self.path.unlink(missing_ok=True)
         os.close(self._fd)

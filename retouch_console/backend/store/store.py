@@ -15,6 +15,8 @@ import time as _time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from retouch_console.backend.store import csv_io, labels
 from retouch_console.backend.store.atomic import write_new
 from retouch_console.backend.store.derive import retime_recording, splice_recording
@@ -228,12 +230,33 @@ class RecordingStore:
         child = splice_recording(parent, take)
         return self._save(child, f"{parent.meta.name}-edit", strict=False)
 
-    def _publish_take(self, rec: Recording) -> str:
+    def _publish_take(self, rec: Recording, cameras: Path | None = None) -> tuple[str, str | None]:
         """Where a finished take goes: a segment ReTouch is spliced into its parent, any other
-        take is saved as it is."""
-        if rec.meta.segment is not None and rec.source_time is not None and rec.meta.operation == "retouched":
-            return self.splice_take(rec)
-        return self._save(rec, _auto_stem(rec.meta), strict=False)
+        take is saved as it is. ``cameras``: the take's camera file, whose frames then go into
+        the saved file (a segment's onto the parent's clock, between the parent's own frames).
+        Returns the name and, with cameras, one line on them."""
+        spliced = rec.meta.segment is not None and rec.source_time is not None and rec.meta.operation == "retouched"
+        name = self.splice_take(rec) if spliced else self._save(rec, _auto_stem(rec.meta), strict=False)
+        if cameras is None:
+            return name, None
+        from retouch_console.backend.store.camera_file import attach_take_cameras
+
+        mapping = {}
+        if spliced:
+            child = self.load(name)
+            parent = self.load(rec.meta.parent)
+            before = np.zeros(parent.n_samples, bool) if parent.edited is None else parent.edited
+            newly = child.edited & ~before
+            if newly.any():
+                span = (float(child.time[newly][0]), float(child.time[newly][-1]))
+            else:
+                span = (float(child.time[0]), float(child.time[0]) - 1.0)  # nothing edited: none kept
+            mapping = {
+                "parent": self.path(rec.meta.parent),
+                "source_time": (rec.time, rec.source_time),
+                "span": span,
+            }
+        return name, attach_take_cameras(self.path(name), cameras, **mapping)
 
     # ---- CSV ------------------------------------------------------------------------------
 
@@ -262,19 +285,21 @@ class RecordingStore:
         rate: float,
         *,
         scalars: Sequence[str] = (),
+        cameras: Path | None = None,
     ) -> TakeWriter:
         """Start journaling a take. ``units`` in :data:`UNITS` order is how rows are laid out;
         ``rate`` [Hz] is the control rate; ``scalars``: per-tick scalar signals the take also
-        records, among :data:`SCALARS` (ReTouch: ("alpha",)). Finish with
-        :meth:`TakeWriter.finish` (saves under ``meta.name``, or a fresh name if that is unset or
-        taken) or :meth:`TakeWriter.abort`."""
+        records, among :data:`SCALARS` (ReTouch: ("alpha",)); ``cameras``: the camera file the
+        take's frames are being written to (see ``camera_file.py``), put into the recording when
+        it is saved. Finish with :meth:`TakeWriter.finish` (saves under ``meta.name``, or a fresh
+        name if that is unset or taken) or :meth:`TakeWriter.abort`."""
         ordered = tuple(u for u in UNITS if u in units)
         if len(ordered) != len(tuple(units)):
             raise RecordingError(f"take units {list(units)} must be distinct and among {', '.join(UNITS)}")
         stem = _auto_stem(meta)
         path = self.journal_dir / f"{stem}-{os.getpid()}-{secrets.token_hex(3)}{JOURNAL_SUFFIX}"
         layout = TakeLayout(ordered, tuple(joint_names), float(rate), tuple(scalars))
-        return TakeWriter(path, meta, layout, self._publish_take)
+        return TakeWriter(path, meta, layout, self._publish_take, cameras=cameras)
 
     def recover(self) -> list[str]:
         """Save every journal left by a killed take as a recording marked incomplete; returns the
