@@ -3,7 +3,9 @@
 Parses the options and starts a :class:`~retouch_console.ui.session.ConsoleSession` (the control
 loop in its own process, the recording store, the page), then prints its URL. The server binds
 127.0.0.1 unless told otherwise; bound to any other address it requires a token (printed in the
-URL, or set with ``--token``; see :mod:`retouch_console.ui.access`). Every flag is checked before
+URL, or set with ``--token``; see :mod:`retouch_console.ui.access`). Takes record the robot's
+simulated cameras by default (``--no-cameras``: none; ``--cameras NAME,…``: those;
+``--camera NAME=DEVICE``: a USB camera). Every flag is checked before
 anything starts: an address that cannot be bound, a port in use or a data folder that cannot be
 written is one ``error:`` line.
 """
@@ -52,6 +54,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seconds", type=float, default=None, help=argparse.SUPPRESS)  # run this long, then exit
     add_unit_ports(p)
+    from retouch_console.commands.headless import add_camera_arguments
+
+    add_camera_arguments(p, default_on=True)
     p.set_defaults(func=run_console)
 
 
@@ -93,6 +98,12 @@ def check_console_args(args: argparse.Namespace) -> str | None:
     check_data_folder(args.data_dir)
     if args.seconds is not None and not args.seconds > 0:
         raise ConfigError("--seconds must be > 0")
+    from retouch_console.commands.headless import camera_choice
+    from retouch_console.commands.hw import unit_ports
+    from retouch_console.robot import load_robot
+
+    real_follower = bool(unit_ports(args).get("follower"))
+    args.camera_choice = camera_choice(args, load_robot(), default_on=True, real_follower=real_follower)
     return token
 
 
@@ -129,6 +140,7 @@ def _serve(args: argparse.Namespace, log: logging.Logger, token: str | None) -> 
         ports=unit_ports(args),
         demo=not args.no_demo,
         token=token,
+        cameras=args.camera_choice,
     ) as console:
         for url in console_urls(args.host, console.server.get_port(), token):
             print(f"ReTouch console: {url}")

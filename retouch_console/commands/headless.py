@@ -58,7 +58,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 def add_camera_arguments(p: argparse.ArgumentParser, *, default_on: bool = False) -> None:
     """``--cameras [NAME,…]``, ``--camera NAME=DEVICE`` (and ``--no-cameras`` where they are on
     by default, as in the console)."""
-    what = "record the simulated cameras (default in the console)" if default_on else "record the simulated cameras"
+    what = "record the simulated cameras" + (" (default in the console)" if default_on else "")
     p.add_argument(
         "--cameras",
         nargs="?",

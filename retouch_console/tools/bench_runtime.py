@@ -287,18 +287,24 @@ def runtime(argv: list[str]) -> int:
         default=5000,
         help="ticks of the same work run unpaced, for comparison with the paced tick (0: skip)",
     )
+    p.add_argument(
+        "--cameras",
+        action="store_true",
+        help="then the same run with every simulated camera recording (the console's default)",
+    )
     args = p.parse_args(argv)
+    if args.cameras and args.in_thread:
+        p.error("--cameras runs the loop in its own process: leave out --in-thread")
     command = "retouch-console bench runtime " + shlex.join(argv)
     baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
 
-    with tempfile.TemporaryDirectory() as folder:
-        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=scene_named(args.scene))
-        free = None
-        if args.free_ticks > 0:
-            free = free_running_tick(replace(options, paced=False), args.free_ticks)
+    def paced_run(options):
+        """One paced take of ``args.seconds``: (stats, safety, ticks in the run, UI load, the take's
+        last message)."""
         rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
-        rt.start()
+        rt.start(**({} if args.in_thread else {"timeout": 180.0}))
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
+        said = ""
         try:
             rt.send(SetMode(Mode.RECORD))
             start_hand = rt.state().hands["leader"].copy()
@@ -319,12 +325,30 @@ def runtime(argv: list[str]) -> int:
                 load.stop()
             try:
                 rt.send(Stop(), timeout=10.0)
+                if options.cameras is not None:  # the take's note says what the cameras took
+                    deadline = time.monotonic() + 120.0
+                    while "camera" not in said and time.monotonic() < deadline:
+                        said = rt.state().message or ""
+                        time.sleep(0.1)
             except Exception:  # the take's save is not what is measured here
                 pass
         finally:
             if load._thread.is_alive():
                 load.stop()
             rt.stop()
+        return stats, safety, ran, load, said
+
+    with tempfile.TemporaryDirectory() as folder:
+        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=scene_named(args.scene))
+        free = None
+        if args.free_ticks > 0:
+            free = free_running_tick(replace(options, paced=False), args.free_ticks)
+        stats, safety, ran, load, _ = paced_run(options)
+        with_cameras = None
+        if args.cameras:
+            from retouch_console.backend.runtime.cameras import CameraChoice
+
+            with_cameras = paced_run(replace(options, cameras=CameraChoice()))
 
     ticks = ran
     rows = [
@@ -381,6 +405,26 @@ def runtime(argv: list[str]) -> int:
             f"{args.ui_work_ms:g} ms work per frame",
         ),
     ]
+    if with_cameras is not None:
+        cam, cam_safety, _, _, said = with_cameras
+        rows += [
+            (
+                "with cameras: tick thread CPU p50 / p99 / max [µs]",
+                f"{1e3 * cam.tick_cpu_p50_ms:.0f} / {1e3 * cam.tick_cpu_p99_ms:.0f}"
+                f" / {1e3 * cam.tick_cpu_max_ms:.0f} (without: {1e3 * stats.tick_cpu_p50_ms:.0f}"
+                f" / {1e3 * stats.tick_cpu_p99_ms:.0f} / {1e3 * stats.tick_cpu_max_ms:.0f})",
+            ),
+            (
+                "with cameras: period error p99 / max [ms], misses",
+                f"{cam.total_p99_ms:.3f} / {cam.total_max_ms:.3f}, {cam.misses}"
+                f" (without: {stats.total_p99_ms:.3f} / {stats.total_max_ms:.3f}, {stats.misses})",
+            ),
+            ("with cameras: the take", said.split("; ", 1)[-1] if said else "(no word on its cameras)"),
+            (
+                "with cameras: safety",
+                cam_safety.state + (f" ({cam_safety.reason})" if cam_safety.reason else ""),
+            ),
+        ]
     if baseline is not None:
         rows.append(
             (
@@ -404,6 +448,14 @@ def runtime(argv: list[str]) -> int:
         f"misses {stats.misses}; tick CPU p50 {1e3 * stats.tick_cpu_p50_ms:.0f} µs, "
         f"p99 {1e3 * stats.tick_cpu_p99_ms:.0f} µs"
     )
+    if with_cameras is not None:
+        cam = with_cameras[0]
+        print(
+            f"{args.rate:g} Hz with cameras: tick CPU p50 {1e3 * cam.tick_cpu_p50_ms:.0f} µs, "
+            f"p99 {1e3 * cam.tick_cpu_p99_ms:.0f} µs (off: {1e3 * stats.tick_cpu_p50_ms:.0f} / "
+            f"{1e3 * stats.tick_cpu_p99_ms:.0f} µs); p99 period error {cam.total_p99_ms:.2f} ms, "
+            f"misses {cam.misses}"
+        )
     return 0
 
 

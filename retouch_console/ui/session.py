@@ -25,6 +25,7 @@ class ConsoleSession:
     """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together.
 
     token: the secret every page and websocket must present (None: none; see ui/access.py).
+    cameras: the cameras takes record (a runtime ``CameraChoice``; None: none).
     """
 
     def __init__(
@@ -40,10 +41,11 @@ class ConsoleSession:
         ports: dict[str, str | None] | None = None,
         demo: bool = True,
         token: str | None = None,
+        cameras=None,
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
         self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
-        self.demo, self.token = demo, token
+        self.demo, self.token, self.cameras = demo, token, cameras
         self.runtime = self.server = self.app = None
 
     def __enter__(self):
@@ -67,6 +69,7 @@ class ConsoleSession:
                 profile=self.profile,
                 overrun_watchdog=self.watchdog,
                 ports=self.ports,
+                cameras=self.cameras,
             )
         )
         self.runtime.start()

@@ -1,15 +1,28 @@
-"""Cameras beside the loop: the schedule drops late frames (counted), the renderer draws the
-robot's configured cameras, frames go into the recording and out through the exports."""
+"""Cameras beside the loop: the loop asks for frames through a ring, the consumer draws them into
+per-take files (late frames dropped and counted when paced), the renderer draws the robot's
+configured cameras, frames go into the recording and out through the exports."""
 
 from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import threading
 
 import h5py
 import numpy as np
 import pytest
+from waiting import wait_until
 
 from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.plants.sim_camera import CameraRenderer, add_cameras
-from retouch_console.backend.runtime.cameras import CameraRecorder, next_frame
+from retouch_console.backend.runtime.cameras import (
+    RUNNING,
+    CameraFeed,
+    FrameBoard,
+    FrameConsumer,
+    FrameRing,
+    next_frame,
+)
 from retouch_console.backend.runtime.rig import desk_scene, home_pose
 from retouch_console.backend.store import RecordingMeta, RecordingStore
 from retouch_console.backend.store.camera_file import CameraFileWriter, attach_cameras
@@ -21,73 +34,185 @@ from retouch_console.robot.cameras import load_cameras
 from retouch_console.tools.synthetic import synthetic_recording
 
 
-def test_schedule_takes_on_time_and_drops_what_passed():
+def test_schedule_takes_on_time_and_skips_what_passed():
     assert next_frame(0.5, 1.0, 1.0) == (False, 0, 1.0)
     assert next_frame(1.0, 1.0, 1.0) == (True, 0, 2.0)
-    assert next_frame(3.5, 1.0, 1.0) == (True, 2, 4.0)  # 1 and 2 dropped, 3 taken late
+    assert next_frame(3.5, 1.0, 1.0) == (True, 2, 4.0)  # 1 and 2 skipped, 3 taken late
 
 
-class _SimulatedTime:
-    """A wall clock that only moves when told: renders cost ``cost`` s, waits pass at once."""
+class _Source:
+    """A fake camera: its image's value is qpos[0]; ``gate`` (if set) holds each frame until
+    released; ``fail_at``: the frame that raises."""
 
-    def __init__(self, cost: float) -> None:
-        self.now, self.cost = 0.0, cost
+    names = ("front",)
 
-    def clock(self) -> float:
-        return self.now
-
-    def wait(self, seconds: float) -> bool:
-        self.now += max(seconds, 0.0)
-        return False
-
-
-class _CostlyRenderer:
-    def __init__(self, time: _SimulatedTime) -> None:
-        self.time, self.closed = time, False
+    def __init__(self, gate: threading.Semaphore | None = None, fail_at: int | None = None) -> None:
+        self.gate, self.fail_at, self.drawn, self.closed = gate, fail_at, 0, False
+        self.started = threading.Event()
 
     def render(self, qpos):
-        self.time.now += self.time.cost
-        return {"front": np.full((4, 4, 3), int(qpos[0]), np.uint8)}
+        self.started.set()
+        if self.gate is not None:
+            self.gate.acquire()
+        if self.drawn == self.fail_at:
+            raise RuntimeError("the camera fell off")
+        self.drawn += 1
+        return {"front": np.full((4, 6, 3), int(qpos[0]) % 256, np.uint8)}
 
     def close(self):
         self.closed = True
 
 
-@pytest.mark.parametrize(("cost_periods", "dropped"), [(0.4, 0), (2.5, 13)])
-def test_a_slow_renderer_drops_frames_not_ticks(cost_periods, dropped):
-    rate = 30.0
-    time = _SimulatedTime(cost_periods / rate)
-    renderer = _CostlyRenderer(time)
-    taken = []
-    recorder = None
+class _Cameras:
+    """A ring, its feed (the loop's side) and a consumer thread with a fake source."""
 
-    def sink(t, images):
-        taken.append((t, int(images["front"][0, 0, 0])))
-        if len(taken) == 10:
-            recorder.stop()
+    def __init__(self, tmp_path, source: _Source, *, paced: bool, board: bool = False) -> None:
+        from retouch_console.backend.store.camera_file import CameraFileWriter
 
-    def snapshot():
-        return time.now, np.array([len(taken)])
+        self.ring = FrameRing(mp.RawArray("d", FrameRing.size(1)), 1)
+        self.errors = queue.Queue()
+        self.path_of = lambda take: tmp_path / f"take-{take}.cameras.h5"
+        self.board = FrameBoard(("front",), (4, 6, 3), create=True) if board else None
+        self.stop = threading.Event()
+        self.source = source
+        self.consumer = FrameConsumer(
+            self.ring,
+            lambda: source,
+            lambda path, names: CameraFileWriter(path, names, (4, 6, 3), 30.0),
+            self.path_of,
+            ("front",),
+            self.board,
+            self.errors,
+            self.stop,
+        )
+        self.thread = threading.Thread(target=self.consumer.run)
+        self.thread.start()
+        self.feed = CameraFeed(self.ring, 30.0, paced, self.path_of, self.thread.is_alive, self.errors)
 
-    recorder = CameraRecorder(lambda: renderer, snapshot, sink, rate, clock=time.clock, wait=time.wait)
-    recorder.run()
-    assert recorder.frames == 10 and recorder.dropped == dropped and recorder.error is None
-    assert [v for _, v in taken] == list(range(10)) and renderer.closed
-    stamps = np.array([t for t, _ in taken])
-    assert (np.diff(stamps) > 0).all()
-    # every frame instant up to the last one was either taken or counted as dropped
-    assert recorder.frames + recorder.dropped == int(np.floor(stamps[-1] * rate + 1e-9)) + 1
-    if dropped == 0:
-        np.testing.assert_allclose(stamps, np.arange(10) / rate)  # on the camera's beat
+    def close(self):
+        self.stop.set()
+        self.thread.join()
+        if self.board is not None:
+            self.board.close()
+            self.board.unlink()
 
 
-def test_a_failing_renderer_is_one_line():
-    def broken():
-        raise ConfigError("cannot render cameras (no OpenGL)")
+def _run_take(cams: _Cameras, first_tick: int, ticks: int, period: float = 0.002):
+    """A take of ``ticks`` loop ticks from loop tick ``first_tick``: the feed's calls as the engine
+    makes them. qpos[0] counts the ticks, so every frame shows when it was asked for."""
+    path = cams.feed.begin_take(first_tick * period, np.array([first_tick], float))
+    failures = []
+    for k in range(1, ticks + 1):
+        tick = first_tick + k
+        failure = cams.feed.tick(tick * period, k * period, np.array([tick], float))
+        if failure:
+            failures.append(failure)
+    cams.feed.end_take()
+    return path, failures
 
-    recorder = CameraRecorder(broken, lambda: (0.0, np.zeros(1)), lambda t, i: None, 30.0)
-    recorder.run()
-    assert recorder.error == "cameras off: cannot render cameras (no OpenGL)" and recorder.frames == 0
+
+def test_frames_of_each_take_go_into_its_own_file(tmp_path):
+    from retouch_console.backend.store.camera_file import wait_for_camera_file
+
+    cams = _Cameras(tmp_path, _Source(), paced=False, board=True)
+    try:
+        wait_until(lambda: cams.ring.status == RUNNING, what="the consumer to start")
+        for _ in range(100):  # idle ticks before the take: frames for the live view only
+            cams.feed.tick(cams.feed.due, 0.0, np.array([0.0]))
+        first, _ = _run_take(cams, 200, 500)  # 1 s at 500 Hz
+        second, _ = _run_take(cams, 1000, 250)
+        assert wait_for_camera_file(first) is None and wait_for_camera_file(second) is None
+        with h5py.File(first, "r") as f:
+            times, frames = f["cameras/front/time"][()], f["cameras/front/frames"][()]
+            assert f["cameras/front"].attrs["dropped"] == 0
+        # on the take's clock from its first tick, every 1/30 s (quantized to the 2 ms tick)
+        assert times[0] == 0.0 and times[-1] <= 1.0 and len(times) == 31
+        assert np.all(np.diff(times) > 0.0333 - 0.002) and np.all(np.diff(times) < 0.0333 + 0.002)
+        np.testing.assert_array_equal(frames[:, 0, 0, 0], (200 + np.round(times / 0.002)) % 256)
+        with h5py.File(second, "r") as f:
+            assert f["cameras/front/time"].shape == (16,)
+        shown = cams.board.read("front")
+        assert shown is not None and shown[1].shape == (4, 6, 3)
+    finally:
+        cams.close()
+
+
+def test_a_paced_loop_drops_frames_a_slow_camera_cannot_take(tmp_path):
+    from retouch_console.backend.runtime.cameras import RING_SLOTS
+    from retouch_console.backend.store.camera_file import wait_for_camera_file
+
+    gate = threading.Semaphore(0)
+    source = _Source(gate)
+    cams = _Cameras(tmp_path, source, paced=True)
+    try:
+        wait_until(lambda: cams.ring.status == RUNNING, what="the consumer to start")
+        path = cams.feed.begin_take(0.0, np.array([0.0]))
+        source.started.wait(30.0)  # the first frame is being drawn, and stays so
+        wait_until(lambda: cams.ring.header[1] == 1, what="the first request taken")
+        for k in range(1, 1001):  # 2 s of ticks: 60 more frames due, the camera stuck on the first
+            assert cams.feed.tick(k * 0.002, k * 0.002, np.array([float(k)])) is None
+        asked = 61
+        assert cams.ring.dropped == asked - 1 - RING_SLOTS  # the ring held RING_SLOTS, the rest dropped
+        cams.feed.end_take()
+        for _ in range(asked):
+            gate.release()
+        assert wait_for_camera_file(path) is None
+        with h5py.File(path, "r") as f:
+            assert f["cameras/front/time"].shape == (1 + RING_SLOTS,)
+            assert f["cameras/front"].attrs["dropped"] == asked - 1 - RING_SLOTS
+    finally:
+        for _ in range(100):
+            gate.release()
+        cams.close()
+
+
+def test_a_failing_camera_keeps_the_frames_so_far_and_says_why(tmp_path):
+    from retouch_console.backend.store.camera_file import wait_for_camera_file
+
+    cams = _Cameras(tmp_path, _Source(fail_at=10), paced=False)
+    try:
+        wait_until(lambda: cams.ring.status == RUNNING, what="the consumer to start")
+        path, failures = _run_take(cams, 0, 500)
+        assert wait_for_camera_file(path) is None
+        with h5py.File(path, "r") as f:
+            assert f["cameras/front/frames"].shape[0] == 10
+        # the loop hears of it once, on one line, and later takes expect no cameras
+        assert failures == ["cameras stopped: RuntimeError: the camera fell off"]
+        assert cams.feed.begin_take(2.0, np.array([0.0])) is None and cams.source.closed
+    finally:
+        cams.close()
+
+
+def test_a_discarded_take_leaves_no_camera_file(tmp_path):
+    cams = _Cameras(tmp_path, _Source(), paced=False)
+    try:
+        path = cams.feed.begin_take(0.0, np.array([0.0]))
+        cams.feed.tick(0.04, 0.04, np.array([20.0]))
+        cams.feed.end_take(discard=True)
+        kept, _ = _run_take(cams, 100, 50)  # the next take: once its file is there, the first is done
+        from retouch_console.backend.store.camera_file import wait_for_camera_file
+
+        assert wait_for_camera_file(kept) is None
+        assert not path.exists() and not list(tmp_path.glob("take-1*"))
+    finally:
+        cams.close()
+
+
+def test_the_board_keeps_each_cameras_latest_frame():
+    board = FrameBoard(("a", "b"), (2, 3, 3), create=True)
+    reader = FrameBoard(("a", "b"), (2, 3, 3), name=board.name)
+    try:
+        assert reader.read("a") is None and not reader.failed
+        board.write("a", 1.5, np.full((2, 3, 3), 7, np.uint8))
+        board.write("a", 1.6, np.full((2, 3, 3), 9, np.uint8))
+        t, image = reader.read("a")
+        assert t == 1.6 and (image == 9).all() and reader.read("b") is None
+        board.set_failed()
+        assert reader.failed
+    finally:
+        reader.close()
+        board.close()
+        board.unlink()
 
 
 @pytest.fixture(scope="module")
@@ -150,51 +275,3 @@ def test_frames_into_the_recording_and_out_to_act(scene, tmp_path):
         images = f["/observations/images/scene"]
         assert images.shape == (50, setup.height, setup.width, 3)
         np.testing.assert_array_equal(images[0], first)
-
-
-def test_a_paused_loop_gives_no_repeated_frames():
-    time = _SimulatedTime(0.1 / 30)
-    renderer = _CostlyRenderer(time)
-    taken = []
-    recorder = None
-
-    def sink(t, images):
-        taken.append(t)
-        if len(taken) == 3:
-            recorder.stop()
-
-    clock_at = iter([0.0] * 5 + [1.0] * 5 + [2.0] * 1000)  # the loop's time: two pauses
-    recorder = CameraRecorder(
-        lambda: renderer, lambda: (next(clock_at), np.zeros(1)), sink, 30.0, clock=time.clock, wait=time.wait
-    )
-    recorder.run()
-    assert taken == [0.0, 1.0, 2.0]
-
-
-def test_camera_process_renders_beside_the_loop(scene, tmp_path):
-    import time as wall
-
-    from retouch_console.backend.runtime.camera_process import CameraProcess
-
-    config, setup, arm, _ = scene
-    path = tmp_path / "take.cameras.h5"
-    cameras = CameraProcess(arm.model, setup, path)
-    qpos = arm.data.qpos.copy()
-    t = 0.0
-    cameras.start(t, qpos)
-    published = [t]
-    deadline = wall.monotonic() + 240  # a loaded machine may take long to start a process
-    while cameras.frames_written < 3 and wall.monotonic() < deadline:
-        t += 0.002
-        qpos[arm.qpos_adr[0]] = t
-        cameras.publish(t, qpos)
-        published.append(t)
-        wall.sleep(0.002)
-    frames, dropped, error = cameras.stop()
-    assert error is None and frames >= 3 and dropped >= 0
-    with h5py.File(path, "r") as f:
-        for name in setup.names:
-            times = f[f"cameras/{name}/time"][()]
-            assert f[f"cameras/{name}/frames"].shape == (frames, setup.height, setup.width, 3)
-            assert (np.diff(times) > 0).all() and set(times) <= set(published)
-            assert f[f"cameras/{name}"].attrs["dropped"] == dropped

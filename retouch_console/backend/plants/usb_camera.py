@@ -70,7 +70,8 @@ def to_rgb(frame: np.ndarray, height: int, width: int) -> np.ndarray:
         frame = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
     if frame.shape[:2] != (height, width):
         shrink = frame.shape[0] > height or frame.shape[1] > width
-        frame = cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+        how = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+        frame = cv2.resize(frame, (width, height), interpolation=how)
     return np.ascontiguousarray(frame, dtype=np.uint8)
 
 
@@ -97,7 +98,10 @@ class CaptureSource:
         for name, capture in self.captures.items():
             ok, frame = capture.read()
             if not ok or frame is None:
-                raise ConfigError(f"camera '{name}': device {self.devices[name]} gave no frame (unplugged, or the video ended)")
+                device = self.devices[name]
+                raise ConfigError(
+                    f"camera '{name}': device {device} gave no frame (unplugged, or the video ended)"
+                )
             out[name] = to_rgb(frame, self.height, self.width)
         return out
 

@@ -53,7 +53,7 @@ class CameraPlan:
 
 
 @contextmanager
-def _egl_without_display():
+def egl_without_display():
     """MuJoCo picks its OpenGL when it is imported; without a display (and no MUJOCO_GL said)
     the child gets EGL, which renders offscreen on a GPU or Mesa's software rasterizer."""
     if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
@@ -74,7 +74,9 @@ class CameraProcess:
     process; None: none). :attr:`feed` is the loop's side; ``stop()`` ends the child.
     """
 
-    def __init__(self, plan: CameraPlan, directory: Path, *, paced: bool, board_name: str | None = None) -> None:
+    def __init__(
+        self, plan: CameraPlan, directory: Path, *, paced: bool, board_name: str | None = None
+    ) -> None:
         context = mp.get_context("spawn")  # a fresh interpreter: no inherited OpenGL or threads
         self.plan = plan
         self.directory = Path(directory)
@@ -103,9 +105,11 @@ class CameraProcess:
         import threading
 
         main = threading.current_thread() is threading.main_thread()
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+        previous = (
+            {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+        )
         try:
-            with _egl_without_display():
+            with egl_without_display():
                 self._process.start()
         finally:
             for signum, handler in previous.items():
@@ -209,7 +213,9 @@ def _child(plan, directory, prefix, shared, board_name, stop, errors) -> None:  
         path.parent.mkdir(parents=True, exist_ok=True)
         return CameraFileWriter(path, names, plan.shape, plan.rate)
 
-    consumer = FrameConsumer(ring, lambda: open_source(plan), open_file, path_of, plan.names, board, errors, stop)
+    consumer = FrameConsumer(
+        ring, lambda: open_source(plan), open_file, path_of, plan.names, board, errors, stop
+    )
     try:
         consumer.run()
     finally:

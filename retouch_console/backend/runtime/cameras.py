@@ -260,7 +260,11 @@ class FrameBoard:
     """
 
     def __init__(
-        self, names: tuple[str, ...], shape: tuple[int, int, int], name: str | None = None, create: bool = False
+        self,
+        names: tuple[str, ...],
+        shape: tuple[int, int, int],
+        name: str | None = None,
+        create: bool = False,
     ) -> None:
         self.names, self.shape = tuple(names), tuple(shape)
         pixels = int(np.prod(shape))

@@ -268,8 +268,8 @@ def build_engine(options, takes=None, camera_board: str | None = None):
     with ``headless.close_cameras``), keeping the latest frames on the board ``camera_board``.
     """
     from retouch_console.backend.plants.hardware_arm import open_hardware_units
-    from retouch_console.backend.runtime.controllers import load_params
     from retouch_console.backend.runtime.cameras import resolve_choice
+    from retouch_console.backend.runtime.controllers import load_params
     from retouch_console.backend.runtime.engine import Engine
     from retouch_console.backend.runtime.rig import build_sim_rig
     from retouch_console.backend.store import RecordingStore
@@ -280,7 +280,9 @@ def build_engine(options, takes=None, camera_board: str | None = None):
     params, note = load_params(config, options.profile, period)
     sim = devices = None
     if options.cameras is not None:  # checked before any arm is opened
-        sim, devices = resolve_choice(config.cameras, options.cameras, not (options.ports or {}).get("follower"))
+        sim, devices = resolve_choice(
+            config.cameras, options.cameras, not (options.ports or {}).get("follower")
+        )
     hardware = open_hardware_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
     try:
         rig = build_sim_rig(

@@ -4,11 +4,12 @@ While a take runs, :class:`CameraFileWriter` appends each camera's frames (one g
 frame) and time stamps [s] to ``<path>.part``, from the camera process, never from the control
 loop, holding a lock on ``<path>.lock`` (flock: HDF5 locks the data file itself) from before its
 first instant; it is renamed to ``<path>`` when it is finished, so a reader knows a finished
-file, one still being written and one whose writer died. When the take is saved, :func:`attach_take_cameras` waits for the finished file and
-copies the streams into the recording as ``/cameras/<cam>`` (layout: ``docs/recording-format.md``,
-"Cameras") on a copy of the file that then replaces it atomically, like a label: the file is at
-every moment either without cameras or complete. A segment edit's frames are mapped onto the
-parent's clock and spliced between the parent's own frames (:func:`splice_cameras`).
+file, one still being written and one whose writer died. When the take is saved,
+:func:`attach_take_cameras` waits for the finished file and copies the streams into the
+recording as ``/cameras/<cam>`` (layout: ``docs/recording-format.md``, "Cameras") on a copy of
+the file that then replaces it atomically, like a label: the file is at every moment either
+without cameras or complete. A segment edit's frames are mapped onto the parent's clock and
+spliced between the parent's own frames (:func:`attach_cameras` with ``source_time``).
 """
 
 from __future__ import annotations

@@ -235,7 +235,8 @@ class RecordingStore:
         take is saved as it is. ``cameras``: the take's camera file, whose frames then go into
         the saved file (a segment's onto the parent's clock, between the parent's own frames).
         Returns the name and, with cameras, one line on them."""
-        spliced = rec.meta.segment is not None and rec.source_time is not None and rec.meta.operation == "retouched"
+        meta = rec.meta
+        spliced = meta.segment is not None and rec.source_time is not None and meta.operation == "retouched"
         name = self.splice_take(rec) if spliced else self._save(rec, _auto_stem(rec.meta), strict=False)
         if cameras is None:
             return name, None
