@@ -126,7 +126,8 @@ class FrameRing:
             return False
         slot = self.slots[written % RING_SLOTS]
         slot[_TIME], slot[_TAKE], slot[_TAKE_TIME] = time, take, take_time
-        slot[_QPOS:] = qpos
+        if self.nq:  # USB cameras alone draw no scene: no state to pass
+            slot[_QPOS:] = qpos
         header[_WRITTEN] = written + 1  # only now the consumer may take it
         return True
 
