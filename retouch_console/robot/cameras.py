@@ -9,14 +9,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
 from retouch_console.errors import ConfigError
-
-if TYPE_CHECKING:  # the loader imports this module: no import of it at run time
-    from retouch_console.robot.config import RobotConfig, _Reader
 
 #: Where a camera may be fixed.
 MOUNTS = ("world", "hand")
@@ -71,7 +68,24 @@ class CameraSetup:
 NO_CAMERAS = CameraSetup((), 30.0, 320, 240)
 
 
-def read_cameras(table: _Reader | None) -> CameraSetup:
+class _Table(Protocol):
+    """The loader's typed look-ups in one table (``config._Reader``; the loader imports this
+    module, so this one names only what it uses)."""
+
+    path: Any
+
+    def get(self, key: str, kind: Any, default: Any = ...) -> Any: ...
+
+    def vector(self, key: str, length: int, default: Any = ...) -> tuple[float, ...]: ...
+
+    def fail(self, problem: str) -> None: ...
+
+
+class _HasCameras(Protocol):
+    cameras: CameraSetup
+
+
+def read_cameras(table: _Table | None) -> CameraSetup:
     """``[cameras]`` of ``robot.toml`` (``table`` None: no such table, no cameras); called by the
     robot's loader, every error one line naming the file and the key."""
     if table is None:
@@ -106,6 +120,6 @@ def read_cameras(table: _Reader | None) -> CameraSetup:
     return CameraSetup(tuple(cameras), rate, width, height)
 
 
-def load_cameras(config: RobotConfig) -> CameraSetup:
+def load_cameras(config: _HasCameras) -> CameraSetup:
     """The robot's cameras, as its loader read them (``config.cameras``)."""
     return config.cameras
