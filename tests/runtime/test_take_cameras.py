@@ -266,3 +266,12 @@ def test_the_consoles_runtime_records_cameras_and_shows_the_latest_frame(tmp_pat
     store = RecordingStore(tmp_path)
     stream = camera_streams(store.path(name))["wrist"]
     assert (np.diff(stream.time) > 0).all() and stream.time[-1] <= store.load(name).time[-1]
+
+
+def test_without_opencv_a_usb_camera_names_the_extra(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "cv2", None)  # as if not installed: its import fails
+    status, out, err = _run(capsys, "record", "--camera", "usb=0", "--data-dir", str(tmp_path / "data"))
+    assert status == 2 and out == ""
+    assert err.strip() == "error: --camera needs OpenCV: pip install 'retouch-console[cameras]'"
