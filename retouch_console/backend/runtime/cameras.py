@@ -182,6 +182,7 @@ class CameraFeed:
         self.take = 0  # the take running (0: none)
         self.takes = 0  # takes begun so far
         self._dropped_at_begin = 0
+        self._asked_why = 0  # camera instants the failure's reason has been looked for
         self.failed: str | None = None  # the reason the cameras stopped, once known
 
     @property
@@ -224,6 +225,8 @@ class CameraFeed:
         if self.ring.status == FAILED:
             return self._fail()
         self._push(time, take_time if self.take else 0.0, qpos)
+        if self.failed is not None:  # an unpaced wait gave up
+            return self.failed
         return self._fail() if self.ring.status == FAILED else None
 
     def _push(self, time: float, take_time: float, qpos: np.ndarray) -> None:
@@ -242,10 +245,15 @@ class CameraFeed:
                 return
         ring.push(time, self.take, take_time, qpos)
 
-    def _fail(self) -> str:
+    def _fail(self) -> str | None:
+        """The failure's one line, once it has arrived (a paced loop never waits for it: it looks
+        again at the next camera instants, for about a second)."""
         try:
-            reason = self.errors.get(timeout=1.0)
+            reason = self.errors.get_nowait() if self.paced else self.errors.get(timeout=1.0)
         except (queue.Empty, OSError, ValueError):
+            self._asked_why += 1
+            if self.paced and self._asked_why < 30:
+                return None
             reason = "cameras stopped (no reason given)"
         self.failed = reason
         return reason
