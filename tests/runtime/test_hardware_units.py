@@ -192,7 +192,8 @@ def test_the_loop_process_opens_the_real_arm_and_switches_it_off_on_stop(bus, tm
         assert state.backend == f"leader: hardware {pty.port}, follower: simulation, editor: simulation"
         assert state.link_poses["leader"][0].shape == (len(state.link_names), 3)
         assert state.units["leader"].angle.shape == (8,)
-        assert any(s.torque_on for s in emulator.ordered)  # opened in the loop's process, holding
+        # Opened in the loop's process, holding (the emulator's thread applies the write when it runs).
+        wait_until(lambda: any(s.torque_on for s in emulator.ordered), what="torque on")
         units = round(WATCHDOG_MS / 20.0)  # the copy's watchdog reached the servos (current mode)
         wait_until(lambda: all(s.get("bus_watchdog") == units for s in emulator.ordered), what="the watchdog")
         with pytest.raises(RefusedError, match="leader is a real arm"):

@@ -40,12 +40,46 @@ def test_a_reader_attached_by_name_sees_the_writer(board):
     reader.close()
 
 
-def test_a_read_during_a_write_waits_for_the_write_to_end(board):
-    board.begin()  # the writer is inside a write (odd counter) and never finishes
+def test_a_writer_stalled_inside_a_publish_does_not_hold_readers_up(board):
+    board.begin()
+    board.views["scalars"][0] = 1.0
+    board.write_text({"mode": "play"})
+    board.end()
+    # The next publish stops half-way (its process descheduled with the slot's counter odd).
+    board.begin()
+    board.views["scalars"][0] = 2.0
+    k = (int(board._newest[0]) + 1) % len(board._slots)
+    board._seq[k] += 1  # what end() does first, and the writer stops there
+    board._slots[k][0][:] = 99.0  # the slot half rewritten
+    arrays, text = board.read_raw(timeout=0.01)
+    assert arrays["scalars"][0] == 1.0 and text["mode"] == "play"  # the last complete publish
+    board._seq[k] -= 1
+    board.end()  # the writer runs again and finishes the publish
+    arrays, text = board.read_raw(timeout=0.01)
+    assert arrays["scalars"][0] == 2.0 and text["mode"] == "play"
+
+
+def test_a_reader_lapped_by_the_writer_retries_and_then_says_so(board):
+    k = int(board._newest[0])
+    board._seq[k] += 1  # the slot readers are pointed at is being written, and stays so
     with pytest.raises(TimeoutError):
         board.read_raw(timeout=0.01)
-    board.end()
+    board._seq[k] += 1
     board.read_raw(timeout=0.01)
+
+
+def test_fields_not_rewritten_in_a_tick_keep_their_values_in_both_slots(board):
+    board.begin()
+    board.views["follower/hand"][:] = (0.1, 0.2, 0.3)  # written on scene ticks only
+    board.write_text({"mode": "record"})
+    board.end()
+    for tick in range(3):  # the next ticks write other fields only, alternating slots
+        board.begin()
+        board.views["scalars"][0] = float(tick)
+        board.end()
+        arrays, text = board.read_raw()
+        assert np.array_equal(arrays["follower/hand"], (0.1, 0.2, 0.3)) and text["mode"] == "record"
+        assert arrays["scalars"][0] == float(tick)
 
 
 def test_copies_do_not_change_when_the_board_does(board):

@@ -1,13 +1,18 @@
 """The runtime's published state: a typed snapshot, and the shared-memory board that carries it.
 
 The loop writes the board once per tick; a reader (the console, another process) copies it out
-at any time without ever making the loop wait. The board is a seqlock: a counter that is odd
-while the writer is inside a write. A reader copies the whole board and retries if the counter
-was odd or changed meanwhile. Writes are plain stores in order, which x86-64 keeps in order.
+at any time without ever making the loop wait, and without waiting for the loop either. The
+writer fills a private staging copy, then publishes it into one of two slots of shared memory
+(the one readers are not directed to), each guarded by its own sequence counter (odd while
+that slot is written), and finally points readers at it. A reader copies the slot it is pointed
+at and retries only if that slot's counter was odd or changed meanwhile, i.e. if the writer
+lapped it. A writer stalled in the middle of a publish (its process descheduled on a loaded
+machine) therefore never holds readers up: they read the other, complete slot. Writes are plain
+stores in order, which x86-64 keeps in order.
 
-Layout: one uint64 counter, a float64 region of named fields (shapes fixed by the robot: joint
-count, link count), and a JSON region for text (mode, safety reason, messages, command replies)
-that is rewritten only when it changes.
+Layout: two uint64 counters and the uint64 index of the newest slot, then per slot a float64
+region of named fields (shapes fixed by the robot: joint count, link count) and a JSON region
+for text (mode, safety reason, messages, command replies), copied only when it changed.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ UNITS: tuple[str, ...] = ("leader", "follower", "editor")
 HAND_UNITS: tuple[str, ...] = ("leader", "editor")
 MAX_OBJECTS = 4
 TEXT_BYTES = 16384
+#: Slots the writer alternates between (two: one readers read, one it writes).
+SLOTS = 2
+_HEADER_BYTES = 8 * SLOTS + 8  # the slots' counters and the newest slot's index
 
 
 @dataclass(frozen=True)
@@ -207,31 +215,49 @@ STATS = (
 
 
 class StateBoard:
-    """A seqlocked block of shared memory. The loop's process creates it; readers attach by name."""
+    """A double-buffered, seqlocked block of shared memory. The door creates it; the loop's
+    process attaches by name and writes it; readers attach by name."""
 
     def __init__(self, n_joints: int, n_links: int, name: str | None = None, create: bool = False) -> None:
         self.fields = board_fields(n_joints, n_links)
         self.n_joints, self.n_links = n_joints, n_links
         n_floats = sum(int(np.prod(s)) for s in self.fields.values())
-        size = 8 + 8 * n_floats + 4 + TEXT_BYTES
+        slot_bytes = 8 * n_floats + 8 + TEXT_BYTES  # floats, text length (padded to 8), text
+        size = _HEADER_BYTES + SLOTS * slot_bytes
         self.shm = shared_memory.SharedMemory(name=name, create=create, size=size if create else 0)
         buf = self.shm.buf
-        self._seq = np.ndarray((1,), np.uint64, buf, 0)
-        self._floats = np.ndarray((n_floats,), np.float64, buf, 8)
-        self._text_len = np.ndarray((1,), np.uint32, buf, 8 + 8 * n_floats)
-        self._text = np.ndarray((TEXT_BYTES,), np.uint8, buf, 8 + 8 * n_floats + 4)
+        self._seq = np.ndarray((SLOTS,), np.uint64, buf, 0)
+        self._newest = np.ndarray((1,), np.uint64, buf, 8 * SLOTS)
+        self._slots = []
+        for k in range(SLOTS):
+            base = _HEADER_BYTES + k * slot_bytes
+            self._slots.append(
+                (
+                    np.ndarray((n_floats,), np.float64, buf, base),
+                    np.ndarray((1,), np.uint32, buf, base + 8 * n_floats),
+                    np.ndarray((TEXT_BYTES,), np.uint8, buf, base + 8 * n_floats + 8),
+                )
+            )
+        # The writer's staging copy: what it writes between begin() and end(), kept across
+        # ticks so that fields it does not rewrite every tick stay as they were.
+        self._staging = np.zeros(n_floats, np.float64)
+        self._staged_text = b""
+        self._text_version = 0
+        self._slot_text_version = [0] * SLOTS
         self.views: dict[str, np.ndarray] = {}
         self._slices: dict[str, tuple[slice, tuple[int, ...]]] = {}
         offset = 0
         for key, shape in self.fields.items():
             count = int(np.prod(shape))
             self._slices[key] = (slice(offset, offset + count), shape)
-            self.views[key] = self._floats[offset : offset + count].reshape(shape)
+            self.views[key] = self._staging[offset : offset + count].reshape(shape)
             offset += count
         if create:
-            self._seq[0] = 0
-            self._floats[:] = 0.0
-            self._text_len[0] = 0
+            self._seq[:] = 0
+            self._newest[0] = 0
+            for floats, text_len, _ in self._slots:
+                floats[:] = 0.0
+                text_len[0] = 0
 
     @property
     def name(self) -> str:
@@ -240,12 +266,21 @@ class StateBoard:
     # ------------------------------------------------------------------ writer side
 
     def begin(self) -> None:
-        """Start a write: the counter becomes odd (readers retry)."""
-        self._seq[0] += 1
+        """Start a write into :attr:`views` (the writer's staging copy; readers see nothing yet)."""
 
     def end(self) -> None:
-        """End a write: the counter becomes even again."""
-        self._seq[0] += 1
+        """Publish what was written: into the slot readers are not pointed at, then point them at it."""
+        k = (int(self._newest[0]) + 1) % SLOTS
+        floats, text_len, text = self._slots[k]
+        self._seq[k] += 1  # odd: slot k is being written
+        floats[:] = self._staging
+        if self._slot_text_version[k] != self._text_version:
+            data = self._staged_text
+            text[: len(data)] = np.frombuffer(data, np.uint8)
+            text_len[0] = len(data)
+            self._slot_text_version[k] = self._text_version
+        self._seq[k] += 1
+        self._newest[0] = k
 
     def write_text(self, payload: dict) -> None:
         """Replace the JSON region (call between :meth:`begin` and :meth:`end`)."""
@@ -254,21 +289,27 @@ class StateBoard:
             data = json.dumps({**payload, "replies": [], "message": "(state text truncated)"}).encode()[
                 :TEXT_BYTES
             ]
-        self._text[: len(data)] = np.frombuffer(data, np.uint8)
-        self._text_len[0] = len(data)
+        self._staged_text = data
+        self._text_version += 1
 
     # ------------------------------------------------------------------ reader side
 
-    def read_raw(self, timeout: float = 0.5) -> tuple[dict[str, np.ndarray], dict]:
-        """A consistent copy: (field name -> array, text dict). Never blocks the writer."""
+    def read_raw(self, timeout: float = 2.0) -> tuple[dict[str, np.ndarray], dict]:
+        """A consistent copy of the newest complete publish: (field name -> array, text dict).
+
+        Never blocks the writer, and a writer stalled inside a publish does not block it either
+        (it reads the other slot); it retries only while the writer laps it, and raises
+        TimeoutError if that lasts ``timeout`` [s]."""
         deadline = time.monotonic() + timeout
         while True:
-            before = int(self._seq[0])
+            k = int(self._newest[0])
+            before = int(self._seq[k])
             if before % 2 == 0:
-                floats = self._floats.copy()
-                length = int(self._text_len[0])
-                text = bytes(self._text[: min(length, TEXT_BYTES)])
-                if int(self._seq[0]) == before:
+                floats_k, text_len, text_k = self._slots[k]
+                floats = floats_k.copy()
+                length = int(text_len[0])
+                text = bytes(text_k[: min(length, TEXT_BYTES)])
+                if int(self._seq[k]) == before:
                     break
             if time.monotonic() > deadline:
                 raise TimeoutError("runtime state board stayed busy")
@@ -279,7 +320,8 @@ class StateBoard:
     def close(self) -> None:
         # Views into the buffer must go before the mapping can close.
         self.views.clear()
-        self._seq = self._floats = self._text_len = self._text = None  # type: ignore[assignment]
+        self._seq = self._newest = None  # type: ignore[assignment]
+        self._slots = []
         self.shm.close()
 
     def unlink(self) -> None:
