@@ -242,8 +242,12 @@ def test_the_consoles_runtime_records_cameras_and_shows_the_latest_frame(tmp_pat
     runtime.start(timeout=120.0)
     try:
         assert runtime.camera_names() == ("wrist",)
-        latest = wait_until(lambda: runtime.latest_camera_frame("wrist"), timeout=240.0, what="a live frame")
-        if not runtime.camera_names():
+        latest = wait_until(
+            lambda: runtime.latest_camera_frame("wrist") or not runtime.camera_names(),
+            timeout=240.0,
+            what="a live frame",
+        )
+        if not runtime.camera_names():  # they failed (no OpenGL here): the message says why
             pytest.skip(runtime.state().message or "cameras off")
         t, image = latest
         assert image.shape == (240, 320, 3) and image.dtype == np.uint8 and 0 <= t <= runtime.state().time

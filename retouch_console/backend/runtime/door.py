@@ -9,6 +9,8 @@ This is the only thing the console imports from the backend besides the store::
         runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
         state = runtime.state()                    # StateSnapshot, never blocks the loop
         runtime.send(Stop())                       # saves the take; state.last_saved names it
+        runtime.camera_names()                     # the cameras drawn (RuntimeOptions.cameras)
+        runtime.latest_camera_frame("wrist")       # (time [s], (H, W, 3) uint8) or None
 
 The loop runs in its own process (``spawn``), so the console's Python work never shares an
 interpreter lock with it. State comes through a seqlocked shared-memory board
