@@ -13,6 +13,16 @@ if [ ! -x /usr/bin/chromium ]; then
   fi
 fi
 
+# MuJoCo's offscreen cameras render through EGL with Mesa's software rasterizer (no GPU here).
+if ! ldconfig -p | grep -q libEGL_mesa; then
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
+  else
+    echo "note: Mesa's EGL missing; camera tests will fail (sudo apt-get install libegl1 libgl1-mesa-dri)" >&2
+  fi
+fi
+
 python3 -m pip install -q --disable-pip-version-check -e '.[test]'
 # LeRobot's dataset API for the export-lerobot round trip (a few GB; RETOUCH_SKIP_LEROBOT=1 skips
 # it, and those tests then skip). Why not '.[lerobot]': scripts/lerobot-test-requirements.txt.
