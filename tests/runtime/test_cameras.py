@@ -183,6 +183,25 @@ def test_a_failing_camera_keeps_the_frames_so_far_and_says_why(tmp_path):
         cams.close()
 
 
+def test_outside_a_take_a_scene_at_rest_is_not_rendered_again(tmp_path):
+    from retouch_console.backend.runtime.cameras import STILL
+
+    cams = _Cameras(tmp_path, _Source(), paced=True)
+    try:
+        wait_until(lambda: cams.ring.status == RUNNING, what="the consumer to start")
+        at_rest = np.array([5.0])
+        for k in range(10):  # ten camera instants, idle, nothing moves (below STILL)
+            cams.feed.tick(cams.feed.due, 0.0, at_rest + (k % 2) * STILL / 2)
+        assert cams.ring.header[0] == 1  # written: the first instant only
+        cams.feed.tick(cams.feed.due, 0.0, at_rest + 2 * STILL)  # it moved
+        assert cams.ring.header[0] == 2
+        # In a take every instant is asked for, moving or not: 0.198 s holds its first and 5 more.
+        _run_take(cams, 1000, 99)
+        assert cams.ring.header[0] == 2 + 1 + 5
+    finally:
+        cams.close()
+
+
 def test_a_discarded_take_leaves_no_camera_file(tmp_path):
     cams = _Cameras(tmp_path, _Source(), paced=False)
     try:

@@ -47,6 +47,10 @@ _TIME, _TAKE, _TAKE_TIME, _QPOS = range(4)
 STARTING, RUNNING, FAILED = 0.0, 1.0, 2.0
 #: An unpaced run waits at most this long [s] for a camera process that takes no request.
 STALL_SECONDS = 300.0
+#: Outside a take, a frame is asked for only once the scene moved by this much (largest change of
+#: a qpos entry, rad or m) since the last one: at the wrist camera's 0.3 m from the shoulder,
+#: 1 mrad is 0.3 mm, under a pixel of a 320×240 image; a console at rest renders nothing.
+STILL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -184,6 +188,7 @@ class CameraFeed:
         self._dropped_at_begin = 0
         self._asked_why = 0  # camera instants the failure's reason has been looked for
         self.failed: str | None = None  # the reason the cameras stopped, once known
+        self._last_qpos: np.ndarray | None = None  # the scene of the last frame asked for
 
     @property
     def running(self) -> bool:
@@ -224,12 +229,20 @@ class CameraFeed:
             return None
         if self.ring.status == FAILED:
             return self._fail()
+        if not self.take and self._still(qpos):
+            return None  # a live view of a scene at rest: the frame shown is still true
         self._push(time, take_time if self.take else 0.0, qpos)
         if self.failed is not None:  # an unpaced wait gave up
             return self.failed
         return self._fail() if self.ring.status == FAILED else None
 
+    def _still(self, qpos: np.ndarray) -> bool:
+        """The scene has not moved (by :data:`STILL`) since the last frame asked for."""
+        last = self._last_qpos
+        return last is not None and float(np.max(np.abs(qpos - last))) < STILL
+
     def _push(self, time: float, take_time: float, qpos: np.ndarray) -> None:
+        self._last_qpos = qpos.copy()
         ring = self.ring
         if not self.paced and ring.full():  # no deadline to keep: wait for the camera process
             progress, since = ring.drawn, _time.monotonic()
