@@ -95,8 +95,8 @@ def live_names(door: object) -> tuple[str, ...]:
 
 
 def live_frame(door: object, name: str) -> tuple[float, np.ndarray] | None:
-    """The door's newest frame of camera ``name`` as (time [s], image); None when there is none,
-    the door cannot say, or what it gives is not an RGB image."""
+    """The door's newest frame of camera ``name`` as (time [s] on the loop's clock, image); None
+    when there is none, the door cannot say, or what it gives is not an RGB image."""
     method = getattr(door, "latest_camera_frame", None)
     if method is None:
         return None
@@ -140,7 +140,7 @@ class CameraPanel:
         self.problem: str | None = None  # why the recording's cameras cannot be shown
         self.camera: str | None = None
         self.shown: Shown | None = None
-        self.live_shown: tuple[str, float] | None = None  # (camera, time stamp [s])
+        self.live_shown: tuple[str, float] | None = None  # (camera, time stamp [s], the loop's clock)
         self.live_names: tuple[str, ...] = ()
         self.sent = 0  # frames sent to the page (both images)
         self._t = 0.0
@@ -275,4 +275,4 @@ class CameraPanel:
             return f"{recorded}  \nlive: {NO_CAMERAS}"
         if self.live_shown is None:
             return f"{recorded}  \nlive: no frame of '{self.camera}' yet"
-        return f"{recorded}  \nlive **{self.camera}** at {self.live_shown[1]:.2f} s"
+        return f"{recorded}  \nlive **{self.camera}**, loop t {self.live_shown[1]:.2f} s"

@@ -114,10 +114,11 @@ def add_cameras(store: RecordingStore, name: str, side, rate: float = 30.0) -> n
 
 
 @contextmanager
-def running_console(root, *, paced: bool):
+def running_console(root, *, paced: bool, cameras=None):
     """A console on its own runtime and viser server (no update thread: tests call ``frame``).
 
-    The overrun watchdog is off: tests share a loaded machine and assert no timings.
+    The overrun watchdog is off: tests share a loaded machine and assert no timings. cameras:
+    the runtime's ``CameraChoice`` (None: no cameras).
     """
     config = load_robot()
     store = RecordingStore(root)
@@ -128,9 +129,10 @@ def running_console(root, *, paced: bool):
             scene=TASK_SCENE,
             profile=profile_for(config),
             overrun_watchdog=False,
+            cameras=cameras,
         )
     )
-    runtime.start()
+    runtime.start(timeout=60.0 if cameras is None else 120.0)  # the camera process starts too
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
         app = ConsoleApp(runtime, store, server, config, scene=TASK_SCENE)

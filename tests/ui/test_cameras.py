@@ -21,6 +21,7 @@ from tests.ui.conftest import (
     free_port,
     held,
     record_take,
+    running_console,
     settle,
     wait_for,
 )
@@ -185,7 +186,7 @@ def test_while_a_motion_runs_the_followers_live_frame_is_shown(console, take, mo
     door.frames["scene"] = (1.25, flat(0, 3))
     wait_for(console, lambda s: panel.live_shown == ("scene", 1.25), what="the live frame")
     assert panel.live.visible and np.array_equal(panel.live.image, flat(0, 3))
-    assert "live **scene** at 1.25 s" in panel.summary.content
+    assert "live **scene**, loop t 1.25 s" in panel.summary.content
     assert panel.choose("wrist").ok
     door.frames["wrist"] = (1.5, flat(1, 4))
     wait_for(console, lambda s: panel.live_shown == ("wrist", 1.5), what="the wrist's frame")
@@ -260,3 +261,42 @@ def test_the_live_names_reach_the_selector(server):
     assert tuple(panel.dropdown.options) == ("scene", "wrist") and panel.dropdown.visible
     assert panel.choose("wrist").ok and panel.live_shown == ("wrist", 2.0)
     assert camera_panel.live_frame(door, "scene") is None
+
+
+@pytest.mark.slow
+def test_a_take_with_the_runtimes_cameras_shows_them_live_then_recorded(tmp_path):
+    """The real door: the wrist camera drawn by the runtime's camera process (skipped where it
+    cannot draw), live during a Record take, then in the saved take, by index."""
+    from retouch_console.backend.runtime.cameras import CameraChoice
+    from retouch_console.backend.store.cameras import camera_streams
+
+    with running_console(tmp_path, paced=True, cameras=CameraChoice(("wrist",))) as app:
+        if not app.runtime.camera_names():
+            pytest.skip(app.runtime.state().message or "cameras off")
+        panel = app.cameras
+        settle(app)
+        assert app.home().ok
+        wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
+        assert app.record().ok
+        position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
+        assert app.move_hand(position + np.array([0.02, 0.0, -0.02]), wxyz).ok
+        wait_for(
+            app,
+            lambda s: panel.live_shown is not None or not app.runtime.camera_names(),
+            timeout=240.0,
+            what="a live frame in the panel",
+        )
+        if not app.runtime.camera_names():  # the camera process failed: the message says why
+            pytest.skip(app.runtime.state().message or "cameras off")
+        assert panel.camera == "wrist" and panel.live.visible
+        assert panel.live.image.shape == (240, 320, 3) and panel.live.image.dtype == np.uint8
+        wait_for(app, lambda s: s.mode_time > 1.0, what="a second of take")
+        assert app.save().ok
+        name = app.loaded.name
+        stamps = camera_streams(app.store.path(name))["wrist"].time
+        start = app.loaded.time[0]
+        k = len(stamps) // 2
+        assert app.scrub(stamps[k] - start).ok
+        app.frame()
+        assert not panel.live.visible and panel.shown == camera_panel.Shown("wrist", k, float(stamps[k]))
+        assert panel.summary.content.startswith(f"**wrist** frame {k + 1} / {len(stamps)}")
