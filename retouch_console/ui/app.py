@@ -61,6 +61,9 @@ log = logging.getLogger("retouch_console.ui")
 
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
+#: Seconds a safe stop's message waits for the take it cut short to be saved, so that one
+#: message says both (the status shows the safe stop at once).
+STOP_SAVE_WAIT = 3.0
 
 
 @dataclass
@@ -108,6 +111,13 @@ def _saved_name(message: str) -> str | None:
     if marker not in message:
         return None
     return message.split(marker, 1)[1].split("'", 1)[0]
+
+
+def loop_error(message: str) -> bool:
+    """The loop's own message says something was refused or lost that no reply reports (a mode
+    refused at the end of its ease-in, a fire-and-forget command, a take the recorder could not
+    save): the console must tell it as an error, not only log it."""
+    return message.startswith(("refused: ", "take not saved: ")) or " refused: " in message
 
 
 def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
@@ -164,6 +174,8 @@ class ConsoleApp:
         self._client_widgets: dict[int, tuple] = {}
         self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
+        self._last_phase = ""
+        self._stop_pending: tuple[str, float] | None = None  # a safe stop's line, until [monotonic s]
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
         self._last_message: str | None = None
@@ -254,9 +266,12 @@ class ConsoleApp:
     # ---------------------------------------------------------------------------- a frame
     def frame(self, *, slow: bool = True, status: bool = True) -> None:
         """Read the runtime's state and send what changed (one update of the page)."""
-        started, read_at = time.perf_counter(), time.time()
-        state = self.runtime.state()
+        started = time.perf_counter()
         with self._lock:
+            # Read under the lock: a state read before an action that waited for a newer one
+            # (Save waits for its take) would undo it (re-open an older take, select it again).
+            read_at = time.time()
+            state = self.runtime.state()
             self.state = state
             self._transitions(state)
             sent_before = self.scene.updates
@@ -371,6 +386,8 @@ class ConsoleApp:
 
     # --------------------------------------------------------------------- transitions
     def _transitions(self, state: StateSnapshot) -> None:
+        # A take was being written: a safe stop now is followed by the save of the take so far.
+        had_take = self._last_mode in (Mode.RECORD, Mode.RETOUCH) and self._last_phase == "run"
         if state.mode != self._last_mode:
             log.debug("mode %s -> %s", self._last_mode, state.mode)
             if state.mode.runs_motion:
@@ -379,6 +396,8 @@ class ConsoleApp:
             unit = state.mode.hand_unit
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
+        self._last_phase = state.phase
+        self._safety_change(state, had_take)  # first: a safe stop's take is told with it
         if (
             state.last_saved
             and state.last_saved != self._last_saved
@@ -387,20 +406,44 @@ class ConsoleApp:
             # a take that ended by itself (the end of the recording, a safe stop)
             try:
                 self._open_saved(state.last_saved)
-                self._announce("info", self._saved_line(state.last_saved))
+                self._announce(*self._take_ended(state.last_saved))
             except RetouchError as exc:
                 self._announce("error", str(exc))
-        safety = (state.safety.state, state.safety.reason)
-        if safety != self._last_safety:
-            if state.safety.state != "ok" and self._last_safety[0] == "ok":
-                self._announce("stop", f"safe stop: {state.safety.reason}")
-                self.scene.show_handle(None)
-            self._last_safety = safety
+        if self._stop_pending is not None and time.monotonic() > self._stop_pending[1]:
+            line, self._stop_pending = self._stop_pending[0], None
+            self._announce("stop", f"{line}; the take so far is not saved (yet)")
         if state.message and state.message != self._last_message:
-            # saves and safe stops are reported by the console itself, once
-            quiet = "sav" in state.message or state.message.startswith("safe stop")
-            (log.debug if quiet else log.info)("runtime: %s", state.message)
+            if loop_error(state.message):
+                self._announce("error", state.message)
+            else:
+                # saves and safe stops are reported by the console itself, once
+                quiet = "sav" in state.message or state.message.startswith("safe stop")
+                (log.debug if quiet else log.info)("runtime: %s", state.message)
         self._last_message = state.message
+
+    def _safety_change(self, state: StateSnapshot, had_take: bool) -> None:
+        """Tell a new safe stop; if it cut a take short, hold the line until that take is saved
+        (:meth:`_take_ended` says both), at most :data:`STOP_SAVE_WAIT`."""
+        safety = (state.safety.state, state.safety.reason)
+        if safety == self._last_safety:
+            return
+        if state.safety.state != "ok" and self._last_safety[0] == "ok":
+            self.scene.show_handle(None)
+            line = f"safe stop: {state.safety.reason}"
+            if had_take and "discarded" not in (state.safety.reason or ""):  # a segment edit saves nothing
+                self._stop_pending = (line, time.monotonic() + STOP_SAVE_WAIT)
+            else:
+                self._announce("stop", line)
+        self._last_safety = safety
+
+    def _take_ended(self, name: str) -> tuple[str, str]:
+        """(level, message) for a take that ended by itself and was saved as ``name`` (selected)."""
+        pending, self._stop_pending = self._stop_pending, None
+        if pending is None or self.loaded is None:
+            return "info", self._saved_line(name)
+        take = self.loaded  # _open_saved selected it
+        marked = ", marked incomplete" if take.meta.incomplete else ""
+        return "stop", f"{pending[0]}; the take so far ({take.duration:.2f} s) is saved as '{name}'{marked}"
 
     # ------------------------------------------------------------------------ actions
     def act(
@@ -445,11 +488,17 @@ class ConsoleApp:
             if client is not None:
                 checks.choice(name, self.recording_names, "recording")
             recording = self.store.load(name)
-            self.send(SelectRecording(name))
+            self._select_in_loop(name)
             self._show_recording(name, recording)
             return ""
 
         return self.act("select", client, run)
+
+    def _select_in_loop(self, name: str) -> None:
+        """Hand recording ``name`` to the loop; during a safe stop it takes none (it refuses
+        every selection), so :meth:`reset_safety` hands over the one shown then."""
+        if self.state.safety.state == "ok":
+            self.send(SelectRecording(name))
 
     def _show_recording(self, name: str, recording) -> None:
         command = recording.command
@@ -630,7 +679,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self.send(SelectRecording(name))
+        self._select_in_loop(name)
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -786,6 +835,8 @@ class ConsoleApp:
 
         def run() -> str:
             self.send(ResetSafety())
+            if self.loaded is not None and self.runtime.state().recording != self.loaded.name:
+                self.send(SelectRecording(self.loaded.name))  # shown during the safe stop
             return ""
 
         return self.act("reset safety", client, run)
