@@ -37,26 +37,48 @@ def wait(predicate: Callable[[], bool], timeout: float, what: str) -> None:
 class CircleOperator(threading.Thread):
     """Moves the console's handle in a small horizontal circle at 30 Hz (a scripted drag).
 
-    radius [m], period [s] of one circle."""
+    radius [m], period [s] of one circle. dragging: start dragging whenever the console shows
+    the handle (else only after :meth:`drag`); :meth:`let_go` ends the drag as an operator's
+    hand leaves the handle, before a button such as Save is pressed.
+    """
 
-    def __init__(self, app, radius: float = 0.015, period: float = 3.0) -> None:
+    def __init__(self, app, radius: float = 0.015, period: float = 3.0, *, dragging: bool = True) -> None:
         super().__init__(daemon=True)
         self.app, self.radius, self.period = app, radius, period
         self.stop_event = threading.Event()
+        self.dragging = threading.Event()
+        if dragging:
+            self.dragging.set()
+        self._moving = threading.Lock()  # held while a move is on its way to the console
+        self._held = False  # a drag of this operator holds the hand
+
+    def drag(self) -> None:
+        """Take the handle (from where it is) and circle it, from the next move on."""
+        self.dragging.set()
+
+    def let_go(self) -> None:
+        """End the drag; returns once no move is on its way and the drag's end was sent."""
+        self.dragging.clear()
+        with self._moving:
+            if self._held:
+                handle = self.app.scene.handle
+                self.app.move_hand(handle.position.copy(), handle.wxyz.copy(), phase="end")
+                self._held = False
 
     def run(self) -> None:
         centre = None
         start = time.monotonic()
         while not self.stop_event.wait(1 / 30):
-            if self.app.scene.handle_unit is None:
-                centre = None
-                continue
-            if centre is None:
-                centre, wxyz = self.app.scene.handle.position.copy(), self.app.scene.handle.wxyz.copy()
-                start = time.monotonic()
-            phase = 2 * math.pi * (time.monotonic() - start) / self.period
-            offset = self.radius * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
-            self.app.move_hand(centre + offset, wxyz)
+            with self._moving:
+                if not self.dragging.is_set() or self.app.scene.handle_unit is None:
+                    centre = None
+                    continue
+                if centre is None:
+                    centre, wxyz = self.app.scene.handle.position.copy(), self.app.scene.handle.wxyz.copy()
+                    start = time.monotonic()
+                phase = 2 * math.pi * (time.monotonic() - start) / self.period
+                offset = self.radius * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
+                self._held = self.app.move_hand(centre + offset, wxyz).ok or self._held
 
 
 def ensure_recording(app, seconds: float) -> str:

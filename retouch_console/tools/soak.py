@@ -1,12 +1,15 @@
 """``retouch-console bench soak --minutes N``: the console for N minutes, with a browser attached.
 
-A paced console on the simulation and a headless Chromium on its page; a script cycles Play,
-ReTouch (the editor's handle dragged in a small circle), Save, and selecting the original again,
-through the console's action methods (what the page's buttons call). It prints the console's
-resident memory growth after a warm-up cycle (this process and the loop's), the shared-memory
-blocks and semaphores left once the console closed (what its ledger named and is still in
-/dev/shm), the errors the console reported (but the scripted drag's refusals as a mode ends),
-and the loop's period error p99 against an empty
+A paced console on the simulation and a headless Chromium on its page; a script cycles Select,
+Play, ReTouch (the editor's handle dragged in a small circle), Save, through the console's
+action methods (what the page's buttons call). The script acts as an operator does: on what the
+console shows (``app.state``, what its page is sent), never before: a button only once the mode
+before it has ended, the drag once ReTouch runs (after its ease-in), Save once the drag has let
+go; a safe stop is waited out and reset. It prints the console's resident memory growth after a
+warm-up cycle (this process and the loop's), the shared-memory blocks and semaphores left once
+the console closed (what its ledger named and is still in /dev/shm), the errors: every message
+the console told as an error or a safe stop, from the first cycle on (each printed with what
+the loop and the script did just before), and the loop's period error p99 against an empty
 paced loop's on the same machine. Last line:
 
     soak: M min, cycles N, RSS +X %, shared-memory leaks L, errors E, loop p99 P ms (baseline B ms)
@@ -17,17 +20,21 @@ Goal: RSS growth <= 5 % after warm-up, L = 0, E = 0.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.errors import RetouchError
 
-#: Seconds of ReTouch before Save, in each cycle.
+#: Seconds of ReTouch editing (after its ease-in) before Save, in each cycle.
 RETOUCH_SECONDS = 3.0
+#: Message levels the soak counts as errors: refusals and failures, and safe stops.
+COUNTED = ("error", "stop")
 
 
 def rss_bytes(pid: int | None) -> int:
@@ -49,45 +56,82 @@ def _in_shm(name: str) -> bool:
     return Path("/dev/shm", f"sem.{stem}" if name.startswith("/") else stem).exists()
 
 
-def _wait_mode(app, done, timeout: float, what: str) -> None:
+def _until(app, done, timeout: float, what: str):
+    """Poll what the console shows (``app.state``) every 20 ms until ``done(state)``; the state.
+
+    Raises RetouchError naming ``what`` after ``timeout`` [s] (a hang guard)."""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if done(app.runtime.state().mode):
+    while True:
+        state = app.state
+        if done(state):
+            return state
+        if time.monotonic() > deadline:
+            raise RetouchError(f"the console did not {what} within {timeout:g} s (mode {state.mode})")
+        time.sleep(0.02)
+
+
+def _ready(app, timeout: float = 120.0) -> None:
+    """Until the console shows idle with safety ok, as an operator waits before the next button;
+    a safe stop (counted when the console told it) is waited out until torque off, then reset."""
+    deadline = time.monotonic() + timeout
+    while True:
+        state = _until(app, lambda s: s.mode == Mode.IDLE, timeout, "be idle")
+        if state.safety.state == "ok":
             return
-        time.sleep(0.05)
-    raise RetouchError(f"the console did not {what} within {timeout:g} s")
+        _until(app, lambda s: s.safety.state != "stopping", max(1.0, deadline - time.monotonic()), "stop")
+        if app.state.safety.state == "off":
+            app.reset_safety()
+            _until(app, lambda s: s.safety.state == "ok", 30.0, "reset safety")
+        if time.monotonic() > deadline:
+            raise RetouchError(f"the console was not ready within {timeout:g} s")
 
 
-def _wait_mode_safety(app, timeout: float = 30.0) -> None:
-    """Until a safe stop has finished (damping, then torque off: 'off')."""
-    deadline = time.monotonic() + timeout
-    while app.runtime.state().safety.state not in ("ok", "off") and time.monotonic() < deadline:
-        time.sleep(0.05)
-
-
-def _wait_idle(app, timeout: float) -> None:
-    """Until the mode just started has run and ended (it shows in the state a tick after its reply)."""
-    _wait_mode(app, lambda mode: mode != Mode.IDLE, 5.0, "start the mode")
-    _wait_mode(app, lambda mode: mode == Mode.IDLE, timeout, "return to idle")
-
-
-def _cycle(app, name: str, speed: float) -> None:
-    """Select the original, Play, ReTouch, Save (a refusal shows as an error event); a safe
-    stop (announced as an error) is reset so the next cycle runs."""
-    idle = lambda mode: mode == Mode.IDLE  # noqa: E731
-    if app.runtime.state().safety.state != "ok":
-        _wait_mode_safety(app)
-        app.reset_safety()
-    _wait_mode(app, idle, 120, "be idle")
+def _cycle(app, operator, name: str, speed: float) -> None:
+    """Select the original, Play it, ReTouch it while dragging the editor, Save; each step once
+    the console shows the one before has ended (a refusal shows as an error event)."""
+    _ready(app)
     app.select(name)
     app.set_speed(speed)
     if app.play().ok:
-        _wait_idle(app, 120)
-    _wait_mode(app, idle, 120, "be idle")
-    if app.retouch().ok:
-        time.sleep(RETOUCH_SECONDS)
-        app.save()  # returns once the take is saved
-        _wait_mode(app, lambda mode: mode == Mode.IDLE, 60, "return to idle")
+        _until(app, lambda s: s.mode != Mode.PLAY, 120, "end Play")
+    _ready(app)
+    if not app.retouch().ok:
+        return
+    state = _until(app, lambda s: s.mode != Mode.RETOUCH or s.phase == "run", 60, "run ReTouch")
+    if state.mode == Mode.RETOUCH:
+        operator.drag()
+        time.sleep(RETOUCH_SECONDS)  # the operator edits
+        operator.let_go()
+        if app.state.mode == Mode.RETOUCH:  # else it ended by itself, and the console said why
+            app.save()  # returns once the take is saved
+    _until(app, lambda s: s.mode == Mode.IDLE, 60, "return to idle")
+
+
+class Trace(threading.Thread):
+    """What happened lately, to say what each error was: the loop's mode, phase, safety and
+    message as they changed (sampled every ``period`` [s]) and the driver's own steps."""
+
+    def __init__(self, app, period: float = 0.005, keep: int = 40) -> None:
+        super().__init__(daemon=True)
+        self.app, self.period = app, period
+        self.items: collections.deque[tuple[float, str]] = collections.deque(maxlen=keep)
+        self.stop_event = threading.Event()
+        self.t0 = time.monotonic()
+
+    def note(self, what: str) -> None:
+        self.items.append((time.monotonic() - self.t0, what))
+
+    def run(self) -> None:
+        last = None
+        while not self.stop_event.wait(self.period):
+            s = self.app.runtime.state()
+            now = (s.mode, s.phase, s.safety.state, s.message, s.last_saved)
+            if now != last:
+                self.note(f"loop: {s.mode} {s.phase!r} safety {s.safety.state} msg {s.message!r}")
+                last = now
+
+    def dump(self) -> str:
+        return "\n".join(f"  {t:9.3f} {what}" for t, what in list(self.items))
 
 
 def _rss(session) -> int:
@@ -119,20 +163,25 @@ def run(argv: list[str]) -> int:
     with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
         app = session.app
         ledger = json.loads(Path(session.runtime.ledger_path).read_text())
-        operator = CircleOperator(app)
+        operator = CircleOperator(app, dragging=False)
         operator.start()
         name = ensure_recording(app, seconds=6.0)
+        trace = Trace(app)
+        trace.start()
+        for action in ("select", "set_speed", "play", "retouch", "save", "reset_safety"):
+            setattr(app, action, _traced(getattr(app, action), action, trace))
+        app.events.add = _counting(app.events.add, counts := {"error": 0}, trace)
         with headless_browser() as browser:
             open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr=0.5")
-            _cycle(app, name, args.speed)  # warm-up: caches, the page's first draws
+            _cycle(app, operator, name, args.speed)  # warm-up: caches, the page's first draws
             cycles += 1
             rss0 = _rss(session)
-            app.events.add = _counting(app.events.add, counts := {"error": 0})
             deadline = time.monotonic() + 60.0 * args.minutes
             while time.monotonic() < deadline:
-                _cycle(app, name, args.speed)
+                _cycle(app, operator, name, args.speed)
                 cycles += 1
                 print(f"cycle {cycles}: RSS {_rss(session) / 1e6:.0f} MB", flush=True)
+            trace.stop_event.set()
             rss1 = _rss(session)
             errors = counts["error"]
             stats = app.runtime.state().stats
@@ -149,14 +198,24 @@ def run(argv: list[str]) -> int:
     return 0 if leaks == 0 and errors == 0 else 1
 
 
-def _counting(add, counts: dict[str, int]):
-    """The console's ``events.add``, counting the errors it reports."""
+def _traced(action, name: str, trace: Trace):
+    def traced(*args, **kwargs):
+        trace.note(f"driver: {name}{args!r}")
+        outcome = action(*args, **kwargs)
+        trace.note(f"driver: {name} -> {outcome}")
+        return outcome
+
+    return traced
+
+
+def _counting(add, counts: dict[str, int], trace: Trace):
+    """The console's ``events.add``, counting every error and safe stop it tells (:data:`COUNTED`)."""
 
     def counted(level: str, message: str) -> None:
-        # The scripted drag's own refusals (a drag sent as ReTouch ends) are the script's race.
-        if level == "error" and not message.startswith("hand:"):
+        trace.note(f"console {level}: {message}")
+        if level in COUNTED:
             counts["error"] += 1
-            print(f"error: {message}", flush=True)
+            print(f"error ({level}): {message}\n{trace.dump()}", flush=True)
         add(level, message)
 
     return counted

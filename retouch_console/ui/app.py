@@ -770,6 +770,8 @@ class ConsoleApp:
 
         def run() -> str:
             unit = self.state.mode.hand_unit
+            if unit is None and phase == "end":
+                return ""  # a drag let go after its mode ended: the mode's end let go already
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
             if phase == "end":
