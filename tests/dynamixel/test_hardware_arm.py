@@ -132,6 +132,17 @@ def test_silent_servo_is_named_and_the_watchdog_stops_it(running, registers, emu
     assert emulator.physics.torque[3] == 0.0
 
 
+def test_a_pulled_adapter_is_a_hardware_error_naming_the_arm_and_port(running, emulator, pty):
+    pty.unplug()  # the line's far end closes: the host's port fails (EIO), as a pulled U2D2
+    with pytest.raises(HardwareError, match=rf"follower: the port {pty.port} failed .*unplugged"):
+        tick(running)
+    assert running.fault and not running.driver.link.is_open  # closed: nothing more is sent on it
+    assert running.read().angle is not None  # the arm repeats its last reading
+    running.apply(TORQUE)  # and sends nothing
+    running.torque_off()
+    running.close()  # neither raises: the port is gone, the servos' bus watchdog stops them
+
+
 @pytest.mark.parametrize("bits, text", [(0x20, "overload"), (0x01, "input voltage")])
 def test_hardware_error_stops_at_once_with_the_servo_and_error_named(
     running, registers, emulator, bits, text

@@ -12,7 +12,10 @@ The SDK's own packet handler builds, sends and receives every packet; this layer
 - the SDK busy-polls the port while it waits for a reply; reads here sleep in ``select()``
   until bytes arrive instead, so a core is not spun for nothing;
 - a transaction cut short (Ctrl-C inside the SDK) leaves the port marked busy; the safe-stop
-  path clears that first.
+  path clears that first;
+- a port that fails (the adapter pulled out of its USB socket: pyserial and termios raise their
+  own errors from inside the SDK) is closed and raises :class:`HardwareError` saying so, as any
+  other bus fault; nothing more is sent on it.
 
 Every transaction is counted (``reads``, ``writes``, ``bytes_sent``) so a tick's cost can be checked.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import select
 import struct
+import termios
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -32,6 +36,9 @@ from retouch_console.backend.dynamixel.settings import BusSettings, Register
 from retouch_console.errors import HardwareError
 
 READ_WAIT_S = 0.0005  # s: longest sleep while waiting for reply bytes (the SDK re-checks its timeout)
+#: What the SDK's port calls raise when the port itself fails (pyserial's SerialException is an
+#: OSError; flushing a vanished terminal raises termios.error).
+PORT_ERRORS = (OSError, termios.error)
 
 RESULT_NAMES = {
     sdk.COMM_SUCCESS: "success",
@@ -61,10 +68,14 @@ class SyncReadResult:
 
 
 class DynamixelBus:
-    """The port of one arm. latency_timer_ms: the SDK's per-reply latency allowance [ms]."""
+    """The port of one arm. latency_timer_ms: the SDK's per-reply latency allowance [ms]; owner:
+    the arm's name, for messages ('follower')."""
 
-    def __init__(self, port_name: str, bus: BusSettings, latency_timer_ms: float | None = None) -> None:
+    def __init__(
+        self, port_name: str, bus: BusSettings, latency_timer_ms: float | None = None, owner: str = ""
+    ) -> None:
         self.port_name = port_name
+        self.owner = owner
         self.bus = bus
         self.latency_timer_ms = float(bus.latency_timer_ms if latency_timer_ms is None else latency_timer_ms)
         self.port = sdk.PortHandler(port_name)
@@ -82,7 +93,9 @@ class DynamixelBus:
         # The SDK reads this module value for every reply timeout it computes.
         sdk_port.LATENCY_TIMER = self.latency_timer_ms
         self._write_port, self._read_port = self.port.writePort, self.port.readPort
+        self._clear_port = self.port.clearPort
         self.port.writePort, self.port.readPort = self._counted_write, self._waiting_read
+        self.port.clearPort = self._guarded_clear
         try:
             opened = self.port.openPort()
         except Exception as exc:  # pyserial raises its own SerialException (an OSError subclass or not)
@@ -105,21 +118,49 @@ class DynamixelBus:
             finally:
                 self.is_open = False
 
+    def _lost(self, exc: Exception) -> HardwareError:
+        """The port failed under a transaction: close it (nothing more can be sent) and say so."""
+        self.is_open = False
+        try:
+            self.port.ser.close()
+        except Exception:  # closing a vanished device may fail too; it is gone either way
+            pass
+        # termios.error carries (errno, text), an OSError its strerror: say the text
+        text = exc.args[1] if isinstance(exc, termios.error) and len(exc.args) == 2 else None
+        text = text or getattr(exc, "strerror", None) or _serial_message(exc)
+        who = f"{self.owner}: " if self.owner else ""
+        return HardwareError(
+            f"{who}the port {self.port_name} failed ({text}): the adapter was unplugged "
+            "or lost power; the servos stop themselves by their bus watchdog"
+        )
+
     def _counted_write(self, packet) -> int:
-        written = self._write_port(packet)
+        try:
+            written = self._write_port(packet)
+        except PORT_ERRORS as exc:
+            raise self._lost(exc) from None
         self.bytes_sent += written or 0
         return written
+
+    def _guarded_clear(self) -> None:
+        try:
+            self._clear_port()
+        except PORT_ERRORS as exc:
+            raise self._lost(exc) from None
 
     def _waiting_read(self, length: int) -> bytes:
         # The SDK polls without waiting, spinning a core while a reply is on its way; sleeping
         # in select() until bytes arrive (or briefly) costs no latency and frees the CPU.
-        data = self._read_port(length)
-        if not data:
-            try:
-                select.select([self.port.ser.fd], [], [], READ_WAIT_S)
-            except (AttributeError, OSError, ValueError, TypeError):
-                return data
+        try:
             data = self._read_port(length)
+            if not data:
+                try:
+                    select.select([self.port.ser.fd], [], [], READ_WAIT_S)
+                except (AttributeError, OSError, ValueError, TypeError):
+                    return data
+                data = self._read_port(length)
+        except PORT_ERRORS as exc:
+            raise self._lost(exc) from None
         return data
 
     def release(self) -> None:

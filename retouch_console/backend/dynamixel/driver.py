@@ -118,7 +118,7 @@ class ServoArm:
         self.name = name
         self.sysfs_root = sysfs_root
         self._latency_override = latency_timer_ms
-        self.link = DynamixelBus(port, self.bus, latency_timer_ms)
+        self.link = DynamixelBus(port, self.bus, latency_timer_ms, owner=name)
         self.ids = self.bus.ids
         self.fast = False
         self.state = "closed"

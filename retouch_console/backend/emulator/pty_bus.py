@@ -61,6 +61,8 @@ class PtyBus:
         return self
 
     def stop(self) -> None:
+        if self._stop.is_set():
+            return  # stopped (or unplugged) already
         self._stop.set()
         os.write(self._wake_w, b"x")
         if self._thread is not None:
@@ -72,6 +74,11 @@ class PtyBus:
                 os.close(fd)
             except OSError:
                 pass
+
+    def unplug(self) -> None:
+        """Pull the adapter out (a fault to inject): the line's far end closes, so the host's
+        port fails with EIO, as a U2D2 pulled from its USB socket does. The same as :meth:`stop`."""
+        self.stop()
 
     def __enter__(self) -> PtyBus:
         return self.start()
