@@ -199,6 +199,8 @@ def run(argv: list[str]) -> int:
 
 
 def _traced(action, name: str, trace: Trace):
+    """The console's action ``action``, noting in ``trace`` when the script pressed it and what it gave."""
+
     def traced(*args, **kwargs):
         trace.note(f"driver: {name}{args!r}")
         outcome = action(*args, **kwargs)
