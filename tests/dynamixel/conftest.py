@@ -74,10 +74,11 @@ def running(config, emulator, pty):
 def settle(pty, *arms):
     """Wait until the emulator has acted on everything ``arms`` (all the pty's hosts) sent:
     writes have no reply, so nothing else says they arrived."""
-    assert pty.wait_handled(sum(arm.driver.link.bytes_sent for arm in arms))
+    # The deadline only bounds a failure: a loaded machine can stall the emulator's thread for seconds.
+    assert pty.wait_handled(sum(arm.driver.link.bytes_sent for arm in arms), timeout=60.0)
 
 
-def quiet(pty, window=0.05, timeout=5.0):
+def quiet(pty, window=0.05, timeout=60.0):
     """Wait until the host has sent nothing for ``window`` s and the emulator acted on all of it
     (for hosts whose byte counts are gone, like an arm closed inside a failing call)."""
     deadline = time.monotonic() + timeout

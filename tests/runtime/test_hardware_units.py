@@ -50,7 +50,7 @@ def bus(hw_config):
         yield emulator, pty
 
 
-def quiet(pty, window=0.05, timeout=5.0):
+def quiet(pty, window=0.05, timeout=60.0):
     """Wait until the host has sent nothing for ``window`` s and the emulator acted on all of it."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
