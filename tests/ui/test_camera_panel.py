@@ -280,20 +280,24 @@ def test_a_take_with_the_runtimes_cameras_shows_them_live_then_recorded(tmp_path
         assert app.record().ok
         position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
         assert app.move_hand(position + np.array([0.02, 0.0, -0.02]), wxyz).ok
-        wait_for(
-            app,
-            lambda s: panel.live_shown is not None or not app.runtime.camera_names(),
-            timeout=240.0,
-            what="a live frame in the panel",
-        )
+        state = wait_for(app, lambda s: s.phase == "run", what="the take to start")
+        began = state.time - state.mode_time  # the take's first tick on the loop's clock [s]
+
+        def drawn_in_the_take(s) -> bool:  # a frame of the take itself, not one drawn before it
+            if not app.runtime.camera_names():
+                return True  # they failed: skipped below
+            return panel.live_shown is not None and panel.live_shown[1] >= began
+
+        wait_for(app, drawn_in_the_take, timeout=240.0, what="a live frame of the take in the panel")
         if not app.runtime.camera_names():  # the camera process failed: the message says why
             pytest.skip(app.runtime.state().message or "cameras off")
         assert panel.camera == "wrist" and panel.live.visible
         assert panel.live.image.shape == (240, 320, 3) and panel.live.image.dtype == np.uint8
-        wait_for(app, lambda s: s.mode_time > 1.0, what="a second of take")
         assert app.save().ok
         name = app.loaded.name
-        stamps = camera_streams(app.store.path(name))["wrist"].time
+        streams = camera_streams(app.store.path(name))
+        assert "wrist" in streams, app.runtime.state().message
+        stamps = streams["wrist"].time
         start = app.loaded.time[0]
         k = len(stamps) // 2
         assert app.scrub(stamps[k] - start).ok
