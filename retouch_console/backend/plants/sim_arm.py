@@ -244,10 +244,18 @@ class SimArm(Plant):
         adds its own. MuJoCo applies ``xfrc_applied`` at the body's centre of mass, so the
         moment of the force about that point is added too.
         """
-        # offset × force on Python floats (np.cross costs more than a physics substep)
-        ox, oy, oz = (self._site_pos - self._hand_com).tolist()
         fx, fy, fz = np.asarray(force, dtype=float).tolist()
         tx, ty, tz = np.asarray(torque, dtype=float).tolist()
+        self.add_hand_wrench_values(fx, fy, fz, tx, ty, tz)
+
+    def add_hand_wrench_values(
+        self, fx: float, fy: float, fz: float, tx: float, ty: float, tz: float
+    ) -> None:
+        """:meth:`add_hand_wrench` of a force (fx, fy, fz) [N] and a torque (tx, ty, tz) [N·m] as floats."""
+        # offset × force on Python floats (np.cross costs more than a physics substep)
+        sx, sy, sz = self._site_pos.tolist()
+        cx, cy, cz = self._hand_com.tolist()
+        ox, oy, oz = sx - cx, sy - cy, sz - cz
         wrench = self._xfrc_hand
         wrench += (fx, fy, fz, tx + oy * fz - oz * fy, ty + oz * fx - ox * fz, tz + ox * fy - oy * fx)
 

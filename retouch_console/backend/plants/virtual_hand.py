@@ -118,7 +118,8 @@ class VirtualHand:
     (:meth:`follow`); :meth:`release` lets go. ``force`` [N] and ``torque`` [N·m] are the
     wrench it applied at the last tick, ``joint_torque`` [N·m] (n_joints,) the same wrench as
     joint torques (Jᵀ·wrench, plus the gripper spring): what the arm's reaction force observers
-    should see, with the opposite sign (τ_res = −h).
+    should see, with the opposite sign (τ_res = −h). All three are made when read (the loop's
+    ticks never read them).
     """
 
     def __init__(self, arm: SimArm, gains: HandGains | None = None) -> None:
@@ -127,21 +128,50 @@ class VirtualHand:
         self.target: HandTarget | None = None
         self.script: WaypointScript | None = None
         self._script_start = 0.0
-        self.force = np.zeros(3)
-        self.torque = np.zeros(3)
-        self.joint_torque = np.zeros(arm.n_joints)
+        # The last tick's wrench on floats (fx, fy, fz, mx, my, mz) [N, N·m] and gripper torque [N·m].
+        self._wrench: tuple[float, ...] = (0.0,) * 6
+        self._gripper = 0.0
+        self._pushed = False  # the last tick pushed (its Jacobian is in self._jacobian)
         self._error_quat = np.zeros(4)
         self._rotvec = np.zeros(3)
         self._current_quat = np.zeros(4)
-        # The hook runs every tick of the loop: its buffers are made once.
+        # The hook runs every tick of the loop: its buffers and views into MjData are made once.
+        data = arm.data
         self._jacp = np.zeros((3, arm.model.nv))
         self._jacr = np.zeros((3, arm.model.nv))
         self._jacobian = np.zeros((6, arm.n_joints))
         adr = arm.dof_adr  # the controlled joints' dofs: a slice when contiguous (cheaper to index)
         contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr)))
         self._dofs = slice(int(adr[0]), int(adr[0]) + len(adr)) if contiguous else adr
+        # views when contiguous, else None (indexed at every tick)
+        self._jacp_dofs = self._jacp[:, self._dofs] if contiguous else None
+        self._jacr_dofs = self._jacr[:, self._dofs] if contiguous else None
+        self._qvel_dofs = data.qvel[self._dofs] if contiguous else None
+        self._qpos, self._qvel = data.qpos, data.qvel
+        self._site_xpos = data.site_xpos[arm.hand_site]  # (3,) view
+        self._site_xmat = data.site_xmat[arm.hand_site]  # (9,) view
+        self._gripper_qpos, self._gripper_dof = int(arm.qpos_adr[-1]), int(arm.dof_adr[-1])
         self._gripper_force = np.zeros(arm.n_joints)
         arm.add_hook(self._push)
+
+    @property
+    def force(self) -> np.ndarray:
+        """The force [N] (3,) the hand applied at the last tick (world frame)."""
+        return np.array(self._wrench[:3])
+
+    @property
+    def torque(self) -> np.ndarray:
+        """The torque [N·m] (3,) the hand applied at the last tick (world frame)."""
+        return np.array(self._wrench[3:])
+
+    @property
+    def joint_torque(self) -> np.ndarray:
+        """The last tick's wrench as joint torques [N·m] (n_joints,): Jᵀ·wrench, plus the gripper's."""
+        if not self._pushed:
+            return np.zeros(self.arm.n_joints)
+        joint_torque = self._jacobian.T @ np.array(self._wrench)
+        joint_torque[-1] += self._gripper
+        return joint_torque
 
     # ------------------------------------------------------------------ targets
 
@@ -190,10 +220,16 @@ class VirtualHand:
 
         jacobian: the arm's :meth:`SimArm.hand_jacobian` at this state (6, n_joints).
         """
+        fx, fy, fz, mx, my, mz, gripper = self._wrench_values(target, jacobian)
+        return np.array((fx, fy, fz)), np.array((mx, my, mz)), gripper
+
+    def _wrench_values(self, target: HandTarget, jacobian: np.ndarray) -> tuple[float, ...]:
+        """:meth:`wrench` as floats: fx, fy, fz [N], mx, my, mz [N·m], gripper [N·m]."""
         # On Python floats: a dozen numpy calls on 3-vectors cost more than the physics step.
-        g, arm, data = self.gains, self.arm, self.arm.data
-        vx, vy, vz, wx, wy, wz = (jacobian @ data.qvel[self._dofs]).tolist()
-        px, py, pz = data.site_xpos[arm.hand_site].tolist()
+        g = self.gains
+        qvel = self._qvel_dofs if self._qvel_dofs is not None else self._qvel[self._dofs]
+        vx, vy, vz, wx, wy, wz = (jacobian @ qvel).tolist()
+        px, py, pz = self._site_xpos.tolist()
         tx, ty, tz = target.position.tolist()
         k, d = g.stiffness, g.damping
         fx, fy, fz = k * (tx - px) - d * vx, k * (ty - py) - d * vy, k * (tz - pz) - d * vz
@@ -201,11 +237,10 @@ class VirtualHand:
         if norm > g.max_force:
             scale = g.max_force / norm
             fx, fy, fz = fx * scale, fy * scale, fz * scale
-        force = np.array((fx, fy, fz))
         if target.rotation is None:
-            torque = np.zeros(3)
+            mx = my = mz = 0.0
         else:
-            mujoco.mju_mat2Quat(self._current_quat, data.site_xmat[arm.hand_site])
+            mujoco.mju_mat2Quat(self._current_quat, self._site_xmat)
             mujoco.mju_negQuat(self._error_quat, self._current_quat)
             mujoco.mju_mulQuat(self._error_quat, target.rotation, self._error_quat)
             mujoco.mju_quat2Vel(self._rotvec, self._error_quat, 1.0)
@@ -216,42 +251,42 @@ class VirtualHand:
             if norm > g.max_torque:
                 scale = g.max_torque / norm
                 mx, my, mz = mx * scale, my * scale, mz * scale
-            torque = np.array((mx, my, mz))
         gripper = 0.0
         if target.gripper is not None:
             goal = g.gripper_open + target.gripper * (g.gripper_closed - g.gripper_open)
-            angle, speed = float(data.qpos[arm.qpos_adr[-1]]), float(data.qvel[arm.dof_adr[-1]])
+            angle, speed = float(self._qpos[self._gripper_qpos]), float(self._qvel[self._gripper_dof])
             gripper = g.gripper_stiffness * (goal - angle) - g.gripper_damping * speed
             gripper = min(max(gripper, -g.max_torque), g.max_torque)
-        return force, torque, gripper
+        return fx, fy, fz, mx, my, mz, gripper
 
     def _hand_jacobian(self) -> np.ndarray:
         """:meth:`SimArm.hand_jacobian` into this hand's own buffer (valid until the next call)."""
         arm = self.arm
         mujoco.mj_jacSite(arm.model, arm.data, self._jacp, self._jacr, arm.hand_site)
         jacobian = self._jacobian
-        jacobian[:3] = self._jacp[:, self._dofs]
-        jacobian[3:] = self._jacr[:, self._dofs]
+        if self._jacp_dofs is not None:
+            jacobian[:3] = self._jacp_dofs
+            jacobian[3:] = self._jacr_dofs
+        else:
+            jacobian[:3] = self._jacp[:, self._dofs]
+            jacobian[3:] = self._jacr[:, self._dofs]
         return jacobian
 
     def _push(self, arm: SimArm) -> None:
         if self.script is not None:
             self.target = self.script.at(arm.time - self._script_start)
-        if self.target is None:
-            self.force[:] = 0.0
-            self.torque[:] = 0.0
-            self.joint_torque[:] = 0.0
+        target = self.target
+        if target is None:
+            if self._pushed:
+                self._wrench, self._gripper, self._pushed = (0.0,) * 6, 0.0, False
             return
-        jacobian = self._hand_jacobian()
-        force, torque, gripper = self.wrench(self.target, jacobian)
-        arm.add_hand_wrench(force, torque)
+        wrench = self._wrench_values(target, self._hand_jacobian())
+        arm.add_hand_wrench_values(*wrench[:6])
+        gripper = wrench[6]
         if gripper:
             self._gripper_force[-1] = gripper
             arm.add_joint_force(self._gripper_force)
-        self.force, self.torque = force, torque
-        joint_torque = jacobian.T @ np.concatenate((force, torque))
-        joint_torque[-1] += gripper
-        self.joint_torque = joint_torque
+        self._wrench, self._gripper, self._pushed = wrench[:6], gripper, True
 
 
 _NO_TORQUE = np.zeros(3)

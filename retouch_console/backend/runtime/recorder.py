@@ -58,6 +58,9 @@ class RowRing:
         self.rows = np.ndarray((RING_ROWS, MAX_WIDTH), np.float64, self.shm.buf, 32)
         if create:
             self.header[:] = 0
+            # Touch every page now: a page's first write costs a page fault (5-10 µs in a VM),
+            # which the loop otherwise paid every other tick for the ring's first 16 s.
+            self.rows.fill(0.0)
 
     @property
     def name(self) -> str:
