@@ -30,8 +30,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
-
-UI_RATE = 30.0  # Hz, the console's update rate
+from retouch_console.tools.bench_ticks import (
+    UI_RATE,
+    fixed_workload,
+    handle_offset,
+    stage_table,
+    staged_run,
+)
 
 
 def _ui_work(snapshot, budget: float) -> int:
@@ -143,12 +148,6 @@ class InThreadRuntime:
             pass
         self.board.close()
         self.board.unlink()
-
-
-def handle_offset(t: float) -> np.ndarray:
-    """The drag handle's scripted move at time t [s]: a 3 cm circle in 8 s, from where it starts [m]."""
-    phase = 2 * math.pi * t / 8.0
-    return 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
 
 
 @dataclass(frozen=True)
@@ -287,6 +286,13 @@ def runtime(argv: list[str]) -> int:
         default=5000,
         help="ticks of the same work run unpaced, for comparison with the paced tick (0: skip)",
     )
+    p.add_argument(
+        "--stage-ticks",
+        type=int,
+        default=2500,
+        help="ticks of each staged run (paced, free-running) that break the tick down by stage, and "
+        "periods of the fixed workload that measures the machine's own after-sleep cost (0: skip)",
+    )
     args = p.parse_args(argv)
     command = "retouch-console bench runtime " + shlex.join(argv)
     baseline = machine_baseline(args.rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
@@ -296,6 +302,16 @@ def runtime(argv: list[str]) -> int:
         free = None
         if args.free_ticks > 0:
             free = free_running_tick(replace(options, paced=False), args.free_ticks)
+        staged = workload = None
+        if args.stage_ticks > 0:
+            staged = (
+                staged_run(options, True, args.stage_ticks),
+                staged_run(replace(options, paced=False), False, args.stage_ticks),
+            )
+            workload = (
+                fixed_workload(True, args.stage_ticks, args.rate),
+                fixed_workload(False, args.stage_ticks, args.rate),
+            )
         rt = InThreadRuntime(options) if args.in_thread else Runtime(options)
         rt.start()
         load = UiLoad(rt, args.ui_work_ms / 1000.0 if args.ui_load else 0.0)
@@ -365,10 +381,20 @@ def runtime(argv: list[str]) -> int:
             ),
         ]
         if free.cpu_p50 > 0:
-            # The paced loop's wall time (at FIFO nothing preempts it) against the free-running
-            # tick's CPU time (at normal priority its wall time also counts other processes).
-            ratio = stats.compute_p50_ms * 1e-3 / free.cpu_p50
-            rows.append(("paced wall p50 / free-running CPU p50", f"{ratio:.2f}"))
+            # Both by CPU time (at normal priority the free-running tick's wall time also counts
+            # other processes); the machine's own ratio for a fixed workload is printed below.
+            ratio = stats.tick_cpu_p50_ms * 1e-3 / free.cpu_p50
+            rows.append(("paced / free-running tick CPU p50", f"{ratio:.2f}"))
+    if workload is not None:
+        (paced50, paced99, fifo), (tight50, tight99, _) = workload
+        rows.append(
+            (
+                "machine: fixed workload CPU p50 / p99 [µs]",
+                f"after the paced sleep {paced50:.0f} / {paced99:.0f}, back to back {tight50:.0f} / "
+                f"{tight99:.0f}: after-sleep ratio {paced50 / tight50:.2f} (p50), {paced99 / tight99:.2f} "
+                f"(p99){'' if fifo else ' (no FIFO priority)'}",
+            )
+        )
     rows += [
         ("loop scheduler", stats.scheduler),
         ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),
@@ -398,6 +424,21 @@ def runtime(argv: list[str]) -> int:
     print(f"{'figure':<{width}}  value")
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
+    if staged is not None:
+        paced_run, free_run = staged
+        print(
+            f"tick by stage (own time of each, timed inside the loop's body in processes of their own, "
+            f"{paced_run.kept} paced and {free_run.kept} free-running ticks of {args.stage_ticks} that kept "
+            "the CPU; the wrappers add ≈ 0.3 µs per timed call):"
+        )
+        for line in stage_table(paced_run, free_run):
+            print("  " + line)
+        print(
+            "  staged tick CPU p50 / p99 [µs]: paced "
+            + " / ".join(f"{v:.0f}" for v in np.percentile(paced_run.cpu, [50, 99]))
+            + ", free-running "
+            + " / ".join(f"{v:.0f}" for v in np.percentile(free_run.cpu, [50, 99]))
+        )
     print(f"reproduce: {command}")
     print(
         f"{args.rate:g} Hz: p99 period error {stats.total_p99_ms:.2f} ms, max {stats.total_max_ms:.2f} ms, "

@@ -71,6 +71,9 @@ class LoopClock:
         # How late the sleep before each paced tick woke up, past the moment asked for [s].
         self.wake_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
         self._cpu_start = 0
+        #: the last tick's thread CPU time and wall time [ns] (what a caller may keep per tick)
+        self.last_cpu_ns = 0
+        self.last_compute_ns = 0
         self.window_error = np.zeros(WINDOW)
         self.window_compute = np.zeros(WINDOW)
         self._deadline = 0.0
@@ -112,6 +115,7 @@ class LoopClock:
         cpu_ns = time.thread_time_ns() - self._cpu_start
         end = time.perf_counter()
         compute = end - self._start
+        self.last_cpu_ns, self.last_compute_ns = cpu_ns, int(compute * 1e9)
         self.window_compute[self.ticks % WINDOW] = compute
         self._compute_sum += compute
         if compute > self.max_compute:

@@ -306,6 +306,29 @@ def _housekeeping(state: dict, publisher: Publisher) -> None:
         publisher.refresh_figures()
 
 
+def drain_commands(commands, engine, publisher: Publisher) -> bool:
+    """Apply every queued command to ``engine`` (between two ticks), answering those that want a
+    reply through ``publisher``; False once the stop sentinel (None) was taken."""
+    while may_hold_items(commands):
+        try:
+            envelope = commands.get_nowait()
+        except queue.Empty:
+            break
+        if envelope is None:
+            return False
+        try:
+            text, ok = engine.handle(envelope.command), True
+        except RetouchError as exc:
+            text, ok = str(exc), False
+        except Exception as exc:  # a bad command never ends the loop
+            text, ok = f"{type(exc).__name__}: {exc}", False
+        if envelope.reply:
+            publisher.reply(envelope.id, ok, text)
+        elif not ok:
+            engine.say(f"refused: {text}")
+    return True
+
+
 def run_worker(options, board_name: str, commands, ready) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told.
 
@@ -361,24 +384,7 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     try:
         while running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher))
-            while may_hold_items(commands):
-                try:
-                    envelope = commands.get_nowait()
-                except queue.Empty:
-                    break
-                if envelope is None:
-                    running = False
-                    break
-                try:
-                    text, ok = engine.handle(envelope.command), True
-                except RetouchError as exc:
-                    text, ok = str(exc), False
-                except Exception as exc:  # a bad command never ends the loop
-                    text, ok = f"{type(exc).__name__}: {exc}", False
-                if envelope.reply:
-                    publisher.reply(envelope.id, ok, text)
-                elif not ok:
-                    engine.say(f"refused: {text}")
+            running = drain_commands(commands, engine, publisher)
             engine.tick(clock.consecutive_misses if watchdog else 0)
             if clock.ticks % POLL_EVERY == 0:
                 _collect(engine, recorder.poll())
