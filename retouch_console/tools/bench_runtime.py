@@ -30,6 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.timing import SPIN
 from retouch_console.tools.bench_ticks import (
     UI_RATE,
     fixed_workload,
@@ -219,10 +220,15 @@ def _free_running(options, ticks: int, out) -> None:
         gc.collect()
         gc.freeze()
         gc.disable()
-        for k in range(ticks):
-            clock.wait()
-            if k % every == 0:
-                engine.handle(SetHandTarget("leader", start_hand + handle_offset(k * engine.period)))
+
+        def hand_target() -> None:  # the drag handle, taken between ticks as the loop takes commands
+            if clock.ticks % every == 0:
+                engine.handle(
+                    SetHandTarget("leader", start_hand + handle_offset(clock.ticks * engine.period))
+                )
+
+        for _ in range(ticks):
+            clock.wait(before=hand_target)
             engine.tick()
             publisher.publish()
             clock.done()
@@ -365,7 +371,7 @@ def runtime(argv: list[str]) -> int:
         (
             "sleep woke late p50 / p99 [µs]",
             f"{1e3 * stats.wake_late_p50_ms:.0f} / {1e3 * stats.wake_late_p99_ms:.0f}"
-            " (the last 300 µs are spun: less costs nothing)",
+            f" (the last {SPIN * 1e6:.0f} µs are spun: less costs nothing)",
         ),
     ]
     if free is not None:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import gc
 import math
 import multiprocessing as mp
-import os
 import queue
 import time
 from dataclasses import dataclass
@@ -81,10 +80,14 @@ class StageTimer:
         return timed
 
 
+#: Stages outside the tick: the loop's work before it (the clock's ``before``).
+BETWEEN = "between ticks"
+
+
 def stage_names(units) -> list[str]:
-    """The staged run's stages, in the order of a tick, for the rig's ``units``."""
+    """The staged run's stages, in the order of a tick, for the rig's ``units``; the last,
+    BETWEEN, is the loop's work before the tick (commands, the recorder's replies)."""
     return [
-        "commands",
         "read",
         "controller",
         "trackers",
@@ -94,9 +97,9 @@ def stage_names(units) -> list[str]:
         "apply rest",
         "take row",
         "engine rest",
-        "recorder poll",
         "publish",
         "loop rest",
+        BETWEEN,
     ]
 
 
@@ -164,14 +167,7 @@ def _staged_loop(options, paced: bool, ticks: int, commands, counter, out) -> No
     from retouch_console.backend.runtime.recorder import Recorder
     from retouch_console.backend.runtime.state import StateBoard
     from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
-    from retouch_console.backend.runtime.worker import (
-        POLL_EVERY,
-        Publisher,
-        _collect,
-        _housekeeping,
-        build_engine,
-        drain_commands,
-    )
+    from retouch_console.backend.runtime.worker import BetweenTicks, Publisher, _housekeeping, build_engine
 
     recorder = Recorder(options.data_root)
     engine = build_engine(options, takes=recorder.begin_take)
@@ -182,8 +178,7 @@ def _staged_loop(options, paced: bool, ticks: int, commands, counter, out) -> No
         publisher = Publisher(board, engine, clock, fifo)
         timer = StageTimer(stage_names(engine.arms))
         instrument(timer, engine, publisher)
-        drain = timer.wrap("commands", drain_commands)
-        poll = timer.wrap("recorder poll", lambda: (_collect(engine, recorder.poll()), os.getppid()))
+        between = timer.wrap(BETWEEN, BetweenTicks(commands, engine, publisher, recorder, clock))
         loop = timer.index["loop rest"]
         engine.handle(SetMode("record"))
         out.put(("ready", engine.rig.arms["leader"].hand_pose()[0]))
@@ -194,12 +189,9 @@ def _staged_loop(options, paced: bool, ticks: int, commands, counter, out) -> No
         gc.disable()
         house = {"gc": time.perf_counter()}
         for k in range(WARM_TICKS + ticks):
-            clock.wait(idle=lambda: _housekeeping(house, publisher))
+            clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             timer.enter(loop)
-            drain(commands, engine, publisher)
             engine.tick(0)
-            if clock.ticks % POLL_EVERY == 0:
-                poll()
             publisher.publish()
             timer.leave()
             clock.done()
@@ -238,16 +230,27 @@ def staged_run(options, paced: bool, ticks: int, timeout: float = 180.0) -> Stag
     process.start()
     try:
         deadline = time.monotonic() + timeout
-        kind, start = out.get(timeout=timeout)
+        start = None
+        while start is None:
+            if not process.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the staged run's process ended before it was ready (see above)")
+            try:
+                _, start = out.get(timeout=0.5)
+            except queue.Empty:
+                pass
         period = 1.0 / options.rate
         every = max(1, round(1.0 / (UI_RATE * period)))
         sent, due = 0, 0
         while time.monotonic() < deadline:
             try:
-                kind, result = out.get_nowait()
+                _, result = out.get_nowait()
                 return result
             except queue.Empty:
-                pass
+                if not process.is_alive():  # its last words may still be on their way
+                    try:
+                        return out.get(timeout=2.0)[1]
+                    except queue.Empty:
+                        raise RuntimeError("the staged run ended without its figures (see above)") from None
             tick = counter.value
             if tick >= due:
                 sent += 1
@@ -321,21 +324,23 @@ def fixed_workload(paced: bool, periods: int, rate: float) -> tuple[float, float
 
 
 def stage_table(paced: StagedRun, free: StagedRun) -> list[str]:
-    """The breakdown as lines: per stage p50 / p99 [µs] paced and free-running, and the ratio."""
-    head = f"{'stage [µs per tick]':<22} {'paced p50':>9} {'p99':>7}   {'free p50':>8} {'p99':>7}"
-    lines = [head + "   paced/free p50"]
-    for i, name in enumerate(paced.names):
-        p50, p99 = np.percentile(paced.stages[:, i], [50, 99])
-        f50, f99 = np.percentile(free.stages[:, i], [50, 99])
+    """The breakdown as lines: per stage p50 / p99 [µs] paced and free-running, and the ratio;
+    then the tick (the stages' sum, without BETWEEN) and the physics alone in it."""
+
+    def line(label: str, paced_values: np.ndarray, free_values: np.ndarray) -> str:
+        p50, p99 = np.percentile(paced_values, [50, 99])
+        f50, f99 = np.percentile(free_values, [50, 99])
         ratio = f"{p50 / f50:.2f}" if f50 > 0.05 else "-"
-        lines.append(f"{name:<22} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {ratio}")
-    totals = [np.percentile(run.stages.sum(axis=1), [50, 99]) for run in (paced, free)]
-    (p50, p99), (f50, f99) = totals
-    lines.append(f"{'sum of stages':<22} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {p50 / f50:.2f}")
-    mujoco = [i for i, name in enumerate(paced.names) if name.startswith("mujoco ")]
-    floors = [np.percentile(run.stages[:, mujoco].sum(axis=1), [50, 99]) for run in (paced, free)]
-    (p50, p99), (f50, f99) = floors
-    lines.append(
-        f"{'of which mujoco':<22} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {p50 / f50:.2f}"
-    )
+        return f"{label:<24} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {ratio}"
+
+    head = f"{'stage [µs per tick]':<24} {'paced p50':>9} {'p99':>7}   {'free p50':>8} {'p99':>7}"
+    lines = [head + "   paced/free p50"]
+    names = paced.names
+    inside = [i for i, name in enumerate(names) if name != BETWEEN]
+    lines += [line(names[i], paced.stages[:, i], free.stages[:, i]) for i in inside]
+    mujoco = [i for i, name in enumerate(names) if name.startswith("mujoco ")]
+    for label, columns in (("the tick (sum)", inside), ("  of which mujoco", mujoco)):
+        lines.append(line(label, paced.stages[:, columns].sum(axis=1), free.stages[:, columns].sum(axis=1)))
+    between = names.index(BETWEEN)
+    lines.append(line(BETWEEN + " (not in it)", paced.stages[:, between], free.stages[:, between]))
     return lines

@@ -53,6 +53,7 @@ class Controller:
         self._out = tuple(
             (u, rows.torque[i], rows.angle[i], rows.velocity[i], rows.reaction[i]) for i, u in self._rows
         )
+        self._out_shape = (rows.count, self.n)
         self.ticks = 0
 
     # ------------------------------------------------------------------ public
@@ -77,7 +78,7 @@ class Controller:
         try:
             for i, unit in self._rows:
                 inputs[i] = readings[unit].angle
-            recorded = {u: readings[u] for u in self._recorded_units}
+            recorded = {u: readings[u] for u in self._recorded_units} if self._recorded_units else {}
         except KeyError:
             missing = [u for u in self.units if u not in readings]
             return self._fault(readings, f"no reading from unit '{missing[0]}'")
@@ -94,28 +95,28 @@ class Controller:
             except (TypeError, ValueError):
                 return self._fault(readings, f"unit '{unit}': a recorded row is not {self.n} numbers")
             row += 3
-        extra = self._extra_inputs() if self.extra_rows else {}
-        for name, value in extra.items():
-            try:
-                inputs[row] = inputs[0] if value is None else value  # no target yet: hold (_command)
-            except (TypeError, ValueError):
-                return self._fault(readings, f"{name} is not {self.n} numbers")
-            row += 1
+        if self.extra_rows:
+            bad = self._fill_extra(inputs, row)
+            if bad is not None:
+                return self._fault(readings, f"{bad} is not {self.n} numbers")
         if not bank.ready and np.isfinite(inputs).all():
             bank.reset(inputs[: len(self._rows)].copy())
-        out = np.empty((bank.rows.count, self.n))  # new every tick: results are never overwritten
+        out = np.empty(self._out_shape)  # new every tick: results are never overwritten
         status = bank.tick(self._alpha(), out)
         if status != kernels.OK:
             if status == kernels.BAD_INPUT:
                 driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
+                extra = self._extra_inputs() if self.extra_rows else {}
                 return self._input_fault(readings, driven_angle, recorded, extra)
             return self._fault(readings, "non-finite torque reference (model or input out of range)")
         self.ticks += 1
         views = list(out)
-        responses = {u: UnitResponse(views[a], views[v], views[r]) for u, _, a, v, r in self._out}
+        responses, torque = {}, {}
+        for unit, t, a, v, r in self._out:
+            responses[unit] = UnitResponse(views[a], views[v], views[r])
+            torque[unit] = views[t]
         for unit, r in recorded.items():
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        torque = {u: views[t] for u, t, _, _, _ in self._out}
         return TickResult(torque, responses, self._command(views, recorded))
 
     def _input_fault(self, readings, driven_angle, recorded, extra) -> TickResult:
@@ -142,6 +143,18 @@ class Controller:
     def _extra_inputs(self) -> dict[str, np.ndarray | None]:
         """Further inputs to check for NaN/inf (a unilateral controller's target)."""
         return {}
+
+    def _fill_extra(self, inputs: np.ndarray, row: int) -> str | None:
+        """Write :meth:`_extra_inputs` into ``inputs`` from ``row`` on (None: hold the first driven
+        angle); the name of one that does not fit a row, else None. A subclass may write its
+        rows directly (the same rows, without the dict)."""
+        for name, value in self._extra_inputs().items():
+            try:
+                inputs[row] = inputs[0] if value is None else value  # no target yet: hold (_command)
+            except (TypeError, ValueError):
+                return name
+            row += 1
+        return None
 
     # ------------------------------------------------------------------ helpers
 

@@ -55,6 +55,23 @@ class UnilateralController(Controller):
             "target acceleration": self.target_acceleration,
         }
 
+    def _fill_extra(self, inputs: np.ndarray, row: int) -> str | None:
+        # the rows of _extra_inputs, written without building its dict (every tick of a held unit)
+        angle = self.target_angle
+        try:
+            inputs[row] = inputs[0] if angle is None else angle  # no target yet: hold (_command)
+        except (TypeError, ValueError):
+            return "target angle"
+        try:
+            inputs[row + 1] = self.target_velocity
+        except (TypeError, ValueError):
+            return "target velocity"
+        try:
+            inputs[row + 2] = self.target_acceleration
+        except (TypeError, ValueError):
+            return "target acceleration"
+        return None
+
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
         if self.target_angle is None:  # stepped before reset and without a target: it held this angle
             self.target_angle = views[self.bank.rows.angle[0]].copy()

@@ -76,9 +76,10 @@ class RowRing:
         """Append one row: ``time_s``, the concatenated ``parts``, then ``scalars`` (producer side).
 
         parts_width: the parts' total length, when the caller knows it (saves summing it)."""
-        written, read = int(self.header[0]), int(self.header[1])
+        header = self.header
+        written, read = int(header[0]), int(header[1])
         if written - read >= RING_ROWS:
-            self.header[3] += 1
+            header[3] += 1
             return
         row = self.rows[written % RING_ROWS]
         row[0] = time_s
@@ -88,7 +89,7 @@ class RowRing:
         np.concatenate(parts, out=row[1:width])  # one call, not one slice assignment per part
         if scalars:
             row[width : width + len(scalars)] = scalars
-        self.header[0] = written + 1
+        header[0] = written + 1
 
     def pop_all(self, width: int) -> np.ndarray:
         """Every row written since the last call, (k, width) copied (consumer side)."""
@@ -183,18 +184,20 @@ class RemoteTake:
 
     def __init__(self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int) -> None:
         self.recorder, self.ident, self.units = recorder, ident, units
+        self._ring = recorder.ring
         self._zeros = np.zeros(n)
         self._parts_width = (4 * len(units) + 3) * n
         self.n_rows = 0
 
     def append_tick(self, time_s: float, result, scalars: tuple[float, ...] = ()) -> None:
         parts = []
+        responses, torque_ref, zeros = result.responses, result.torque_ref, self._zeros
         for unit in self.units:
-            r = result.responses[unit]
-            parts += [r.angle, r.velocity, r.reaction_torque, result.torque_ref.get(unit, self._zeros)]
+            r = responses[unit]
+            parts += (r.angle, r.velocity, r.reaction_torque, torque_ref.get(unit, zeros))
         c = result.command
-        parts += [c.angle, c.velocity, c.torque]
-        self.recorder.ring.push(parts, time_s, scalars, self._parts_width)
+        parts += (c.angle, c.velocity, c.torque)
+        self._ring.push(parts, time_s, scalars, self._parts_width)
         self.n_rows += 1
 
     def finish(self, stopped: str | None = None) -> None:

@@ -64,7 +64,7 @@ class LoopStats:
     1 µs bins). misses: ticks that ended after the next tick's start time. compute: wall-clock
     time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
     since the loop started); wake_late: how late the sleep before a paced tick woke up [ms]
-    (the loop spins the last 0.3 ms, so less than that costs nothing). paced: real-time pacing
+    (the loop spins the last 0.15 ms, so less than that costs nothing). paced: real-time pacing
     (else as fast as possible); scheduler: "fifo" when the loop got a real-time priority, else
     "normal".
     """

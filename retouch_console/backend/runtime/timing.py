@@ -21,6 +21,10 @@ import numpy as np
 
 HISTOGRAM_BINS = 50_000  # 1 µs bins up to 50 ms; longer errors land in the last bin
 WINDOW = 1000
+# s spun before each deadline: the sleep wakes 15-40 µs late (p50-p99, FIFO, a loaded 2-vCPU VM;
+# docs/runtime.md), so 150 µs keeps the period error at a few µs for half the CPU of 300 µs. A
+# longer spin does not make the tick cheaper (measured: the same tick CPU after 50-300 µs).
+SPIN = 0.00015
 
 
 def try_realtime_priority(priority: int = 80) -> bool:
@@ -54,7 +58,7 @@ class LoopClock:
         clock.done()        # marks the end of the tick's work
     """
 
-    def __init__(self, period: float, paced: bool, spin: float = 0.0003) -> None:
+    def __init__(self, period: float, paced: bool, spin: float = SPIN) -> None:
         self.period = float(period)
         self.paced = paced
         self.spin = spin
@@ -80,12 +84,16 @@ class LoopClock:
         self._start = 0.0
         self._last_start: float | None = None
 
-    def wait(self, idle=None) -> float:
+    def wait(self, idle=None, before=None) -> float:
         """Wait for the next tick (paced) and return its start time [s, monotonic].
 
-        idle: an optional callable run once in the slack before sleeping (housekeeping) when
-        more than 1 ms remains.
+        before: an optional callable run once before every tick, outside its measurement (the
+        loop's commands): paced, first, in the slack the last tick left; unpaced, right before
+        the tick. idle: an optional callable run once in the slack before sleeping
+        (housekeeping) when more than 1 ms remains.
         """
+        if before is not None:
+            before()
         now = time.perf_counter()
         if self.ticks == 0 and self._last_start is None:
             self._deadline = now

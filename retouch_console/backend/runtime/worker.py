@@ -42,7 +42,10 @@ TOTALS_EVERY = 500  # ticks between whole-run percentile updates
 # Percentiles are computed in a tick's slack (tens to hundreds of µs: they never land inside a
 # tick); a loop that has no slack for this many ticks computes them in the tick instead.
 FIGURES_OVERDUE = 4 * TOTALS_EVERY
-SCENE_EVERY = 4  # ticks between link-pose updates (125 Hz at 500 Hz: the console draws at 30 Hz)
+# The scene (link poses and hand of each unit, then the hand targets and the scene's objects) is
+# written one part per tick, each part every SCENE_EVERY ticks (125 Hz at 500 Hz: the console draws
+# at 30 Hz): a quarter of it in every tick, not all of it in every fourth.
+SCENE_EVERY = len(UNITS) + 1
 
 
 @dataclass(frozen=True)
@@ -108,18 +111,59 @@ class Publisher:
         self.link_names = list(next(iter(rig.arms.values())).link_names)
         v = board.views
         # Each unit's views, looked up once (not a formatted key per field and tick).
-        self._unit_views = [
-            (
-                unit,
-                v[f"{unit}/present"],
-                v[f"{unit}/values"],
-                v[f"{unit}/links_pos"],
-                v[f"{unit}/links_quat"],
-                v[f"{unit}/hand"],
-            )
-            for unit in UNITS
-        ]
+        self._unit_views = [(unit, v[f"{unit}/present"], v[f"{unit}/values"]) for unit in UNITS]
         self._target_views = [(unit, v[f"{unit}/target"]) for unit in HAND_UNITS]
+        self._present = [None] * len(UNITS)  # the flags last written per unit
+        self._scalars, self._stats, self._command = v["scalars"][:8], v["stats"][:20], v["command"]
+        self._scene = [self._links_writer(unit) for unit in UNITS] + [self._write_targets_and_objects]
+        self._scene_pending = True  # the first publish writes the whole scene
+
+    def _links_writer(self, unit: str):
+        """What writes ``unit``'s link poses and hand site to the board (a no-op without the unit).
+
+        A simulated arm's MjData lives as long as the arm: its rows are copied from views made
+        here. A real arm poses its kinematic model when its ``data`` is read, so it is read then.
+        """
+        v = self.board.views
+        links_pos, links_quat, hand = v[f"{unit}/links_pos"], v[f"{unit}/links_quat"], v[f"{unit}/hand"]
+        arm = self.engine.rig.arms.get(unit)
+        if arm is None:
+            return lambda: None
+        bodies = np.asarray(arm.link_bodies)
+        if arm.simulated and len(bodies) and np.all(np.diff(bodies) == 1):
+            data, first, last = arm.data, int(bodies[0]), int(bodies[-1]) + 1
+            sources = (data.xpos[first:last], data.xquat[first:last], data.site_xpos[arm.hand_site])
+
+            def write_views() -> None:
+                links_pos[:], links_quat[:], hand[:] = sources
+
+            return write_views
+
+        def write_posed() -> None:
+            data, bodies = arm.data, arm.link_bodies
+            links_pos[:] = data.xpos[bodies]
+            links_quat[:] = data.xquat[bodies]
+            hand[:] = data.site_xpos[arm.hand_site]
+
+        return write_posed
+
+    def _write_targets_and_objects(self) -> None:
+        e, v = self.engine, self.board.views
+        for unit, row in self._target_views:
+            hand = e.rig.hands.get(unit)
+            target = None if hand is None else hand.target
+            if target is None:
+                row[0] = 0.0
+            else:
+                row[0] = 1.0
+                row[1:4] = target.position
+                row[4:8] = np.nan if target.rotation is None else target.rotation
+                row[8] = np.nan if target.gripper is None else target.gripper
+        if self.object_names:
+            positions, quats = e.rig.object_poses()
+            k = len(self.object_names)
+            v["objects_pos"][:k] = positions[:k]
+            v["objects_quat"][:k] = quats[:k]
 
     def reply(self, ident: int, ok: bool, message: str) -> None:
         self.replies = [*self.replies[-(REPLIES_KEPT - 1) :], (ident, ok, message)]
@@ -161,12 +205,12 @@ class Publisher:
             self._wake = clock.wake_percentiles()
 
     def publish(self) -> None:
-        e, clock, v = self.engine, self.clock, self.board.views
+        e, clock = self.engine, self.clock
         # Unpaced there is no slack; paced, only a loop that never has any computes them here.
         if not clock.paced or clock.ticks - self._window_tick >= FIGURES_OVERDUE:
             self.refresh_figures()
         self.board.begin()
-        v["scalars"][:8] = (
+        self._scalars[:] = (
             e.time,
             e.time - e.mode_start,
             e.recording_time,
@@ -179,7 +223,7 @@ class Publisher:
         p50, p99, pmax = self._window
         t50, t99, tmax = self._totals
         (c50, c99), (u50, u99, umax), (w50, w99) = self._compute, self._cpu, self._wake
-        v["stats"][:20] = (
+        self._stats[:] = (
             self._rate,
             p50 * 1e3,
             p99 * 1e3,
@@ -201,12 +245,12 @@ class Publisher:
             w50 * 1e3,
             w99 * 1e3,
         )
-        scene = clock.ticks % SCENE_EVERY == 0
-        unit_values, arms = e.values, e.rig.arms
-        for unit, present, rows, links_pos, links_quat, hand in self._unit_views:
+        unit_values, arms, written = e.values, e.rig.arms, self._present
+        for i, (unit, present, rows) in enumerate(self._unit_views):
             values = unit_values.get(unit)
-            arm = arms.get(unit)
-            present[0], present[1] = values is not None, arm is not None
+            flags = (values is not None, unit in arms)
+            if flags != written[i]:
+                present[0], present[1] = written[i] = flags
             if values is not None:
                 rows[0], rows[1], rows[2], rows[3] = (
                     values.angle,
@@ -214,36 +258,16 @@ class Publisher:
                     values.reaction_torque,
                     values.torque_ref,
                 )
-            if arm is not None and scene:
-                data, bodies = arm.data, arm.link_bodies
-                links_pos[:] = data.xpos[bodies]
-                links_quat[:] = data.xquat[bodies]
-                hand[:] = data.site_xpos[arm.hand_site]
-        if not scene:
-            self._finish_publish(e)
-            return
-        for unit, row in self._target_views:
-            hand = e.rig.hands.get(unit)
-            target = None if hand is None else hand.target
-            if target is None:
-                row[0] = 0.0
-            else:
-                row[0] = 1.0
-                row[1:4] = target.position
-                row[4:8] = np.nan if target.rotation is None else target.rotation
-                row[8] = np.nan if target.gripper is None else target.gripper
-        if self.object_names:
-            positions, quats = e.rig.object_poses()
-            k = len(self.object_names)
-            v["objects_pos"][:k] = positions[:k]
-            v["objects_quat"][:k] = quats[:k]
-        self._finish_publish(e)
-
-    def _finish_publish(self, e) -> None:
-        v = self.board.views
+        if self._scene_pending:
+            for part in self._scene:
+                part()
+            self._scene_pending = False
+        else:
+            self._scene[clock.ticks % SCENE_EVERY]()
         result = e.last_result if e.controller is not None else None
         if result is not None:
-            v["command"][0], v["command"][1], v["command"][2] = (
+            command = self._command
+            command[0], command[1], command[2] = (
                 result.command.angle,
                 result.command.velocity,
                 result.command.torque,
@@ -304,6 +328,27 @@ def _housekeeping(state: dict, publisher: Publisher) -> None:
         state["gc"] = now
     else:
         publisher.refresh_figures()
+
+
+class BetweenTicks:
+    """What the loop does before every tick, outside the tick (the clock's ``before``: paced, in
+    the slack after the last tick): the queued commands, and every POLL_EVERY ticks the
+    recorder's replies and a look whether the console's process is still there. ``running``
+    turns False at the stop sentinel or when the console's process is gone."""
+
+    def __init__(self, commands, engine, publisher: Publisher, recorder: Recorder, clock: LoopClock) -> None:
+        self.commands, self.engine, self.publisher = commands, engine, publisher
+        self.recorder, self.clock = recorder, clock
+        self.parent = os.getppid()
+        self.running = True
+
+    def __call__(self) -> None:
+        if not drain_commands(self.commands, self.engine, self.publisher):
+            self.running = False
+        if self.clock.ticks % POLL_EVERY == 0:
+            _collect(self.engine, self.recorder.poll())
+            if os.getppid() != self.parent:  # the console's process is gone: stop safely
+                self.running = False
 
 
 def drain_commands(commands, engine, publisher: Publisher) -> bool:
@@ -378,18 +423,12 @@ def run_worker(options, board_name: str, commands, ready) -> None:
     gc.freeze()
     gc.disable()
     house = {"gc": time.perf_counter()}
-    parent = os.getppid()
     watchdog = watchdog_active(options)
-    running = True
+    between = BetweenTicks(commands, engine, publisher, recorder, clock)
     try:
-        while running and not stop.requested:
-            clock.wait(idle=lambda: _housekeeping(house, publisher))
-            running = drain_commands(commands, engine, publisher)
+        while between.running and not stop.requested:
+            clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             engine.tick(clock.consecutive_misses if watchdog else 0)
-            if clock.ticks % POLL_EVERY == 0:
-                _collect(engine, recorder.poll())
-                if os.getppid() != parent:  # the console's process is gone: stop safely
-                    running = False
             publisher.publish()
             clock.done()
     finally:
