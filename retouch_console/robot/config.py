@@ -169,6 +169,81 @@ class HandGains:
 
 
 @dataclass(frozen=True)
+class ServoModel:
+    """A Dynamixel model's facts ([dynamixel.models]): the model number a servo reports, and its
+    largest Current Limit [current units]."""
+
+    model_number: int
+    current_limit_max: int
+
+
+@dataclass(frozen=True)
+class BusEmulatorConfig:
+    """What a fresh emulated servo reports ([dynamixel.emulator]): firmware_version,
+    input_voltage [V], temperature [°C], hold_stiffness [N·m/rad] and hold_damping [N·m·s/rad] of
+    its position-mode hold, table_size and eeprom_end [bytes], read_only [start, end) address
+    ranges, shutdown (the Shutdown register's default)."""
+
+    firmware_version: int
+    input_voltage: float
+    temperature: int
+    hold_stiffness: float
+    hold_damping: float
+    table_size: int
+    eeprom_end: int
+    read_only: tuple[tuple[int, int], ...]
+    shutdown: int
+
+
+@dataclass(frozen=True)
+class DynamixelConfig:
+    """The servo bus ([dynamixel]; read by the hardware backend and the bus emulator).
+
+    baudrate [bit/s]; latency_timer_ms [ms]: the USB adapter's latency timer the loop needs;
+    return_delay_time [2 µs units] and status_return_level: the register values required;
+    fast_sync_read_firmware: the first firmware with Fast Sync Read; zero_tick: Present Position
+    at 0 rad; velocity_unit [rad/s per unit] (the file's velocity_unit_rpm [rev/min]),
+    current_unit [A per unit], voltage_unit [V per unit]; bus_watchdog_ms [ms];
+    status_poll_ticks: ticks between Hardware Error Status reads; retries: of a failed read in a
+    tick; failed_ticks_trip: consecutive failed ticks that stop the arm; reply_timeout_ms [ms]:
+    margin of the SDK's reply timeout. models: model name -> :class:`ServoModel`;
+    operating_mode: mode name -> register value (has "current" and "position"); address:
+    register name -> (address, size) [bytes]; indirect_count: Indirect Address/Data pairs.
+    """
+
+    protocol: float
+    baudrate: int
+    latency_timer_ms: int
+    return_delay_time: int
+    status_return_level: int
+    fast_sync_read_firmware: int
+    zero_tick: int
+    ticks_per_revolution: int
+    velocity_unit: float
+    current_unit: float
+    voltage_unit: float
+    bus_watchdog_ms: float
+    status_poll_ticks: int
+    retries: int
+    failed_ticks_trip: int
+    reply_timeout_ms: float
+    models: dict[str, ServoModel]
+    operating_mode: dict[str, int]
+    address: dict[str, tuple[int, int]]
+    indirect_count: int
+    emulator: BusEmulatorConfig
+
+
+#: The registers the driver and the emulator use: [dynamixel.address] must name each.
+BUS_REGISTERS = (
+    "model_number firmware_version return_delay_time operating_mode current_limit torque_enable "
+    "status_return_level hardware_error_status bus_watchdog goal_current goal_position "
+    "present_current present_velocity present_position present_input_voltage present_temperature "
+    "indirect_address indirect_data"
+).split()
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """Everything ``robot.toml`` says, with the 8 controlled joints in the software's order."""
 
@@ -186,8 +261,9 @@ class RobotConfig:
     simulation: SimulationConfig
     runtime: RuntimeConfig
     virtual_hand: HandGains
-    #: The file's tables as read: only for the [dynamixel] section, which the hardware backend
-    #: reads with its own typed loader (dynamixel/settings.py) when a real arm is used.
+    #: the servo bus (None when the file has no [dynamixel] table: no hardware backend)
+    dynamixel: DynamixelConfig | None = None
+    #: The file's tables as read, for a section not typed here yet ([cameras], robot/cameras.py).
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -421,6 +497,8 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
     hand = {key: h.get(key, float) for key in HAND_KEYS}
     hand["gripper_open"] = math.radians(hand.pop("gripper_open_deg"))
     hand["gripper_closed"] = math.radians(hand.pop("gripper_closed_deg"))
+    dynamixel = root.sub("dynamixel", None)
+    bus = None if dynamixel is None else _dynamixel(dynamixel, joints)
     return RobotConfig(
         name=robot.get("name", str),
         description=robot.get("description", str, ""),
@@ -436,8 +514,92 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         simulation=simulation,
         runtime=RuntimeConfig(home=home, release_gripper=release),
         virtual_hand=HandGains(**hand),
+        dynamixel=bus,
         raw=root.table,
     )
+
+
+def _pair(r: _Reader, key: str, value: Any, what: str) -> tuple[int, int]:
+    """``value`` as two integers, else a one-line error naming ``key`` and ``what`` they are."""
+    if not (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
+        r.fail(f"[{r.where}] '{key}' must be {what}")
+    return value[0], value[1]
+
+
+def _dynamixel(d: _Reader, joints: tuple[JointConfig, ...]) -> DynamixelConfig:
+    """[dynamixel], checked against the controlled joints' servos."""
+    models = {}
+    m = d.sub("models")
+    for model in m.table:
+        facts = m.sub(model)
+        models[model] = ServoModel(facts.get("model_number", int), facts.get("current_limit_max", int))
+    a = d.sub("address")
+    registers = {key: value for key, value in a.table.items() if key != "indirect_count"}
+    address = {key: _pair(a, key, value, "[address, size]") for key, value in registers.items()}
+    for key in BUS_REGISTERS:
+        if key not in address:
+            a.fail(f"[{a.where}] lacks '{key}'")
+    o = d.sub("operating_mode")
+    modes = {key: o.get(key, int) for key in o.table}
+    for key in ("current", "position"):
+        if key not in modes:
+            o.fail(f"[{o.where}] lacks '{key}'")
+    e = d.sub("emulator")
+    emulator = BusEmulatorConfig(
+        firmware_version=e.get("firmware_version", int),
+        input_voltage=e.get("input_voltage", float),
+        temperature=e.get("temperature", int),
+        hold_stiffness=e.get("hold_stiffness", float),
+        hold_damping=e.get("hold_damping", float),
+        table_size=e.get("table_size", int),
+        eeprom_end=e.get("eeprom_end", int),
+        read_only=tuple(_pair(e, "read_only", v, "[start, end] pairs") for v in e.get("read_only", list)),
+        shutdown=e.get("shutdown", int),
+    )
+    bus = DynamixelConfig(
+        protocol=d.get("protocol", float),
+        baudrate=d.get("baudrate", int),
+        latency_timer_ms=d.get("latency_timer_ms", int),
+        return_delay_time=d.get("return_delay_time", int),
+        status_return_level=d.get("status_return_level", int),
+        fast_sync_read_firmware=d.get("fast_sync_read_firmware", int),
+        zero_tick=d.get("zero_tick", int),
+        ticks_per_revolution=d.get("ticks_per_revolution", int),
+        velocity_unit=d.get("velocity_unit_rpm", float) * 2.0 * math.pi / 60.0,
+        current_unit=d.get("current_unit", float),
+        voltage_unit=d.get("voltage_unit", float),
+        bus_watchdog_ms=d.get("bus_watchdog_ms", float),
+        status_poll_ticks=d.get("status_poll_ticks", int),
+        retries=d.get("retries", int),
+        failed_ticks_trip=d.get("failed_ticks_trip", int),
+        reply_timeout_ms=d.get("reply_timeout_ms", float),
+        models=models,
+        operating_mode=modes,
+        address=address,
+        indirect_count=a.get("indirect_count", int),
+        emulator=emulator,
+    )
+    for joint in joints:
+        s = joint.servo
+        if s.model not in models:
+            d.fail(f"joint '{joint.name}' servo model '{s.model}' not in [dynamixel.models]")
+        if s.servo_sign not in (1, -1):
+            d.fail(f"joint '{joint.name}' servo_sign must be 1 or -1")
+        # robot.toml states limits rounded to 10 mA; only a clearly larger value is an error.
+        largest = models[s.model].current_limit_max
+        if s.current_limit / bus.current_unit > 1.01 * largest:
+            d.fail(
+                f"joint '{joint.name}' current_limit {s.current_limit} A exceeds the "
+                f"{s.model}'s {largest * bus.current_unit:.2f} A"
+            )
+    ids = [j.servo.id for j in joints]
+    if len(set(ids)) != len(ids):
+        d.fail(f"servo IDs must be distinct, got {ids}")
+    return bus
 
 
 def _joint(path: Path, index: int, table: Any) -> JointConfig:

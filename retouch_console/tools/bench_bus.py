@@ -22,7 +22,7 @@ import numpy as np
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.driver import ServoArm
-from retouch_console.backend.dynamixel.settings import BusSettings
+from retouch_console.backend.dynamixel.settings import BusSettings, bus_settings
 from retouch_console.backend.emulator.bus_emulator import BusEmulator
 from retouch_console.backend.emulator.pty_bus import PtyBus
 from retouch_console.robot import load_robot
@@ -100,9 +100,10 @@ def run(argv: list[str]) -> int:
     )
     args = parser.parse_args(argv)
     config = load_robot()
-    raw = dict(config.raw)
-    raw["dynamixel"] = {**raw["dynamixel"], "bus_watchdog_ms": args.watchdog_ms}
-    config = dataclasses.replace(config, raw=raw)
+    bus_settings(config)  # without a [dynamixel] table: its one-line error, before the next line
+    config = dataclasses.replace(
+        config, dynamixel=dataclasses.replace(config.dynamixel, bus_watchdog_ms=args.watchdog_ms)
+    )
 
     def emulator() -> BusEmulator:
         emu = BusEmulator(config)

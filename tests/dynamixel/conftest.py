@@ -28,9 +28,9 @@ POSE = np.array([0.3, 0.5, 0.0, -0.8, 0.0, 0.4, 0.0, 0.2])
 @pytest.fixture(scope="session")
 def config():
     config = load_robot()
-    raw = dict(config.raw)
-    raw["dynamixel"] = {**raw["dynamixel"], "bus_watchdog_ms": WATCHDOG_MS}
-    return dataclasses.replace(config, raw=raw)
+    return dataclasses.replace(
+        config, dynamixel=dataclasses.replace(config.dynamixel, bus_watchdog_ms=WATCHDOG_MS)
+    )
 
 
 @pytest.fixture(scope="session")

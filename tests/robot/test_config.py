@@ -34,6 +34,10 @@ def test_configuration_has_servos_gains_and_limits():
     hand = config.virtual_hand
     assert hand.max_force == 30.0 and hand.gripper_open == pytest.approx(np.pi / 4)
     np.testing.assert_allclose(config.control.velocity_cutoff, [50, 50, 50, 50, 90, 90, 90, 90])
+    bus = config.dynamixel
+    assert bus.baudrate == 3_000_000 and bus.models["XM540-W270"].model_number == 1120
+    assert bus.address["present_position"] == (132, 4) and bus.operating_mode["current"] == 0
+    assert bus.velocity_unit == pytest.approx(0.229 * 2 * np.pi / 60) and bus.emulator.read_only[0] == (0, 8)
 
 
 @pytest.mark.parametrize(
@@ -54,6 +58,19 @@ def test_configuration_has_servos_gains_and_limits():
         (
             lambda t: t.replace("velocity_cutoff = [50.0, 50.0,", "velocity_cutoff = [50.0,"),
             "'velocity_cutoff' must be 8 finite numbers",
+        ),
+        (
+            lambda t: t.replace("baudrate = 3000000", "baudrate = 'fast'"),
+            "[dynamixel] 'baudrate' must be int",
+        ),
+        (
+            lambda t: t.replace("goal_current = [102, 2]", "goal_current = [102]"),
+            "[dynamixel.address] 'goal_current' must be [address, size]",
+        ),
+        (lambda t: t.replace("position = 3\n", ""), "[dynamixel.operating_mode] lacks 'position'"),
+        (
+            lambda t: t.replace("table_size = 700", "table_size = 7.5"),
+            "[dynamixel.emulator] 'table_size' must be int",
         ),
     ],
 )

@@ -34,10 +34,9 @@ def hw_config():
     from retouch_console.robot import load_robot
 
     config = load_robot()
-    raw = dict(config.raw)
-    raw["dynamixel"] = {**raw["dynamixel"], "bus_watchdog_ms": WATCHDOG_MS}
+    dynamixel = dataclasses.replace(config.dynamixel, bus_watchdog_ms=WATCHDOG_MS)
     safety = dataclasses.replace(config.safety, ease_in_seconds=EASE_IN)
-    return dataclasses.replace(config, raw=raw, safety=safety)
+    return dataclasses.replace(config, dynamixel=dynamixel, safety=safety)
 
 
 @pytest.fixture

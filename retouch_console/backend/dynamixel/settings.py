@@ -1,21 +1,21 @@
-"""The bus's facts, read from ``robot.toml``: per-joint servos and the ``[dynamixel]`` section.
+"""The bus's facts, from ``robot.toml``: per-joint servos and the ``[dynamixel]`` section.
 
 Nothing about a servo is a constant in code: IDs, models, torque constants, current limits,
 signs and tick limits come from each ``[[joint]].servo``; model numbers, units, addresses and
-the bus's timing rules from ``[dynamixel]``. A missing or malformed key is a one-line
-:class:`ConfigError` naming the file and the key.
+the bus's timing rules from ``[dynamixel]``. The robot's loader reads and checks both (a missing
+or malformed key is a one-line :class:`ConfigError` naming the file and the key); this module
+shapes them for the driver and the emulator.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from retouch_console.errors import ConfigError
-from retouch_console.robot.config import RobotConfig
+from retouch_console.robot.config import BusEmulatorConfig, RobotConfig
 
 
 @dataclass(frozen=True)
@@ -42,19 +42,8 @@ class ServoSpec:
     current_limit_max: int
 
 
-@dataclass(frozen=True)
-class EmulatorDefaults:
-    """What a fresh emulated servo reports. input_voltage [V], temperature [°C], hold gains."""
-
-    firmware_version: int
-    input_voltage: float
-    temperature: int
-    hold_stiffness: float
-    hold_damping: float
-    table_size: int
-    eeprom_end: int
-    read_only: tuple[tuple[int, int], ...]
-    shutdown: int
+#: What a fresh emulated servo reports ([dynamixel.emulator], typed by the robot's loader).
+EmulatorDefaults = BusEmulatorConfig
 
 
 @dataclass(frozen=True)
@@ -141,123 +130,54 @@ class BusSettings:
 
 
 def bus_settings(config: RobotConfig) -> BusSettings:
-    """Read the bus settings of ``config`` (its joints' servos and its ``[dynamixel]`` table)."""
-    path = config.directory / "robot.toml"
-    raw = config.raw.get("dynamixel")
-    if not isinstance(raw, dict):
+    """The bus settings of ``config``: its joints' servos and its ``[dynamixel]`` table (both read
+    and checked by the robot's loader)."""
+    bus = config.dynamixel
+    if bus is None:
+        path = config.directory / "robot.toml"
         raise ConfigError(f"{path}: lacks the [dynamixel] table (needed by the hardware backend)")
-
-    def get(table: dict[str, Any], key: str, kind: type, where: str = "dynamixel") -> Any:
-        if key not in table:
-            raise ConfigError(f"{path}: [{where}] lacks '{key}'")
-        value = table[key]
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise ConfigError(f"{path}: [{where}] '{key}' must be {kind.__name__}")
-        return value
-
-    models_raw = get(raw, "models", dict)
-    models: dict[str, dict[str, int]] = {}
-    for model, facts in models_raw.items():
-        where = f"dynamixel.models.{model}"
-        if not isinstance(facts, dict):
-            raise ConfigError(f"{path}: [{where}] must be a table")
-        models[model] = {
-            "model_number": get(facts, "model_number", int, where),
-            "current_limit_max": get(facts, "current_limit_max", int, where),
-        }
-    address: dict[str, Register] = {}
-    address_table = dict(get(raw, "address", dict))
-    indirect_count = get(address_table, "indirect_count", int, "dynamixel.address")
-    del address_table["indirect_count"]
-    for key, value in address_table.items():
-        if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, int) for v in value)):
-            raise ConfigError(f"{path}: [dynamixel.address] '{key}' must be [address, size]")
-        address[key] = Register(value[0], value[1])
-    needed = (
-        "model_number firmware_version return_delay_time operating_mode current_limit torque_enable "
-        "status_return_level hardware_error_status bus_watchdog goal_current goal_position "
-        "present_current present_velocity present_position present_input_voltage present_temperature "
-        "indirect_address indirect_data"
-    ).split()
-    for key in needed:
-        if key not in address:
-            raise ConfigError(f"{path}: [dynamixel.address] lacks '{key}'")
-    modes = {k: int(v) for k, v in get(raw, "operating_mode", dict).items()}
-    for key in ("current", "position"):
-        if key not in modes:
-            raise ConfigError(f"{path}: [dynamixel.operating_mode] lacks '{key}'")
-
-    current_unit = get(raw, "current_unit", float)
-    servos = []
-    for joint in config.joints:
-        s = joint.servo
-        if s.model not in models:
-            raise ConfigError(
-                f"{path}: joint '{joint.name}' servo model '{s.model}' not in [dynamixel.models]"
-            )
-        if s.servo_sign not in (1, -1):
-            raise ConfigError(f"{path}: joint '{joint.name}' servo_sign must be 1 or -1")
-        # robot.toml states limits rounded to 10 mA; only a clearly larger value is an error.
-        if s.current_limit / current_unit > 1.01 * models[s.model]["current_limit_max"]:
-            raise ConfigError(
-                f"{path}: joint '{joint.name}' current_limit {s.current_limit} A exceeds the "
-                f"{s.model}'s {models[s.model]['current_limit_max'] * current_unit:.2f} A"
-            )
-        servos.append(
-            ServoSpec(
-                joint=joint.name,
-                id=s.id,
-                model=s.model,
-                model_number=models[s.model]["model_number"],
-                torque_constant=s.torque_constant,
-                current_limit=s.current_limit,
-                sign=s.servo_sign,
-                tick_min=s.tick_min,
-                tick_max=s.tick_max,
-                current_limit_max=models[s.model]["current_limit_max"],
-            )
+    models = {
+        name: {"model_number": m.model_number, "current_limit_max": m.current_limit_max}
+        for name, m in bus.models.items()
+    }
+    servos = tuple(
+        ServoSpec(
+            joint=joint.name,
+            id=joint.servo.id,
+            model=joint.servo.model,
+            model_number=bus.models[joint.servo.model].model_number,
+            torque_constant=joint.servo.torque_constant,
+            current_limit=joint.servo.current_limit,
+            sign=joint.servo.servo_sign,
+            tick_min=joint.servo.tick_min,
+            tick_max=joint.servo.tick_max,
+            current_limit_max=bus.models[joint.servo.model].current_limit_max,
         )
-    ids = [s.id for s in servos]
-    if len(set(ids)) != len(ids):
-        raise ConfigError(f"{path}: servo IDs must be distinct, got {ids}")
-
-    emu = get(raw, "emulator", dict)
-    where = "dynamixel.emulator"
+        for joint in config.joints
+    )
     return BusSettings(
-        servos=tuple(servos),
-        protocol=get(raw, "protocol", float),
-        baudrate=get(raw, "baudrate", int),
-        latency_timer_ms=get(raw, "latency_timer_ms", int),
-        return_delay_time=get(raw, "return_delay_time", int),
-        status_return_level=get(raw, "status_return_level", int),
-        fast_sync_read_firmware=get(raw, "fast_sync_read_firmware", int),
-        zero_tick=get(raw, "zero_tick", int),
-        ticks_per_revolution=get(raw, "ticks_per_revolution", int),
-        velocity_unit=get(raw, "velocity_unit_rpm", float) * 2.0 * math.pi / 60.0,
-        current_unit=current_unit,
-        voltage_unit=get(raw, "voltage_unit", float),
-        indirect_count=indirect_count,
-        bus_watchdog_ms=get(raw, "bus_watchdog_ms", float),
-        status_poll_ticks=get(raw, "status_poll_ticks", int),
-        retries=get(raw, "retries", int),
-        failed_ticks_trip=get(raw, "failed_ticks_trip", int),
-        reply_timeout_ms=get(raw, "reply_timeout_ms", float),
+        servos=servos,
+        protocol=bus.protocol,
+        baudrate=bus.baudrate,
+        latency_timer_ms=bus.latency_timer_ms,
+        return_delay_time=bus.return_delay_time,
+        status_return_level=bus.status_return_level,
+        fast_sync_read_firmware=bus.fast_sync_read_firmware,
+        zero_tick=bus.zero_tick,
+        ticks_per_revolution=bus.ticks_per_revolution,
+        velocity_unit=bus.velocity_unit,
+        current_unit=bus.current_unit,
+        voltage_unit=bus.voltage_unit,
+        indirect_count=bus.indirect_count,
+        bus_watchdog_ms=bus.bus_watchdog_ms,
+        status_poll_ticks=bus.status_poll_ticks,
+        retries=bus.retries,
+        failed_ticks_trip=bus.failed_ticks_trip,
+        reply_timeout_ms=bus.reply_timeout_ms,
         models=models,
-        operating_mode=modes,
-        address=address,
-        emulator=EmulatorDefaults(
-            firmware_version=get(emu, "firmware_version", int, where),
-            input_voltage=get(emu, "input_voltage", float, where),
-            temperature=get(emu, "temperature", int, where),
-            hold_stiffness=get(emu, "hold_stiffness", float, where),
-            hold_damping=get(emu, "hold_damping", float, where),
-            table_size=get(emu, "table_size", int, where),
-            eeprom_end=get(emu, "eeprom_end", int, where),
-            read_only=tuple((int(a), int(b)) for a, b in get(emu, "read_only", list, where)),
-            shutdown=get(emu, "shutdown", int, where),
-        ),
+        operating_mode=dict(bus.operating_mode),
+        address={name: Register(*pair) for name, pair in bus.address.items()},
+        emulator=bus.emulator,
         period=config.control.period,
         joint_limit_margin=config.safety.joint_limit_margin,
     )
