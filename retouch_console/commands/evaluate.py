@@ -100,16 +100,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.fast:
         return _run_fast(args, config, task, store, start, bar, progress, log)
     if args.demos:
-        flags = f"--demos {args.demos} --trials {args.trials} --seed {args.seed}"
-        print(f"command: retouch-console evaluate {flags}")
-        studies = evaluate_demonstrations(
-            config, task, list(range(1, args.demos + 1)), args.trials, args.seed, progress, log
-        )
-        if bar is not None:
-            bar.close()
-        print(f"wall time: {time.perf_counter() - start:.0f} s")
-        print(pooled_line(studies))
-        return 0
+        study = (evaluate_demonstrations, pooled_line)
+        return _over_demonstrations(args, "", study, config, task, start, bar, progress, log)
     print(f"store: {store.root}")
     print(f"command: retouch-console evaluate --trials {args.trials} --seed {args.seed}")
     results = evaluate(config, task, store, args.trials, args.seed, progress, log)
@@ -125,6 +117,22 @@ def run_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _over_demonstrations(args, flags: str, study, config, task, start, bar, progress, log) -> int:
+    """``--demos N`` (after ``flags``, e.g. "--fast "): ``study = (evaluate, pooled)`` on
+    demonstrations 1..N, each logged as it ends, then the wall time and the pooled line."""
+    evaluate_on, pooled = study
+    print(
+        f"command: retouch-console evaluate {flags}--demos {args.demos} --trials {args.trials}"
+        f" --seed {args.seed}"
+    )
+    studies = evaluate_on(config, task, list(range(1, args.demos + 1)), args.trials, args.seed, progress, log)
+    if bar is not None:
+        bar.close()
+    print(f"wall time: {time.perf_counter() - start:.0f} s")
+    print(pooled(studies))
+    return 0
+
+
 def _run_fast(args, config, task, store, start, bar, progress, log) -> int:
     """``evaluate --fast`` (and ``--fast --demos N``): see docs/evaluation.md."""
     from retouch_console.backend.tasks.evaluation import per_trial, table
@@ -137,18 +145,8 @@ def _run_fast(args, config, task, store, start, bar, progress, log) -> int:
     )
 
     if args.demos:
-        print(
-            f"command: retouch-console evaluate --fast --demos {args.demos} --trials {args.trials}"
-            f" --seed {args.seed}"
-        )
-        studies = evaluate_fast_demonstrations(
-            config, task, list(range(1, args.demos + 1)), args.trials, args.seed, progress, log
-        )
-        if bar is not None:
-            bar.close()
-        print(f"wall time: {time.perf_counter() - start:.0f} s")
-        print(pooled_fast_line(studies))
-        return 0
+        study = (evaluate_fast_demonstrations, pooled_fast_line)
+        return _over_demonstrations(args, "--fast ", study, config, task, start, bar, progress, log)
     print(f"store: {store.root}")
     print(f"command: retouch-console evaluate --fast --trials {args.trials} --seed {args.seed}")
     prepared = prepare_fast(config, task, store, log)

@@ -25,7 +25,7 @@ import sys
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.errors import ConfigError
+from retouch_console.errors import ConfigError, RefusedError
 
 PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
 
@@ -95,10 +95,14 @@ def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
 
 
 def check_speed(speed: float) -> float:
-    """``--speed``: a finite factor > 0 (< 1 slows down; a ConfigError otherwise)."""
-    if not (math.isfinite(speed) and speed > 0.0):
-        raise ConfigError(f"--speed {speed:g}: the speed factor must be a positive number")
-    return speed
+    """``--speed``: a finite factor > 0 (< 1 slows down), by the edits' one check of a speed
+    factor; a ConfigError naming the option otherwise."""
+    from retouch_console.backend.edits.time_warp import check_factor
+
+    try:
+        return check_factor(speed)
+    except RefusedError as exc:
+        raise ConfigError(f"--speed {speed:g}: {exc}") from None
 
 
 class _Bar:

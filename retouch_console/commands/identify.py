@@ -93,7 +93,7 @@ def run_identify(args: argparse.Namespace) -> int:
         fit_profile,
         paper_gravity_mapping,
         random_poses,
-        rfob_honesty,
+        rfob_trace,
         run_excitation,
     )
     from retouch_console.backend.identify.profile_file import profile_text, write_profile
@@ -153,7 +153,7 @@ def run_identify(args: argparse.Namespace) -> int:
     if not args.no_rfob:
         # the honesty of the reaction force observer with this model: a free arm moved slowly
         for frequency, cycles in ((0.05, 1.0), (0.2, 2.0)):
-            reading = rfob_honesty(config, fit.model, frequency, 0.3, cycles)
+            reading = rfob_trace(config, fit.model, frequency, 0.3, cycles).rms
             j = int(np.argmax(reading))
             print(
                 f"RFOB of the free arm, every joint 0.3 rad at {frequency} Hz [N·m rms]: "

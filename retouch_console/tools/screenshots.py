@@ -32,6 +32,21 @@ def shoot(page, path: Path, settle: float) -> None:
     print(f"wrote {path}")
 
 
+def replay(app, name: str, start):
+    """Home (ReTouch refuses to start where the follower's pose differs from the editor's), select
+    recording ``name`` and ``start`` it (``app.play`` or ``app.retouch``); its outcome."""
+    app.home()
+    wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
+    app.select(name)
+    return start()
+
+
+def save(app) -> None:
+    """Save the take and wait until the console is idle again."""
+    app.save()
+    wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+
+
 def main(argv: list[str] | None = None) -> int:
     from retouch_console.tools.browser import headless_browser, open_page
     from retouch_console.ui.session import ConsoleSession
@@ -59,10 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             app.scrub(0.45 * app.loaded.duration)
             shoot(page, out / "idle-scrub.png", args.settle)
 
-            app.home()  # ReTouch refuses to start where the follower's pose differs from the editor's
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
-            app.select(name)
-            outcome = app.retouch()
+            outcome = replay(app, name, app.retouch)
             if not outcome.ok:
                 raise RuntimeError(f"ReTouch refused: {outcome.message}")
             wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
@@ -74,13 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             app.move_hand(start + np.array([0.0, 0.02, 0.01]), app.scene.handle.wxyz)
             time.sleep(0.3)
             shoot(page, out / "retouch.png", 1.0)
-            app.save()
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+            save(app)
 
-            app.home()
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
-            app.select(name)
-            app.play()
+            replay(app, name, app.play)
             wait(lambda: app.runtime.state().phase == "run", 30, "play")
             time.sleep(4.0)
             shoot(page, out / "play.png", 3.0)
@@ -95,22 +103,17 @@ def main(argv: list[str] | None = None) -> int:
             time.sleep(2.5)
             shoot(page, out / "record.png", 3.0)
             operator.stop_event.set()
-            app.save()
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+            save(app)
 
             # The push pad instead of a drag, with the hand's force as arrows at each hand.
-            app.home()
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
-            app.select(name)
-            app.retouch()
+            replay(app, name, app.retouch)
             wait(lambda: app.runtime.state().phase == "run", 30, "retouch")
             app.push_pad.hold.value = 3.0
             app.push_pad.start("+y", force=6.0)
             time.sleep(1.5)
             page.get_by_text("Push (fast)").first.scroll_into_view_if_needed()
             shoot(page, out / "push-and-force.png", 1.0)
-            app.save()
-            wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "saved")
+            save(app)
 
             # Compare: the pushed take (selected) beside its original, the difference lane in view.
             edited = app.loaded

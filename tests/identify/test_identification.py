@@ -16,7 +16,7 @@ from retouch_console.backend.identify.identification import (
     fit_profile,
     paper_gravity_mapping,
     random_poses,
-    rfob_honesty,
+    rfob_trace,
     run_excitation,
 )
 from retouch_console.backend.plants.sim_arm import SimArm
@@ -127,5 +127,5 @@ def test_sign_convention_of_the_papers_gravity_against_the_simulator(sim_gravity
 def test_rfob_of_a_free_arm_moved_slowly_is_honest(config):
     """0.3 rad at 0.05 Hz on every joint, quantized angles, identified profile: ≤ 0.1 N·m rms."""
     model = NominalModel.from_profile(config, "sim")
-    rms = rfob_honesty(config, model, 0.05)
+    rms = rfob_trace(config, model, 0.05).rms
     assert np.all(rms <= 0.1), rms

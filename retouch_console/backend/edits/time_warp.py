@@ -21,6 +21,7 @@ Pure array code (no recordings, no I/O); every cost is linear in the number of r
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from dataclasses import dataclass
 
@@ -35,15 +36,13 @@ MIN_FACTOR, MAX_FACTOR = 0.05, 20.0
 
 
 def check_factor(k: object, what: str = "speed factor") -> float:
-    """``k`` as a positive finite float; RefusedError (one line) otherwise."""
-    if isinstance(k, bool):
+    """``k`` (a real number, not a bool or a text) as a positive finite float; RefusedError (one
+    line) otherwise. The one check of a speed factor: edits, the store, the runtime, the CLI."""
+    if isinstance(k, bool) or not isinstance(k, numbers.Real):
         raise RefusedError(f"{what} must be a number, not {k!r}")
-    try:
-        value = float(k)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise RefusedError(f"{what} must be a number, not {k!r}") from None
+    value = float(k)
     if not (math.isfinite(value) and value > 0.0):
-        raise RefusedError(f"{what} must be a positive number, not {k}")
+        raise RefusedError(f"{what} must be a positive number (< 1 slows down), not {k}")
     return value
 
 
@@ -104,7 +103,11 @@ class SpeedProfile:
                 t0, t1 = float(match.group(1)), float(match.group(2))
             except ValueError:
                 raise RefusedError(f"profile interval '{item}': times must be numbers") from None
-            k = check_factor(match.group(3), f"speed factor of '{item}'")
+            what = f"speed factor of '{item}'"
+            try:
+                k = check_factor(float(match.group(3)), what)
+            except ValueError:
+                raise RefusedError(f"{what} must be a number, not {match.group(3)!r}") from None
             if not MIN_FACTOR <= k <= MAX_FACTOR:
                 raise RefusedError(
                     f"speed factor {k:g} of '{item}' is outside ×{MIN_FACTOR:g} .. ×{MAX_FACTOR:g}"

@@ -29,6 +29,7 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -330,22 +331,18 @@ def paper_gravity_mapping(angle: np.ndarray, torque: np.ndarray, gravity_terms=(
     return out
 
 
-def rfob_honesty(
-    config: RobotConfig,
-    model: NominalModel,
-    frequency: float,
-    amplitude: float = 0.3,
-    cycles: float = 1.0,
-    plant: Plant | None = None,
-) -> np.ndarray:
-    """RFOB reading [N·m rms] (n,) of a free arm moved slowly by the unilateral controller.
+class RfobTrace(NamedTuple):
+    """A free arm's reaction force observer over a slow move (:func:`rfob_trace`): time [s]
+    (N,) and readings [N·m] (N, n)."""
 
-    Every joint swings ``amplitude`` [rad] at ``frequency`` [Hz] about the middle of its range
-    (the simulated arm, encoder-quantized angles, unless ``plant`` is given) for ``cycles``
-    periods; nothing touches the arm, so an honest observer reads ≈ 0. The first second is skipped.
-    """
-    _, readings = rfob_trace(config, model, frequency, amplitude, cycles, plant)
-    return np.sqrt((readings**2).mean(axis=0))
+    time: np.ndarray
+    readings: np.ndarray
+
+    @property
+    def rms(self) -> np.ndarray:
+        """The reading [N·m rms] (n,) per joint: nothing touches the arm, so an honest observer
+        reads ≈ 0."""
+        return np.sqrt((self.readings**2).mean(axis=0))
 
 
 def rfob_trace(
@@ -355,8 +352,14 @@ def rfob_trace(
     amplitude: float = 0.3,
     cycles: float = 1.0,
     plant: Plant | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The run of :func:`rfob_honesty`: time [s] (N,) and RFOB readings [N·m] (N, n)."""
+) -> RfobTrace:
+    """The RFOB of a free arm moved slowly by the unilateral controller (its ``rms`` per joint
+    is the observer's honesty).
+
+    Every joint swings ``amplitude`` [rad] at ``frequency`` [Hz] about the middle of its range
+    (the simulated arm, encoder-quantized angles, unless ``plant`` is given) for ``cycles``
+    periods; nothing touches the arm. The first second is skipped.
+    """
     params = ControlParams.from_config(config, model)
     arm = plant if plant is not None else SimArm(config)
     centre = 0.5 * (config.lower + config.upper)
@@ -379,4 +382,4 @@ def rfob_trace(
         arm.apply(result.torque_ref["unit"])
         if k >= skip:
             readings.append(result.responses["unit"].reaction_torque)
-    return (np.arange(ticks) + skip) * params.period, np.array(readings)
+    return RfobTrace((np.arange(ticks) + skip) * params.period, np.array(readings))

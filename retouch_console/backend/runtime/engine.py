@@ -13,7 +13,6 @@ or home).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -22,6 +21,7 @@ import numpy as np
 
 from retouch_console.backend.control import ControlParams
 from retouch_console.backend.control.types import UnitReading, checked_alpha
+from retouch_console.backend.edits.time_warp import check_factor
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
@@ -262,9 +262,7 @@ class Engine:
     def _speed(self, speed: float) -> str:
         if self.mode.replays:
             raise RefusedError(f"cannot change the speed during {self.mode}; stop first")
-        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0.0):
-            raise RefusedError(f"speed factor must be a positive number (< 1 slows down), not {speed}")
-        self.speed = float(speed)
+        self.speed = check_factor(speed)
         return f"speed ×{self.speed:g}"
 
     def select(self, name: str) -> str:

@@ -122,6 +122,41 @@ class DemoResult:
     conditions: list[ConditionResult]
 
 
+def each_demonstration(
+    config: RobotConfig,
+    task: TubeTask,
+    noise_seeds: list[int],
+    prepare_one: Callable[[object], object],
+    run_one: Callable[[object, int, object], object],
+    line: Callable[[object], str],
+    log: Callable[[str], None] = print,
+) -> list:
+    """A study repeated on independently recorded demonstrations: for each encoder-noise seed a
+    demonstration recorded in a scratch store, ``prepare_one(store)`` (a RecordingError there is
+    logged and that demonstration left out), ``run_one(store, noise_seed, prepared)``; each
+    result is logged as ``line(result)`` as it comes. Returns the results in seed order."""
+    import tempfile
+
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.demonstrator import record_demonstration
+    from retouch_console.errors import RecordingError
+
+    out = []
+    for noise_seed in noise_seeds:
+        with tempfile.TemporaryDirectory() as scratch:
+            store = RecordingStore(scratch)
+            record_demonstration(config, store, task, noise_seed=noise_seed)
+            try:
+                prepared = prepare_one(store)
+            except RecordingError as exc:
+                log(f"demonstration {noise_seed}: {exc}")
+                continue
+            result = run_one(store, noise_seed, prepared)
+        log(line(result))
+        out.append(result)
+    return out
+
+
 def evaluate_demonstrations(
     config: RobotConfig,
     task: TubeTask,
@@ -134,30 +169,18 @@ def evaluate_demonstrations(
     """The experiment repeated on independently recorded demonstrations (each with its own
     encoder-noise seed, in a scratch store): a table that rests on one demonstration and one
     ReTouch session is one sample; this shows how much it depends on them."""
-    import tempfile
-
-    from retouch_console.backend.store import RecordingStore
-    from retouch_console.backend.tasks.demonstrator import record_demonstration
-    from retouch_console.errors import RecordingError
-
     seeds = list(range(seed, seed + trials))
-    out = []
-    for noise_seed in noise_seeds:
-        with tempfile.TemporaryDirectory() as scratch:
-            store = RecordingStore(scratch)
-            record_demonstration(config, store, task, noise_seed=noise_seed)
-            try:
-                names, session = prepare(config, task, store, lambda text: None)
-            except RecordingError as exc:
-                log(f"demonstration {noise_seed}: {exc}")
-                continue
-            demo_outcome = store.info(names["1x"]).meta.outcome
-            tag = f"demo {noise_seed} "
-            conditions = run_conditions(config, task, store, names, seeds, progress, tag)
-        result = DemoResult(noise_seed, demo_outcome, session.verdict.outcome, conditions)
-        log(demo_line(result))
-        out.append(result)
-    return out
+
+    def run_one(store, noise_seed: int, prepared) -> DemoResult:
+        names, session = prepared
+        demo_outcome = store.info(names["1x"]).meta.outcome
+        conditions = run_conditions(config, task, store, names, seeds, progress, f"demo {noise_seed} ")
+        return DemoResult(noise_seed, demo_outcome, session.verdict.outcome, conditions)
+
+    def prepare_one(store):
+        return prepare(config, task, store, lambda text: None)
+
+    return each_demonstration(config, task, noise_seeds, prepare_one, run_one, demo_line, log)
 
 
 def demo_line(result: DemoResult) -> str:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.tasks.demonstrator import ensure_demo_recording
-from retouch_console.backend.tasks.evaluation import ConditionResult
+from retouch_console.backend.tasks.evaluation import ConditionResult, each_demonstration
 from retouch_console.backend.tasks.task_config import TASK_FILE, TubeTask
 from retouch_console.backend.tasks.trial import SessionResult, run_retouch_session, run_trial
 from retouch_console.errors import ConfigError, RecordingError
@@ -202,26 +202,19 @@ def evaluate_fast_demonstrations(
 ) -> list[tuple[int, FastPrepared, list[ConditionResult]]]:
     """``--fast`` repeated on independently recorded demonstrations (scratch stores), the same
     schedule for each: does the schedule found on one demonstration hold on others?"""
-    import tempfile
-
-    from retouch_console.backend.store import RecordingStore
-    from retouch_console.backend.tasks.demonstrator import record_demonstration
-
     seeds = list(range(seed, seed + trials))
-    out = []
-    for noise_seed in noise_seeds:
-        with tempfile.TemporaryDirectory() as scratch:
-            store = RecordingStore(scratch)
-            record_demonstration(config, store, task, noise_seed=noise_seed)
-            try:
-                prepared = prepare_fast(config, task, store, lambda text: None)
-            except RecordingError as exc:
-                log(f"demonstration {noise_seed}: {exc}")
-                continue
-            results = run_fast_conditions(config, task, store, prepared, seeds, progress)
-        log(f"demonstration {noise_seed}: " + fast_line(prepared, results).removeprefix("fast: "))
-        out.append((noise_seed, prepared, results))
-    return out
+
+    def run_one(store, noise_seed: int, prepared: FastPrepared):
+        return noise_seed, prepared, run_fast_conditions(config, task, store, prepared, seeds, progress)
+
+    def line(study) -> str:
+        noise_seed, prepared, results = study
+        return f"demonstration {noise_seed}: " + fast_line(prepared, results).removeprefix("fast: ")
+
+    def prepare_one(store) -> FastPrepared:
+        return prepare_fast(config, task, store, lambda text: None)
+
+    return each_demonstration(config, task, noise_seeds, prepare_one, run_one, line, log)
 
 
 def pooled_fast_line(studies: list[tuple[int, FastPrepared, list[ConditionResult]]]) -> str:
