@@ -435,7 +435,7 @@ def runtime(argv: list[str]) -> int:
         print(
             f"tick by stage (own time of each, timed inside the loop's body in processes of their own, "
             f"{paced_run.kept} paced and {free_run.kept} free-running ticks of {args.stage_ticks} that kept "
-            "the CPU; the wrappers add ≈ 0.3 µs per timed call):"
+            "the CPU; the wrappers add ≈ 0.6 µs per timed call, ≈ 20 µs per tick):"
         )
         for line in stage_table(paced_run, free_run):
             print("  " + line)

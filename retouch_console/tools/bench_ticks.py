@@ -44,7 +44,8 @@ class StageTimer:
     """Exclusive wall time [ns] per stage: entering a stage pauses the one it was entered from,
     so the stages of a tick add up to the tick (``acc`` holds this tick's, ``reset`` clears it)."""
 
-    def __init__(self, names: list[str]) -> None:
+    def __init__(self, names: list[str], clock=time.perf_counter_ns) -> None:
+        self.clock = clock  # [ns]
         self.names = list(names)
         self.index = {name: i for i, name in enumerate(self.names)}
         self.acc = [0] * len(self.names)
@@ -52,14 +53,14 @@ class StageTimer:
         self._mark = 0
 
     def enter(self, i: int) -> None:
-        now = time.perf_counter_ns()
+        now = self.clock()
         if self._stack:
             self.acc[self._stack[-1]] += now - self._mark
         self._stack.append(i)
         self._mark = now
 
     def leave(self) -> None:
-        now = time.perf_counter_ns()
+        now = self.clock()
         self.acc[self._stack.pop()] += now - self._mark
         self._mark = now
 

@@ -87,3 +87,25 @@ def test_a_paced_clock_notes_how_late_each_sleep_woke():
     assert int(clock.wake_histogram.sum()) >= 1
     p50, p99 = clock.wake_percentiles()
     assert 0 < p50 <= p99
+
+
+def test_before_runs_once_per_tick_outside_the_ticks_measurement(monkeypatch):
+    from retouch_console.backend.runtime import timing
+
+    steps = StepClock()
+    monkeypatch.setattr(timing, "time", steps)
+    calls = []
+
+    def before() -> None:  # the loop's commands: 0.3 ms of work between two ticks
+        calls.append(steps.now)
+        steps.work(0.0003)
+
+    for paced in (True, False):
+        calls.clear()
+        clock = LoopClock(0.002, paced=paced)
+        for _ in range(3):
+            clock.wait(before=before)
+            steps.work(0.0001)  # the tick's own work
+            clock.done()
+            assert clock.last_cpu_ns == 100_000  # the tick's, not the work before it
+        assert len(calls) == 3 and clock.misses == 0

@@ -164,7 +164,7 @@ class SimArm(Plant):
         np.rint(angle, out=angle)
         np.multiply(angle, step, out=angle)
         # _torque is replaced (never written in place) by apply(), so it can be handed out.
-        return UnitReading(angle=angle, motor_torque=self._torque)
+        return UnitReading(angle, None, self._torque)  # angle, velocity, motor_torque
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range) and step one control period."""

@@ -1,8 +1,9 @@
 """The loop's process: build the engine, then tick, drain commands and publish, paced or not.
 
 Started by :class:`~retouch_console.backend.runtime.door.Runtime` with the ``spawn`` method, so
-nothing of the console's process (threads, the web server) comes along. Between two ticks the
-loop drains the command queue without blocking; after each tick it publishes the state to the
+nothing of the console's process (threads, the web server) comes along. Between two ticks, in
+the slack the last tick left (:class:`BetweenTicks`), the loop drains the command queue without
+blocking and looks at the recorder's replies; after each tick it publishes the state to the
 shared board (a few µs). Cyclic garbage collection is frozen and run only in a tick's slack, so
 it never lands inside a tick.
 
