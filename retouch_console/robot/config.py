@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from retouch_console.errors import ConfigError
+from retouch_console.robot.cameras import NO_CAMERAS, CameraSetup, read_cameras
 from retouch_console.robot.paths import robot_dir, user_profiles_dir
 
 
@@ -263,7 +264,9 @@ class RobotConfig:
     virtual_hand: HandGains
     #: the servo bus (None when the file has no [dynamixel] table: no hardware backend)
     dynamixel: DynamixelConfig | None = None
-    #: The file's tables as read, for a section not typed here yet ([cameras], robot/cameras.py).
+    #: [cameras]: the simulation's cameras, their rate [Hz] and image size [px].
+    cameras: CameraSetup = NO_CAMERAS
+    #: The file's tables as read (every section is typed above: no room reads them raw).
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -515,6 +518,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         runtime=RuntimeConfig(home=home, release_gripper=release),
         virtual_hand=HandGains(**hand),
         dynamixel=bus,
+        cameras=read_cameras(root.sub("cameras", None)),
         raw=root.table,
     )
 
