@@ -30,8 +30,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
-
-UI_RATE = 30.0  # Hz, the console's update rate
+from retouch_console.backend.runtime.timing import SPIN
+from retouch_console.tools.bench_ticks import (
+    UI_RATE,
+    fixed_workload,
+    handle_offset,
+    stage_table,
+    staged_run,
+)
 
 
 def _ui_work(snapshot, budget: float) -> int:
@@ -145,12 +151,6 @@ class InThreadRuntime:
         self.board.unlink()
 
 
-def handle_offset(t: float) -> np.ndarray:
-    """The drag handle's scripted move at time t [s]: a 3 cm circle in 8 s, from where it starts [m]."""
-    phase = 2 * math.pi * t / 8.0
-    return 0.03 * np.array([math.cos(phase) - 1.0, math.sin(phase), 0.0])
-
-
 @dataclass(frozen=True)
 class LoopFigures:
     """A loop run's own measurement [s]: period error, wall time and thread CPU time per tick."""
@@ -220,10 +220,15 @@ def _free_running(options, ticks: int, out) -> None:
         gc.collect()
         gc.freeze()
         gc.disable()
-        for k in range(ticks):
-            clock.wait()
-            if k % every == 0:
-                engine.handle(SetHandTarget("leader", start_hand + handle_offset(k * engine.period)))
+
+        def hand_target() -> None:  # the drag handle, taken between ticks as the loop takes commands
+            if clock.ticks % every == 0:
+                engine.handle(
+                    SetHandTarget("leader", start_hand + handle_offset(clock.ticks * engine.period))
+                )
+
+        for _ in range(ticks):
+            clock.wait(before=hand_target)
             engine.tick()
             publisher.publish()
             clock.done()
@@ -288,6 +293,13 @@ def runtime(argv: list[str]) -> int:
         help="ticks of the same work run unpaced, for comparison with the paced tick (0: skip)",
     )
     p.add_argument(
+        "--stage-ticks",
+        type=int,
+        default=2500,
+        help="ticks of each staged run (paced, free-running) that break the tick down by stage, and "
+        "periods of the fixed workload that measures the machine's own after-sleep cost (0: skip)",
+    )
+    p.add_argument(
         "--cameras",
         action="store_true",
         help="then the same run with every simulated camera recording (the console's default)",
@@ -343,6 +355,16 @@ def runtime(argv: list[str]) -> int:
         free = None
         if args.free_ticks > 0:
             free = free_running_tick(replace(options, paced=False), args.free_ticks)
+        staged = workload = None
+        if args.stage_ticks > 0:
+            staged = (
+                staged_run(options, True, args.stage_ticks),
+                staged_run(replace(options, paced=False), False, args.stage_ticks),
+            )
+            workload = (
+                fixed_workload(True, args.stage_ticks, args.rate),
+                fixed_workload(False, args.stage_ticks, args.rate),
+            )
         stats, safety, ran, load, _ = paced_run(options)
         with_cameras = None
         if args.cameras:
@@ -373,7 +395,7 @@ def runtime(argv: list[str]) -> int:
         (
             "sleep woke late p50 / p99 [µs]",
             f"{1e3 * stats.wake_late_p50_ms:.0f} / {1e3 * stats.wake_late_p99_ms:.0f}"
-            " (the last 300 µs are spun: less costs nothing)",
+            f" (the last {SPIN * 1e6:.0f} µs are spun: less costs nothing)",
         ),
     ]
     if free is not None:
@@ -389,10 +411,20 @@ def runtime(argv: list[str]) -> int:
             ),
         ]
         if free.cpu_p50 > 0:
-            # The paced loop's wall time (at FIFO nothing preempts it) against the free-running
-            # tick's CPU time (at normal priority its wall time also counts other processes).
-            ratio = stats.compute_p50_ms * 1e-3 / free.cpu_p50
-            rows.append(("paced wall p50 / free-running CPU p50", f"{ratio:.2f}"))
+            # Both by CPU time (at normal priority the free-running tick's wall time also counts
+            # other processes); the machine's own ratio for a fixed workload is printed below.
+            ratio = stats.tick_cpu_p50_ms * 1e-3 / free.cpu_p50
+            rows.append(("paced / free-running tick CPU p50", f"{ratio:.2f}"))
+    if workload is not None:
+        (paced50, paced99, fifo), (tight50, tight99, _) = workload
+        rows.append(
+            (
+                "machine: fixed workload CPU p50 / p99 [µs]",
+                f"after the paced sleep {paced50:.0f} / {paced99:.0f}, back to back {tight50:.0f} / "
+                f"{tight99:.0f}: after-sleep ratio {paced50 / tight50:.2f} (p50), {paced99 / tight99:.2f} "
+                f"(p99){'' if fifo else ' (no FIFO priority)'}",
+            )
+        )
     rows += [
         ("loop scheduler", stats.scheduler),
         ("safety", safety.state + (f" ({safety.reason})" if safety.reason else "")),
@@ -442,6 +474,21 @@ def runtime(argv: list[str]) -> int:
     print(f"{'figure':<{width}}  value")
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
+    if staged is not None:
+        staged_paced, staged_free = staged
+        print(
+            f"tick by stage (own time of each, timed inside the loop's body in processes of their own, "
+            f"{staged_paced.kept} paced and {staged_free.kept} free-running ticks of {args.stage_ticks} "
+            "that kept the CPU; the wrappers add ≈ 0.6 µs per timed call, ≈ 20 µs per tick):"
+        )
+        for line in stage_table(staged_paced, staged_free):
+            print("  " + line)
+        print(
+            "  staged tick CPU p50 / p99 [µs]: paced "
+            + " / ".join(f"{v:.0f}" for v in np.percentile(staged_paced.cpu, [50, 99]))
+            + ", free-running "
+            + " / ".join(f"{v:.0f}" for v in np.percentile(staged_free.cpu, [50, 99]))
+        )
     print(f"reproduce: {command}")
     print(
         f"{args.rate:g} Hz: p99 period error {stats.total_p99_ms:.2f} ms, max {stats.total_max_ms:.2f} ms, "
