@@ -176,10 +176,9 @@ def _video(path, frames: int, size=(64, 48)) -> None:
     writer.release()
 
 
-@pytest.mark.slow
-def test_a_video_file_plays_as_a_usb_camera(tmp_path, capsys):
-    video = tmp_path / "usb.avi"
-    _video(video, 60)
+def _record_with_video(capsys, tmp_path, video):
+    """A 1.5 s headless record with the video file ``video`` as the USB camera "usb":
+    (its store, the saved recording's name, what the command printed)."""
     status, out, err = _run(
         capsys,
         "record",
@@ -193,8 +192,14 @@ def test_a_video_file_plays_as_a_usb_camera(tmp_path, capsys):
         str(tmp_path / "data"),
     )
     assert status == 0, out + err
-    store = RecordingStore(tmp_path / "data")
-    name = _saved(out)
+    return RecordingStore(tmp_path / "data"), _saved(out), out
+
+
+@pytest.mark.slow
+def test_a_video_file_plays_as_a_usb_camera(tmp_path, capsys):
+    video = tmp_path / "usb.avi"
+    _video(video, 60)
+    store, name, out = _record_with_video(capsys, tmp_path, video)
     streams = camera_streams(store.path(name))
     assert set(streams) == {"usb"}  # USB cameras only: no simulated camera asked for
     stream = streams["usb"]
@@ -209,21 +214,7 @@ def test_a_video_file_plays_as_a_usb_camera(tmp_path, capsys):
 def test_a_camera_that_fails_loses_its_frames_not_the_take(tmp_path, capsys):
     video = tmp_path / "short.avi"
     _video(video, 10)  # a third of a second: the device ends inside the take
-    status, out, err = _run(
-        capsys,
-        "record",
-        "--seconds",
-        "1.5",
-        "--script",
-        "reach",
-        "--camera",
-        f"usb={video}",
-        "--data-dir",
-        str(tmp_path / "data"),
-    )
-    assert status == 0, out + err
-    store = RecordingStore(tmp_path / "data")
-    name = _saved(out)
+    store, name, out = _record_with_video(capsys, tmp_path, video)
     assert store.load(name).duration == pytest.approx(1.5)  # the whole take
     assert "cameras stopped: ConfigError: camera 'usb':" in out and "gave no frame" in out
     assert camera_streams(store.path(name))["usb"].time.shape == (10,)  # the frames so far
