@@ -201,6 +201,7 @@ def _free_running(options, ticks: int, out) -> None:
     At normal priority (a FIFO loop that never sleeps would take a CPU from everything else):
     its CPU time per tick is the figure to compare, its wall time grows with the machine's load."""
     from retouch_console.backend.runtime import SetHandTarget, SetMode
+    from retouch_console.backend.runtime.plant_thread import plant_thread_for
     from retouch_console.backend.runtime.recorder import Recorder
     from retouch_console.backend.runtime.state import StateBoard
     from retouch_console.backend.runtime.timing import LoopClock
@@ -209,6 +210,7 @@ def _free_running(options, ticks: int, out) -> None:
     recorder = Recorder(options.data_root)
     engine = build_engine(options, takes=recorder.begin_take)
     board = StateBoard(engine.n, len(engine.config.links), create=True)
+    plants = None
     try:
         clock = LoopClock(engine.period, paced=False)
         publisher = Publisher(board, engine, clock, fifo=False)
@@ -217,11 +219,14 @@ def _free_running(options, ticks: int, out) -> None:
             engine.tick()
         start_hand = engine.rig.arms["leader"].hand_pose()[0]
         every = max(1, round(1.0 / (UI_RATE * engine.period)))
+        plants = plant_thread_for(engine.rig) if options.plant_thread else None
         gc.collect()
         gc.freeze()
         gc.disable()
 
         def hand_target() -> None:  # the drag handle, taken between ticks as the loop takes commands
+            if plants is not None:
+                plants.settle()
             if clock.ticks % every == 0:
                 engine.handle(
                     SetHandTarget("leader", start_hand + handle_offset(clock.ticks * engine.period))
@@ -231,9 +236,13 @@ def _free_running(options, ticks: int, out) -> None:
             clock.wait(before=hand_target)
             engine.tick()
             publisher.publish()
+            if plants is not None:
+                plants.start()
             clock.done()
         out.put(LoopFigures.of(clock))
     finally:
+        if plants is not None:
+            plants.close()
         engine.stop()
         recorder.close(timeout=10.0)
         board.close()
@@ -300,6 +309,11 @@ def runtime(argv: list[str]) -> int:
         "periods of the fixed workload that measures the machine's own after-sleep cost (0: skip)",
     )
     p.add_argument(
+        "--world-in-tick",
+        action="store_true",
+        help="for comparison: step the simulated arms inside the loop's tick (not in their own thread)",
+    )
+    p.add_argument(
         "--cameras",
         action="store_true",
         help="then the same run with every simulated camera recording (the console's default)",
@@ -351,7 +365,13 @@ def runtime(argv: list[str]) -> int:
         return stats, safety, ran, load, said
 
     with tempfile.TemporaryDirectory() as folder:
-        options = RuntimeOptions(data_root=folder, rate=args.rate, paced=True, scene=scene_named(args.scene))
+        options = RuntimeOptions(
+            data_root=folder,
+            rate=args.rate,
+            paced=True,
+            scene=scene_named(args.scene),
+            plant_thread=not args.world_in_tick,
+        )
         free = None
         if args.free_ticks > 0:
             free = free_running_tick(replace(options, paced=False), args.free_ticks)
@@ -391,6 +411,15 @@ def runtime(argv: list[str]) -> int:
             "tick thread CPU p50 / p99 / max [µs]",
             f"{1e3 * stats.tick_cpu_p50_ms:.0f} / {1e3 * stats.tick_cpu_p99_ms:.0f}"
             f" / {1e3 * stats.tick_cpu_max_ms:.0f}",
+        ),
+        (
+            "world's thread CPU per period p50 / p99 [µs]",
+            f"{1e3 * stats.plant_cpu_p50_ms:.0f} / {1e3 * stats.plant_cpu_p99_ms:.0f}"
+            + (
+                " (stepped inside the tick: --world-in-tick)"
+                if args.world_in_tick
+                else " (the simulated arms' hooks, physics and kinematics, while the loop sleeps)"
+            ),
         ),
         (
             "sleep woke late p50 / p99 [µs]",

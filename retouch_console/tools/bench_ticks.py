@@ -11,6 +11,10 @@ monotonic clock, which at FIFO priority is the thread's CPU time; ticks in which
 the CPU (wall time more than ``PREEMPTED_NS`` over the thread's CPU time) are left out of the
 stages' figures, so a busy machine's other work does not count as a stage's.
 
+The staged runs step the simulated arms inside the tick, so that one clock times every stage;
+the loop itself steps them in a thread of their own (the stages "hand hook" and "mujoco": the
+table's "of which the world's" line), and its tick is the rest.
+
 Fixed workload: the rig's three arms (their own models, no engine) stepped from one saved state
 and a fixed run of small numpy calls, measured like a tick (the loop clock's thread CPU time),
 back to back and once per period after the paced loop's sleep. The ratio is what this machine
@@ -340,7 +344,15 @@ def stage_table(paced: StagedRun, free: StagedRun) -> list[str]:
     inside = [i for i, name in enumerate(names) if name != BETWEEN]
     lines += [line(names[i], paced.stages[:, i], free.stages[:, i]) for i in inside]
     mujoco = [i for i, name in enumerate(names) if name.startswith("mujoco ")]
-    for label, columns in (("the tick (sum)", inside), ("  of which mujoco", mujoco)):
+    # what the loop's process steps in the world's thread (runtime/plant_thread.py), not the tick's
+    world = mujoco + [i for i, name in enumerate(names) if name.startswith("hand hook ")]
+    loop = [i for i in inside if i not in world]
+    for label, columns in (
+        ("the tick (sum)", inside),
+        ("  of which mujoco", mujoco),
+        ("  of which the world's", world),
+        ("  the rest: the loop's", loop),
+    ):
         lines.append(line(label, paced.stages[:, columns].sum(axis=1), free.stages[:, columns].sum(axis=1)))
     between = names.index(BETWEEN)
     lines.append(line(BETWEEN + " (not in it)", paced.stages[:, between], free.stages[:, between]))

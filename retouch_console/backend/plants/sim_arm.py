@@ -10,12 +10,18 @@ quantization, as a real encoder would see it. Velocity and reaction torque are l
 controller's observers. Physics substeps (period / [simulation].timestep) run inside
 :meth:`SimArm.apply`; callables registered with :meth:`SimArm.add_hook` run at the start of each
 tick and add external forces (held over the tick), which is how the virtual hand pushes the arm.
+
+Stepping elsewhere: an arm handed to a stepper (:meth:`SimArm.step_with`) only takes the torque
+in :meth:`~SimArm.apply`; the stepper advances the physics later, in its own thread, while the
+loop sleeps (as a real arm moves between two bus transactions). Every method a caller reads the
+arm through waits for that step first, so what it sees is what a step inside ``apply`` gave.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -27,6 +33,18 @@ from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import build_arm_spec
 
 Hook = Callable[["SimArm"], None]
+
+
+class Stepper(Protocol):
+    """What an arm asks of the stepper it was handed to (see :meth:`SimArm.step_with`)."""
+
+    busy: bool  # a step was handed to the stepper's thread and may not be finished
+
+    def settle(self) -> None:
+        """Wait until the handed-over step is done (re-raising what it raised)."""
+
+    def in_own_thread(self) -> bool:
+        """The caller is the stepper's thread (a hook of the step that runs)."""
 
 
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
@@ -148,32 +166,32 @@ class SimArm(Plant):
         self._site_pos = self.data.site_xpos[self.hand_site]  # (3,) view
         self._hand_com = self.data.xipos[self.hand_body]  # (3,) view
         self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
+        self._stepper: Stepper | None = None
+        self.pending = False  # a torque was applied and its period is not stepped yet
         mujoco.mj_forward(self.model, self.data)
 
-    # ------------------------------------------------------------------ Plant interface
+    # ------------------------------------------------------------------ who steps the physics
 
-    def read(self) -> UnitReading:
-        """Quantized (and, if configured, noisy) joint angles [rad]; motor torque [N·m] applied."""
-        step = self._tick_size
-        qpos = self._qpos if self._qpos is not None else self.data.qpos[self.qpos_adr]
-        if self.noise_std > 0.0:
-            angle = np.divide(qpos + self._rng.normal(0.0, self.noise_std, self.n_joints), step)
-        else:
-            angle = np.divide(qpos, step)  # a new array: the reading is never overwritten
-        # quantize() in place: rint(angle / step) * step
-        np.rint(angle, out=angle)
-        np.multiply(angle, step, out=angle)
-        # _torque is replaced (never written in place) by apply(), so it can be handed out.
-        return UnitReading(angle, None, self._torque)  # angle, velocity, motor_torque
+    def step_with(self, stepper: Stepper | None) -> None:
+        """From now on :meth:`apply` leaves the step to ``stepper`` (None: steps it again itself)."""
+        self.settle()
+        self._stepper = stepper
 
-    def apply(self, torque_ref: np.ndarray) -> None:
-        """Command torques [N·m] (clipped to the actuators' range) and step one control period."""
-        # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
-        self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
-        if self._ctrl is not None:
-            self._ctrl[:] = self._torque
-        else:
-            self.data.ctrl[self.actuator_ids] = self._torque
+    def settle(self) -> None:
+        """Finish the applied period's physics: wait for the stepper, or step it here if the
+        stepper has not taken it yet. A no-op when nothing is pending (and in the stepper's own
+        thread, whose hooks read the arm mid-step)."""
+        stepper = self._stepper
+        if stepper is not None and stepper.busy:
+            if stepper.in_own_thread():
+                return
+            stepper.settle()
+        if self.pending:
+            self.step_pending()
+
+    def step_pending(self) -> None:
+        """Step the applied period now: the hooks' pushes, the physics, the kinematics."""
+        self.pending = False
         if self._hooks:
             # External pushes are re-added by the hooks at every tick (a hand is far slower
             # than the control rate, so its force is held over the tick's substeps).
@@ -188,8 +206,42 @@ class SimArm(Plant):
         # Keep kinematics (link poses, the hand site) current for readers and the next hook.
         mujoco.mj_kinematics(self.model, self.data)
 
+    # ------------------------------------------------------------------ Plant interface
+
+    def read(self) -> UnitReading:
+        """Quantized (and, if configured, noisy) joint angles [rad]; motor torque [N·m] applied."""
+        if self.pending or self._stepper is not None:
+            self.settle()
+        step = self._tick_size
+        qpos = self._qpos if self._qpos is not None else self.data.qpos[self.qpos_adr]
+        if self.noise_std > 0.0:
+            angle = np.divide(qpos + self._rng.normal(0.0, self.noise_std, self.n_joints), step)
+        else:
+            angle = np.divide(qpos, step)  # a new array: the reading is never overwritten
+        # quantize() in place: rint(angle / step) * step
+        np.rint(angle, out=angle)
+        np.multiply(angle, step, out=angle)
+        # _torque is replaced (never written in place) by apply(), so it can be handed out.
+        return UnitReading(angle, None, self._torque)  # angle, velocity, motor_torque
+
+    def apply(self, torque_ref: np.ndarray) -> None:
+        """Command torques [N·m] (clipped to the actuators' range) and step one control period
+        (handed to the stepper, if the arm has one: see :meth:`step_with`)."""
+        if self.pending or self._stepper is not None:
+            self.settle()
+        # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
+        self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
+        if self._ctrl is not None:
+            self._ctrl[:] = self._torque
+        else:
+            self.data.ctrl[self.actuator_ids] = self._torque
+        self.pending = True
+        if self._stepper is None:
+            self.step_pending()
+
     def torque_off(self) -> None:
         """Zero every actuator of this arm (the arm goes limp)."""
+        self.settle()
         self._torque = np.zeros(self.n_joints)
         self.data.ctrl[self.actuator_ids] = 0.0
 
@@ -198,11 +250,13 @@ class SimArm(Plant):
     @property
     def angle(self) -> np.ndarray:
         """True (unquantized) joint angles [rad]."""
+        self.settle()
         return self.data.qpos[self.qpos_adr].copy()
 
     @property
     def velocity(self) -> np.ndarray:
         """True joint velocities [rad/s]."""
+        self.settle()
         return self.data.qvel[self.dof_adr].copy()
 
     def set_angles(self, angle: np.ndarray) -> None:
@@ -210,6 +264,7 @@ class SimArm(Plant):
         angle = np.asarray(angle, dtype=float)
         if angle.shape != (self.n_joints,) or not np.all(np.isfinite(angle)):
             raise ConfigError(f"set_angles needs {self.n_joints} finite angles")
+        self.settle()
         self.data.qpos[self.qpos_adr] = angle
         for qpos, source, multiplier, offset in self._mimics:
             self.data.qpos[qpos] = multiplier * self.data.qpos[source] + offset
@@ -226,12 +281,14 @@ class SimArm(Plant):
 
     def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The hand site's position [m] (3,) and rotation matrix (3, 3) in the world frame."""
+        self.settle()
         return self.data.site_xpos[self.hand_site].copy(), self.data.site_xmat[self.hand_site].reshape(
             3, 3
         ).copy()
 
     def hand_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """The hand site's linear [m/s] and angular [rad/s] velocity (3,) each, world frame."""
+        self.settle()
         jacp = np.zeros((3, self.model.nv))
         jacr = np.zeros((3, self.model.nv))
         mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.hand_site)
@@ -275,9 +332,11 @@ class SimArm(Plant):
 
     def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Every link's position [m] (n_links, 3) and quaternion (w, x, y, z) (n_links, 4)."""
+        self.settle()
         return self.data.xpos[self.link_bodies].copy(), self.data.xquat[self.link_bodies].copy()
 
     @property
     def time(self) -> float:
         """Simulated time [s]."""
+        self.settle()
         return float(self.data.time)

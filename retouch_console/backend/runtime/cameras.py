@@ -219,10 +219,14 @@ class CameraFeed:
         header[_ENDED] = self.take  # last: the consumer may close the file from now on
         self.take = 0
 
+    def is_due(self, time: float) -> bool:
+        """A frame is due at loop time ``time`` [s] (the scene's state is read only then)."""
+        return time >= self.due - 1e-9
+
     def tick(self, time: float, take_time: float, qpos: np.ndarray) -> str | None:
         """After a tick: the loop at ``time`` [s], the take at ``take_time`` [s] (ignored without
         a take), the scene at ``qpos``. Returns the cameras' one-line failure once, else None."""
-        if time < self.due - 1e-9:
+        if not self.is_due(time):
             return None
         _, _, self.due = next_frame(time, self.due, self.period)
         if self.failed is not None:

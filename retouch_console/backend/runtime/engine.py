@@ -152,7 +152,9 @@ class Engine:
         self.camera_lines: list[str] = []  # what became of the cameras, one line each (headless prints them)
         # What the cameras draw the scene from: the simulated follower's whole state (none real).
         follower = rig.arms.get("follower")
-        self._scene_qpos = follower.data.qpos if follower is not None and follower.simulated else np.zeros(0)
+        simulated = follower is not None and follower.simulated
+        self._scene_arm = follower if simulated else None
+        self._scene_qpos = follower.data.qpos if simulated else np.zeros(0)
         self._hold_all()
 
     # ------------------------------------------------------------------ helpers
@@ -708,6 +710,10 @@ class Engine:
 
     def _camera_tick(self) -> None:
         """Ask for a frame if one is due (the state now is the next row's: its take time)."""
+        if not self.cameras.is_due(self.time):
+            return
+        if self._scene_arm is not None:
+            self._scene_arm.settle()  # the period just applied, stepped (see SimArm.step_with)
         failure = self.cameras.tick(self.time, (self.ticks - self.take_start) * self.period, self._scene_qpos)
         if failure is not None:
             self.camera_lines.append(failure)

@@ -30,8 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.runtime.plant_thread import PlantThread, plant_thread_for
 from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
-from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, UNITS, StateBoard
+from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, SCALARS, STATS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
 from retouch_console.errors import RetouchError
 
@@ -103,6 +104,9 @@ class Publisher:
         self._totals = (0.0, 0.0, 0.0)
         self._compute = (0.0, 0.0)
         self._cpu = (0.0, 0.0, 0.0)
+        self._plant_cpu = (0.0, 0.0)
+        #: the thread the simulated world steps in (set by the loop; None: it steps in the tick)
+        self.plants: PlantThread | None = None
         self._wake = (0.0, 0.0)
         self._rate = 0.0
         self._rate_mark = (0, time.perf_counter())
@@ -115,7 +119,8 @@ class Publisher:
         self._unit_views = [(unit, v[f"{unit}/present"], v[f"{unit}/values"]) for unit in UNITS]
         self._target_views = [(unit, v[f"{unit}/target"]) for unit in HAND_UNITS]
         self._present = [None] * len(UNITS)  # the flags last written per unit
-        self._scalars, self._stats, self._command = v["scalars"][:8], v["stats"][:20], v["command"]
+        self._scalars, self._stats = v["scalars"][: len(SCALARS)], v["stats"][: len(STATS)]
+        self._command = v["command"]
         self._scene = [self._links_writer(unit) for unit in UNITS] + [self._write_targets_and_objects]
         self._scene_pending = True  # the first publish writes the whole scene
 
@@ -203,6 +208,8 @@ class Publisher:
             self._totals = clock.total_percentiles()
             self._compute = clock.compute_percentiles()
             self._cpu = clock.cpu_percentiles()
+            if self.plants is not None:
+                self._plant_cpu = self.plants.cpu_percentiles()[:2]
             self._wake = clock.wake_percentiles()
 
     def publish(self) -> None:
@@ -245,6 +252,8 @@ class Publisher:
             umax * 1e3,
             w50 * 1e3,
             w99 * 1e3,
+            self._plant_cpu[0] * 1e3,
+            self._plant_cpu[1] * 1e3,
         )
         unit_values, arms, written = e.values, e.rig.arms, self._present
         for i, (unit, present, rows) in enumerate(self._unit_views):
@@ -359,13 +368,23 @@ class BetweenTicks:
     recorder's replies and a look whether the console's process is still there. ``running``
     turns False at the stop sentinel or when the console's process is gone."""
 
-    def __init__(self, commands, engine, publisher: Publisher, recorder: Recorder, clock: LoopClock) -> None:
+    def __init__(
+        self,
+        commands,
+        engine,
+        publisher: Publisher,
+        recorder: Recorder,
+        clock: LoopClock,
+        plants: PlantThread | None = None,
+    ) -> None:
         self.commands, self.engine, self.publisher = commands, engine, publisher
-        self.recorder, self.clock = recorder, clock
+        self.recorder, self.clock, self.plants = recorder, clock, plants
         self.parent = os.getppid()
         self.running = True
 
     def __call__(self) -> None:
+        if self.plants is not None:
+            self.plants.settle()  # the world has moved on: commands see it as the next tick will
         if not drain_commands(self.commands, self.engine, self.publisher):
             self.running = False
         if self.clock.ticks % POLL_EVERY == 0:
@@ -453,18 +472,27 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     gc.disable()
     house = {"gc": time.perf_counter()}
     watchdog = watchdog_active(options)
-    between = BetweenTicks(commands, engine, publisher, recorder, clock)
+    # Made after the priority was granted, so the world's thread inherits it.
+    plants = plant_thread_for(engine.rig) if options.plant_thread else None
+    publisher.plants = plants
+    between = BetweenTicks(commands, engine, publisher, recorder, clock, plants)
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             engine.tick(clock.consecutive_misses if watchdog else 0)
             publisher.publish()
+            if plants is not None:
+                plants.start()  # the world steps the period while the loop sleeps
             clock.done()
     finally:
         # Every step runs whatever the one before raised: torque off, the take, the recorder.
         try:
             try:
-                engine.stop()
+                try:
+                    if plants is not None:
+                        plants.close()  # the step under way ends; the arms step in apply again
+                finally:
+                    engine.stop()
             except RetouchError as exc:
                 engine.message = str(exc)
             finally:

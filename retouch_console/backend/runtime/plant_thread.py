@@ -1,0 +1,114 @@
+"""The simulated world steps in a thread of its own while the loop sleeps.
+
+A real arm moves between two bus transactions while the controller waits for the next period;
+a simulated one moved inside the loop's tick, so the loop paid for the physics of every unit
+(three MuJoCo arms: about 150 µs of a 2 ms period, more than all of the control law). With a
+:class:`PlantThread` the loop's tick only hands the applied torques over; the thread runs the
+hooks (the virtual hands), the physics substeps and the kinematics of every simulated arm, and
+the loop waits for it before the next thing that reads an arm (its commands, then the next
+tick's readings). The order of every operation is the one of a step inside ``apply``: the
+results are the same to the bit (``tests/backend/runtime/test_plant_thread.py``).
+
+The thread is made by the loop after it asked for its real-time priority, so it inherits that
+priority: the physics is never starved by what the loop itself outranks. MuJoCo releases
+Python's interpreter lock while it steps.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterable
+
+import numpy as np
+
+from retouch_console.backend.plants.sim_arm import SimArm
+from retouch_console.backend.runtime.timing import HISTOGRAM_BINS, percentile_from_histogram
+
+
+class PlantThread:
+    """Steps ``arms``' applied periods in a daemon thread: :meth:`start` after the tick,
+    :meth:`settle` before anything reads them (the arms' own readers call it too)."""
+
+    def __init__(self, arms: Iterable[SimArm]) -> None:
+        self.arms = tuple(arms)
+        self.busy = False
+        self.steps = 0
+        #: the thread's CPU time per step, 1 µs bins (as the loop's tick CPU)
+        self.cpu_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
+        self.max_cpu = 0.0
+        self._go = threading.Lock()
+        self._go.acquire()
+        self._done = threading.Lock()
+        self._closing = False
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="plants", daemon=True)
+        self._thread.start()
+        self._ident = self._thread.ident
+        for arm in self.arms:
+            arm.step_with(self)
+
+    def in_own_thread(self) -> bool:
+        return threading.get_ident() == self._ident
+
+    def start(self) -> None:
+        """Hand the applied periods to the thread (nothing to do if no arm has one)."""
+        if self.busy or self._closing or not any(arm.pending for arm in self.arms):
+            return
+        self._done.acquire()  # held by the step until it ends
+        self.busy = True
+        self._go.release()
+
+    def settle(self) -> None:
+        """Wait for the step handed over (if any); re-raise what it raised."""
+        if not self.busy:
+            return
+        self._done.acquire()
+        self._done.release()
+        self.busy = False
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    def cpu_percentiles(self) -> tuple[float, float, float]:
+        """(p50, p99, max) of the thread's CPU time per step [s] since it started."""
+        return (
+            percentile_from_histogram(self.cpu_histogram, 50),
+            percentile_from_histogram(self.cpu_histogram, 99),
+            self.max_cpu,
+        )
+
+    def close(self) -> None:
+        """Finish the step under way, end the thread; the arms step inside ``apply`` again."""
+        try:
+            self.settle()
+        finally:
+            self._closing = True
+            self._go.release()
+            self._thread.join(timeout=5.0)
+            for arm in self.arms:
+                arm.step_with(None)
+
+    def _run(self) -> None:
+        while True:
+            self._go.acquire()
+            if self._closing:
+                return
+            start = time.thread_time_ns()
+            try:
+                for arm in self.arms:
+                    if arm.pending:
+                        arm.step_pending()
+            except BaseException as exc:  # handed to the loop at its settle
+                self._error = exc
+            cpu_ns = time.thread_time_ns() - start
+            self.cpu_histogram[min(cpu_ns // 1000, HISTOGRAM_BINS - 1)] += 1
+            self.max_cpu = max(self.max_cpu, cpu_ns * 1e-9)
+            self.steps += 1
+            self._done.release()
+
+
+def plant_thread_for(rig) -> PlantThread | None:
+    """A :class:`PlantThread` for the rig's simulated arms (None when every arm is real)."""
+    arms = [arm for arm in rig.arms.values() if isinstance(arm, SimArm)]
+    return PlantThread(arms) if arms else None

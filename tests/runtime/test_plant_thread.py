@@ -1,0 +1,97 @@
+"""The simulated world stepping in its own thread gives what a step inside the tick gives."""
+
+import numpy as np
+import pytest
+from runtime_helpers import make_engine, sideways_script
+
+from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.plant_thread import PlantThread, plant_thread_for
+
+
+def record_with_a_moving_hand(engine, plants, ticks=600):
+    """The loop's order (commands, tick, publish, the world's step): a take pushed sideways by the
+    leader's hand, a new hand target every 17 ticks; every arm's state and reading per tick."""
+    engine.handle(c.SetMode(Mode.RECORD))
+    leader = engine.arms["leader"]
+    start = leader.hand_pose()[0]
+    trace = []
+    for k in range(ticks):
+        if plants is not None:
+            plants.settle()
+        if k % 17 == 0:
+            engine.handle(c.SetHandTarget("leader", tuple(start + [0.0, 0.0002 * k, 0.0])))
+        engine.tick()
+        trace.append(np.concatenate([engine.values[u].torque_ref for u in engine.arms]))
+        if plants is not None:
+            plants.start()
+    if plants is not None:
+        plants.settle()
+    state = np.concatenate([np.concatenate([a.data.qpos, a.data.qvel]) for a in engine.arms.values()])
+    return np.array(trace), state
+
+
+def test_the_world_in_its_thread_steps_to_the_bit_what_the_tick_stepped(config, params, store):
+    inline = make_engine(config, params, store)
+    threaded = make_engine(config, params, store)
+    plants = plant_thread_for(threaded.rig)
+    try:
+        expected = record_with_a_moving_hand(inline, None)
+        got = record_with_a_moving_hand(threaded, plants)
+        assert plants.steps == 600
+    finally:
+        plants.close()
+        inline.discard("test over")
+        threaded.discard("test over")
+    assert np.array_equal(expected[0], got[0])
+    assert np.array_equal(expected[1], got[1])
+    assert np.abs(expected[1]).max() > 0.0  # the arms moved: the comparison compares something
+    p50, p99, _ = plants.cpu_percentiles()
+    assert 0.0 < p50 <= p99
+
+
+def test_a_reader_waits_for_the_step_and_an_unstarted_step_runs_where_it_is_read(config, params, store):
+    engine = make_engine(config, params, store, units=("leader", "follower"))
+    leader, follower = engine.arms["leader"], engine.arms["follower"]
+    engine.rig.hands["leader"].follow(sideways_script(leader, distance=0.05, seconds=0.2))
+    plants = PlantThread([leader])
+    torque = np.full(config.n_joints, 0.05)
+    try:
+        leader.apply(torque)
+        assert leader.pending  # the stepper takes it at start()
+        before = leader.data.time
+        leader.read()  # read before start(): the step runs here, in the reader's thread
+        assert not leader.pending and leader.data.time == pytest.approx(before + engine.period)
+        leader.apply(torque)
+        plants.start()
+        leader.read()  # waits for the thread's step
+        assert not plants.busy and plants.steps == 1
+        assert leader.data.time == pytest.approx(before + 2 * engine.period)
+    finally:
+        plants.close()
+    assert leader._stepper is None
+    follower.apply(np.zeros(config.n_joints))  # an arm never handed over steps inside apply
+    assert not follower.pending
+
+
+def test_what_the_step_raises_is_raised_at_the_settle(config, params, store):
+    engine = make_engine(config, params, store, units=("leader", "follower"))
+    leader = engine.arms["leader"]
+
+    def broken(arm):
+        raise RuntimeError("hook broke")
+
+    leader.add_hook(broken)
+    plants = PlantThread([leader])
+    try:
+        leader.apply(np.zeros(config.n_joints))
+        plants.start()
+        with pytest.raises(RuntimeError, match="hook broke"):
+            plants.settle()
+        leader.remove_hook(broken)
+        leader.apply(np.zeros(config.n_joints))  # the thread goes on after a failed step
+        plants.start()
+        plants.settle()
+        assert plants.steps == 2
+    finally:
+        plants.close()
