@@ -155,6 +155,7 @@ class Engine:
         simulated = follower is not None and follower.simulated
         self._scene_arm = follower if simulated else None
         self._scene_qpos = follower.data.qpos if simulated else np.zeros(0)
+        self._frame_due: tuple[float, float] | None = None  # (loop time, take time) [s] of a frame
         self._hold_all()
 
     # ------------------------------------------------------------------ helpers
@@ -444,6 +445,7 @@ class Engine:
 
     def _open_take(self, meta, units, scalars: tuple[str, ...] = ()) -> None:
         """Start writing a take now (and its cameras, whose first frame is of this instant)."""
+        self._flush_frame()  # a frame due before the take is not the take's
         cameras = None if self.cameras is None else self.cameras.begin_take(self.time, self._scene_qpos)
         extra = {} if cameras is None else {"cameras": cameras}
         try:
@@ -457,6 +459,7 @@ class Engine:
     def _end_cameras(self, discard: bool = False) -> None:
         """The take's last frame was asked for (``discard``: its frames are not wanted)."""
         if self.cameras is not None:
+            self._flush_frame()
             self.cameras.end_take(discard)
 
     def _set_segment(self, command: c.SetSegment) -> str:
@@ -620,6 +623,8 @@ class Engine:
 
     def _tick(self, consecutive_misses: int) -> None:
         readings = {u: arm.read() for u, arm in self.rig.arms.items()}
+        if self._frame_due is not None:
+            self._flush_frame()
         safety = self.safety
         if safety.state != OK:
             self._safe_stop_tick(readings)
@@ -709,12 +714,21 @@ class Engine:
         self._advance_mode(readings)
 
     def _camera_tick(self) -> None:
-        """Ask for a frame if one is due (the state now is the next row's: its take time)."""
-        if not self.cameras.is_due(self.time):
+        """Note a frame that is due: the state after this tick's period, which is the next row's
+        (its take time). It is asked for once that period is stepped (:meth:`_flush_frame`): at
+        the next tick's start, or when the take opens or ends before it."""
+        if self.cameras.is_due(self.time):
+            self._flush_frame()
+            self._frame_due = (self.time, (self.ticks - self.take_start) * self.period)
+
+    def _flush_frame(self) -> None:
+        """Ask for the noted frame, of the scene as stepped now (see SimArm.step_with)."""
+        due, self._frame_due = self._frame_due, None
+        if due is None:
             return
         if self._scene_arm is not None:
-            self._scene_arm.settle()  # the period just applied, stepped (see SimArm.step_with)
-        failure = self.cameras.tick(self.time, (self.ticks - self.take_start) * self.period, self._scene_qpos)
+            self._scene_arm.settle()
+        failure = self.cameras.tick(*due, self._scene_qpos)
         if failure is not None:
             self.camera_lines.append(failure)
             self.say(failure)
