@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from retouch_console.backend.runtime.cameras import CameraFeed, FrameRing, camera_file_prefix
+from retouch_console.backend.store.paths import CAMERA_SUFFIX
 from retouch_console.robot.cameras import CameraSetup
 
 #: How much lower the camera process's scheduling priority is than the loop's (``nice``).
@@ -96,7 +97,7 @@ class CameraProcess:
 
     def path_of(self, take: int) -> Path:
         """The camera file of take number ``take`` of this process."""
-        return self.directory / f"{self.prefix}-{take}.cameras.h5"
+        return self.directory / f"{self.prefix}-{take}{CAMERA_SUFFIX}"
 
     def start(self) -> None:
         """Start the child with SIGINT and SIGTERM ignored: it ends when its owner stops it, after
@@ -207,7 +208,7 @@ def _child(plan, directory, prefix, shared, board_name, stop, errors) -> None:  
     folder = Path(directory)
 
     def path_of(take: int) -> Path:
-        return folder / f"{prefix}-{take}.cameras.h5"
+        return folder / f"{prefix}-{take}{CAMERA_SUFFIX}"
 
     def open_file(path: Path, names: tuple[str, ...]):
         path.parent.mkdir(parents=True, exist_ok=True)

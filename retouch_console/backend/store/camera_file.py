@@ -4,12 +4,18 @@ While a take runs, :class:`CameraFileWriter` appends each camera's frames (one g
 frame) and time stamps [s] to ``<path>.part``, from the camera process, never from the control
 loop, holding a lock on ``<path>.lock`` (flock: HDF5 locks the data file itself) from before its
 first instant; it is renamed to ``<path>`` when it is finished, so a reader knows a finished
-file, one still being written and one whose writer died. When the take is saved,
-:func:`attach_take_cameras` waits for the finished file and copies the streams into the
-recording as ``/cameras/<cam>`` (layout: ``docs/recording-format.md``, "Cameras") on a copy of
-the file that then replaces it atomically, like a label: the file is at every moment either
-without cameras or complete. A segment edit's frames are mapped onto the parent's clock and
-spliced between the parent's own frames (:func:`attach_cameras` with ``source_time``).
+file, one still being written and one whose writer died (:func:`camera_file_state`). When the
+take is saved, :func:`attach_take_cameras` waits for the finished file and copies the streams
+into the recording as ``/cameras/<cam>`` (layout: ``docs/recording-format.md``, "Cameras") on a
+copy of the file that then replaces it atomically, like a label: the file is at every moment
+either without cameras or complete. A segment edit's frames are mapped onto the parent's clock
+and spliced between the parent's own frames (:func:`attach_cameras` with ``source_time``).
+
+The file is written in HDF5's single-writer mode (SWMR) and flushed after every frame, so a
+writer killed mid-take (kill -9, a crash) leaves a ``.part`` whose every frame up to the last
+flush reads back: a recovered take and a take whose camera process died get those frames
+(:func:`attach_cameras` with ``intact``, which also stops at the first frame a truncated file
+does not hold whole). Measured: the flush costs nothing beside the frame's compression.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import fcntl
 import os
 import shutil
 import time as _time
+import zlib
 from pathlib import Path
 
 import h5py
@@ -25,6 +32,7 @@ import numpy as np
 
 from retouch_console.backend.store.atomic import fsync_path, temporary_path
 from retouch_console.backend.store.cameras import CAMERAS_GROUP
+from retouch_console.backend.store.paths import CAMERA_SUFFIX
 from retouch_console.errors import RecordingError
 
 #: gzip level 1: fast enough for 30 Hz VGA on one core, every HDF5 tool reads it.
@@ -36,12 +44,104 @@ PARTIAL = ".part"
 CAMERA_FILE_WAIT = 120.0
 
 
+#: What a camera file is, by the state of its files (:func:`camera_file_state`).
+FINISHED, WRITING, CUT, ABSENT = "finished", "writing", "cut", "absent"
+#: The suffix a camera file that could not be read is kept under (never deleted).
+BROKEN = ".broken"
+# The files of one camera file: itself, while written, its lock, the lock before its name.
+_PARTS = ("", PARTIAL, ".lock", ".lock.new")
+
+
 def partial_path(path: Path) -> Path:
     return path.with_name(path.name + PARTIAL)
 
 
 def lock_path(path: Path) -> Path:
     return path.with_name(path.name + ".lock")
+
+
+def camera_file_of(name: str) -> str | None:
+    """The camera file (its name, ``….cameras.h5``) that the file ``name`` is part of (the file
+    itself, its ``.part``, its lock), or None for any other file (a ``.broken`` one too)."""
+    for part in _PARTS:
+        if name.endswith(CAMERA_SUFFIX + part) and len(name) > len(CAMERA_SUFFIX + part):
+            return name[: len(name) - len(part)] if part else name
+    return None
+
+
+def camera_file_state(path: Path) -> str:
+    """The camera file ``path`` is FINISHED (renamed to ``path``), WRITING (its writer holds the
+    lock), CUT (its writer let go without finishing it: it died; ``<path>.part`` is what it wrote)
+    or ABSENT (not begun, or gone)."""
+    if path.exists():
+        return FINISHED
+    try:
+        fd = os.open(lock_path(path), os.O_RDONLY)
+    except FileNotFoundError:  # not begun yet, or finished just now (the look below sees it)
+        pass
+    else:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return WRITING
+        finally:
+            os.close(fd)
+    if path.exists():
+        return FINISHED
+    return CUT if partial_path(path).exists() else ABSENT
+
+
+def remove_camera_file(path: Path) -> None:
+    """Delete every file of the camera file ``path`` (its writer has finished or died)."""
+    for part in _PARTS:
+        path.with_name(path.name + part).unlink(missing_ok=True)
+
+
+def keep_broken(path: Path) -> Path:
+    """Keep what the camera file ``path`` holds under ``….broken`` (it could not be read; like a
+    broken journal it is never deleted) and remove its other files; returns the new name."""
+    source = path if path.exists() else partial_path(path)
+    kept = source.with_name(source.name + BROKEN)
+    try:
+        os.replace(source, kept)
+    except FileNotFoundError:
+        pass
+    remove_camera_file(path)
+    return kept
+
+
+def open_camera_file(path: Path) -> h5py.File:
+    """A camera file to read: a finished one, or the ``.part`` of a writer that died (open for
+    SWMR writing in its header, so only a SWMR reader may open it; it reads as of its last flush)."""
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        return h5py.File(path, "r", swmr=True)
+
+
+def intact_frames(cam: h5py.Group) -> int:
+    """How many leading frames of the camera group ``cam`` are whole: each with a finite time
+    stamp [s] later than the one before and a chunk that inflates to exactly one frame (a cut or
+    truncated file may hold less than its shapes say). Reads (and inflates) every chunk."""
+    try:
+        frames = cam["frames"]
+        times = np.asarray(cam["time"][()], dtype=np.float64)
+        size = int(np.prod(frames.shape[1:]))
+        count = min(int(frames.shape[0]), int(times.shape[0]))
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError):
+        return 0
+    good = np.isfinite(times[:count])
+    good[1:] &= np.diff(times[:count]) > 0
+    count = int(np.argmin(good)) if not good.all() else count
+    for row in range(count):
+        try:
+            mask, chunk = frames.id.read_direct_chunk((row, 0, 0, 0))
+            whole = mask == 0 and len(zlib.decompress(chunk)) == size
+        except (OSError, KeyError, ValueError, RuntimeError, zlib.error):
+            whole = False
+        if not whole:
+            return row
+    return count
 
 
 class CameraFileWriter:
@@ -66,7 +166,7 @@ class CameraFileWriter:
             fcntl.flock(fd, fcntl.LOCK_EX)
             os.rename(tmp, lock)
             self._lock = fd
-            self.file = h5py.File(part, "w")
+            self.file = h5py.File(part, "w", libver="latest")  # SWMR needs the newest format
         except OSError as exc:
             self._release()
             raise RecordingError(f"{self.path}: cannot create the camera file ({exc})") from None
@@ -75,6 +175,7 @@ class CameraFileWriter:
         for name in names:
             cam = group.create_group(name)
             cam.attrs["rate"] = float(rate)
+            cam.attrs["dropped"] = 0  # set on close; SWMR may change an attribute, not add one
             self.frames[name] = cam.create_dataset(
                 "frames",
                 (0, *shape),
@@ -84,9 +185,12 @@ class CameraFileWriter:
                 **FRAME_COMPRESSION,
             )
             self.times[name] = cam.create_dataset("time", (0,), np.float64, maxshape=(None,), chunks=(256,))
+        # From here on the file on disk is whole after every flush, whenever its writer dies.
+        self.file.swmr_mode = True
 
     def append(self, time: float, images: dict[str, np.ndarray]) -> None:
-        """One frame of every camera, taken at ``time`` [s] on the recording's clock."""
+        """One frame of every camera, taken at ``time`` [s] on the recording's clock; on disk
+        (as far as a kill of this process goes: no fsync) when it returns."""
         row = self.count
         for name in self.names:
             frames, times = self.frames[name], self.times[name]
@@ -94,6 +198,7 @@ class CameraFileWriter:
             frames[row] = images[name]
             times.resize(row + 1, axis=0)
             times[row] = time
+        self.file.flush()
         self.count += 1
 
     def close(self, dropped: int = 0, keep: bool = True) -> None:
@@ -122,30 +227,26 @@ class CameraFileWriter:
             self._lock = None
 
 
-def wait_for_camera_file(path: Path, timeout: float = CAMERA_FILE_WAIT) -> str | None:
-    """Wait until the camera file ``path`` is finished; None, or why it will not be."""
+def settle_camera_file(path: Path, timeout: float = CAMERA_FILE_WAIT) -> str:
+    """Wait until the camera file ``path`` is no longer being written: FINISHED, CUT (its writer
+    died) or, once ``timeout`` [s] passed without one begun, ABSENT. One being written is waited
+    for as long as it takes."""
     deadline = _time.monotonic() + timeout
     while True:
-        if path.exists():
-            return None
-        try:
-            fd = os.open(lock_path(path), os.O_RDONLY)
-        except FileNotFoundError:  # not begun yet (or finished just now: the next look sees it)
-            if _time.monotonic() > deadline:
-                return f"no camera file within {timeout:g} s (the camera process did not start?)"
-        else:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                pass  # being written
-            else:
-                if not path.exists():  # its writer let go without finishing it: it died
-                    partial_path(path).unlink(missing_ok=True)
-                    lock_path(path).unlink(missing_ok=True)
-                    return "the camera process ended before it finished the take's frames"
-            finally:
-                os.close(fd)
+        state = camera_file_state(path)
+        if state in (FINISHED, CUT) or (state == ABSENT and _time.monotonic() >= deadline):
+            return state
         _time.sleep(0.02)
+
+
+def wait_for_camera_file(path: Path, timeout: float = CAMERA_FILE_WAIT) -> str | None:
+    """Wait until the camera file ``path`` is finished; None, or why it will not be."""
+    state = settle_camera_file(path, timeout)
+    if state == FINISHED:
+        return None
+    if state == CUT:
+        return "the camera process ended before it finished the take's frames"
+    return f"no camera file within {timeout:g} s (the camera process did not start?)"
 
 
 def attach_cameras(
@@ -156,6 +257,7 @@ def attach_cameras(
     parent: Path | None = None,
     source_time: tuple[np.ndarray, np.ndarray] | None = None,
     span: tuple[float, float] | None = None,
+    intact: bool = False,
 ) -> int:
     """Copy the camera streams of ``camera_file`` into the recording file ``recording``
     (atomically replaced); frames before ``first_time`` [s] (the take's first tick) and after the
@@ -165,19 +267,25 @@ def attach_cameras(
     A segment edit's child: ``source_time`` = (take time, parent time) [s] of the take's rows maps
     the frames onto the parent's clock; only those inside ``span`` [s] (the spliced stretch) are
     kept, and ``parent``'s own frames of the same camera fill the rest.
+
+    ``intact``: the file was cut mid-write (its writer died): only each camera's
+    :func:`intact_frames` are copied, and a camera that cannot be read is left out.
     """
     tmp = temporary_path(recording.parent, recording.stem)
     copied = 0
     try:
         shutil.copyfile(recording, tmp)
-        with h5py.File(camera_file, "r") as src, h5py.File(tmp, "r+") as dst:
+        with open_camera_file(camera_file) as src, h5py.File(tmp, "r+") as dst:
             if CAMERAS_GROUP in dst:
                 raise RecordingError(f"{recording}: already has cameras")
             start, end = float(dst["time"][0]), float(dst["time"][-1])
             parent_file = h5py.File(parent, "r") if parent is not None else None
             try:
                 for name, cam in src[CAMERAS_GROUP].items():
-                    times = cam["time"][()]
+                    count = intact_frames(cam) if intact else None
+                    if count == 0:
+                        continue
+                    times = cam["time"][()] if count is None else cam["time"][:count]
                     if source_time is not None:
                         times = np.interp(times, source_time[0], source_time[1])
                     low = start if first_time is None else max(first_time, start)
@@ -232,26 +340,58 @@ def _write_stream(dst: h5py.File, name: str, cam: h5py.Group, pieces) -> int:
     return len(kept)
 
 
-def attach_take_cameras(recording: Path, camera_file: Path, **mapping) -> str:
+def attach_take_cameras(
+    recording: Path, camera_file: Path, timeout: float = CAMERA_FILE_WAIT, **mapping
+) -> str:
     """Wait for a take's camera file, put its frames into the saved ``recording`` and remove it.
 
     Never raises: the take is saved already; returns one line saying what happened (the frames
-    kept, or why none).
+    kept, or why none). See :func:`put_take_cameras`.
     """
-    problem = wait_for_camera_file(camera_file)
-    if problem is not None:
-        return f"saved without cameras: {problem}"
+    return put_take_cameras(recording, camera_file, timeout, **mapping)[1]
+
+
+def put_take_cameras(
+    recording: Path, camera_file: Path, timeout: float = CAMERA_FILE_WAIT, **mapping
+) -> tuple[int, str]:
+    """:func:`attach_take_cameras`, also returning the frames kept per camera (0: none).
+
+    A file whose writer died (CUT: the camera process, or the whole take, was killed) gives the
+    frames it holds whole. The camera file is removed once its frames are in the recording or it
+    held none; one that cannot be read at all is kept as ``….broken``. Waits ``timeout`` [s] for
+    a file not begun (0 in a recovery: the take is dead, whatever was begun is there).
+    """
+    state = settle_camera_file(camera_file, timeout)
+    if state == ABSENT:
+        remove_camera_file(camera_file)  # a stale lock, at most
+        if timeout <= 0:
+            return 0, f"saved without cameras: its camera file {camera_file.name} is missing"
+        why = f"no camera file within {timeout:g} s (the camera process did not start?)"
+        return 0, f"saved without cameras: {why}"
+    cut = state == CUT
+    source = partial_path(camera_file) if cut else camera_file
     try:
-        with h5py.File(camera_file, "r") as f:
+        with open_camera_file(source) as f:
             group = f[CAMERAS_GROUP]
             names = list(group)
             dropped = max((int(group[n].attrs.get("dropped", 0)) for n in names), default=0)
-        copied = attach_cameras(recording, camera_file, first_time=0.0, **mapping)
+            claimed = max((int(group[n]["time"].shape[0]) for n in names), default=0)
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        kept = keep_broken(camera_file)
+        reason = " ".join(str(exc).split())[:160]
+        return 0, f"saved without cameras: {source.name} cannot be read ({reason}); kept as {kept.name}"
+    try:
+        copied = attach_cameras(recording, source, first_time=0.0, intact=cut, **mapping)
     except (OSError, KeyError, RecordingError) as exc:
-        return f"saved without cameras: {exc}"
-    finally:
-        camera_file.unlink(missing_ok=True)
+        remove_camera_file(camera_file)
+        return 0, f"saved without cameras: {exc}"
+    if copied == 0 and cut and claimed:
+        kept = keep_broken(camera_file)
+        return 0, f"saved without cameras: {source.name} holds no readable frame; kept as {kept.name}"
+    remove_camera_file(camera_file)
     if copied == 0:
-        return "saved without cameras: no frame was taken"
+        return 0, "saved without cameras: no frame was taken"
     late = f", {dropped} dropped (too slow)" if dropped else ""
-    return f"cameras: {copied} frames of {', '.join(names)}{late}"
+    if cut:
+        late += " (the camera file was cut: the frames it held whole)"
+    return copied, f"cameras: {copied} frames of {', '.join(names)}{late}"

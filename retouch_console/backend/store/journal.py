@@ -5,8 +5,9 @@ File layout (little-endian), ``<data folder>/.takes/<id>.take``::
     header   b"RTTAKE01" | uint32 n | n bytes of UTF-8 JSON | uint32 crc32(JSON)
     block*   b"RTB1" | uint32 rows | uint32 crc32(payload) | uint64 first_row | payload
 
-The header (metadata, units, joint names, rate, row width) is written to a temporary file, fsync'd
-and renamed into place before the first tick, so it is never torn. Each block's payload is
+The header (metadata, units, joint names, rate, row width, and the take's camera file when it has
+one: its name when it lies beside the journal, else its path) is written to a temporary file,
+fsync'd and renamed into place before the first tick, so it is never torn. Each block's payload is
 ``rows`` × ``width`` float64: one row per tick, ``[time, per unit (angle, velocity,
 reaction_torque, torque_ref), command (angle, velocity, torque), scalars]``, each group
 ``n_joints`` wide; the header's ``scalars`` names the per-tick scalars (ReTouch: α), one float each.
@@ -106,25 +107,35 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"cannot store {type(value).__name__} in a journal header")
 
 
-def encode_header(meta: RecordingMeta, layout: TakeLayout) -> bytes:
-    body = json.dumps(
-        {
-            "format": "retouch-console take journal",
-            "version": 1,
-            "meta": asdict(meta),
-            "units": list(layout.units),
-            "joint_names": list(layout.joint_names),
-            "rate": layout.rate,
-            "scalars": list(layout.scalars),
-            "width": layout.width,
-        },
-        default=_json_default,
-    ).encode()
+def encode_header(meta: RecordingMeta, layout: TakeLayout, cameras: str | None = None) -> bytes:
+    """The journal's header; ``cameras``: the take's camera file as :func:`camera_reference` gives."""
+    doc = {
+        "format": "retouch-console take journal",
+        "version": 1,
+        "meta": asdict(meta),
+        "units": list(layout.units),
+        "joint_names": list(layout.joint_names),
+        "rate": layout.rate,
+        "scalars": list(layout.scalars),
+        "width": layout.width,
+    }
+    if cameras is not None:  # absent from journals without cameras and those written before
+        doc["cameras"] = cameras
+    body = json.dumps(doc, default=_json_default).encode()
     return JOURNAL_MAGIC + _U32.pack(len(body)) + body + _U32.pack(zlib.crc32(body))
 
 
-def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, int]:
-    """Metadata, layout and the offset of the first block; RecordingError if the header is bad."""
+def camera_reference(journal: Path, cameras: Path) -> str:
+    """How a journal names its take's camera file: the bare name when it lies in the journal's
+    folder (the usual place: the folder may move), else the whole path."""
+    cameras = Path(cameras)
+    if cameras.parent.resolve() == journal.parent.resolve():
+        return cameras.name
+    return str(cameras.resolve())
+
+
+def _header_doc(data: bytes, where: str) -> tuple[dict, int]:
+    """The header's JSON document and the offset of the first block; RecordingError if it is bad."""
     if data[: len(JOURNAL_MAGIC)] != JOURNAL_MAGIC:
         raise fail(where, "not a take journal")
     start = len(JOURNAL_MAGIC) + _U32.size
@@ -139,6 +150,37 @@ def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, i
         raise fail(where, "journal header fails its checksum")
     try:
         doc = json.loads(body)
+    except ValueError as exc:
+        raise fail(where, f"journal header is malformed ({exc})") from None
+    if not isinstance(doc, dict):
+        raise fail(where, "journal header is malformed (not an object)")
+    return doc, end
+
+
+def journal_cameras(path: Path) -> Path | None:
+    """The camera file a journal's take was writing its frames to (None: it names none, as a take
+    without cameras or a journal written before takes named theirs, or its header is unreadable).
+    Reads the header only."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(JOURNAL_MAGIC) + _U32.size)
+            if len(head) < len(JOURNAL_MAGIC) + _U32.size:
+                return None
+            (length,) = _U32.unpack_from(head, len(JOURNAL_MAGIC))
+            data = head + f.read(length + _U32.size)
+        doc, _ = _header_doc(data, str(path))
+    except (OSError, RecordingError):
+        return None
+    name = doc.get("cameras")
+    if not isinstance(name, str) or not name or "\0" in name:
+        return None
+    return path.parent / name  # an absolute path stays itself
+
+
+def decode_header(data: bytes, where: str) -> tuple[RecordingMeta, TakeLayout, int]:
+    """Metadata, layout and the offset of the first block; RecordingError if the header is bad."""
+    doc, end = _header_doc(data, where)
+    try:
         meta = RecordingMeta(**doc["meta"])
         layout = TakeLayout(
             tuple(doc["units"]),
@@ -240,7 +282,8 @@ class TakeWriter:
         self._flush_interval = flush_interval
         self._capacity = max(1, int(np.ceil(flush_interval * layout.rate)))
         try:
-            self._fd = self._create(path, encode_header(meta, layout))
+            reference = None if cameras is None else camera_reference(path, cameras)
+            self._fd = self._create(path, encode_header(meta, layout, reference))
         except OSError as exc:
             raise RecordingError(f"{path}: cannot start the take's journal ({exc.strerror or exc})") from None
         except TypeError as exc:  # a parameter JSON cannot hold

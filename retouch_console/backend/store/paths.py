@@ -17,6 +17,9 @@ from retouch_console.errors import RecordingError
 
 DATA_DIR_ENV = "RETOUCH_DATA_DIR"
 SUFFIX = ".h5"
+#: How the name of a take's camera file ends (``store/camera_file.py``; the camera process names
+#: them ``cameras-<pid>-<random>-<take>`` + this, beside the takes' journals).
+CAMERA_SUFFIX = ".cameras.h5"
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,119}")
 
 

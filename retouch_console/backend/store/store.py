@@ -22,8 +22,20 @@ from retouch_console.backend.store.atomic import write_new
 from retouch_console.backend.store.derive import retime_recording, splice_recording
 from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
 from retouch_console.backend.store.info import RecordingInfo, summary_lines
-from retouch_console.backend.store.journal import JOURNAL_SUFFIX, TakeLayout, TakeWriter, journal_to_recording
-from retouch_console.backend.store.paths import SUFFIX, check_name, recording_path, resolve_data_dir
+from retouch_console.backend.store.journal import (
+    JOURNAL_SUFFIX,
+    TakeLayout,
+    TakeWriter,
+    journal_cameras,
+    journal_to_recording,
+)
+from retouch_console.backend.store.paths import (
+    CAMERA_SUFFIX,
+    SUFFIX,
+    check_name,
+    recording_path,
+    resolve_data_dir,
+)
 from retouch_console.backend.store.recording import (
     UNITS,
     Recording,
@@ -37,7 +49,9 @@ log = logging.getLogger(__name__)
 #: Sub-folder of the data folder holding journals of takes in progress.
 JOURNAL_DIR = ".takes"
 # A leftover journal header that never got renamed (a crash inside begin_take) is removed
-# once it is older than this [s]; younger ones may belong to a take starting right now.
+# once it is older than this [s]; younger ones may belong to a take starting right now. So is a
+# camera file no journal names (its take's journal is gone): the camera process may start a
+# take's file a moment before the recorder makes its journal.
 _STALE_TMP_SECONDS = 60.0
 #: Fewest samples a speed-up may leave: fewer is no motion to replay, so it is refused.
 MIN_SPED_UP_SAMPLES = 10
@@ -46,9 +60,11 @@ MIN_SPED_UP_SAMPLES = 10
 class RecordingStore:
     """Recordings in one folder (``root``; None = :func:`resolve_data_dir`'s choice).
 
-    Opening a store recovers the journals of takes that were killed (``recover=False`` skips it);
-    the names recovered are in :attr:`recovered`, journals that could not be recovered are
-    described in :attr:`problems` (and renamed ``*.broken``, never deleted). ``create=False``
+    Opening a store recovers the journals of takes that were killed, with the camera frames
+    their camera files hold (``recover=False`` skips it); the names recovered are in
+    :attr:`recovered`, journals that could not be recovered and recovered takes that lost their
+    cameras are described in :attr:`problems` (a journal or camera file that cannot be read is
+    renamed ``*.broken``, never deleted). ``create=False``
     (read-only commands) refuses a folder that does not exist instead of creating it.
     """
 
@@ -303,8 +319,11 @@ class RecordingStore:
         return TakeWriter(path, meta, layout, self._publish_take, cameras=cameras)
 
     def recover(self) -> list[str]:
-        """Save every journal left by a killed take as a recording marked incomplete; returns the
-        names made. Journals of live takes (locked by their writer) are left alone."""
+        """Save every journal left by a killed take as a recording marked incomplete, with the
+        frames its camera file holds (the header names it; journals written before that have
+        none); returns the names made. Journals of live takes (locked by their writer) are left
+        alone, and so is one whose camera file is still being written (for the next recovery).
+        Camera files no journal names are removed once stale."""
         if not self.journal_dir.is_dir():
             return []
         names = []
@@ -334,7 +353,45 @@ class RecordingStore:
                     tmp.unlink()
             except OSError:
                 pass
+        self._remove_orphan_cameras()
         return names
+
+    def _remove_orphan_cameras(self) -> None:
+        """Remove the camera files in the journal folder that no journal names (live, or kept as
+        broken), that nobody writes and that are older than :data:`_STALE_TMP_SECONDS`."""
+        from retouch_console.backend.store.camera_file import (
+            WRITING,
+            camera_file_of,
+            camera_file_state,
+            remove_camera_file,
+        )
+
+        try:
+            entries = list(self.journal_dir.iterdir())
+        except OSError:
+            return
+        claimed = set()
+        for entry in entries:
+            if entry.name.endswith((JOURNAL_SUFFIX, JOURNAL_SUFFIX + ".broken")):
+                cameras = journal_cameras(entry)
+                if cameras is not None:
+                    claimed.add(cameras.name if cameras.parent == self.journal_dir else str(cameras))
+        files: dict[str, list[Path]] = {}
+        for entry in entries:
+            base = camera_file_of(entry.name)
+            if base is not None:
+                files.setdefault(base, []).append(entry)
+        now = _time.time()
+        for base, parts in files.items():
+            if base in claimed:
+                continue
+            try:
+                stale = all(now - part.stat().st_mtime > _STALE_TMP_SECONDS for part in parts)
+            except OSError:
+                continue  # gone meanwhile
+            if stale and camera_file_state(self.journal_dir / base) != WRITING:
+                log.warning("removed a camera file whose take's journal is gone: %s", base)
+                remove_camera_file(self.journal_dir / base)
 
     def _recover_one(self, path: Path) -> str | None:
         try:
@@ -352,17 +409,54 @@ class RecordingStore:
             except FileNotFoundError:
                 return None  # its writer finished and removed it while we waited
             rec, _ = journal_to_recording(path)
+            cameras = self._take_cameras(path)
             if rec is None:
                 path.unlink()
+                if cameras is not None:
+                    from retouch_console.backend.store.camera_file import remove_camera_file
+
+                    remove_camera_file(cameras)  # frames of a take without one sample
                 return None
+            if cameras is not None:
+                from retouch_console.backend.store.camera_file import WRITING, camera_file_state
+
+                if camera_file_state(cameras) == WRITING:  # its camera process still runs
+                    raise _SaveFailed(f"its camera file {cameras.name} is still being written")
             try:
                 name = self._save(rec.with_meta(incomplete=True), _auto_stem(rec.meta), strict=False)
             except RecordingError as exc:
                 raise _SaveFailed(str(exc)) from None
+            if cameras is not None:
+                self._recover_cameras(name, cameras)
             path.unlink()
             return name
         finally:
             os.close(fd)
+
+    def _take_cameras(self, journal: Path) -> Path | None:
+        """The camera file journal ``journal`` names, if it names one that can be a camera file."""
+        cameras = journal_cameras(journal)
+        if cameras is None:
+            return None
+        if not cameras.name.endswith(CAMERA_SUFFIX):  # never touch a file that is not one
+            problem = f"{journal.name}: names '{cameras.name}' as its camera file, which is not one; ignored"
+            log.warning(problem)
+            self.problems.append(problem)
+            return None
+        return cameras
+
+    def _recover_cameras(self, name: str, cameras: Path) -> None:
+        """Put the frames the killed take's camera file holds into its recovered recording
+        ``name``; a take that gets none is one line in :attr:`problems` (the recording stays)."""
+        from retouch_console.backend.store.camera_file import put_take_cameras
+
+        copied, line = put_take_cameras(self.path(name), cameras, timeout=0.0)
+        if copied:
+            log.warning("recovered take '%s': %s", name, line)
+        else:
+            problem = f"recovered '{name}' {line}"
+            log.warning(problem)
+            self.problems.append(problem)
 
 
 def _os_reason(exc: OSError) -> str:
