@@ -5,8 +5,8 @@ frame, as HDF5's gzip filter makes them) and time stamps [s] to ``<path>.part``,
 process, never from the control loop, holding a lock on ``<path>.lock`` (flock) from before its
 first instant. ``.part`` is a log (layout below) that is only appended to, so a writer killed
 mid-take (kill -9, a crash) leaves every frame it wrote before, readable up to the first record
-that is short or fails its checksum: HDF5 written by a process that dies is not readable at
-all, and a file of HDF5's single-writer mode that was cut can make a reader retry for an hour.
+that is short or fails its checksum (HDF5 written by a process killed mid-take did not open at
+all, and a truncated file of HDF5's single-writer mode hung its reader for more than 20 s).
 When the take ends the log becomes an HDF5 file ``<path>`` (the compressed chunks copied as they
 are) and the log goes, so a reader knows a finished file, one still being written and one whose
 writer died (:func:`camera_file_state`). When the take is saved, :func:`attach_take_cameras`
