@@ -155,7 +155,7 @@ def test_an_unreadable_camera_file_is_one_problem_and_the_recording_stays(copy):
     assert len(store.recovered) == 1
     (problem,) = store.problems
     assert problem == (
-        f"recovered '{store.recovered[0]}' saved without cameras: {part.name}: its header is truncated;"
+        f"recovered '{store.recovered[0]}' without cameras: {part.name}: its header is truncated;"
         f" kept as {part.name}.broken"
     )
     assert store.load(store.recovered[0]).n_samples == TICKS
@@ -200,7 +200,7 @@ def test_a_journal_naming_a_missing_camera_file_recovers_without_cameras(store):
     fresh = RecordingStore(store.root)
     assert len(fresh.recovered) == 1
     assert fresh.problems == [
-        f"recovered '{fresh.recovered[0]}' saved without cameras: its camera file {CAMERA_NAME} is missing"
+        f"recovered '{fresh.recovered[0]}' without cameras: its camera file {CAMERA_NAME} is missing"
     ]
     assert fresh.load(fresh.recovered[0]).n_samples == 300
 

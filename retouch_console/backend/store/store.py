@@ -454,7 +454,8 @@ class RecordingStore:
         if copied:
             log.warning("recovered take '%s': %s", name, line)
         else:
-            problem = f"recovered '{name}' {line}"
+            reason = line.removeprefix("saved without cameras: ")
+            problem = f"recovered '{name}' without cameras: {reason}"
             log.warning(problem)
             self.problems.append(problem)
 
