@@ -110,6 +110,26 @@ def test_safe_stop_damps_then_switches_torque_off_and_keeps_the_reason(config, p
     assert engine.safety.state == OK
 
 
+def test_a_stopped_arm_is_switched_off_once_not_at_every_tick(config, params, store):
+    engine = make_engine(config, params, store, units=("leader", "follower"))
+    calls = {u: 0 for u in engine.arms}
+    for unit, arm in engine.arms.items():
+        original = arm.torque_off
+
+        def counted(unit=unit, original=original):
+            calls[unit] += 1
+            original()
+
+        arm.torque_off = counted
+    for stop in range(2):
+        engine.handle(c.EmergencyStop())
+        run(engine, config.safety.damping_seconds + 0.2)  # damping, then 0.2 s limp
+        assert engine.safety.state == OFF
+        assert calls == {u: stop + 1 for u in engine.arms}  # a real arm's off is one bus write
+        engine.handle(c.ResetSafety())
+        run(engine, 0.02)
+
+
 def test_emergency_stop_works_in_every_mode(take_name_store, config, params):
     store, name = take_name_store
     for mode, units in ((Mode.IDLE, ("follower",)), (Mode.HOME, ("follower",)), (Mode.PLAY, ("follower",))):

@@ -155,6 +155,7 @@ class Engine:
         simulated = follower is not None and follower.simulated
         self._scene_arm = follower if simulated else None
         self._scene_qpos = follower.data.qpos if simulated else np.zeros(0)
+        self._limp: set[str] = set()  # units switched off in this safe stop (switched off once)
         self._frame_due: tuple[float, float] | None = None  # (loop time, take time) [s] of a frame
         self._hold_all()
 
@@ -603,6 +604,7 @@ class Engine:
         for arm in self.arms.values():
             arm.resume()  # a real arm stays limp until told
         self.safety.reset()
+        self._limp.clear()
         self._hold_all()
         self.say("safety reset; holding")
         return "safety reset"
@@ -795,14 +797,17 @@ class Engine:
         for unit, arm in self.arms.items():
             torque = self.safety.safe_torque(unit)
             if torque is None:
-                arm.torque_off()
+                if unit not in self._limp:  # once: a real arm's torque off is a bus write
+                    arm.torque_off()
+                    self._limp.add(unit)
                 torque = np.zeros(self.n)
             self.values[unit].torque_ref = torque
             self.values[unit].angle = readings[unit].angle
             arm.apply(torque)
         if self.safety.advance():
-            for arm in self.arms.values():
+            for unit, arm in self.arms.items():
                 arm.torque_off()
+                self._limp.add(unit)
             self.text_version += 1
         self.ticks += 1
         self.time = self.ticks * self.period
