@@ -50,6 +50,8 @@ from retouch_console.ui.camera_panel import CameraPanel
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.compare import ComparePanel
 from retouch_console.ui.controls import Controls
+from retouch_console.ui.drags import BACK, DRIVE, IGNORE, RELEASE, TELL, Drag, ignored_line
+from retouch_console.ui.drags import step as drag_step
 from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
@@ -168,6 +170,7 @@ class ConsoleApp:
         self.alpha_value = float(config.control.alpha)
         self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
         self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
+        self._drags: dict[int | None, Drag] = {}  # client id -> its drag of the handle (drags.py)
         self.frames = 0  # frames in which at least one arm pose was sent
         self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
@@ -405,6 +408,8 @@ class ConsoleApp:
                 self.plots.clear_live()
             self._release_hands()
             unit = state.mode.hand_unit
+            if unit is not None:  # a new mode drives a hand: every drag begins anew
+                self._drags.clear()
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         self._last_phase = state.phase
@@ -760,7 +765,9 @@ class ConsoleApp:
         self._read_bases(self.state)
         base_pos, base_quat = self._unit_base.get(unit, (np.zeros(3), np.array([1.0, 0, 0, 0])))
         world_pos, world_quat = compose(base_pos, base_quat, position, wxyz)
-        self.send(SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper), wait=False)
+        # The mode it is meant for: the loop ignores it if that mode has ended when it arrives.
+        command = SetHandTarget(unit, tuple(world_pos), tuple(world_quat), self.gripper, mode=self.state.mode)
+        self.send(command, wait=False)
 
     def _read_bases(self, state: StateSnapshot) -> None:
         base = self.config.base_link
@@ -771,22 +778,33 @@ class ConsoleApp:
             self._unit_base[unit] = (np.array(positions[k]), np.array(quats[k]))
 
     def move_hand(
-        self, position: np.ndarray, wxyz: np.ndarray, client: int | None = None, phase: str = "update"
+        self, position: np.ndarray, wxyz: np.ndarray, client: int | None = None, phase: str | None = None
     ) -> Outcome:
         """The drag handle moved to ``position`` [m], ``wxyz`` (arm base frame): drive the virtual hand.
 
-        The hand holds the target while the drag lasts; at its end (``phase`` "end") it lets go, as
-        an operator's hand leaves the arm. A programmatic move (scripts, tests) holds until
-        :meth:`let_go` or the mode's end.
+        phase: the drag's "start", "update" or "end" (viser's), or None for a programmatic move
+        (scripts, tests), which holds until :meth:`let_go` or the mode's end. The hand holds the
+        target while the drag lasts; at its end it lets go, as an operator's hand leaves the arm.
+        A drag still held when its mode ends drives nothing more (``drags.py``): its next event
+        says so once, calmly, and the handle goes back to the arm's hand.
         """
 
         def run() -> str:
             unit = self.state.mode.hand_unit
-            if unit is None and phase == "end":
-                return ""  # a drag let go after its mode ended: the mode's end let go already
+            if phase is None:
+                action = DRIVE
+            else:
+                drag, action = drag_step(self._drags.get(client), phase, self.state.mode)
+                if drag is not None:
+                    self._drags[client] = drag
+            if action == IGNORE:
+                return ""
+            if action in (TELL, BACK):
+                self._handle_back(drag.unit)
+                return ignored_line(drag) if action == TELL else ""
             if unit is None:
                 raise RefusedError("the hand handle drives the leader in Record or the editor in ReTouch")
-            if phase == "end":
+            if action == RELEASE:
                 self.send(SetHandTarget(unit, None), wait=False)
                 self.holding = False
                 return ""
@@ -800,6 +818,11 @@ class ConsoleApp:
             return ""
 
         return self.act("hand", client, run)
+
+    def _handle_back(self, unit: str | None) -> None:
+        """Put the handle back at ``unit``'s hand, where the arm is (a drag moved it away)."""
+        if unit is not None and unit in self.state.units:
+            self.scene.follow_hand(self.state.units[unit].angle)
 
     def let_go(self, client: int | None = None) -> Outcome:
         """Release the virtual hand (the arm is left to the controller)."""
@@ -904,6 +927,8 @@ class ConsoleApp:
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self.arbiter.disconnect(client.client_id)
+        with self._lock:
+            self._drags.pop(client.client_id, None)
         self._client_widgets.pop(client.client_id, None)
         self._update_client_widgets()
         log.info("client %s disconnected", client.client_id)

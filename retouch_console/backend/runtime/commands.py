@@ -119,13 +119,17 @@ class SetHandTarget:
 
     position: target of the hand site [m] (3,) in the world frame; rotation: target orientation
     as a quaternion (w, x, y, z) or None to leave orientation free; gripper: 0 = open .. 1 =
-    closed, or None to leave the gripper free. ``SetHandTarget(unit, None)`` lets go.
+    closed, or None to leave the gripper free. ``SetHandTarget(unit, None)`` lets go. mode: the
+    mode the sender drives the hand in (the console's drag in Record or ReTouch); when another
+    mode runs by the time it arrives (that mode ended), it is ignored, not refused, and the hand
+    stays as it is. None: whatever the mode (scripts, headless runs).
     """
 
     unit: HandUnit
     position: tuple[float, float, float] | None
     rotation: tuple[float, float, float, float] | None = None
     gripper: float | None = None
+    mode: Mode | None = None
 
     def __post_init__(self) -> None:
         # Tuples keep commands hashable and cheap to pickle; accept arrays from callers.

@@ -255,6 +255,15 @@ class Engine:
             )
         if hand is None:
             raise RefusedError(f"no virtual hand on '{command.unit}'")
+        if command.mode is not None:
+            try:
+                meant = Mode(command.mode)
+            except ValueError:
+                raise RefusedError(f"hand target for unknown mode '{command.mode}'") from None
+            if meant != self.mode:
+                # Sent during a mode that has ended since (a drag still held at Stop, at the
+                # recording's end, at a safe stop): nothing more to drive, and nothing went wrong.
+                return f"{command.unit} hand target ignored: sent for {meant}, {self.mode} now"
         if command.position is None:
             if self.mode == Mode.RECORD and self.phase == RUN and command.unit == "leader":
                 # A bilateral pair left alone falls (WAIT_HAND): the hand rests on the arm instead.
