@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -62,6 +63,7 @@ from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
 from retouch_console.ui.status import head_markdown, loop_markdown
 
 log = logging.getLogger("retouch_console.ui")
+_NUMBERS = re.compile(r"-?\d+(?:\.\d+)?")  # a refusal's figures (told once per drag, whatever they are)
 
 #: Seconds of the recorded force previewed on the force bars.
 PREVIEW_SECONDS = 0.5
@@ -171,6 +173,8 @@ class ConsoleApp:
         self.max_hand_distance = checks.REACH_FACTOR * checks.reach(config)
         self._hand_target: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted drag
         self._drags: dict[int | None, Drag] = {}  # client id -> its drag of the handle (drags.py)
+        # client id -> the refusal its drag was last told (a pointer move repeats it: told once)
+        self._drag_refusals: dict[int | None, str] = {}
         self.frames = 0  # frames in which at least one arm pose was sent
         self._frame_listeners: list[Callable[[FrameTiming], None]] = []
         self._lock = threading.RLock()
@@ -463,9 +467,19 @@ class ConsoleApp:
 
     # ------------------------------------------------------------------------ actions
     def act(
-        self, action: str, client: int | None, fn: Callable[[], str], *, anyone: bool = False
+        self,
+        action: str,
+        client: int | None,
+        fn: Callable[[], str],
+        *,
+        anyone: bool = False,
+        told: dict[int | None, str] | None = None,
     ) -> Outcome:
-        """Run one operator action; a refusal or error becomes a message, never an exception."""
+        """Run one operator action; a refusal or error becomes a message, never an exception.
+
+        told: the refusal last told to each client in a gesture that repeats the action (a drag's
+        pointer moves): the same refusal again (whatever its numbers) is returned but not told.
+        """
         try:
             if not anyone:
                 self.arbiter.check(client, action)
@@ -474,7 +488,12 @@ class ConsoleApp:
                 self.state = self.runtime.state()
                 message = fn()
         except RetouchError as exc:
-            self._tell(client, "error", f"{action}: {exc}" if not str(exc).startswith(action) else str(exc))
+            text = f"{action}: {exc}" if not str(exc).startswith(action) else str(exc)
+            kind = _NUMBERS.sub("#", text)  # "1.23 m beyond reach" and "1.31 m ..." are one refusal
+            if told is None or told.get(client) != kind:
+                self._tell(client, "error", text)
+            if told is not None:
+                told[client] = kind
             return Outcome(False, str(exc))
         except Exception as exc:  # a bug must not take the console down
             log.exception("%s failed", action)
@@ -786,7 +805,8 @@ class ConsoleApp:
         (scripts, tests), which holds until :meth:`let_go` or the mode's end. The hand holds the
         target while the drag lasts; at its end it lets go, as an operator's hand leaves the arm.
         A drag still held when its mode ends drives nothing more (``drags.py``): its next event
-        says so once, calmly, and the handle goes back to the arm's hand.
+        says so once, calmly, and the handle goes back to the arm's hand. A refusal of a drag's
+        move (out of reach, another browser holds control) is told once per drag, not per move.
         """
 
         def run() -> str:
@@ -817,7 +837,14 @@ class ConsoleApp:
             self.send_target(unit, target, rotation)
             return ""
 
-        return self.act("hand", client, run)
+        if phase is None:
+            return self.act("hand", client, run)
+        if phase == "start":  # a new drag: its refusals are told again, once each
+            self._drag_refusals.pop(client, None)
+        outcome = self.act("hand", client, run, told=self._drag_refusals)
+        if phase == "end":
+            self._drag_refusals.pop(client, None)
+        return outcome
 
     def _handle_back(self, unit: str | None) -> None:
         """Put the handle back at ``unit``'s hand, where the arm is (a drag moved it away)."""
@@ -929,6 +956,7 @@ class ConsoleApp:
         self.arbiter.disconnect(client.client_id)
         with self._lock:
             self._drags.pop(client.client_id, None)
+            self._drag_refusals.pop(client.client_id, None)
         self._client_widgets.pop(client.client_id, None)
         self._update_client_widgets()
         log.info("client %s disconnected", client.client_id)

@@ -243,17 +243,37 @@ def test_a_drag_that_never_ended_does_not_hold_back_the_next_mode(console, page,
 def test_real_refusals_of_a_drag_are_still_shown(console, page):
     settle(console)
     assert console.record(page.id).ok
-    told = len(page.told)
-    page.start()
-    page.move([0.0, 0.0, 5.0])  # far beyond the arm's reach
-    page.move([0.0, 0.0, 5.0])
-    page.end()
-    beyond = [(level, m) for level, m in page.since(told) if "beyond reach" in m]
-    assert [level for level, _ in beyond] == ["error", "error"], page.since(told)
+    for _ in range(2):  # told once per drag (not per pointer move), and again in the next drag
+        told = len(page.told)
+        page.start()
+        page.move([0.0, 0.0, 5.0])  # far beyond the arm's reach
+        page.move([0.0, 0.0, 5.5])  # further: the same refusal with other figures
+        page.end()
+        beyond = [(level, m) for level, m in page.since(told) if "beyond reach" in m]
+        assert [level for level, _ in beyond] == ["error"], page.since(told)
+        assert [ok for phase, ok, _ in page.handled[-3:-1]] == [False, False]  # both moves refused
     console.stop()
     settle(console)
     outcome = console.move_hand(np.zeros(3), np.array([1.0, 0, 0, 0]))  # not a drag: refused, as ever
     assert not outcome.ok and "Record" in outcome.message
+
+
+def test_a_watchers_drag_is_refused_once_per_drag(console, page, monkeypatch):
+    settle(console)
+    watcher = Page(console, monkeypatch)  # connects and takes control ...
+    console.arbiter.take(page.id)  # ... and gives it back: it watches
+    try:
+        for _ in range(2):
+            told = len(watcher.told)
+            watcher.start()
+            for k in range(4):
+                watcher.move([0.0, 0.0, 0.005 * k])
+            watcher.end()
+            red = [m for level, m in watcher.since(told) if level == "error"]
+            assert len(red) == 1 and "holds control" in red[0], watcher.since(told)
+            assert not any(ok for _, ok, _ in watcher.handled[-6:])  # every event was refused
+    finally:
+        watcher.close()
 
 
 def test_the_loop_ignores_a_hand_target_meant_for_a_mode_that_ended(console):
