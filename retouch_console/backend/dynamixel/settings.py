@@ -10,12 +10,12 @@ shapes them for the driver and the emulator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from retouch_console.errors import ConfigError
-from retouch_console.robot.config import BusEmulatorConfig, RobotConfig
+from retouch_console.robot.config import DynamixelConfig, RobotConfig
 
 
 @dataclass(frozen=True)
@@ -42,40 +42,18 @@ class ServoSpec:
     current_limit_max: int
 
 
-#: What a fresh emulated servo reports ([dynamixel.emulator], typed by the robot's loader).
-EmulatorDefaults = BusEmulatorConfig
-
-
 @dataclass(frozen=True)
-class BusSettings:
-    """Everything the driver and the emulator need about one arm's bus.
+class BusSettings(DynamixelConfig):
+    """Everything the driver and the emulator need about one arm's bus: the robot's
+    ``[dynamixel]`` table (:class:`DynamixelConfig`, its fields and units), and
 
-    baudrate [bit/s]; latency_timer_ms [ms]; velocity_unit [rad/s per unit]; current_unit [A per
-    unit]; period [s] (the control period); reply_timeout_ms [ms] of margin on the SDK's timeout.
+    servos: the joints' servos in the robot's joint order; registers: register name ->
+    :class:`Register` (the table's ``address`` pairs, made once); period [s]: the control
+    period; joint_limit_margin [rad]: how far past a joint's tick limits a reading may lie.
     """
 
     servos: tuple[ServoSpec, ...]
-    protocol: float
-    baudrate: int
-    latency_timer_ms: int
-    return_delay_time: int
-    status_return_level: int
-    fast_sync_read_firmware: int
-    zero_tick: int
-    ticks_per_revolution: int
-    velocity_unit: float
-    current_unit: float
-    voltage_unit: float
-    indirect_count: int
-    bus_watchdog_ms: float
-    status_poll_ticks: int
-    retries: int
-    failed_ticks_trip: int
-    reply_timeout_ms: float
-    models: dict[str, dict[str, int]]
-    operating_mode: dict[str, int]
-    address: dict[str, Register]
-    emulator: EmulatorDefaults
+    registers: dict[str, Register]
     period: float
     joint_limit_margin: float
 
@@ -121,7 +99,7 @@ class BusSettings:
             return f"servo ID {servo_id}"
 
     def reg(self, name: str) -> Register:
-        return self.address[name]
+        return self.registers[name]
 
     @property
     def bus_watchdog_units(self) -> int:
@@ -136,10 +114,6 @@ def bus_settings(config: RobotConfig) -> BusSettings:
     if bus is None:
         path = config.directory / "robot.toml"
         raise ConfigError(f"{path}: lacks the [dynamixel] table (needed by the hardware backend)")
-    models = {
-        name: {"model_number": m.model_number, "current_limit_max": m.current_limit_max}
-        for name, m in bus.models.items()
-    }
     servos = tuple(
         ServoSpec(
             joint=joint.name,
@@ -155,29 +129,11 @@ def bus_settings(config: RobotConfig) -> BusSettings:
         )
         for joint in config.joints
     )
+    table = {f.name: getattr(bus, f.name) for f in fields(DynamixelConfig)}
     return BusSettings(
+        **table,
         servos=servos,
-        protocol=bus.protocol,
-        baudrate=bus.baudrate,
-        latency_timer_ms=bus.latency_timer_ms,
-        return_delay_time=bus.return_delay_time,
-        status_return_level=bus.status_return_level,
-        fast_sync_read_firmware=bus.fast_sync_read_firmware,
-        zero_tick=bus.zero_tick,
-        ticks_per_revolution=bus.ticks_per_revolution,
-        velocity_unit=bus.velocity_unit,
-        current_unit=bus.current_unit,
-        voltage_unit=bus.voltage_unit,
-        indirect_count=bus.indirect_count,
-        bus_watchdog_ms=bus.bus_watchdog_ms,
-        status_poll_ticks=bus.status_poll_ticks,
-        retries=bus.retries,
-        failed_ticks_trip=bus.failed_ticks_trip,
-        reply_timeout_ms=bus.reply_timeout_ms,
-        models=models,
-        operating_mode=dict(bus.operating_mode),
-        address={name: Register(*pair) for name, pair in bus.address.items()},
-        emulator=bus.emulator,
+        registers={name: Register(*pair) for name, pair in bus.address.items()},
         period=config.control.period,
         joint_limit_margin=config.safety.joint_limit_margin,
     )
