@@ -201,13 +201,14 @@ def _free_running(options, ticks: int, out) -> None:
     At normal priority (a FIFO loop that never sleeps would take a CPU from everything else):
     its CPU time per tick is the figure to compare, its wall time grows with the machine's load."""
     from retouch_console.backend.runtime import SetHandTarget, SetMode
-    from retouch_console.backend.runtime.plant_thread import plant_thread_for
+    from retouch_console.backend.runtime.after_tick import after_tick_thread
     from retouch_console.backend.runtime.recorder import Recorder
     from retouch_console.backend.runtime.state import StateBoard
     from retouch_console.backend.runtime.timing import LoopClock
     from retouch_console.backend.runtime.worker import Publisher, build_engine
 
     recorder = Recorder(options.data_root)
+    recorder.defer_rows = options.after_tick_thread  # as the loop does (runtime/worker.py)
     engine = build_engine(options, takes=recorder.begin_take)
     board = StateBoard(engine.n, len(engine.config.links), create=True)
     plants = None
@@ -219,7 +220,8 @@ def _free_running(options, ticks: int, out) -> None:
             engine.tick()
         start_hand = engine.rig.arms["leader"].hand_pose()[0]
         every = max(1, round(1.0 / (UI_RATE * engine.period)))
-        plants = plant_thread_for(engine.rig) if options.plant_thread else None
+        if options.after_tick_thread:  # as the loop does (runtime/worker.py)
+            plants = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
         gc.collect()
         gc.freeze()
         gc.disable()
@@ -235,9 +237,10 @@ def _free_running(options, ticks: int, out) -> None:
         for _ in range(ticks):
             clock.wait(before=hand_target)
             engine.tick()
-            publisher.publish()
             if plants is not None:
                 plants.start()
+            else:
+                publisher.publish()
             clock.done()
         out.put(LoopFigures.of(clock))
     finally:
@@ -309,7 +312,7 @@ def runtime(argv: list[str]) -> int:
         "periods of the fixed workload that measures the machine's own after-sleep cost (0: skip)",
     )
     p.add_argument(
-        "--world-in-tick",
+        "--all-in-tick",
         action="store_true",
         help="for comparison: step the simulated arms inside the loop's tick (not in their own thread)",
     )
@@ -370,7 +373,7 @@ def runtime(argv: list[str]) -> int:
             rate=args.rate,
             paced=True,
             scene=scene_named(args.scene),
-            plant_thread=not args.world_in_tick,
+            after_tick_thread=not args.all_in_tick,
         )
         free = None
         if args.free_ticks > 0:
@@ -414,10 +417,10 @@ def runtime(argv: list[str]) -> int:
         ),
         (
             "world's thread CPU per period p50 / p99 [µs]",
-            f"{1e3 * stats.plant_cpu_p50_ms:.0f} / {1e3 * stats.plant_cpu_p99_ms:.0f}"
+            f"{1e3 * stats.after_tick_cpu_p50_ms:.0f} / {1e3 * stats.after_tick_cpu_p99_ms:.0f}"
             + (
-                " (stepped inside the tick: --world-in-tick)"
-                if args.world_in_tick
+                " (stepped inside the tick: --all-in-tick)"
+                if args.all_in_tick
                 else " (the simulated arms' hooks, physics and kinematics, while the loop sleeps)"
             ),
         ),

@@ -344,7 +344,7 @@ def stage_table(paced: StagedRun, free: StagedRun) -> list[str]:
     inside = [i for i, name in enumerate(names) if name != BETWEEN]
     lines += [line(names[i], paced.stages[:, i], free.stages[:, i]) for i in inside]
     mujoco = [i for i, name in enumerate(names) if name.startswith("mujoco ")]
-    # what the loop's process steps in the world's thread (runtime/plant_thread.py), not the tick's
+    # what the loop's process steps in the world's thread (runtime/after_tick.py), not the tick's
     world = mujoco + [i for i, name in enumerate(names) if name.startswith("hand hook ")]
     loop = [i for i in inside if i not in world]
     for label, columns in (

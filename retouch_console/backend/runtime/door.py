@@ -68,8 +68,8 @@ class RuntimeOptions:
     serial driver's reply allowance [ms] on those ports (None = as ``hw check`` finds it).
     cameras: the cameras every take records (``CameraChoice``: simulated ones by name, USB ones
     by device), drawn in a process of their own; None (the default): no cameras.
-    plant_thread: the simulated arms step their physics in a thread of their own while the
-    loop sleeps (``runtime/plant_thread.py``; the same results to the bit); False: inside the
+    after_tick_thread: the simulated arms step their physics in a thread of their own while the
+    loop sleeps (``runtime/after_tick.py``; the same results to the bit); False: inside the
     loop's tick, as headless runs do.
     """
 
@@ -86,7 +86,7 @@ class RuntimeOptions:
     ports: dict[str, str | None] = field(default_factory=dict)
     latency_ms: float | None = None
     cameras: CameraChoice | None = None
-    plant_thread: bool = True
+    after_tick_thread: bool = True
 
 
 @contextmanager

@@ -72,7 +72,7 @@ class LoopStats:
     1 µs bins). misses: ticks that ended after the next tick's start time. compute: wall-clock
     time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
     since the loop started); wake_late: how late the sleep before a paced tick woke up [ms]
-    (the loop spins the last 0.15 ms, so less than that costs nothing); plant_cpu: the CPU time
+    (the loop spins the last 0.15 ms, so less than that costs nothing); after_tick_cpu: the CPU time
     [ms] of the thread the simulated arms step in, per period (0 when they step in the tick).
     paced: real-time pacing
     (else as fast as possible); scheduler: "fifo" when the loop got a real-time priority, else
@@ -99,8 +99,8 @@ class LoopStats:
     tick_cpu_max_ms: float = 0.0
     wake_late_p50_ms: float = 0.0
     wake_late_p99_ms: float = 0.0
-    plant_cpu_p50_ms: float = 0.0
-    plant_cpu_p99_ms: float = 0.0
+    after_tick_cpu_p50_ms: float = 0.0
+    after_tick_cpu_p99_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -215,8 +215,8 @@ STATS = (
     "cpu_max",
     "wake_p50",
     "wake_p99",
-    "plant_cpu_p50",
-    "plant_cpu_p99",
+    "after_tick_cpu_p50",
+    "after_tick_cpu_p99",
 )
 
 
@@ -399,8 +399,8 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
             tick_cpu_max_ms=float(st["cpu_max"]),
             wake_late_p50_ms=float(st["wake_p50"]),
             wake_late_p99_ms=float(st["wake_p99"]),
-            plant_cpu_p50_ms=float(st["plant_cpu_p50"]),
-            plant_cpu_p99_ms=float(st["plant_cpu_p99"]),
+            after_tick_cpu_p50_ms=float(st["after_tick_cpu_p50"]),
+            after_tick_cpu_p99_ms=float(st["after_tick_cpu_p99"]),
         ),
         safety=SafetyState(text.get("safety", "ok"), text.get("reason")),
         message=text.get("message"),

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from retouch_console.backend.runtime.plant_thread import PlantThread, plant_thread_for
+from retouch_console.backend.runtime.after_tick import AfterTickThread, after_tick_thread
 from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, SCALARS, STATS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
@@ -104,9 +104,9 @@ class Publisher:
         self._totals = (0.0, 0.0, 0.0)
         self._compute = (0.0, 0.0)
         self._cpu = (0.0, 0.0, 0.0)
-        self._plant_cpu = (0.0, 0.0)
+        self._after_tick_cpu = (0.0, 0.0)
         #: the thread the simulated world steps in (set by the loop; None: it steps in the tick)
-        self.plants: PlantThread | None = None
+        self.plants: AfterTickThread | None = None
         self._wake = (0.0, 0.0)
         self._rate = 0.0
         self._rate_mark = (0, time.perf_counter())
@@ -209,7 +209,7 @@ class Publisher:
             self._compute = clock.compute_percentiles()
             self._cpu = clock.cpu_percentiles()
             if self.plants is not None:
-                self._plant_cpu = self.plants.cpu_percentiles()[:2]
+                self._after_tick_cpu = self.plants.cpu_percentiles()[:2]
             self._wake = clock.wake_percentiles()
 
     def publish(self) -> None:
@@ -252,8 +252,8 @@ class Publisher:
             umax * 1e3,
             w50 * 1e3,
             w99 * 1e3,
-            self._plant_cpu[0] * 1e3,
-            self._plant_cpu[1] * 1e3,
+            self._after_tick_cpu[0] * 1e3,
+            self._after_tick_cpu[1] * 1e3,
         )
         unit_values, arms, written = e.values, e.rig.arms, self._present
         for i, (unit, present, rows) in enumerate(self._unit_views):
@@ -375,7 +375,7 @@ class BetweenTicks:
         publisher: Publisher,
         recorder: Recorder,
         clock: LoopClock,
-        plants: PlantThread | None = None,
+        plants: AfterTickThread | None = None,
     ) -> None:
         self.commands, self.engine, self.publisher = commands, engine, publisher
         self.recorder, self.clock, self.plants = recorder, clock, plants
@@ -472,17 +472,21 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     gc.disable()
     house = {"gc": time.perf_counter()}
     watchdog = watchdog_active(options)
-    # Made after the priority was granted, so the world's thread inherits it.
-    plants = plant_thread_for(engine.rig) if options.plant_thread else None
+    # Made after the priority was granted, so the after-tick thread inherits it.
+    plants = None
+    if options.after_tick_thread:
+        recorder.defer_rows = True  # the take's row is copied into the ring by the thread
+        plants = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
     publisher.plants = plants
     between = BetweenTicks(commands, engine, publisher, recorder, clock, plants)
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             engine.tick(clock.consecutive_misses if watchdog else 0)
-            publisher.publish()
             if plants is not None:
-                plants.start()  # the world steps the period while the loop sleeps
+                plants.start()  # the row, the publish and the world's step, while the loop sleeps
+            else:
+                publisher.publish()
             clock.done()
     finally:
         # Every step runs whatever the one before raised: torque off, the take, the recorder.

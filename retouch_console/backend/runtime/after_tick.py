@@ -1,24 +1,29 @@
-"""The simulated world steps in a thread of its own while the loop sleeps.
+"""What a period owes after its apply, done in a thread of its own while the loop sleeps.
 
-A real arm moves between two bus transactions while the controller waits for the next period;
-a simulated one moved inside the loop's tick, so the loop paid for the physics of every unit
-(three MuJoCo arms: about 150 µs of a 2 ms period, more than all of the control law). With a
-:class:`PlantThread` the loop's tick only hands the applied torques over; the thread runs the
-hooks (the virtual hands), the physics substeps and the kinematics of every simulated arm, and
-the loop waits for it before the next thing that reads an arm (its commands, then the next
-tick's readings). The order of every operation is the one of a step inside ``apply``: the
-results are the same to the bit (``tests/backend/runtime/test_plant_thread.py``).
+The loop's tick is the control path: read every unit, run the law, check, apply. What follows
+the apply in the same period does not change what is applied: the take's row (a copy into the
+recorder's ring), the state's publish (a copy onto the console's board) and, for simulated
+arms, the world's own step. A real arm moves between two bus transactions while the controller
+waits for the next period; a simulated one moved inside the loop's tick, so the loop paid for
+the physics of every unit (three MuJoCo arms: about 150 µs of a 2 ms period, more than all of
+the control law). With an :class:`AfterTickThread` the tick ends at the apply and hands the
+rest over; the thread runs the loop's ``jobs`` (the row, the publish: they see the tick's
+state, before the world moves), then the hooks (the virtual hands), the physics substeps and
+the kinematics of every simulated arm. The loop waits for it before the next thing that reads
+an arm or the engine (its commands, then the next tick). Every operation runs in the order of
+a tick that did it all itself: the results are the same to the bit
+(``tests/runtime/test_after_tick.py``); only the loop's own thread is free sooner.
 
 The thread is made by the loop after it asked for its real-time priority, so it inherits that
 priority: the physics is never starved by what the loop itself outranks. MuJoCo releases
-Python's interpreter lock while it steps.
+Python's interpreter lock while it steps, and the loop sleeps while the jobs hold it.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -26,12 +31,13 @@ from retouch_console.backend.plants.sim_arm import SimArm
 from retouch_console.backend.runtime.timing import HISTOGRAM_BINS, percentile_from_histogram
 
 
-class PlantThread:
-    """Steps ``arms``' applied periods in a daemon thread: :meth:`start` after the tick,
-    :meth:`settle` before anything reads them (the arms' own readers call it too)."""
+class AfterTickThread:
+    """Runs ``jobs`` then steps ``arms``' applied periods in a daemon thread: :meth:`start` after
+    the tick, :meth:`settle` before anything reads them (the arms' own readers call it too)."""
 
-    def __init__(self, arms: Iterable[SimArm]) -> None:
+    def __init__(self, arms: Iterable[SimArm], jobs: Iterable[Callable[[], None]] = ()) -> None:
         self.arms = tuple(arms)
+        self.jobs = tuple(jobs)
         self.busy = False
         self.steps = 0
         #: the thread's CPU time per step, 1 µs bins (as the loop's tick CPU)
@@ -52,8 +58,9 @@ class PlantThread:
         return threading.get_ident() == self._ident
 
     def start(self) -> None:
-        """Hand the applied periods to the thread (nothing to do if no arm has one)."""
-        if self.busy or self._closing or not any(arm.pending for arm in self.arms):
+        """Hand the period's jobs and applied steps to the thread (without jobs, nothing to do
+        if no arm has a step)."""
+        if self.busy or self._closing or not (self.jobs or any(arm.pending for arm in self.arms)):
             return
         self._done.acquire()  # held by the step until it ends
         self.busy = True
@@ -71,7 +78,7 @@ class PlantThread:
             raise error
 
     def cpu_percentiles(self) -> tuple[float, float, float]:
-        """(p50, p99, max) of the thread's CPU time per step [s] since it started."""
+        """(p50, p99, max) of the thread's CPU time per period (jobs and steps) [s] since it started."""
         return (
             percentile_from_histogram(self.cpu_histogram, 50),
             percentile_from_histogram(self.cpu_histogram, 99),
@@ -96,11 +103,16 @@ class PlantThread:
                 return
             start = time.thread_time_ns()
             try:
+                for job in self.jobs:
+                    job()
+            except BaseException as exc:  # handed to the loop at its settle; the world still steps
+                self._error = exc
+            try:
                 for arm in self.arms:
                     if arm.pending:
                         arm.step_pending()
-            except BaseException as exc:  # handed to the loop at its settle
-                self._error = exc
+            except BaseException as exc:
+                self._error = self._error or exc
             cpu_ns = time.thread_time_ns() - start
             self.cpu_histogram[min(cpu_ns // 1000, HISTOGRAM_BINS - 1)] += 1
             self.max_cpu = max(self.max_cpu, cpu_ns * 1e-9)
@@ -108,7 +120,9 @@ class PlantThread:
             self._done.release()
 
 
-def plant_thread_for(rig) -> PlantThread | None:
-    """A :class:`PlantThread` for the rig's simulated arms (None when every arm is real)."""
+def after_tick_thread(rig, jobs: Iterable[Callable[[], None]] = ()) -> AfterTickThread | None:
+    """An :class:`AfterTickThread` for ``jobs`` and the rig's simulated arms (None when there is
+    neither: every arm is real and nothing else is handed over)."""
     arms = [arm for arm in rig.arms.values() if isinstance(arm, SimArm)]
-    return PlantThread(arms) if arms else None
+    jobs = tuple(jobs)
+    return AfterTickThread(arms, jobs) if arms or jobs else None

@@ -5,8 +5,8 @@ import pytest
 from runtime_helpers import make_engine, sideways_script
 
 from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.after_tick import AfterTickThread, after_tick_thread
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.backend.runtime.plant_thread import PlantThread, plant_thread_for
 
 
 def record_with_a_moving_hand(engine, plants, ticks=600):
@@ -34,7 +34,7 @@ def record_with_a_moving_hand(engine, plants, ticks=600):
 def test_the_world_in_its_thread_steps_to_the_bit_what_the_tick_stepped(config, params, store):
     inline = make_engine(config, params, store)
     threaded = make_engine(config, params, store)
-    plants = plant_thread_for(threaded.rig)
+    plants = after_tick_thread(threaded.rig)
     try:
         expected = record_with_a_moving_hand(inline, None)
         got = record_with_a_moving_hand(threaded, plants)
@@ -54,7 +54,7 @@ def test_a_reader_waits_for_the_step_and_an_unstarted_step_runs_where_it_is_read
     engine = make_engine(config, params, store, units=("leader", "follower"))
     leader, follower = engine.arms["leader"], engine.arms["follower"]
     engine.rig.hands["leader"].follow(sideways_script(leader, distance=0.05, seconds=0.2))
-    plants = PlantThread([leader])
+    plants = AfterTickThread([leader])
     torque = np.full(config.n_joints, 0.05)
     try:
         leader.apply(torque)
@@ -82,7 +82,7 @@ def test_what_the_step_raises_is_raised_at_the_settle(config, params, store):
         raise RuntimeError("hook broke")
 
     leader.add_hook(broken)
-    plants = PlantThread([leader])
+    plants = AfterTickThread([leader])
     try:
         leader.apply(np.zeros(config.n_joints))
         plants.start()
