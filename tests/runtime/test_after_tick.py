@@ -95,3 +95,33 @@ def test_what_the_step_raises_is_raised_at_the_settle(config, params, store):
         assert plants.steps == 2
     finally:
         plants.close()
+
+
+def test_the_jobs_run_before_the_step_and_a_failed_job_is_raised_while_the_world_still_steps(
+    config, params, store
+):
+    engine = make_engine(config, params, store, units=("leader", "follower"))
+    leader = engine.arms["leader"]
+    seen = []
+    failing = [True]
+
+    def job():
+        seen.append((leader.pending, leader.data.time))  # before the world's step
+        if failing[0]:
+            raise RuntimeError("publish broke")
+
+    plants = AfterTickThread([leader], jobs=[job])
+    try:
+        leader.apply(np.zeros(config.n_joints))
+        before = leader.data.time
+        plants.start()
+        with pytest.raises(RuntimeError, match="publish broke"):
+            plants.settle()
+        assert seen == [(True, before)]
+        assert not leader.pending and leader.data.time == pytest.approx(before + engine.period)
+        failing[0] = False
+        plants.start()  # jobs alone: the period still owes them without a step
+        plants.settle()
+        assert len(seen) == 2 and plants.steps == 2
+    finally:
+        plants.close()

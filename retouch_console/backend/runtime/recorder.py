@@ -288,6 +288,7 @@ class Recorder:
 
     def close(self, timeout: float = 30.0) -> list[tuple]:
         """Let pending saves finish, stop the process, release the ring; returns the last replies."""
+        self._take = None  # (it refers back to this recorder: no cycle keeps the queues alive)
         self.requests.put(None)
         self.process.join(timeout)
         if self.process.is_alive():
