@@ -14,9 +14,10 @@ import numpy as np
 from retouch_console.errors import RefusedError
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class UnitReading:
-    """One unit's sensor values at one tick.
+    """One unit's sensor values at one tick (never written once made: a plain ``slots`` class,
+    since a frozen one costs four times as much to make, at every read of every unit).
 
     angle: joint angles [rad], as the sensor reports them (quantized on encoders).
     velocity: joint velocities [rad/s] where the device measures them, else None (the

@@ -26,6 +26,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from retouch_console.backend.control.jit import kernel, pick
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.plants.base import Plant
 from retouch_console.errors import ConfigError
@@ -47,10 +48,21 @@ class Stepper(Protocol):
         """The caller is the stepper's thread (a hook of the step that runs)."""
 
 
+@kernel
+def quantized(angle, step):
+    """A new array of ``angle`` [rad] (n,) rounded to the nearest multiple of ``step`` [rad]
+    (n,), the encoder's tick: one compiled call (rint(angle / step) · step in numpy is three
+    calls that cost more than the rounding, at every read of every arm)."""
+    out = np.empty(angle.shape[0])
+    for j in range(angle.shape[0]):
+        out[j] = np.rint(angle[j] / step[j]) * step[j]
+    return out
+
+
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
-    """Round angles [rad] to the nearest encoder tick (2π / ticks_per_revolution rad)."""
-    step = 2.0 * math.pi / ticks_per_revolution
-    return np.rint(angle / step) * step
+    """Round angles [rad] (n,) to the nearest encoder tick (2π / ticks_per_revolution rad)."""
+    angle = np.ascontiguousarray(angle, dtype=float)
+    return pick(quantized)(angle, np.full(angle.shape[0], 2.0 * math.pi / ticks_per_revolution))
 
 
 def free_arm_timestep(config: RobotConfig, period: float | None = None) -> float:
@@ -166,6 +178,8 @@ class SimArm(Plant):
         self._site_pos = self.data.site_xpos[self.hand_site]  # (3,) view
         self._hand_com = self.data.xipos[self.hand_body]  # (3,) view
         self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
+        self._quantized = pick(quantized)
+        self._quantized(self._tick_size, self._tick_size)  # compiled (or loaded) now, not at a tick
         self._stepper: Stepper | None = None
         self.pending = False  # a torque was applied and its period is not stepped yet
         mujoco.mj_forward(self.model, self.data)
@@ -210,24 +224,21 @@ class SimArm(Plant):
 
     def read(self) -> UnitReading:
         """Quantized (and, if configured, noisy) joint angles [rad]; motor torque [N·m] applied."""
-        if self.pending or self._stepper is not None:
+        stepper = self._stepper
+        if self.pending or (stepper is not None and stepper.busy):
             self.settle()
-        step = self._tick_size
         qpos = self._qpos if self._qpos is not None else self.data.qpos[self.qpos_adr]
         if self.noise_std > 0.0:
-            angle = np.divide(qpos + self._rng.normal(0.0, self.noise_std, self.n_joints), step)
-        else:
-            angle = np.divide(qpos, step)  # a new array: the reading is never overwritten
-        # quantize() in place: rint(angle / step) * step
-        np.rint(angle, out=angle)
-        np.multiply(angle, step, out=angle)
-        # _torque is replaced (never written in place) by apply(), so it can be handed out.
-        return UnitReading(angle, None, self._torque)  # angle, velocity, motor_torque
+            qpos = qpos + self._rng.normal(0.0, self.noise_std, self.n_joints)
+        # A new array: the reading is never overwritten. _torque is replaced (never written in
+        # place) by apply(), so it can be handed out.
+        return UnitReading(self._quantized(qpos, self._tick_size), None, self._torque)
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range) and step one control period
         (handed to the stepper, if the arm has one: see :meth:`step_with`)."""
-        if self.pending or self._stepper is not None:
+        stepper = self._stepper
+        if self.pending or (stepper is not None and stepper.busy):
             self.settle()
         # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
         self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)

@@ -690,13 +690,11 @@ class Engine:
                 v.torque_ref = torque
             velocities[unit] = response.velocity
             torques[unit] = torque
-        if reason is None:
-            for unit in self.rig.arms:
-                reason = safety.check(unit, readings[unit].angle, velocities.get(unit), torques.get(unit))
-                if reason:
-                    break
-        for unit, reading in readings.items():
-            safety.remember(unit, reading.angle, velocities.get(unit))
+        for unit, reading in readings.items():  # the first unsafe unit's reason; every unit kept
+            velocity = velocities.get(unit)
+            if reason is None:
+                reason = safety.check(unit, reading.angle, velocity, torques.get(unit))
+            safety.remember(unit, reading.angle, velocity)
         if reason is not None:
             self.trip(reason)
             self._safe_stop_tick(readings, observe=False)

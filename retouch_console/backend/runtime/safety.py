@@ -13,11 +13,11 @@ differ by more than [safety].start_pose_margin_deg.
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Mapping
 
 import numpy as np
 
+from retouch_console.backend.control.jit import kernel, pick
 from retouch_console.errors import RefusedError
 from retouch_console.robot.config import RobotConfig
 
@@ -38,6 +38,23 @@ def check_start_poses(angles: Mapping[str, np.ndarray], margin: float, joint_nam
                     f"{a} and {b} differ by {math.degrees(diff[j]):.1f}° at {joint_names[j]} "
                     f"(margin {math.degrees(margin):.1f}°): bring them together first (home)"
                 )
+
+
+@kernel
+def within_limits(angle, velocity, torque, lower, upper, velocity_limit, torque_cap):
+    """True when every angle [rad] lies in [lower, upper], every |velocity| [rad/s] is within
+    its limit and every |torque| [N·m] within its cap (n,) each; an empty velocity or torque is
+    not checked. A NaN fails every comparison, so one call covers the non-finite checks too."""
+    for j in range(angle.shape[0]):
+        if not (lower[j] <= angle[j] <= upper[j]):
+            return False
+    for j in range(velocity.shape[0]):
+        if not abs(velocity[j]) <= velocity_limit[j]:
+            return False
+    for j in range(torque.shape[0]):
+        if not abs(torque[j]) <= torque_cap[j]:
+            return False
+    return True
 
 
 class SafetyMonitor:
@@ -61,11 +78,11 @@ class SafetyMonitor:
         self.damping_gain = s.damping_gain
         self.damping_ticks = max(1, int(round(s.damping_seconds / period)))
         self.start_margin = s.start_pose_margin
-        # Python-float copies for the per-tick fast path (map/all over 8 floats beats 10 numpy calls)
-        self._lower_list = self.lower.tolist()
-        self._upper_list = self.upper.tolist()
-        self._velocity_list = self.velocity_limit.tolist()
-        self._torque_list = self._torque_cap.tolist()
+        # The per-tick fast path: one compiled call (compiled or loaded now, not at a tick)
+        self._within = pick(within_limits)
+        self._unchecked = np.zeros(0)
+        self._within(self.lower, self._unchecked, self._unchecked, self.lower, self.upper,
+                     self.velocity_limit, self._torque_cap)  # fmt: skip
         self.state = OK
         self.reason: str | None = None
         self._stop_ticks = 0
@@ -83,13 +100,15 @@ class SafetyMonitor:
     ) -> str | None:
         """The reason this unit's tick is unsafe, or None. angle [rad], velocity [rad/s], torque [N·m]."""
         # Fast path (every tick): comparisons with NaN are False, so one test covers all checks.
-        le = operator.le
-        a = angle.tolist()
-        if (
-            all(map(le, self._lower_list, a))
-            and all(map(le, a, self._upper_list))
-            and (velocity is None or all(map(le, map(abs, velocity.tolist()), self._velocity_list)))
-            and (torque_ref is None or all(map(le, map(abs, torque_ref.tolist()), self._torque_list)))
+        unchecked = self._unchecked
+        if self._within(
+            angle,
+            unchecked if velocity is None else velocity,
+            unchecked if torque_ref is None else torque_ref,
+            self.lower,
+            self.upper,
+            self.velocity_limit,
+            self._torque_cap,
         ):
             return None
         for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
