@@ -314,7 +314,8 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--all-in-tick",
         action="store_true",
-        help="for comparison: step the simulated arms inside the loop's tick (not in their own thread)",
+        help="for comparison: do the take's row, the publish and the simulated arms' steps inside the "
+        "loop's tick (not in the after-tick thread)",
     )
     p.add_argument(
         "--cameras",
@@ -416,12 +417,13 @@ def runtime(argv: list[str]) -> int:
             f" / {1e3 * stats.tick_cpu_max_ms:.0f}",
         ),
         (
-            "world's thread CPU per period p50 / p99 [µs]",
+            "after-tick thread CPU per period p50 / p99 [µs]",
             f"{1e3 * stats.after_tick_cpu_p50_ms:.0f} / {1e3 * stats.after_tick_cpu_p99_ms:.0f}"
             + (
-                " (stepped inside the tick: --all-in-tick)"
+                " (all of it inside the tick: --all-in-tick)"
                 if args.all_in_tick
-                else " (the simulated arms' hooks, physics and kinematics, while the loop sleeps)"
+                else " (the take's row, the publish, the simulated arms' hooks, physics and"
+                " kinematics, while the loop sleeps)"
             ),
         ),
         (

@@ -11,9 +11,10 @@ monotonic clock, which at FIFO priority is the thread's CPU time; ticks in which
 the CPU (wall time more than ``PREEMPTED_NS`` over the thread's CPU time) are left out of the
 stages' figures, so a busy machine's other work does not count as a stage's.
 
-The staged runs step the simulated arms inside the tick, so that one clock times every stage;
-the loop itself steps them in a thread of their own (the stages "hand hook" and "mujoco": the
-table's "of which the world's" line), and its tick is the rest.
+The staged runs do a period's whole work inside the tick, so that one clock times every stage;
+the loop itself hands the take's row, the publish and the simulated arms' steps (the stages
+"take row", "publish", "hand hook" and "mujoco": the table's "of which the after-tick
+thread's" line) to a thread of its own (``runtime/after_tick.py``), and its tick is the rest.
 
 Fixed workload: the rig's three arms (their own models, no engine) stepped from one saved state
 and a fixed run of small numpy calls, measured like a tick (the loop clock's thread CPU time),
@@ -36,6 +37,7 @@ import numpy as np
 UI_RATE = 30.0  # Hz, the console's update rate (the drag handle's targets)
 PREEMPTED_NS = 20_000  # a tick whose wall time exceeds its CPU time by more lost the CPU
 WARM_TICKS = 500  # ticks before the measured ones (the take's start, caches, first pages)
+AFTER_TICK = ("take row", "publish")  # the stages (besides the world's) the after-tick thread runs
 
 
 def handle_offset(t: float) -> np.ndarray:
@@ -336,21 +338,23 @@ def stage_table(paced: StagedRun, free: StagedRun) -> list[str]:
         p50, p99 = np.percentile(paced_values, [50, 99])
         f50, f99 = np.percentile(free_values, [50, 99])
         ratio = f"{p50 / f50:.2f}" if f50 > 0.05 else "-"
-        return f"{label:<24} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {ratio}"
+        return f"{label:<36} {p50:>9.1f} {p99:>7.1f}   {f50:>8.1f} {f99:>7.1f}   {ratio}"
 
-    head = f"{'stage [µs per tick]':<24} {'paced p50':>9} {'p99':>7}   {'free p50':>8} {'p99':>7}"
+    head = f"{'stage [µs per tick]':<36} {'paced p50':>9} {'p99':>7}   {'free p50':>8} {'p99':>7}"
     lines = [head + "   paced/free p50"]
     names = paced.names
     inside = [i for i, name in enumerate(names) if name != BETWEEN]
     lines += [line(names[i], paced.stages[:, i], free.stages[:, i]) for i in inside]
     mujoco = [i for i, name in enumerate(names) if name.startswith("mujoco ")]
-    # what the loop's process steps in the world's thread (runtime/after_tick.py), not the tick's
-    world = mujoco + [i for i, name in enumerate(names) if name.startswith("hand hook ")]
-    loop = [i for i in inside if i not in world]
+    # what the loop's process does in its after-tick thread (runtime/after_tick.py), not the tick
+    after = mujoco + [
+        i for i, name in enumerate(names) if name.startswith("hand hook ") or name in AFTER_TICK
+    ]
+    loop = [i for i in inside if i not in after]
     for label, columns in (
         ("the tick (sum)", inside),
         ("  of which mujoco", mujoco),
-        ("  of which the world's", world),
+        ("  of which the after-tick thread's", after),
         ("  the rest: the loop's", loop),
     ):
         lines.append(line(label, paced.stages[:, columns].sum(axis=1), free.stages[:, columns].sum(axis=1)))

@@ -72,8 +72,9 @@ class LoopStats:
     1 µs bins). misses: ticks that ended after the next tick's start time. compute: wall-clock
     time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
     since the loop started); wake_late: how late the sleep before a paced tick woke up [ms]
-    (the loop spins the last 0.15 ms, so less than that costs nothing); after_tick_cpu: the CPU time
-    [ms] of the thread the simulated arms step in, per period (0 when they step in the tick).
+    (the loop spins the last 0.15 ms, so less than that costs nothing); after_tick_cpu: the CPU
+    time [ms] per period of the thread that writes the take's row, publishes and steps the
+    simulated arms (0 when the tick does it all).
     paced: real-time pacing
     (else as fast as possible); scheduler: "fifo" when the loop got a real-time priority, else
     "normal".
