@@ -59,6 +59,18 @@ def quantized(angle, step):
     return out
 
 
+@kernel
+def clamped_into(torque, lower, upper, ctrl):
+    """A new array of ``torque`` [N·m] (n,) clamped to [lower, upper], also written into ``ctrl``
+    (the actuators' slice of MjData): one compiled call instead of three numpy ones."""
+    out = np.empty(torque.shape[0])
+    for j in range(torque.shape[0]):
+        value = min(max(torque[j], lower[j]), upper[j])
+        out[j] = value
+        ctrl[j] = value
+    return out
+
+
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
     """Round angles [rad] (n,) to the nearest encoder tick (2π / ticks_per_revolution rad)."""
     angle = np.ascontiguousarray(angle, dtype=float)
@@ -178,8 +190,12 @@ class SimArm(Plant):
         self._site_pos = self.data.site_xpos[self.hand_site]  # (3,) view
         self._hand_com = self.data.xipos[self.hand_body]  # (3,) view
         self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
+        # compiled (or loaded) now, not at a tick
         self._quantized = pick(quantized)
-        self._quantized(self._tick_size, self._tick_size)  # compiled (or loaded) now, not at a tick
+        self._quantized(self._tick_size, self._tick_size)
+        self._clamped_into = pick(clamped_into)
+        if self._ctrl is not None:
+            self._clamped_into(self._torque, self._lower_torque, self.torque_limit, self._ctrl)
         self._stepper: Stepper | None = None
         self.pending = False  # a torque was applied and its period is not stepped yet
         mujoco.mj_forward(self.model, self.data)
@@ -240,11 +256,13 @@ class SimArm(Plant):
         stepper = self._stepper
         if self.pending or (stepper is not None and stepper.busy):
             self.settle()
-        # minimum/maximum: np.clip's Python wrapper costs more than the physics of a substep.
-        self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
+        torque_ref = np.asarray(torque_ref, dtype=float)
+        if torque_ref.shape != self._lower_torque.shape:
+            raise ValueError(f"a torque reference of {self.n_joints} joints, not of shape {torque_ref.shape}")
         if self._ctrl is not None:
-            self._ctrl[:] = self._torque
-        else:
+            self._torque = self._clamped_into(torque_ref, self._lower_torque, self.torque_limit, self._ctrl)
+        else:  # (np.clip's Python wrapper costs more than the physics of a substep)
+            self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
             self.data.ctrl[self.actuator_ids] = self._torque
         self.pending = True
         if self._stepper is None:

@@ -45,13 +45,14 @@ def within_limits(angle, velocity, torque, lower, upper, velocity_limit, torque_
     """True when every angle [rad] lies in [lower, upper], every |velocity| [rad/s] is within
     its limit and every |torque| [N·m] within its cap (n,) each; an empty velocity or torque is
     not checked. A NaN fails every comparison, so one call covers the non-finite checks too."""
-    for j in range(angle.shape[0]):
+    n = lower.shape[0]
+    for j in range(min(angle.shape[0], n)):
         if not (lower[j] <= angle[j] <= upper[j]):
             return False
-    for j in range(velocity.shape[0]):
+    for j in range(min(velocity.shape[0], n)):
         if not abs(velocity[j]) <= velocity_limit[j]:
             return False
-    for j in range(torque.shape[0]):
+    for j in range(min(torque.shape[0], n)):
         if not abs(torque[j]) <= torque_cap[j]:
             return False
     return True
