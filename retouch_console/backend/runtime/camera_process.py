@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +26,8 @@ from retouch_console.robot.cameras import CameraSetup
 
 #: How much lower the camera process's scheduling priority is than the loop's (``nice``).
 CHILD_NICENESS = 10
+#: [s] between the camera process's looks whether the process that started it is still there
+PARENT_CHECK_INTERVAL = 0.5
 
 
 @dataclass(frozen=True)
@@ -217,11 +220,22 @@ def _child(plan, directory, prefix, shared, board_name, stop, errors) -> None:  
     consumer = FrameConsumer(
         ring, lambda: open_source(plan), open_file, path_of, plan.names, board, errors, stop
     )
+    threading.Thread(target=_stop_when_orphaned, args=(os.getppid(), stop), daemon=True).start()
     try:
         consumer.run()
     finally:
         if board is not None:
             board.close()
+
+
+def _stop_when_orphaned(parent: int, stop) -> None:  # pragma: no cover - in the camera process
+    """Stop the camera process once the process that started it is gone (killed: it can no
+    longer stop it). The take's file is finished with what was drawn and its lock let go, so
+    the next store opening recovers the killed take with its frames instead of waiting."""
+    while not stop.wait(PARENT_CHECK_INTERVAL):
+        if os.getppid() != parent:
+            stop.set()
+            return
 
 
 def empty_qpos() -> np.ndarray:
