@@ -211,7 +211,7 @@ def _free_running(options, ticks: int, out) -> None:
     recorder.defer_rows = options.after_tick_thread  # as the loop does (runtime/worker.py)
     engine = build_engine(options, takes=recorder.begin_take)
     board = StateBoard(engine.n, len(engine.config.links), create=True)
-    plants = None
+    after = None
     try:
         clock = LoopClock(engine.period, paced=False)
         publisher = Publisher(board, engine, clock, fifo=False)
@@ -221,14 +221,14 @@ def _free_running(options, ticks: int, out) -> None:
         start_hand = engine.rig.arms["leader"].hand_pose()[0]
         every = max(1, round(1.0 / (UI_RATE * engine.period)))
         if options.after_tick_thread:  # as the loop does (runtime/worker.py)
-            plants = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
+            after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
         gc.collect()
         gc.freeze()
         gc.disable()
 
         def hand_target() -> None:  # the drag handle, taken between ticks as the loop takes commands
-            if plants is not None:
-                plants.settle()
+            if after is not None:
+                after.settle()
             if clock.ticks % every == 0:
                 engine.handle(
                     SetHandTarget("leader", start_hand + handle_offset(clock.ticks * engine.period))
@@ -237,15 +237,15 @@ def _free_running(options, ticks: int, out) -> None:
         for _ in range(ticks):
             clock.wait(before=hand_target)
             engine.tick()
-            if plants is not None:
-                plants.start()
+            if after is not None:
+                after.start()
             else:
                 publisher.publish()
             clock.done()
         out.put(LoopFigures.of(clock))
     finally:
-        if plants is not None:
-            plants.close()
+        if after is not None:
+            after.close()
         engine.stop()
         recorder.close(timeout=10.0)
         board.close()

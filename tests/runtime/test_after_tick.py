@@ -9,7 +9,7 @@ from retouch_console.backend.runtime.after_tick import AfterTickThread, after_ti
 from retouch_console.backend.runtime.commands import Mode
 
 
-def record_with_a_moving_hand(engine, plants, ticks=600):
+def record_with_a_moving_hand(engine, after, ticks=600):
     """The loop's order (commands, tick, publish, the world's step): a take pushed sideways by the
     leader's hand, a new hand target every 17 ticks; every arm's state and reading per tick."""
     engine.handle(c.SetMode(Mode.RECORD))
@@ -17,16 +17,16 @@ def record_with_a_moving_hand(engine, plants, ticks=600):
     start = leader.hand_pose()[0]
     trace = []
     for k in range(ticks):
-        if plants is not None:
-            plants.settle()
+        if after is not None:
+            after.settle()
         if k % 17 == 0:
             engine.handle(c.SetHandTarget("leader", tuple(start + [0.0, 0.0002 * k, 0.0])))
         engine.tick()
         trace.append(np.concatenate([engine.values[u].torque_ref for u in engine.arms]))
-        if plants is not None:
-            plants.start()
-    if plants is not None:
-        plants.settle()
+        if after is not None:
+            after.start()
+    if after is not None:
+        after.settle()
     state = np.concatenate([np.concatenate([a.data.qpos, a.data.qvel]) for a in engine.arms.values()])
     return np.array(trace), state
 
@@ -34,19 +34,19 @@ def record_with_a_moving_hand(engine, plants, ticks=600):
 def test_the_world_in_its_thread_steps_to_the_bit_what_the_tick_stepped(config, params, store):
     inline = make_engine(config, params, store)
     threaded = make_engine(config, params, store)
-    plants = after_tick_thread(threaded.rig)
+    after = after_tick_thread(threaded.rig)
     try:
         expected = record_with_a_moving_hand(inline, None)
-        got = record_with_a_moving_hand(threaded, plants)
-        assert plants.steps == 600
+        got = record_with_a_moving_hand(threaded, after)
+        assert after.steps == 600
     finally:
-        plants.close()
+        after.close()
         inline.discard("test over")
         threaded.discard("test over")
     assert np.array_equal(expected[0], got[0])
     assert np.array_equal(expected[1], got[1])
     assert np.abs(expected[1]).max() > 0.0  # the arms moved: the comparison compares something
-    p50, p99, _ = plants.cpu_percentiles()
+    p50, p99, _ = after.cpu_percentiles()
     assert 0.0 < p50 <= p99
 
 
@@ -54,7 +54,7 @@ def test_a_reader_waits_for_the_step_and_an_unstarted_step_runs_where_it_is_read
     engine = make_engine(config, params, store, units=("leader", "follower"))
     leader, follower = engine.arms["leader"], engine.arms["follower"]
     engine.rig.hands["leader"].follow(sideways_script(leader, distance=0.05, seconds=0.2))
-    plants = AfterTickThread([leader])
+    after = AfterTickThread([leader])
     torque = np.full(config.n_joints, 0.05)
     try:
         leader.apply(torque)
@@ -63,12 +63,12 @@ def test_a_reader_waits_for_the_step_and_an_unstarted_step_runs_where_it_is_read
         leader.read()  # read before start(): the step runs here, in the reader's thread
         assert not leader.pending and leader.data.time == pytest.approx(before + engine.period)
         leader.apply(torque)
-        plants.start()
+        after.start()
         leader.read()  # waits for the thread's step
-        assert not plants.busy and plants.steps == 1
+        assert not after.busy and after.steps == 1
         assert leader.data.time == pytest.approx(before + 2 * engine.period)
     finally:
-        plants.close()
+        after.close()
     assert leader._stepper is None
     follower.apply(np.zeros(config.n_joints))  # an arm never handed over steps inside apply
     assert not follower.pending
@@ -82,19 +82,19 @@ def test_what_the_step_raises_is_raised_at_the_settle(config, params, store):
         raise RuntimeError("hook broke")
 
     leader.add_hook(broken)
-    plants = AfterTickThread([leader])
+    after = AfterTickThread([leader])
     try:
         leader.apply(np.zeros(config.n_joints))
-        plants.start()
+        after.start()
         with pytest.raises(RuntimeError, match="hook broke"):
-            plants.settle()
+            after.settle()
         leader.remove_hook(broken)
         leader.apply(np.zeros(config.n_joints))  # the thread goes on after a failed step
-        plants.start()
-        plants.settle()
-        assert plants.steps == 2
+        after.start()
+        after.settle()
+        assert after.steps == 2
     finally:
-        plants.close()
+        after.close()
 
 
 def test_the_jobs_run_before_the_step_and_a_failed_job_is_raised_while_the_world_still_steps(
@@ -110,18 +110,18 @@ def test_the_jobs_run_before_the_step_and_a_failed_job_is_raised_while_the_world
         if failing[0]:
             raise RuntimeError("publish broke")
 
-    plants = AfterTickThread([leader], jobs=[job])
+    after = AfterTickThread([leader], jobs=[job])
     try:
         leader.apply(np.zeros(config.n_joints))
         before = leader.data.time
-        plants.start()
+        after.start()
         with pytest.raises(RuntimeError, match="publish broke"):
-            plants.settle()
+            after.settle()
         assert seen == [(True, before)]
         assert not leader.pending and leader.data.time == pytest.approx(before + engine.period)
         failing[0] = False
-        plants.start()  # jobs alone: the period still owes them without a step
-        plants.settle()
-        assert len(seen) == 2 and plants.steps == 2
+        after.start()  # jobs alone: the period still owes them without a step
+        after.settle()
+        assert len(seen) == 2 and after.steps == 2
     finally:
-        plants.close()
+        after.close()

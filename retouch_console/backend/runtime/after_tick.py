@@ -40,7 +40,7 @@ class AfterTickThread:
         self.jobs = tuple(jobs)
         self.busy = False
         self.steps = 0
-        #: the thread's CPU time per step, 1 µs bins (as the loop's tick CPU)
+        #: the thread's CPU time per period (jobs and steps), 1 µs bins (as the loop's tick CPU)
         self.cpu_histogram = np.zeros(HISTOGRAM_BINS, dtype=np.int64)
         self.max_cpu = 0.0
         self._go = threading.Lock()
@@ -48,7 +48,7 @@ class AfterTickThread:
         self._done = threading.Lock()
         self._closing = False
         self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="plants", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="after-tick", daemon=True)
         self._thread.start()
         self._ident = self._thread.ident
         for arm in self.arms:

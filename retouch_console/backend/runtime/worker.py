@@ -105,8 +105,8 @@ class Publisher:
         self._compute = (0.0, 0.0)
         self._cpu = (0.0, 0.0, 0.0)
         self._after_tick_cpu = (0.0, 0.0)
-        #: the thread the simulated world steps in (set by the loop; None: it steps in the tick)
-        self.plants: AfterTickThread | None = None
+        #: the after-tick thread (set by the loop; None: the tick does it all)
+        self.after_tick: AfterTickThread | None = None
         self._wake = (0.0, 0.0)
         self._rate = 0.0
         self._rate_mark = (0, time.perf_counter())
@@ -208,8 +208,8 @@ class Publisher:
             self._totals = clock.total_percentiles()
             self._compute = clock.compute_percentiles()
             self._cpu = clock.cpu_percentiles()
-            if self.plants is not None:
-                self._after_tick_cpu = self.plants.cpu_percentiles()[:2]
+            if self.after_tick is not None:
+                self._after_tick_cpu = self.after_tick.cpu_percentiles()[:2]
             self._wake = clock.wake_percentiles()
 
     def publish(self) -> None:
@@ -375,16 +375,16 @@ class BetweenTicks:
         publisher: Publisher,
         recorder: Recorder,
         clock: LoopClock,
-        plants: AfterTickThread | None = None,
+        after: AfterTickThread | None = None,
     ) -> None:
         self.commands, self.engine, self.publisher = commands, engine, publisher
-        self.recorder, self.clock, self.plants = recorder, clock, plants
+        self.recorder, self.clock, self.after_tick = recorder, clock, after
         self.parent = os.getppid()
         self.running = True
 
     def __call__(self) -> None:
-        if self.plants is not None:
-            self.plants.settle()  # the world has moved on: commands see it as the next tick will
+        if self.after_tick is not None:
+            self.after_tick.settle()  # the world has moved on: commands see it as the next tick will
         if not drain_commands(self.commands, self.engine, self.publisher):
             self.running = False
         if self.clock.ticks % POLL_EVERY == 0:
@@ -473,18 +473,18 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     house = {"gc": time.perf_counter()}
     watchdog = watchdog_active(options)
     # Made after the priority was granted, so the after-tick thread inherits it.
-    plants = None
+    after = None
     if options.after_tick_thread:
         recorder.defer_rows = True  # the take's row is copied into the ring by the thread
-        plants = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
-    publisher.plants = plants
-    between = BetweenTicks(commands, engine, publisher, recorder, clock, plants)
+        after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
+    publisher.after_tick = after
+    between = BetweenTicks(commands, engine, publisher, recorder, clock, after)
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             engine.tick(clock.consecutive_misses if watchdog else 0)
-            if plants is not None:
-                plants.start()  # the row, the publish and the world's step, while the loop sleeps
+            if after is not None:
+                after.start()  # the row, the publish and the world's step, while the loop sleeps
             else:
                 publisher.publish()
             clock.done()
@@ -493,8 +493,8 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
         try:
             try:
                 try:
-                    if plants is not None:
-                        plants.close()  # the step under way ends; the arms step in apply again
+                    if after is not None:
+                        after.close()  # the step under way ends; the arms step in apply again
                 finally:
                     engine.stop()
             except RetouchError as exc:
