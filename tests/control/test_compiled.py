@@ -183,3 +183,49 @@ def test_compiled_path_answers_a_malformed_reading_with_a_fault(paper_params, mo
     assert "'leader'" in bad.fault
     np.testing.assert_array_equal(bad.torque_ref["follower"], 0.0)
     assert controller.step({"leader": row, "follower": follower}).fault is None
+
+
+FIRST_TICKS = """
+import sys
+import numpy as np
+from retouch_console.backend.control import jit
+from retouch_console.backend.runtime import commands as c
+from retouch_console.backend.runtime.headless import make_engine
+from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.tasks.scenes import scene_named
+from retouch_console.robot import load_robot
+
+config = load_robot("crane_x7")
+engine = make_engine(config, RecordingStore(sys.argv[1]), ("leader", "follower", "editor"),
+                     scene=scene_named("desk"))
+def compiled():
+    return {plain.__qualname__: len(made.signatures) for made, plain in jit._KERNELS}
+before = compiled()
+for _ in range(3):  # held (the trackers), then bilateral control with the editor held
+    engine.tick()
+engine.handle(c.SetMode(c.Mode.RECORD))
+hand = engine.arms["leader"].hand_pose()[0]
+engine.handle(c.SetHandTarget("leader", tuple(hand + [0.0, 0.001, 0.0])))
+for _ in range(3):
+    engine.tick()
+assert engine.controller is not None, (engine.mode, engine.phase)
+engine.discard("test over")
+after = compiled()
+print({k: (before.get(k), v) for k, v in after.items() if v != before.get(k)})
+"""
+
+
+def test_the_loops_first_ticks_compile_nothing(tmp_path):
+    """Every kernel the loop runs was compiled (or loaded) with the very types it meets, before
+    the first tick: one type missed (the profile's read-only model) made a 10-17 ms first tick,
+    so a paced loop missed its first deadlines. Run in a fresh process: kernels compiled by
+    other tests would hide it."""
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_TICKS, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, jit.ENV_SWITCH: "0"},
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "{}", out.stdout

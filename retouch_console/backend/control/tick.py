@@ -249,27 +249,31 @@ _warm = False
 def warm_up() -> float:
     """Compile (or load from the on-disk cache) the kernels once per process, on dummy arrays of
     the real types, so that no tick pays it. Returns the seconds it took (0 when already done or
-    when the kernels do not run compiled)."""
+    when the kernels do not run compiled).
+
+    A plant profile's model vector and chain table are read-only arrays, another type to numba
+    than writable ones: both are warmed (a type missed here was a 10–17 ms first tick)."""
     global _warm
     if _warm or not enabled():
         return 0.0
     begin = time.perf_counter()
     n, m = 8, 1
-    model = np.zeros(model_layout(n).size)
     with warnings.catch_warnings():  # a cache that cannot be written is no error: compiled in memory
         warnings.simplefilter("ignore")
-        state, chain = np.zeros((STATE_BLOCKS, m, n)), np.zeros((0, 5))
-        const = np.zeros((CONST_ROWS, n))
-        reset_state(np.zeros((m, n)), np.zeros((m, n)), state, const, model, chain)
-        tick(
-            UNILATERAL,
-            0.0,
-            np.zeros((m + 3, n)),
-            state,
-            const,
-            model,
-            chain,
-            np.zeros((output_rows(m).count, n)),
-        )
+        for writeable in (False, True):
+            model, chain = np.zeros(model_layout(n).size), np.zeros((0, 5))
+            model.flags.writeable = chain.flags.writeable = writeable
+            state, const = np.zeros((STATE_BLOCKS, m, n)), np.zeros((CONST_ROWS, n))
+            reset_state(np.zeros((m, n)), np.zeros((m, n)), state, const, model, chain)
+            tick(
+                UNILATERAL,
+                0.0,
+                np.zeros((m + 3, n)),
+                state,
+                const,
+                model,
+                chain,
+                np.zeros((output_rows(m).count, n)),
+            )
     _warm = True
     return time.perf_counter() - begin

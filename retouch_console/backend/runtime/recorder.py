@@ -115,7 +115,8 @@ class RowRing:
 
 
 def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> None:
-    """The recorder process: begin / finish / abort takes on request, journal rows from the ring."""
+    """The recorder process: begin / finish / abort takes on request, journal rows from the ring
+    (any other request, such as the loop's first "start", is ignored)."""
     from retouch_console.backend.store import RecordingStore
 
     ring = RowRing(ring_name)
@@ -251,6 +252,9 @@ class Recorder:
             daemon=True,
         )
         self.process.start()
+        # A queue's first put starts its feeder thread (4 ms, measured): here, not in the tick
+        # that begins the first take. The recorder process ignores the request.
+        self.requests.put(("start", 0))
         self._ids = 0
         #: takes begun from now on keep their row for :meth:`flush` (the loop's after-tick thread)
         self.defer_rows = False
