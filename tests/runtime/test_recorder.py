@@ -1,5 +1,7 @@
 """Takes off the loop: the row ring, and the recorder process that journals and saves them."""
 
+import time
+
 import numpy as np
 import pytest
 from waiting import wait_until
@@ -143,3 +145,61 @@ def test_a_deferred_row_reaches_the_ring_at_the_flush_and_a_finish_flushes_the_l
     rec = RecordingStore(tmp_path).load(replies[0][2])
     assert rec.n_samples == 4
     assert rec.units["leader"].torque_ref[:, 0].tolist() == [0.0, 1.0, 2.0, 2.0]
+
+
+@pytest.mark.slow
+def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows(config, tmp_path):
+    """A take's save waits for its camera file (a camera process still drawing, or stuck); the
+    next take's rows go on into its journal meanwhile, more of them than the ring holds, and
+    the saves arrive in the order the takes finished."""
+    from retouch_console.backend.store import RecordingMeta, RecordingStore
+    from retouch_console.backend.store.camera_file import CameraFileWriter
+
+    camera_file = tmp_path / ".takes" / "stuck.cameras.h5"
+    camera_file.parent.mkdir(parents=True)
+    drawing = CameraFileWriter(camera_file, ("front",), (8, 8, 3), 30.0)  # being written: locked
+    recorder = Recorder(str(tmp_path))
+    n = config.n_joints
+    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
+    units = ("leader", "follower")
+
+    def result(k: float) -> TickResult:
+        row = np.full(n, k)
+        responses = {u: UnitResponse(row, row, row) for u in units}
+        return TickResult({u: row for u in units}, responses, CommandValues(row, row, row))
+
+    try:
+        first = recorder.begin_take(meta, units, config.joint_names, 500.0, cameras=camera_file)
+        for k in range(10):
+            first.append_tick(k * 0.002, result(k))
+        first.finish()  # its save now waits for the camera file
+        # (the recorder has taken the first take's rows: a take begins well after the last ends)
+        wait_until(lambda: int(recorder.ring.header[1]) == 10, 60.0, "the first take's rows to be taken")
+        second = recorder.begin_take(meta, units, config.joint_names, 500.0)
+        rows = RING_ROWS + 2000
+        for k in range(rows):  # at 10 kHz: the ring alone would overflow in 0.8 s
+            second.append_tick(k * 0.002, result(k))
+            if k % 100 == 99:
+                time.sleep(0.01)
+        second.finish()
+        time.sleep(1.0)  # (before: the recorder, stuck in the first save, drained nothing)
+        assert recorder.ring.dropped == 0
+        assert recorder.poll() == []  # the second save waits behind the first: in order
+        drawing.append(0.0, {"front": np.zeros((8, 8, 3), np.uint8)})
+        drawing.close()  # the camera process finishes the file: both saves go on
+        replies = []
+        wait_until(
+            lambda: replies.extend(recorder.poll()) or sum(r[0] == "saved" for r in replies) == 2,
+            60.0,
+            "both takes to be saved",
+        )
+    finally:
+        drawing.close()  # (a no-op once closed)
+        recorder.close()
+    saved = [r for r in replies if r[0] == "saved"]
+    assert [r[1] for r in saved] == [first.ident, second.ident], replies
+    store = RecordingStore(tmp_path)
+    assert store.load(saved[0][2]).n_samples == 10
+    later = store.load(saved[1][2])
+    assert later.n_samples == rows
+    assert np.array_equal(later.units["follower"].torque_ref[:, 0], np.arange(rows, dtype=float))

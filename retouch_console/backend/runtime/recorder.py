@@ -4,8 +4,9 @@ Saving a take (reading the journal back, checking it, writing HDF5) holds the in
 for tens to hundreds of milliseconds, so the paced loop never does it. Per tick the loop copies
 one row into a ring in shared memory (:class:`RowRing`, a few µs, never blocks); a recorder
 process drains the ring every few milliseconds into the store's journaled ``TakeWriter``, and
-finishes (saves) takes there. A kill -9 of the loop loses the rows not yet drained (≤ 20 ms)
-on top of what the journal may lose (≤ 2 × its flush interval).
+saves finished takes there, in a thread of its own (a save never holds up the next take's
+rows). A kill -9 of the loop loses the rows not yet drained (≤ 20 ms) on top of what the
+journal may lose (≤ 2 × its flush interval).
 
 Rows have the journal's layout: ``[time, per unit (angle, velocity, reaction_torque,
 torque_ref), command (angle, velocity, torque), scalars]``, each group n_joints wide, units in
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import queue
+import threading
 import time
 import traceback
 from multiprocessing import shared_memory
@@ -116,12 +118,20 @@ class RowRing:
 
 def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> None:
     """The recorder process: begin / finish / abort takes on request, journal rows from the ring
-    (any other request, such as the loop's first "start", is ignored)."""
+    (any other request, such as the loop's first "start", is ignored).
+
+    A finished take is saved by a thread of its own, in the order the takes finished, while this
+    one goes on journaling the next take's rows: a save waits for the take's camera file (up to
+    ``CAMERA_FILE_WAIT``) and copies its frames, longer than the ring holds rows (16 s at 500 Hz)
+    if a camera process is stuck."""
     from retouch_console.backend.store import RecordingStore
 
     ring = RowRing(ring_name)
     store = RecordingStore(data_root, recover=False)
     writer, width = None, 0
+    saves: queue.Queue = queue.Queue()
+    saver = threading.Thread(target=_save_takes, args=(saves, replies), name="saver")
+    saver.start()
 
     def drain() -> None:
         if writer is None:
@@ -146,6 +156,8 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
         if request is None:
             if writer is not None:
                 writer.abort()
+            saves.put(None)
+            saver.join()  # pending saves finish
             ring.close()
             return
         kind, ident = request[0], request[1]
@@ -165,9 +177,7 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
                 drain()
                 done, writer = writer, None
                 ring.reset()
-                replies.put(("saved", ident, done.finish(stopped)))
-                if done.camera_note is not None:
-                    replies.put(("note", ident, done.camera_note))
+                saves.put((done, ident, stopped))
             elif kind == "abort" and writer is not None:
                 writer.abort()
                 writer = None
@@ -178,6 +188,22 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
         except Exception as exc:  # keep recording later takes; report this one
             traceback.print_exc()
             writer = None
+            replies.put(("error", ident, f"{type(exc).__name__}: {exc}"))
+
+
+def _save_takes(saves: queue.Queue, replies) -> None:
+    """The recorder process's saver: finish each (writer, ident, stopped) of ``saves`` in turn
+    (saved, its camera note, or the error) until None."""
+    while (job := saves.get()) is not None:
+        done, ident, stopped = job
+        try:
+            replies.put(("saved", ident, done.finish(stopped)))
+            if done.camera_note is not None:
+                replies.put(("note", ident, done.camera_note))
+        except RetouchError as exc:
+            replies.put(("error", ident, str(exc)))
+        except Exception as exc:  # keep saving later takes; report this one
+            traceback.print_exc()
             replies.put(("error", ident, f"{type(exc).__name__}: {exc}"))
 
 
