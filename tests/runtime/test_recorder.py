@@ -173,8 +173,6 @@ def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows
         for k in range(10):
             first.append_tick(k * 0.002, result(k))
         first.finish()  # its save now waits for the camera file
-        # (the recorder has taken the first take's rows: a take begins well after the last ends)
-        wait_until(lambda: int(recorder.ring.header[1]) == 10, 60.0, "the first take's rows to be taken")
         second = recorder.begin_take(meta, units, config.joint_names, 500.0)
         rows = RING_ROWS + 2000
         for k in range(rows):  # at 10 kHz: the ring alone would overflow in 0.8 s
@@ -203,3 +201,58 @@ def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows
     later = store.load(saved[1][2])
     assert later.n_samples == rows
     assert np.array_equal(later.units["follower"].torque_ref[:, 0], np.arange(rows, dtype=float))
+
+
+def test_each_take_gets_its_own_rows_whenever_the_recorder_reads_them(config, tmp_path):
+    """The loop may begin a take, and push its rows, before the recorder has read the last
+    take's end (here: all of it before the recorder process has even started): every row still
+    lands in its own take, and an aborted take's rows in none."""
+    from retouch_console.backend.store import RecordingMeta, RecordingStore
+
+    recorder = Recorder(str(tmp_path))
+    n = config.n_joints
+    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
+    units = ("leader", "follower")
+
+    def take_of(rows: int, start: float):
+        take = recorder.begin_take(meta, units, config.joint_names, 500.0)
+        for k in range(rows):
+            row = np.full(n, start + k)
+            responses = {u: UnitResponse(row, row, row) for u in units}
+            result = TickResult({u: row for u in units}, responses, CommandValues(row, row, row))
+            take.append_tick(k * 0.002, result)
+        return take
+
+    try:
+        take_of(10, 0.0).finish()
+        take_of(5, 100.0).abort()
+        take_of(7, 200.0).finish()
+        replies = []
+        wait_until(
+            lambda: replies.extend(recorder.poll()) or sum(r[0] == "saved" for r in replies) == 2,
+            60.0,
+            "both takes to be saved",
+        )
+    finally:
+        recorder.close()
+    store = RecordingStore(tmp_path)
+    first, last = (store.load(r[2]) for r in replies if r[0] == "saved")
+    assert first.units["leader"].angle[:, 0].tolist() == [float(k) for k in range(10)]
+    assert last.units["leader"].angle[:, 0].tolist() == [200.0 + k for k in range(7)]
+
+
+def test_a_take_pops_its_own_rows_past_an_earlier_takes_and_before_a_later_takes():
+    ring = RowRing(create=True)
+    try:
+        for take, values in ((1, (1.0, 2.0)), (2, (3.0, 4.0, 5.0)), (3, (6.0,))):
+            for value in values:
+                ring.push([np.full(2, value)], value, take=take)
+        assert ring.pop_take(3, 2)[:, 0].tolist() == [3.0, 4.0, 5.0]  # take 1's rows dropped
+        assert ring.pop_take(3, 2).shape == (0, 3)
+        assert ring.pop_take(3, 4).shape == (0, 3)  # take 3's row is no later take's: dropped
+        ring.push([np.full(2, 7.0)], 7.0, take=5)
+        assert ring.pop_take(3, 4).shape == (0, 3)  # a later take's row stays
+        assert ring.pop_take(3, 5)[:, 0].tolist() == [7.0]
+    finally:
+        ring.close()
+        ring.shm.unlink()

@@ -48,18 +48,22 @@ def may_hold_items(q) -> bool:
 class RowRing:
     """Single-producer single-consumer ring of float64 rows in shared memory.
 
-    Header: [written, read, width, dropped] as uint64; then RING_ROWS × MAX_WIDTH floats. The
-    producer writes a row and only then advances ``written``; the consumer copies rows and only
-    then advances ``read``. A full ring drops the row and counts it (the loop never waits).
+    Header: [written, read, width, dropped] as uint64; then RING_ROWS × MAX_WIDTH floats, then
+    the take of every row (RING_ROWS uint64). The producer writes a row and only then advances
+    ``written``; the consumer copies rows and only then advances ``read``. A full ring drops the
+    row and counts it (the loop never waits). The take of a row lets the consumer tell one take's
+    rows from the next one's, whenever it learns that the first has ended (:meth:`pop_take`).
     """
 
     def __init__(self, name: str | None = None, create: bool = False) -> None:
-        size = 32 + 8 * RING_ROWS * MAX_WIDTH
+        size = 32 + 8 * RING_ROWS * MAX_WIDTH + 8 * RING_ROWS
         self.shm = shared_memory.SharedMemory(name=name, create=create, size=size if create else 0)
         self.header = np.ndarray((4,), np.uint64, self.shm.buf, 0)
         self.rows = np.ndarray((RING_ROWS, MAX_WIDTH), np.float64, self.shm.buf, 32)
+        self.takes = np.ndarray((RING_ROWS,), np.uint64, self.shm.buf, 32 + 8 * RING_ROWS * MAX_WIDTH)
         if create:
             self.header[:] = 0
+            self.takes.fill(0)
             # Touch every page now: a page's first write costs a page fault (5-10 µs in a VM),
             # which the loop otherwise paid every other tick for the ring's first 16 s.
             self.rows.fill(0.0)
@@ -74,10 +78,12 @@ class RowRing:
         time_s: float,
         scalars: tuple[float, ...] = (),
         parts_width: int | None = None,
+        take: int = 0,
     ) -> None:
         """Append one row: ``time_s``, the concatenated ``parts``, then ``scalars`` (producer side).
 
-        parts_width: the parts' total length, when the caller knows it (saves summing it)."""
+        parts_width: the parts' total length, when the caller knows it (saves summing it);
+        take: the take the row belongs to (see :meth:`pop_take`)."""
         header = self.header
         written, read = int(header[0]), int(header[1])
         if written - read >= RING_ROWS:
@@ -91,6 +97,7 @@ class RowRing:
         np.concatenate(parts, out=row[1:width])  # one call, not one slice assignment per part
         if scalars:
             row[width : width + len(scalars)] = scalars
+        self.takes[written % RING_ROWS] = take
         header[0] = written + 1
 
     def pop_all(self, width: int) -> np.ndarray:
@@ -103,16 +110,28 @@ class RowRing:
         self.header[1] = written
         return out
 
+    def pop_take(self, width: int, take: int) -> np.ndarray:
+        """The rows of take ``take`` written since the last call, (k, width) copied (consumer
+        side). Rows of earlier takes before them are dropped (an aborted take's last ones); the
+        first row of a later take ends them, and stays for that take."""
+        written, read = int(self.header[0]), int(self.header[1])
+        if written == read:
+            return np.empty((0, width))
+        index = np.arange(read, written) % RING_ROWS
+        takes = self.takes[index]
+        first = int(np.searchsorted(np.maximum.accumulate(takes), take))  # past the earlier takes'
+        later = np.nonzero(takes[first:] != take)[0]
+        end = first + (int(later[0]) if later.shape[0] else takes.shape[0] - first)
+        out = self.rows[index[first:end], :width].copy()
+        self.header[1] = read + end
+        return out
+
     @property
     def dropped(self) -> int:
         return int(self.header[3])
 
-    def reset(self) -> None:
-        """Forget every row (both sides idle)."""
-        self.header[1] = self.header[0]
-
     def close(self) -> None:
-        self.header = self.rows = None  # type: ignore[assignment]
+        self.header = self.rows = self.takes = None  # type: ignore[assignment]
         self.shm.close()
 
 
@@ -128,7 +147,7 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
 
     ring = RowRing(ring_name)
     store = RecordingStore(data_root, recover=False)
-    writer, width = None, 0
+    writer, width, take = None, 0, 0
     saves: queue.Queue = queue.Queue()
     saver = threading.Thread(target=_save_takes, args=(saves, replies), name="saver")
     saver.start()
@@ -136,7 +155,7 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
     def drain() -> None:
         if writer is None:
             return
-        rows = ring.pop_all(width)
+        rows = ring.pop_take(width, take)  # not the next take's, if its rows are there already
         if rows.shape[0]:
             writer.append_rows(rows)  # the ring's rows have the journal's layout
 
@@ -167,7 +186,7 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
                 writer = store.begin_take(
                     meta, take_units, joint_names, rate, scalars=scalars, cameras=cameras
                 )
-                width = writer.layout.width
+                width, take = writer.layout.width, ident
             elif kind == "finish" and writer is not None:
                 expected, stopped = request[2], request[3]
                 deadline = time.monotonic() + 2.0
@@ -176,12 +195,10 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
                     time.sleep(DRAIN_INTERVAL)
                 drain()
                 done, writer = writer, None
-                ring.reset()
                 saves.put((done, ident, stopped))
             elif kind == "abort" and writer is not None:
                 writer.abort()
-                writer = None
-                ring.reset()
+                writer = None  # its rows still in the ring go with the next take's first drain
         except RetouchError as exc:
             writer = None
             replies.put(("error", ident, str(exc)))
@@ -251,7 +268,7 @@ class RemoteTake:
             parts += (r.angle, r.velocity, r.reaction_torque, torque_ref.get(unit, zeros))
         c = result.command
         parts += (c.angle, c.velocity, c.torque)
-        self._ring.push(parts, time_s, scalars, self._parts_width)
+        self._ring.push(parts, time_s, scalars, self._parts_width, self.ident)
 
     def finish(self, stopped: str | None = None) -> None:
         """Save the take (``stopped``: the reason a safe stop cut it short; it is marked so)."""
