@@ -16,15 +16,15 @@ def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
         part = np.arange(3.0)
         for k in range(RING_ROWS - 2):
             ring.push([part + k], k * 0.5)
-        ring.pop_all(4)
+        ring.pop_take(4)
         for k in range(5):  # wraps round the end of the block
             ring.push([part + 100 + k], 100.0 + k)
-        rows = ring.pop_all(4)
+        rows = ring.pop_take(4)
         assert rows[:, 0].tolist() == [100.0, 101.0, 102.0, 103.0, 104.0]
         assert np.array_equal(rows[2, 1:], [102.0, 103.0, 104.0])
         for k in range(RING_ROWS + 3):
             ring.push([part], float(k))
-        assert ring.dropped == 3 and ring.pop_all(4).shape == (RING_ROWS, 4)
+        assert ring.dropped == 3 and ring.pop_take(4).shape == (RING_ROWS, 4)
     finally:
         ring.close()
         ring.shm.unlink()
@@ -36,7 +36,7 @@ def test_a_row_of_parts_of_a_known_width_is_the_same_row():
         parts = [np.arange(3.0), np.arange(3.0, 5.0)]
         ring.push(parts, 1.0, (9.0,))
         ring.push(parts, 2.0, (9.0,), parts_width=5)
-        rows = ring.pop_all(7)
+        rows = ring.pop_take(7)
         assert rows[0].tolist() == [1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 9.0]
         assert np.array_equal(rows[1, 1:], rows[0, 1:])
     finally:

@@ -100,17 +100,7 @@ class RowRing:
         self.takes[written % RING_ROWS] = take
         header[0] = written + 1
 
-    def pop_all(self, width: int) -> np.ndarray:
-        """Every row written since the last call, (k, width) copied (consumer side)."""
-        written, read = int(self.header[0]), int(self.header[1])
-        if written == read:
-            return np.empty((0, width))
-        index = np.arange(read, written) % RING_ROWS
-        out = self.rows[index, :width].copy()
-        self.header[1] = written
-        return out
-
-    def pop_take(self, width: int, take: int) -> np.ndarray:
+    def pop_take(self, width: int, take: int = 0) -> np.ndarray:
         """The rows of take ``take`` written since the last call, (k, width) copied (consumer
         side). Rows of earlier takes before them are dropped (an aborted take's last ones); the
         first row of a later take ends them, and stays for that take."""
