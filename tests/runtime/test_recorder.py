@@ -10,6 +10,24 @@ from retouch_console.backend.control import CommandValues, TickResult, UnitRespo
 from retouch_console.backend.runtime.recorder import RING_ROWS, Recorder, RowRing, may_hold_items
 
 
+def tick_result(n: int, value: float, units: tuple[str, ...]) -> TickResult:
+    """A tick's result whose every value is ``value``, for ``units`` of ``n`` joints."""
+    row = np.full(n, float(value))
+    responses = {u: UnitResponse(row, row, row) for u in units}
+    return TickResult({u: row for u in units}, responses, CommandValues(row, row, row))
+
+
+def wait_for_saves(recorder: Recorder, count: int) -> list[tuple]:
+    """The recorder's replies up to its ``count``-th "saved" one."""
+    replies: list[tuple] = []
+    wait_until(
+        lambda: replies.extend(recorder.poll()) or sum(r[0] == "saved" for r in replies) == count,
+        60.0,
+        f"{count} takes to be saved",
+    )
+    return replies
+
+
 def test_ring_keeps_rows_in_order_across_the_wrap_and_counts_drops():
     ring = RowRing(create=True)
     try:
@@ -162,21 +180,15 @@ def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows
     n = config.n_joints
     meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
     units = ("leader", "follower")
-
-    def result(k: float) -> TickResult:
-        row = np.full(n, k)
-        responses = {u: UnitResponse(row, row, row) for u in units}
-        return TickResult({u: row for u in units}, responses, CommandValues(row, row, row))
-
     try:
         first = recorder.begin_take(meta, units, config.joint_names, 500.0, cameras=camera_file)
         for k in range(10):
-            first.append_tick(k * 0.002, result(k))
+            first.append_tick(k * 0.002, tick_result(n, k, units))
         first.finish()  # its save now waits for the camera file
         second = recorder.begin_take(meta, units, config.joint_names, 500.0)
         rows = RING_ROWS + 2000
         for k in range(rows):  # at 10 kHz: the ring alone would overflow in 0.8 s
-            second.append_tick(k * 0.002, result(k))
+            second.append_tick(k * 0.002, tick_result(n, k, units))
             if k % 100 == 99:
                 time.sleep(0.01)
         second.finish()
@@ -185,12 +197,7 @@ def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows
         assert recorder.poll() == []  # the second save waits behind the first: in order
         drawing.append(0.0, {"front": np.zeros((8, 8, 3), np.uint8)})
         drawing.close()  # the camera process finishes the file: both saves go on
-        replies = []
-        wait_until(
-            lambda: replies.extend(recorder.poll()) or sum(r[0] == "saved" for r in replies) == 2,
-            60.0,
-            "both takes to be saved",
-        )
+        replies = wait_for_saves(recorder, 2)
     finally:
         drawing.close()  # (a no-op once closed)
         recorder.close()
@@ -217,22 +224,14 @@ def test_each_take_gets_its_own_rows_whenever_the_recorder_reads_them(config, tm
     def take_of(rows: int, start: float):
         take = recorder.begin_take(meta, units, config.joint_names, 500.0)
         for k in range(rows):
-            row = np.full(n, start + k)
-            responses = {u: UnitResponse(row, row, row) for u in units}
-            result = TickResult({u: row for u in units}, responses, CommandValues(row, row, row))
-            take.append_tick(k * 0.002, result)
+            take.append_tick(k * 0.002, tick_result(n, start + k, units))
         return take
 
     try:
         take_of(10, 0.0).finish()
         take_of(5, 100.0).abort()
         take_of(7, 200.0).finish()
-        replies = []
-        wait_until(
-            lambda: replies.extend(recorder.poll()) or sum(r[0] == "saved" for r in replies) == 2,
-            60.0,
-            "both takes to be saved",
-        )
+        replies = wait_for_saves(recorder, 2)
     finally:
         recorder.close()
     store = RecordingStore(tmp_path)
