@@ -201,14 +201,12 @@ def _free_running(options, ticks: int, out) -> None:
     At normal priority (a FIFO loop that never sleeps would take a CPU from everything else):
     its CPU time per tick is the figure to compare, its wall time grows with the machine's load."""
     from retouch_console.backend.runtime import SetHandTarget, SetMode
-    from retouch_console.backend.runtime.after_tick import after_tick_thread
     from retouch_console.backend.runtime.recorder import Recorder
     from retouch_console.backend.runtime.state import StateBoard
     from retouch_console.backend.runtime.timing import LoopClock
-    from retouch_console.backend.runtime.worker import Publisher, build_engine
+    from retouch_console.backend.runtime.worker import Publisher, build_engine, hand_over_after_tick
 
     recorder = Recorder(options.data_root)
-    recorder.defer_rows = options.after_tick_thread  # as the loop does (runtime/worker.py)
     engine = build_engine(options, takes=recorder.begin_take)
     board = StateBoard(engine.n, len(engine.config.links), create=True)
     after = None
@@ -221,7 +219,7 @@ def _free_running(options, ticks: int, out) -> None:
         start_hand = engine.rig.arms["leader"].hand_pose()[0]
         every = max(1, round(1.0 / (UI_RATE * engine.period)))
         if options.after_tick_thread:  # as the loop does (runtime/worker.py)
-            after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
+            after = hand_over_after_tick(engine, recorder, publisher)
         gc.collect()
         gc.freeze()
         gc.disable()

@@ -375,10 +375,10 @@ class BetweenTicks:
         publisher: Publisher,
         recorder: Recorder,
         clock: LoopClock,
-        after: AfterTickThread | None = None,
+        after_tick: AfterTickThread | None = None,
     ) -> None:
         self.commands, self.engine, self.publisher = commands, engine, publisher
-        self.recorder, self.clock, self.after_tick = recorder, clock, after
+        self.recorder, self.clock, self.after_tick = recorder, clock, after_tick
         self.parent = os.getppid()
         self.running = True
 
@@ -391,6 +391,17 @@ class BetweenTicks:
             _collect(self.engine, self.recorder.poll())
             if os.getppid() != self.parent:  # the console's process is gone: stop safely
                 self.running = False
+
+
+def hand_over_after_tick(engine, recorder: Recorder, publisher: Publisher) -> AfterTickThread | None:
+    """The loop's after-tick thread (``runtime/after_tick.py``): from now on the take's row
+    waits for it (``recorder.defer_rows``), and it copies the row, publishes and steps the
+    simulated arms after every tick. Made by the thread that runs the loop (it inherits its
+    priority)."""
+    recorder.defer_rows = True
+    after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
+    publisher.after_tick = after
+    return after
 
 
 def drain_commands(commands, engine, publisher: Publisher) -> bool:
@@ -473,11 +484,7 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     house = {"gc": time.perf_counter()}
     watchdog = watchdog_active(options)
     # Made after the priority was granted, so the after-tick thread inherits it.
-    after = None
-    if options.after_tick_thread:
-        recorder.defer_rows = True  # the take's row is copied into the ring by the thread
-        after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
-    publisher.after_tick = after
+    after = hand_over_after_tick(engine, recorder, publisher) if options.after_tick_thread else None
     between = BetweenTicks(commands, engine, publisher, recorder, clock, after)
     try:
         while between.running and not stop.requested:
