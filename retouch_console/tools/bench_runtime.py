@@ -219,7 +219,7 @@ def _free_running(options, ticks: int, out) -> None:
         start_hand = engine.rig.arms["leader"].hand_pose()[0]
         every = max(1, round(1.0 / (UI_RATE * engine.period)))
         if options.after_tick_thread:  # as the loop does (runtime/worker.py)
-            after = hand_over_after_tick(engine, recorder, publisher)
+            after = hand_over_after_tick(engine, publisher)
         gc.collect()
         gc.freeze()
         gc.disable()

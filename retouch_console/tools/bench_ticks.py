@@ -37,7 +37,7 @@ import numpy as np
 UI_RATE = 30.0  # Hz, the console's update rate (the drag handle's targets)
 PREEMPTED_NS = 20_000  # a tick whose wall time exceeds its CPU time by more lost the CPU
 WARM_TICKS = 500  # ticks before the measured ones (the take's start, caches, first pages)
-AFTER_TICK = ("take row", "publish")  # the stages (besides the world's) the after-tick thread runs
+AFTER_TICK = ("results", "take row", "publish")  # the stages (besides the world's) the after-tick thread runs
 
 
 def handle_offset(t: float) -> np.ndarray:
@@ -102,6 +102,7 @@ def stage_names(units) -> list[str]:
         *(f"hand hook {u}" for u in units),
         *(f"mujoco {u}" for u in units),
         "apply rest",
+        "results",
         "take row",
         "engine rest",
         "publish",
@@ -136,14 +137,15 @@ def instrument(timer: StageTimer, engine, publisher) -> None:
         arm.read = timer.wrap("read", arm.read)
         arm.apply = timer.wrap("apply rest", arm.apply)
         arm._hooks[:] = [timer.wrap(f"hand hook {unit}", hook) for hook in arm._hooks]
-    step = Controller.step
-    controller_step, tracker_step = timer.wrap("controller", step), timer.wrap("trackers", step)
+    control = Controller.control
+    controller_step, tracker_step = timer.wrap("controller", control), timer.wrap("trackers", control)
 
-    def any_step(self, readings):
+    def any_control(self, readings):
         return (tracker_step if self.kind == kernels.UNILATERAL else controller_step)(self, readings)
 
-    Controller.step = any_step
-    Tracker.step = timer.wrap("trackers", Tracker.step)
+    Controller.control = any_control
+    Tracker.control = timer.wrap("trackers", Tracker.control)
+    engine.finish_tick = timer.wrap("results", engine.finish_tick)
     RemoteTake.append_tick = timer.wrap("take row", RemoteTake.append_tick)
     engine.safety.check = timer.wrap("safety", engine.safety.check)
     engine.safety.remember = timer.wrap("safety", engine.safety.remember)

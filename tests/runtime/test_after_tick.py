@@ -9,45 +9,81 @@ from retouch_console.backend.runtime.after_tick import AfterTickThread, after_ti
 from retouch_console.backend.runtime.commands import Mode
 
 
-def record_with_a_moving_hand(engine, after, ticks=600):
-    """The loop's order (commands, tick, publish, the world's step): a take pushed sideways by the
-    leader's hand, a new hand target every 17 ticks; every arm's state and reading per tick."""
-    engine.handle(c.SetMode(Mode.RECORD))
-    leader = engine.arms["leader"]
-    start = leader.hand_pose()[0]
+def record_with_a_moving_hand(engine, threaded: bool, ticks=600):
+    """The loop's order (commands, tick, results and publish, the world's step): a take pushed
+    sideways by the leader's hand, a new hand target every 17 ticks. Returns every unit's
+    torque reference per tick (as the publish sees it), every arm's final state, the saved
+    take and the after-tick thread (None without one)."""
     trace = []
-    for k in range(ticks):
+
+    def publish() -> None:
+        trace.append(np.concatenate([engine.values[u].torque_ref for u in engine.arms]))
+
+    after = None
+    if threaded:  # as the loop hands it over (worker.hand_over_after_tick)
+        engine.defer_results = True
+        after = after_tick_thread(engine.rig, jobs=(engine.finish_tick, publish))
+    try:
+        engine.handle(c.SetMode(Mode.RECORD))
+        leader = engine.arms["leader"]
+        start = leader.hand_pose()[0]
+        for k in range(ticks):
+            if after is not None:
+                after.settle()
+            if k % 17 == 0:
+                engine.handle(c.SetHandTarget("leader", tuple(start + [0.0, 0.0002 * k, 0.0])))
+            engine.tick()
+            if after is not None:
+                after.start()
+            else:
+                publish()
         if after is not None:
             after.settle()
-        if k % 17 == 0:
-            engine.handle(c.SetHandTarget("leader", tuple(start + [0.0, 0.0002 * k, 0.0])))
-        engine.tick()
-        trace.append(np.concatenate([engine.values[u].torque_ref for u in engine.arms]))
-        if after is not None:
-            after.start()
-    if after is not None:
-        after.settle()
-    state = np.concatenate([np.concatenate([a.data.qpos, a.data.qvel]) for a in engine.arms.values()])
-    return np.array(trace), state
-
-
-def test_the_world_in_its_thread_steps_to_the_bit_what_the_tick_stepped(config, params, store):
-    inline = make_engine(config, params, store)
-    threaded = make_engine(config, params, store)
-    after = after_tick_thread(threaded.rig)
-    try:
-        expected = record_with_a_moving_hand(inline, None)
-        got = record_with_a_moving_hand(threaded, after)
-        assert after.steps == 600
+        engine.stop()  # the last tick's row goes into the take first
     finally:
-        after.close()
-        inline.discard("test over")
-        threaded.discard("test over")
-    assert np.array_equal(expected[0], got[0])
-    assert np.array_equal(expected[1], got[1])
-    assert np.abs(expected[1]).max() > 0.0  # the arms moved: the comparison compares something
-    p50, p99, _ = after.cpu_percentiles()
+        if after is not None:
+            after.close()
+    state = np.concatenate([np.concatenate([a.data.qpos, a.data.qvel]) for a in engine.arms.values()])
+    return np.array(trace), state, engine.store.load(engine.last_saved), after
+
+
+def test_the_after_tick_thread_makes_to_the_bit_what_the_tick_made(config, params, store):
+    """The world's step, the tick's results (the units' values, the take's rows) and the publish
+    made in the after-tick thread are those of a tick that does it all itself."""
+    inline = record_with_a_moving_hand(make_engine(config, params, store), threaded=False)
+    threaded = record_with_a_moving_hand(make_engine(config, params, store), threaded=True)
+    assert threaded[3].steps == 600
+    assert np.array_equal(inline[0], threaded[0])
+    assert np.array_equal(inline[1], threaded[1])
+    assert np.abs(inline[1]).max() > 0.0  # the arms moved: the comparison compares something
+    takes = inline[2], threaded[2]
+    assert takes[0].n_samples == takes[1].n_samples > 500
+    for unit in ("leader", "follower"):
+        for field in ("angle", "velocity", "reaction_torque", "torque_ref"):
+            assert np.array_equal(getattr(takes[0].units[unit], field), getattr(takes[1].units[unit], field))
+    assert np.array_equal(takes[0].command.angle, takes[1].command.angle)
+    p50, p99, _ = threaded[3].cpu_percentiles()
     assert 0.0 < p50 <= p99
+
+
+def test_a_deferred_tick_s_results_are_made_before_anything_reads_them(config, params, store):
+    """With deferred results a tick leaves its values and row for finish_tick; what reads or
+    changes them (a command, the next tick, stop) makes them first, once."""
+    engine = make_engine(config, params, store)
+    engine.defer_results = True
+    engine.handle(c.SetMode(Mode.RECORD))
+    engine.handle(c.SetHandTarget("leader", tuple(engine.arms["leader"].hand_pose()[0])))
+    engine.tick()  # the take begins at this tick
+    engine.tick()
+    torque = engine.values["follower"].torque_ref
+    assert engine.writer.n_rows == 1  # the second tick's row waits
+    engine.finish_tick()
+    assert engine.writer.n_rows == 2 and engine.values["follower"].torque_ref is not torque
+    engine.finish_tick()  # made once
+    assert engine.writer.n_rows == 2
+    engine.tick()
+    engine.stop()  # the third row first, then the save
+    assert store.load(engine.last_saved).n_samples == 3
 
 
 def test_a_reader_waits_for_the_step_and_an_unstarted_step_runs_where_it_is_read(config, params, store):

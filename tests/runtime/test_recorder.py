@@ -131,40 +131,6 @@ def test_recorder_process_keeps_alpha_per_tick_and_marks_a_safe_stop(config, tmp
     np.testing.assert_array_equal(rec.units["editor"].torque_ref, 1.0)
 
 
-def test_a_deferred_row_reaches_the_ring_at_the_flush_and_a_finish_flushes_the_last(config, tmp_path):
-    from retouch_console.backend.store import RecordingMeta, RecordingStore
-
-    recorder = Recorder(str(tmp_path))
-    recorder.defer_rows = True  # as the paced loop, whose after-tick thread flushes
-    try:
-        meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
-        take = recorder.begin_take(meta, ("leader", "follower"), config.joint_names, 500.0)
-        written = lambda: int(recorder.ring.header[0])  # noqa: E731 - rows the producer wrote
-        row = np.ones(config.n_joints)
-        for k in range(3):
-            result = TickResult(
-                {"leader": row * k, "follower": row * k},
-                {u: UnitResponse(row * k, row, row) for u in ("leader", "follower")},
-                CommandValues(row, row, row),
-            )
-            take.append_tick(k * 0.002, result)
-            assert take.n_rows == k + 1 and written() == k  # the tick's own row still waits
-            recorder.flush()
-            assert written() == k + 1
-            recorder.flush()  # nothing waits: nothing more
-            assert written() == k + 1
-        take.append_tick(0.006, result)
-        take.finish()  # the row that waits goes first
-        assert written() == 4
-        replies = wait_until(recorder.poll, 60.0, "the recorder to save the take")
-        assert replies[0][0] == "saved", replies
-    finally:
-        recorder.close()
-    rec = RecordingStore(tmp_path).load(replies[0][2])
-    assert rec.n_samples == 4
-    assert rec.units["leader"].torque_ref[:, 0].tolist() == [0.0, 1.0, 2.0, 2.0]
-
-
 @pytest.mark.slow
 def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows(config, tmp_path):
     """A take's save waits for its camera file (a camera process still drawing, or stuck); the

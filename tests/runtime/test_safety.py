@@ -1,12 +1,12 @@
 """Every injected fault trips the safety monitor with the right reason, then a safe stop."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from runtime_helpers import make_engine, run, start_take
 
-from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
@@ -41,21 +41,15 @@ def too_fast(engine, config):
 
 def strong_torque(engine, config):
     tracker = engine.trackers["follower"]
-    step = tracker.step
+    control = tracker.control
 
     def strong(reading, angle, velocity):
-        result = step(reading, angle, velocity)
-        torque = result.torque_ref["follower"].copy()
+        step = control(reading, angle, velocity)
+        torque = step.torque_ref["follower"].copy()
         torque[1] = 2 * config.torque_limit[1]
-        z = np.zeros(config.n_joints)
-        response = result.responses["follower"]
-        return TickResult(
-            {"follower": torque},
-            {"follower": UnitResponse(response.angle, response.velocity, response.reaction_torque)},
-            CommandValues(z, z, z),
-        )
+        return replace(step, torque_ref={"follower": torque})
 
-    tracker.step = strong
+    tracker.control = strong
 
 
 FAULTS = {

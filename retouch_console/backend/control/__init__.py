@@ -12,7 +12,7 @@ from retouch_console.backend.control.motion_copying import MotionCopyingControll
 from retouch_console.backend.control.nominal import ChainGravity, NominalModel
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.retouch import RetouchController
-from retouch_console.backend.control.types import CommandValues, TickResult, UnitResponse
+from retouch_console.backend.control.types import CommandValues, ControlStep, TickResult, UnitResponse
 from retouch_console.backend.control.unilateral import UnilateralController
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "ChainGravity",
     "CommandValues",
     "ControlParams",
+    "ControlStep",
     "Controller",
     "MotionCopyingController",
     "NominalModel",

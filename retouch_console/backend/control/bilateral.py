@@ -23,6 +23,6 @@ class BilateralController(Controller):
     driven = ("leader", "follower")
     kind = kernels.BILATERAL
 
-    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         rows = self.bank.rows  # the leader's (row 0) angle, velocity, reaction
         return CommandValues(views[rows.angle[0]], views[rows.velocity[0]], views[rows.reaction[0]])

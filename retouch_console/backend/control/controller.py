@@ -23,7 +23,13 @@ from retouch_console.backend.control import tick as kernels
 from retouch_console.backend.control.observer_bank import ObserverBank
 from retouch_console.backend.control.params import ControlParams
 from retouch_console.backend.control.safety import first_non_finite
-from retouch_console.backend.control.types import CommandValues, TickResult, UnitReading, UnitResponse
+from retouch_console.backend.control.types import (
+    CommandValues,
+    ControlStep,
+    TickResult,
+    UnitReading,
+    UnitResponse,
+)
 from retouch_console.errors import RefusedError
 
 
@@ -73,6 +79,12 @@ class Controller:
 
     def step(self, readings: Mapping[str, UnitReading]) -> TickResult:
         """One tick: observers, the control law, the clamp. Never raises on bad numbers."""
+        return self.result(self.control(readings))
+
+    def control(self, readings: Mapping[str, UnitReading]) -> ControlStep:
+        """The control path of :meth:`step`: what is applied and checked now. The rest of the
+        tick's :class:`TickResult` is made from it by :meth:`result`, when it is wanted (the
+        runtime makes it after the apply, while the loop sleeps). Never raises on bad numbers."""
         bank = self.bank
         inputs = bank.inputs
         try:
@@ -110,16 +122,26 @@ class Controller:
                 return self._input_fault(readings, driven_angle, recorded, extra)
             return self._fault(readings, "non-finite torque reference (model or input out of range)")
         self.ticks += 1
-        views = list(out)
-        responses, torque = {}, {}
-        for unit, t, a, v, r in self._out:
-            responses[unit] = UnitResponse(views[a], views[v], views[r])
-            torque[unit] = views[t]
+        torque, velocity = {}, {}
+        for unit, t, _, v, _ in self._out:
+            torque[unit] = out[t]
+            velocity[unit] = out[v]
+        return ControlStep(torque, velocity, out, recorded, self._held())
+
+    def result(self, step: ControlStep) -> TickResult:
+        """The whole :class:`TickResult` of a :meth:`control` step (its fault's, for a fault)."""
+        if step.faulted is not None:
+            return step.faulted
+        views = list(step.rows)
+        responses, velocity = {}, step.velocity
+        for unit, _, a, _, r in self._out:
+            responses[unit] = UnitResponse(views[a], velocity[unit], views[r])
+        recorded = step.recorded
         for unit, r in recorded.items():
             responses[unit] = UnitResponse(r.angle, r.velocity, r.reaction_torque)
-        return TickResult(torque, responses, self._command(views, recorded))
+        return TickResult(step.torque_ref, responses, self._command(views, recorded, step.held))
 
-    def _input_fault(self, readings, driven_angle, recorded, extra) -> TickResult:
+    def _input_fault(self, readings, driven_angle, recorded, extra) -> ControlStep:
         """The fault of a non-finite input, naming the first one that is not finite."""
         checks: dict[str, np.ndarray | None] = {"driven angle": driven_angle}
         for unit, r in recorded.items():
@@ -135,10 +157,15 @@ class Controller:
         """The ReTouch ratio handed to the tick (0 for the other laws)."""
         return 0.0
 
-    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         """The tick's command values from its output rows ``views`` (named by
-        ``self.bank.rows``) and the recorded units."""
+        ``self.bank.rows``), the recorded units and what :meth:`_held` kept at the tick."""
         raise NotImplementedError  # pragma: no cover - abstract
+
+    def _held(self):
+        """What :meth:`_command` needs of this controller as it was at the tick (its result may
+        be made later, once the controller has moved on): None unless a subclass keeps some."""
+        return None
 
     def _extra_inputs(self) -> dict[str, np.ndarray | None]:
         """Further inputs to check for NaN/inf (a unilateral controller's target)."""
@@ -163,7 +190,7 @@ class Controller:
             if unit not in readings:
                 raise RefusedError(f"controller needs a reading from unit '{unit}'")
 
-    def _fault(self, readings: Mapping[str, UnitReading], reason: str) -> TickResult:
+    def _fault(self, readings: Mapping[str, UnitReading], reason: str) -> ControlStep:
         """Zero torque on every driven unit, and the reason. The observers keep their state."""
         torque = np.zeros((len(self.driven), self.n))
         self.bank.record_applied(torque)
@@ -177,4 +204,7 @@ class Controller:
                 angle, np.asarray(velocity, dtype=float), np.asarray(reaction, dtype=float)
             )
         command = CommandValues(self._zero.copy(), self._zero.copy(), self._zero.copy())
-        return TickResult({u: torque[i] for i, u in enumerate(self.driven)}, responses, command, fault=reason)
+        torque_ref = {u: torque[i] for i, u in enumerate(self.driven)}
+        result = TickResult(torque_ref, responses, command, fault=reason)
+        velocity = {u: responses[u].velocity for u in self.driven}
+        return ControlStep(result.torque_ref, velocity, None, {}, None, faulted=result)

@@ -24,6 +24,6 @@ class MotionCopyingController(Controller):
     driven = ("follower",)
     kind = kernels.COPY
 
-    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         leader = recorded["leader"]
         return CommandValues(leader.angle, leader.velocity, leader.reaction_torque)

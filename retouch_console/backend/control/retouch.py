@@ -45,6 +45,6 @@ class RetouchController(Controller):
     def _alpha(self) -> float:
         return self.alpha
 
-    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         angle, velocity, torque = self.bank.rows.command
         return CommandValues(views[angle], views[velocity], views[torque])

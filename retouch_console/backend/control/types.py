@@ -77,6 +77,32 @@ class TickResult:
     fault: str | None = None
 
 
+@dataclass(slots=True)
+class ControlStep:
+    """A tick's control path (``Controller.control``): what is applied and checked at once.
+    ``Controller.result`` makes the whole :class:`TickResult` of it later, from its rows.
+
+    torque_ref: unit name -> torque reference [N·m] for every driven unit (as in TickResult).
+    velocity: unit name -> velocity [rad/s] of every driven unit (the pseudo-differentiator's).
+    rows: the tick's output rows (``tick.output_rows``; never written again), None for a fault.
+    recorded: the recorded units' readings of the tick.
+    held: what the controller kept of itself for its command values (``Controller._held``).
+    faulted: for a fault, its whole result (zero torques and the reason), else None.
+    """
+
+    torque_ref: dict[str, np.ndarray]
+    velocity: dict[str, np.ndarray]
+    rows: np.ndarray | None
+    recorded: dict[str, UnitReading]
+    held: object = None
+    faulted: TickResult | None = None
+
+    @property
+    def fault(self) -> str | None:
+        """None, or the fault's one-line reason."""
+        return None if self.faulted is None else self.faulted.fault
+
+
 def checked_alpha(alpha: float | np.ndarray, *, per_tick: bool = False) -> float | np.ndarray:
     """The ReTouch ratio α [-] (0: the recording, 1: the editor) as a float, or with ``per_tick``
     an array of one α per tick as a float array; a one-line :class:`RefusedError` unless every

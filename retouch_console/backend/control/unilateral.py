@@ -59,7 +59,7 @@ class UnilateralController(Controller):
         # the rows of _extra_inputs, written without building its dict (every tick of a held unit)
         angle = self.target_angle
         try:
-            inputs[row] = inputs[0] if angle is None else angle  # no target yet: hold (_command)
+            inputs[row] = inputs[0] if angle is None else angle  # no target yet: hold (_held)
         except (TypeError, ValueError):
             return "target angle"
         try:
@@ -72,7 +72,11 @@ class UnilateralController(Controller):
             return "target acceleration"
         return None
 
-    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading]) -> CommandValues:
+    def _held(self):
         if self.target_angle is None:  # stepped before reset and without a target: it held this angle
-            self.target_angle = views[self.bank.rows.angle[0]].copy()
-        return CommandValues(self.target_angle, self.target_velocity, self._zero)
+            self.target_angle = self.bank.angle[0].copy()
+        return self.target_angle, self.target_velocity
+
+    def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
+        angle, velocity = held
+        return CommandValues(angle, velocity, self._zero)

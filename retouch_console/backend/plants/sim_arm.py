@@ -198,6 +198,9 @@ class SimArm(Plant):
             self._clamped_into(self._torque, self._lower_torque, self.torque_limit, self._ctrl)
         self._stepper: Stepper | None = None
         self.pending = False  # a torque was applied and its period is not stepped yet
+        self._command = self._torque  # the torque reference the pending period applies [N·m]
+        self._sample: UnitReading | None = None  # the encoders' sample at the last step's end
+        self._sample_time = 0.0  # [s] the simulated time of that sample
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ who steps the physics
@@ -220,8 +223,15 @@ class SimArm(Plant):
             self.step_pending()
 
     def step_pending(self) -> None:
-        """Step the applied period now: the hooks' pushes, the physics, the kinematics."""
+        """Step the applied period now: the command's clamp into the actuators, the hooks'
+        pushes, the physics, the kinematics, then the encoders' sample at the period's end."""
         self.pending = False
+        if self._ctrl is not None:
+            command, lower, upper = self._command, self._lower_torque, self.torque_limit
+            self._torque = self._clamped_into(command, lower, upper, self._ctrl)
+        else:  # (np.clip's Python wrapper costs more than the physics of a substep)
+            self._torque = np.minimum(np.maximum(self._command, self._lower_torque), self.torque_limit)
+            self.data.ctrl[self.actuator_ids] = self._torque
         if self._hooks:
             # External pushes are re-added by the hooks at every tick (a hand is far slower
             # than the control rate, so its force is held over the tick's substeps).
@@ -235,6 +245,10 @@ class SimArm(Plant):
         mujoco.mj_step(self.model, self.data, self.substeps)
         # Keep kinematics (link poses, the hand site) current for readers and the next hook.
         mujoco.mj_kinematics(self.model, self.data)
+        # The next read's sample, taken where the period ends (in the stepper's thread, if the
+        # arm has one, not in the loop's tick): what read() would take, until the state changes.
+        self._sample = self._sampled()
+        self._sample_time = self.data.time
 
     # ------------------------------------------------------------------ Plant interface
 
@@ -243,29 +257,33 @@ class SimArm(Plant):
         stepper = self._stepper
         if self.pending or (stepper is not None and stepper.busy):
             self.settle()
+        sample, self._sample = self._sample, None  # a sample is handed out once
+        if sample is not None and self._sample_time == self.data.time:
+            return sample
+        return self._sampled()
+
+    def _sampled(self) -> UnitReading:
+        """The encoders' sample of the state now (noise, quantization) and the applied torque."""
         qpos = self._qpos if self._qpos is not None else self.data.qpos[self.qpos_adr]
         if self.noise_std > 0.0:
             qpos = qpos + self._rng.normal(0.0, self.noise_std, self.n_joints)
         # A new array: the reading is never overwritten. _torque is replaced (never written in
-        # place) by apply(), so it can be handed out.
+        # place) by the step, so it can be handed out.
         return UnitReading(self._quantized(qpos, self._tick_size), None, self._torque)
 
     def apply(self, torque_ref: np.ndarray) -> None:
-        """Command torques [N·m] (clipped to the actuators' range) and step one control period
-        (handed to the stepper, if the arm has one: see :meth:`step_with`)."""
+        """Command torques [N·m] (clipped to the actuators' range when the period is stepped)
+        and step one control period (handed to the stepper, if the arm has one: see
+        :meth:`step_with`)."""
         stepper = self._stepper
         if self.pending or (stepper is not None and stepper.busy):
             self.settle()
         torque_ref = np.asarray(torque_ref, dtype=float)
         if torque_ref.shape != self._lower_torque.shape:
             raise ValueError(f"a torque reference of {self.n_joints} joints, not of shape {torque_ref.shape}")
-        if self._ctrl is not None:
-            self._torque = self._clamped_into(torque_ref, self._lower_torque, self.torque_limit, self._ctrl)
-        else:  # (np.clip's Python wrapper costs more than the physics of a substep)
-            self._torque = np.minimum(np.maximum(torque_ref, self._lower_torque), self.torque_limit)
-            self.data.ctrl[self.actuator_ids] = self._torque
+        self._command = torque_ref  # never written in place by its makers (a tick's new row)
         self.pending = True
-        if self._stepper is None:
+        if stepper is None:
             self.step_pending()
 
     def torque_off(self) -> None:
@@ -273,6 +291,7 @@ class SimArm(Plant):
         self.settle()
         self._torque = np.zeros(self.n_joints)
         self.data.ctrl[self.actuator_ids] = 0.0
+        self._sample = None  # its applied torque is no longer the arm's
 
     # ------------------------------------------------------------------ simulation extras
 
@@ -299,6 +318,7 @@ class SimArm(Plant):
             self.data.qpos[qpos] = multiplier * self.data.qpos[source] + offset
         self.data.qvel[self.dof_adr] = 0.0
         mujoco.mj_forward(self.model, self.data)
+        self._sample = None
 
     def add_hook(self, hook: Hook) -> None:
         """Call ``hook(arm)`` at the start of every :meth:`apply` (external forces, pushes)."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from retouch_console.backend.control import ControlParams, TickResult, UnilateralController
+from retouch_console.backend.control import ControlParams, ControlStep, TickResult, UnilateralController
 from retouch_console.backend.control.types import UnitReading
 from retouch_console.errors import ConfigError
 
@@ -45,8 +45,12 @@ class Tracker:
 
     def step(self, reading: UnitReading, angle_ref: np.ndarray, velocity_ref: np.ndarray) -> TickResult:
         """One tick towards the reference angle [rad] and velocity [rad/s]."""
+        return self.controller.result(self.control(reading, angle_ref, velocity_ref))
+
+    def control(self, reading: UnitReading, angle_ref: np.ndarray, velocity_ref: np.ndarray) -> ControlStep:
+        """The control path of :meth:`step` (its result: ``self.controller.result``)."""
         self.controller.set_target(angle_ref, velocity_ref)
-        return self.controller.step({self.unit: reading})
+        return self.controller.control({self.unit: reading})
 
 
 def load_params(

@@ -88,6 +88,19 @@ def min_jerk_path(
     return start + blend * (goal - start), rate * (goal - start)
 
 
+class _Due:
+    """A tick's results that :meth:`Engine.finish_tick` makes: the mode's controller and its
+    control step, the held units' (unit, controller, step) whose values are shown, and the
+    take's row (writer, take time [s], scalars) once the tick was applied."""
+
+    __slots__ = ("main", "held", "row")
+
+    def __init__(self) -> None:
+        self.main: tuple | None = None
+        self.held: list[tuple] = []
+        self.row: tuple | None = None
+
+
 class Engine:
     """The runtime's state machine over a :class:`SimRig`.
 
@@ -157,6 +170,9 @@ class Engine:
         self._scene_qpos = follower.data.qpos if simulated else np.zeros(0)
         self._limp: set[str] = set()  # units switched off in this safe stop (switched off once)
         self._frame_due: tuple[float, float] | None = None  # (loop time, take time) [s] of a frame
+        #: make each tick's results after it, in the loop's after-tick thread (False: at once)
+        self.defer_results = False
+        self._due: _Due | None = None  # the last tick's results, not made yet (finish_tick)
         self._hold_all()
 
     # ------------------------------------------------------------------ helpers
@@ -222,6 +238,7 @@ class Engine:
 
     def handle(self, command: object) -> str:
         """Apply one command between ticks; returns a one-line confirmation, raises RefusedError."""
+        self.finish_tick()
         if isinstance(command, c.EmergencyStop):
             self.trip(command.reason)
             return "emergency stop: safe stop started"
@@ -401,6 +418,7 @@ class Engine:
 
     def _begin_motion(self, readings: Mapping[str, UnitReading]) -> None:
         """Ease-in done: start motion copying or ReTouch from the recording's first row."""
+        self.finish_tick()
         units = ("leader", "follower") if self.mode == Mode.PLAY else ("leader", "follower", "editor")
         present = {u: (self.leader.read() if u == "leader" else readings[u]) for u in units}
         try:
@@ -455,6 +473,7 @@ class Engine:
 
     def _open_take(self, meta, units, scalars: tuple[str, ...] = ()) -> None:
         """Start writing a take now (and its cameras, whose first frame is of this instant)."""
+        self.finish_tick()  # the last tick's row is the take before's
         self._flush_frame()  # a frame due before the take is not the take's
         cameras = None if self.cameras is None else self.cameras.begin_take(self.time, self._scene_qpos)
         extra = {} if cameras is None else {"cameras": cameras}
@@ -524,6 +543,7 @@ class Engine:
 
     def discard(self, why: str) -> str:
         """End a segment edit without saving anything (the parent stays as it is)."""
+        self.finish_tick()
         writer, self.writer = self.writer, None
         if writer is not None:
             self._end_cameras(discard=True)
@@ -535,6 +555,7 @@ class Engine:
 
     def stop(self) -> str:
         """End the running mode (save a take in progress) and hold every unit where it is."""
+        self.finish_tick()
         if self.mode == Mode.IDLE:
             return "idle"
         had_take = self.writer is not None
@@ -549,6 +570,7 @@ class Engine:
 
     def _finish_take(self, stopped: str | None = None) -> str | None:
         """Save the take in progress (``stopped``: the safe stop's reason, marked in the take)."""
+        self.finish_tick()  # its last row first
         writer, self.writer = self.writer, None
         if writer is None:
             return None
@@ -571,6 +593,7 @@ class Engine:
         self.say(f"saved as '{name}'" + (f"; {note}" if note else ""))
 
     def _to_idle(self) -> None:
+        self.finish_tick()
         self.controller = None
         self.leader = None
         self.segment_run = None
@@ -584,6 +607,7 @@ class Engine:
 
     def trip(self, reason: str) -> None:
         """Start a safe stop now (the take so far is saved; the reason is kept)."""
+        self.finish_tick()  # the values of the tick that tripped are shown, its torques not applied
         if self.safety.state != OK:
             return
         self.safety.trip(reason)
@@ -624,7 +648,10 @@ class Engine:
         """One control period: read, control, check, apply, record.
 
         A real arm's fault (it has switched its torque off) starts a safe stop of the rest.
+        The tick's results (the units' values, the take's row) are made by :meth:`finish_tick`:
+        at the tick's end, or with :attr:`defer_results` after it.
         """
+        self.finish_tick()
         try:
             self._tick(consecutive_misses)
         except HardwareError as exc:
@@ -649,47 +676,38 @@ class Engine:
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
         reason = safety.check_overruns(consecutive_misses)
-        result = None
-        shown: tuple[str, ...] = ()
-        values = self.values
+        due = _Due()
         controller = self.controller
+        shown: tuple[str, ...] = ()
         if controller is not None:
             leader = self.leader
-            present = {
-                u: (leader.read() if u == "leader" and leader else readings[u]) for u in controller.units
-            }
+            present = (
+                {u: (leader.read() if u == "leader" else readings[u]) for u in controller.units}
+                if leader is not None
+                else readings
+            )
             if self.mode == Mode.RETOUCH and self.phase == RUN:
                 if self.segment_run is not None:  # the α schedule, at this tick's parent time
                     controller.set_alpha(self.segment_run.alpha(self.alpha))
                 self._keep_editor(controller.alpha)
-            result = controller.step(present)
-            self.last_result = result
-            if result.fault:
-                reason = reason or f"{self.mode} controller: {result.fault}"
-            torque_ref = result.torque_ref
-            for unit, response in result.responses.items():
-                self._store_values(unit, response, torque_ref.get(unit))
-            for unit in controller.driven:
-                velocities[unit] = result.responses[unit].velocity
-            torques.update(torque_ref)
+            step = controller.control(present)
+            if step.faulted is not None:
+                reason = reason or f"{self.mode} controller: {step.fault}"
+            torques.update(step.torque_ref)
+            velocities.update(step.velocity)
+            due.main = (controller, step)
             shown = controller.units
         for unit, tracker in self.trackers.items():
             angle, velocity = self._reference(unit)
-            r = tracker.step(readings[unit], angle, velocity)
-            if r.fault:
-                reason = reason or f"{unit}: {r.fault}"
-            response, torque = r.responses[unit], r.torque_ref[unit]
+            step = tracker.control(readings[unit], angle, velocity)
+            if step.faulted is not None:
+                reason = reason or f"{unit}: {step.fault}"
+            velocities[unit] = step.velocity[unit]
+            torques[unit] = step.torque_ref[unit]
             # A recording shown as the leader is not overwritten by the held leader arm.
             if unit not in shown:
-                v = values[unit]
-                v.angle, v.velocity, v.reaction_torque = (
-                    response.angle,
-                    response.velocity,
-                    response.reaction_torque,
-                )
-                v.torque_ref = torque
-            velocities[unit] = response.velocity
-            torques[unit] = torque
+                due.held.append((unit, tracker.controller, step))
+        self._due = due
         for unit, reading in readings.items():  # the first unsafe unit's reason; every unit kept
             velocity = velocities.get(unit)
             if reason is None:
@@ -701,19 +719,16 @@ class Engine:
             return
         for unit, arm in self.rig.arms.items():
             arm.apply(torques[unit])
-        if self.writer is not None and result is not None:
+        if self.writer is not None and controller is not None:
+            time_s = (self.ticks - self.take_start) * self.period
             if self.segment_run is not None:  # α, and the parent time of this tick's row
-                self.writer.append_tick(
-                    (self.ticks - self.take_start) * self.period,
-                    result,
-                    (controller.alpha, self.segment_run.parent_time()),
-                )
+                due.row = (self.writer, time_s, (controller.alpha, self.segment_run.parent_time()))
             elif self.mode == Mode.RETOUCH:  # the α this tick's command was computed with
-                self.writer.append_tick(
-                    (self.ticks - self.take_start) * self.period, result, (controller.alpha,)
-                )
+                due.row = (self.writer, time_s, (controller.alpha,))
             else:
-                self.writer.append_tick((self.ticks - self.take_start) * self.period, result)
+                due.row = (self.writer, time_s, ())
+        if not self.defer_results:
+            self.finish_tick()
         if self.leader is not None and self.phase == RUN:
             self.leader.apply(self._zeros)
         self.ticks += 1
@@ -721,6 +736,31 @@ class Engine:
         if self.cameras is not None:
             self._camera_tick()
         self._advance_mode(readings)
+
+    def finish_tick(self) -> None:
+        """Make the last tick's results, once: its controllers' whole results (the control path
+        made only what it applied and checked), the units' values, ``last_result`` and the
+        take's row. A no-op when they are made. Whatever reads or changes them calls this
+        first; the loop's after-tick thread calls it while the loop sleeps."""
+        due, self._due = self._due, None
+        if due is None:
+            return
+        result = None
+        if due.main is not None:
+            controller, step = due.main
+            result = self.last_result = controller.result(step)
+            torque_ref = result.torque_ref
+            for unit, response in result.responses.items():
+                self._store_values(unit, response, torque_ref.get(unit))
+        for unit, controller, step in due.held:
+            r = controller.result(step)
+            response, v = r.responses[unit], self.values[unit]
+            v.angle, v.velocity = response.angle, response.velocity
+            v.reaction_torque = response.reaction_torque
+            v.torque_ref = r.torque_ref[unit]
+        if due.row is not None and result is not None:
+            writer, time_s, scalars = due.row
+            writer.append_tick(time_s, result, scalars)
 
     def _camera_tick(self) -> None:
         """Note a frame that is due: the state after this tick's period, which is the next row's
@@ -798,6 +838,7 @@ class Engine:
             self.stop()
 
     def _safe_stop_tick(self, readings: Mapping[str, UnitReading], observe: bool = True) -> None:
+        self.finish_tick()
         for unit, reading in readings.items():
             if observe:
                 self.safety.observe(unit, reading.angle)

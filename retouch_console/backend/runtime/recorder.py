@@ -218,39 +218,18 @@ class RemoteTake:
     """The loop's side of a take: same calls as the store's ``TakeWriter``, none of them blocking.
 
     :meth:`finish` returns None: the saved name arrives later through :meth:`Recorder.poll`.
-    deferred: :meth:`append_tick` only keeps the row; :meth:`flush` copies it into the ring (the
-    loop's after-tick thread does, while the loop sleeps: ``runtime/after_tick.py``). At most
-    one row waits; :meth:`finish` flushes it first.
     """
 
-    def __init__(
-        self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int, deferred: bool = False
-    ) -> None:
+    def __init__(self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int) -> None:
         self.recorder, self.ident, self.units = recorder, ident, units
-        self.deferred = deferred
         self._ring = recorder.ring
         self._zeros = np.zeros(n)
         self._parts_width = (4 * len(units) + 3) * n
-        self._waiting: tuple | None = None
         self.n_rows = 0
 
     def append_tick(self, time_s: float, result, scalars: tuple[float, ...] = ()) -> None:
         """One tick's row: time [s], the tick's result (its arrays are never written again) and
         the take's per-tick scalars."""
-        if self.deferred:
-            self.flush()
-            self._waiting = (time_s, result, scalars)
-        else:
-            self._push(time_s, result, scalars)
-        self.n_rows += 1
-
-    def flush(self) -> None:
-        """Copy the row that waits (if any) into the ring."""
-        waiting, self._waiting = self._waiting, None
-        if waiting is not None:
-            self._push(*waiting)
-
-    def _push(self, time_s: float, result, scalars: tuple[float, ...]) -> None:
         parts = []
         responses, torque_ref, zeros = result.responses, result.torque_ref, self._zeros
         for unit in self.units:
@@ -259,15 +238,14 @@ class RemoteTake:
         c = result.command
         parts += (c.angle, c.velocity, c.torque)
         self._ring.push(parts, time_s, scalars, self._parts_width, self.ident)
+        self.n_rows += 1
 
     def finish(self, stopped: str | None = None) -> None:
         """Save the take (``stopped``: the reason a safe stop cut it short; it is marked so)."""
-        self.flush()
         self.recorder.requests.put(("finish", self.ident, self.n_rows, stopped))
         return None
 
     def abort(self) -> None:
-        self._waiting = None
         self.recorder.requests.put(("abort", self.ident))
 
 
@@ -289,9 +267,6 @@ class Recorder:
         # that begins the first take. The recorder process ignores the request.
         self.requests.put(("start", 0))
         self._ids = 0
-        #: takes begun from now on keep their row for :meth:`flush` (the loop's after-tick thread)
-        self.defer_rows = False
-        self._take: RemoteTake | None = None
 
     def begin_take(self, meta, units, joint_names, rate, *, scalars=(), cameras=None) -> RemoteTake:
         """Start a take in the recorder process (the same arguments as the store's; ``cameras``:
@@ -303,14 +278,7 @@ class Recorder:
         self.requests.put(
             ("begin", self._ids, meta, ordered, tuple(joint_names), float(rate), tuple(scalars), cameras)
         )
-        self._take = RemoteTake(self, self._ids, ordered, len(joint_names), self.defer_rows)
-        return self._take
-
-    def flush(self) -> None:
-        """Copy the latest take's waiting row into the ring (see :class:`RemoteTake`)."""
-        take = self._take
-        if take is not None:
-            take.flush()
+        return RemoteTake(self, self._ids, ordered, len(joint_names))
 
     def poll(self) -> list[tuple]:
         """Replies that arrived: ("saved", id, name), ("note", id, line on the take's cameras),
@@ -325,7 +293,6 @@ class Recorder:
 
     def close(self, timeout: float = 30.0) -> list[tuple]:
         """Let pending saves finish, stop the process, release the ring; returns the last replies."""
-        self._take = None  # (it refers back to this recorder: no cycle keeps the queues alive)
         self.requests.put(None)
         self.process.join(timeout)
         if self.process.is_alive():

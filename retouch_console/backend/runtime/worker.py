@@ -393,13 +393,13 @@ class BetweenTicks:
                 self.running = False
 
 
-def hand_over_after_tick(engine, recorder: Recorder, publisher: Publisher) -> AfterTickThread | None:
-    """The loop's after-tick thread (``runtime/after_tick.py``): from now on the take's row
-    waits for it (``recorder.defer_rows``), and it copies the row, publishes and steps the
-    simulated arms after every tick. Made by the thread that runs the loop (it inherits its
-    priority)."""
-    recorder.defer_rows = True
-    after = after_tick_thread(engine.rig, jobs=(recorder.flush, publisher.publish))
+def hand_over_after_tick(engine, publisher: Publisher) -> AfterTickThread | None:
+    """The loop's after-tick thread (``runtime/after_tick.py``): from now on each tick's results
+    wait for it (``engine.defer_results``), and after every tick it makes them (the units'
+    values, the take's row), publishes and steps the simulated arms. Made by the thread that
+    runs the loop (it inherits its priority)."""
+    engine.defer_results = True
+    after = after_tick_thread(engine.rig, jobs=(engine.finish_tick, publisher.publish))
     publisher.after_tick = after
     return after
 
@@ -484,14 +484,14 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     house = {"gc": time.perf_counter()}
     watchdog = watchdog_active(options)
     # Made after the priority was granted, so the after-tick thread inherits it.
-    after = hand_over_after_tick(engine, recorder, publisher) if options.after_tick_thread else None
+    after = hand_over_after_tick(engine, publisher) if options.after_tick_thread else None
     between = BetweenTicks(commands, engine, publisher, recorder, clock, after)
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
             engine.tick(clock.consecutive_misses if watchdog else 0)
             if after is not None:
-                after.start()  # the row, the publish and the world's step, while the loop sleeps
+                after.start()  # the results, the publish and the world's step, while the loop sleeps
             else:
                 publisher.publish()
             clock.done()
