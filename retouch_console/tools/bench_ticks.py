@@ -147,8 +147,7 @@ def instrument(timer: StageTimer, engine, publisher) -> None:
     Tracker.control = timer.wrap("trackers", Tracker.control)
     engine.finish_tick = timer.wrap("results", engine.finish_tick)
     RemoteTake.append_tick = timer.wrap("take row", RemoteTake.append_tick)
-    engine.safety.check = timer.wrap("safety", engine.safety.check)
-    engine.safety.remember = timer.wrap("safety", engine.safety.remember)
+    engine.safety.check_tick = timer.wrap("safety", engine.safety.check_tick)
     engine.tick = timer.wrap("engine rest", engine.tick)
     publisher.publish = timer.wrap("publish", publisher.publish)
 

@@ -708,11 +708,7 @@ class Engine:
             if unit not in shown:
                 due.held.append((unit, tracker.controller, step))
         self._due = due
-        for unit, reading in readings.items():  # the first unsafe unit's reason; every unit kept
-            velocity = velocities.get(unit)
-            if reason is None:
-                reason = safety.check(unit, reading.angle, velocity, torques.get(unit))
-            safety.remember(unit, reading.angle, velocity)
+        reason = safety.check_tick(readings, velocities, torques, reason)
         if reason is not None:
             self.trip(reason)
             self._safe_stop_tick(readings, observe=False)

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from retouch_console.backend.control.jit import kernel, pick
+from retouch_console.backend.control.types import UnitReading
 from retouch_console.errors import RefusedError
 from retouch_console.robot.config import RobotConfig
 
@@ -62,7 +63,7 @@ class SafetyMonitor:
     """Per-tick checks and the safe-stop sequence for the driven units.
 
     period: control period [s]. ``state`` is "ok", "stopping" or "off"; ``reason`` the first trip's
-    one-line reason. Call :meth:`check` every tick while "ok", :meth:`trip` for an external
+    one-line reason. Call :meth:`check_tick` every tick while "ok", :meth:`trip` for an external
     reason, and while not "ok" :meth:`safe_torque` gives each unit's torque.
     """
 
@@ -139,6 +140,38 @@ class SafetyMonitor:
                 )
         return None
 
+    def check_tick(
+        self,
+        readings: Mapping[str, UnitReading],
+        velocities: Mapping[str, np.ndarray],
+        torques: Mapping[str, np.ndarray],
+        reason: str | None = None,
+    ) -> str | None:
+        """A tick's checks of every unit: the first unsafe unit's reason (:meth:`check`), or
+        ``reason`` when one is given (nothing more is checked); every unit's angle [rad] and
+        velocity [rad/s] are kept either way (a safe stop damps from them: :meth:`safe_torque`)."""
+        within, unchecked = self._within, self._unchecked
+        lower, upper, velocity_limit, cap = self.lower, self.upper, self.velocity_limit, self._torque_cap
+        last_angle, last_velocity = self._last_angle, self._velocity
+        for unit, reading in readings.items():
+            angle, velocity = reading.angle, velocities.get(unit)
+            if reason is None:
+                torque = torques.get(unit)
+                if not within(
+                    angle,
+                    unchecked if velocity is None else velocity,
+                    unchecked if torque is None else torque,
+                    lower,
+                    upper,
+                    velocity_limit,
+                    cap,
+                ):
+                    reason = self.check(unit, angle, velocity, torque)  # names what is unsafe
+            last_angle[unit] = angle
+            if velocity is not None:
+                last_velocity[unit] = velocity
+        return reason
+
     def check_overruns(self, consecutive_misses: int) -> str | None:
         """The watchdog's reason when too many deadlines in a row were missed, else None."""
         if consecutive_misses >= self.missed_trip:
@@ -157,12 +190,6 @@ class SafetyMonitor:
             self.state = STOPPING
             self.reason = reason
             self._stop_ticks = 0
-
-    def remember(self, unit: str, angle: np.ndarray, velocity: np.ndarray | None) -> None:
-        """Keep a unit's last angle [rad] and velocity estimate [rad/s] (cheap: every tick)."""
-        self._last_angle[unit] = angle
-        if velocity is not None:
-            self._velocity[unit] = velocity
 
     def observe(self, unit: str, angle: np.ndarray) -> None:
         """During a safe stop: estimate the velocity from the angles (the observers have stopped)."""
