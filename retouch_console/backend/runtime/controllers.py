@@ -38,6 +38,7 @@ class Tracker:
     def __init__(self, params: ControlParams, unit: str) -> None:
         self.unit = unit
         self.controller = UnilateralController(params, unit)
+        self._readings: dict[str, UnitReading] = {}  # the one reading of a tick (never kept)
 
     def reset(self, reading: UnitReading) -> None:
         """Start the observers at the unit's current angle (raises RefusedError if not finite)."""
@@ -48,9 +49,15 @@ class Tracker:
         return self.controller.result(self.control(reading, angle_ref, velocity_ref))
 
     def control(self, reading: UnitReading, angle_ref: np.ndarray, velocity_ref: np.ndarray) -> ControlStep:
-        """The control path of :meth:`step` (its result: ``self.controller.result``)."""
-        self.controller.set_target(angle_ref, velocity_ref)
-        return self.controller.control({self.unit: reading})
+        """The control path of :meth:`step` (its result: ``self.controller.result``). The
+        references are the engine's own arrays, never written in place: a held unit's, the
+        same two every tick, are not set again."""
+        controller = self.controller
+        if angle_ref is not controller.target_angle or velocity_ref is not controller.target_velocity:
+            controller.set_target(angle_ref, velocity_ref)
+        readings = self._readings
+        readings[self.unit] = reading
+        return controller.control(readings)
 
 
 def load_params(
