@@ -40,3 +40,25 @@ def test_ease_moves_smoothly_from_start_to_goal_and_stops(paper_params):
 def test_ease_refuses_a_non_positive_duration(paper_params):
     with pytest.raises(Exception, match="duration"):
         ease(POSE, POSE, 0.0, paper_params.period)
+
+
+def test_a_target_set_again_takes_effect_even_as_the_same_arrays_and_a_held_one_stays(paper_params):
+    """A held target's rows stay in the tick's inputs from tick to tick; any set_target (even of
+    the same arrays, written in place meanwhile) is the next tick's target: the same torques, to
+    the bit, as a controller given fresh copies of its target at every tick."""
+    plant = NominalPlant(paper_params.model, paper_params.period, POSE)
+    held, fresh = UnilateralController(paper_params), UnilateralController(paper_params)
+    for controller in (held, fresh):
+        controller.reset({"follower": plant.read()})
+    goal, zero = POSE + 0.05, np.zeros(8)
+    held.set_target(goal, zero)
+    for k in range(40):
+        if k == 20:
+            goal[:] = POSE - 0.05  # the same array, another target, set again
+            held.set_target(goal, zero)
+        fresh.set_target(goal.copy(), zero.copy())
+        reading = plant.read()
+        a, b = held.step({"follower": reading}), fresh.step({"follower": reading})
+        assert np.array_equal(a.torque_ref["follower"], b.torque_ref["follower"]), k
+        np.testing.assert_array_equal(a.command.angle, goal)
+        plant.apply(a.torque_ref["follower"])

@@ -31,6 +31,7 @@ class UnilateralController(Controller):
         self.target_angle: np.ndarray | None = None
         self.target_velocity = self._zero
         self.target_acceleration = self._zero
+        self._written: tuple | None = None  # the target whose rows the tick's inputs hold
 
     def reset(self, readings) -> None:
         super().reset(readings)
@@ -47,6 +48,7 @@ class UnilateralController(Controller):
         self.target_acceleration = (
             self._zero if acceleration is None else np.asarray(acceleration, dtype=float)
         )
+        self._written = None  # written at the next tick, even if the same arrays were set again
 
     def _extra_inputs(self) -> dict[str, np.ndarray | None]:
         return {
@@ -56,20 +58,31 @@ class UnilateralController(Controller):
         }
 
     def _fill_extra(self, inputs: np.ndarray, row: int) -> str | None:
-        # the rows of _extra_inputs, written without building its dict (every tick of a held unit)
-        angle = self.target_angle
+        # the rows of _extra_inputs, written without building its dict, and only for a new
+        # target: a held unit's stays in its rows from tick to tick
+        angle, velocity, acceleration = self.target_angle, self.target_velocity, self.target_acceleration
+        written = self._written
+        if (
+            written is not None
+            and angle is written[0]
+            and velocity is written[1]
+            and acceleration is written[2]
+        ):
+            return None
         try:
             inputs[row] = inputs[0] if angle is None else angle  # no target yet: hold (_held)
         except (TypeError, ValueError):
             return "target angle"
         try:
-            inputs[row + 1] = self.target_velocity
+            inputs[row + 1] = velocity
         except (TypeError, ValueError):
             return "target velocity"
         try:
-            inputs[row + 2] = self.target_acceleration
+            inputs[row + 2] = acceleration
         except (TypeError, ValueError):
             return "target acceleration"
+        if angle is not None:
+            self._written = (angle, velocity, acceleration)
         return None
 
     def _held(self):
