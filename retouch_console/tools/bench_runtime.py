@@ -312,8 +312,8 @@ def runtime(argv: list[str]) -> int:
     p.add_argument(
         "--all-in-tick",
         action="store_true",
-        help="for comparison: do the take's row, the publish and the simulated arms' steps inside the "
-        "loop's tick (not in the after-tick thread)",
+        help="for comparison: make the tick's results and the take's row, publish and step the simulated "
+        "arms inside the loop's tick (not in the after-tick thread)",
     )
     p.add_argument(
         "--cameras",
@@ -420,8 +420,8 @@ def runtime(argv: list[str]) -> int:
             + (
                 " (all of it inside the tick: --all-in-tick)"
                 if args.all_in_tick
-                else " (the take's row, the publish, the simulated arms' hooks, physics and"
-                " kinematics, while the loop sleeps)"
+                else " (the tick's results and the take's row, the publish, the simulated arms' hooks,"
+                " physics, kinematics and encoders, while the loop sleeps)"
             ),
         ),
         (

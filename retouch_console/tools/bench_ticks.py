@@ -12,9 +12,10 @@ the CPU (wall time more than ``PREEMPTED_NS`` over the thread's CPU time) are le
 stages' figures, so a busy machine's other work does not count as a stage's.
 
 The staged runs do a period's whole work inside the tick, so that one clock times every stage;
-the loop itself hands the take's row, the publish and the simulated arms' steps (the stages
-"take row", "publish", "hand hook" and "mujoco": the table's "of which the after-tick
-thread's" line) to a thread of its own (``runtime/after_tick.py``), and its tick is the rest.
+the loop itself hands the tick's results (the controllers' whole results, the units' values),
+the take's row, the publish and the simulated arms' steps (the stages "results", "take row",
+"publish", "hand hook" and "mujoco": the table's "of which the after-tick thread's" line) to
+a thread of its own (``runtime/after_tick.py``), and its tick is the rest.
 
 Fixed workload: the rig's three arms (their own models, no engine) stepped from one saved state
 and a fixed run of small numpy calls, measured like a tick (the loop clock's thread CPU time),

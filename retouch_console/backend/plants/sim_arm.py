@@ -15,6 +15,9 @@ Stepping elsewhere: an arm handed to a stepper (:meth:`SimArm.step_with`) only t
 in :meth:`~SimArm.apply`; the stepper advances the physics later, in its own thread, while the
 loop sleeps (as a real arm moves between two bus transactions). Every method a caller reads the
 arm through waits for that step first, so what it sees is what a step inside ``apply`` gave.
+The step clamps the command into the actuators and ends with the encoders' sample of the new
+state, which the next :meth:`SimArm.read` hands out (once, and only while the state is the one
+sampled): the reading's quantization runs in the stepper's thread, not in the loop's tick.
 """
 
 from __future__ import annotations

@@ -1,15 +1,18 @@
 """What a period owes after its apply, done in a thread of its own while the loop sleeps.
 
 The loop's tick is the control path: read every unit, run the law, check, apply. What follows
-the apply in the same period does not change what is applied: the take's row (a copy into the
-recorder's ring), the state's publish (a copy onto the console's board) and, for simulated
-arms, the world's own step. A real arm moves between two bus transactions while the controller
+the apply in the same period does not change what is applied: the tick's results (the
+controllers' whole results, made from the rows the control path left: ``Engine.finish_tick``),
+the units' values and the take's row (a copy into the recorder's ring), the state's publish (a
+copy onto the console's board) and, for simulated arms, the world's own step and the encoders'
+sample at its end. A real arm moves between two bus transactions while the controller
 waits for the next period; a simulated one moved inside the loop's tick, so the loop paid for
 the physics of every unit (three MuJoCo arms: about 150 µs of a 2 ms period, more than all of
 the control law). With an :class:`AfterTickThread` the tick ends at the apply and hands the
-rest over; the thread runs the loop's ``jobs`` (the row, the publish: they see the tick's
-state, before the world moves), then the hooks (the virtual hands), the physics substeps and
-the kinematics of every simulated arm. The loop waits for it before the next thing that reads
+rest over; the thread runs the loop's ``jobs`` (the results and the row, the publish: they see
+the tick's state, before the world moves), then for every simulated arm the clamp of its
+command, the hooks (the virtual hands), the physics substeps, the kinematics and the next
+reading's sample. The loop waits for it before the next thing that reads
 an arm or the engine (its commands, then the next tick). Every operation runs in the order of
 a tick that did it all itself: the results are the same to the bit
 (``tests/runtime/test_after_tick.py``); only the loop's own thread is free sooner.

@@ -68,8 +68,9 @@ class RuntimeOptions:
     serial driver's reply allowance [ms] on those ports (None = as ``hw check`` finds it).
     cameras: the cameras every take records (``CameraChoice``: simulated ones by name, USB ones
     by device), drawn in a process of their own; None (the default): no cameras.
-    after_tick_thread: what a period owes after its apply (the take's row, the state's publish,
-    the simulated arms' physics) runs in a thread of its own while the loop sleeps
+    after_tick_thread: what a period owes after its apply (the tick's results and the take's
+    row, the state's publish, the simulated arms' physics) runs in a thread of its own while the
+    loop sleeps
     (``runtime/after_tick.py``; the same results to the bit); False: inside the loop's tick, as
     headless runs do.
     """

@@ -73,8 +73,8 @@ class LoopStats:
     time inside a tick [ms]; tick_cpu: the loop thread's own CPU time inside a tick [ms] (both
     since the loop started); wake_late: how late the sleep before a paced tick woke up [ms]
     (the loop spins the last 0.15 ms, so less than that costs nothing); after_tick_cpu: the CPU
-    time [ms] per period of the thread that writes the take's row, publishes and steps the
-    simulated arms (0 when the tick does it all).
+    time [ms] per period of the thread that makes the tick's results and the take's row,
+    publishes and steps the simulated arms (0 when the tick does it all).
     paced: real-time pacing
     (else as fast as possible); scheduler: "fifo" when the loop got a real-time priority, else
     "normal".
