@@ -42,6 +42,30 @@ def test_noise_is_seeded(config):
     assert np.any(np.abs(ra) > 0)
 
 
+def test_the_sample_taken_at_the_step_s_end_is_what_a_read_then_takes(config):
+    """A step ends with the encoders' sample of its state: the next read hands it out (once),
+    the same to the bit as a sample taken at the read; a state changed since is read anew."""
+    arm = SimArm(config)
+    torque = np.full(config.n_joints, 0.2)
+    for _ in range(5):
+        arm.apply(torque)
+    prepared = arm._sample
+    reading = arm.read()
+    assert reading is prepared  # the step's sample
+    again = arm.read()  # handed out once: this one is taken now, of the same state
+    assert again is not reading and np.array_equal(again.angle, reading.angle)
+    np.testing.assert_array_equal(reading.motor_torque, np.minimum(torque, config.torque_limit))
+    arm.apply(torque)
+    arm.set_angles(np.full(config.n_joints, 0.1))  # the arm placed after its step
+    step = 2 * math.pi / config.simulation.encoder_ticks
+    assert np.all(np.abs(arm.read().angle - 0.1) <= step / 2 + 1e-12)
+    arm.apply(torque)
+    mujoco.mj_step(arm.model, arm.data)  # stepped past the arm (a bus emulator's holding servos)
+    assert np.array_equal(arm.read().angle, quantize(arm.angle, config.simulation.encoder_ticks))
+    arm.torque_off()
+    assert np.all(arm.read().motor_torque == 0.0)
+
+
 def test_apply_advances_one_period_in_substeps(config):
     arm = SimArm(config)
     assert arm.substeps == round(config.control.period / config.simulation.timestep)
