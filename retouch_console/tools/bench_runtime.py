@@ -555,8 +555,9 @@ def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, flo
     """Mean cost [µs] of one tick's parts in a running engine (its mode already in "run").
 
     Measured inside real ticks: every arm's ``apply`` (physics, with the virtual hand's and the
-    pushes' hooks), the controller's ``step`` and the take's ``append_tick`` are timed by
-    wrappers while the engine runs; "runtime" is the rest (reads, safety, bookkeeping). The
+    pushes' hooks), the controller's ``control`` and ``result`` and the take's ``append_tick``
+    are timed by wrappers while the engine runs; "runtime" is the rest (reads, safety,
+    bookkeeping). The
     block of ``ticks`` ticks is run ``repeats`` times and the fastest kept (a shared machine's
     other work only ever adds time). Blocks that reach the recording's end are not counted.
     """
@@ -564,7 +565,8 @@ def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, flo
     for arm in engine.arms.values():
         arm.apply = _timed(spent, "physics", arm.apply)
     controller = engine.controller
-    controller.step = _timed(spent, "controller", controller.step)
+    controller.control = _timed(spent, "controller", controller.control)
+    controller.result = _timed(spent, "controller", controller.result)
     if engine.writer is not None:
         engine.writer.append_tick = _timed(spent, "recording", engine.writer.append_tick)
     best: dict[str, float] | None = None
@@ -584,7 +586,7 @@ def tick_breakdown(engine, ticks: int = 1000, repeats: int = 4) -> dict[str, flo
             best = parts
     for arm in engine.arms.values():
         del arm.apply  # back to the class's method
-    del controller.step
+    del controller.control, controller.result
     if best is None:
         raise RuntimeError("the recording ended before one block of ticks was measured")
     return best
