@@ -42,6 +42,8 @@ class Controller:
     kind: int = -1
     #: how many rows :meth:`_extra_inputs` gives (the tick's extra input rows)
     extra_rows: int = 0
+    #: the ReTouch ratio α [-] handed to the tick (0 for the other laws)
+    alpha: float = 0.0
 
     def __init__(self, params: ControlParams) -> None:
         self.params = params
@@ -54,6 +56,7 @@ class Controller:
         self._zero = np.zeros(self.n)
         self._zero.flags.writeable = False  # handed out in results (shared, never written)
         self._rows = tuple(enumerate(self.driven))
+        self._count = len(self.driven)
         rows = self.bank.rows
         #: per driven unit: its name and its rows of the tick's output (torque, angle, velocity, reaction)
         self._out = tuple(
@@ -96,7 +99,7 @@ class Controller:
             return self._fault(readings, f"no reading from unit '{missing[0]}'")
         except (TypeError, ValueError):
             return self._fault(readings, f"a driven unit's angle is not {self.n} numbers")
-        row = len(self._rows)
+        row = self._count
         for unit, r in recorded.items():
             if r.reaction_torque is None or r.velocity is None:
                 return self._fault(
@@ -112,9 +115,9 @@ class Controller:
             if bad is not None:
                 return self._fault(readings, f"{bad} is not {self.n} numbers")
         if not bank.ready and np.isfinite(inputs).all():
-            bank.reset(inputs[: len(self._rows)].copy())
+            bank.reset(inputs[: self._count].copy())
         out = np.empty(self._out_shape)  # new every tick: results are never overwritten
-        status = bank.tick(self._alpha(), out)
+        status = bank.tick(self.alpha, out)
         if status != kernels.OK:
             if status == kernels.BAD_INPUT:
                 driven_angle = np.array([readings[u].angle for u in self.driven], dtype=float)
@@ -152,10 +155,6 @@ class Controller:
         return self._fault(readings, f"non-finite input: {bad}")
 
     # ------------------------------------------------------------------ subclass hooks
-
-    def _alpha(self) -> float:
-        """The ReTouch ratio handed to the tick (0 for the other laws)."""
-        return 0.0
 
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         """The tick's command values from its output rows ``views`` (named by

@@ -42,9 +42,6 @@ class RetouchController(Controller):
         effect at the next :meth:`step`. Refuses anything outside [0, 1]."""
         self.alpha = checked_alpha(alpha)
 
-    def _alpha(self) -> float:
-        return self.alpha
-
     def _command(self, views: list[np.ndarray], recorded: dict[str, UnitReading], held) -> CommandValues:
         angle, velocity, torque = self.bank.rows.command
         return CommandValues(views[angle], views[velocity], views[torque])
