@@ -675,7 +675,7 @@ class Engine:
                 self.say(f"record refused: {exc}")
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
-        reason = safety.check_overruns(consecutive_misses)
+        reason = safety.check_overruns(consecutive_misses) if consecutive_misses else None
         due = _Due()
         controller = self.controller
         shown: tuple[str, ...] = ()

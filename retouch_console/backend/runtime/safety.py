@@ -41,20 +41,25 @@ def check_start_poses(angles: Mapping[str, np.ndarray], margin: float, joint_nam
                 )
 
 
+# Rows of the limits :func:`within_limits` checks against (SafetyMonitor.limits).
+LOWER, UPPER, VELOCITY_LIMIT, TORQUE_CAP = range(4)
+
+
 @kernel
-def within_limits(angle, velocity, torque, lower, upper, velocity_limit, torque_cap):
-    """True when every angle [rad] lies in [lower, upper], every |velocity| [rad/s] is within
-    its limit and every |torque| [N·m] within its cap (n,) each; an empty velocity or torque is
-    not checked. A NaN fails every comparison, so one call covers the non-finite checks too."""
-    n = lower.shape[0]
+def within_limits(angle, velocity, torque, limits):
+    """True when every angle [rad] lies in [LOWER, UPPER], every |velocity| [rad/s] is within
+    its VELOCITY_LIMIT and every |torque| [N·m] within its TORQUE_CAP (rows of ``limits``, (4,
+    n)); an empty velocity or torque is not checked. A NaN fails every comparison, so one call
+    covers the non-finite checks too."""
+    n = limits.shape[1]
     for j in range(min(angle.shape[0], n)):
-        if not (lower[j] <= angle[j] <= upper[j]):
+        if not (limits[LOWER, j] <= angle[j] <= limits[UPPER, j]):
             return False
     for j in range(min(velocity.shape[0], n)):
-        if not abs(velocity[j]) <= velocity_limit[j]:
+        if not abs(velocity[j]) <= limits[VELOCITY_LIMIT, j]:
             return False
     for j in range(min(torque.shape[0], n)):
-        if not abs(torque[j]) <= torque_cap[j]:
+        if not abs(torque[j]) <= limits[TORQUE_CAP, j]:
             return False
     return True
 
@@ -83,8 +88,9 @@ class SafetyMonitor:
         # The per-tick fast path: one compiled call (compiled or loaded now, not at a tick)
         self._within = pick(within_limits)
         self._unchecked = np.zeros(0)
-        self._within(self.lower, self._unchecked, self._unchecked, self.lower, self.upper,
-                     self.velocity_limit, self._torque_cap)  # fmt: skip
+        #: what within_limits checks against, (4, n): its rows LOWER, UPPER, VELOCITY_LIMIT, TORQUE_CAP
+        self.limits = np.array([self.lower, self.upper, self.velocity_limit, self._torque_cap])
+        self._within(self.lower, self._unchecked, self._unchecked, self.limits)
         self.state = OK
         self.reason: str | None = None
         self._stop_ticks = 0
@@ -107,10 +113,7 @@ class SafetyMonitor:
             angle,
             unchecked if velocity is None else velocity,
             unchecked if torque_ref is None else torque_ref,
-            self.lower,
-            self.upper,
-            self.velocity_limit,
-            self._torque_cap,
+            self.limits,
         ):
             return None
         for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
@@ -150,8 +153,7 @@ class SafetyMonitor:
         """A tick's checks of every unit: the first unsafe unit's reason (:meth:`check`), or
         ``reason`` when one is given (nothing more is checked); every unit's angle [rad] and
         velocity [rad/s] are kept either way (a safe stop damps from them: :meth:`safe_torque`)."""
-        within, unchecked = self._within, self._unchecked
-        lower, upper, velocity_limit, cap = self.lower, self.upper, self.velocity_limit, self._torque_cap
+        within, unchecked, limits = self._within, self._unchecked, self.limits
         last_angle, last_velocity = self._last_angle, self._velocity
         for unit, reading in readings.items():
             angle, velocity = reading.angle, velocities.get(unit)
@@ -161,10 +163,7 @@ class SafetyMonitor:
                     angle,
                     unchecked if velocity is None else velocity,
                     unchecked if torque is None else torque,
-                    lower,
-                    upper,
-                    velocity_limit,
-                    cap,
+                    limits,
                 ):
                     reason = self.check(unit, angle, velocity, torque)  # names what is unsafe
             last_angle[unit] = angle
