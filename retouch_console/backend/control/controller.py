@@ -11,6 +11,11 @@ builds its command values from the tick's output rows in :meth:`Controller._comm
 checked here, once, for both: a missing unit, a row of the wrong length or a recording without
 velocity and torque is a fault before the tick; a NaN or inf is found by the tick (one sum) and
 named here.
+
+:meth:`Controller.step` is two halves: :meth:`~Controller.control`, the control path (the
+kernel, and each driven unit's torque and velocity: what is applied and checked now), and
+:meth:`~Controller.result`, the whole :class:`TickResult` made from the same output rows, when
+it is wanted (the runtime's loop makes it after the apply, while it sleeps).
 """
 
 from __future__ import annotations
