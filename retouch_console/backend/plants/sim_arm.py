@@ -51,33 +51,35 @@ class Stepper(Protocol):
         """The caller is the stepper's thread (a hook of the step that runs)."""
 
 
+# The kernels fill arrays made by numpy: an array numba makes carries a float64 dtype object of
+# its own, and numpy copies such an array at every np.asarray(x, dtype=float) downstream.
+
+
 @kernel
-def quantized(angle, step):
-    """A new array of ``angle`` [rad] (n,) rounded to the nearest multiple of ``step`` [rad]
-    (n,), the encoder's tick: one compiled call (rint(angle / step) · step in numpy is three
-    calls that cost more than the rounding, at every read of every arm)."""
-    out = np.empty(angle.shape[0])
+def quantize_into(angle, step, out):
+    """``angle`` [rad] (n,) rounded to the nearest multiple of ``step`` [rad] (n,), the
+    encoder's tick, into ``out``: one compiled call (rint(angle / step) · step in numpy is three
+    calls that cost more than the rounding, at every sample of every arm)."""
     for j in range(angle.shape[0]):
         out[j] = np.rint(angle[j] / step[j]) * step[j]
-    return out
 
 
 @kernel
-def clamped_into(torque, lower, upper, ctrl):
-    """A new array of ``torque`` [N·m] (n,) clamped to [lower, upper], also written into ``ctrl``
-    (the actuators' slice of MjData): one compiled call instead of three numpy ones."""
-    out = np.empty(torque.shape[0])
+def clamp_into(torque, lower, upper, out, ctrl):
+    """``torque`` [N·m] (n,) clamped to [lower, upper] into ``out`` and into ``ctrl`` (the
+    actuators' slice of MjData): one compiled call instead of three numpy ones."""
     for j in range(torque.shape[0]):
         value = min(max(torque[j], lower[j]), upper[j])
         out[j] = value
         ctrl[j] = value
-    return out
 
 
 def quantize(angle: np.ndarray, ticks_per_revolution: int) -> np.ndarray:
     """Round angles [rad] (n,) to the nearest encoder tick (2π / ticks_per_revolution rad)."""
     angle = np.ascontiguousarray(angle, dtype=float)
-    return pick(quantized)(angle, np.full(angle.shape[0], 2.0 * math.pi / ticks_per_revolution))
+    out = np.empty(angle.shape[0])
+    pick(quantize_into)(angle, np.full(angle.shape[0], 2.0 * math.pi / ticks_per_revolution), out)
+    return out
 
 
 def free_arm_timestep(config: RobotConfig, period: float | None = None) -> float:
@@ -194,11 +196,11 @@ class SimArm(Plant):
         self._hand_com = self.data.xipos[self.hand_body]  # (3,) view
         self._tick_size = np.full(self.n_joints, 2.0 * math.pi / self.ticks)
         # compiled (or loaded) now, not at a tick
-        self._quantized = pick(quantized)
-        self._quantized(self._tick_size, self._tick_size)
-        self._clamped_into = pick(clamped_into)
+        self._quantize_into = pick(quantize_into)
+        self._quantize_into(self._tick_size, self._tick_size, np.empty(self.n_joints))
+        self._clamp_into = pick(clamp_into)
         if self._ctrl is not None:
-            self._clamped_into(self._torque, self._lower_torque, self.torque_limit, self._ctrl)
+            self._clamp_into(self._torque, self._lower_torque, self.torque_limit, self._torque, self._ctrl)
         self._stepper: Stepper | None = None
         self.pending = False  # a torque was applied and its period is not stepped yet
         self._command = self._torque  # the torque reference the pending period applies [N·m]
@@ -230,8 +232,9 @@ class SimArm(Plant):
         pushes, the physics, the kinematics, then the encoders' sample at the period's end."""
         self.pending = False
         if self._ctrl is not None:
-            command, lower, upper = self._command, self._lower_torque, self.torque_limit
-            self._torque = self._clamped_into(command, lower, upper, self._ctrl)
+            # a new array: the last one was handed out in readings (never written in place)
+            self._torque = torque = np.empty(self.n_joints)
+            self._clamp_into(self._command, self._lower_torque, self.torque_limit, torque, self._ctrl)
         else:  # (np.clip's Python wrapper costs more than the physics of a substep)
             self._torque = np.minimum(np.maximum(self._command, self._lower_torque), self.torque_limit)
             self.data.ctrl[self.actuator_ids] = self._torque
@@ -272,7 +275,9 @@ class SimArm(Plant):
             qpos = qpos + self._rng.normal(0.0, self.noise_std, self.n_joints)
         # A new array: the reading is never overwritten. _torque is replaced (never written in
         # place) by the step, so it can be handed out.
-        return UnitReading(self._quantized(qpos, self._tick_size), None, self._torque)
+        angle = np.empty(self.n_joints)
+        self._quantize_into(qpos, self._tick_size, angle)
+        return UnitReading(angle, None, self._torque)
 
     def apply(self, torque_ref: np.ndarray) -> None:
         """Command torques [N·m] (clipped to the actuators' range when the period is stepped)

@@ -39,12 +39,10 @@ class Tracker:
         self.unit = unit
         self.controller = UnilateralController(params, unit)
         self._readings: dict[str, UnitReading] = {}  # the one reading of a tick (never kept)
-        self._refs: tuple | None = None  # the references last set (angle, velocity)
 
     def reset(self, reading: UnitReading) -> None:
         """Start the observers at the unit's current angle (raises RefusedError if not finite)."""
         self.controller.reset({self.unit: reading})
-        self._refs = None  # the reset held the unit where it is: the next reference is set
 
     def step(self, reading: UnitReading, angle_ref: np.ndarray, velocity_ref: np.ndarray) -> TickResult:
         """One tick towards the reference angle [rad] and velocity [rad/s]."""
@@ -54,10 +52,9 @@ class Tracker:
         """The control path of :meth:`step` (its result: ``self.controller.result``). The
         references are the engine's own arrays, never written in place: a held unit's, the
         same two every tick, are not set again."""
-        controller, refs = self.controller, self._refs
-        if refs is None or angle_ref is not refs[0] or velocity_ref is not refs[1]:
-            controller.set_target(angle_ref, velocity_ref)
-            self._refs = (angle_ref, velocity_ref)
+        controller = self.controller
+        if angle_ref is not controller.target_angle or velocity_ref is not controller.target_velocity:
+            controller.set_target(angle_ref, velocity_ref)  # float arrays: kept as they are
         readings = self._readings
         readings[self.unit] = reading
         return controller.control(readings)

@@ -418,7 +418,6 @@ class Engine:
 
     def _begin_motion(self, readings: Mapping[str, UnitReading]) -> None:
         """Ease-in done: start motion copying or ReTouch from the recording's first row."""
-        self.finish_tick()
         units = ("leader", "follower") if self.mode == Mode.PLAY else ("leader", "follower", "editor")
         present = {u: (self.leader.read() if u == "leader" else readings[u]) for u in units}
         try:
@@ -570,7 +569,6 @@ class Engine:
 
     def _finish_take(self, stopped: str | None = None) -> str | None:
         """Save the take in progress (``stopped``: the safe stop's reason, marked in the take)."""
-        self.finish_tick()  # its last row first
         writer, self.writer = self.writer, None
         if writer is None:
             return None
@@ -736,8 +734,10 @@ class Engine:
     def finish_tick(self) -> None:
         """Make the last tick's results, once: its controllers' whole results (the control path
         made only what it applied and checked), the units' values, ``last_result`` and the
-        take's row. A no-op when they are made. Whatever reads or changes them calls this
-        first; the loop's after-tick thread calls it while the loop sleeps."""
+        take's row. A no-op when they are made. The loop's after-tick thread calls it while the
+        loop sleeps; whatever reads or changes them calls it first: the engine's entry points
+        (tick, handle, stop, discard, trip) and what a tick may do after its control (a new take,
+        idle)."""
         due, self._due = self._due, None
         if due is None:
             return
@@ -834,7 +834,6 @@ class Engine:
             self.stop()
 
     def _safe_stop_tick(self, readings: Mapping[str, UnitReading], observe: bool = True) -> None:
-        self.finish_tick()
         for unit, reading in readings.items():
             if observe:
                 self.safety.observe(unit, reading.angle)

@@ -76,11 +76,18 @@ class SafetyMonitor:
         s = config.safety
         self.period = period
         self.joint_names = config.joint_names
-        self.lower = config.lower - s.joint_limit_margin
-        self.upper = config.upper + s.joint_limit_margin
-        self.velocity_limit = np.minimum(config.velocity_limit, s.velocity_limit)
         self.torque_limit = config.torque_limit
-        self._torque_cap = self.torque_limit * (1 + 1e-9)  # the clamp's own rounding is not a trip
+        #: what a tick is checked against, (4, n): rows LOWER, UPPER [rad], VELOCITY_LIMIT [rad/s],
+        #: TORQUE_CAP [N·m] (the clamp's own rounding is not a trip); the attributes below are its rows
+        self.limits = np.array(
+            [
+                config.lower - s.joint_limit_margin,
+                config.upper + s.joint_limit_margin,
+                np.minimum(config.velocity_limit, s.velocity_limit),
+                self.torque_limit * (1 + 1e-9),
+            ]
+        )
+        self.lower, self.upper, self.velocity_limit, self._torque_cap = self.limits
         self.missed_trip = s.missed_deadlines_trip
         self.damping_gain = s.damping_gain
         self.damping_ticks = max(1, int(round(s.damping_seconds / period)))
@@ -88,8 +95,6 @@ class SafetyMonitor:
         # The per-tick fast path: one compiled call (compiled or loaded now, not at a tick)
         self._within = pick(within_limits)
         self._unchecked = np.zeros(0)
-        #: what within_limits checks against, (4, n): its rows LOWER, UPPER, VELOCITY_LIMIT, TORQUE_CAP
-        self.limits = np.array([self.lower, self.upper, self.velocity_limit, self._torque_cap])
         self._within(self.lower, self._unchecked, self._unchecked, self.limits)
         self.state = OK
         self.reason: str | None = None
@@ -116,6 +121,12 @@ class SafetyMonitor:
             self.limits,
         ):
             return None
+        return self._unsafe(unit, angle, velocity, torque_ref)
+
+    def _unsafe(
+        self, unit: str, angle: np.ndarray, velocity: np.ndarray | None, torque_ref: np.ndarray | None
+    ) -> str | None:
+        """What the compiled check found unsafe, named (the slow path: a trip's tick only)."""
         for label, values in (("angle", angle), ("velocity", velocity), ("torque", torque_ref)):
             if values is not None and not np.all(np.isfinite(values)):
                 return (
@@ -150,7 +161,7 @@ class SafetyMonitor:
         torques: Mapping[str, np.ndarray],
         reason: str | None = None,
     ) -> str | None:
-        """A tick's checks of every unit: the first unsafe unit's reason (:meth:`check`), or
+        """A tick's :meth:`check` of every unit: the first unsafe unit's reason, or
         ``reason`` when one is given (nothing more is checked); every unit's angle [rad] and
         velocity [rad/s] are kept either way (a safe stop damps from them: :meth:`safe_torque`)."""
         within, unchecked, limits = self._within, self._unchecked, self.limits
@@ -165,7 +176,7 @@ class SafetyMonitor:
                     unchecked if torque is None else torque,
                     limits,
                 ):
-                    reason = self.check(unit, angle, velocity, torque)  # names what is unsafe
+                    reason = self._unsafe(unit, angle, velocity, torque)
             last_angle[unit] = angle
             if velocity is not None:
                 last_velocity[unit] = velocity
