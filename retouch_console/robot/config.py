@@ -167,6 +167,8 @@ class HandGains:
     gripper_damping: float
     gripper_open: float
     gripper_closed: float
+    max_push: float
+    max_push_seconds: float
 
 
 @dataclass(frozen=True)
@@ -355,6 +357,8 @@ HAND_KEYS = (
     "gripper_damping",
     "gripper_open_deg",
     "gripper_closed_deg",
+    "max_push",
+    "max_push_seconds",
 )
 
 
