@@ -23,24 +23,37 @@ if ! ldconfig -p | grep -q libEGL_mesa; then
   fi
 fi
 
-python3 -m pip install -q --disable-pip-version-check -e '.[test]'
+# A virtual environment of its own, as the README's first command makes: a stock Debian or Ubuntu
+# Python refuses `pip install` outside one (an externally managed environment). RETOUCH_VENV
+# names another; an existing one is reused.
+VENV="${RETOUCH_VENV:-.venv}"
+if [ ! -x "$VENV/bin/python" ]; then
+  if ! python3 -m venv "$VENV"; then
+    echo "error: python3 -m venv failed: on Debian and Ubuntu install python3-venv (sudo apt-get install python3-venv)" >&2
+    exit 2
+  fi
+fi
+PY="$VENV/bin/python"
+"$PY" -m pip install -q --disable-pip-version-check -e '.[test]'
 # LeRobot's dataset API for the export-lerobot round trip (a few GB; RETOUCH_SKIP_LEROBOT=1 skips
 # it, and those tests then skip). Why not '.[lerobot]': scripts/lerobot-test-requirements.txt.
 if [ "${RETOUCH_SKIP_LEROBOT:-0}" != 1 ]; then
-  python3 -m pip install -q --disable-pip-version-check -r scripts/lerobot-test-requirements.txt
-  python3 -m pip install -q --disable-pip-version-check --no-deps 'lerobot==0.4.4'
+  "$PY" -m pip install -q --disable-pip-version-check -r scripts/lerobot-test-requirements.txt
+  "$PY" -m pip install -q --disable-pip-version-check --no-deps 'lerobot==0.4.4'
   # torch's CUDA build brings triton (GPU kernels, bundling its own LLVM); importing it in a
   # process that already compiled the controller's numba kernels crashed with a segmentation
   # fault in the full suite. LeRobot's dataset code runs on the CPU without it.
-  python3 -m pip uninstall -y -q triton 2>/dev/null || true
+  "$PY" -m pip uninstall -y -q triton 2>/dev/null || true
 fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
-python3 -m ruff check .
+# The suite starts sub-processes as `python -m …` and the console's command: the venv comes first.
+export PATH="$PWD/$VENV/bin:$PATH"
+"$PY" -m ruff check .
 # LeRobot's stack (torch, datasets) runs in a pytest process of its own, as export-lerobot runs
 # in a process of its own: loaded into the suite's process, it broke the real-browser tests that
 # came after it (playwright's calls timed out).
 LEROBOT_TESTS=tests/store/test_export_lerobot.py
-python3 -m pytest --ignore="$LEROBOT_TESTS" "$@"
+"$PY" -m pytest --ignore="$LEROBOT_TESTS" "$@"
 if [ $# -eq 0 ]; then
-  python3 -m pytest "$LEROBOT_TESTS"
+  "$PY" -m pytest "$LEROBOT_TESTS"
 fi

@@ -9,6 +9,7 @@ This is the only thing the console imports from the backend besides the store::
         runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
         state = runtime.state()                    # StateSnapshot, never blocks the loop
         runtime.send(Stop())                       # saves the take; state.last_saved names it
+        runtime.emergency_stop("by the console")   # a safe stop at the next tick; never waits
         runtime.camera_names()                     # the cameras drawn (RuntimeOptions.cameras)
         runtime.latest_camera_frame("wrist")       # (time [s], (H, W, 3) uint8) or None
 
@@ -17,7 +18,7 @@ interpreter lock with it. State comes through a seqlocked shared-memory board
 (:mod:`.state`); commands go through a queue the loop drains between ticks (:mod:`.commands`).
 
 Lifetimes: this process creates, and unlinks on every exit path, the state board, the command
-queue and the blocks of shared recordings. The loop's process creates the recorder's ring and
+queue, the emergency stop's line (:mod:`.estop`) and the blocks of shared recordings. The loop's process creates the recorder's ring and
 queues and releases them itself whenever it ends normally or by a signal it handles; when it
 dies hard (kill -9, a crash of the interpreter) this process releases what it named
 (:class:`~.worker.LoopResources`), so the interpreter's resource tracker has nothing to report.
@@ -146,6 +147,7 @@ class Runtime:
         self._ids = itertools.count(1)
         self._resources = None  # worker.LoopResources, once the loop's process named them
         self._ledger = None  # the file naming what this runtime owns, while it runs
+        self._estop = None  # the emergency stop's line into the loop (estop.EmergencyLine)
 
     def start(self, timeout: float = 60.0) -> None:
         """Spawn the loop process; return once it publishes its first state.
@@ -154,6 +156,7 @@ class Runtime:
         """
         if self.running:
             raise RefusedError("the runtime is already running")
+        from retouch_console.backend.runtime.estop import EmergencyLine
         from retouch_console.backend.runtime.leftovers import release_dead
         from retouch_console.backend.runtime.worker import run_worker
 
@@ -163,6 +166,7 @@ class Runtime:
         if self._camera_names:
             self._frames = FrameBoard(self._camera_names, self._camera_shape, create=True)
         self._commands = ctx.Queue()
+        self._estop = EmergencyLine(ctx)
         parent_end, child_end = ctx.Pipe(duplex=False)
         self._process = ctx.Process(
             target=run_worker,
@@ -172,6 +176,7 @@ class Runtime:
                 self._commands,
                 child_end,
                 None if self._frames is None else self._frames.name,
+                self._estop,
             ),
             name="retouch-runtime",
             # Not a daemon: it starts the recorder process. It exits by itself if we vanish.
@@ -267,6 +272,18 @@ class Runtime:
                 break
             time.sleep(0.001)
         raise RefusedError(f"the runtime did not answer {type(command).__name__} within {timeout:g} s")
+
+    def emergency_stop(self, reason: str = "emergency stop") -> bool:
+        """Safe stop at the loop's next tick, from any thread, whatever else is under way.
+
+        The e-stop's own line (:mod:`.estop`): no queue, no lock, no reply to wait for; the
+        state shows the safe stop once the loop took it. False when no loop runs to take it.
+        """
+        line = self._estop
+        if line is None:
+            return False
+        line.press(reason)
+        return self.running
 
     def _select(self, name: str, timeout: float) -> Reply:
         """Load a recording here (the loop opens no files) and hand its track over in shared memory."""

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.runtime.after_tick import AfterTickThread, after_tick_thread
+from retouch_console.backend.runtime.estop import EmergencyLine
 from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, SCALARS, STATS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
@@ -366,7 +367,9 @@ class BetweenTicks:
     """What the loop does before every tick, outside the tick (the clock's ``before``: paced, in
     the slack after the last tick): the queued commands, and every POLL_EVERY ticks the
     recorder's replies and a look whether the console's process is still there. ``running``
-    turns False at the stop sentinel or when the console's process is gone."""
+    turns False at the stop sentinel or when the console's process is gone. An emergency
+    stop's press (``estop``, its own line: no queue) is taken first, and again between two
+    queued commands, so it starts the safe stop in the very next tick."""
 
     def __init__(
         self,
@@ -376,16 +379,19 @@ class BetweenTicks:
         recorder: Recorder,
         clock: LoopClock,
         after_tick: AfterTickThread | None = None,
+        estop: EmergencyLine | None = None,
     ) -> None:
         self.commands, self.engine, self.publisher = commands, engine, publisher
         self.recorder, self.clock, self.after_tick = recorder, clock, after_tick
+        self.estop = estop
         self.parent = os.getppid()
         self.running = True
 
     def __call__(self) -> None:
         if self.after_tick is not None:
             self.after_tick.settle()  # the world has moved on: commands see it as the next tick will
-        if not drain_commands(self.commands, self.engine, self.publisher):
+        take_emergency_stop(self.estop, self.engine)
+        if not drain_commands(self.commands, self.engine, self.publisher, self.estop):
             self.running = False
         if self.clock.ticks % POLL_EVERY == 0:
             _collect(self.engine, self.recorder.poll())
@@ -404,10 +410,21 @@ def hand_over_after_tick(engine, publisher: Publisher) -> AfterTickThread | None
     return after
 
 
-def drain_commands(commands, engine, publisher: Publisher) -> bool:
+def take_emergency_stop(estop: EmergencyLine | None, engine) -> None:
+    """Start the safe stop of a press on the e-stop's line (if any came since the last look)."""
+    if estop is None:
+        return
+    reason = estop.taken()
+    if reason is not None:
+        engine.trip(reason)
+
+
+def drain_commands(commands, engine, publisher: Publisher, estop: EmergencyLine | None = None) -> bool:
     """Apply every queued command to ``engine`` (between two ticks), answering those that want a
-    reply through ``publisher``; False once the stop sentinel (None) was taken."""
+    reply through ``publisher``; False once the stop sentinel (None) was taken. A press on the
+    e-stop's line is looked at before each command: it goes before what was queued."""
     while may_hold_items(commands):
+        take_emergency_stop(estop, engine)
         try:
             envelope = commands.get_nowait()
         except queue.Empty:
@@ -427,12 +444,20 @@ def drain_commands(commands, engine, publisher: Publisher) -> bool:
     return True
 
 
-def run_worker(options, board_name: str, commands, ready, camera_board: str | None = None) -> None:
+def run_worker(
+    options,
+    board_name: str,
+    commands,
+    ready,
+    camera_board: str | None = None,
+    estop: EmergencyLine | None = None,
+) -> None:
     """The process's main: set up, report "ok" (or the error) through ``ready``, loop until told.
 
     ``ready`` first carries a :class:`LoopResources` (once the recorder runs; another once the
     camera process runs), then "ok" or the error message. camera_board: the shared block for
-    the cameras' latest frames (made by the console's process).
+    the cameras' latest frames (made by the console's process). estop: the emergency stop's
+    line (:mod:`.estop`, made by the console's process).
     """
     # Ignored before the recorder starts, so that it inherits both as ignored.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -485,7 +510,7 @@ def run_worker(options, board_name: str, commands, ready, camera_board: str | No
     watchdog = watchdog_active(options)
     # Made after the priority was granted, so the after-tick thread inherits it.
     after = hand_over_after_tick(engine, publisher) if options.after_tick_thread else None
-    between = BetweenTicks(commands, engine, publisher, recorder, clock, after)
+    between = BetweenTicks(commands, engine, publisher, recorder, clock, after, estop)
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
