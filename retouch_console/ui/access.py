@@ -9,10 +9,15 @@ page nor the websocket (401 without a token, 403 with a wrong one), refused in t
 handshake before viser sees it. A page opened with the token gets it as an HttpOnly cookie, so
 its own later requests (the websocket upgrade) carry it without the page's script knowing it.
 
-The gate hooks the websockets server viser starts: its ``process_request`` (the function that
-answers plain HTTP requests and lets websocket upgrades through) is wrapped while the server is
-constructed. If the hook did not take (a viser that starts its server differently), the server
-is stopped and the console refuses to start: it fails closed, never open.
+On every bind, loopback included, a request whose ``Host`` is not a name of the console (DNS
+rebinding) or whose ``Origin`` is another site's (cross-site websocket hijacking) is refused
+with 403 (:class:`OriginCheck`); ``--allow-origin`` adds origins (a reverse proxy's).
+Every frame a page sends then passes the message guard (:mod:`.guard`) before viser reads it.
+
+All three hook the websockets server viser starts: its ``process_request`` (the function that
+answers plain HTTP requests and lets websocket upgrades through) and its connection handler are
+wrapped while the server is constructed. If a hook did not take (a viser that starts its server
+differently), the server is stopped and the console refuses to start: it fails closed, never open.
 """
 
 from __future__ import annotations
@@ -23,11 +28,13 @@ import hmac
 import http
 import io
 import ipaddress
+import logging
 import re
 import secrets
 import socket
 import threading
-from collections.abc import Callable, Iterator
+import weakref
+from collections.abc import Callable, Iterator, Sequence
 from http.cookies import CookieError, SimpleCookie
 from typing import TYPE_CHECKING
 from urllib.parse import parse_qs, urlsplit
@@ -36,6 +43,10 @@ from retouch_console.errors import ConfigError
 
 if TYPE_CHECKING:
     import viser
+
+    from retouch_console.ui.guard import MessageGuard
+
+log = logging.getLogger("retouch_console.ui.access")
 
 LOCAL_HOSTS = ("localhost",)
 #: A token travels in a URL unencoded: URL-safe characters only, and long enough to not be guessed.
@@ -130,16 +141,11 @@ class TokenGate:
 
     def wrap(self, inner: Callable | None) -> Callable:
         """A ``process_request`` that checks the token, then hands over to ``inner`` (viser's)."""
-        from websockets.datastructures import Headers
-        from websockets.http11 import Response
-
         self.installed = True
 
         def refuse(status: http.HTTPStatus, text: str):
             self.refused += 1
-            body = (text + "\n").encode()
-            headers = Headers({"Content-Type": "text/plain; charset=utf-8", "Content-Length": str(len(body))})
-            return Response(status.value, status.phrase, headers, body)
+            return _refusal(status, text)
 
         def process_request(connection, request):
             cookie_name = f"{COOKIE_PREFIX}{connection.local_address[1]}"
@@ -162,48 +168,205 @@ class TokenGate:
         return process_request
 
 
+def _host_and_port(authority: str) -> tuple[str, int | None] | None:
+    """(host, port) of a Host header or an origin's authority (``name:80``, ``[::1]:80``), or None."""
+    try:
+        parts = urlsplit(f"//{authority}")
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        return None
+    if not host or parts.username is not None or parts.path or parts.query or parts.fragment:
+        return None
+    return host.lower(), port
+
+
+def check_origin(origin: str) -> str:
+    """``origin`` (``http://name:port``, as a browser sends it) normalised, or a ConfigError."""
+    parts = urlsplit(origin.strip())
+    try:
+        port = parts.port
+    except ValueError:
+        port = -1
+    shape_ok = parts.scheme in ("http", "https") and parts.hostname and parts.path in ("", "/")
+    if not shape_ok or port == -1:
+        raise ConfigError(
+            f"--allow-origin {origin!r}: give an origin as a browser sends it, e.g. http://lab-pc:8080"
+        )
+    default = 80 if parts.scheme == "http" else 443
+    return f"{parts.scheme}://{parts.hostname.lower()}:{port or default}"
+
+
+class OriginCheck:
+    """Refuses, in the HTTP handshake, a request whose ``Host`` or ``Origin`` is not the console's.
+
+    Two attacks from a page the operator's own browser opens, which a loopback bind alone does
+    not stop (Jupyter refuses both the same way):
+    - cross-site websocket hijacking: a page of another site opens the console's websocket (a
+      browser lets it; it sends the page's ``Origin``). Refused unless the ``Origin`` is the
+      console's own (the same host and port as the request's ``Host``) or one of
+      ``allow_origins``; a request without ``Origin`` (not a browser page) passes this check.
+    - DNS rebinding: a site's name is made to resolve to 127.0.0.1, so its pages are "same
+      origin" with the console. Refused unless ``Host`` names the console by an address (an IP
+      literal cannot be rebound), by ``localhost``, by the bound name, by this machine's names
+      for a wildcard bind, or by a host of ``allow_origins``.
+
+    ``refused`` counts the refusals; the first of each kind is logged.
+    """
+
+    def __init__(self, host: str, allow_origins: Sequence[str] = ()) -> None:
+        self.origins = frozenset(check_origin(origin) for origin in allow_origins)
+        names = {"localhost", host.strip("[]").lower()}
+        if host in ("0.0.0.0", "::", ""):
+            names |= {socket.gethostname().lower(), socket.getfqdn().lower()}
+        names |= {urlsplit(origin).hostname or "" for origin in self.origins}
+        self.names = frozenset(name for name in names if name)
+        self.refused = 0
+        self._told: set[str] = set()
+        self.installed = False
+
+    def _host_allowed(self, host: str) -> bool:
+        if host in self.names or host.endswith(".localhost"):
+            return True
+        try:
+            ipaddress.ip_address(host)
+        except ValueError:
+            return False
+        return True
+
+    def problem(self, headers) -> str | None:
+        """Why a request with these headers is refused, or None."""
+        host_header = headers.get("Host")
+        found = _host_and_port(host_header) if host_header else None
+        if found is None:
+            return "no valid Host header"
+        host, port = found
+        if not self._host_allowed(host):
+            return f"Host {host!r} is not a name of this console (add its origin with --allow-origin)"
+        origin = headers.get("Origin")
+        if origin is None:
+            return None
+        try:
+            normal = check_origin(origin)
+        except ConfigError:
+            return f"Origin {origin[:80]!r} is not a web page's origin"
+        if normal in self.origins:
+            return None
+        origin_host, origin_port = _host_and_port(urlsplit(normal).netloc) or ("", None)
+        default = 443 if normal.startswith("https") else 80
+        if origin_host == host and origin_port == (port or default):
+            return None
+        return f"a page of {normal} may not use this console (add it with --allow-origin)"
+
+    def wrap(self, inner: Callable | None) -> Callable:
+        """A ``process_request`` that checks Host and Origin, then hands over to ``inner``."""
+        self.installed = True
+
+        def process_request(connection, request):
+            problem = self.problem(request.headers)
+            if problem is not None:
+                self.refused += 1
+                if problem not in self._told:
+                    self._told.add(problem)
+                    log.warning("refused a request: %s (told once)", problem)
+                return _refusal(http.HTTPStatus.FORBIDDEN, f"refused: {problem}")
+            return inner(connection, request) if inner is not None else None
+
+        return process_request
+
+
+def _refusal(status: http.HTTPStatus, text: str):
+    """A one-line plain-text HTTP answer."""
+    from websockets.datastructures import Headers
+    from websockets.http11 import Response
+
+    body = (text + "\n").encode()
+    headers = Headers({"Content-Type": "text/plain; charset=utf-8", "Content-Length": str(len(body))})
+    return Response(status.value, status.phrase, headers, body)
+
+
+#: The message guard of each server open_server made (ui.guard.MessageGuard).
+_guards: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def guard_of(server: viser.ViserServer) -> MessageGuard:
+    """The guard screening ``server``'s client messages; a ConfigError for a server that has none
+    (one not made by :func:`open_server`: the console never runs unguarded)."""
+    guard = _guards.get(server)
+    if guard is None:
+        raise ConfigError("this viser server has no message guard: make it with access.open_server")
+    return guard
+
+
 @contextlib.contextmanager
-def _gated_serving(gate: TokenGate) -> Iterator[None]:
-    """While this lasts, a websockets server started in this process is behind ``gate``."""
+def _guarded_serving(
+    checks: Sequence[OriginCheck | TokenGate], guard: MessageGuard, live: Callable[[], dict]
+) -> Iterator[list[bool]]:
+    """While this lasts, a websockets server started in this process answers plain requests and
+    upgrades behind ``checks`` (in order) and hands viser connections whose frames ``guard``
+    screens. Yields a list that holds True once the handler was wrapped."""
     import websockets.asyncio.server as ws_server
 
+    from retouch_console.ui.guard import GuardedConnection
+
     original = ws_server.serve
+    wrapped: list[bool] = []
 
     def serve(handler, *args, process_request=None, **kwargs):
-        return original(handler, *args, process_request=gate.wrap(process_request), **kwargs)
+        for check in reversed(checks):
+            process_request = check.wrap(process_request)
+
+        async def guarded(connection):
+            await handler(GuardedConnection(connection, guard, live))
+
+        wrapped.append(True)
+        return original(guarded, *args, process_request=process_request, **kwargs)
 
     with _serve_patch_lock:
         ws_server.serve = serve
         try:
-            yield
+            yield wrapped
         finally:
             ws_server.serve = original
 
 
-def open_server(host: str, port: int, token: str | None) -> viser.ViserServer:
-    """A viser server listening on ``host``:``port`` (0: any free port), behind ``token`` if given.
+def open_server(
+    host: str, port: int, token: str | None, allow_origins: Sequence[str] = ()
+) -> viser.ViserServer:
+    """A viser server on ``host``:``port`` (0: any free port), behind the Host and Origin check,
+    the token if given, and the message guard (``guard_of``).
 
-    Raises ConfigError when the address cannot be bound, the port is taken, or the token's gate
-    could not be installed (the server is stopped then).
+    Raises ConfigError when the address cannot be bound, the port is taken, an origin is not
+    one, or a check could not be installed (the server is stopped then: it fails closed).
     """
     import viser
 
+    from retouch_console.ui.guard import MessageGuard
+
     check_bindable(host, port)
+    origin_check = OriginCheck(host, allow_origins)
     gate = TokenGate(token) if token is not None else None
+    guard = MessageGuard()
+    holder: list[viser.ViserServer] = []
+
+    def live() -> dict:  # the connections viser serves, to know which client sent a frame
+        return holder[0]._websock_server._live_connections if holder else {}
+
+    checks: list[OriginCheck | TokenGate] = [origin_check] + ([gate] if gate is not None else [])
     # viser prints its own banner with a URL lacking the token (and "localhost" for 0.0.0.0):
     # the console prints the URLs to use itself.
-    with contextlib.redirect_stdout(io.StringIO()):
-        if gate is None:
-            server = viser.ViserServer(host=host, port=port, verbose=False)
-        else:
-            with _gated_serving(gate):
-                server = viser.ViserServer(host=host, port=port, verbose=False)
+    with contextlib.redirect_stdout(io.StringIO()), _guarded_serving(checks, guard, live) as wrapped:
+        server = viser.ViserServer(host=host, port=port, verbose=False)
+    holder.append(server)
+    guard.bind(server)
     if port and server.get_port() != port:  # taken between the check and the bind
         stop_server(server)
         raise ConfigError(f"--port {port}: already in use on {host}; choose another, or --port 0")
-    if gate is not None and not gate.installed:
+    if not (wrapped and all(check.installed for check in checks)):
         stop_server(server)
-        raise ConfigError("cannot require a token with this viser version; bind 127.0.0.1 instead")
+        raise ConfigError(
+            "cannot guard this viser version's web server; the console does not start unguarded"
+        )
+    _guards[server] = guard
     return server
 
 

@@ -23,6 +23,7 @@ import math
 import re
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -31,7 +32,6 @@ import numpy as np
 import viser
 
 from retouch_console.backend.runtime import (
-    EmergencyStop,
     Mode,
     ResetSafety,
     Runtime,
@@ -47,6 +47,7 @@ from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
 from retouch_console.ui import bars, checks
+from retouch_console.ui.access import guard_of
 from retouch_console.ui.camera_panel import CameraPanel
 from retouch_console.ui.clients import ControlArbiter
 from retouch_console.ui.compare import ComparePanel
@@ -155,6 +156,16 @@ class ConsoleApp:
         plot_rate: float = 5.0,
     ) -> None:
         self.runtime, self.store, self.server, self.config = runtime, store, server, config
+        # Every frame a page sends is screened before viser applies it (ui/guard.py); a server
+        # without a guard is refused: the console never serves unguarded.
+        self.guard = guard_of(server)
+        self.guard.attach(
+            lambda client: self.arbiter.may_act(client),
+            tell=lambda client, reason: self._tell(
+                client, "error", f"client {self.arbiter.holder} holds control; press 'Take control' first"
+            ),
+        )
+        self._estop_presses: deque[int | None] = deque()  # pressed, its page work not done yet
         self.frame_period, self.slow_period = 1.0 / frame_rate, 1.0 / slow_rate
         # Plots resend whole windows (tens of kB) and redraw two charts: half the bars' rate
         # reads as smoothly and halves what the page spends on them.
@@ -235,7 +246,10 @@ class ConsoleApp:
         self.force_arrows = ForceArrows(server, config, tuple(base_pos), tuple(base_quat))
         with self.controls.view_folder:
             self.force_arrows.add_widgets(server.gui)
-        self.estop.on_click(lambda e: self.emergency_stop(e.client_id))
+        # The e-stop button and its key act on the web server's receiving thread, before viser's
+        # thread pool and without any lock of the console (guard.on_press).
+        self.guard.on_press(self.estop, self._press_estop)
+        self.guard.on_press(self.push_pad.estop_command, self._press_estop)
         server.gui.main_panel.dock_right()
         self.side.dock_left()
         self.side.set_width(430)
@@ -287,6 +301,9 @@ class ConsoleApp:
             read_at = time.time()
             state = self.runtime.state()
             self.state = state
+            while self._estop_presses:
+                self._estop_presses.popleft()
+                self.scene.show_handle(None)
             self._transitions(state)
             sent_before = self.scene.updates
             with self.server.atomic():
@@ -884,15 +901,21 @@ class ConsoleApp:
         return self.act("gripper", client, run)
 
     def emergency_stop(self, client: int | None = None) -> Outcome:
-        """Safe stop now (damping, then torque off), from any client, in any mode."""
+        """Safe stop now (damping, then torque off), from any client, in any mode.
 
-        def run() -> str:
-            who = "the console" if client is None else f"client {client}"
-            self.send(EmergencyStop(f"emergency stop by {who}"))
-            self.scene.show_handle(None)
-            return ""
+        The one action that waits for nothing: no lock of the console, no command queue, no
+        page work (the runtime's e-stop line; the next frame hides the handle).
+        """
+        who = "the console" if client is None or client < 0 else f"client {client}"
+        if not self.runtime.emergency_stop(f"emergency stop by {who}"):
+            log.error("emergency stop by %s: the control loop is not running", who)
+            return Outcome(False, "the control loop is not running")
+        self._estop_presses.append(client)
+        return Outcome(True, "")
 
-        return self.act("emergency stop", client, run, anyone=True)
+    def _press_estop(self, client: int) -> None:
+        """A page's press of the e-stop (its button or Esc), on the web server's receiving thread."""
+        self.emergency_stop(client)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
         """Clear a finished safe stop: the arms hold their poses, idle."""

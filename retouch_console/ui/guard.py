@@ -102,22 +102,29 @@ def value_problem(handle: Any, value: Any) -> str | None:
 class MessageGuard:
     """Screens every client message of one viser server (see the module's docstring).
 
-    ``attach`` names the server and who may act (the holder's test); ``on_press`` names the
-    buttons and commands that act on the receiving thread (the emergency stop). Until attached,
-    only the messages any client may send pass.
+    ``bind`` names the server (``access.open_server`` does, as it makes it); ``attach`` names
+    who may act (the holder's test); ``on_press`` names the buttons and commands that act on
+    the receiving thread (the emergency stop). Until attached, only a client's own widgets and
+    the messages any client may send pass.
     """
 
     def __init__(self) -> None:
         self._server: viser.ViserServer | None = None
         self._may_act: Callable[[int], bool] = lambda client: False
+        self._tell: Callable[[int, str], None] | None = None
         self._pressed: dict[str, Callable[[int], None]] = {}
         self._lock = threading.Lock()
         self._told: set[tuple[int | None, str]] = set()
         self.counts: Counter[str] = Counter()  #: "passed", "pressed", "malformed", and each refusal's kind
 
-    def attach(self, server: viser.ViserServer, may_act: Callable[[int], bool]) -> None:
-        """Guard ``server``'s widgets; ``may_act(client)`` is True for the client holding control."""
-        self._server, self._may_act = server, may_act
+    def bind(self, server: viser.ViserServer) -> None:
+        """Guard ``server``'s widgets."""
+        self._server = server
+
+    def attach(self, may_act: Callable[[int], bool], tell: Callable[[int, str], None] | None = None) -> None:
+        """``may_act(client)`` is True for the client holding control; ``tell(client, text)``
+        shows a watcher why its click did nothing (it must not wait for anything)."""
+        self._may_act, self._tell = may_act, tell
 
     def on_press(self, handle: Any, press: Callable[[int], None]) -> None:
         """Call ``press(client_id)`` on the receiving thread when ``handle`` (a button or a
@@ -205,7 +212,7 @@ class MessageGuard:
             return ""
         if not own and not self._acts(client):
             self._put_back(client, handle)
-            return "only the client holding control uses the shared widgets; press 'Take control'"
+            return self._watching(client)
         problem = value_problem(handle, value)
         if problem is not None:
             self._put_back(client, handle)
@@ -219,7 +226,7 @@ class MessageGuard:
         server = self._server
         if server is None or message.uuid not in server.gui._command_handle_from_uuid:
             return "no command of this page has that id"
-        return None if self._acts(client) else "only the client holding control uses the keys"
+        return None if self._acts(client) else self._watching(client)
 
     def _hold(self, client: int | None, message: messages.GuiButtonHoldMessage) -> str | None:
         found = self._input(client, message.uuid)
@@ -227,18 +234,30 @@ class MessageGuard:
             return "no button of this page has that id"
         if not _number(message.frequency, 0.0, 1000.0):
             return "not a hold frequency"
-        return None if found[1] or self._acts(client) else "only the client holding control holds buttons"
+        return None if found[1] or self._acts(client) else self._watching(client)
 
     def _transform(self, client: int | None, message: Any) -> str | None:
         server = self._server
         if server is None or message.name not in server.scene._handle_from_transform_controls_name:
             return "no handle of this page has that name"
         if not self._acts(client):
+            if type(message).__name__ == "TransformControlsDragStartMessage":
+                return self._watching(client)  # told once per drag, not per pointer move
             return "only the client holding control drags the handle"
         if type(message).__name__ == "TransformControlsUpdateMessage":
             if not (_finite(message.position, 3) and _finite(message.wxyz, 4)):
                 return "a handle pose of non-finite numbers"
         return None
+
+    def _watching(self, client: int | None) -> str:
+        """The refusal of a watcher's click or key, told to its page too."""
+        reason = "only the client holding control uses the shared widgets and keys; press 'Take control'"
+        if self._tell is not None and client is not None:
+            try:
+                self._tell(client, reason)
+            except Exception:  # telling must never take the web server's thread down
+                log.exception("telling client %s failed", client)
+        return reason
 
     def _press(self, client: int | None, uuid: str) -> None:
         self.counts["pressed"] += 1

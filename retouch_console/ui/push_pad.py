@@ -26,6 +26,7 @@ import viser
 
 from retouch_console.backend.runtime import Mode, SetHandTarget
 from retouch_console.errors import RefusedError
+from retouch_console.ui import checks
 from retouch_console.ui.arm_geometry import ArmKinematics
 from retouch_console.ui.host import ConsoleHost, Outcome
 
@@ -47,8 +48,9 @@ KEYS = {
 }
 #: Timeline step of J / L [s].
 STEP_SECONDS = 0.1
-#: The push pad's force range [N] and hold range [s].
-FORCE_RANGE, HOLD_RANGE = (0.5, 20.0), (0.1, 3.0)
+#: The push pad's smallest force [N] and shortest hold [s]; the largest of each is the robot's
+#: (``[virtual_hand] max_push``, ``max_push_seconds``), as for a scripted push.
+MIN_FORCE, MIN_HOLD = 0.5, 0.1
 
 
 @dataclass
@@ -69,9 +71,13 @@ class PushPad:
         self.stiffness = app.config.virtual_hand.stiffness  # N/m, the hand's spring
         self.push: Push | None = None
         self.kinematics = ArmKinematics(app.config)
+        self.force_range = (MIN_FORCE, float(app.config.virtual_hand.max_push))
+        self.hold_range = (MIN_HOLD, float(app.config.virtual_hand.max_push_seconds))
         with gui.add_folder("Push (fast)"):
-            self.force = gui.add_slider("Force [N]", *FORCE_RANGE, 0.5, 3.0, hint="the push's force")
-            self.hold = gui.add_slider("Hold [s]", *HOLD_RANGE, 0.1, 0.6, hint="how long one press pushes")
+            self.force = gui.add_slider("Force [N]", *self.force_range, 0.5, 3.0, hint="the push's force")
+            self.hold = gui.add_slider(
+                "Hold [s]", *self.hold_range, 0.1, 0.6, hint="how long one press pushes"
+            )
             self.pad = gui.add_button_group("Push", tuple(DIRECTIONS), hint="world x forward, y left, z up")
             self.release = gui.add_button("Release push", icon=viser.Icon.HAND_OFF)
             self.view_reset = gui.add_button("Reset view", icon=viser.Icon.CAMERA)
@@ -90,11 +96,14 @@ class PushPad:
             ("Play / stop", "K", lambda e: self.play_or_stop(e.client_id)),
             ("Step back", "J", lambda e: self.step(-STEP_SECONDS, e.client_id)),
             ("Step forward", "L", lambda e: self.step(STEP_SECONDS, e.client_id)),
-            ("Emergency stop", "escape", lambda e: app.emergency_stop(e.client_id)),
         ):
             command = gui.add_command(label, hotkey=key)
             command.on_trigger(action)
             self.commands.append(command)
+        # Escape's press is taken where the page's message arrives (the console's guard), never
+        # through viser's callbacks: it waits for nothing.
+        self.estop_command = gui.add_command("Emergency stop", hotkey="escape")
+        self.commands.append(self.estop_command)
 
     # actions
     def start(self, direction: str, client: int | None = None, force: float | None = None) -> Outcome:
@@ -106,10 +115,11 @@ class PushPad:
                 raise RefusedError("a push drives the leader in Record or the editor in ReTouch")
             if direction not in DIRECTIONS:
                 raise RefusedError(f"unknown push direction {direction!r}")
-            newtons = float(self.force.value if force is None else force)
-            if not FORCE_RANGE[0] <= newtons <= FORCE_RANGE[1]:
-                raise RefusedError(f"a push is {FORCE_RANGE[0]:g} to {FORCE_RANGE[1]:g} N, not {newtons:g}")
-            until = time.monotonic() + float(self.hold.value)
+            # the widgets' values are the page's: checked against the robot's bounds, never theirs
+            asked = self.force.value if force is None else force
+            newtons = checks.number(asked, "a push's force [N]", *self.force_range)
+            hold = checks.number(self.hold.value, "a push's hold [s]", *self.hold_range)
+            until = time.monotonic() + hold
             self.push = Push(unit, np.array(DIRECTIONS[direction]), newtons, until)
             self.app.holding = True
             self.update(self.app.state)

@@ -25,6 +25,7 @@ class ConsoleSession:
     """Runtime + store + viser server + :class:`ConsoleApp`, started together, closed together.
 
     token: the secret every page and websocket must present (None: none; see ui/access.py).
+    allow_origins: web origins besides the console's own whose pages may use it (a proxy's).
     cameras: the cameras takes record (a runtime ``CameraChoice``; None: none).
     """
 
@@ -42,10 +43,12 @@ class ConsoleSession:
         demo: bool = True,
         token: str | None = None,
         cameras=None,
+        allow_origins: tuple[str, ...] = (),
     ) -> None:
         self.host, self.port, self.data_dir, self.paced, self.scene = host, port, data_dir, paced, scene
         self.profile, self.watchdog, self.ports = profile, watchdog, dict(ports or {})
         self.demo, self.token, self.cameras = demo, token, cameras
+        self.allow_origins = tuple(allow_origins)
         self.runtime = self.server = self.app = None
 
     def __enter__(self):
@@ -73,7 +76,7 @@ class ConsoleSession:
             )
         )
         self.runtime.start()
-        self.server = open_server(self.host, self.port, self.token)
+        self.server = open_server(self.host, self.port, self.token, self.allow_origins)
         self.app = ConsoleApp(self.runtime, self.store, self.server, config, scene=self.scene)
         self.app.start()
         return self

@@ -12,13 +12,13 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-import viser
 
 from retouch_console.backend.runtime import Runtime, RuntimeOptions
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
 from retouch_console.backend.store.camera_file import CameraFileWriter, attach_cameras
 from retouch_console.robot import load_robot
+from retouch_console.ui.access import open_server
 from retouch_console.ui.app import ConsoleApp
 from retouch_console.ui.session import TASK_SCENE
 
@@ -133,7 +133,7 @@ def running_console(root, *, paced: bool, cameras=None):
         )
     )
     runtime.start(timeout=60.0 if cameras is None else 120.0)  # the camera process starts too
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    server = open_server("127.0.0.1", 0, None)
     try:
         app = ConsoleApp(runtime, store, server, config, scene=TASK_SCENE)
         yield app

@@ -20,7 +20,6 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-import viser
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.emulator.bus_emulator import BusEmulator
@@ -30,9 +29,10 @@ from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.store import RecordingStore
 from retouch_console.robot import load_robot
+from retouch_console.ui.access import open_server
 from retouch_console.ui.app import ConsoleApp
 from tests.runtime.test_hardware_units import LATENCY_MS, robots_with_the_test_watchdog
-from tests.ui.conftest import free_port, profile_for, wait_for
+from tests.ui.conftest import profile_for, wait_for
 from tests.waiting import wait_until
 
 
@@ -59,7 +59,7 @@ def hardware_console(root, port: str, config):
         )
     )
     runtime.start()
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    server = open_server("127.0.0.1", 0, None)
     try:
         yield ConsoleApp(runtime, RecordingStore(root), server, config)
     finally:
