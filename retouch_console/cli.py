@@ -2,7 +2,8 @@
 
 Each command lives in its own module under :mod:`retouch_console.commands` and exposes
 ``register(subparsers)``, which adds its sub-parser and sets ``func`` (taking the parsed args,
-returning an exit status). A :class:`RetouchError` anywhere ends as one ``error:`` line, exit 2.
+returning an exit status). A :class:`RetouchError` anywhere, a bad flag included, ends as one
+``error:`` line, exit 2.
 Output piped into a reader that stops early (``| head``) ends quietly, as a C tool's would.
 """
 
@@ -14,6 +15,7 @@ import os
 import sys
 
 from retouch_console import __version__
+from retouch_console.commands.options import Parser
 from retouch_console.errors import RetouchError
 
 # One module per job; each registers its own sub-commands. The first is the default.
@@ -33,7 +35,8 @@ COMMAND_MODULES = [
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    # Parser: a bad flag is one ``error:`` line (sub-parsers are made of the same class)
+    parser = Parser(
         prog="retouch-console",
         description="Edit four-channel bilateral recordings by Motion ReTouch, in the browser.",
     )
@@ -46,10 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        args = parser.parse_args([*(argv or []), "console"] if argv is not None else ["console"])
     try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            args = parser.parse_args([*(argv or []), "console"] if argv is not None else ["console"])
         return int(args.func(args) or 0)
     except RetouchError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -6,8 +6,8 @@ loop in its own process, the recording store, the page), then prints its URL. Th
 URL, or set with ``--token``; see :mod:`retouch_console.ui.access`). Takes record the robot's
 simulated cameras by default (``--no-cameras``: none; ``--cameras NAME,…``: those;
 ``--camera NAME=DEVICE``: a USB camera). Every flag is checked before
-anything starts: an address that cannot be bound, a port in use or a data folder that cannot be
-written is one ``error:`` line.
+anything starts: an address that cannot be bound, a port in use, a data folder that cannot be
+written or a ``--profile`` that is not a plant profile is one ``error:`` line.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ TOKEN_ENV = "RETOUCH_CONSOLE_TOKEN"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from retouch_console.backend.store import add_data_dir_argument
     from retouch_console.commands.hw import add_unit_ports
+    from retouch_console.commands.options import add_data_dir, add_profile
 
     p = subparsers.add_parser(
         "console",
@@ -43,12 +43,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"secret a browser must present (default: ${TOKEN_ENV}; off the loopback a new one"
         " is made and printed in the URL)",
     )
-    add_data_dir_argument(p)
-    p.add_argument(
-        "--profile",
-        default=None,
-        help="nominal-model profile, a name or a .toml path (default: robot.toml's)",
-    )
+    add_data_dir(p)
+    add_profile(p)
     p.add_argument(
         "--no-demo", action="store_true", help="do not record the demonstration when it is missing"
     )
@@ -100,10 +96,13 @@ def check_console_args(args: argparse.Namespace) -> str | None:
         raise ConfigError("--seconds must be > 0")
     from retouch_console.commands.headless import camera_choice
     from retouch_console.commands.hw import unit_ports
+    from retouch_console.commands.options import check_profile_flag
     from retouch_console.robot import load_robot
 
+    config = load_robot()
+    check_profile_flag(config, args.profile)  # the loop process would find out seconds later
     real_follower = bool(unit_ports(args).get("follower"))
-    args.camera_choice = camera_choice(args, load_robot(), default_on=True, real_follower=real_follower)
+    args.camera_choice = camera_choice(args, config, default_on=True, real_follower=real_follower)
     return token
 
 

@@ -7,17 +7,30 @@ import argparse
 import mujoco
 import numpy as np
 
+from retouch_console.errors import ConfigError
 from retouch_console.robot import load_robot
 from retouch_console.robot.description import arm_model
+
+#: Longest simulated fall [s]: the arm has settled long before; more only burns CPU.
+MAX_DEMO_SECONDS = 600.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("demo", help="load the simulated arm, let it fall limp, print a summary")
-    p.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=1.0,
+        help=f"simulated time [s] (default 1; at most {MAX_DEMO_SECONDS:g})",
+    )
     p.set_defaults(func=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
+    if not (np.isfinite(args.seconds) and 0 < args.seconds <= MAX_DEMO_SECONDS):
+        raise ConfigError(
+            f"--seconds {args.seconds:g}: a fall of more than 0 s, at most {MAX_DEMO_SECONDS:g} s"
+        )
     config = load_robot()
     model = arm_model(config)
     data = mujoco.MjData(model)

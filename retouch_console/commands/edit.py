@@ -109,7 +109,7 @@ def segment_command(args: argparse.Namespace, duration: float):
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from retouch_console.backend.store import add_data_dir_argument
+    from retouch_console.commands.options import add_data_dir, add_no_progress
 
     p = subparsers.add_parser("retime", help="re-time a recording by a piecewise speed profile")
     p.add_argument("name", help="recording to re-time")
@@ -120,22 +120,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="parent-time intervals [s] and their speed factors, e.g. 0-5.5:4,7-9:1.5 (×1 elsewhere)",
     )
     p.add_argument(
-        "--border", default=None, metavar="SEC", help="width of the smooth borders (default 0.25 s)"
+        "--border",
+        default=None,
+        metavar="SEC",
+        help="width of the smooth borders (default 0.25 s; at most the recording's duration)",
     )
-    add_data_dir_argument(p)
+    add_data_dir(p)
+    add_no_progress(p)  # as every long edit takes it; re-timing draws no bar
     p.set_defaults(func=run_retime)
 
 
 def run_retime(args: argparse.Namespace) -> int:
     from retouch_console.backend.edits.time_warp import DEFAULT_BORDER, SpeedProfile
     from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.store.paths import check_name
 
     border = _number(args.border, "--border")
+    if border is not None and border < 0:
+        raise RefusedError(f"--border {args.border}: a width must be >= 0 s")
     profile = SpeedProfile.parse(args.profile, DEFAULT_BORDER if border is None else border)
-    store = RecordingStore(args.data_dir)
+    check_name(args.name)
+    store = RecordingStore(args.data_dir, create=False)  # the recording must be there: so its folder
     info = store.info(args.name)
     if info.error:
         raise RefusedError(info.error)
+    if border is not None and border > info.duration:
+        raise RefusedError(
+            f"--border {args.border}: wider than '{args.name}' ({info.duration:.2f} s); at most its duration"
+        )
     profile.check_within(info.duration)
     name = store.retime(args.name, profile)
     print(f"re-timed: saved '{name}' ({store.info(name).duration:.2f} s, from {info.duration:.2f} s)")

@@ -15,17 +15,27 @@ import sys
 import time
 from pathlib import Path
 
+from retouch_console.commands.options import SEED_MAX, add_data_dir, add_no_progress, add_seed, count
 from retouch_console.errors import ConfigError
+
+#: Most trials per condition: each is tens of simulated seconds, so 1000 are hours of wall time
+#: already; more is a typo.
+MAX_TRIALS = 1000
+#: Most demonstrations ``--demos`` records (each one then runs every condition's trials).
+MAX_DEMOS = 100
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from retouch_console.backend.store import add_data_dir_argument
-
     p = subparsers.add_parser(
         "evaluate", help="reproduce the paper's success-rate table on the simulated test-tube transfer"
     )
-    p.add_argument("--trials", type=int, default=10, help="trials per condition (default 10)")
-    p.add_argument("--seed", type=int, default=1000, help="first trial's seed; trial i uses seed + i")
+    p.add_argument(
+        "--trials",
+        type=count(1, MAX_TRIALS),
+        default=10,
+        help=f"trials per condition (default 10; 1 .. {MAX_TRIALS})",
+    )
+    add_seed(p, 1000, "the first trial (trial i uses seed + i)")
     p.add_argument(
         "--figure",
         type=Path,
@@ -34,11 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--demos",
-        type=int,
-        default=0,
+        type=count(1, MAX_DEMOS),
+        default=None,
         metavar="N",
         help="instead: repeat the whole experiment on N independently recorded demonstrations "
-        "(encoder-noise seeds 1..N, scratch stores) and pool the trials",
+        f"(encoder-noise seeds 1..N, scratch stores; 1 .. {MAX_DEMOS}) and pool the trials",
     )
     p.add_argument(
         "--fast",
@@ -47,13 +57,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "edit) against the uniform speed-up of the same duration, copied and retouched in real time; "
         "ends with 'fast: task S s, copy N/n, realtime-retouch N/n, time-domain N/n'",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_data_dir_argument(p)
+    add_no_progress(p)
+    add_data_dir(p)
     p.set_defaults(func=run_evaluate)
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.store.files import replaceable_file
     from retouch_console.backend.tasks.evaluation import (
         CONDITIONS,
         evaluate,
@@ -67,10 +78,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from retouch_console.backend.tasks.task_config import load_task
     from retouch_console.robot import load_robot
 
-    if args.trials < 1:
-        raise ConfigError("--trials must be at least 1")
-    if args.demos < 0:
-        raise ConfigError("--demos must be 0 (the paper's experiment) or more")
+    if args.seed + args.trials - 1 > SEED_MAX:
+        raise ConfigError(f"--seed {args.seed}: the last trial's seed would pass {SEED_MAX}")
+    replaceable_file(args.figure, f"--figure {args.figure}")
+    if not args.figure.expanduser().parent.is_dir():
+        raise ConfigError(f"--figure {args.figure}: no such folder")
     try:
         import matplotlib  # noqa: F401  (the figure; checked before minutes of simulation)
     except ImportError:
@@ -86,7 +98,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
         from retouch_console.backend.tasks.fast import FAST_CONDITIONS
 
-        runs = args.trials * len(FAST_CONDITIONS if args.fast else CONDITIONS) * max(args.demos, 1)
+        runs = args.trials * len(FAST_CONDITIONS if args.fast else CONDITIONS) * (args.demos or 1)
         bar = tqdm(total=runs, unit="trial", file=sys.stderr, leave=False)
 
     def progress(condition: str, seed: int) -> None:

@@ -7,7 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from retouch_console.backend.store import RecordingStore, add_data_dir_argument
+from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.store.paths import check_name
+from retouch_console.commands.options import add_data_dir, add_force
 
 
 def _common_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,7 +27,7 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep only recordings labelled accepted (unlabelled: a complete take whose outcome is success)",
     )
-    add_data_dir_argument(p)
+    add_data_dir(p)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "export-aloha", help="write recordings as ALOHA/ACT episodes (episode_0.hdf5 …, float32)"
     )
     _common_arguments(p)
-    p.add_argument("--force", action="store_true", help="replace the episode files already in DIR")
+    add_force(p, "the episode files already in DIR")
     p.set_defaults(func=run_export_aloha)
 
     p = subparsers.add_parser(
@@ -50,7 +52,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _store(args: argparse.Namespace) -> RecordingStore:
-    store = RecordingStore(args.data_dir)
+    """The store, opened only after the names are checked, never created (the recordings must be
+    there), with ``--out`` checked to lie outside it (an export never writes among its files)."""
+    for name in args.names:
+        check_name(name)
+    store = RecordingStore(args.data_dir, create=False)
+    store.check_outside(args.out, "--out")
     for problem in store.problems:
         print(f"warning: {problem}", file=sys.stderr)
     return store

@@ -35,10 +35,10 @@ PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    from retouch_console.backend.store import add_data_dir_argument
     from retouch_console.commands.hw import add_unit_ports
+    from retouch_console.commands.options import add_data_dir, add_no_progress, add_profile
 
-    add_data_dir_argument(p)
+    add_data_dir(p)
     add_unit_ports(p)
     p.add_argument(
         "--no-pace",
@@ -46,12 +46,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="with real units: run as fast as the bus allows (only for 'hw emulate --no-realtime')",
     )
     p.add_argument("--scene", default="desk", help="follower scene by name: desk (default) or tube")
-    p.add_argument(
-        "--profile",
-        default=None,
-        help="nominal-model profile, a name or a .toml path (default: [control].profile)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_profile(p)
+    add_no_progress(p)
     add_camera_arguments(p)
 
 
@@ -119,7 +115,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("record", help="record a bilateral take in the simulation, hand scripted")
     p.add_argument("--seconds", type=float, default=6.0, help="length of the take [s]")
     p.add_argument("--script", default="press", help="leader-hand script: press (default) or reach")
-    p.add_argument("--seed", type=int, default=None, help="seed of the encoders' noise")
+    from retouch_console.commands.options import add_seed
+
+    add_seed(p, None, "the encoders' noise")
     _common(p)
     p.set_defaults(func=run_record)
 
@@ -136,7 +134,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--alpha", type=float, default=None, help="internal-division ratio 0..1 (default: [control])"
     )
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1 applied first")
-    p.add_argument("--push", default=None, help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0")
+    p.add_argument(
+        "--push",
+        default=None,
+        help="editor-hand push fx,fy,fz@t0-t1 [N, s], e.g. 0,3,0@1.0-2.0 (at most [virtual_hand]"
+        " max_push N for max_push_seconds s)",
+    )
     from retouch_console.commands.edit import add_segment_arguments
 
     add_segment_arguments(p)
@@ -144,8 +147,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_retouch)
 
 
-def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
-    """``fx,fy,fz@t0-t1`` -> (force [N] (3,), t0 [s], t1 [s]); None stays None."""
+def parse_push(text: str | None, hand=None) -> tuple[np.ndarray, float, float] | None:
+    """``fx,fy,fz@t0-t1`` -> (force [N] (3,), t0 [s], t1 [s]); None stays None. ``hand``: the
+    robot's ``HandGains`` (None: the configured robot's), whose ``max_push`` [N] bounds the
+    force's magnitude and ``max_push_seconds`` [s] the window, as for the console's push pad."""
     if text is None:
         return None
     try:
@@ -156,6 +161,21 @@ def parse_push(text: str | None) -> tuple[np.ndarray, float, float] | None:
         raise ConfigError(f"--push '{text}' must look like fx,fy,fz@t0-t1 (e.g. 0,3,0@1.0-2.0)") from None
     if force.shape != (3,) or not np.all(np.isfinite(force)) or not math.isfinite(t1) or not t1 > t0 >= 0:
         raise ConfigError(f"--push '{text}': three finite force components and 0 <= t0 < t1")
+    if hand is None:
+        from retouch_console.robot import load_robot
+
+        hand = load_robot().virtual_hand
+    magnitude = float(np.linalg.norm(force))
+    if magnitude > hand.max_push:
+        raise ConfigError(
+            f"--push '{text}': a push of {magnitude:.4g} N is more than a hand may push"
+            f" ({hand.max_push:g} N, [virtual_hand] max_push)"
+        )
+    if t1 - t0 > hand.max_push_seconds:
+        raise ConfigError(
+            f"--push '{text}': a push of {t1 - t0:g} s is longer than one press may hold"
+            f" ({hand.max_push_seconds:g} s, [virtual_hand] max_push_seconds)"
+        )
     return force, t0, t1
 
 
@@ -245,10 +265,10 @@ def _close_run(engine, hardware: dict) -> None:
         _close(hardware)
 
 
-def _store(args):
+def _store(args, *, create: bool = True):
     from retouch_console.backend.store import RecordingStore
 
-    return RecordingStore(args.data_dir)
+    return RecordingStore(args.data_dir, create=create)
 
 
 def run_record(args: argparse.Namespace) -> int:
@@ -261,8 +281,10 @@ def run_record(args: argparse.Namespace) -> int:
     if args.script not in SCRIPTS:
         raise ConfigError(f"--script {args.script}: unknown hand script (known: {', '.join(SCRIPTS)})")
     from retouch_console.commands.hw import unit_ports
+    from retouch_console.commands.options import check_profile_flag
 
     config = load_robot()
+    check_profile_flag(config, args.profile)
     cameras = camera_choice(args, config, real_follower=bool(unit_ports(args).get("follower")))
     store = _store(args)
     store.check_writable()
@@ -304,20 +326,25 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     from retouch_console.backend.store.paths import check_name
     from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.commands.edit import checked_alpha, segment_command
+    from retouch_console.commands.hw import unit_ports
+    from retouch_console.commands.options import check_profile_flag
     from retouch_console.robot import load_robot
 
     # every refusal that needs no recording comes before any loading
     check_name(args.name)
     check_speed(args.speed)
     alpha = checked_alpha(getattr(args, "alpha", None))
-    push = parse_push(getattr(args, "push", None))
-    from retouch_console.commands.hw import unit_ports
-
     config = load_robot()
+    push = parse_push(getattr(args, "push", None), config.virtual_hand)
+    check_profile_flag(config, args.profile)
     cameras = camera_choice(args, config, real_follower=bool(unit_ports(args).get("follower")))
-    store = _store(args)
+    store = _store(args, create=False)  # the recording must be there, so must its folder
     units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     save = mode == Mode.RETOUCH or not args.no_save
+    info = store.info(args.name)
+    if info.error is None:  # else load says what is wrong
+        # a run at --speed k records the recording's duration / k: bounded as an edit's result
+        store.check_edit_size(info, info.duration / args.speed, f"--speed {args.speed:g}")
     if save:
         store.check_writable()
     recording = store.load(args.name, config.joint_names)

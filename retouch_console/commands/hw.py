@@ -14,8 +14,12 @@ import numpy as np
 
 from retouch_console.backend.dynamixel import protocol as p
 from retouch_console.backend.dynamixel.driver import ServoArm, StartupReport
-from retouch_console.errors import RetouchError
+from retouch_console.commands.options import add_robot, byte, count
+from retouch_console.errors import ConfigError, RetouchError
 from retouch_console.robot import load_robot
+
+#: Most read/write cycles ``hw check`` times: 100000 cycles are a few minutes on the bus.
+MAX_CYCLES = 100_000
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,16 +28,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     c = sub.add_parser("check", help="servos, firmware, timing registers, latency, and cycle time")
     c.add_argument("--port", required=True, help="serial port of the arm's U2D2 (e.g. /dev/ttyUSB0)")
-    c.add_argument("--robot", default="crane_x7")
-    c.add_argument("--cycles", type=int, default=200, help="read/write cycles to time (default 200)")
+    add_robot(c)
+    c.add_argument(
+        "--cycles",
+        type=count(1, MAX_CYCLES),
+        default=200,
+        help=f"read/write cycles to time (default 200; 1 .. {MAX_CYCLES})",
+    )
     c.add_argument("--fix", action="store_true", help="write Return Delay Time and Status Return Level")
     c.add_argument("--latency-ms", type=float, default=None, help="override the SDK's latency allowance")
     c.set_defaults(func=run_check)
 
     e = sub.add_parser("emulate", help="run a bus emulator (8 servos + MuJoCo arm) on a pseudo-terminal")
-    e.add_argument("--robot", default="crane_x7")
-    e.add_argument("--firmware", type=int, default=None, help="firmware version the servos report")
-    e.add_argument("--return-delay-time", type=int, default=None, help="Return Delay Time register value")
+    add_robot(e)
+    e.add_argument("--firmware", type=byte, default=None, help="firmware version the servos report (0..255)")
+    e.add_argument(
+        "--return-delay-time", type=byte, default=None, help="Return Delay Time register value (0..255)"
+    )
     e.add_argument("--pose-deg", type=float, nargs="+", default=None, help="initial joint angles [deg]")
     e.add_argument("--no-realtime", action="store_true", help="advance the arm only on the host's ticks")
     e.add_argument("--print-port", action="store_true", help="print only the port name (for scripts)")
@@ -110,6 +121,8 @@ def time_cycles(arm: ServoArm, cycles: int) -> tuple[np.ndarray, int]:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    if args.latency_ms is not None and not (math.isfinite(args.latency_ms) and 0 < args.latency_ms <= 1000):
+        raise ConfigError(f"--latency-ms {args.latency_ms:g}: an allowance in 0 .. 1000 ms")
     config = load_robot(args.robot)
     arm = ServoArm(config, args.port, name=args.port, latency_timer_ms=args.latency_ms)
     try:
@@ -151,6 +164,8 @@ def run_emulate(args: argparse.Namespace) -> int:
     if args.pose_deg is not None:
         if len(args.pose_deg) != config.n_joints:
             raise RetouchError(f"--pose-deg needs {config.n_joints} angles, got {len(args.pose_deg)}")
+        if not all(math.isfinite(a) for a in args.pose_deg):
+            raise ConfigError("--pose-deg: the angles must be finite numbers")
         emulator.physics.arm.set_angles(np.radians(args.pose_deg))
         emulator.physics.publish(emulator.ordered)
     bus = PtyBus(emulator, realtime=not args.no_realtime)

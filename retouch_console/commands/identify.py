@@ -23,6 +23,9 @@ import numpy as np
 from retouch_console.errors import ConfigError, RefusedError
 
 _PROFILE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+#: Longest excitation [s]: the run is held in memory at the control rate, and the fit converges
+#: in a minute (the default); an hour is already far more than any fit needs.
+MAX_EXCITATION_SECONDS = 3600.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,9 +33,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sim", action="store_true", help="identify the simulated arm (writes the user's NAME.toml)"
     )
-    p.add_argument("--robot", default="crane_x7")
-    p.add_argument("--seconds", type=float, default=60.0, help="excitation length [s] (default 60)")
-    p.add_argument("--seed", type=int, default=0, help="excitation seed")
+    from retouch_console.commands.options import add_robot, add_seed
+
+    add_robot(p)
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=60.0,
+        help=f"excitation length [s] (default 60; at most {MAX_EXCITATION_SECONDS:g})",
+    )
+    add_seed(p, 0, "the excitation")
     p.add_argument("--name", default="sim", help="profile name to write (default sim)")
     p.add_argument(
         "--out",
@@ -58,6 +68,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def profile_destination(config, name: str, out: str | None) -> Path:
     """Where ``identify`` writes: ``out``, else the user's profiles folder; never a shipped profile."""
+    from retouch_console.backend.store.files import replaceable_file
     from retouch_console.robot.paths import user_profiles_dir
 
     path = Path(out).expanduser() if out else user_profiles_dir(config.name) / f"{name}.toml"
@@ -68,6 +79,7 @@ def profile_destination(config, name: str, out: str | None) -> Path:
         )
     if path.is_dir():
         raise ConfigError(f"--out {path}: a folder, not a file")
+    replaceable_file(path, f"--out {path}")
     folder = path.parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
@@ -81,12 +93,19 @@ def run_identify(args: argparse.Namespace) -> int:
         raise RefusedError(
             "identify needs a plant: --sim (the simulated arm); hardware identification is not built yet"
         )
-    if not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise ConfigError(f"--seconds {args.seconds:g}: the excitation needs a duration > 0 s")
+    if not (math.isfinite(args.seconds) and 0 < args.seconds <= MAX_EXCITATION_SECONDS):
+        raise ConfigError(
+            f"--seconds {args.seconds:g}: the excitation needs a duration > 0 s, at most"
+            f" {MAX_EXCITATION_SECONDS:g} s"
+        )
     if not _PROFILE_NAME.fullmatch(args.name):
         raise ConfigError(f"--name {args.name!r}: use letters, digits, '_' and '-' (at most 64)")
     if args.figure and not Path(args.figure).expanduser().parent.is_dir():
         raise ConfigError(f"--figure {args.figure}: no such folder")
+    if args.figure:
+        from retouch_console.backend.store.files import replaceable_file
+
+        replaceable_file(Path(args.figure).expanduser(), f"--figure {args.figure}")
     from retouch_console.backend.control.params import ControlParams
     from retouch_console.backend.identify.identification import (
         excitation_trajectory,

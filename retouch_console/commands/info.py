@@ -10,11 +10,13 @@ from retouch_console.robot.description import arm_model, urdf_string, write_urdf
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from retouch_console.commands.options import add_robot
+
     p = subparsers.add_parser("info", help="print the robot's joints, limits and mass")
-    p.add_argument("--robot", default="crane_x7", help="robot folder name (default crane_x7)")
+    add_robot(p)
     p.set_defaults(func=run_info)
     p = subparsers.add_parser("describe", help="check or regenerate the URDF from robot.toml")
-    p.add_argument("--robot", default="crane_x7")
+    add_robot(p)
     p.add_argument("--write", action="store_true", help="write the URDF file")
     p.set_defaults(func=run_describe)
 

@@ -2,9 +2,10 @@
 ``export-csv`` and ``import-csv``. Each takes ``--data-dir`` (else ``RETOUCH_DATA_DIR``, else the
 default folder); a bad file or name ends as one ``error:`` line with exit status 2.
 
-Reading commands (``list``, ``inspect``, ``export-csv``) never create the data folder: a folder
-named by flag or environment that does not exist is an error; the default one not made yet holds
-no recordings. ``inspect`` also takes the path of a file anywhere.
+No command here creates the data folder but ``import-csv``, and that one only once the CSV has
+been read and checked: a folder named by flag or environment that does not exist is an error; the
+default one not made yet holds no recordings. ``inspect`` also takes the path of a file anywhere.
+Every file named is looked at with ``stat`` first: a FIFO or a device is refused, never opened.
 """
 
 from __future__ import annotations
@@ -14,37 +15,38 @@ import os
 import sys
 from pathlib import Path
 
-from retouch_console.backend.store import RecordingStore, add_data_dir_argument
+from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.store.files import regular_file
 from retouch_console.backend.store.info import LIST_HEADER, list_line, summary_lines
 from retouch_console.backend.store.paths import DATA_DIR_ENV, SUFFIX, check_name, resolve_data_dir
-from retouch_console.errors import RecordingError
+from retouch_console.commands.options import add_data_dir, add_force, add_robot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("list", help="list the recordings in the data folder (metadata only)")
-    add_data_dir_argument(p)
+    add_data_dir(p)
     p.set_defaults(func=run_list)
 
     p = subparsers.add_parser("inspect", help="validate one recording and print its summary")
     p.add_argument("name", help="recording name (the file's name without .h5), or the path of a .h5 file")
-    add_data_dir_argument(p)
+    add_data_dir(p)
     p.set_defaults(func=run_inspect)
 
     p = subparsers.add_parser("recover", help="save interrupted takes as recordings marked incomplete")
-    add_data_dir_argument(p)
+    add_data_dir(p)
     p.set_defaults(func=run_recover)
 
     p = subparsers.add_parser("speed-up", help="make a new recording played k times faster")
     p.add_argument("name", help="recording to speed up (left unchanged)")
     p.add_argument("k", type=float, help="speed factor, e.g. 3 (non-integer k resamples)")
-    add_data_dir_argument(p)
+    add_data_dir(p)
     p.set_defaults(func=run_speed_up)
 
     p = subparsers.add_parser("export-csv", help="write a recording as CSV (one row per tick)")
     p.add_argument("name", help="recording name")
     p.add_argument("output", nargs="?", help="CSV file to write (default: NAME.csv here)")
-    p.add_argument("--force", action="store_true", help="replace the CSV and its sidecar if they exist")
-    add_data_dir_argument(p)
+    add_force(p, "the CSV and its sidecar if they exist")
+    add_data_dir(p)
     p.set_defaults(func=run_export_csv)
 
     p = subparsers.add_parser("import-csv", help="import a CSV (columns as export-csv writes) as a recording")
@@ -56,10 +58,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="control rate [Hz] (default: the sidecar's, else from the time column)",
     )
-    p.add_argument("--robot", default=None, help="robot the data is from (default: the sidecar's or unknown)")
+    add_robot(p, None, "robot folder name the data is from (default: the sidecar's, else unknown)")
     p.add_argument("--backend", default=None, choices=["simulation", "hardware", "unknown"])
     p.add_argument("--controller", default=None, help="controller that recorded it")
-    add_data_dir_argument(p)
+    add_data_dir(p)
     p.set_defaults(func=run_import_csv)
 
 
@@ -109,13 +111,16 @@ def _inspect_lines(args: argparse.Namespace) -> list[str]:
         check_name(text)  # a bad name is refused before the folder is opened
         return _open(args, create=False).inspect(text)
     path = Path(text).expanduser()
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such file")
+    regular_file(path)  # a FIFO would block the read for ever
     return summary_lines(read_h5(path, path.stem), path)
 
 
 def run_recover(args: argparse.Namespace) -> int:
-    store = RecordingStore(args.data_dir, recover=False)
+    root = resolve_data_dir(args.data_dir)
+    if not root.exists() and not _named_folder(args):
+        print(f"0 take(s) recovered in {root} (the folder is made with the first recording)")
+        return 0
+    store = RecordingStore(args.data_dir, recover=False, create=False)
     names = store.recover()
     for name in names:
         print(f"recovered '{name}' (marked incomplete)")
@@ -145,8 +150,12 @@ def run_export_csv(args: argparse.Namespace) -> int:
 
 
 def run_import_csv(args: argparse.Namespace) -> int:
-    store = _open(args)
+    from retouch_console.backend.store.store import read_csv_file
+
+    if args.name is not None:
+        check_name(args.name)
     meta = {"rate": args.rate, "robot": args.robot, "backend": args.backend, "controller": args.controller}
-    name = store.import_csv(args.file, args.name, **meta)
+    rec = read_csv_file(args.file, **meta)  # read and checked before the data folder is made
+    name = _open(args).save_imported(rec, args.file, args.name)
     print(f"imported {args.file} as '{name}'")
     return 0

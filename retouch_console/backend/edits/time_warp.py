@@ -133,12 +133,29 @@ class SpeedProfile:
         return None
 
     def check_within(self, duration: float) -> None:
-        """Refuse intervals that start at or beyond the recording's end ``duration`` [s]."""
+        """Refuse intervals that start at or beyond the recording's end ``duration`` [s], and a
+        border wider than the recording (or than the default border, for a very short one): the
+        blend's window is ``border`` seconds of rows, so an absurd width is an absurd allocation."""
+        widest = max(duration, DEFAULT_BORDER)
+        if self.border > widest:
+            raise RefusedError(
+                f"profile border {self.border:g} s is wider than the recording ({duration:.3f} s);"
+                f" choose at most {widest:g} s"
+            )
         for i in self.intervals:
             if i.end > duration + 1e-9 and not math.isinf(i.end):
                 raise RefusedError(
                     f"profile interval {i.start:g}-{i.end:g} reaches beyond the recording ({duration:.3f} s)"
                 )
+
+    def child_duration(self, duration: float) -> float:
+        """The length [s] of a ``duration`` recording played by this profile, borders left out
+        (each interval's part within the recording lasts len / k): what an edit would write."""
+        out = duration
+        for i in self.intervals:
+            inside = max(0.0, min(i.end, duration) - i.start)
+            out += inside * (1.0 / i.factor - 1.0)
+        return out
 
     def factor_on(self, n_rows: int, period: float) -> np.ndarray:
         """k at every parent row i·period (n_rows,): the piecewise factor blended at its borders."""

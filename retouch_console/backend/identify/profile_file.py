@@ -1,17 +1,57 @@
-"""Writing a plant profile (``profiles/<name>.toml``) of the extended structure.
+"""Writing a plant profile (``profiles/<name>.toml``) of the extended structure, and checking one.
 
 The file is what :meth:`NominalModel.from_profile` reads; comments at the top say how it was made
 and how well it fits. Written atomically (a temporary file renamed over the old one).
+:func:`check_profile` reads a profile a user names as :meth:`NominalModel.from_profile` would,
+but looks first (``stat``: never a FIFO or a device opened) and says in one line what is wrong.
 """
 
 from __future__ import annotations
 
 import os
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from retouch_console.backend.control.nominal import NominalModel
+from retouch_console.backend.store.files import regular_file
+from retouch_console.errors import ConfigError, RecordingError
+
+#: A plant profile is a few kB of TOML; anything far larger is not one (and is not read whole).
+MAX_PROFILE_BYTES = 1 << 20
+
+
+def check_profile(config, name: str) -> NominalModel:
+    """The nominal model of plant profile ``name`` (a name or a path, resolved as
+    :meth:`RobotConfig.profile_path` does), or a one-line ConfigError: missing, not a regular
+    file, too large, not UTF-8 text, not TOML, not the profile format."""
+    path = config.profile_path(name)
+    try:
+        st = regular_file(path)
+    except RecordingError as exc:
+        hint = " (run 'retouch-console identify --sim' to make it)" if path.stem == "sim" else ""
+        raise ConfigError(f"{exc}{hint}") from None
+    if st.st_size > MAX_PROFILE_BYTES:
+        raise ConfigError(f"{path}: {st.st_size} bytes, not a plant profile (at most {MAX_PROFILE_BYTES})")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text, not a plant profile") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return NominalModel.from_tables(config, raw, str(path))
+    except ConfigError:
+        raise
+    except Exception as exc:  # a table where a number belongs, and the like: still one line
+        raise ConfigError(f"{path}: not a plant profile ({type(exc).__name__}: {exc})") from None
 
 
 def _floats(values) -> str:

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from retouch_console.backend.store.files import kind_of
 from retouch_console.backend.store.recording import (
     COMMAND_SIGNALS,
     LINEAGE_FIELDS,
@@ -141,6 +143,10 @@ def _open(path: Path) -> h5py.File:
     """Open for reading, telling 'missing', 'not HDF5' and 'truncated' apart."""
     where = str(path)
     try:
+        # stat before open: opening a FIFO waits for a writer for ever, a device reads garbage
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):
+            raise fail(where, f"{kind_of(mode)}, not a regular file")
         with open(path, "rb") as f:
             head = f.read(len(_HDF5_SIGNATURE))
     except FileNotFoundError:

@@ -3,7 +3,10 @@
 The data folder is, in order: the ``--data-dir`` flag, the ``RETOUCH_DATA_DIR`` environment
 variable, else ``$XDG_DATA_HOME/retouch-console/recordings`` (``~/.local/share/...`` when
 ``XDG_DATA_HOME`` is unset). A recording named ``NAME`` is the file ``NAME.h5`` directly in that
-folder; a name is letters, digits, ``.``, ``_`` and ``-``, so it can never reach outside.
+folder; a name is letters, digits, ``.``, ``_`` and ``-``, so it can never reach outside. A name
+given with the file's ``.h5`` is taken without it (``take.h5`` is the recording ``take``), so a
+name itself never ends in ``.h5``: a file ``x.h5.h5`` or ``my take (copy).h5`` put into the folder
+by hand is listed as unreadable, "not a valid recording name", and is never read.
 """
 
 from __future__ import annotations
@@ -52,12 +55,20 @@ def check_name(name: str) -> str:
     if not isinstance(name, str):
         raise RecordingError(f"recording name must be a string, not {type(name).__name__}")
     stem = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
-    if not _NAME.fullmatch(stem) or ".." in stem:
+    if not _NAME.fullmatch(stem) or ".." in stem or stem.endswith(SUFFIX):
         raise RecordingError(
             f"'{name}': not a valid recording name (use letters, digits, '.', '_' and '-',"
             " at most 120, starting with a letter or digit)"
         )
     return stem
+
+
+def is_recording_name(stem: str) -> bool:
+    """True when ``stem`` (a file's name without ``.h5``) is a name the store gives a recording."""
+    try:
+        return check_name(stem) == stem
+    except RecordingError:
+        return False
 
 
 def recording_path(root: Path, name: str) -> Path:

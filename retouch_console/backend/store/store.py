@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import fcntl
 import logging
+import math
 import os
 import re
 import secrets
+import stat
 import time as _time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -20,6 +22,13 @@ import numpy as np
 from retouch_console.backend.store import csv_io, labels
 from retouch_console.backend.store.atomic import write_new
 from retouch_console.backend.store.derive import retime_recording, splice_recording
+from retouch_console.backend.store.files import (
+    is_within,
+    kind_of,
+    real,
+    regular_file,
+    replaceable_file,
+)
 from retouch_console.backend.store.h5file import read_h5, read_header, write_h5
 from retouch_console.backend.store.info import RecordingInfo, summary_lines
 from retouch_console.backend.store.journal import (
@@ -33,10 +42,13 @@ from retouch_console.backend.store.paths import (
     CAMERA_SUFFIX,
     SUFFIX,
     check_name,
+    is_recording_name,
     recording_path,
     resolve_data_dir,
 )
 from retouch_console.backend.store.recording import (
+    COMMAND_SIGNALS,
+    UNIT_SIGNALS,
     UNITS,
     Recording,
     RecordingMeta,
@@ -55,6 +67,14 @@ JOURNAL_DIR = ".takes"
 _STALE_TMP_SECONDS = 60.0
 #: Fewest samples a speed-up may leave: fewer is no motion to replay, so it is refused.
 MIN_SPED_UP_SAMPLES = 10
+#: The largest recording [B, float64 in memory, as written: the file is not compressed] an edit
+#: (speed-up, re-timing, a copy at ``--speed``) may make out of a smaller one: 256 MiB, about
+#: 9 minutes of three units at 500 Hz. A recording is loaded whole, and resampling holds a few
+#: copies of it, so a slow-down by ×0.001 would exhaust the memory or the disk; longer results
+#: are made in steps a person can check (speed the parent up, or edit a shorter one).
+MAX_EDIT_BYTES = 256 * 2**20
+#: Bytes of one row besides the joints' columns: time, source_time, α (float64) and the mask.
+_ROW_EXTRA_BYTES = 3 * 8 + 1
 
 
 class RecordingStore:
@@ -139,8 +159,28 @@ class RecordingStore:
         return info
 
     def list(self) -> list[RecordingInfo]:
-        """Every recording's metadata, without reading any array (cheap for thousands of files)."""
-        return [self.info(name) for name in self.names()]
+        """Every recording's metadata, without reading any array (cheap for thousands of files).
+
+        Never fails for one file: each ``*.h5`` is a recording or an entry with ``error`` set (a
+        name the store would not give, a FIFO or folder, a link leading outside, a broken file);
+        nothing but a regular file is ever opened."""
+        return [self._listed(stem) for stem in self.names()]
+
+    def _listed(self, stem: str) -> RecordingInfo:
+        path = self.root / (stem + SUFFIX)
+        if not is_recording_name(stem):
+            try:
+                size = path.lstat().st_size
+            except OSError:
+                size = 0
+            return RecordingInfo(
+                stem, path, size, error="not a valid recording name (letters, digits, '.', '_' and '-';"
+                " rename the file to use it)"
+            )
+        try:
+            return self.info(stem)
+        except RecordingError as exc:  # a link that leads outside the folder
+            return RecordingInfo(stem, path, 0, error=str(exc))
 
     def load(self, name: str, joint_names: Sequence[str] | None = None) -> Recording:
         """Read and validate a recording; with ``joint_names``, also check it is for those joints."""
@@ -160,17 +200,20 @@ class RecordingStore:
         """Label recording ``name``: quality (accepted / rejected / unlabelled), notes, tags."""
         labels.set_labels(self.path(name), quality, notes, tags)
 
-    def rename(self, old: str, new: str) -> None:
-        """Rename a recording (refused if ``new`` is taken); its children's parent follows."""
+    def rename(self, old: str, new: str) -> str:
+        """Rename a recording (refused if ``new`` is taken); its children's parent follows.
+        Returns the new name as stored (``x.h5`` given is ``x``): show that one."""
         labels.rename(self.root, old, new, labels.children_of(self.list(), check_name(old)))
+        return check_name(new)
 
     def trash(self, name: str) -> str:
         """Move a recording into the trash; returns its name there (:meth:`restore` undoes it)."""
         return labels.trash(self.root, name)
 
-    def restore(self, trashed: str, name: str) -> None:
-        """Bring ``trashed`` back from the trash as ``name``."""
+    def restore(self, trashed: str, name: str) -> str:
+        """Bring ``trashed`` back from the trash as ``name``; returns the name as stored."""
         labels.restore(self.root, trashed, name)
+        return check_name(name)
 
     def trashed(self) -> list[str]:
         """Names in the trash."""
@@ -220,6 +263,8 @@ class RecordingStore:
 
         k = check_factor(k)
         info = self.info(name)
+        if info.error is None:
+            self.check_edit_size(info, info.duration / k, f"speed-up ×{k:g}")
         if info.error is None and sped_up_length(info.n_samples, k) < MIN_SPED_UP_SAMPLES:
             left = sped_up_length(info.n_samples, k)
             raise RecordingError(
@@ -234,6 +279,10 @@ class RecordingStore:
     def retime(self, name: str, profile) -> str:
         """A new recording: ``name`` re-timed by a ``SpeedProfile`` (:mod:`.edits.time_warp`), saved
         as ``NAME-rt``; the lineage keeps the profile, ``source_time`` the parent time of each row."""
+        info = self.info(name)
+        if info.error is None:
+            profile.check_within(info.duration)
+            self.check_edit_size(info, profile.child_duration(info.duration), "re-timing")
         parent = self.load(name)
         return self._save(retime_recording(parent, profile), f"{parent.meta.name}-rt", strict=False)
 
@@ -275,21 +324,54 @@ class RecordingStore:
             }
         return name, attach_take_cameras(self.path(name), cameras, **mapping)
 
+    def check_edit_size(self, info: RecordingInfo, seconds: float, what: str) -> None:
+        """Refuse an edit of ``info`` that would write ``seconds`` of it and grow it beyond
+        :data:`MAX_EDIT_BYTES`; the line says the rows, the size and the limit."""
+        rate = info.rate or 0.0
+        rows = seconds * rate if math.isfinite(seconds) else math.inf
+        if rows <= (info.n_samples or 0):
+            return  # never larger than what is already there
+        size = rows * row_bytes(len(info.units), len(info.joint_names))
+        if size > MAX_EDIT_BYTES:
+            raise RecordingError(
+                f"{what} of '{info.name}' ({info.duration:.2f} s) would write {rows:.3g} rows"
+                f" ({size / 1e6:.3g} MB), more than an edit may write ({MAX_EDIT_BYTES / 1e6:.0f} MB,"
+                f" {MAX_EDIT_BYTES // row_bytes(len(info.units), len(info.joint_names))} rows of it);"
+                " choose a larger factor or a shorter recording"
+            )
+
+    def check_outside(self, path: str | os.PathLike, what: str) -> None:
+        """Refuse an output ``path`` that resolves to the data folder or anything inside it:
+        recordings, journals, ``.takes``, the trash are the store's, never an export's, whatever
+        ``--force`` says (links and ``..`` are resolved first)."""
+        if is_within(path, self.root):
+            raise RecordingError(
+                f"{what} {path}: lies in the data folder {real(self.root)}, whose files are the"
+                " store's; write it elsewhere"
+            )
+
     # ---- CSV ------------------------------------------------------------------------------
 
     def export_csv(self, name: str, path: str | os.PathLike, *, force: bool = False) -> Path:
         """Write recording ``name`` as CSV to ``path`` (a file outside the store, the user's) with
-        its sidecar ``NAME.meta.json``; an existing file is refused unless ``force``."""
-        out = Path(path)
+        its sidecar ``NAME.meta.json``; an existing file is refused unless ``force``, and so is
+        one that is not a regular file or lies in the data folder, with or without ``force``."""
+        out = Path(path).expanduser()
+        for target in (out, csv_io.sidecar_path(out)):
+            self.check_outside(target, "export")
+            replaceable_file(target)
         csv_io.write_csv(self.load(name), out, force=force)
         return out
 
     def import_csv(self, path: str | os.PathLike, name: str | None = None, **meta: str | float | None) -> str:
         """Import a CSV (see :mod:`csv_io`) as a new recording; returns its name."""
-        source = Path(path)
-        rec = csv_io.read_csv(source, **meta)
+        return self.save_imported(read_csv_file(path, **meta), path, name)
+
+    def save_imported(self, rec: Recording, path: str | os.PathLike, name: str | None = None) -> str:
+        """Save ``rec``, read from the CSV ``path`` by :func:`read_csv_file`: as ``name``, else
+        under a name made from the file's."""
         if name is None:
-            return self._save(rec, check_name_from(source.stem), strict=False)
+            return self._save(rec, check_name_from(Path(path).stem), strict=False)
         return self.save(rec, name)
 
     # ---- takes ---------------------------------------------------------------------------
@@ -372,7 +454,8 @@ class RecordingStore:
             return
         claimed = set()
         for entry in entries:
-            if entry.name.endswith((JOURNAL_SUFFIX, JOURNAL_SUFFIX + ".broken")):
+            # is_file: stat, so a FIFO among them is never opened
+            if entry.name.endswith((JOURNAL_SUFFIX, JOURNAL_SUFFIX + ".broken")) and entry.is_file():
                 cameras = journal_cameras(entry)
                 if cameras is not None:
                     claimed.add(cameras.name if cameras.parent == self.journal_dir else str(cameras))
@@ -395,7 +478,11 @@ class RecordingStore:
 
     def _recover_one(self, path: Path) -> str | None:
         try:
-            fd = os.open(path, os.O_RDONLY)
+            mode = os.stat(path).st_mode
+            if not stat.S_ISREG(mode):  # a FIFO named like a journal would block the open for ever
+                raise RecordingError(f"{kind_of(mode)}, not a regular file")
+            # O_NONBLOCK as well: should it become a FIFO after the stat, open still returns
+            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         except FileNotFoundError:
             return None  # finished meanwhile
         try:
@@ -481,6 +568,21 @@ def _auto_stem(meta: RecordingMeta) -> str:
     digits = "".join(ch for ch in meta.created[:19] if ch.isdigit())
     stamp = f"{digits[:8]}-{digits[8:14]}" if len(digits) >= 14 else "recording"
     return f"{stamp}-{meta.operation}"
+
+
+def row_bytes(n_units: int, n_joints: int) -> int:
+    """Bytes one row of a recording holds: every unit's four signals and the three commands per
+    joint (float64), and the per-row extras."""
+    return 8 * n_joints * (len(UNIT_SIGNALS) * n_units + len(COMMAND_SIGNALS)) + _ROW_EXTRA_BYTES
+
+
+def read_csv_file(path: str | os.PathLike, **meta: str | float | None) -> Recording:
+    """A CSV read and checked (:func:`csv_io.read_csv`) after ``stat`` says it is a regular file,
+    so nothing is written, nor a folder made, before a bad file is refused."""
+    regular_file(path)
+    rec = csv_io.read_csv(Path(path), **meta)
+    check_recording(rec, check_name_from(Path(path).stem))
+    return rec
 
 
 def check_name_from(stem: str) -> str:
