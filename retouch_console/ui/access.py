@@ -251,9 +251,8 @@ class OriginCheck:
             return f"Origin {origin[:80]!r} is not a web page's origin"
         if normal in self.origins:
             return None
-        origin_host, origin_port = _host_and_port(urlsplit(normal).netloc) or ("", None)
-        default = 443 if normal.startswith("https") else 80
-        if origin_host == host and origin_port == (port or default):
+        # the console serves plain HTTP: its own pages' origin is http://Host
+        if normal == check_origin(f"http://{host_header}"):
             return None
         return f"a page of {normal} may not use this console (add it with --allow-origin)"
 
