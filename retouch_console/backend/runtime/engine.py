@@ -37,7 +37,7 @@ from retouch_console.backend.runtime.segment_edit import (
 )
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
-from retouch_console.errors import HardwareError, RefusedError, RetouchError
+from retouch_console.errors import HardwareError, RecordingError, RefusedError, RetouchError
 
 EASE_IN, RUN = "ease-in", "run"
 #: The units each motion mode drives (the leader of play and retouch is the recording).
@@ -149,6 +149,8 @@ class Engine:
         self.controller = None
         self.writer = None
         self.take_start = 0
+        #: why the take's journal cannot be written (its writer raised), until the take is ended
+        self.take_failure: str | None = None
         self.message: str | None = None
         self.last_saved: str | None = None
         self.last_result = None
@@ -239,6 +241,8 @@ class Engine:
     def handle(self, command: object) -> str:
         """Apply one command between ticks; returns a one-line confirmation, raises RefusedError."""
         self.finish_tick()
+        if self.take_failure is not None:  # ended before the command: a Stop finds nothing running
+            self._take_failed()
         if isinstance(command, c.EmergencyStop):
             self.trip(command.reason)
             return "emergency stop: safe stop started"
@@ -543,7 +547,7 @@ class Engine:
     def discard(self, why: str) -> str:
         """End a segment edit without saving anything (the parent stays as it is)."""
         self.finish_tick()
-        writer, self.writer = self.writer, None
+        writer, self.writer, self.take_failure = self.writer, None, None
         if writer is not None:
             self._end_cameras(discard=True)
             writer.abort()
@@ -553,12 +557,21 @@ class Engine:
         return text
 
     def stop(self) -> str:
-        """End the running mode (save a take in progress) and hold every unit where it is."""
+        """End the running mode (save a take in progress) and hold every unit where it is.
+
+        A take that cannot be saved (its journal failed) still ends the mode, and the failure
+        is what it says and returns ("take not saved: ...")."""
         self.finish_tick()
+        if self.take_failure is not None:
+            return self._take_failed()
         if self.mode == Mode.IDLE:
             return "idle"
         had_take = self.writer is not None
-        saved = self._finish_take()
+        try:
+            saved = self._finish_take()
+        except RetouchError as exc:
+            self.take_failure = str(exc)
+            return self._take_failed()
         mode = self.mode
         self._to_idle()
         text = f"{mode} stopped" + (
@@ -581,6 +594,23 @@ class Engine:
         if name is not None:
             self.saved(name, getattr(writer, "camera_note", None))
         return name
+
+    def _take_failed(self) -> str:
+        """The take's journal cannot be written (a full disk): its mode ends now, as a take that
+        ended, and one message says why. What reached the disk stays in the journal, for the
+        store's recovery (an incomplete recording at the next start); its cameras' file is
+        finished, so that recovery attaches it. Returns the message."""
+        failure, self.take_failure = self.take_failure, None
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            self._end_cameras()
+            writer.keep_for_recovery()
+        mode = self.mode
+        if mode != Mode.IDLE:
+            self._to_idle()
+        text = f"take not saved: {failure}" + (f"; {mode} stopped" if mode != Mode.IDLE else "")
+        self.say(text)
+        return text
 
     def saved(self, name: str, note: str | None = None) -> None:
         """A take was saved as ``name`` (called at once, or later for the recorder's takes);
@@ -612,22 +642,28 @@ class Engine:
         if self.segment_run is not None and self.writer is not None:
             self._end_cameras(discard=True)
             self.writer.abort()  # a segment edit cut short is discarded, never spliced half-done
-            self.writer = None
+            self.writer, self.take_failure = None, None
             reason = f"{reason}; the segment edit was discarded"
         self.segment_run = None
         if self.keeper is not None:
             self.keeper.let_go()
             self.keeper = None
+        lost = ""
         try:
+            if self.take_failure is not None:
+                raise RecordingError(self.take_failure)
             saved = self._finish_take(stopped=reason)
-        except RetouchError as exc:
-            saved = None
-            self.say(f"safe stop: {reason}; the take could not be saved ({exc})")
+        except RetouchError as exc:  # said with the safe stop, in its one message
+            saved, lost = None, f"; the take could not be saved ({exc})"
+            writer, self.writer, self.take_failure = self.writer, None, None
+            if writer is not None:  # its journal failed: what fitted stays, for recovery
+                self._end_cameras()
+                writer.keep_for_recovery()
         self.controller = None
         self.leader = None
         self.trackers.clear()
         self._set_mode(Mode.IDLE)
-        self.say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else ""))
+        self.say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else "") + lost)
 
     def _reset_safety(self) -> str:
         if self.safety.state == OK:
@@ -650,6 +686,8 @@ class Engine:
         at the tick's end, or with :attr:`defer_results` after it.
         """
         self.finish_tick()
+        if self.take_failure is not None:  # the last row could not be journaled: the take ends
+            self._take_failed()
         try:
             self._tick(consecutive_misses)
         except HardwareError as exc:
@@ -754,9 +792,12 @@ class Engine:
             v.angle, v.velocity = response.angle, response.velocity
             v.reaction_torque = response.reaction_torque
             v.torque_ref = r.torque_ref[unit]
-        if due.row is not None and result is not None:
+        if due.row is not None and result is not None and self.take_failure is None:
             writer, time_s, scalars = due.row
-            writer.append_tick(time_s, result, scalars)
+            try:
+                writer.append_tick(time_s, result, scalars)
+            except RetouchError as exc:  # maybe in the after-tick thread: the loop's next tick ends it
+                self.take_failure = str(exc)
 
     def _camera_tick(self) -> None:
         """Note a frame that is due: the state after this tick's period, which is the next row's

@@ -143,23 +143,29 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
     saver.start()
 
     def drain() -> None:
+        """Journal the take's new rows. A journal that cannot be written (a full disk) ends the
+        take here: what fitted stays in the journal, for the store's recovery, and the loop is
+        told at once, by the take's ident (its take stops; a later finish or abort of it is a
+        no-op here)."""
+        nonlocal writer
         if writer is None:
             return
         rows = ring.pop_take(width, take)  # not the next take's, if its rows are there already
-        if rows.shape[0]:
+        if not rows.shape[0]:
+            return
+        try:
             writer.append_rows(rows)  # the ring's rows have the journal's layout
+        except RetouchError as exc:
+            failed, writer = writer, None
+            failed.keep_for_recovery()
+            replies.put(("error", take, str(exc)))
 
     while True:
         try:
             request = requests.get(timeout=DRAIN_INTERVAL)
         except queue.Empty:
             request = False
-        try:
-            drain()
-        except RetouchError as exc:  # a full disk: what fitted stays in the journal, for recovery
-            writer.keep_for_recovery()
-            replies.put(("error", None, f"{exc}; the take so far is kept for recovery"))
-            writer = None
+        drain()
         if request is False:
             continue
         if request is None:
@@ -180,12 +186,13 @@ def recorder_main(data_root: str | None, ring_name: str, requests, replies) -> N
             elif kind == "finish" and writer is not None:
                 expected, stopped = request[2], request[3]
                 deadline = time.monotonic() + 2.0
-                while writer.n_rows < expected and time.monotonic() < deadline:
+                while writer is not None and writer.n_rows < expected and time.monotonic() < deadline:
                     drain()
                     time.sleep(DRAIN_INTERVAL)
                 drain()
-                done, writer = writer, None
-                saves.put((done, ident, stopped))
+                if writer is not None:  # else its journal failed in the last drains, and was told
+                    done, writer = writer, None
+                    saves.put((done, ident, stopped))
             elif kind == "abort" and writer is not None:
                 writer.abort()
                 writer = None  # its rows still in the ring go with the next take's first drain
@@ -218,6 +225,9 @@ class RemoteTake:
     """The loop's side of a take: same calls as the store's ``TakeWriter``, none of them blocking.
 
     :meth:`finish` returns None: the saved name arrives later through :meth:`Recorder.poll`.
+    failure: why the take's journal cannot be written, once the recorder said so (set by
+    :meth:`Recorder.poll`); from then on :meth:`append_tick` and :meth:`finish` raise it, as the
+    store's writer does, and the recorder has kept the journal for recovery.
     """
 
     def __init__(self, recorder: Recorder, ident: int, units: tuple[str, ...], n: int) -> None:
@@ -226,10 +236,13 @@ class RemoteTake:
         self._zeros = np.zeros(n)
         self._parts_width = (4 * len(units) + 3) * n
         self.n_rows = 0
+        self.failure: str | None = None
 
     def append_tick(self, time_s: float, result, scalars: tuple[float, ...] = ()) -> None:
         """One tick's row: time [s], the tick's result (its arrays are never written again) and
-        the take's per-tick scalars."""
+        the take's per-tick scalars. RecordingError once the take's journal failed."""
+        if self.failure is not None:
+            raise RecordingError(self.failure)
         parts = []
         responses, torque_ref, zeros = result.responses, result.torque_ref, self._zeros
         for unit in self.units:
@@ -241,12 +254,22 @@ class RemoteTake:
         self.n_rows += 1
 
     def finish(self, stopped: str | None = None) -> None:
-        """Save the take (``stopped``: the reason a safe stop cut it short; it is marked so)."""
+        """Save the take (``stopped``: the reason a safe stop cut it short; it is marked so).
+        RecordingError, and nothing asked of the recorder, once the take's journal failed."""
+        self.recorder.closed(self)
+        if self.failure is not None:
+            raise RecordingError(self.failure)
         self.recorder.requests.put(("finish", self.ident, self.n_rows, stopped))
         return None
 
     def abort(self) -> None:
+        self.recorder.closed(self)
         self.recorder.requests.put(("abort", self.ident))
+
+    def keep_for_recovery(self) -> None:
+        """End a take whose journal failed: the recorder kept the journal already (it found the
+        failure), so nothing is asked of it."""
+        self.recorder.closed(self)
 
 
 class Recorder:
@@ -267,6 +290,7 @@ class Recorder:
         # that begins the first take. The recorder process ignores the request.
         self.requests.put(("start", 0))
         self._ids = 0
+        self._open: RemoteTake | None = None  # the take begun and not yet finished or aborted
 
     def begin_take(self, meta, units, joint_names, rate, *, scalars=(), cameras=None) -> RemoteTake:
         """Start a take in the recorder process (the same arguments as the store's; ``cameras``:
@@ -278,17 +302,30 @@ class Recorder:
         self.requests.put(
             ("begin", self._ids, meta, ordered, tuple(joint_names), float(rate), tuple(scalars), cameras)
         )
-        return RemoteTake(self, self._ids, ordered, len(joint_names))
+        self._open = RemoteTake(self, self._ids, ordered, len(joint_names))
+        return self._open
+
+    def closed(self, take: RemoteTake) -> None:
+        """``take`` was finished or aborted: a failure of its journal now is a save's failure."""
+        if self._open is take:
+            self._open = None
 
     def poll(self) -> list[tuple]:
         """Replies that arrived: ("saved", id, name), ("note", id, line on the take's cameras),
-        ("error", id, message) (never blocks)."""
+        ("error", id, message) (never blocks). The failure of the open take's journal is not
+        among them: it goes to that take (:attr:`RemoteTake.failure`), whose engine ends it and
+        tells it, once."""
         out = []
         while may_hold_items(self.replies):
             try:
-                out.append(self.replies.get_nowait())
+                reply = self.replies.get_nowait()
             except queue.Empty:
                 break
+            take = self._open
+            if reply[0] == "error" and take is not None and reply[1] == take.ident:
+                take.failure = reply[2]
+            else:
+                out.append(reply)
         return out
 
     def close(self, timeout: float = 30.0) -> list[tuple]:

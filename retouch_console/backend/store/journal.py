@@ -59,6 +59,9 @@ _BLOCK = struct.Struct("<4sIIQ")
 _U32 = struct.Struct("<I")
 #: Wall time [s] after which a partly filled block is handed to the writer thread.
 FLUSH_INTERVAL = 0.25
+#: What a journal that cannot be written keeps: every block written before, for the store's
+#: recovery (the journal is never deleted on that path; only :meth:`TakeWriter.abort` deletes).
+KEPT = "the take so far is kept for recovery"
 
 
 @dataclass(frozen=True)
@@ -406,7 +409,7 @@ class TakeWriter:
             self._buf, self._fill = self._new_buffer(), 0
         self._block_started = _time.monotonic()
         if self._error is not None:
-            raise fail(str(self.path), f"journal cannot be written ({self._error})")
+            raise self.failure()
 
     def flush(self, timeout: float = 10.0) -> None:
         """Hand over every row appended so far and wait [s] until it is written and fsync'd
@@ -419,7 +422,13 @@ class TakeWriter:
         if not done.wait(timeout):
             raise fail(str(self.path), f"journal not written within {timeout:g} s")
         if self._error is not None:
-            raise fail(str(self.path), f"journal cannot be written ({self._error})")
+            raise self.failure()
+
+    def failure(self) -> RecordingError:
+        """The error of a journal that cannot be written: the system's reason, and that what
+        was written stays (one line)."""
+        reason = getattr(self._error, "strerror", None) or self._error
+        return fail(str(self.path), f"journal cannot be written ({reason}); {KEPT}")
 
     def _write_loop(self) -> None:
         """Background: write handed-over blocks, then fsync once per batch."""
@@ -484,7 +493,7 @@ class TakeWriter:
         self._stop()
         try:
             if self._error is not None:
-                raise fail(str(self.path), f"journal could not be written ({self._error})")
+                raise self.failure()
             rec, cut = journal_to_recording(self.path)
             if rec is None:
                 self.path.unlink(missing_ok=True)
