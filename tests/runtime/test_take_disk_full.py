@@ -111,3 +111,75 @@ def test_the_loop_ends_a_take_whose_journal_cannot_be_written(small_disk):
     finally:
         runtime.stop()
     assert_recovered(root, filler)
+
+
+def test_a_take_stopped_as_its_journal_fails_is_answered_with_that_failure(small_disk, config):
+    """Stop reaching the recorder before the loop heard of the failure: the recorder saves
+    nothing and answers once, by the take's ident, with the failure (no save is waited for)."""
+    from retouch_console.backend.control import CommandValues, TickResult, UnitResponse
+    from retouch_console.backend.runtime.recorder import Recorder
+    from retouch_console.backend.store import RecordingMeta
+
+    root = small_disk / "data"
+    recorder = Recorder(str(root))
+    try:
+        filler = fill(small_disk)
+        n, units = config.n_joints, ("leader", "follower")
+        meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral")
+        take = recorder.begin_take(meta, units, config.joint_names, 500.0)
+        row = np.zeros(n)
+        result = TickResult(
+            {u: row for u in units},
+            {u: UnitResponse(row, row, row) for u in units},
+            CommandValues(row, row, row),
+        )
+        for k in range(2 * ROOM // (8 * (1 + 11 * n))):  # twice the rows the room holds
+            take.append_tick(k * 0.002, result)
+        take.finish()
+        replies: list[tuple] = []
+        wait_until(lambda: replies.extend(recorder.poll()) or replies, 60.0, "the recorder's answer")
+    finally:
+        replies += recorder.close()
+    assert [r[:2] for r in replies] == [("error", take.ident)], replies
+    assert "No space left on device" in replies[0][2] and "kept for recovery" in replies[0][2]
+    assert_recovered(root, filler)
+
+
+def test_the_console_tells_a_full_disk_once_and_its_stop_answers_at_once(small_disk, config):
+    import time
+
+    from retouch_console.ui.access import open_server, stop_server
+    from retouch_console.ui.app import ConsoleApp
+
+    root = small_disk / "data"
+    store = RecordingStore(root)
+    runtime = Runtime(RuntimeOptions(data_root=str(root), paced=False, overrun_watchdog=False))
+    runtime.start(timeout=60.0)
+    server = open_server("127.0.0.1", 0, None)
+    try:
+        app = ConsoleApp(runtime, store, server, config)
+        try:
+            filler = fill(small_disk)
+            assert app.record().ok
+            position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
+            assert app.move_hand(position + np.array([0.0, 0.01, 0.0]), wxyz).ok
+
+            def told():
+                app.frame()
+                return app.state.mode == Mode.IDLE and [m for lv, m in app.events.items if lv == "error"]
+
+            errors = wait_until(told, 60.0, "the take's failure to be told", interval=0.02)
+            for _ in range(5):  # later frames tell nothing more
+                app.frame()
+                time.sleep(0.02)
+            errors = [m for level, m in app.events.items if level == "error"]
+            assert len(errors) == 1, app.events.items
+            assert "No space left on device" in errors[0] and "kept for recovery" in errors[0]
+            outcome = app.stop()  # before: "the take was not saved within 30 s (see the log)"
+            assert not outcome.ok and outcome.message.startswith("nothing to stop; take not saved: ")
+        finally:
+            app.close()
+    finally:
+        stop_server(server)
+        runtime.stop()
+    assert_recovered(root, filler)
