@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import warnings
 from collections import Counter
 from collections.abc import Callable
 from typing import Any
@@ -307,9 +308,16 @@ class GuardedConnection:
                 self._guard.malformed(client, "a text frame (viser speaks binary msgpack)")
                 continue
             try:
-                message = messages.Message.deserialize(frame)
+                # viser warns (a line per frame, quoting the page's text) where a field has the
+                # wrong shape: such a frame is not from a page of the console, and is dropped.
+                with warnings.catch_warnings(record=True) as shapes:
+                    warnings.simplefilter("always")
+                    message = messages.Message.deserialize(frame)
             except Exception as exc:
                 self._guard.malformed(client, f"not a viser message ({type(exc).__name__})")
+                continue
+            if shapes:
+                self._guard.malformed(client, f"a {type(message).__name__} with fields of the wrong shape")
                 continue
             if self._guard.screen(client, message):
                 return frame

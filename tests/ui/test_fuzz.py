@@ -5,9 +5,10 @@ simulation: the first to connect holds control, the second watches. The watcher 
 widget but the emergency stop (which anyone may press, and which lets a simulated arm sag once
 torque is off) hostile values (NaN, ±inf, 1e308, wrong types, unknown choices, changed widget
 bounds, the drag handle's pose) and repeated clicks: nothing it sends may reach the loop, and no
-arm moves. Then the holder sends the same, the emergency stop and worse (malformed messages viser
-drops the connection for): every value that reaches the loop is within the console's own bounds,
-the console keeps running, and Play still works afterwards.
+arm moves. Then the holder sends the same, the emergency stop and worse (malformed frames, which
+the console's guard drops without closing the connection): every value that reaches the loop is
+within the console's own bounds, the console keeps running, and Play still works afterwards.
+(tests/ui/test_fuzz_protocol.py fuzzes every message type of the protocol.)
 
 The figures (messages sent, refused, crashes) are printed; docs/safety.md quotes them.
 """
@@ -75,6 +76,14 @@ class Client:
         except (ConnectionClosed, OSError):
             return False
 
+    def send_frame(self, frame: bytes | str) -> bool:
+        """Send one frame as it is (a message or not); False when the server dropped us."""
+        try:
+            self.ws.send(frame)
+            return True
+        except (ConnectionClosed, OSError):
+            return False
+
     def close(self) -> None:
         self.ws.close()
 
@@ -103,7 +112,7 @@ def targets(app, *, estop: bool) -> dict[str, tuple[str, list]]:
 
 
 def is_malformed(message: dict) -> bool:
-    """A message viser cannot parse (it drops the connection that sent it)."""
+    """A message viser cannot parse (the guard drops it; plain viser dropped the connection)."""
     known = message.get("type") in ("GuiUpdateMessage", "TransformControlsUpdateMessage")
     position = message.get("position", [])
     return not known or "updates" not in message and any(isinstance(v, str) for v in position)
@@ -255,27 +264,21 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
     app, sent_commands, phase, acted, refused = fuzzed
     settle(app)
     port = app.server.get_port()
-    phase[0], start_refused, drops = 2, refused[0], 0
+    phase[0], start_refused, malformed = 2, refused[0], 0
     rng = random.Random(61)
     widgets = targets(app, estop=True)
     client = connect_holder(app, port)
     start_acted = acted[0]
+    guard = app.guard
+    dropped_before = guard.counts["malformed"]
     for _ in range(MESSAGES_PER_PHASE):
         message = hostile_message(rng, widgets, malformed=True)
-        if not client.send(message):
-            # viser dropped this connection for a message it could not decode; its close can
-            # land after the next send. A drop is viser's answer, not a console crash: reconnect.
-            drops += 1
-            client.close()
-            client = connect_holder(app, port)
-            continue
-        if is_malformed(message):
-            # viser drops a connection that sends what it cannot parse: reconnect, take control.
-            assert client.closed.wait(60), message
-            drops += 1
-            client.close()
-            client = connect_holder(app, port)
+        malformed += is_malformed(message)
+        assert client.send(message), message  # the guard drops a bad frame, never the connection
     quiet(app, acted)
+    assert not client.closed.is_set()
+    dropped = guard.counts["malformed"] - dropped_before  # also poses viser cannot read
+    assert dropped >= malformed > 0
     assert app.runtime.running and app._thread.is_alive()
     reach = app.max_hand_distance + 1.0  # world frame: the base is within a metre of the origin
     for _, command in (pc for pc in sent_commands if pc[0] == 2):
@@ -290,7 +293,7 @@ def test_the_holder_gets_only_checked_values_through_and_the_console_keeps_runni
     assert 0.0 <= app.alpha_value <= 1.0 and low <= app.speed_factor <= high
     reached = sum(1 for p, _ in sent_commands if p == 2)
     print(
-        f"\nholder: {MESSAGES_PER_PHASE} messages ({drops} malformed: connection dropped by viser), "
+        f"\nholder: {MESSAGES_PER_PHASE} messages ({dropped} not viser's messages: dropped by the guard), "
         f"{acted[0] - start_acted} actions, {refused[0] - start_refused} refused with a message, "
         f"{reached} checked commands reached the loop, crashes {crashes.count}"
     )
