@@ -15,6 +15,7 @@ import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.tasks.demonstrator import DEMO_NAME
+from retouch_console.errors import RetouchError
 
 
 def free_port() -> int:
@@ -25,13 +26,14 @@ def free_port() -> int:
 
 
 def wait(predicate: Callable[[], bool], timeout: float, what: str) -> None:
-    """Poll ``predicate`` every 20 ms until it holds; after ``timeout`` [s], raise naming ``what``."""
+    """Poll ``predicate`` every 20 ms until it holds; after ``timeout`` [s], raise RetouchError
+    naming ``what`` (a script's one-line failure, never a traceback)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if predicate():
             return
         time.sleep(0.02)
-    raise RuntimeError(f"timed out waiting for {what}")
+    raise RetouchError(f"timed out after {timeout:g} s waiting for {what}")
 
 
 class CircleOperator(threading.Thread):
@@ -95,9 +97,9 @@ def ensure_recording(app, seconds: float) -> str:
     wait(lambda: app.runtime.state().mode == Mode.IDLE, 30, "home")
     outcome = app.record()
     if not outcome.ok:
-        raise RuntimeError(f"could not record a take: {outcome.message}")
+        raise RetouchError(f"could not record a take: {outcome.message}")
     time.sleep(seconds)
     outcome = app.save()
     if not outcome.ok:
-        raise RuntimeError(f"could not save the take: {outcome.message}")
+        raise RetouchError(f"could not save the take: {outcome.message}")
     return app.loaded.name

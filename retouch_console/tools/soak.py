@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import json
 import os
 import tempfile
@@ -124,7 +125,10 @@ class Trace(threading.Thread):
     def run(self) -> None:
         last = None
         while not self.stop_event.wait(self.period):
-            s = self.app.runtime.state()
+            try:
+                s = self.app.runtime.state()
+            except RetouchError:  # the console has closed
+                return
             now = (s.mode, s.phase, s.safety.state, s.message, s.last_saved)
             if now != last:
                 self.note(f"loop: {s.mode} {s.phase!r} safety {s.safety.state} msg {s.message!r}")
@@ -143,49 +147,72 @@ def run(argv: list[str]) -> int:
     from retouch_console.backend.runtime.leftovers import ledger_dir
     from retouch_console.robot import load_robot
     from retouch_console.tools.bench_runtime import machine_baseline
-    from retouch_console.tools.browser import headless_browser, open_page
+    from retouch_console.tools.browser import PAGE_TIMEOUT_S, headless_browser, open_page
     from retouch_console.tools.console_driver import CircleOperator, ensure_recording, free_port
-    from retouch_console.ui.session import ConsoleSession
+    from retouch_console.ui.session import ConsoleSession, ensure_demo
 
     parser = argparse.ArgumentParser(prog="retouch-console bench soak")
     parser.add_argument("--minutes", type=float, default=10.0, help="how long to cycle [min]")
     parser.add_argument("--speed", type=float, default=1.0, help="speed factor of Play and ReTouch")
     parser.add_argument("--baseline-seconds", type=float, default=5.0, help="empty paced loop first [s]")
     parser.add_argument("--data-dir", default=None, help="store to use (default: a temporary one)")
+    parser.add_argument(
+        "--page-timeout",
+        type=float,
+        default=PAGE_TIMEOUT_S,
+        help="how long the browser's page may take to open [s]",
+    )
     args = parser.parse_args(argv)
     if not args.minutes > 0:
         raise RetouchError("--minutes must be > 0")
-    rate = 1.0 / load_robot().control.period
+    if not args.page_timeout > 0:
+        raise RetouchError("--page-timeout must be > 0")
+    config = load_robot()
+    rate = 1.0 / config.control.period
     baseline = machine_baseline(rate, args.baseline_seconds) if args.baseline_seconds > 0 else None
     data_dir = args.data_dir or tempfile.mkdtemp(prefix="retouch-soak-")
     port = free_port()
     cycles = 0
-    with ConsoleSession("127.0.0.1", port, data_dir, paced=True) as session:
+    # Whatever ends the run (the page not opening, an error mid-cycle, Ctrl-C), everything it
+    # started ends with it, in reverse order: the trace, the browser (every Chromium process),
+    # the scripted operator, then the console with its loop, recorder, shared memory and
+    # semaphores.
+    with contextlib.ExitStack() as started:
+        # The demonstration (recorded on a first run) once the page is open, not before.
+        session = started.enter_context(ConsoleSession("127.0.0.1", port, data_dir, paced=True, demo=False))
         app = session.app
         ledger = json.loads(Path(session.runtime.ledger_path).read_text())
         operator = CircleOperator(app, dragging=False)
         operator.start()
+        started.callback(_end_thread, operator)
+        browser = started.enter_context(headless_browser())
+        try:  # before anything else: a page that cannot open fails the run at once
+            open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr=0.5", timeout_s=args.page_timeout)
+        except RetouchError as exc:
+            longer = 2 * max(args.page_timeout, PAGE_TIMEOUT_S)
+            raise RetouchError(
+                f"{exc}; the machine may be too busy: try again when it is quieter, or give the page"
+                f" longer with --page-timeout {longer:g}"
+            ) from None
+        ensure_demo(session.store, config)
         name = ensure_recording(app, seconds=6.0)
         trace = Trace(app)
         trace.start()
+        started.callback(_end_thread, trace)
         for action in ("select", "set_speed", "play", "retouch", "save", "reset_safety"):
             setattr(app, action, _traced(getattr(app, action), action, trace))
         app.events.add = _counting(app.events.add, counts := {"error": 0}, trace)
-        with headless_browser() as browser:
-            open_page(browser, f"http://127.0.0.1:{port}/?fixedDpr=0.5")
-            _cycle(app, operator, name, args.speed)  # warm-up: caches, the page's first draws
+        _cycle(app, operator, name, args.speed)  # warm-up: caches, the page's first draws
+        cycles += 1
+        rss0 = _rss(session)
+        deadline = time.monotonic() + 60.0 * args.minutes
+        while time.monotonic() < deadline:
+            _cycle(app, operator, name, args.speed)
             cycles += 1
-            rss0 = _rss(session)
-            deadline = time.monotonic() + 60.0 * args.minutes
-            while time.monotonic() < deadline:
-                _cycle(app, operator, name, args.speed)
-                cycles += 1
-                print(f"cycle {cycles}: RSS {_rss(session) / 1e6:.0f} MB", flush=True)
-            trace.stop_event.set()
-            rss1 = _rss(session)
-            errors = counts["error"]
-            stats = app.runtime.state().stats
-        operator.stop_event.set()
+            print(f"cycle {cycles}: RSS {_rss(session) / 1e6:.0f} MB", flush=True)
+        rss1 = _rss(session)
+        errors = counts["error"]
+        stats = app.runtime.state().stats
     leaks = sum(_in_shm(n) for n in ledger["blocks"] + ledger["semaphores"])
     leaks += len(list(ledger_dir().glob(f"{ledger['owner']}-*.json")))
     growth = 100.0 * (rss1 - rss0) / rss0 if rss0 else float("nan")
@@ -196,6 +223,12 @@ def run(argv: list[str]) -> int:
         f"errors {errors}, loop p99 {stats.total_p99_ms:.3f} ms (baseline {base})"
     )
     return 0 if leaks == 0 and errors == 0 else 1
+
+
+def _end_thread(thread: threading.Thread, timeout: float = 5.0) -> None:
+    """Stop one of the soak's threads (its ``stop_event``) and wait for it [s]."""
+    thread.stop_event.set()
+    thread.join(timeout)
 
 
 def _traced(action, name: str, trace: Trace):
