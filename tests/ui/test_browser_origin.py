@@ -1,0 +1,108 @@
+"""In a real Chromium: a page of another site cannot open the console's websocket (cross-site
+websocket hijacking), and a site whose name resolves to 127.0.0.1 gets no page (DNS rebinding).
+
+The console here is its web server as the console makes it (open_server: the Host and Origin
+check and the message guard) with the e-stop button the page waits for; the attacker's page is
+served by a second HTTP server on another port, so its origin is another site's.
+"""
+
+from __future__ import annotations
+
+import http.server
+import logging
+import os
+import threading
+
+import pytest
+import viser
+
+from retouch_console.tools.browser import CHROMIUM_ARGS, chromium_path
+from retouch_console.ui.access import open_server, stop_server
+
+pytestmark = pytest.mark.slow
+
+REBOUND = "rebind.example"  # a site's name that the attacker's DNS points at 127.0.0.1
+TIMEOUT_MS = 60_000
+
+ATTACK = """<!doctype html><html><body><script>
+window.result = "pending";
+const socket = new WebSocket("ws://127.0.0.1:%d", ["viser-v%s"]);
+socket.onopen = () => { window.result = "opened"; socket.send(new Uint8Array([0x80])); };
+socket.onclose = (e) => { if (window.result === "pending") window.result = "refused " + e.code; };
+</script></body></html>"""
+
+
+@pytest.fixture(scope="module")
+def console_server():
+    server = open_server("127.0.0.1", 0, None)
+    server.gui.add_button("EMERGENCY STOP")
+    try:
+        yield server
+    finally:
+        stop_server(server)
+
+
+@pytest.fixture(scope="module")
+def attacker(console_server):
+    page = (ATTACK % (console_server.get_port(), viser.__version__)).encode()
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 (the standard library's name)
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(page)))
+            self.end_headers()
+            self.wfile.write(page)
+
+        def log_message(self, *args):
+            pass
+
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        yield f"http://127.0.0.1:{httpd.server_address[1]}/"
+    finally:
+        httpd.shutdown()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    try:
+        path = chromium_path()
+    except Exception as exc:
+        pytest.skip(str(exc))
+    if not os.path.exists(path):
+        pytest.skip(f"{path} is not installed")
+    from playwright.sync_api import sync_playwright
+
+    rules = f"--host-resolver-rules=MAP {REBOUND} 127.0.0.1"
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=path, args=[*CHROMIUM_ARGS, rules], headless=True)
+        yield b
+        b.close()
+
+
+def test_another_sites_page_cannot_open_the_websocket(browser, console_server, attacker, caplog):
+    caplog.set_level(logging.WARNING, logger="retouch_console.ui.access")
+    page = browser.new_page()
+    try:
+        page.goto(attacker)
+        page.wait_for_function("() => window.result !== 'pending'", timeout=TIMEOUT_MS)
+        assert page.evaluate("window.result").startswith("refused")
+    finally:
+        page.close()
+    assert any("may not use this console" in r.getMessage() for r in caplog.records)
+    assert console_server.get_clients() == {}
+
+
+def test_a_rebound_name_gets_no_page_and_the_real_one_does(browser, console_server):
+    port = console_server.get_port()
+    page = browser.new_page()
+    try:
+        response = page.goto(f"http://{REBOUND}:{port}/")
+        assert response is not None and response.status == 403
+        assert REBOUND in page.inner_text("body")
+        page.goto(f"http://127.0.0.1:{port}/")  # the console's own address: its page, connected
+        page.get_by_role("button", name="EMERGENCY STOP").wait_for(timeout=TIMEOUT_MS)
+    finally:
+        page.close()
