@@ -28,6 +28,7 @@ from retouch_console.backend.store.resample import held_frame_index
 from retouch_console.errors import RetouchError
 from retouch_console.ui import checks
 from retouch_console.ui.host import ConsoleHost, Outcome
+from retouch_console.ui.text import as_markdown_text
 
 log = logging.getLogger("retouch_console.ui")
 
@@ -252,21 +253,24 @@ class CameraPanel:
         self.sent += 1
 
     def _describe(self) -> str:
-        """The panel's line: which frame is shown, or in a few words why none is."""
+        """The panel's line: which frame is shown, or in a few words why none is. Names and
+        reasons come from the file (or the camera process): escaped, they show as text."""
         name = self._selected()
+        name_md = as_markdown_text(name)
+        camera = as_markdown_text(self.camera)
         if name is None:
             recorded = "no recording selected"
         elif self.problem is not None:
-            recorded = f"cameras of '{name}': {self.problem}"
+            recorded = f"cameras of '{name_md}': {as_markdown_text(self.problem)}"
         elif not self.streams:
-            recorded = f"'{name}' has {NO_CAMERAS}"
+            recorded = f"'{name_md}' has {NO_CAMERAS}"
         elif self.shown is None:
-            recorded = f"'{name}' has no camera '{self.camera}'"
+            recorded = f"'{name_md}' has no camera '{camera}'"
         else:
             stream = self.streams[self.shown.camera]
             height, width, _ = stream.shape
             recorded = (
-                f"**{self.shown.camera}** frame {self.shown.index + 1} / {len(stream.time)}"
+                f"**{as_markdown_text(self.shown.camera)}** frame {self.shown.index + 1} / {len(stream.time)}"
                 f" at {self.shown.time - self.start:.2f} s ({width}×{height})"
             )
         if not self._running:
@@ -274,5 +278,5 @@ class CameraPanel:
         if not self.live_names:
             return f"{recorded}  \nlive: {NO_CAMERAS}"
         if self.live_shown is None:
-            return f"{recorded}  \nlive: no frame of '{self.camera}' yet"
-        return f"{recorded}  \nlive **{self.camera}**, loop t {self.live_shown[1]:.2f} s"
+            return f"{recorded}  \nlive: no frame of '{camera}' yet"
+        return f"{recorded}  \nlive **{camera}**, loop t {self.live_shown[1]:.2f} s"

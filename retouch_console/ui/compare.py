@@ -26,6 +26,7 @@ import viser
 
 from retouch_console.errors import RefusedError
 from retouch_console.ui import checks, theme
+from retouch_console.ui.text import as_html_text, as_markdown_text
 
 #: The dropdown's entry for "no comparison".
 NONE = "(none)"
@@ -183,9 +184,10 @@ def lane_html(diff: Difference, joint_labels: list[str], cursor: float | None, b
     """The difference lane as HTML: per signal a heat strip (a PNG, one row per joint), each
     row's peak at its right, one colour scale per signal (its full colour stated), the cursor."""
     covered = np.isfinite(diff.absolute["angle"]).all(axis=1).mean() if len(diff.time) else 0.0
+    other = as_html_text(diff.other)  # a recording's name: text here, never markup
     parts = [
-        f'<div data-compare="{diff.other}" style="font:11px sans-serif;color:#333;padding:0 4px">'
-        f"<div><b>Difference</b> from <b>{diff.other}</b> {diff.how} · {100 * covered:.0f} % of rows"
+        f'<div data-compare="{other}" style="font:11px sans-serif;color:#333;padding:0 4px">'
+        f"<div><b>Difference</b> from <b>{other}</b> {as_html_text(diff.how)} · {100 * covered:.0f} % of rows"
         " compared (grey: not covered)</div>"
     ]
     bins = max(1, min(bins, (len(diff.time) - 1) // 2))  # two rows or more in every bin
@@ -197,7 +199,7 @@ def lane_html(diff: Difference, joint_labels: list[str], cursor: float | None, b
         image = heat_rgb(per_bin, scale, theme.COMPARE_RGB)
         uri = "data:image/png;base64," + base64.b64encode(png_bytes(image)).decode("ascii")
         rows = np.nanmax(np.where(np.isfinite(diff.absolute[signal]), diff.absolute[signal], -np.inf), axis=0)
-        names = "<br>".join(joint_labels)
+        names = "<br>".join(as_html_text(label) for label in joint_labels)
         peaks = "<br>".join("–" if not np.isfinite(v) else f"{v:.3g}" for v in rows)
         where = (
             "no overlap"
@@ -316,7 +318,8 @@ class ComparePanel:
         self.plots.set_compare(aligned["angle"], aligned["torque"], label=other.name)
         self.dropdown.value = other.name
         self.scene.set_visible(self.GHOST, True)
-        self.summary.content = f"green ghost: **{other.name}**, compared {how}"
+        name, how = as_markdown_text(other.name), as_markdown_text(how)
+        self.summary.content = f"green ghost: **{name}**, compared {how}"
         self._lane_key = None
         self._render_lane()
 

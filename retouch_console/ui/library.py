@@ -18,6 +18,7 @@ from retouch_console.backend.store.labels import lineage, parse_tags
 from retouch_console.backend.store.recording import QUALITIES, RecordingMeta
 from retouch_console.errors import RefusedError
 from retouch_console.ui.host import ConsoleHost, Outcome
+from retouch_console.ui.text import as_markdown_code, as_markdown_text
 
 if TYPE_CHECKING:
     from retouch_console.backend.store.info import RecordingInfo
@@ -64,10 +65,15 @@ def filtered(infos: Sequence[RecordingInfo], query: Query) -> list[RecordingInfo
         "oldest": lambda i: i.meta.created,
         "name": lambda i: i.name,
         "duration": lambda i: i.duration or 0.0,
-        "quality": lambda i: (QUALITIES.index(i.meta.quality), i.name),
+        # a file may hold any quality: an unknown one sorts last instead of failing the list
+        "quality": lambda i: (_rank(i.meta.quality), i.name),
     }
     good.sort(key=keys[query.sort], reverse=query.sort in ("newest", "duration"))
     return good + bad
+
+
+def _rank(quality: str) -> int:
+    return QUALITIES.index(quality) if quality in QUALITIES else len(QUALITIES)
 
 
 def _haystack(info: RecordingInfo) -> str:
@@ -75,17 +81,19 @@ def _haystack(info: RecordingInfo) -> str:
     return " ".join((info.name, info.meta.notes, *info.meta.tags)).lower()
 
 
-def row_markdown(info: RecordingInfo) -> str:
-    """One line of the list: quality, name, duration, speed, origin, parent, tags."""
+def row_markdown(info: RecordingInfo, selected: bool = False) -> str:
+    """One line of the list: quality, name, duration, speed, origin, parent, tags (▶: the
+    selected one). What the file says is escaped: it shows as text, never as markup."""
+    name = ("▶ " if selected else "") + as_markdown_text(info.name)
     if info.meta is None:
-        return f"- **{info.name}**: unreadable ({info.error})"
+        return f"- **{name}**: unreadable ({as_markdown_text(info.error)})"
     m = info.meta
     incomplete = " (incomplete)" if m.incomplete else ""
-    parent = f" of {m.parent}" if m.parent else ""
-    tags = f" · `{'` `'.join(m.tags)}`" if m.tags else ""
+    parent = f" of {as_markdown_text(m.parent)}" if m.parent else ""
+    tags = " · " + " ".join(as_markdown_code(t) for t in m.tags) if m.tags else ""
     return (
-        f"- {QUALITY_MARK[m.quality]} **{info.name}**: {info.duration:.1f} s · ×{m.speed_factor:g}"
-        f" · {origin_label(m)}{incomplete}{parent}{tags}"
+        f"- {QUALITY_MARK.get(m.quality, '·')} **{name}**: {info.duration:.1f} s · ×{m.speed_factor:g}"
+        f" · {as_markdown_text(origin_label(m))}{incomplete}{parent}{tags}"
     )
 
 
@@ -101,8 +109,9 @@ def lineage_markdown(infos: Sequence[RecordingInfo], focus: str | None, limit: i
         if len(lines) >= limit:
             return
         mark = "**" if node.name == focus else ""
-        how = "" if depth == 0 else f"{node.operation} → "
-        lines.append(f"{'&nbsp;' * 4 * depth}{'└ ' if depth else ''}{how}{mark}{node.name}{mark}")
+        how = "" if depth == 0 else f"{as_markdown_text(node.operation)} → "
+        name = as_markdown_text(node.name)
+        lines.append(f"{'&nbsp;' * 4 * depth}{'└ ' if depth else ''}{how}{mark}{name}{mark}")
         for child in node.children:
             walk(child, depth + 1)
 
@@ -270,9 +279,7 @@ class LibraryPanel:
         """The list's page and count, for the current query."""
         self.shown = filtered(self.infos, self.query)
         selected = self.app.loaded.name if self.app.loaded is not None else None
-        rows = [row_markdown(i) for i in self.shown[:PAGE_ROWS]]
-        if selected is not None:
-            rows = [r.replace(f"**{selected}**", f"**▶ {selected}**", 1) for r in rows]
+        rows = [row_markdown(i, i.name == selected) for i in self.shown[:PAGE_ROWS]]
         self.listing.content = "\n".join(rows) if rows else "*no recordings match*"
         more = len(self.shown) - PAGE_ROWS
         trashed = len(self.undo)

@@ -14,6 +14,7 @@ import viser
 
 from retouch_console.backend.edits.segment import DEFAULT_BLEND, MAX_EDIT_SPEED, MIN_EDIT_SPEED
 from retouch_console.backend.runtime import SetSegment
+from retouch_console.ui.text import as_markdown_text
 
 #: What the page says Stop does during a segment edit (the engine's rules, segment_edit.py).
 STOP_RULE = (
@@ -91,9 +92,12 @@ class SegmentPanel:
             lines.append(f"edited parts: {shown}")
         m = recording.meta
         if getattr(m, "segment", None) is not None:
-            lines.append(f"this version edited {m.segment[0]:g}–{m.segment[1]:g} s at ×{m.edit_speed:g}")
+            speed = "?" if m.edit_speed is None else f"{m.edit_speed:g}"
+            lines.append(f"this version edited {m.segment[0]:g}–{m.segment[1]:g} s at ×{speed}")
         if getattr(m, "speed_profile", None):
-            lines.append(f"re-timed by {m.speed_profile}: its own timeline, {recording.duration:.2f} s")
+            # the profile is the file's text: shown as text, never as markup
+            profile = as_markdown_text(m.speed_profile)
+            lines.append(f"re-timed by {profile}: its own timeline, {recording.duration:.2f} s")
         self.edited.content = "  \n".join(lines) if lines else "*no edited parts*"
 
     def command(self) -> SetSegment:

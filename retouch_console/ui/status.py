@@ -5,6 +5,7 @@ so the bars of every joint stay in view above the fold."""
 from __future__ import annotations
 
 from retouch_console.backend.runtime import Mode, StateSnapshot
+from retouch_console.ui.text import as_markdown_text
 
 
 def head_markdown(state: StateSnapshot, shown: tuple[str, float, float] | None = None) -> str:
@@ -14,18 +15,21 @@ def head_markdown(state: StateSnapshot, shown: tuple[str, float, float] | None =
     own time: the scrubbed instant when idle, the replayed one in Play and ReTouch); None = none.
     During Record the take is named instead: the selected recording plays no part in it.
     """
-    phase = f" ({state.phase})" if state.phase and state.phase != "run" else ""
+    # The loop's words (a phase, a safe stop's reason) may quote a recording's: escaped as text.
+    phase = f" ({as_markdown_text(state.phase)})" if state.phase and state.phase != "run" else ""
     safety = state.safety.state.upper()
     if state.safety.state != "ok":
-        safety = f"<span style='color:#c92a2a'>**{safety}**</span>: {state.safety.reason or ''}"
+        reason = as_markdown_text(state.safety.reason or "")
+        safety = f"<span style='color:#c92a2a'>**{as_markdown_text(safety)}**</span>: {reason}"
     elif state.safety.reason:
-        safety += f" (last trip: {state.safety.reason})"
+        safety += f" (last trip: {as_markdown_text(state.safety.reason)})"
     lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s · **Safety** {safety}"]
     if state.mode == Mode.RECORD:
         take = "not started" if phase else f"{state.mode_time:.1f} s"
         lines.append(f"**Take** {take} · bilateral, leader → follower")
     elif shown is not None:
         name, t, duration = shown
+        name = as_markdown_text(name)
         wall = ""
         if state.mode.replays and state.speed != 1.0:
             wall = f" (wall {state.recording_time:.2f} / {state.recording_duration:.2f} s)"
@@ -45,7 +49,8 @@ def loop_markdown(state: StateSnapshot, holder: int | None, n_clients: int) -> s
     who = "nobody" if holder is None else f"client {holder}"
     return "  \n".join(
         [
-            f"**Backend** {state.backend} · loop {stats.rate_hz:.0f} Hz ({pacing}, {stats.scheduler})",
+            f"**Backend** {as_markdown_text(state.backend)} · loop {stats.rate_hz:.0f} Hz"
+            f" ({pacing}, {as_markdown_text(stats.scheduler)})",
             f"**Period error** p50 {stats.period_error_p50_ms:.3f} ms"
             f" · p99 {stats.period_error_p99_ms:.3f} ms · max {stats.period_error_max_ms:.3f} ms"
             f" · **misses** {stats.misses}"
