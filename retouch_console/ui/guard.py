@@ -72,6 +72,19 @@ def _number(value: Any, low: float | None, high: float | None) -> bool:
     return (low is None or value >= low) and (high is None or value <= high)
 
 
+def _camera_problem(message: messages.ViewerCameraMessage) -> str | None:
+    """Why a page's report of its own view is not one a browser makes, or None."""
+    vectors = (message.position, 3), (message.wxyz, 4), (message.look_at, 3), (message.up_direction, 3)
+    if not all(_finite(values, n) for values, n in vectors):
+        return "a camera of non-finite numbers"
+    if not all(_number(v, 0.0, 1e6) for v in (message.fov, message.near, message.far)):
+        return "a camera's fov, near or far out of range"
+    size = (message.image_width, message.image_height)
+    if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 65536 for v in size):
+        return "a camera image size out of range"
+    return None
+
+
 def value_problem(handle: Any, value: Any) -> str | None:
     """Why ``value`` is not what a person could give ``handle`` (a viser input widget), or None."""
     if isinstance(handle, viser.GuiButtonHandle):
@@ -149,8 +162,7 @@ class MessageGuard:
             elif kind in SCENE:
                 reason = None if self._acts(client) else "only the client holding control acts on the scene"
             elif kind == "ViewerCameraMessage":
-                ok = _finite(message.position, 3) and _finite(message.wxyz, 4)
-                reason = None if ok else "a camera pose of non-finite numbers"
+                reason = _camera_problem(message)
             elif kind in ANYONE:
                 reason = None
             else:

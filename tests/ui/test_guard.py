@@ -241,12 +241,14 @@ def test_garbage_is_dropped_without_a_traceback_and_the_page_stays(guarded, capl
                  "size_bytes": 3})  # fmt: skip
     holder.send({"type": "TransformControlsUpdateMessage", "name": "/nowhere", "owner": "",
                  "wxyz": [1.0, 0, 0, 0], "position": [float("nan"), 0, 0]})  # fmt: skip
+    holder.send(CAMERA | {"fov": float("nan"), "image_width": -1})
     holder.update(guarded.play._impl.uuid, value=True)  # and then a real click
     wait_until(lambda: guarded.clicks == [first], what="the click after the garbage")
     assert not holder.closed.is_set()
     counts = guard_of(guarded.server).counts
     assert counts["malformed"] >= 4
     assert any("tunnel" in key for key in counts) and any("uploads" in key for key in counts)
+    assert any("camera" in key for key in counts)
     assert not [r for r in caplog.records if r.exc_info], "a frame logged a traceback"
     warned = [r for r in caplog.records if "refused" in r.getMessage()]
     holder.send("text again")
