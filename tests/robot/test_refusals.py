@@ -7,7 +7,9 @@ piped into ``head``, flags of copy/retouch checked only after loading, a too sho
 
 from __future__ import annotations
 
+import argparse
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -206,3 +208,220 @@ def test_the_shortest_take_allowed_keeps_within_the_velocity_limit(tmp_path, cap
     assert main(["record", "--script", script, "--seconds", shortest, "--data-dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "safe stop" not in out and "record: saved" in out
+
+
+# ---- input checked before any work (the review's list) --------------------------------------
+
+
+class Blocked(Exception):
+    """A call waited where it should have refused at once (it opened a FIFO)."""
+
+
+@pytest.fixture
+def never_blocks():
+    """Interrupt a call that blocks, as opening a FIFO does; a correct refusal is immediate, so
+    this guard only ever fires on the bug (the interrupted open raises instead of waiting)."""
+
+    def interrupt(signum, frame):
+        raise Blocked
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 20.0)
+    yield
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (
+            ["retouch", "take", "--push", "1e9,0,0@1-2"],
+            ["--push '1e9,0,0@1-2'", "1e+09 N", "20 N", "max_push"],
+        ),
+        (["retouch", "take", "--push", "15,15,0@1-2"], ["21.21 N", "max_push"]),
+        (["retouch", "take", "--push", "0,3,0@0-5"], ["5 s", "3 s", "max_push_seconds"]),
+        (["record", "--seed", "-1"], ["--seed", "-1", "0 .. 4294967295"]),
+        (["record", "--seed", "1e3"], ["--seed", "not a whole number"]),
+        (["evaluate", "--demos", "0"], ["--demos", "0 is not within 1 .. 100"]),
+        (["evaluate", "--trials", "0"], ["--trials", "1 .. 1000"]),
+        (["evaluate", "--trials", "1000000000"], ["--trials", "1 .. 1000"]),
+        (["evaluate", "--seed", "4294967295"], ["--seed 4294967295", "last trial's seed"]),
+        (["hw", "check", "--port", "/dev/null", "--cycles", "0"], ["--cycles", "1 .. 100000"]),
+        (["hw", "emulate", "--firmware", "300"], ["--firmware", "0 .. 255"]),
+        (["identify", "--sim", "--seconds", "1e9"], ["--seconds 1e+09", "at most 3600"]),
+        (["demo", "--seconds", "nan"], ["--seconds nan"]),
+    ],
+)
+def test_out_of_bounds_values_are_refused_before_any_work(tmp_path, capsys, argv, words):
+    missing = tmp_path / "missing"
+    stored = argv[0] in ("retouch", "record", "evaluate")  # the others take no data folder
+    one_error(capsys, main([*argv, "--data-dir", str(missing)] if stored else argv), *words)
+    assert not missing.exists()
+
+
+@pytest.mark.parametrize("k", ["1e-300", "1e-4", "5e-324"])
+def test_a_speed_up_that_would_write_too_much_is_refused_with_its_size(data, capsys, k):
+    before = listing(data)
+    one_error(
+        capsys,
+        main(["speed-up", "take", k, "--data-dir", str(data)]),
+        "rows",
+        "MB",
+        "more than an edit may write",
+    )
+    assert listing(data) == before
+
+
+def test_a_copy_slowed_down_beyond_the_edit_limit_is_refused_before_it_runs(data, capsys):
+    before = listing(data)
+    code = main(["copy", "take", "--speed", "1e-4", "--data-dir", str(data), "--no-progress"])
+    one_error(capsys, code, "--speed 0.0001", "rows", "more than an edit may write")
+    assert listing(data) == before
+
+
+@pytest.mark.parametrize(
+    ("border", "words"),
+    [
+        ("1e9", ["--border 1e9", "wider than 'take'"]),
+        ("-1", ["--border -1", ">= 0"]),
+    ],
+)
+def test_a_retime_border_is_bounded_by_the_recording(data, capsys, border, words):
+    before = listing(data)
+    code = main(["retime", "take", "--profile", "0-0.2:2", "--border", border, "--data-dir", str(data)])
+    one_error(capsys, code, *words)
+    assert listing(data) == before
+
+
+def test_retime_takes_no_progress_as_the_other_edits_do(data, capsys):
+    code = main(["retime", "take", "--profile", "0-0.2:2", "--no-progress", "--data-dir", str(data)])
+    assert code == 0, capsys.readouterr()
+    assert "re-timed: saved 'take-rt'" in capsys.readouterr().out
+
+
+@pytest.fixture
+def odd_files(tmp_path) -> dict[str, Path]:
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(bytes(range(256)))
+    other = tmp_path / "other.toml"
+    other.write_text("x = 1\n")
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    return {"binary": binary, "other": other, "fifo": fifo, "missing": tmp_path / "missing.toml"}
+
+
+@pytest.mark.parametrize(
+    ("which", "words"),
+    [
+        ("binary", ["not UTF-8 text"]),
+        ("other", ["missing key"]),
+        ("fifo", ["a FIFO", "not a regular file"]),
+        ("missing", ["no such file"]),
+    ],
+)
+@pytest.mark.parametrize("command", [["console", "--port", "0", "--no-demo"], ["record"], ["copy", "take"]])
+def test_a_profile_is_checked_before_anything_starts(
+    tmp_path, capsys, odd_files, never_blocks, which, words, command
+):
+    missing = tmp_path / "data"
+    path = odd_files[which]
+    code = main([*command, "--profile", str(path), "--data-dir", str(missing)])
+    one_error(capsys, code, f"--profile {path}", *words)
+    assert not missing.exists()
+
+
+def test_a_fifo_is_never_opened_where_a_file_is_expected(data, tmp_path, capsys, never_blocks):
+    fifo = tmp_path / "take.csv"
+    os.mkfifo(fifo)
+    one_error(
+        capsys, main(["import-csv", str(fifo), "--data-dir", str(data)]), "a FIFO", "not a regular file"
+    )
+    h5 = tmp_path / "pipe.h5"
+    os.mkfifo(h5)
+    one_error(capsys, main(["inspect", str(h5)]), "a FIFO")
+    one_error(capsys, main(["export-csv", "take", str(fifo), "--force", "--data-dir", str(data)]), "a FIFO")
+    os.mkfifo(data / "zz.h5")
+    one_error(capsys, main(["copy", "zz", "--data-dir", str(data)]), "zz.h5", "a FIFO")
+    figure = tmp_path / "figure.png"
+    os.mkfifo(figure)
+    code = main(["evaluate", "--figure", str(figure), "--data-dir", str(tmp_path / "new")])
+    one_error(capsys, code, "--figure", "a FIFO")
+    assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["import-csv", "{tmp}/missing.csv"],
+        ["import-csv", "{tmp}/bad.csv"],
+        ["retime", "no-such", "--profile", "0-1:2"],
+        ["copy", "no-such"],
+        ["retouch", "no-such"],
+        ["export-aloha", "no-such", "--out", "{tmp}/out"],
+        ["recover"],
+    ],
+)
+def test_bad_input_creates_no_folder(tmp_path, capsys, argv):
+    (tmp_path / "bad.csv").write_text("time,nonsense\n1,2,3\n")
+    new = tmp_path / "NEW"
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in argv] + ["--data-dir", str(new)])
+    one_error(capsys, code)
+    assert not new.exists() and not (tmp_path / "out").exists()
+
+
+def test_an_export_never_writes_over_the_stores_files(data, tmp_path, capsys):
+    original = (data / "take.h5").read_bytes()
+    link = tmp_path / "link"
+    link.symlink_to(data)
+    for target in (
+        data / "take.h5",
+        link / "take.h5",
+        data / ".." / data.name / "take.h5",
+        data / ".takes" / "x.csv",
+    ):
+        code = main(["export-csv", "take", str(target), "--force", "--data-dir", str(data)])
+        one_error(capsys, code, "lies in the data folder")
+    for out in (data, link, data / ".takes"):
+        code = main(["export-aloha", "take", "--out", str(out), "--force", "--data-dir", str(data)])
+        one_error(capsys, code, "--out", "lies in the data folder")
+    assert (data / "take.h5").read_bytes() == original
+    assert main(["list", "--data-dir", str(data)]) == 0
+    assert "1 recordings in" in capsys.readouterr().out
+
+
+def test_a_bad_flag_is_one_error_line_too(capsys):
+    one_error(capsys, main(["record", "--seconds", "x"]), "--seconds", "invalid float", "record --help")
+    one_error(capsys, main(["list", "--bogus"]), "unrecognized arguments: --bogus")
+
+
+def test_the_shared_flags_are_defined_once_and_mean_the_same(tmp_path):
+    """Every sub-command's --seed is the one seed type, --data-dir/--no-progress/--profile the
+    same help; retime's --profile is its speed profile, the only other meaning."""
+    from retouch_console.cli import build_parser
+    from retouch_console.commands import options
+
+    seen: dict[str, set] = {}
+
+    def walk(parser):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from walk(sub) if name != "retime" else ()
+                    if name == "retime":
+                        yield from ((name, a) for a in sub._actions if a.option_strings != ["--profile"])
+            else:
+                yield parser.prog, action
+
+    for _, action in walk(build_parser()):
+        for flag in action.option_strings:
+            if flag in ("--seed", "--data-dir", "--no-progress", "--profile", "--force"):
+                seen.setdefault(flag, set()).add(action.help if flag != "--seed" else action.type)
+                if flag == "--force":
+                    assert "never a file of the data folder" in action.help
+    assert seen["--seed"] == {options.seed}
+    assert len(seen["--data-dir"]) == len(seen["--no-progress"]) == len(seen["--profile"]) == 1
