@@ -196,6 +196,18 @@ def check_origin(origin: str) -> str:
     return f"{parts.scheme}://{parts.hostname.lower()}:{port or default}"
 
 
+#: Sent with every page and file: no other site may frame the console (clickjacking: a page
+#: laid over it takes the operator's clicks), and the page embeds no frames, plugins or forms.
+#: A script policy is not possible: viser's page is one inline, self-unpacking script.
+PAGE_HEADERS = {
+    "Content-Security-Policy": "frame-ancestors 'none'; frame-src 'none'; object-src 'none'; "
+    "base-uri 'none'; form-action 'none'",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+}
+
+
 class OriginCheck:
     """Refuses, in the HTTP handshake, a request whose ``Host`` or ``Origin`` is not the console's.
 
@@ -268,7 +280,11 @@ class OriginCheck:
                     self._told.add(problem)
                     log.warning("refused a request: %s (told once)", problem)
                 return _refusal(http.HTTPStatus.FORBIDDEN, f"refused: {problem}")
-            return inner(connection, request) if inner is not None else None
+            response = inner(connection, request) if inner is not None else None
+            if response is not None:  # a page or a file (an upgrade goes on as None)
+                for name, value in PAGE_HEADERS.items():
+                    response.headers[name] = value
+            return response
 
         return process_request
 

@@ -12,6 +12,7 @@ import http.server
 import logging
 import os
 import threading
+import time
 
 import pytest
 import viser
@@ -29,7 +30,7 @@ window.result = "pending";
 const socket = new WebSocket("ws://127.0.0.1:%d", ["viser-v%s"]);
 socket.onopen = () => { window.result = "opened"; socket.send(new Uint8Array([0x80])); };
 socket.onclose = (e) => { if (window.result === "pending") window.result = "refused " + e.code; };
-</script></body></html>"""
+</script><iframe src="http://127.0.0.1:%d/" width="800" height="600"></iframe></body></html>"""
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +45,8 @@ def console_server():
 
 @pytest.fixture(scope="module")
 def attacker(console_server):
-    page = (ATTACK % (console_server.get_port(), viser.__version__)).encode()
+    port = console_server.get_port()
+    page = (ATTACK % (port, viser.__version__, port)).encode()
 
     class Handler(http.server.BaseHTTPRequestHandler):
         def do_GET(self):  # noqa: N802 (the standard library's name)
@@ -82,13 +84,26 @@ def browser():
         b.close()
 
 
-def test_another_sites_page_cannot_open_the_websocket(browser, console_server, attacker, caplog):
+def test_another_sites_page_can_neither_open_the_websocket_nor_frame_the_console(
+    browser, console_server, attacker, caplog
+):
     caplog.set_level(logging.WARNING, logger="retouch_console.ui.access")
     page = browser.new_page()
     try:
         page.goto(attacker)
         page.wait_for_function("() => window.result !== 'pending'", timeout=TIMEOUT_MS)
         assert page.evaluate("window.result").startswith("refused")
+
+        # the console in a frame of that page (to lay it under a decoy): Chromium refuses to show it
+        def framed() -> list[str]:
+            return [
+                f.url for f in page.frames if f is not page.main_frame and f.url not in ("", "about:blank")
+            ]
+
+        deadline = time.monotonic() + TIMEOUT_MS / 1000
+        while not framed() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert framed() and framed()[0].startswith("chrome-error://"), framed()
     finally:
         page.close()
     assert any("may not use this console" in r.getMessage() for r in caplog.records)
