@@ -344,6 +344,12 @@ def test_a_fifo_is_never_opened_where_a_file_is_expected(data, tmp_path, capsys,
     h5 = tmp_path / "pipe.h5"
     os.mkfifo(h5)
     one_error(capsys, main(["inspect", str(h5)]), "a FIFO")
+    good = tmp_path / "good.csv"
+    assert main(["export-csv", "take", str(good), "--data-dir", str(data)]) == 0
+    capsys.readouterr()
+    good.with_name("good.meta.json").unlink()
+    os.mkfifo(good.with_name("good.meta.json"))  # the sidecar the import reads beside the CSV
+    one_error(capsys, main(["import-csv", str(good), "--data-dir", str(data)]), "good.meta.json", "a FIFO")
     one_error(capsys, main(["export-csv", "take", str(fifo), "--force", "--data-dir", str(data)]), "a FIFO")
     os.mkfifo(data / "zz.h5")
     one_error(capsys, main(["copy", "zz", "--data-dir", str(data)]), "zz.h5", "a FIFO")
@@ -399,29 +405,32 @@ def test_a_bad_flag_is_one_error_line_too(capsys):
     one_error(capsys, main(["list", "--bogus"]), "unrecognized arguments: --bogus")
 
 
-def test_the_shared_flags_are_defined_once_and_mean_the_same(tmp_path):
-    """Every sub-command's --seed is the one seed type, --data-dir/--no-progress/--profile the
-    same help; retime's --profile is its speed profile, the only other meaning."""
+def test_the_shared_flags_are_defined_once_and_mean_the_same():
+    """Every sub-command's --seed is the one seed type; --data-dir, --no-progress, --profile and
+    --force each read the same everywhere (retime's --profile, a speed profile, is the one other
+    meaning); the long edits all take --no-progress."""
     from retouch_console.cli import build_parser
     from retouch_console.commands import options
 
-    seen: dict[str, set] = {}
-
-    def walk(parser):
+    def commands(parser):
+        """(name, sub-parser) of every sub-command, ``hw check`` and ``hw emulate`` included."""
         for action in parser._actions:
             if isinstance(action, argparse._SubParsersAction):
                 for name, sub in action.choices.items():
-                    yield from walk(sub) if name != "retime" else ()
-                    if name == "retime":
-                        yield from ((name, a) for a in sub._actions if a.option_strings != ["--profile"])
-            else:
-                yield parser.prog, action
+                    yield name, sub
+                    yield from commands(sub)
 
-    for _, action in walk(build_parser()):
-        for flag in action.option_strings:
-            if flag in ("--seed", "--data-dir", "--no-progress", "--profile", "--force"):
-                seen.setdefault(flag, set()).add(action.help if flag != "--seed" else action.type)
-                if flag == "--force":
-                    assert "never a file of the data folder" in action.help
+    seen: dict[str, set] = {}
+    takes: dict[str, set[str]] = {}
+    for name, sub in commands(build_parser()):
+        for action in sub._actions:
+            for flag in action.option_strings:
+                takes.setdefault(flag, set()).add(name)
+                if flag == "--profile" and name == "retime":
+                    continue
+                seen.setdefault(flag, set()).add(action.type if flag == "--seed" else action.help)
     assert seen["--seed"] == {options.seed}
-    assert len(seen["--data-dir"]) == len(seen["--no-progress"]) == len(seen["--profile"]) == 1
+    for flag in ("--data-dir", "--no-progress", "--profile"):
+        assert len(seen[flag]) == 1, (flag, seen[flag])
+    assert all("never a file of the data folder" in text for text in seen["--force"])
+    assert {"record", "copy", "retouch", "retime", "evaluate"} <= takes["--no-progress"]

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from retouch_console.backend.store.atomic import temporary_path
+from retouch_console.backend.store.files import regular_file
 from retouch_console.backend.store.recording import (
     COMMAND_SIGNALS,
     UNIT_SIGNALS,
@@ -309,6 +310,9 @@ def read_sidecar(csv_path: Path) -> dict[str, Any] | None:
     ``rate`` [Hz], ``recording`` (the name exported, or None) and ``meta`` (the fields kept)."""
     side = sidecar_path(csv_path)
     where = str(side)
+    if not os.path.exists(side):
+        return None
+    regular_file(side)  # stat first: a FIFO named like a sidecar would block the read for ever
     try:
         data = json.loads(side.read_text(encoding="utf-8"))
     except FileNotFoundError:
