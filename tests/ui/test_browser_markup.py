@@ -27,9 +27,9 @@ from retouch_console.ui.text import as_markdown_code, as_markdown_text, plain_te
 from tests.ui.conftest import running_console
 from tests.ui.test_browser import (  # noqa: F401 (the browser fixture)
     CONSOLE,
+    TIMEOUT_S,
     browser,
     client_of,
-    open_page,
     until,
 )
 from tests.ui.test_text import SYNTAX
@@ -57,6 +57,12 @@ INJECTED = """() => ({
   handlers: document.querySelectorAll('[onerror], [onload]').length,
   pwned: typeof window.__pwned,
 })"""
+#: A style sheet, from the document's start, that takes the 3D view's canvas out of the layout.
+HIDE_CANVAS = """document.addEventListener('DOMContentLoaded', () => {
+  const style = document.createElement('style');
+  style.textContent = 'canvas { display: none !important; }';
+  document.head.appendChild(style);
+});"""
 CLEAN = {"iframes": 0, "images": 0, "scripts": 0, "links": 0, "bold": 0, "handlers": 0, "pwned": "undefined"}
 
 
@@ -108,10 +114,17 @@ def live(store_root):
 
 
 @pytest.fixture(scope="module")
-def page(browser, live):  # noqa: F811 (the imported fixture)
-    page = open_page(browser, live)
-    live.arbiter.take(client_of(live, set()))
-    yield page
+def operator(browser, live):  # noqa: F811 (the imported fixture)
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.set_default_timeout(TIMEOUT_S * 1000)
+    # Nothing here is in the 3D view: without its canvas a software-rendered page spends its
+    # two cores on the panels under test instead of redrawing the scene every frame.
+    page.add_init_script(HIDE_CANVAS)
+    page.goto(f"http://127.0.0.1:{live.server.get_port()}")
+    page.get_by_role("button", name="EMERGENCY STOP").wait_for()
+    cid = client_of(live, set())
+    live.arbiter.take(cid)
+    yield page, cid
     page.close()
 
 
@@ -127,11 +140,22 @@ def shows(page, text: str) -> None:
     page.get_by_text(text).first.wait_for()
 
 
+def notice(page, *texts: str) -> None:
+    """Wait until a notification shows each of ``texts`` literally."""
+    box = page.locator(".mantine-Notification-root")
+    for text in texts:
+        box = box.filter(has_text=text)
+    box.first.wait_for()
+
+
 def assert_clean(page) -> None:
     assert page.evaluate(INJECTED) == CLEAN
 
 
-def test_file_and_typed_markup_shows_as_text_and_runs_nothing(page, live):
+def test_file_and_typed_markup_shows_as_text_and_runs_nothing(operator, live):
+    page, cid = operator
+    assert not live.select("child", cid).ok  # its operation is no operation: refused, quoting it
+    notice(page, "child", IMG)
     assert live.select("evil").ok
     shows(page, "· outcome")  # the console's own words: the selected one's metadata is in
     assert_clean(page)
@@ -157,10 +181,10 @@ def test_file_and_typed_markup_shows_as_text_and_runs_nothing(page, live):
     page.locator("code", has_text=SCRIPT).first.wait_for()
     field(page, live.library.name).fill(IMG)
     page.get_by_role("button", name="Rename", exact=True).click()
-    shows(page, f"{IMG!r}")  # the refusal names it
+    notice(page, "rename", IMG)  # the refusal names it
     field(page, live.library.tags).fill(LONG_TAG)
     page.get_by_role("button", name="Save labels", exact=True).click()
-    shows(page, f"{LONG_TAG!r}")  # so does this one
+    notice(page, "labels", LONG_TAG[:40])  # so does this one
     assert live.store.info("evil").meta.tags == (SCRIPT, BOLD)  # both refused: nothing changed
     assert_clean(page)
 
@@ -187,9 +211,10 @@ PROBED = """() => Object.fromEntries([...document.querySelectorAll('p')]
   .map((t) => [t.slice(1, t.indexOf('⟧')), t.slice(t.indexOf('⟧') + 1)]))"""
 
 
-def test_the_pages_markdown_shows_escaped_text_as_it_is(page, live):
+def test_the_pages_markdown_shows_escaped_text_as_it_is(operator, live):
     """Generated strings through the page's own renderer (GFM with raw HTML): each escaped
     string, alone in a paragraph or after raw HTML, reads back as exactly that string."""
+    page, _ = operator
     strings = probe_strings(60)
     strings += ["`a``b`", "``", " `x` ", "www.example.com", "a@b.co https://x.y", "1) x", "=== ---"]
     markdown = []
