@@ -111,4 +111,5 @@ def check_profile_flag(config, profile: str | None) -> None:
     try:
         check_profile(config, profile)
     except ConfigError as exc:
-        raise ConfigError(f"--profile {profile}: {exc}") from None
+        text = str(exc).removeprefix(f"{profile}: ")  # the path once, when it is what was given
+        raise ConfigError(f"--profile {profile}: {text}") from None

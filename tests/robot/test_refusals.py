@@ -2,7 +2,10 @@
 
 Each case is one a new user met: an address that cannot be bound, a port in use, a read-only
 command on a missing folder, a degenerate speed-up, a file outside the data folder, output
-piped into ``head``, flags of copy/retouch checked only after loading, a too short scripted take.
+piped into ``head``, flags of copy/retouch checked only after loading, a too short scripted take;
+and a review's list: a push beyond the hand's limits, an edit that would write hundreds of MB, a
+border of 1e9 s, a profile that is binary, missing or a FIFO, a count of 0, a FIFO where a file
+belongs, a folder made by bad input, an export over the store's own files, flags that differ.
 """
 
 from __future__ import annotations
@@ -271,7 +274,7 @@ def test_a_speed_up_that_would_write_too_much_is_refused_with_its_size(data, cap
         capsys,
         main(["speed-up", "take", k, "--data-dir", str(data)]),
         "rows",
-        "MB",
+        "MiB",
         "more than an edit may write",
     )
     assert listing(data) == before

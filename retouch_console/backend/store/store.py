@@ -331,13 +331,13 @@ class RecordingStore:
         rows = seconds * rate if math.isfinite(seconds) else math.inf
         if rows <= (info.n_samples or 0):
             return  # never larger than what is already there
-        size = rows * row_bytes(len(info.units), len(info.joint_names))
+        per_row = row_bytes(len(info.units), len(info.joint_names))
+        size = rows * per_row
         if size > MAX_EDIT_BYTES:
             raise RecordingError(
                 f"{what} of '{info.name}' ({info.duration:.2f} s) would write {rows:.3g} rows"
-                f" ({size / 1e6:.3g} MB), more than an edit may write ({MAX_EDIT_BYTES / 1e6:.0f} MB,"
-                f" {MAX_EDIT_BYTES // row_bytes(len(info.units), len(info.joint_names))} rows of it);"
-                " choose a larger factor or a shorter recording"
+                f" ({size / 2**20:.3g} MiB), more than an edit may write ({MAX_EDIT_BYTES / 2**20:g} MiB,"
+                f" {MAX_EDIT_BYTES // per_row} rows of it); choose a larger factor or a shorter recording"
             )
 
     def check_outside(self, path: str | os.PathLike, what: str) -> None:
