@@ -109,3 +109,19 @@ def test_a_profile_beyond_the_recording_is_refused():
 def test_uniform_positions_match_the_paper():
     assert len(uniform_positions(12000, 3)) == 4000
     np.testing.assert_array_equal(uniform_positions(10, 3), [0, 3, 6, 9])
+
+
+def test_a_border_wider_than_the_recording_is_refused_before_any_allocation():
+    """The border is a window of rows: 1e9 s would be terabytes. The default fits any recording."""
+    with pytest.raises(RefusedError, match="border 1e\\+09 s is wider than the recording"):
+        SpeedProfile.parse("0-1:2", border=1e9).check_within(4.0)
+    SpeedProfile.parse("0-0.1:2").check_within(0.1)  # shorter than the default border: allowed
+
+
+@pytest.mark.parametrize("spec", ["0-2:2", "1-3:0.5,3.5-4:4", "0-4:0.05"])
+def test_the_child_duration_is_known_before_the_warp(spec):
+    """What an edit would write is computed from the profile alone (the size check before work)."""
+    profile = SpeedProfile.parse(spec, border=0.0)
+    n = 2001  # 4 s at 500 Hz
+    positions, _ = warp_positions(profile, n, PERIOD)
+    assert profile.child_duration(4.0) == pytest.approx((len(positions) - 1) * PERIOD, rel=0.01)
