@@ -121,3 +121,50 @@ def test_payloads_render_literally(payload):
     rendered = markdown_it().render(as_markdown_text(payload))
     assert rendered == f"<p>{html.escape(payload, quote=True)}</p>\n".replace("&#x27;", "'")
     assert html.unescape(as_html_text(payload)) == payload
+
+
+def elements(rendered: str) -> set[str]:
+    """The names of the HTML elements in ``rendered``."""
+    return {tag.lower() for tag in re.findall(r"<([A-Za-z][A-Za-z0-9]*)", rendered)}
+
+
+def test_the_consoles_markdown_makes_no_element_from_a_files_words():
+    """The list's rows, the lineage and the status, from metadata full of payloads: only the
+    console's own elements (list, bold, code, line breaks, its coloured span) come out."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from retouch_console.backend.runtime import Mode
+    from retouch_console.backend.store.info import RecordingInfo
+    from retouch_console.backend.store.recording import RecordingMeta
+    from retouch_console.ui.library import lineage_markdown, row_markdown
+    from retouch_console.ui.status import head_markdown, loop_markdown
+
+    iframe, img = PAYLOADS[0], PAYLOADS[1]
+    meta = RecordingMeta(
+        robot="r", backend=img, controller=iframe, parent="evil", operation=iframe, created=iframe,
+        outcome=PAYLOADS[3], tags=tuple(PAYLOADS[1:6]), quality=iframe,
+    )  # fmt: skip
+    infos = [
+        RecordingInfo("evil", Path("evil.h5"), 1, RecordingMeta(robot="r", backend="b", controller="c")),
+        RecordingInfo("child", Path("child.h5"), 1, meta, rate=500.0, n_samples=500),
+        RecordingInfo("broken", Path("broken.h5"), 1, error=f"version {iframe!r} is not a number"),
+    ]
+    markdown = markdown_it()
+    for info in infos[1:]:
+        rendered = markdown.render(row_markdown(info))
+        assert elements(rendered) <= {"ul", "li", "strong", "code"}, rendered
+    rendered = markdown.render(lineage_markdown(infos, "child"))
+    assert elements(rendered) <= {"p", "br", "strong"}, rendered
+    stats = SimpleNamespace(
+        paced=True, rate_hz=500.0, scheduler=img, misses=0,
+        period_error_p50_ms=0.0, period_error_p99_ms=0.0, period_error_max_ms=0.0,
+    )  # fmt: skip
+    state = SimpleNamespace(  # what the status reads of a state
+        mode=Mode.PLAY, phase=iframe, mode_time=0.0, running=True, speed=1.0, alpha=0.0,
+        recording_time=0.0, recording_duration=1.0, backend=img, stats=stats,
+        safety=SimpleNamespace(state="stopping", reason=PAYLOADS[4]),
+    )  # fmt: skip
+    head = markdown.render(head_markdown(state, (iframe, 0.0, 1.0)))
+    assert elements(head) <= {"p", "br", "strong", "span"} and head.count("<span") == 1, head
+    assert elements(markdown.render(loop_markdown(state, None, 1))) <= {"p", "br", "strong"}
