@@ -1,13 +1,17 @@
 """Text from a recording file or a page, made safe for each place the page shows it.
 
-What viser 1.1's page does with a string depends on where it goes:
+What viser 1.1's page does with a string depends on where it goes (its client's source, and
+Chromium, say so):
 
-- ``gui.add_markdown`` content is parsed as GitHub-flavoured markdown *with raw HTML*, rendered
-  unsanitised: an ``<iframe srcdoc>`` in it runs a script in the console's origin (which may
-  press any button), ``<img>``/``<a>`` elements are made, ``**x**`` turns bold. Data parts of
-  markdown go through :func:`as_markdown_text` (or :func:`as_markdown_code` inside a code span).
-- ``gui.add_html`` content is set as ``innerHTML``: every tag and event handler is live. Data
-  parts of HTML go through :func:`as_html_text`.
+- ``gui.add_markdown`` content is parsed as GitHub-flavoured markdown *with raw HTML* (parsed
+  by the browser, unsanitised) and rendered by React: an ``<iframe srcdoc>`` in it runs its
+  script in the console's origin, which may press any button of the page; ``<img>``,
+  ``<script>`` and ``<a>`` elements are made (React drops their string event handlers, does
+  not run the script and blanks ``javascript:`` links, but an image still loads its URL);
+  ``**x**`` turns bold, ``www.x`` a link. Data parts of markdown go through
+  :func:`as_markdown_text` (or :func:`as_markdown_code` for a code span).
+- ``gui.add_html`` content is set as ``innerHTML``: every tag is made and every event handler
+  (``<img onerror>``) runs. Data parts of HTML go through :func:`as_html_text`.
 - Notifications (title, body), widget labels, folder and tab labels, dropdown options, button
   labels, text values, slider marks, plot titles and series labels are rendered as text by React
   or uPlot: no markup. Data shown there goes through :func:`plain_text` only (length, control
