@@ -43,6 +43,7 @@ def headless_browser():
     of theirs still there (a driver gone without closing its browser leaves it running) is
     killed."""
     try:
+        from playwright.sync_api import Error as PlaywrightError
         from playwright.sync_api import sync_playwright
     except ImportError:
         raise RetouchError("playwright is not installed (pip install playwright)") from None
@@ -51,9 +52,12 @@ def headless_browser():
     try:
         with sync_playwright() as p:
             started = _tree(dict.fromkeys(set(_children(os.getpid())) - before))  # the driver
-            browser = p.chromium.launch(
-                executable_path=chromium_path(), args=list(CHROMIUM_ARGS), headless=True
-            )
+            try:
+                browser = p.chromium.launch(
+                    executable_path=chromium_path(), args=list(CHROMIUM_ARGS), headless=True
+                )
+            except PlaywrightError as exc:  # its log follows on many lines: the first says it
+                raise RetouchError(f"Chromium did not start: {str(exc).splitlines()[0]}") from None
             started = _tree(started)
             try:
                 yield browser

@@ -24,6 +24,7 @@ import collections
 import contextlib
 import json
 import os
+import signal
 import tempfile
 import threading
 import time
@@ -144,6 +145,23 @@ def _rss(session) -> int:
 
 
 def run(argv: list[str]) -> int:
+    """The soak (see the module's docs). SIGTERM ends it as Ctrl-C does: everything it started
+    is ended first (killed without that, it left the console's queue semaphores and state block
+    in /dev/shm)."""
+    if threading.current_thread() is not threading.main_thread():
+        return _run(argv)
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _run(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum: int, frame) -> None:
+    raise SystemExit(128 + signum)  # unwinds like Ctrl-C: every clean-up on the way runs
+
+
+def _run(argv: list[str]) -> int:
     from retouch_console.backend.runtime.leftovers import ledger_dir
     from retouch_console.robot import load_robot
     from retouch_console.tools.bench_runtime import machine_baseline
