@@ -18,8 +18,9 @@ interpreter lock with it. State comes through a seqlocked shared-memory board
 (:mod:`.state`); commands go through a queue the loop drains between ticks (:mod:`.commands`).
 
 Lifetimes: this process creates, and unlinks on every exit path, the state board, the command
-queue, the emergency stop's line (:mod:`.estop`) and the blocks of shared recordings. The loop's process creates the recorder's ring and
-queues and releases them itself whenever it ends normally or by a signal it handles; when it
+queue, the emergency stop's line (:mod:`.estop`) and the blocks of shared recordings. The loop's
+process creates the recorder's ring and queues and releases them itself whenever it ends
+normally or by a signal it handles; when it
 dies hard (kill -9, a crash of the interpreter) this process releases what it named
 (:class:`~.worker.LoopResources`), so the interpreter's resource tracker has nothing to report.
 """
