@@ -259,19 +259,36 @@ def test_real_refusals_of_a_drag_are_still_shown(console, page):
 
 
 def test_a_watchers_drag_is_refused_once_per_drag(console, page, monkeypatch):
+    """A watcher's drag never reaches the console (the guard refuses it where it arrives) and
+    the watcher is told once per drag, at its start."""
     settle(console)
     watcher = Page(console, monkeypatch)  # connects and takes control ...
     console.arbiter.take(page.id)  # ... and gives it back: it watches
+    guard = console.guard
+
+    def refusals() -> int:
+        return sum(guard.counts.values()) - guard.counts["passed"]
+
     try:
         for _ in range(2):
-            told = len(watcher.told)
-            watcher.start()
-            for k in range(4):
-                watcher.move([0.0, 0.0, 0.005 * k])
-            watcher.end()
+            told, handled = len(watcher.told), len(watcher.handled)
+            refused = refusals()
+            position = console.scene.handle.position
+            messages = [{"type": "TransformControlsDragStartMessage"}]
+            messages += [
+                {"type": "TransformControlsUpdateMessage", "wxyz": [1.0, 0, 0, 0],
+                 "position": (position + [0.0, 0.0, 0.005 * k]).tolist()}
+                for k in range(4)
+            ]  # fmt: skip
+            messages.append({"type": "TransformControlsDragEndMessage"})
+            for message in messages:
+                assert watcher.client.send({**message, "name": HANDLE_NODE, "owner": ""})
+            goal = refused + len(messages)
+            wait_until(lambda g=goal: refusals() >= g, what="the guard's refusals")
+            wait_until(lambda t=told: len(watcher.told) > t, what="the notice")
             red = [m for level, m in watcher.since(told) if level == "error"]
             assert len(red) == 1 and "holds control" in red[0], watcher.since(told)
-            assert not any(ok for _, ok, _ in watcher.handled[-6:])  # every event was refused
+            assert len(watcher.handled) == handled  # nothing of it reached the console's drag code
     finally:
         watcher.close()
 
