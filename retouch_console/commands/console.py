@@ -20,7 +20,14 @@ import sys
 import time
 
 from retouch_console.errors import ConfigError, RecordingError
-from retouch_console.ui.access import check_bindable, check_token, console_urls, is_loopback, new_token
+from retouch_console.ui.access import (
+    check_bindable,
+    check_origin,
+    check_token,
+    console_urls,
+    is_loopback,
+    new_token,
+)
 
 #: The environment variable that may hold the token instead of ``--token`` (not seen by ``ps``).
 TOKEN_ENV = "RETOUCH_CONSOLE_TOKEN"
@@ -42,6 +49,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help=f"secret a browser must present (default: ${TOKEN_ENV}; off the loopback a new one"
         " is made and printed in the URL)",
+    )
+    p.add_argument(
+        "--allow-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="a web origin besides the console's own whose pages may use it, e.g. a reverse proxy's"
+        " https://lab-proxy:8443 (repeatable; pages of any other site are refused)",
     )
     add_data_dir(p)
     add_profile(p)
@@ -91,6 +106,8 @@ def check_console_args(args: argparse.Namespace) -> str | None:
     elif not is_loopback(args.host):
         token = new_token()
     check_bindable(args.host, args.port)
+    for origin in args.allow_origin:
+        check_origin(origin)
     check_data_folder(args.data_dir)
     if args.seconds is not None and not args.seconds > 0:
         raise ConfigError("--seconds must be > 0")
@@ -140,6 +157,7 @@ def _serve(args: argparse.Namespace, log: logging.Logger, token: str | None) -> 
         demo=not args.no_demo,
         token=token,
         cameras=args.camera_choice,
+        allow_origins=tuple(args.allow_origin),
     ) as console:
         for url in console_urls(args.host, console.server.get_port(), token):
             print(f"ReTouch console: {url}")

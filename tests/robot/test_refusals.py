@@ -91,6 +91,12 @@ def test_a_bad_token_is_an_error(tmp_path, capsys):
     one_error(capsys, main(["console", "--token", "short", "--data-dir", str(tmp_path)]), "--token")
 
 
+@pytest.mark.parametrize("origin", ["lab-pc:8080", "*", "javascript:alert(1)"])
+def test_an_allowed_origin_that_is_not_one_is_an_error(tmp_path, capsys, origin):
+    code = main(["console", "--port", "0", "--allow-origin", origin, "--data-dir", str(tmp_path)])
+    one_error(capsys, code, "--allow-origin")
+
+
 def test_a_data_folder_that_cannot_be_written_is_an_error_before_the_demo(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
