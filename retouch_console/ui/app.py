@@ -62,6 +62,7 @@ from retouch_console.ui.push_pad import PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
 from retouch_console.ui.status import head_markdown, loop_markdown
+from retouch_console.ui.text import MAX_MESSAGE, as_markdown_text, plain_text
 
 log = logging.getLogger("retouch_console.ui")
 _NUMBERS = re.compile(r"-?\d+(?:\.\d+)?")  # a refusal's figures (told once per drag, whatever they are)
@@ -581,11 +582,13 @@ class ConsoleApp:
     @staticmethod
     def _meta_markdown(name: str, recording) -> str:
         m = recording.meta
+        text = as_markdown_text  # the file's words show as text, never as markup
         alpha = "" if m.alpha is None else f" · α {m.alpha:g}"
-        outcome = "" if not m.outcome else f" · outcome {m.outcome}"
+        outcome = "" if not m.outcome else f" · outcome {text(m.outcome)}"
         return (
-            f"**{name}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
-            f" · {origin_label(m)}{alpha}  \nparent {m.parent or '–'} · {m.backend} · {m.created}{outcome}"
+            f"**{text(name)}**: {recording.duration:.2f} s at {recording.rate:g} Hz · ×{m.speed_factor:g}"
+            f" · {text(origin_label(m))}{alpha}  \nparent {text(m.parent or '–')} · {text(m.backend)}"
+            f" · {text(m.created)}{outcome}"
         )
 
     def refresh_recordings(self, client: int | None = None) -> Outcome:
@@ -598,7 +601,10 @@ class ConsoleApp:
             count = f"{len(infos)} recording{'' if len(infos) == 1 else 's'}"
             summary = f"{count} · the *Library* tab lists, labels and sorts them"
             if bad:
-                summary += "  \n" + "  \n".join(f"**{i.name}**: unreadable ({i.error})" for i in bad[:5])
+                text = as_markdown_text  # a file's name and why it cannot be read: text, not markup
+                summary += "  \n" + "  \n".join(
+                    f"**{text(i.name)}**: unreadable ({text(i.error)})" for i in bad[:5]
+                )
             self.controls.listing.content = summary if infos else "*no recordings yet*"
             self.library.set_infos(infos)
             self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
@@ -693,27 +699,40 @@ class ConsoleApp:
         return self.act("save", client, run)
 
     def _stop_take(self, timeout: float = 30.0) -> str:
-        """Stop; when a take was kept, wait until it is saved, then select it."""
+        """Stop; when a take was kept, wait until it is saved, then select it.
+
+        A take the loop could not save ("take not saved: ...", e.g. its journal on a full disk)
+        ends the wait at once: that failure is told once, to everyone (by ``_transitions``, as
+        any loop error), and a Stop that found the take already ended so says."""
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
-        if message == Mode.IDLE:  # the take had just ended by itself: its save is under way or done
+        ended = message == Mode.IDLE
+        if ended:  # the take had just ended by itself: its save is under way, done, or failed
             message = self.runtime.state().message or ""
         saved = _saved_name(message)
-        if saved is None and "saving" in message:
-            # The take is written by the runtime's recorder: its name arrives with a later state.
+        failed = message.startswith("take not saved: ")
+        if saved is None and not failed and "saving" in message:
+            # The take is written by the runtime's recorder: its name arrives with a later state,
+            # or its failure does (the loop's message).
             deadline = time.monotonic() + timeout
-            while saved is None and time.monotonic() < deadline:
+            while saved is None and not failed and time.monotonic() < deadline:
                 state = self.runtime.state()
                 if state.last_saved and state.last_saved != before:
                     saved = state.last_saved
-                time.sleep(0.01)
-            if saved is None:
+                elif (state.message or "").startswith("take not saved: "):
+                    failed = True
+                else:
+                    time.sleep(0.01)
+            if saved is None and not failed:
                 raise RefusedError(f"the take was not saved within {timeout:g} s (see the log)")
         self.state = self.runtime.state()
         if saved is None:
+            told = failed and self.state.message == self._last_message  # by an earlier frame
             self._transitions(self.state)
-            return message
+            if failed and ended and told:
+                raise RefusedError(f"nothing to stop; {message}")
+            return "" if failed else message
         self._open_saved(saved)
         self._transitions(self.state)
         return self._saved_line(saved)
@@ -1014,9 +1033,9 @@ class ConsoleApp:
     def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
         title = {"error": "Refused or failed", "stop": "Safe stop"}.get(level, "Console")
         color = "blue" if level == "info" else "red"
-        handle.add_notification(
-            title, message, color=color, auto_close_seconds=8.0 if level == "info" else 15.0
-        )
+        # The page shows a notification as text; a message quoting a file is clamped to one line.
+        body = plain_text(message, MAX_MESSAGE)
+        handle.add_notification(title, body, color=color, auto_close_seconds=8.0 if level == "info" else 15.0)
 
     # ---------------------------------------------------------------------------- world
     def _draw_world(self, scene: SceneBuilder) -> None:
