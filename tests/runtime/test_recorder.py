@@ -1,7 +1,5 @@
 """Takes off the loop: the row ring, and the recorder process that journals and saves them."""
 
-import time
-
 import numpy as np
 import pytest
 from waiting import wait_until
@@ -153,12 +151,14 @@ def test_a_save_waiting_for_its_camera_file_does_not_hold_up_the_next_takes_rows
         first.finish()  # its save now waits for the camera file
         second = recorder.begin_take(meta, units, config.joint_names, 500.0)
         rows = RING_ROWS + 2000
-        for k in range(rows):  # at 10 kHz: the ring alone would overflow in 0.8 s
+        header = recorder.ring.header
+        for k in range(rows):  # more than the ring holds: only a recorder that drains takes them
+            if k % 100 == 0:
+                # Near full, wait for the recorder (a hang guard: its process may still be
+                # starting on a busy machine). Before, stuck in the first save, it drained nothing.
+                wait_until(lambda: int(header[0] - header[1]) < RING_ROWS - 200, what="the recorder to drain")
             second.append_tick(k * 0.002, tick_result(n, k, units))
-            if k % 100 == 99:
-                time.sleep(0.01)
         second.finish()
-        time.sleep(1.0)  # (before: the recorder, stuck in the first save, drained nothing)
         assert recorder.ring.dropped == 0
         assert recorder.poll() == []  # the second save waits behind the first: in order
         drawing.append(0.0, {"front": np.zeros((8, 8, 3), np.uint8)})
