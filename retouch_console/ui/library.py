@@ -218,9 +218,9 @@ class LibraryPanel:
             new_name = new.strip()
             if new_name == old:
                 raise RefusedError(f"'{old}' has that name already")
-            self.app.store.rename(old, new_name)
-            self._reload(new_name)
-            return f"renamed '{old}' to '{new_name}'"
+            stored = self.app.store.rename(old, new_name)  # "x.h5" is stored as "x"
+            self._reload(stored)
+            return f"renamed '{old}' to '{stored}'"
 
         return self.app.act("rename", client, run)
 

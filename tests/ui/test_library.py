@@ -20,6 +20,9 @@ def test_label_rename_delete_and_undo(console, take):
     meta = console.store.load("clean-take").meta
     assert meta.quality == "accepted" and meta.notes == "a clean one"
     assert not library.undo_delete().ok  # nothing left to undo: refused, nothing changes
+    outcome = library.rename("clean.h5")  # a name given with the file's suffix is the name without it
+    assert outcome.ok and console.loaded.name == "clean" and "'clean'" in outcome.message
+    assert library.name.value == "clean"
     assert library.rename(take).ok  # the other tests use the name
 
 
