@@ -16,6 +16,7 @@ import sys
 
 from retouch_console import __version__
 from retouch_console.commands.options import Parser
+from retouch_console.commands.terminal import terminal_text
 from retouch_console.errors import RetouchError
 
 # One module per job; each registers its own sub-commands. The first is the default.
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args([*(argv or []), "console"] if argv is not None else ["console"])
         return int(args.func(args) or 0)
     except RetouchError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(terminal_text(f"error: {exc}"), file=sys.stderr)  # it may quote a file's text
         return 2
     except KeyboardInterrupt:
         return 130

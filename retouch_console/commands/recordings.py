@@ -20,6 +20,7 @@ from retouch_console.backend.store.files import regular_file
 from retouch_console.backend.store.info import LIST_HEADER, list_line, summary_lines
 from retouch_console.backend.store.paths import DATA_DIR_ENV, SUFFIX, check_name, resolve_data_dir
 from retouch_console.commands.options import add_data_dir, add_force, add_robot
+from retouch_console.commands.terminal import terminal_text
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -70,7 +71,7 @@ def _open(args: argparse.Namespace, *, create: bool = True) -> RecordingStore:
     for name in store.recovered:
         print(f"recovered an interrupted take as '{name}' (marked incomplete)", file=sys.stderr)
     for problem in store.problems:
-        print(f"warning: {problem}", file=sys.stderr)
+        print(terminal_text(f"warning: {problem}"), file=sys.stderr)
     return store
 
 
@@ -89,7 +90,7 @@ def run_list(args: argparse.Namespace) -> int:
     if infos:
         print(LIST_HEADER)
         for info in infos:
-            print(list_line(info))
+            print(terminal_text(list_line(info)))
     bad = sum(info.error is not None for info in infos)
     print(f"{len(infos)} recordings in {store.root}" + (f", {bad} unreadable" if bad else ""))
     return 0
@@ -97,7 +98,7 @@ def run_list(args: argparse.Namespace) -> int:
 
 def run_inspect(args: argparse.Namespace) -> int:
     for line in _inspect_lines(args):
-        print(line)
+        print(terminal_text(line))
     return 0
 
 
@@ -125,7 +126,7 @@ def run_recover(args: argparse.Namespace) -> int:
     for name in names:
         print(f"recovered '{name}' (marked incomplete)")
     for problem in store.problems:
-        print(f"warning: {problem}", file=sys.stderr)
+        print(terminal_text(f"warning: {problem}"), file=sys.stderr)
     print(f"{len(names)} take(s) recovered in {store.root}")
     return 1 if store.problems else 0
 
