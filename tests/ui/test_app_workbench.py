@@ -1,5 +1,7 @@
 """What a new user hit in the first hour, through the console's Python side (simulation, unpaced)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -115,7 +117,14 @@ def test_the_push_pad_pushes_the_leader_with_the_force_asked(console):
     settle(console)
     assert not console.push_pad.start("+y").ok  # nothing to push while idle: refused
     assert console.record().ok
+    limit = console.config.virtual_hand
+    for hold in (math.nan, 1e308, 0.0, limit.max_push_seconds + 0.5):  # a push that never ends, ...
+        console.push_pad.hold.value = hold  # (the page's value, were it not screened)
+        assert not console.push_pad.start("+y", force=4.0).ok, hold
     console.push_pad.hold.value = 3.0
+    for force in (math.nan, 1e308, limit.max_push + 0.5):
+        assert not console.push_pad.start("+y", force=force).ok, force
+    assert console.push_pad.push is None
     kinematics = console.push_pad.kinematics
     start = kinematics.hand_pose(console.state.units["leader"].angle)[0]
     assert console.push_pad.start("+y", force=4.0).ok
