@@ -125,7 +125,11 @@ def check_console_args(args: argparse.Namespace) -> str | None:
 
 def run_console(args: argparse.Namespace) -> int:
     token = check_console_args(args)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from retouch_console.commands.terminal import TerminalFormatter
+
+    handler = logging.StreamHandler()  # a log line quoting a file's text stays one line
+    handler.setFormatter(TerminalFormatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logging.basicConfig(level=logging.INFO, handlers=[handler])
     log = logging.getLogger("retouch_console.console")
     if not is_loopback(args.host):
         # The token itself is only ever printed in the URL on stdout, never logged.

@@ -9,6 +9,7 @@ become escapes (``\\x1b``, ``\\x0a``, ``\\u202e``), everything else stays as it 
 
 from __future__ import annotations
 
+import logging
 import unicodedata
 
 #: Unicode categories shown as escapes: controls (C0, DEL, C1), format characters (bidi
@@ -29,3 +30,12 @@ def terminal_text(text: str) -> str:
     return "".join(
         _escape(char) if unicodedata.category(char) in SHOWN_ESCAPED else char for char in text
     )
+
+
+class TerminalFormatter(logging.Formatter):
+    """A log formatter whose message line shows control characters as escapes: a log line
+    that quotes a file's text (a refusal, a notice) stays one line. A traceback after it keeps
+    its own lines."""
+
+    def formatMessage(self, record: logging.LogRecord) -> str:  # noqa: N802 (logging's name)
+        return terminal_text(super().formatMessage(record))

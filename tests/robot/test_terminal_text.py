@@ -35,3 +35,13 @@ def test_list_and_inspect_show_a_files_escapes(tmp_path, capsys):
     assert "\x1b" not in out and "\u202e" not in out and "\r" not in out and "fake line" in out
     assert "\\x1b[2J" in out
     assert not any(line.startswith("fake line") for line in out.splitlines())  # no line of its own
+
+
+def test_a_log_line_quoting_a_file_stays_one_line():
+    import logging
+
+    from retouch_console.commands.terminal import TerminalFormatter
+
+    record = logging.LogRecord("console", logging.WARNING, __file__, 1, "refused: %s", (HOSTILE,), None)
+    line = TerminalFormatter("%(levelname)s %(message)s").format(record)
+    assert "\n" not in line and "\x1b" not in line and line.startswith("WARNING refused: \\x1b[2J")
