@@ -19,6 +19,7 @@ import numpy as np
 from retouch_console.errors import ConfigError
 from retouch_console.robot.cameras import NO_CAMERAS, CameraSetup, read_cameras
 from retouch_console.robot.paths import robot_dir, user_profiles_dir
+from retouch_console.robot.policy import DEFAULT_POLICY, PolicySetup, read_policy
 
 
 @dataclass(frozen=True)
@@ -268,6 +269,8 @@ class RobotConfig:
     dynamixel: DynamixelConfig | None = None
     #: [cameras]: the simulation's cameras, their rate [Hz] and image size [px].
     cameras: CameraSetup = NO_CAMERAS
+    #: [policy]: how a learned leader reads and predicts the robot (its rate [Hz], noise).
+    policy: PolicySetup = DEFAULT_POLICY
     #: The file's tables as read (every section is typed above: no room reads them raw).
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
@@ -523,6 +526,7 @@ def load_robot(name: str = "crane_x7", directory: Path | None = None) -> RobotCo
         virtual_hand=HandGains(**hand),
         dynamixel=bus,
         cameras=read_cameras(root.sub("cameras", None)),
+        policy=read_policy(root.sub("policy", None)),
         raw=root.table,
     )
 

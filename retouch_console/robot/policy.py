@@ -1,0 +1,52 @@
+"""How a learned leader reads and predicts this robot: ``[policy]`` of ``robot.toml``.
+
+The bilateral imitation-learning recipe (Sakaino/Tsuji and the CRANE-X7 code that follows it):
+the policy reads the follower's angle, velocity and reaction torque at one policy step and
+predicts the leader's (the command values') angle, velocity and torque at the next. It runs at
+``rate`` [Hz], a divisor of the control rate: the 500 Hz log is decimated, and every phase of
+the decimation is a training sequence of its own. ``input_noise`` is the standard deviation of
+the Gaussian noise added to the normalised inputs while training (robustness to the follower
+drifting from the demonstrations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from retouch_console.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PolicySetup:
+    """rate: the policy's step rate [Hz]; input_noise: training noise [normalised units]."""
+
+    rate: float
+    input_noise: float
+
+    def decimation(self, control_rate: float) -> int:
+        """Control ticks per policy step (the control rate [Hz] must be a multiple of ``rate``)."""
+        ratio = control_rate / self.rate
+        steps = round(ratio)
+        if steps < 1 or abs(ratio - steps) > 1e-9:
+            raise ConfigError(
+                f"[policy] rate {self.rate:g} Hz does not divide the control rate {control_rate:g} Hz"
+            )
+        return steps
+
+
+#: What a robot file without a [policy] table gets: the anchors' 50 Hz and 0.1 noise.
+DEFAULT_POLICY = PolicySetup(rate=50.0, input_noise=0.1)
+
+
+def read_policy(reader: Any | None) -> PolicySetup:
+    """The [policy] table (a robot-file reader, or None for the default)."""
+    if reader is None:
+        return DEFAULT_POLICY
+    rate = reader.get("rate", float, DEFAULT_POLICY.rate)
+    noise = reader.get("input_noise", float, DEFAULT_POLICY.input_noise)
+    if not rate > 0:
+        reader.fail("[policy] rate must be > 0 Hz")
+    if not 0 <= noise <= 10:
+        reader.fail("[policy] input_noise must be within 0 .. 10 (normalised units)")
+    return PolicySetup(rate=rate, input_noise=noise)
