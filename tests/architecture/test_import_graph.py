@@ -24,6 +24,7 @@ ROOM_ORDER = [
     "plants",
     "emulator",
     "store",
+    "learn",
     "runtime",
     "identify",
     "tasks",
