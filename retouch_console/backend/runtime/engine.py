@@ -54,6 +54,12 @@ RELEASE = "release"
 #: zero reference): the DOB's lag on gravity is a negative damping there, and the pair falls
 #: (docs/runtime.md, "Record: why a pair left alone falls").
 WAIT_HAND = "waiting for the leader to be held"
+#: Home plans each move so that no joint's reference exceeds this share of the velocity limit
+#: ([safety] velocity_limit). Home recovers from a safe stop, with the arms wherever they fell,
+#: and must never trip the limit it recovers from: a fixed-time Home from a fallen pose tripped
+#: it (shoulder_pan at 4.84 rad/s, about twice its reference's peak, as the tracker caught up),
+#: so the reference keeps to a quarter and even such a lag stays near half the limit.
+HOME_VELOCITY_FRACTION = 0.25
 
 
 class EasePath(NamedTuple):
@@ -86,6 +92,18 @@ def min_jerk_path(
     blend = s**3 * (10 - 15 * s + 6 * s * s)
     rate = (30 * s * s - 60 * s**3 + 30 * s**4) / duration
     return start + blend * (goal - start), rate * (goal - start)
+
+
+#: Peak speed of a minimum-jerk move over its mean speed (15/8, at half its duration).
+MIN_JERK_PEAK = 1.875
+
+
+def paced_seconds(start: np.ndarray, goal: np.ndarray, velocity_limit: float, shortest: float) -> float:
+    """The duration [s] of a minimum-jerk move start -> goal [rad] whose peak joint speed stays
+    within ``HOME_VELOCITY_FRACTION`` × ``velocity_limit`` [rad/s], and at least ``shortest`` [s]."""
+    step = np.asarray(goal, dtype=float) - np.asarray(start, dtype=float)
+    distance = float(np.max(np.abs(step), initial=0.0))
+    return max(float(shortest), MIN_JERK_PEAK * distance / (HOME_VELOCITY_FRACTION * float(velocity_limit)))
 
 
 class _Due:
@@ -195,6 +213,12 @@ class Engine:
         self.mode, self.phase = mode, phase
         self.mode_start = self.time
         self.text_version += 1
+
+    def _home_seconds(self, start: np.ndarray, goal: np.ndarray) -> float:
+        """How long Home's move from ``start`` to ``goal`` [rad] takes: the configured ease-in,
+        longer where the distance needs it (:func:`paced_seconds`)."""
+        safety = self.config.safety
+        return paced_seconds(start, goal, safety.velocity_limit, safety.ease_in_seconds)
 
     def _track(self, unit: str, reading: UnitReading, goal: np.ndarray | None, duration: float = 0.0) -> None:
         """Drive ``unit`` with a unilateral tracker: hold its pose (goal None) or move to goal."""
@@ -364,6 +388,7 @@ class Engine:
             for unit in self.arms:
                 goal = np.array(readings[unit].angle, dtype=float)
                 goal[gripper] = max(goal[gripper], opened)
+                # only the gripper moves here, by at most release_gripper_deg over release_seconds
                 self._track(unit, readings[unit], goal, self.config.safety.release_seconds)
             self._set_mode(Mode.HOME, RELEASE)
             return "easing home (opening the grippers first)"
@@ -673,7 +698,7 @@ class Engine:
         self.safety.reset()
         self._limp.clear()
         self._hold_all()
-        self.say("safety reset; holding")
+        self.say("safety reset; holding where they are (Home brings the arms up slowly)")
         return "safety reset"
 
     # ------------------------------------------------------------------ the tick
@@ -855,7 +880,8 @@ class Engine:
         if self.phase == RELEASE and self._eased(list(self.arms)):
             now = self._read()
             for unit in self.arms:
-                self._track(unit, now[unit], self.rig.home, self.config.safety.ease_in_seconds)
+                seconds = self._home_seconds(now[unit].angle, self.rig.home)
+                self._track(unit, now[unit], self.rig.home, seconds)
             self.phase = EASE_IN
             self.text_version += 1
         elif self.phase == EASE_IN:
