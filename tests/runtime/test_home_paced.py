@@ -7,7 +7,12 @@ from runtime_helpers import make_engine, run
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime import engine as engine_module
 from retouch_console.backend.runtime.commands import Mode
-from retouch_console.backend.runtime.engine import EASE_IN, HOME_VELOCITY_FRACTION, MIN_JERK_PEAK, paced_seconds
+from retouch_console.backend.runtime.engine import (
+    EASE_IN,
+    HOME_VELOCITY_FRACTION,
+    MIN_JERK_PEAK,
+    paced_seconds,
+)
 from retouch_console.backend.runtime.safety import OFF, OK
 
 
