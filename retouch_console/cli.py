@@ -32,6 +32,7 @@ COMMAND_MODULES = [
     "retouch_console.commands.edit",
     "retouch_console.commands.evaluate",
     "retouch_console.commands.identify",
+    "retouch_console.commands.learn",
 ]
 
 

@@ -49,11 +49,12 @@ export MUJOCO_GL="${MUJOCO_GL:-egl}"
 # The suite starts sub-processes as `python -m …` and the console's command: the venv comes first.
 export PATH="$PWD/$VENV/bin:$PATH"
 "$PY" -m ruff check .
-# LeRobot's stack (torch, datasets) runs in a pytest process of its own, as export-lerobot runs
-# in a process of its own: loaded into the suite's process, it broke the real-browser tests that
-# came after it (playwright's calls timed out).
-LEROBOT_TESTS=tests/store/test_export_lerobot.py
-"$PY" -m pytest --ignore="$LEROBOT_TESTS" "$@"
+# What loads torch (LeRobot's stack, a policy's training) runs in a pytest process of its own,
+# as export-lerobot and train run in processes of their own: loaded into the suite's process,
+# it broke the real-browser tests that came after it (playwright's calls timed out). torch
+# comes with LeRobot's requirements above (the [learn] extra asks for no other).
+TORCH_TESTS=(tests/store/test_export_lerobot.py tests/learn/test_training.py)
+"$PY" -m pytest "${TORCH_TESTS[@]/#/--ignore=}" "$@"
 if [ $# -eq 0 ]; then
-  "$PY" -m pytest "$LEROBOT_TESTS"
+  "$PY" -m pytest "${TORCH_TESTS[@]}"
 fi

@@ -1,0 +1,162 @@
+"""A trained policy on disk: one folder, written whole or not at all.
+
+    POLICY/config.json   format, robot and joints, rate [Hz], channels, model shape, the
+                         normalisation, the training's options and loss curve, and the lineage
+                         of every recording it was trained on (name, operation, edited share)
+    POLICY/weights.pt    the network's weights (a torch state dict, read back weights-only: a
+                         policy folder someone hands you cannot run code when it is loaded)
+    POLICY/loss.png      the loss curve (when matplotlib is installed)
+
+``read_config`` needs no torch (``inspect`` and the Library read it); ``load_policy`` builds the
+network and refuses a policy of another robot with one line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from retouch_console.backend.learn.dataset import INPUT_SIGNALS, TARGET_SIGNALS, TrainingSet
+from retouch_console.backend.learn.model import ModelShape, build_model, torch_module
+from retouch_console.backend.learn.normalizer import Normalizer
+from retouch_console.backend.learn.training import Trained, TrainOptions
+from retouch_console.backend.store.recording import now_iso
+from retouch_console.errors import RefusedError
+
+#: The folder layout's version (config.json's ``format``).
+FORMAT = 1
+#: The largest config.json read [bytes] (a policy's is a few kB).
+MAX_CONFIG_BYTES = 1 << 20
+
+
+def channel_names(config) -> dict[str, list[str]]:
+    """Every input and target channel's name, e.g. ``follower.angle.shoulder_pan``."""
+    joints = list(config.joint_names)
+    return {
+        "inputs": [f"follower.{s}.{j}" for s in INPUT_SIGNALS for j in joints],
+        "targets": [f"command.{s}.{j}" for s in TARGET_SIGNALS for j in joints],
+    }
+
+
+def save_policy(
+    folder: Path, trained: Trained, data: TrainingSet, config, options: TrainOptions, noise: float
+) -> Path:
+    """Write the policy to ``folder`` (which must not exist yet), all of it or nothing."""
+    folder = Path(folder)
+    if folder.exists():
+        raise RefusedError(f"{folder}: exists already; choose another --out")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    spec = {
+        "format": FORMAT,
+        "created": now_iso(),
+        "robot": config.name,
+        "joints": list(config.joint_names),
+        "rate": data.rate,
+        "decimation": data.decimation,
+        "channels": channel_names(config),
+        "model": trained.shape.to_dict(),
+        "normalisation": {"inputs": data.inputs.to_dict(), "targets": data.targets.to_dict()},
+        "training": {
+            **asdict(options),
+            "noise": noise,
+            "pairs": data.n_pairs,
+            "losses": trained.losses,
+            "cpu_seconds": trained.seconds,
+        },
+        "lineage": [asdict(source) for source in data.sources],
+    }
+    torch = torch_module()
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        (tmp / "config.json").write_text(json.dumps(spec, indent=1) + "\n", encoding="utf-8")
+        torch.save(trained.weights, tmp / "weights.pt")
+        _loss_figure(trained.losses, tmp / "loss.png")
+        os.rename(tmp, folder)  # the folder appears whole
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def _loss_figure(losses: list[float], path: Path) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # the figure is optional (the [plots] extra); the curve is in config.json
+        return
+    figure, axes = plt.subplots(figsize=(5, 3), dpi=100)
+    axes.semilogy(np.arange(1, len(losses) + 1), losses)
+    axes.set_xlabel("epoch")
+    axes.set_ylabel("loss (normalised MSE)")
+    axes.set_title("training loss")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def read_config(folder: Path) -> dict:
+    """The policy's config.json (no torch), or one line saying why it is not a policy."""
+    path = Path(folder) / "config.json"
+    try:
+        if not path.is_file():
+            raise RefusedError(f"{folder}: not a policy folder (no config.json)")
+        if path.stat().st_size > MAX_CONFIG_BYTES:
+            raise RefusedError(f"{path}: larger than a policy's config ({MAX_CONFIG_BYTES} bytes)")
+        spec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RefusedError(f"{path}: not a policy's config ({exc})") from None
+    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
+        raise RefusedError(f"{path}: not a policy of format {FORMAT}")
+    return spec
+
+
+@dataclass
+class Policy:
+    """A loaded policy: its config, network (eval mode) and normalisers. ``run`` maps follower
+    states (T, 3n) [rad, rad/s, N·m] to the predicted next commands (T, 3n), one policy step
+    each, the recurrent state carried through (``state`` in, the new one out)."""
+
+    spec: dict
+    model: object
+    inputs: Normalizer
+    targets: Normalizer
+
+    @property
+    def rate(self) -> float:
+        return float(self.spec["rate"])
+
+    def run(self, follower: np.ndarray, state=None):
+        torch = torch_module()
+        x = torch.from_numpy(self.inputs.apply(np.asarray(follower, float)).astype(np.float32))[None]
+        with torch.no_grad():
+            y, state = self.model(x, state)
+        return self.targets.invert(y[0].numpy().astype(float)), state
+
+
+def load_policy(folder: Path, config) -> Policy:
+    """The policy in ``folder`` for ``config``'s robot (one line when it is of another)."""
+    spec = read_config(folder)
+    if spec.get("robot") != config.name or spec.get("joints") != list(config.joint_names):
+        raise RefusedError(f"{folder}: a policy of robot '{spec.get('robot')}', not '{config.name}'")
+    control_rate = 1.0 / config.control.period
+    if abs(float(spec["rate"]) * int(spec["decimation"]) - control_rate) > 1e-6 * control_rate:
+        raise RefusedError(f"{folder}: its rate does not fit the control rate {control_rate:g} Hz")
+    shape = ModelShape.from_dict(spec["model"])
+    torch = torch_module()
+    model = build_model(shape)
+    try:
+        weights = torch.load(Path(folder) / "weights.pt", weights_only=True, map_location="cpu")
+        model.load_state_dict(weights)
+    except Exception as exc:  # a missing, truncated or foreign file: one line
+        raise RefusedError(f"{folder}/weights.pt: cannot be read as this policy's weights ({exc})") from None
+    model.eval()
+    norm = spec["normalisation"]
+    return Policy(spec, model, Normalizer.from_dict(norm["inputs"]), Normalizer.from_dict(norm["targets"]))

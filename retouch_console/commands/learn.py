@@ -1,0 +1,97 @@
+"""``train``: a bilateral policy from recordings (the ``[learn]`` extra: PyTorch on the CPU).
+
+    retouch-console train NAME [NAME ...] [--out DIR] [--epochs N] [--seed S]
+
+prints ``trained: saved 'POLICY'``; the policy is a folder (backend/learn/policy_folder.py), by
+default ``DATA/policies/<first name>-policy`` (``-2``, ``-3`` … when taken).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from retouch_console.commands.options import add_data_dir, add_no_progress, add_seed, count
+
+#: Training options' bounds: a few epochs to check, a few hundred to converge; the anchor's size.
+MAX_EPOCHS, MAX_HIDDEN, MAX_LAYERS = 10_000, 2048, 8
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a bilateral policy on recordings (follower state in, the command's next out)",
+        description="Train a bilateral policy (an LSTM in the Sakaino/Tsuji form) on recordings.",
+    )
+    p.add_argument("names", nargs="+", metavar="NAME", help="recordings to train on")
+    p.add_argument("--out", default=None, metavar="DIR", help="the policy's folder (must not exist)")
+    p.add_argument(
+        "--epochs", type=count(1, MAX_EPOCHS), default=30, help="passes over the data (default 30)"
+    )
+    p.add_argument(
+        "--hidden", type=count(1, MAX_HIDDEN), default=400, help="LSTM units per layer (default 400)"
+    )
+    p.add_argument("--layers", type=count(1, MAX_LAYERS), default=2, help="LSTM layers (default 2)")
+    add_seed(p, 0, "the weights' initialisation and the batches' order")
+    add_data_dir(p)
+    add_no_progress(p)
+    p.set_defaults(func=run_train)
+
+
+def _free_folder(root: Path, stem: str) -> Path:
+    folder, k = root / f"{stem}-policy", 2
+    while folder.exists():
+        folder, k = root / f"{stem}-policy-{k}", k + 1
+    return folder
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from retouch_console.backend.learn import training_set
+    from retouch_console.backend.learn.model import torch_module
+    from retouch_console.backend.learn.policy_folder import save_policy
+    from retouch_console.backend.learn.training import TrainOptions, train
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.errors import RefusedError
+    from retouch_console.robot import load_robot
+
+    config = load_robot()
+    store = RecordingStore(args.data_dir, create=False)
+    policies = store.root / "policies"  # the data folder's own place for policies
+    out = Path(args.out) if args.out is not None else None
+    if out is not None:
+        if out.exists():
+            raise RefusedError(f"--out {out}: exists already; a policy is written to a new folder")
+        if not out.resolve().is_relative_to(policies.resolve()):
+            store.check_outside(out, "--out")
+    missing = [name for name in args.names if not store.exists(name)]
+    if missing:
+        raise RefusedError(f"no recording named {missing[0]!r} in {store.root}")
+    torch_module()  # say how to install it before loading anything
+    data = training_set([store.load(name) for name in args.names], config)
+    options = TrainOptions(epochs=args.epochs, seed=args.seed, hidden=args.hidden, layers=args.layers)
+    noise = config.policy.input_noise
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=options.epochs, unit="epoch", desc="train", leave=False)
+
+    def progress(epoch: int, loss: float) -> None:
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss:.4f}")
+
+    try:
+        trained = train(data, options, noise, progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    folder = save_policy(
+        out or _free_folder(store.root / "policies", args.names[0]), trained, data, config, options, noise
+    )
+    print(
+        f"trained: saved '{folder}' ({len(args.names)} recordings, {data.n_pairs} pairs at {data.rate:g} Hz, "
+        f"{options.epochs} epochs, loss {trained.losses[0]:.4f} -> {trained.losses[-1]:.4f}, "
+        f"{trained.seconds:.1f} s CPU)"
+    )
+    return 0

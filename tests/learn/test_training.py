@@ -1,0 +1,112 @@
+"""Training a bilateral policy, its folder, and the command (PyTorch: run in a pytest process of
+its own, as the LeRobot export is; see scripts/test.sh)."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from retouch_console.backend.learn import training_set  # noqa: E402
+from retouch_console.backend.learn.model import build_model  # noqa: E402
+from retouch_console.backend.learn.policy_folder import load_policy, read_config, save_policy  # noqa: E402
+from retouch_console.backend.learn.training import TrainOptions, train  # noqa: E402
+from retouch_console.backend.store import RecordingStore  # noqa: E402
+from retouch_console.cli import main  # noqa: E402
+from retouch_console.errors import RefusedError  # noqa: E402
+from retouch_console.robot import load_robot  # noqa: E402
+from retouch_console.tools.synthetic import synthetic_recording  # noqa: E402
+
+SMALL = TrainOptions(epochs=4, seed=3, hidden=16, layers=1, window=20, batch=8)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def data(config):
+    takes = [synthetic_recording(1500, seed=k).with_meta(name=f"demo-{k}") for k in range(2)]
+    return training_set(takes, config)
+
+
+def test_the_loss_falls_and_a_seed_gives_the_same_weights(data):
+    first = train(data, SMALL, noise=0.1)
+    again = train(data, SMALL, noise=0.1)
+    assert first.losses[-1] < first.losses[0]
+    assert all(torch.equal(first.weights[k], again.weights[k]) for k in first.weights)
+    other = train(data, TrainOptions(**{**SMALL.__dict__, "seed": 4}), noise=0.1)
+    assert not all(torch.equal(first.weights[k], other.weights[k]) for k in first.weights)
+
+
+def test_a_saved_policy_reloads_to_the_same_outputs_and_names_its_recordings(data, config, tmp_path):
+    trained = train(data, SMALL, noise=0.1)
+    folder = save_policy(tmp_path / "p", trained, data, config, SMALL, 0.1)
+    spec = read_config(folder)
+    assert [s["name"] for s in spec["lineage"]] == ["demo-0", "demo-1"] and spec["robot"] == config.name
+    assert len(spec["channels"]["inputs"]) == 3 * config.n_joints and len(spec["training"]["losses"]) == 4
+    policy = load_policy(folder, config)
+    follower = data.sequences[0].inputs[:30]
+    predicted, _ = policy.run(follower)
+    model = build_model(trained.shape)
+    model.load_state_dict(trained.weights)
+    with torch.no_grad():
+        x = torch.from_numpy(data.inputs.apply(follower).astype(np.float32))[None]
+        expected = data.targets.invert(model(x)[0][0].numpy().astype(float))
+    assert predicted.shape == (30, 3 * config.n_joints) and np.allclose(predicted, expected, atol=1e-5)
+    # step by step with the carried state: the same as the whole sequence at once
+    state, steps = None, []
+    for row in follower:
+        y, state = policy.run(row[None], state)
+        steps.append(y[0])
+    assert np.allclose(np.array(steps), predicted, atol=1e-4)
+    with pytest.raises(RefusedError, match="exists already"):
+        save_policy(folder, trained, data, config, SMALL, 0.1)
+
+
+class Payload:
+    def __reduce__(self):
+        import os
+
+        return (os.system, (f"touch {MARKER}",))
+
+
+MARKER = "/tmp/retouch-policy-payload-ran"
+
+
+def test_a_policy_of_another_robot_or_with_code_in_its_weights_is_refused(data, config, tmp_path):
+    import os
+
+    trained = train(data, SMALL, noise=0.1)
+    folder = save_policy(tmp_path / "p", trained, data, config, SMALL, 0.1)
+    spec = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**spec, "robot": "another_arm"}))
+    with pytest.raises(RefusedError, match="robot 'another_arm'"):
+        load_policy(folder, config)
+    (folder / "config.json").write_text(json.dumps(spec))
+    if os.path.exists(MARKER):
+        os.remove(MARKER)
+    (folder / "weights.pt").write_bytes(pickle.dumps(Payload()))  # a file someone hands you
+    with pytest.raises(RefusedError, match="weights.pt: cannot be read"):
+        load_policy(folder, config)
+    assert not os.path.exists(MARKER)  # read weights-only: the payload never ran
+    with pytest.raises(RefusedError, match="not a policy folder"):
+        read_config(tmp_path)
+
+
+def test_the_train_command(tmp_path, capsys):
+    store = RecordingStore(tmp_path)
+    for k in range(2):
+        store.save(synthetic_recording(1200, seed=k), f"demo-{k}")
+    args = ["train", "demo-0", "demo-1", "--data-dir", str(tmp_path), "--epochs", "2", "--hidden", "8"]
+    assert main([*args, "--layers", "1", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"trained: saved '{tmp_path / 'policies' / 'demo-0-policy'}'")
+    assert read_config(tmp_path / "policies" / "demo-0-policy")["training"]["epochs"] == 2
+    assert main([*args, "--no-progress", "--out", str(tmp_path / "inside")]) == 2  # the store's folder
+    assert main(["train", "no-such", "--data-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "data folder" in err and "no recording named 'no-such'" in err
