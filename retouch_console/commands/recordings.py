@@ -112,6 +112,10 @@ def _inspect_lines(args: argparse.Namespace) -> list[str]:
         check_name(text)  # a bad name is refused before the folder is opened
         return _open(args, create=False).inspect(text)
     path = Path(text).expanduser()
+    if path.is_dir():  # a policy's folder (train): what it is and what it was trained on
+        from retouch_console.backend.learn.policy_folder import summary_lines as policy_lines
+
+        return policy_lines(path)
     regular_file(path)  # a FIFO would block the read for ever
     return summary_lines(read_h5(path, path.stem), path)
 

@@ -106,6 +106,9 @@ def test_the_train_command(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.startswith(f"trained: saved '{tmp_path / 'policies' / 'demo-0-policy'}'")
     assert read_config(tmp_path / "policies" / "demo-0-policy")["training"]["epochs"] == 2
+    assert main(["inspect", str(tmp_path / "policies" / "demo-0-policy")]) == 0
+    shown = capsys.readouterr().out
+    assert "trained on  2 recordings:" in shown and "  demo-1  recorded, 2.40 s" in shown
     assert main([*args, "--no-progress", "--out", str(tmp_path / "inside")]) == 2  # the store's folder
     assert main(["train", "no-such", "--data-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err

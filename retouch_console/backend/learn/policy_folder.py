@@ -160,3 +160,31 @@ def load_policy(folder: Path, config) -> Policy:
     model.eval()
     norm = spec["normalisation"]
     return Policy(spec, model, Normalizer.from_dict(norm["inputs"]), Normalizer.from_dict(norm["targets"]))
+
+
+def summary_lines(folder: Path) -> list[str]:
+    """``inspect POLICY``: what the policy is and what it was trained on (no torch needed)."""
+    spec = read_config(folder)
+    model, training = spec.get("model", {}), spec.get("training", {})
+    losses = training.get("losses") or [float("nan")]
+    lines = [
+        f"policy      {Path(folder).name} ({spec.get('created', '?')})",
+        f"robot       {spec.get('robot')}, {len(spec.get('joints', []))} joints; at {spec.get('rate')} Hz"
+        f" (every {spec.get('decimation')}th control tick)",
+        f"model       {model.get('kind')} {model.get('layers')} x {model.get('hidden')}:"
+        f" {model.get('inputs')} channels in (the follower's θ, θ̇, τ_res), {model.get('outputs')} out"
+        " (the command's next θ, θ̇, τ)",
+        f"training    {training.get('epochs')} epochs, seed {training.get('seed')},"
+        f" {training.get('pairs')} pairs, noise {training.get('noise')},"
+        f" loss {losses[0]:.4g} -> {losses[-1]:.4g},"
+        f" {training.get('cpu_seconds', 0.0):.1f} s CPU",
+        f"trained on  {len(spec.get('lineage', []))} recordings:",
+    ]
+    for source in spec.get("lineage", []):
+        edited = (
+            f", {100 * source.get('edited_share', 0.0):.0f} % edited" if source.get("edited_share") else ""
+        )
+        lines.append(
+            f"  {source.get('name')}  {source.get('operation')}, {source.get('duration', 0.0):.2f} s{edited}"
+        )
+    return lines
