@@ -43,6 +43,7 @@ from retouch_console.backend.runtime import (
     StateSnapshot,
     Stop,
 )
+from retouch_console.backend.runtime.engine import HOME_VELOCITY_FRACTION
 from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import SceneBuilder
@@ -57,8 +58,9 @@ from retouch_console.ui.drags import step as drag_step
 from retouch_console.ui.force_arrows import ForceArrows
 from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
+from retouch_console.ui.loop_events import make_loop_safe
 from retouch_console.ui.plots import PlotPanel
-from retouch_console.ui.push_pad import PushPad
+from retouch_console.ui.push_pad import ESTOP_KEY_NAME, PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
 from retouch_console.ui.status import head_markdown, loop_markdown
@@ -72,6 +74,55 @@ PREVIEW_SECONDS = 0.5
 #: Seconds a safe stop's message waits for the take it cut short to be saved, so that one
 #: message says both (the status shows the safe stop at once).
 STOP_SAVE_WAIT = 3.0
+#: Seconds without a new state after which the page itself says it is stale (disconnected, or
+#: the console stalled): the page's CSS shows it, so it shows even when nothing arrives.
+STALE_SECONDS = 3.0
+#: The longest a script's Save or Stop (client None) waits for its take's file [s]; a page's
+#: returns at once and the update thread opens the take when it is saved.
+SCRIPT_SAVE_WAIT = 120.0
+SAVING_LINE = "saving the take…; it opens here when it is saved"
+#: What Reset safety says next (the arms lie where the safe stop left them).
+RESET_NEXT = (
+    "safety reset: the arms hold where they are; press Home to bring them up slowly"
+    f" (every joint within {HOME_VELOCITY_FRACTION:.0%} of its velocity limit)"
+)
+
+
+def page_style(estop_uuid: str) -> str:
+    """The console's CSS (one ``<style>`` in the page): the e-stop's dock region above viser's
+    popups (a plot's or image's full view, the command palette: Mantine modals at z-index 200;
+    lists and tooltips at 300 and up stay above it), those popups beside the left dock rather
+    than across it, and the stale-state line that shows itself after :data:`STALE_SECONDS`."""
+    button = f'[id="{estop_uuid}"]'
+    return (
+        "<style>"
+        f"[data-dock-region]:has({button}),[data-floating-window]:has({button}){{z-index:250 !important}}"
+        ".mantine-Modal-inner{justify-content:flex-end !important}"
+        "@keyframes retouch-stale{to{visibility:visible}}"
+        ".retouch-stale{visibility:hidden;color:#c92a2a;font-weight:600;font-size:12px;"
+        f"animation:retouch-stale 0s linear {STALE_SECONDS:g}s forwards}}"
+        "</style>"
+    )
+
+
+def clock_html(state: StateSnapshot) -> str:
+    """The state's stamp, and the stale line: the page replaces this with every new state (each
+    has its own time), which restarts the line's hidden wait; a page that gets none shows it."""
+    return (
+        f'<div style="font-size:10px;color:#868e96" data-state-wall="{state.wall_time:.4f}">'
+        f"state t {state.time:.3f} s</div>"
+        f'<div class="retouch-stale" data-stale>no new state for {STALE_SECONDS:g} s: this page lost the '
+        "console or the console stalled. Reload the page; until it updates again its buttons and "
+        "keys, the e-stop's included, may not reach the robot</div>"
+    )
+
+
+@dataclass
+class PendingSave:
+    """A take that ended and is being written by the runtime's recorder."""
+
+    before: str | None  #: the runtime's last saved name before it ended
+    since: float  #: when it ended [monotonic s]
 
 
 @dataclass
@@ -160,6 +211,8 @@ class ConsoleApp:
         # Every frame a page sends is screened before viser applies it (ui/guard.py); a server
         # without a guard is refused: the console never serves unguarded.
         self.guard = guard_of(server)
+        # every thread that updates the page (this one, viser's pool) wakes its senders safely
+        make_loop_safe(server)
         self.guard.attach(
             lambda client: self.arbiter.may_act(client),
             tell=lambda client, reason: self._tell(
@@ -201,6 +254,9 @@ class ConsoleApp:
         self._last_safety: tuple[str, str | None] = ("ok", None)
         self._last_message: str | None = None
         self._unit_base: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._saving: PendingSave | None = None  # a take being saved (Save answered "saving…")
+        self.last_save_line: str | None = None  # what the last save told (a script's Save returns it)
+        self._take_t0: float | None = None  # mode time [s] at which the Record take began
 
         server.gui.configure_theme(
             show_share_button=False, control_width="medium", brand_color=(40, 120, 230)
@@ -221,8 +277,12 @@ class ConsoleApp:
         self.side = server.gui.add_panel()
         with self.side.add_tab("Console", viser.Icon.ROBOT):
             self.estop = server.gui.add_button(
-                "EMERGENCY STOP", color="red", icon=viser.Icon.HAND_STOP, hint="safe stop now, in any mode"
+                "EMERGENCY STOP",
+                color="red",
+                icon=viser.Icon.HAND_STOP,
+                hint=f"safe stop now, in any mode (key: {ESTOP_KEY_NAME})",
             )
+            self.style = server.gui.add_html(page_style(self.estop._impl.uuid))
             self.status = server.gui.add_markdown("")
             self.bars = server.gui.add_html("")
             # the loop's details and the state's stamp below the bars: every joint's bar stays in view
@@ -315,17 +375,16 @@ class ConsoleApp:
                     self.scene.set_body_pose(name, position, quat)
                 # The state's wall-clock stamp lets a page on this machine measure how late it
                 # shows a state (the benchmark); it changes with the poses, in the same batch.
-                self.clock.content = (
-                    f'<div style="font-size:10px;color:#868e96" data-state-wall="{state.wall_time:.4f}">'
-                    f"state t {state.time:.3f} s</div>"
-                )
+                self.clock.content = clock_html(state)
                 if slow:
                     self._slow(state)
                 if status:
                     shown = None
                     if self.loaded is not None:
                         shown = (self.loaded.name, self._recording_time(state), self.loaded.duration)
-                    self.status.content = head_markdown(state, shown)
+                    saving = None if self._saving is None else time.monotonic() - self._saving.since
+                    take = self._take_seconds(state)
+                    self.status.content = head_markdown(state, shown, saving=saving, take=take)
                     self.loop_status.content = loop_markdown(
                         state, self.arbiter.holder, len(self.arbiter.clients)
                     )
@@ -344,6 +403,13 @@ class ConsoleApp:
         the frame's batch went out); returns the function that removes it again."""
         self._frame_listeners.append(listener)
         return lambda: self._frame_listeners.remove(listener)
+
+    def _take_seconds(self, state: StateSnapshot) -> float | None:
+        """Seconds of the Record take so far (not the wait for the leader to be held); None
+        outside a running take."""
+        if state.mode != Mode.RECORD or state.phase != "run" or self._take_t0 is None:
+            return None
+        return max(0.0, state.mode_time - self._take_t0)
 
     def _recording_time(self, state: StateSnapshot) -> float:
         if state.mode.replays:  # the timeline follows the recording, in the recording's own time
@@ -374,7 +440,12 @@ class ConsoleApp:
             shown = [u for u in state.units if u != "leader" or state.mode == Mode.RECORD]
             angles = {u: state.units[u].angle for u in shown}
             torques = {u: state.units[u].reaction_torque for u in shown}
-            self.plots.add_live(state.mode_time if state.mode == Mode.RECORD else t, angles, torques)
+            if state.mode == Mode.RECORD:  # the take's own time; nothing before it began
+                take = self._take_seconds(state)
+                if take is not None:
+                    self.plots.add_live(take, angles, torques)
+            else:
+                self.plots.add_live(t, angles, torques)
         if state.mode.replays and self.loaded is not None:
             self.controls.set_timeline(self.loaded.duration, t)
         self.plots.set_cursor(None if state.mode == Mode.RECORD else t)
@@ -412,7 +483,8 @@ class ConsoleApp:
         if self.loaded is not None and state.mode != Mode.RECORD:
             horizon = PREVIEW_SECONDS * state.speed  # 0.5 s of wall time, in recording time
             ahead = bars.preview(self.loaded.time, self.loaded.torque, t, horizon)
-        recorded = self.loaded.torque if self.loaded is not None else None
+        # Record's bars show a new take: the selected recording's scale is not theirs
+        recorded = self.loaded.torque if self.loaded is not None and state.mode != Mode.RECORD else None
         scale = bars.joint_scales(recorded, self.config.n_joints)
         self.bars.content = bars.bars_html(self.config.joint_names, scale, torques, ahead, PREVIEW_SECONDS)
 
@@ -424,10 +496,21 @@ class ConsoleApp:
     def _transitions(self, state: StateSnapshot) -> None:
         # A take was being written: a safe stop now is followed by the save of the take so far.
         had_take = self._last_mode in (Mode.RECORD, Mode.RETOUCH) and self._last_phase == "run"
+        if state.mode == Mode.RECORD and state.phase == "run" and self._last_phase != "run":
+            self._take_t0 = state.mode_time  # the leader is held: the take begins now
         if state.mode != self._last_mode:
             log.debug("mode %s -> %s", self._last_mode, state.mode)
+            if self._last_mode.replays and state.mode == Mode.IDLE and self.loaded is not None:
+                # the timeline stays where the motion ended, for every view alike
+                ended = float(np.clip(self._recording_time(self.state), 0.0, self.loaded.duration))
+                self._put_instant(ended)
             if state.mode.runs_motion:
                 self.plots.clear_live()
+            if state.mode == Mode.RECORD:  # a new take: the selected recording is not drawn with it
+                self._take_t0 = None
+                self.plots.set_recording(None, None, None)
+            elif self._last_mode == Mode.RECORD and self.loaded is not None:
+                self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
             self._release_hands()
             unit = state.mode.hand_unit
             if unit is not None:  # a new mode drives a hand: every drag begins anew
@@ -436,21 +519,32 @@ class ConsoleApp:
             self._last_mode = state.mode
         self._last_phase = state.phase
         self._safety_change(state, had_take)  # first: a safe stop's take is told with it
+        new_message = bool(state.message) and state.message != self._last_message
         if (
-            state.last_saved
-            and state.last_saved != self._last_saved
-            and state.mode == Mode.IDLE
+            new_message
+            and "saving the take" in state.message
+            and state.last_saved == self._last_saved
+            and self._saving is None
         ):
-            # a take that ended by itself (the end of the recording, a safe stop)
+            # a take that ended by itself (the recording's end): the page says it is being saved
+            self._saving = PendingSave(self._last_saved, time.monotonic())
+        if state.last_saved and state.last_saved != self._last_saved and state.mode == Mode.IDLE:
+            # a take was saved: Save's (it answered "saving…"), or one that ended by itself
+            self._saving = None
             try:
                 self._open_saved(state.last_saved)
-                self._announce(*self._take_ended(state.last_saved))
+                level, line = self._take_ended(state.last_saved)
+                self.last_save_line = line
+                self._announce(level, line)
             except RetouchError as exc:
                 self._announce("error", str(exc))
+        if new_message and state.message.startswith("take not saved: "):
+            self._saving = None  # told once, below, as any loop error
+            self.last_save_line = state.message
         if self._stop_pending is not None and time.monotonic() > self._stop_pending[1]:
             line, self._stop_pending = self._stop_pending[0], None
-            self._announce("stop", f"{line}; the take so far is not saved (yet)")
-        if state.message and state.message != self._last_message:
+            self._announce("stop", f"{line}; the take so far is not saved yet (it opens here once it is)")
+        if new_message:
             if loop_error(state.message):
                 self._announce("error", state.message)
             else:
@@ -529,8 +623,8 @@ class ConsoleApp:
 
         return self.act(action, client, run, anyone=True)
 
-    def send(self, command: object, **kwargs) -> None:
-        self.runtime.send(command, **kwargs)
+    def send(self, command: object, **kwargs):
+        return self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
         """Load recording ``name``: the ghost, plots and timeline show it; Play/ReTouch use it."""
@@ -631,17 +725,25 @@ class ConsoleApp:
             if self.loaded is None:
                 raise RefusedError("select a recording first")
             value = checks.number(t, "time", -math.inf, math.inf)
-            self.scrub_time = float(np.clip(value, 0.0, self.loaded.duration))
-            if client is None:
-                self.controls.set_timeline(self.loaded.duration, self.scrub_time)
-            self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(self.scrub_time)])
-            self.plots.set_cursor(self.scrub_time)
-            self.plots.refresh()
-            self._render_bars(self.state, self.scrub_time)
-            self._draw_forces(self.state, self.scrub_time)
+            self._put_instant(float(np.clip(value, 0.0, self.loaded.duration)))
             return ""
 
         return self.act("scrub", client, run)
+
+    def _put_instant(self, t: float) -> None:
+        """The selected recording's instant is ``t`` [s] (when idle): the one value the timeline
+        and its box, the status, the ghost, the plots' cursor and the bars all show."""
+        self.scrub_time = t
+        if self.loaded is None:
+            return
+        # the slider's own move already shows t on its page; J / L, a clip or a motion's end do not
+        if self.controls.timeline.value != t or self.controls.timeline.max != max(self.loaded.duration, 0.01):
+            self.controls.set_timeline(self.loaded.duration, t)
+        self.scene.set_arm("leader", self.loaded.angle[self.loaded.index(t)])
+        self.plots.set_cursor(t)
+        self.plots.refresh()
+        self._render_bars(self.state, t)
+        self._draw_forces(self.state, t)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
         if mode.replays and self.loaded is None:
@@ -685,25 +787,51 @@ class ConsoleApp:
         return self.act("home", client, lambda: self._start(Mode.HOME))
 
     def stop(self, client: int | None = None) -> Outcome:
-        """End the running mode; a Record or ReTouch take is kept (saved) as a new recording."""
-        return self.act("stop", client, self._stop_take)
+        """End the running mode; a Record or ReTouch take is kept (saved) as a new recording
+        (as :meth:`save`: a page's Stop answers at once, the console itself waits)."""
+        return self._script_waits(self.act("stop", client, self._stop_take), client)
 
     def save(self, client: int | None = None) -> Outcome:
-        """End a Record or ReTouch take and save it as a new recording (then select it)."""
+        """End a Record or ReTouch take and save it as a new recording (then select it).
+
+        A page's Save answers at once ("saving…", the status counting); the update thread tells
+        "saved 'NAME'" and opens it when the runtime's state names it. The console itself
+        (``client`` None: scripts, tests) waits for that, without holding the console's lock."""
 
         def run() -> str:
+            if self._saving is not None:
+                raise RefusedError(
+                    f"the take is still being saved ({time.monotonic() - self._saving.since:.0f} s so far);"
+                    " it opens here when it is saved"
+                )
             if self.state.mode not in (Mode.RECORD, Mode.RETOUCH):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
             return self._stop_take()
 
-        return self.act("save", client, run)
+        return self._script_waits(self.act("save", client, run), client)
 
-    def _stop_take(self, timeout: float = 30.0) -> str:
-        """Stop; when a take was kept, wait until it is saved, then select it.
+    def _script_waits(self, outcome: Outcome, client: int | None) -> Outcome:
+        """For the console itself, wait (frames, no lock held between them) until the take that
+        ``outcome`` began saving is saved or failed; a page's outcome is returned as it is."""
+        if client is not None or not outcome.ok or self._saving is None:
+            return outcome
+        deadline = time.monotonic() + SCRIPT_SAVE_WAIT
+        while self._saving is not None and time.monotonic() < deadline:
+            self.frame()  # takes the lock for one frame only: the page stays live meanwhile
+            if self._saving is not None:
+                time.sleep(0.01)
+        if self._saving is not None:
+            return Outcome(False, f"the take is still being saved after {SCRIPT_SAVE_WAIT:g} s")
+        line = self.last_save_line or ""
+        return Outcome(not line.startswith("take not saved: "), line)
+
+    def _stop_take(self) -> str:
+        """Stop; a take the runtime saved at once is selected, one its recorder still writes is
+        pending (:attr:`_saving`: the status says "saving…", a frame opens it when saved).
 
         A take the loop could not save ("take not saved: ...", e.g. its journal on a full disk)
-        ends the wait at once: that failure is told once, to everyone (by ``_transitions``, as
-        any loop error), and a Stop that found the take already ended so says."""
+        is told once, to everyone (by ``_transitions``, as any loop error), and a Stop that found
+        the take already ended so says."""
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
@@ -712,30 +840,26 @@ class ConsoleApp:
             message = self.runtime.state().message or ""
         saved = _saved_name(message)
         failed = message.startswith("take not saved: ")
-        if saved is None and not failed and "saving" in message:
-            # The take is written by the runtime's recorder: its name arrives with a later state,
-            # or its failure does (the loop's message).
-            deadline = time.monotonic() + timeout
-            while saved is None and not failed and time.monotonic() < deadline:
-                state = self.runtime.state()
-                if state.last_saved and state.last_saved != before:
-                    saved = state.last_saved
-                elif (state.message or "").startswith("take not saved: "):
-                    failed = True
-                else:
-                    time.sleep(0.01)
-            if saved is None and not failed:
-                raise RefusedError(f"the take was not saved within {timeout:g} s (see the log)")
         self.state = self.runtime.state()
+        if saved is None and not failed and ("saving" in message or self._saving is not None):
+            if self.state.last_saved and self.state.last_saved != before:
+                saved = self.state.last_saved  # written meanwhile
+            else:
+                if self._saving is None:
+                    self._saving = PendingSave(before, time.monotonic())
+                self._transitions(self.state)
+                return SAVING_LINE
         if saved is None:
             told = failed and self.state.message == self._last_message  # by an earlier frame
             self._transitions(self.state)
             if failed and ended and told:
                 raise RefusedError(f"nothing to stop; {message}")
             return "" if failed else message
+        self._saving = None
         self._open_saved(saved)
         self._transitions(self.state)
-        return self._saved_line(saved)
+        self.last_save_line = self._saved_line(saved)
+        return self.last_save_line
 
     def _saved_line(self, name: str) -> str:
         """The one message of a save: what was saved, how it was made and from what."""
@@ -933,17 +1057,22 @@ class ConsoleApp:
         return Outcome(True, "")
 
     def _press_estop(self, client: int) -> None:
-        """A page's press of the e-stop (its button or Esc), on the web server's receiving thread."""
+        """A page's press of the e-stop (its button or its key), on the web server's receiving thread."""
         self.emergency_stop(client)
 
     def reset_safety(self, client: int | None = None) -> Outcome:
-        """Clear a finished safe stop: the arms hold their poses, idle."""
+        """Clear a finished safe stop: the arms hold their poses, idle; the reply names the next
+        step (Home, which brings them up at a fraction of the velocity limit)."""
 
         def run() -> str:
-            self.send(ResetSafety())
+            if self.state.safety.state == "ok":
+                return "safety is ok: nothing to reset"
+            reply = self.send(ResetSafety())
             if self.loaded is not None and self.runtime.state().recording != self.loaded.name:
                 self.send(SelectRecording(self.loaded.name))  # shown during the safe stop
-            return ""
+            if reply is not None and reply.message != "safety reset":
+                return reply.message
+            return RESET_NEXT
 
         return self.act("reset safety", client, run)
 
@@ -976,9 +1105,13 @@ class ConsoleApp:
         """Give control to ``client``; the others watch."""
 
         def run() -> str:
+            before = self.arbiter.holder
             self.arbiter.take(client)
             self._update_client_widgets()
             log.info("client %s took control", client)
+            if before is not None and before != client:  # the holder is told, never left guessing
+                line = f"client {client} took control: you watch now (press 'Take control' to take it back)"
+                self._tell(before, "control", line)
             return ""
 
         return self.act("take control", client, run, anyone=True)
@@ -1031,7 +1164,8 @@ class ConsoleApp:
 
     @staticmethod
     def _notify(handle: viser.ClientHandle, level: str, message: str) -> None:
-        title = {"error": "Refused or failed", "stop": "Safe stop"}.get(level, "Console")
+        titles = {"error": "Refused or failed", "stop": "Safe stop", "control": "Control taken"}
+        title = titles.get(level, "Console")
         color = "blue" if level == "info" else "red"
         # The page shows a notification as text; a message quoting a file is clamped to one line.
         body = plain_text(message, MAX_MESSAGE)

@@ -8,12 +8,16 @@ present pose plus force / stiffness along the direction: the hand's spring then 
 about that force, wherever the arm has got to. It drives the hand the drag handle drives (the
 leader in Record, the editor in ReTouch), through the same door as the drag.
 
-Keyboard (viser's command palette hotkeys, ``gui.add_command``): arrow keys push forward /
-back / left / right, PageUp / PageDown push up / down, K plays or stops, J / L step the
-timeline by STEP_SECONDS when idle, Escape is the emergency stop. What viser 1.1.1 does not
-give: key-up events (so no "held while the key is down"), any key outside its list (letters,
-digits, a few special keys: no "[" "]" for segment marks), and hotkeys while a text field has
-the focus.
+Keyboard (viser's command palette hotkeys, ``gui.add_command``): 8 / 2 / 4 / 6 (the number
+pad's arrows, or the top row) push forward / back / left / right, PageUp / PageDown push up /
+down, K plays or stops, J / L step the timeline by STEP_SECONDS when idle, Shift+Space is the
+emergency stop. Not the arrow keys: viser's 3D view orbits its camera on them (and moves it on
+W A S D Q E), so a push would also turn the view. Not Escape for the e-stop: Escape closes
+popups (a plot's full view, a list), and a key pressed by habit must never stop the robot;
+Shift+Space is pressed on purpose only, reached with either hand, and not taken by the browser.
+What viser 1.1.1 does not give: key-up events (so no "held while the key is down"), any key
+outside its list (letters, digits, a few special keys: no F-keys, no Pause, no "[" "]" for
+segment marks), and hotkeys while a text field has the focus.
 """
 
 from __future__ import annotations
@@ -39,13 +43,19 @@ DIRECTIONS = {
     "down": (0.0, 0.0, -1.0),
 }
 KEYS = {
-    "arrowup": "+x",
-    "arrowdown": "−x",
-    "arrowleft": "+y",
-    "arrowright": "−y",
+    "8": "+x",
+    "2": "−x",
+    "4": "+y",
+    "6": "−y",
     "pageup": "up",
     "pagedown": "down",
 }
+#: The emergency stop's key (viser's hotkey, its modifier) and how the page names it.
+ESTOP_KEY, ESTOP_MODIFIER, ESTOP_KEY_NAME = "space", "shift", "Shift+Space"
+#: The keys line under the push pad.
+KEYS_LINE = (
+    f"Keys: 8 2 4 6 push · PgUp PgDn up/down · K play/stop · J / L step · {ESTOP_KEY_NAME} emergency stop"
+)
 #: Timeline step of J / L [s].
 STEP_SECONDS = 0.1
 #: The push pad's smallest force [N] and shortest hold [s]; the largest of each is the robot's
@@ -81,9 +91,7 @@ class PushPad:
             self.pad = gui.add_button_group("Push", tuple(DIRECTIONS), hint="world x forward, y left, z up")
             self.release = gui.add_button("Release push", icon=viser.Icon.HAND_OFF)
             self.view_reset = gui.add_button("Reset view", icon=viser.Icon.CAMERA)
-            gui.add_markdown(
-                "Keys: ↑ ↓ ← → PgUp PgDn push · K play/stop · J / L step · Esc emergency stop"
-            )
+            self.keys_line = gui.add_markdown(KEYS_LINE)
         self.pad.on_click(lambda e: self.start(e.target.value, e.client_id))
         self.release.on_click(lambda e: self.stop_push(e.client_id))
         self.view_reset.on_click(lambda e: self.reset_view(e.client))
@@ -100,9 +108,9 @@ class PushPad:
             command = gui.add_command(label, hotkey=key)
             command.on_trigger(action)
             self.commands.append(command)
-        # Escape's press is taken where the page's message arrives (the console's guard), never
-        # through viser's callbacks: it waits for nothing.
-        self.estop_command = gui.add_command("Emergency stop", hotkey="escape")
+        # The e-stop key's press is taken where the page's message arrives (the console's guard),
+        # never through viser's callbacks: it waits for nothing.
+        self.estop_command = gui.add_command("Emergency stop", hotkey=ESTOP_KEY, modifier=ESTOP_MODIFIER)
         self.commands.append(self.estop_command)
 
     # actions

@@ -75,9 +75,13 @@ class SegmentPanel:
         )
 
     def show_recording(self, recording) -> None:
-        """A recording was selected: the range spans its own timeline, its edited parts marked
-        on it (``[`` where one starts, ``]`` where it ends) and listed below."""
+        """A recording was selected: "Edit a segment only" goes off, the range spans its own
+        timeline, its edited parts marked on it (``[`` where one starts, ``]`` where it ends) and
+        listed below."""
         duration = max(float(recording.duration), 0.02)
+        # the range below is made anew for this recording: an edit left on would ReTouch a
+        # segment nobody chose for it
+        self.enabled.value = False
         parts = edited_ranges(recording.time, getattr(recording, "edited", None))
         marks = tuple(mark for a, b in parts for mark in ((round(a, 2), "["), (round(b, 2), "]"))) or None
         # the marks are fixed when a slider is made: a new recording gets a new slider in place

@@ -7,13 +7,27 @@ from __future__ import annotations
 from retouch_console.backend.runtime import Mode, StateSnapshot
 from retouch_console.ui.text import as_markdown_text
 
+#: The next step the status names during and after a safe stop (the arms lie where they fell).
+NEXT_STEP = {
+    "stopping": "the arms are damped, then their torque goes off",
+    "off": "next: **Reset safety**, then **Home** to bring the arms up slowly",
+}
 
-def head_markdown(state: StateSnapshot, shown: tuple[str, float, float] | None = None) -> str:
+
+def head_markdown(
+    state: StateSnapshot,
+    shown: tuple[str, float, float] | None = None,
+    *,
+    saving: float | None = None,
+    take: float | None = None,
+) -> str:
     """Mode, phase and time, safety, and the recording's instant (or the take during Record).
 
     shown: the recording the page shows (name, time [s] and duration [s], in the recording's
     own time: the scrubbed instant when idle, the replayed one in Play and ReTouch); None = none.
     During Record the take is named instead: the selected recording plays no part in it.
+    saving: seconds since a take ended that is still being saved (None: none is); take: the Record
+    take's own seconds so far (None: it has not begun, the leader not held yet).
     """
     # The loop's words (a phase, a safe stop's reason) may quote a recording's: escaped as text.
     phase = f" ({as_markdown_text(state.phase)})" if state.phase and state.phase != "run" else ""
@@ -24,9 +38,14 @@ def head_markdown(state: StateSnapshot, shown: tuple[str, float, float] | None =
     elif state.safety.reason:
         safety += f" (last trip: {as_markdown_text(state.safety.reason)})"
     lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s · **Safety** {safety}"]
+    if state.safety.state in NEXT_STEP:
+        lines.append(NEXT_STEP[state.safety.state])
+    if saving is not None:
+        saving_line = "<span style='color:#e67700'>**Saving the take…**</span>"
+        lines.append(f"{saving_line} {saving:.0f} s (it opens here when saved)")
     if state.mode == Mode.RECORD:
-        take = "not started" if phase else f"{state.mode_time:.1f} s"
-        lines.append(f"**Take** {take} · bilateral, leader → follower")
+        so_far = "not started" if take is None else f"{take:.1f} s"
+        lines.append(f"**Take** {so_far} · bilateral, leader → follower")
     elif shown is not None:
         name, t, duration = shown
         name = as_markdown_text(name)

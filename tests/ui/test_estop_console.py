@@ -101,11 +101,11 @@ def test_a_watchers_estop_stops_the_loop_while_the_console_is_stuck(tmp_path):
         # the console carries on: it tells the safe stop, and resets
         wait_for(app, lambda s: any("emergency stop" in m for _, m in app.events.items), what="the notice")
         settle(app)
-        # Esc, pressed by the holder's page while the console is stuck again
+        # the e-stop key (Shift+Space), pressed by the holder's page while the console is stuck again
         stalled = Stalled(app, fifo)
         try:
             holder.send({"type": "CommandTriggerMessage", "uuid": app.push_pad.estop_command._impl.uuid})
-            wait_until(lambda: app.runtime.state().safety.state != "ok", what="the safe stop of Esc")
+            wait_until(lambda: app.runtime.state().safety.state != "ok", what="the e-stop key's stop")
             assert stalled.all_held()
         finally:
             stalled.release()
