@@ -117,7 +117,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--script", default="press", help="leader-hand script: press (default) or reach")
     from retouch_console.commands.options import add_seed
 
-    add_seed(p, None, "the encoders' noise")
+    add_seed(
+        p,
+        None,
+        "the take's variation: encoder noise, the hand's path and timing, the tube's start"
+        " (none: the nominal take)",
+    )
     _common(p)
     p.set_defaults(func=run_record)
 
@@ -273,18 +278,25 @@ def _store(args, *, create: bool = True):
 
 def run_record(args: argparse.Namespace) -> int:
     from retouch_console.backend.runtime.headless import SCRIPTS, make_engine, record_take, script_for
-    from retouch_console.backend.tasks.scenes import scene_named
     from retouch_console.robot import load_robot
 
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise ConfigError(f"--seconds {args.seconds:g}: a take needs a duration > 0 s")
     if args.script not in SCRIPTS:
         raise ConfigError(f"--script {args.script}: unknown hand script (known: {', '.join(SCRIPTS)})")
+    from retouch_console.backend.tasks.takes import draw_variation, varied_scene, varied_script, vary_encoders
+    from retouch_console.backend.tasks.task_config import load_take_bounds
     from retouch_console.commands.hw import unit_ports
     from retouch_console.commands.options import check_profile_flag
 
     config = load_robot()
     check_profile_flag(config, args.profile)
+    scene = varied_scene(args.scene, None)  # an unknown scene is refused before any work
+    bounds = variation = None
+    if args.seed is not None:
+        bounds = load_take_bounds()
+        variation = draw_variation(args.seed, bounds, len(SCRIPTS[args.script][0]))
+        scene = varied_scene(args.scene, variation)
     cameras = camera_choice(args, config, real_follower=bool(unit_ports(args).get("follower")))
     store = _store(args)
     store.check_writable()
@@ -293,24 +305,37 @@ def run_record(args: argparse.Namespace) -> int:
     bar = engine = None
     try:
         engine = make_engine(
-            config, store, units, profile=args.profile, scene=scene_named(args.scene), seed=args.seed,
-            hardware=hardware, cameras=cameras,
+            config,
+            store,
+            units,
+            profile=args.profile,
+            scene=scene,
+            seed=args.seed,
+            hardware=hardware,
+            cameras=cameras,
         )
+        vary_encoders(engine, variation)
         leader = engine.arms["leader"]
         script = None
         if "leader" not in hardware:
             # The scripted hand plans each joint up to a share of the limit the safety monitor trips at.
             limit = np.minimum(config.velocity_limit, config.safety.velocity_limit)
             arm = [i for i in range(config.n_joints) if i != config.gripper_index]
-            script = script_for(
-                args.script,
-                leader.hand_pose()[0],
-                args.seconds,
+            planned = dict(
                 jacobian=leader.hand_jacobian()[:3, arm],
                 velocity_limit=limit[arm] * config.safety.scripted_velocity_fraction,
             )
+            start = leader.hand_pose()[0]
+            if variation is None:
+                script = script_for(args.script, start, args.seconds, **planned)
+            else:
+                script = varied_script(args.script, start, args.seconds, variation, bounds=bounds, **planned)
         if "leader" in hardware:
             print(f"the leader is a real arm: move it by hand for {args.seconds:g} s", flush=True)
+        if variation is None:
+            print("seed: none (the nominal take; --seed N varies it)", flush=True)
+        else:
+            print(variation.describe(args.scene), flush=True)
         bar = _Bar(args.seconds, "record", not args.no_progress)
         summary = record_take(engine, script, args.seconds, bar, paced=False if args.no_pace else None)
     finally:

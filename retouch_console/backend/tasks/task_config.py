@@ -185,3 +185,41 @@ def load_task(path: Path | None = None) -> TubeTask:
     ):
         raise ConfigError(f"{path}: [rack] chamfers must be shallower than their plates")
     return task
+
+
+@dataclass(frozen=True)
+class TakeBounds:
+    """How far a seeded take (``record --seed``) may differ from the nominal one (``[takes]``):
+    noise_std [rad] (the encoders' noise on every simulated arm), waypoint_jitter [m] (± per axis),
+    timing_jitter [-] (± share of each segment's duration), start_pause [s] (0 .. this),
+    tube_offset [m] (± per axis, the tube and its rack)."""
+
+    noise_std: float
+    waypoint_jitter: float
+    timing_jitter: float
+    start_pause: float
+    tube_offset: float
+
+
+def load_take_bounds(path: Path | None = None) -> TakeBounds:
+    """``[takes]`` of the task file (default: the packaged one), checked: every bound ≥ 0 and a
+    timing jitter below 1 (a segment never shrinks to nothing)."""
+    path = Path(path) if path is not None else TASK_FILE
+    raw = read_toml(path)
+    out = {}
+    for where, key in (
+        ("takes", "noise_std"),
+        ("takes", "waypoint_jitter"),
+        ("takes", "timing_jitter"),
+        ("takes", "start_pause"),
+        ("takes", "tube_offset"),
+    ):
+        table = raw.get(where)
+        value = table.get(key) if isinstance(table, dict) else None
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not number or not math.isfinite(value) or value < 0:
+            raise ConfigError(f"{path}: [{where}] '{key}' must be a finite number >= 0")
+        out[key] = float(value)
+    if out["timing_jitter"] >= 1.0:
+        raise ConfigError(f"{path}: [takes] 'timing_jitter' must be below 1")
+    return TakeBounds(**out)
