@@ -1,6 +1,8 @@
 """Dataset exports for imitation learning: ``export-aloha`` (ACT's HDF5 episodes) and
 ``export-lerobot`` (a LeRobot dataset, through LeRobot's own API). Both resample to ``--fps``
-anti-aliased; see ``docs/recording-format.md``, "Datasets for imitation learning"."""
+anti-aliased, skip incomplete takes unless ``--include-incomplete`` and offer the bilateral
+layout (``--layout bilateral``); see ``docs/recording-format.md``, "Datasets for imitation
+learning"."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import argparse
 import sys
 
 from retouch_console.backend.store import RecordingStore
+from retouch_console.backend.store.episodes import INCOMPLETE, LAYOUTS, NOT_ACCEPTED
 from retouch_console.backend.store.paths import check_name
 from retouch_console.commands.options import add_data_dir, add_force
 
@@ -27,6 +30,18 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep only recordings labelled accepted (unlabelled: a complete take whose outcome is success)",
     )
+    p.add_argument(
+        "--include-incomplete",
+        action="store_true",
+        help="keep incomplete takes (cut short by a safe stop, a fault or a crash), skipped by default",
+    )
+    p.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default="joint",
+        help="joint (default): state = the follower's angle, action = the command angle; bilateral"
+        " (Bi-ACT): state = the follower's angle, velocity, torque, action = the command's (3 x joints)",
+    )
     add_data_dir(p)
 
 
@@ -36,6 +51,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _common_arguments(p)
     add_force(p, "the episode files already in DIR")
+    p.add_argument(
+        "--pad-state",
+        type=int,
+        default=None,
+        metavar="N",
+        help="zero-pad qpos, qvel and action to N columns (ACT's model is built for 14); the real"
+        " width is in the files' attributes",
+    )
+    p.add_argument(
+        "--equal-length",
+        action="store_true",
+        help="lengthen every episode to the longest by holding its last sample, marked in /is_pad"
+        " (ACT stacks and batches episodes of one length)",
+    )
     p.set_defaults(func=run_export_aloha)
 
     p = subparsers.add_parser(
@@ -63,16 +92,33 @@ def _store(args: argparse.Namespace) -> RecordingStore:
     return store
 
 
-def _report_skipped(skipped: list[str]) -> None:
-    for name in skipped:
-        print(f"skipped '{name}' (not labelled accepted)")
+def _report_skipped(skipped: dict[str, str]) -> None:
+    """Each recording left out as not accepted, one line each; the incomplete ones in one line."""
+    for name, why in skipped.items():
+        if why == NOT_ACCEPTED:
+            print(f"skipped '{name}' (not labelled accepted)")
+    incomplete = [f"'{name}'" for name, why in skipped.items() if why == INCOMPLETE]
+    if incomplete:
+        print(
+            f"skipped {len(incomplete)} incomplete take(s), cut short by a safe stop, a fault or a crash:"
+            f" {', '.join(incomplete)} (--include-incomplete keeps them)"
+        )
 
 
 def run_export_aloha(args: argparse.Namespace) -> int:
     from retouch_console.backend.store.export_aloha import export_aloha
 
     written, skipped = export_aloha(
-        _store(args), args.names, args.out, fps=args.fps, accepted_only=args.accepted_only, force=args.force
+        _store(args),
+        args.names,
+        args.out,
+        fps=args.fps,
+        accepted_only=args.accepted_only,
+        include_incomplete=args.include_incomplete,
+        force=args.force,
+        layout=args.layout,
+        pad_state=args.pad_state,
+        equal_length=args.equal_length,
     )
     _report_skipped(skipped)
     for name, path in written:
@@ -89,9 +135,11 @@ def run_export_lerobot(args: argparse.Namespace) -> int:
         args.out,
         fps=args.fps,
         accepted_only=args.accepted_only,
+        include_incomplete=args.include_incomplete,
         task=args.task,
         repo_id=args.repo_id,
         videos=not args.images,
+        layout=args.layout,
     )
     _report_skipped(skipped)
     print(

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.store import RecordingMeta
+from retouch_console.backend.store.episodes import NOT_ACCEPTED
 from retouch_console.backend.store.export_aloha import export_aloha
 from retouch_console.backend.store.labels import set_labels
 from retouch_console.backend.store.resample import lowpass_resample
@@ -79,7 +80,7 @@ def test_episodes_float32_and_at_the_rate(store, tmp_path):
     recs = [_take(1000, 1), _take(1500, 2, backend="hardware", alpha=True)]
     names = [store.save(r, f"take-{i}") for i, r in enumerate(recs)]
     written, skipped = export_aloha(store, names, tmp_path / "act", fps=50)
-    assert skipped == [] and [n for n, _ in written] == names
+    assert skipped == {} and [n for n, _ in written] == names
     lengths = _act_expectations(tmp_path / "act", 2)
     assert lengths == [100, 150]  # 2 s and 3 s at 50 Hz
     with h5py.File(tmp_path / "act/episode_1.hdf5", "r") as f:
@@ -199,7 +200,8 @@ def test_accepted_only(store, tmp_path):
     set_labels(store.path(labelled), "accepted", "", ())
     set_labels(store.path(good), "rejected", "", ())  # a label overrides the outcome
     written, skipped = export_aloha(store, [good, failed, labelled], tmp_path / "act", accepted_only=True)
-    assert [n for n, _ in written] == ["labelled"] and skipped == ["good", "failed"]
+    assert [n for n, _ in written] == ["labelled"]
+    assert skipped == {"good": NOT_ACCEPTED, "failed": NOT_ACCEPTED}
     with pytest.raises(RecordingError, match="none of the 2 recordings is labelled accepted"):
         export_aloha(store, [good, failed], tmp_path / "y", accepted_only=True)
 

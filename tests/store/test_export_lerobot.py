@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from importlib import metadata
 
 import h5py
 import numpy as np
 import pytest
 
+import retouch_console.backend.store.export_lerobot as export_lerobot_module
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.backend.store.episodes import load_episodes
 from retouch_console.backend.store.export_lerobot import (
@@ -34,11 +36,16 @@ def _take(n: int, seed: int, *, alpha: float | None = None, outcome: str | None 
     return rec
 
 
+def _not_installed(name: str):
+    raise metadata.PackageNotFoundError(name)
+
+
 def test_missing_lerobot_is_one_line(store, tmp_path, monkeypatch, capsys):
     name = store.save(_take(100, 1), "t")
     monkeypatch.setitem(sys.modules, "lerobot", None)  # import lerobot now raises ImportError
     monkeypatch.setitem(sys.modules, "lerobot.datasets", None)
     monkeypatch.setitem(sys.modules, "lerobot.datasets.lerobot_dataset", None)
+    monkeypatch.setattr(export_lerobot_module.metadata, "distribution", _not_installed)  # nor its metadata
     with pytest.raises(RecordingError, match="pip install 'retouch-console\\[lerobot\\]'"):
         export_lerobot(store, [name], tmp_path / "ds")
     assert main(["export-lerobot", name, "--out", str(tmp_path / "ds"), "--data-dir", str(store.root)]) == 2
@@ -79,7 +86,7 @@ def lerobot(monkeypatch):
 def test_round_trip_frame_for_frame(store, tmp_path, lerobot):
     names = [store.save(_take(1000, 1), "bilateral"), store.save(_take(1500, 2, alpha=0.6), "retouched")]
     dataset, skipped = export_lerobot(store, names, tmp_path / "ds", fps=50, task="hand over the tube")
-    assert skipped == [] and dataset.meta.total_episodes == 2 and dataset.meta.total_frames == 100 + 150
+    assert skipped == {} and dataset.meta.total_episodes == 2 and dataset.meta.total_frames == 100 + 150
 
     back = lerobot.LeRobotDataset("local/ds", root=tmp_path / "ds")
     assert back.fps == 50 and back.meta.robot_type == "crane_x7" and len(back) == 250

@@ -4,11 +4,14 @@ Both dataset exports (ALOHA/ACT HDF5, LeRobot) go through here, so they agree on
 holds: the follower's angle [rad], velocity [rad/s] and reaction torque [N·m] as the
 observation, the command values (the leader's side: angle, velocity, torque) as the action, the
 ReTouch ratio α, the parent time each sample came from and the per-sample edited mask when the
-recording has them, and each camera's frame in effect at each sample.
+recording has them, and each camera's frame in effect at each sample. Both skip incomplete
+takes (cut short by a safe stop, a fault or a crash) unless asked to keep them, and both offer
+the bilateral layout (:data:`LAYOUTS`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -29,6 +32,21 @@ from retouch_console.backend.store.resample import (
 from retouch_console.backend.store.resample import lowpass_resample as _lowpass
 from retouch_console.backend.store.store import RecordingStore
 from retouch_console.errors import RecordingError
+
+#: Why a named recording was left out of an export (the values of ``load_episodes``'s skipped).
+INCOMPLETE = "incomplete"
+NOT_ACCEPTED = "not accepted"
+#: The dataset layouts: ``joint`` (state = the follower's angle, action = the command angle, the
+#: rest beside them) and ``bilateral`` (Bi-ACT's: state = the follower's angle, velocity and
+#: reaction torque, action = the command's angle, velocity and torque, 3 J wide each).
+LAYOUTS = ("joint", "bilateral")
+#: What the bilateral layout's columns hold, in order, each J wide: (column suffix, follower's
+#: Episode attribute, command's Episode attribute).
+BILATERAL_PARTS = (
+    ("angle", "state", "action"),
+    ("velocity", "velocity", "action_velocity"),
+    ("torque", "effort", "action_effort"),
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,10 +73,73 @@ class Episode:
     cameras: dict[str, CameraStream] = field(default_factory=dict)
     #: per camera, the frame (index into its stream) in effect at each sample (M,)
     frame_index: dict[str, np.ndarray] = field(default_factory=dict)
+    #: (M,) bool: true at the samples :func:`pad_episode` appended, or None (never padded)
+    is_pad: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
         return int(self.time.shape[0])
+
+    def observation(self, layout: str) -> np.ndarray:
+        """The state a policy observes, float64: (M, J) the follower's angle [rad] (``joint``),
+        or (M, 3 J) its angle [rad], velocity [rad/s] and reaction torque [N·m] (``bilateral``)."""
+        return self._columns(layout, 1)
+
+    def command(self, layout: str) -> np.ndarray:
+        """The action at each sample, the command in effect then (the leader's side), float64:
+        (M, J) θ_cmd [rad] (``joint``), or (M, 3 J) θ_cmd [rad], θ̇_cmd [rad/s], τ_cmd [N·m]
+        (``bilateral``)."""
+        return self._columns(layout, 2)
+
+    def _columns(self, layout: str, which: int) -> np.ndarray:
+        check_layout(layout)
+        if layout == "joint":
+            return getattr(self, BILATERAL_PARTS[0][which])
+        return np.concatenate([getattr(self, part[which]) for part in BILATERAL_PARTS], axis=1)
+
+
+def check_layout(layout: str) -> str:
+    """``layout`` if it is one of :data:`LAYOUTS`, else a one-line RecordingError."""
+    if layout not in LAYOUTS:
+        raise RecordingError(f"--layout {layout}: one of {', '.join(LAYOUTS)}")
+    return layout
+
+
+def column_names(joint_names: Sequence[str], layout: str) -> list[str]:
+    """The names of the state's (and the action's) columns: the joints (``joint``), or
+    ``<joint>.angle`` …, ``<joint>.velocity`` …, ``<joint>.torque`` … (``bilateral``)."""
+    if check_layout(layout) == "joint":
+        return list(joint_names)
+    return [f"{j}.{suffix}" for suffix, _, _ in BILATERAL_PARTS for j in joint_names]
+
+
+def pad_episode(ep: Episode, length: int) -> Episode:
+    """``ep`` lengthened to ``length`` samples by repeating its last sample (every signal, α,
+    the masks, each camera's frame; ``time`` goes on at the rate), with ``is_pad`` true at the
+    appended samples: the arm holding its last pose. ``length`` below ``ep``'s is refused."""
+    extra = length - ep.n_samples
+    if extra < 0:
+        raise RecordingError(f"'{ep.name}' has {ep.n_samples} samples, more than {length}")
+
+    def hold(values: np.ndarray | None) -> np.ndarray | None:
+        if values is None:
+            return None
+        return np.concatenate([values, np.repeat(values[-1:], extra, axis=0)])
+
+    pad = np.zeros(length, dtype=bool)
+    pad[ep.n_samples :] = True
+    if ep.is_pad is not None:
+        pad[: ep.n_samples] = ep.is_pad
+    signals = ("state", "velocity", "effort", "action", "action_velocity", "action_effort", "alpha")
+    return dataclasses.replace(
+        ep,
+        time=ep.time[0] + np.arange(length) / ep.rate,
+        **{name: hold(getattr(ep, name)) for name in signals},
+        source_time=hold(ep.source_time),
+        edited=hold(ep.edited),
+        frame_index={name: hold(index) for name, index in ep.frame_index.items()},
+        is_pad=pad,
+    )
 
 
 def common_rate(recordings: Sequence[Recording], fps: float | None) -> float:
@@ -114,19 +195,37 @@ def episode(rec: Recording, rate: float, cameras: dict[str, CameraStream] | None
 
 
 def load_episodes(
-    store: RecordingStore, names: Sequence[str], fps: float | None, *, accepted_only: bool = False
-) -> tuple[list[Episode], list[str]]:
-    """Load ``names`` from ``store`` as episodes at one rate; returns (episodes, names skipped as
-    not accepted). Every recording must share the joints of the first, and the cameras too."""
+    store: RecordingStore,
+    names: Sequence[str],
+    fps: float | None,
+    *,
+    accepted_only: bool = False,
+    include_incomplete: bool = False,
+) -> tuple[list[Episode], dict[str, str]]:
+    """Load ``names`` from ``store`` as episodes at one rate; returns (episodes, {name skipped:
+    why, :data:`INCOMPLETE` or :data:`NOT_ACCEPTED`}, in the order named). An incomplete take
+    (``meta.incomplete``: cut short by a safe stop, a fault or a crash) is skipped unless
+    ``include_incomplete``, whatever its label: its motion stops where the take broke off, which
+    a policy would learn as the task's end. Every recording must share the joints of the first,
+    and the cameras too."""
     if not names:
         raise RecordingError("name at least one recording to export")
     if len(set(names)) != len(names):
         twice = sorted({n for n in names if list(names).count(n) > 1})
         raise RecordingError(f"recording named twice: {', '.join(twice)}")
-    skipped = [n for n in names if accepted_only and not is_accepted(store, n)]
+    skipped: dict[str, str] = {}
+    for n in names:
+        if not include_incomplete and _incomplete(store, n):
+            skipped[n] = INCOMPLETE
+        elif accepted_only and not is_accepted(store, n):
+            skipped[n] = NOT_ACCEPTED
     chosen = [n for n in names if n not in skipped]
     if not chosen:
-        raise RecordingError(f"none of the {len(names)} recordings is labelled accepted")
+        if all(why == NOT_ACCEPTED for why in skipped.values()):
+            raise RecordingError(f"none of the {len(names)} recordings is labelled accepted")
+        raise RecordingError(
+            f"nothing to export: {describe_skipped(skipped)} (--include-incomplete keeps incomplete takes)"
+        )
     recordings = [store.load(n) for n in chosen]
     first = recordings[0]
     for rec in recordings[1:]:
@@ -144,6 +243,23 @@ def load_episodes(
                 " one dataset needs the same cameras in every episode"
             )
     return [episode(rec, rate, cams) for rec, cams in zip(recordings, streams)], skipped
+
+
+def _incomplete(store: RecordingStore, name: str) -> bool:
+    """Whether ``name`` is marked incomplete (a recording that cannot be read is left to
+    ``store.load``, which says what is wrong)."""
+    info = store.info(name)
+    return info.error is None and bool(info.meta.incomplete)
+
+
+def describe_skipped(skipped: dict[str, str]) -> str:
+    """``skipped`` in words: how many and which, per reason (e.g. "2 incomplete ('a', 'b')")."""
+    parts = []
+    for why, words in ((INCOMPLETE, "incomplete"), (NOT_ACCEPTED, "not labelled accepted")):
+        names = [n for n, w in skipped.items() if w == why]
+        if names:
+            parts.append(f"{len(names)} {words} ({', '.join(repr(n) for n in names)})")
+    return " and ".join(parts)
 
 
 def _describe(cams: dict[str, CameraStream]) -> str:

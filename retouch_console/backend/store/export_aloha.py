@@ -16,8 +16,18 @@ or a re-timing, ``/edited`` (T,) uint8 (1 where the sample covers a row the edit
 where it is the parent's own; the recording file's convention) and ``/source_time`` (T,)
 float64 [s] (the parent's time each sample came from, on the parent's clock: not rebased like
 ``/time``, and float64 because that clock need not start at 0). Attributes name the source
-recording, the rate, joints and lineage. What ACT itself must still be told is in
-``docs/recording-format.md``.
+recording, the rate, joints and lineage.
+
+Options for ACT's own code (``docs/recording-format.md`` lists what it still needs):
+
+- ``layout="bilateral"``: ``qpos`` is the follower's angle, velocity and reaction torque and
+  ``action`` the command's angle, velocity and torque at the same sample, (T, 3 J) each;
+- ``pad_state=N``: ``qpos``, ``qvel`` and ``action`` zero-padded to N columns (ACT's model is
+  built for 14), the real width in ``attrs['state_dim']`` and the columns' names in
+  ``attrs['state_names']``;
+- ``equal_length``: every episode lengthened to the longest by repeating its last sample (ACT's
+  statistics stack the episodes and its batches collate them, both needing one T), with
+  ``/is_pad`` (T,) uint8, 1 at the appended samples, and the real length in ``attrs['length']``.
 """
 
 from __future__ import annotations
@@ -31,13 +41,21 @@ import h5py
 import numpy as np
 
 from retouch_console.backend.store.atomic import fsync_path, temporary_path
-from retouch_console.backend.store.episodes import Episode, load_episodes
+from retouch_console.backend.store.episodes import (
+    Episode,
+    check_layout,
+    column_names,
+    load_episodes,
+    pad_episode,
+)
 from retouch_console.backend.store.store import RecordingStore
 from retouch_console.errors import RecordingError
 
 #: How an exported episode file is named (ACT's loader builds this name from the index).
 EPISODE_NAME = "episode_{index}.hdf5"
 _EPISODE_FILE = re.compile(r"episode_\d+\.hdf5")
+#: The state (and action) width ACT's model is built for: two 7-joint ALOHA arms, grippers included.
+ACT_STATE_DIM = 14
 #: Compression of the image datasets (gzip: every HDF5 tool reads it; level 1: fast).
 IMAGE_COMPRESSION = {"compression": "gzip", "compression_opts": 1}
 
@@ -49,13 +67,31 @@ def existing_episodes(out: Path) -> list[Path]:
     return sorted(p for p in out.iterdir() if _EPISODE_FILE.fullmatch(p.name))
 
 
-def write_episode(ep: Episode, path: Path) -> None:
-    """Write one episode as an ALOHA/ACT file at ``path`` (replaced atomically)."""
+def _padded(values: np.ndarray, width: int | None) -> np.ndarray:
+    """``values`` (T, D) as float32, zero columns appended up to ``width`` (None: as they are)."""
+    values = values.astype(np.float32)
+    if width is None or width == values.shape[1]:
+        return values
+    return np.pad(values, ((0, 0), (0, width - values.shape[1])))
+
+
+def write_episode(ep: Episode, path: Path, *, layout: str = "joint", pad_state: int | None = None) -> None:
+    """Write one episode as an ALOHA/ACT file at ``path`` (replaced atomically), in ``layout``,
+    ``qpos``/``qvel``/``action`` zero-padded to ``pad_state`` columns when given."""
     tmp = temporary_path(path.parent, path.stem)
     meta = ep.recording.meta
+    bilateral = check_layout(layout) == "bilateral"
     try:
         with h5py.File(tmp, "w") as f:
             f.attrs["sim"] = meta.backend == "simulation"
+            f.attrs["layout"] = np.bytes_(layout.encode())
+            f.attrs["incomplete"] = bool(meta.incomplete)
+            names = column_names(ep.joint_names, layout)
+            f.attrs["state_dim"] = len(names)  # the real width, before any padding
+            f.attrs["state_names"] = np.array([n.encode() for n in names])
+            if pad_state is not None:
+                f.attrs["padded_to"] = int(pad_state)
+            f.attrs["length"] = int(ep.n_samples if ep.is_pad is None else np.count_nonzero(~ep.is_pad))
             f.attrs["source"] = np.bytes_(ep.name.encode())
             f.attrs["rate"] = float(ep.rate)
             f.attrs["source_rate"] = float(ep.recording.rate)
@@ -68,13 +104,16 @@ def write_episode(ep: Episode, path: Path) -> None:
             if meta.alpha is not None:
                 f.attrs["alpha"] = float(meta.alpha)
             obs = f.create_group("observations")
-            obs["qpos"] = ep.state.astype(np.float32)
-            obs["qvel"] = ep.velocity.astype(np.float32)
+            obs["qpos"] = _padded(ep.observation(layout), pad_state)
+            obs["qvel"] = _padded(ep.velocity, pad_state)
             obs["effort"] = ep.effort.astype(np.float32)
-            f["action"] = ep.action.astype(np.float32)
-            f["action_velocity"] = ep.action_velocity.astype(np.float32)
-            f["action_effort"] = ep.action_effort.astype(np.float32)
+            f["action"] = _padded(ep.command(layout), pad_state)
+            if not bilateral:  # else inside /action
+                f["action_velocity"] = ep.action_velocity.astype(np.float32)
+                f["action_effort"] = ep.action_effort.astype(np.float32)
             f["time"] = (ep.time - ep.time[0]).astype(np.float32)
+            if ep.is_pad is not None:
+                f["is_pad"] = ep.is_pad.astype(np.uint8)
             if ep.alpha is not None:
                 f["alpha"] = ep.alpha.astype(np.float32)
             if ep.edited is not None:
@@ -107,14 +146,34 @@ def export_aloha(
     *,
     fps: float | None = None,
     accepted_only: bool = False,
+    include_incomplete: bool = False,
     force: bool = False,
-) -> tuple[list[tuple[str, Path]], list[str]]:
+    layout: str = "joint",
+    pad_state: int | None = None,
+    equal_length: bool = False,
+) -> tuple[list[tuple[str, Path]], dict[str, str]]:
     """Write ``names`` as ``out/episode_0.hdf5`` … at ``fps`` [Hz] (None: the recordings' common
-    rate); returns ((name, file) per episode, names skipped as not accepted). A folder that already
-    holds episode files is refused unless ``force``, which removes them first (a stale
+    rate); returns ((name, file) per episode, {name skipped: why}, see :func:`load_episodes`).
+    ``layout``, ``pad_state`` and ``equal_length``: see the module's docstring. A folder that
+    already holds episode files is refused unless ``force``, which removes them first (a stale
     ``episode_7`` would otherwise join a five-episode dataset)."""
     folder = Path(out)
-    episodes, skipped = load_episodes(store, names, fps, accepted_only=accepted_only)
+    check_layout(layout)
+    if pad_state is not None and pad_state < 1:
+        raise RecordingError(f"--pad-state {pad_state}: a number of columns, at least 1")
+    episodes, skipped = load_episodes(
+        store, names, fps, accepted_only=accepted_only, include_incomplete=include_incomplete
+    )
+    width = len(column_names(episodes[0].joint_names, layout))
+    if pad_state is not None and pad_state < width:
+        raise RecordingError(
+            f"--pad-state {pad_state}: the {layout} layout's state is {width} columns wide, more than"
+            f" {pad_state}; ACT's model then needs its state dimension set to {width}"
+            " (docs/recording-format.md)"
+        )
+    if equal_length:
+        longest = max(ep.n_samples for ep in episodes)
+        episodes = [pad_episode(ep, longest) for ep in episodes]
     stale = existing_episodes(folder)
     if stale and not force:
         raise RecordingError(
@@ -130,7 +189,7 @@ def export_aloha(
     written = []
     for index, ep in enumerate(episodes):
         path = folder / EPISODE_NAME.format(index=index)
-        write_episode(ep, path)
+        write_episode(ep, path, layout=layout, pad_state=pad_state)
         written.append((ep.name, path))
     fsync_path(folder)
     return written, skipped
