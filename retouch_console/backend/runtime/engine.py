@@ -837,9 +837,12 @@ class Engine:
         due, self._frame_due = self._frame_due, None
         if due is None:
             return
+        qpos = self._scene_qpos
         if self._scene_arm is not None:
             self._scene_arm.settle()
-        failure = self.cameras.tick(*due, self._scene_qpos)
+            if self.segment_run is not None and self.cameras.take:  # the splice's pose (segment_edit.py)
+                qpos = self.segment_run.frame_qpos(due[1], qpos, self._scene_arm)
+        failure = self.cameras.tick(*due, qpos)
         if failure is not None:
             self.camera_lines.append(failure)
             self.say(failure)

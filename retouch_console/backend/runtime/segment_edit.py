@@ -11,6 +11,11 @@ Stop during a segment edit (the console says which of these happens):
   what was done is spliced (the segment then ends where α reached 0);
 - in the post-roll (α is 0 already): the post-roll plays to its end and the edit is spliced;
 - a second Stop, and a safe stop at any point, discard the edit: never a truncated take.
+
+Camera frames: the splice fades the joint data from the parent into the edit over the pre-roll
+and back over the post-roll; a simulated camera's frame of such an instant is drawn from the
+pose the splice gives that instant (:meth:`SegmentRun.frame_qpos`), so the child's frames and
+joints agree everywhere, not only inside the segment.
 """
 
 from __future__ import annotations
@@ -43,6 +48,10 @@ class SegmentRun:
             positions = self.i0 + uniform_positions(self.i1 - self.i0, segment.edit_speed)
             factor = np.full(len(positions), segment.edit_speed)
         c = recording.command
+        follower = recording.units.get("follower")
+        # the parent's follower, which the splice fades from and back to (frame_qpos)
+        self.parent_angle = None if follower is None else np.asarray(follower.angle, dtype=float)
+        self.parent_duration = recording.duration
         self.positions = positions  # the parent row of every leader row (fractional)
         self.leader = RecordedLeader(
             warp(c.angle, positions, None),
@@ -88,6 +97,42 @@ class SegmentRun:
         if self.leader.finished:
             return True
         return self.finish_at is not None and self.parent_time() >= self.finish_at - 1e-9
+
+    def splice_weight(self, t: float) -> float:
+        """β at parent time ``t`` [s] as the splice will weigh the edit there: the segment's,
+        with its end moved to where α fell to 0 after a Stop inside it (as the splice moves it)."""
+        seg = self.segment
+        if self.finish_at is not None and self.finish_at - seg.post < seg.end:
+            end = max(self.finish_at - seg.post, seg.start + 1e-9)
+            seg = Segment(seg.start, end, seg.edit_speed, seg.blend, seg.pre_roll, seg.post_roll, seg.alpha)
+        return float(seg.splice_weight(np.array([t]), self.parent_duration)[0])
+
+    def frame_qpos(self, take_time: float, qpos: np.ndarray, arm) -> np.ndarray:
+        """The scene to draw the frame of take time ``take_time`` [s] from: ``qpos`` (the
+        follower's scene now) with the follower arm ``arm``'s joints where the splice puts that
+        instant, parent + β·(now − parent) at its parent time, so the frame shows the pose the
+        child's joint data holds (the segment itself, β = 1, is ``qpos`` as it is). The rest of
+        the scene (a tube) is the edit's own: the recording holds no other pose."""
+        if self.parent_angle is None or len(self.parent_angle) == 0:
+            return qpos
+        row = min(max(int(round(take_time / self.period)), 0), len(self.positions) - 1)
+        position = float(self.positions[row])
+        beta = self.splice_weight(position * self.period)
+        if beta >= 1.0:
+            return qpos
+        lo = min(int(np.floor(position)), len(self.parent_angle) - 1)
+        hi = min(lo + 1, len(self.parent_angle) - 1)
+        frac = position - lo
+        parent = self.parent_angle[lo] + frac * (self.parent_angle[hi] - self.parent_angle[lo])
+        out = np.array(qpos, dtype=float, copy=True)
+        now = out[arm.qpos_adr]
+        out[arm.qpos_adr] = parent + beta * (now - parent)
+        for joint in arm.config.all_joints:  # mimic joints (a finger) follow their source
+            if joint.mimic is not None:
+                target = arm.model.joint(arm.prefix + joint.name).qposadr[0]
+                source = arm.model.joint(arm.prefix + joint.mimic.joint).qposadr[0]
+                out[target] = joint.mimic.multiplier * out[source] + joint.mimic.offset
+        return out
 
     def describe(self) -> str:
         s = self.segment
