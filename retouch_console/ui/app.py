@@ -90,9 +90,10 @@ RESET_NEXT = (
 
 def page_style(estop_uuid: str) -> str:
     """The console's CSS (one ``<style>`` in the page): the e-stop's dock region above viser's
-    popups (a plot's or image's full view, the command palette: Mantine modals at z-index 200;
-    lists and tooltips at 300 and up stay above it), those popups beside the left dock rather
-    than across it, and the stale-state line that shows itself after :data:`STALE_SECONDS`."""
+    popups (a plot's or image's full view: Mantine modals at z-index 200; lists and tooltips at
+    300 and up stay above the dock; the command palette, Ctrl+K, still covers it), those
+    popups beside the left dock rather than across it, and the stale-state line that shows
+    itself after :data:`STALE_SECONDS`."""
     button = f'[id="{estop_uuid}"]'
     return (
         "<style>"
