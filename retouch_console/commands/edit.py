@@ -7,12 +7,17 @@
   edit one segment of a recording and splice it back (``retouched: saved 'NAME2'``).
 
 Both refuse bad input before any work, with one ``error:`` line and exit status 2.
+
+The speed checks of ``copy`` / ``retouch --speed k`` and ``speed-up`` live here too
+(:func:`speed_limit_problem`): a recording's peak joint velocity × k is known before the run.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+
+import numpy as np
 
 from retouch_console.errors import RefusedError
 
@@ -106,6 +111,46 @@ def segment_command(args: argparse.Namespace, duration: float):
     return c.SetSegment(
         segment.start, segment.end, segment.edit_speed, segment.blend, segment.pre_roll, segment.post_roll
     )
+
+
+def velocity_limits(config) -> np.ndarray:
+    """Each joint's velocity limit [rad/s] as the safety monitor trips on it: the lower of the
+    joint's own (robot.toml ``[[joint]] velocity``) and ``[safety] velocity_limit``."""
+    return np.minimum(config.velocity_limit, config.safety.velocity_limit)
+
+
+def speed_limit_problem(recording, k: float, config) -> str | None:
+    """What playing ``recording`` at ×``k`` would exceed (the joint, its velocity and its limit,
+    in one line), or None: its command's and follower's velocities sped up by k against
+    :func:`velocity_limits`. Known before a run, so checked before any work."""
+    from retouch_console.backend.edits.speed_up import speed_limit_excess
+
+    tracks = [recording.command.velocity]
+    if "follower" in recording.units:
+        tracks.append(recording.follower.velocity)
+    # the factor it suggests leaves the share of the limit a scripted hand plans for: the
+    # following arm overshoots what it is played
+    headroom = config.safety.scripted_velocity_fraction
+    return speed_limit_excess(tracks, k, velocity_limits(config), recording.joint_names, headroom)
+
+
+def refuse_over_speed_limit(recording, k: float, config, name: str) -> None:
+    """For a run that moves the robot (``copy``, ``retouch`` at ``--speed k``): a RefusedError
+    when :func:`speed_limit_problem` finds a joint over its limit (the run would end in a safe
+    stop part way)."""
+    problem = speed_limit_problem(recording, k, config)
+    if problem is not None:
+        raise RefusedError(f"--speed {k:g}: '{name}' {problem}; nothing was run")
+
+
+def warn_over_speed_limit(recording, k: float, config, name: str) -> str | None:
+    """For ``speed-up`` (a file edit; nothing moves): the one warning line when playing the
+    result would exceed a limit, or None. A warning, not a refusal: the sped-up file is still
+    worth having (to export, to compare), and playing it is refused by the same check."""
+    problem = speed_limit_problem(recording, k, config)
+    if problem is None:
+        return None
+    return f"warning: '{name}' {problem}: playing the sped-up recording would trip the safety stop"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -10,6 +10,9 @@ around it (integer k gives exactly every k-th sample). The rule itself lives in
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
 from retouch_console.backend.edits.time_warp import check_factor, uniform_positions, warp
@@ -44,3 +47,41 @@ def speed_up_time(time: np.ndarray, k: float) -> np.ndarray:
         return time.copy()
     period = (time[-1] - time[0]) / (len(time) - 1)
     return time[0] + period * np.arange(sped_up_length(len(time), k))
+
+
+def sped_up_peak(velocity: np.ndarray, k: float) -> np.ndarray:
+    """Per joint, the largest |velocity| [rad/s] of ``velocity`` (N, J) [rad/s] sped up by ``k``:
+    what a run at ×k plays (the same rows :func:`speed_up` gives, not just k × the peak)."""
+    return np.max(np.abs(speed_up(velocity, k, velocity=True)), axis=0)
+
+
+def speed_limit_excess(
+    velocities: Sequence[np.ndarray],
+    k: float,
+    limit: np.ndarray,
+    joint_names: Sequence[str],
+    headroom: float = 1.0,
+) -> str | None:
+    """What a recording sped up by ``k`` would exceed, in one line, or None when within.
+
+    velocities: the recording's velocity tracks [rad/s], each (N, J) (the command the run plays,
+    and the follower's own, whose overshoot the command alone hides); limit (J,) [rad/s]: each
+    joint's velocity limit. Names the joint furthest over its limit and the largest factor that
+    keeps every joint's peak within ``headroom`` × its limit (a following arm overshoots the
+    velocity it is played: measured, ×1.77 of a take whose peak then reached 99.9 % of the limit
+    tripped it)."""
+    k = check_factor(k)
+    limit = np.asarray(limit, dtype=float)
+    peak = np.max([sped_up_peak(v, k) for v in velocities], axis=0)
+    ratio = peak / limit
+    j = int(np.argmax(ratio))
+    if ratio[j] <= 1.0:
+        return None
+    # the peak grows about as k does; rounded down, so the factor named is never over
+    within = math.floor(100 * k * headroom / ratio[j]) / 100
+    share = "" if headroom == 1.0 else f" {100 * headroom:.0f} % of"
+    return (
+        f"at ×{k:g} {joint_names[j]} would move at {peak[j]:.2f} rad/s, over its limit of"
+        f" {limit[j]:.2f} rad/s (the safety stop); ×{within:.2f} or less keeps every joint within"
+        f"{share} its limit"
+    )
