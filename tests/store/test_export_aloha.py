@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.store import RecordingMeta
-from retouch_console.backend.store.episodes import NOT_ACCEPTED
-from retouch_console.backend.store.export_aloha import export_aloha
+from retouch_console.backend.store.episodes import NOT_ACCEPTED, load_episodes
+from retouch_console.backend.store.export_aloha import existing_episodes, export_aloha
 from retouch_console.backend.store.labels import set_labels
 from retouch_console.backend.store.resample import lowpass_resample
 from retouch_console.cli import main
@@ -63,7 +63,7 @@ def _act_expectations(folder, n_episodes: int, cameras: tuple[str, ...] = ()) ->
             qpos, qvel = root["/observations/qpos"], root["/observations/qvel"]
             effort = root["/observations/effort"]
             assert action.dtype == qpos.dtype == qvel.dtype == effort.dtype == np.float32
-            assert action.ndim == 2 and qpos.shape == qvel.shape == action.shape
+            assert action.ndim == 2 and qpos.shape == action.shape and qvel.shape[0] == action.shape[0]
             t = action.shape[0]
             start = t // 3  # what EpisodicDataset reads for one sample
             assert root["/observations/qpos"][start].shape == (action.shape[1],)
@@ -218,3 +218,95 @@ def test_command_line(store, tmp_path, capsys):
     assert main([*argv, "--force"]) == 0
     assert main(["export-aloha", "missing", "--out", str(out), "--data-dir", str(store.root)]) == 2
     assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_incomplete_takes_skipped_unless_asked(store, tmp_path, capsys):
+    whole = store.save(_take(500, 1), "whole")
+    cut = [store.save(_take(300, s).with_meta(incomplete=True), f"cut{s}") for s in (2, 3)]
+    out = tmp_path / "act"
+    argv = ["export-aloha", whole, *cut, "--out", str(out), "--data-dir", str(store.root)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out.splitlines()
+    skipped = [line for line in printed if line.startswith("skipped")]
+    assert skipped == [
+        "skipped 2 incomplete take(s), cut short by a safe stop, a fault or a crash: 'cut2', 'cut3'"
+        " (--include-incomplete keeps them)"
+    ]
+    assert [p.name for p in existing_episodes(out)] == ["episode_0.hdf5"]
+    assert main([*argv, "--force", "--include-incomplete"]) == 0
+    assert len(existing_episodes(out)) == 3
+    with h5py.File(out / "episode_1.hdf5", "r") as f:
+        assert f.attrs["incomplete"] == np.True_ and f.attrs["source"] == b"cut2"
+    with h5py.File(out / "episode_0.hdf5", "r") as f:
+        assert f.attrs["incomplete"] == np.False_
+    assert main(["export-aloha", *cut, "--out", str(tmp_path / "none"), "--data-dir", str(store.root)]) == 2
+    assert "nothing to export: 2 incomplete ('cut2', 'cut3')" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
+
+
+def test_bilateral_layout_holds_the_follower_and_the_command(store, tmp_path):
+    rec = _take(1000, 4)
+    name = store.save(rec, "take")
+    export_aloha(store, [name], tmp_path / "act", fps=50, layout="bilateral")
+    _act_expectations(tmp_path / "act", 1)
+
+    def at_50(values):
+        return lowpass_resample(values, 500.0, 50.0).astype(np.float32)
+
+    f_, c = rec.follower, rec.command
+    with h5py.File(tmp_path / "act/episode_0.hdf5", "r") as f:
+        qpos, action = f["/observations/qpos"][()], f["/action"][()]
+        assert f.attrs["layout"] == b"bilateral" and f.attrs["state_dim"] == 9
+        names = [n.decode() for n in f.attrs["state_names"]]
+        assert "action_velocity" not in f and "action_effort" not in f  # inside /action
+        np.testing.assert_array_equal(f["/observations/qvel"][()], at_50(f_.velocity))  # as ALOHA's
+    assert names[:4] == ["j1.angle", "j2.angle", "j3.angle", "j1.velocity"] and names[-1] == "j3.torque"
+    assert qpos.shape == action.shape == (100, 9)
+    np.testing.assert_array_equal(qpos[:, 0:3], at_50(f_.angle))
+    np.testing.assert_array_equal(qpos[:, 3:6], at_50(f_.velocity))
+    np.testing.assert_array_equal(qpos[:, 6:9], at_50(f_.reaction_torque))
+    np.testing.assert_array_equal(action[:, 0:3], at_50(c.angle))  # the same sample, not the next
+    np.testing.assert_array_equal(action[:, 3:6], at_50(c.velocity))
+    np.testing.assert_array_equal(action[:, 6:9], at_50(c.torque))
+
+
+def test_pad_state_and_equal_length_as_acts_loader_reads(store, tmp_path, capsys):
+    """What ACT's own code does with the files, step by step: ``get_norm_stats`` stacks every
+    episode's qpos and action (one T), ``EpisodicDataset`` pads the action from a start to the
+    episode's T (so batches collate only at one T), and the model's layers take 14 columns."""
+    names = [store.save(_take(n, s, alpha=True), f"t{s}") for n, s in ((1000, 1), (700, 2), (850, 3))]
+    out = tmp_path / "act"
+    argv = ["export-aloha", *names, "--out", str(out), "--fps", "50", "--data-dir", str(store.root)]
+    assert main([*argv, "--layout", "bilateral", "--pad-state", "14", "--equal-length"]) == 0
+    episodes = load_episodes(store, names, 50)[0]
+    qpos, action = [], []
+    for i, ep in enumerate(episodes):
+        with h5py.File(out / f"episode_{i}.hdf5", "r") as root:
+            assert root["/observations/qpos"].shape == root["/action"].shape == (100, 14)
+            assert root["/observations/qvel"].shape == (100, 14)
+            assert root.attrs["state_dim"] == 9 and root.attrs["padded_to"] == 14
+            assert root.attrs["length"] == ep.n_samples
+            is_pad = root["/is_pad"][()]
+            assert is_pad.dtype == np.uint8
+            assert is_pad.tolist() == [0] * ep.n_samples + [1] * (100 - ep.n_samples)
+            q, a = root["/observations/qpos"][()], root["/action"][()]
+            np.testing.assert_array_equal(q[:, 9:], 0.0)  # the zero columns
+            real = ep.n_samples
+            np.testing.assert_array_equal(q[:real, :9], ep.observation("bilateral").astype(np.float32))
+            np.testing.assert_array_equal(a[real:], np.repeat(a[real - 1 : real], 100 - real, axis=0))  # held
+            np.testing.assert_allclose(root["/time"][()], np.arange(100) / 50, atol=1e-6)
+            assert root["/alpha"].shape == (100,)
+            start = 80  # one sample as EpisodicDataset reads it: the action from start on, padded
+            padded = np.zeros(root["/action"].shape, dtype=np.float32)
+            padded[: 100 - start] = root["/action"][start:]
+            assert padded.shape == (100, 14)
+            qpos.append(q)
+            action.append(a)
+    stacked = np.stack(qpos), np.stack(action)  # get_norm_stats: fails on unequal T
+    assert stacked[0].shape == stacked[1].shape == (3, 100, 14)
+    # Wider than the padding: refused before any file is written.
+    assert main([*argv, "--force", "--pad-state", "8"]) == 0  # the joint layout: 3 columns
+    assert main([*argv, "--out", str(tmp_path / "x"), "--layout", "bilateral", "--pad-state", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "--pad-state 8: the bilateral layout's state is 9 columns wide, more than 8" in err
+    assert not (tmp_path / "x").exists()
