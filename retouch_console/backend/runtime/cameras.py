@@ -41,8 +41,8 @@ RING_SLOTS = 8
 # Header of the ring (float64 slots): counters, then the take protocol and the consumer's state.
 _WRITTEN, _READ, _DROPPED, _BEGUN, _ENDED, _DISCARDED, _STATUS, _TAKE_DROPPED, _DRAWN = range(9)
 _HEADER = 10
-# A request: [loop time, take id (0: none), take time, qpos ...].
-_TIME, _TAKE, _TAKE_TIME, _QPOS = range(4)
+# A request: [loop time, take id (0: none), take time, wall-clock time of the instant, qpos ...].
+_TIME, _TAKE, _TAKE_TIME, _WALL, _QPOS = range(5)
 #: The camera process's state as the ring shows it.
 STARTING, RUNNING, FAILED = 0.0, 1.0, 2.0
 #: An unpaced run waits at most this long [s] for a camera process that takes no request.
@@ -51,6 +51,10 @@ STALL_SECONDS = 300.0
 #: a qpos entry, rad or m) since the last one: at the wrist camera's 0.3 m from the shoulder,
 #: 1 mrad is 0.3 mm, under a pixel of a 320×240 image; a console at rest renders nothing.
 STILL = 1e-3
+#: A live frame (outside a take) is asked for only while the ring is less full than this: the
+#: rest of the ring is kept for a take's frames, so a take's first frame never waits behind
+#: live ones (a paced loop would drop it, and the take's first frame would come after t = 0).
+LIVE_SLOTS = RING_SLOTS // 2
 
 
 @dataclass(frozen=True)
@@ -121,8 +125,15 @@ class FrameRing:
     def full(self) -> bool:
         return self.header[_WRITTEN] - self.header[_READ] >= RING_SLOTS
 
-    def push(self, time: float, take: int, take_time: float, qpos: np.ndarray) -> bool:
-        """Append a request; False (and counted as dropped) when the ring is full."""
+    def pending(self) -> int:
+        """Requests written and not yet taken."""
+        return int(self.header[_WRITTEN]) - int(self.header[_READ])
+
+    def push(
+        self, time: float, take: int, take_time: float, qpos: np.ndarray, wall: float | None = None
+    ) -> bool:
+        """Append a request (``wall``: the instant's wall-clock time [s since the epoch], now
+        when None); False (and counted as dropped) when the ring is full."""
         header = self.header
         written = int(header[_WRITTEN])
         if written - int(header[_READ]) >= RING_SLOTS:
@@ -130,6 +141,7 @@ class FrameRing:
             return False
         slot = self.slots[written % RING_SLOTS]
         slot[_TIME], slot[_TAKE], slot[_TAKE_TIME] = time, take, take_time
+        slot[_WALL] = _time.time() if wall is None else wall
         if self.nq:  # USB cameras alone draw no scene: no state to pass
             slot[_QPOS:] = qpos
         header[_WRITTEN] = written + 1  # only now the consumer may take it
@@ -235,6 +247,8 @@ class CameraFeed:
             return self._fail()
         if not self.take and self._still(qpos):
             return None  # a live view of a scene at rest: the frame shown is still true
+        if not self.take and self.ring.pending() >= LIVE_SLOTS:
+            return None  # the camera process is behind: a live frame would only be old when drawn
         self._push(time, take_time if self.take else 0.0, qpos)
         if self.failed is not None:  # an unpaced wait gave up
             return self.failed
@@ -276,13 +290,34 @@ class CameraFeed:
         return reason
 
 
+#: Bytes before a camera's pixels on the board: its sequence counter and three time stamps.
+_BOARD_STAMPS = 32
+
+
+@dataclass(frozen=True)
+class LiveFrame:
+    """A camera's latest frame on the board: loop_time [s] (the loop's clock, as the state's
+    time), take_time [s] on the recording's clock (None: drawn outside a take), wall_time [s
+    since the epoch] of the instant it shows, and the image (H, W, 3) uint8."""
+
+    loop_time: float
+    take_time: float | None
+    wall_time: float
+    image: np.ndarray
+
+    def age(self, now: float | None = None) -> float:
+        """How old the instant shown is [s] at wall-clock time ``now`` (default: now)."""
+        return (_time.time() if now is None else now) - self.wall_time
+
+
 class FrameBoard:
     """The latest frame of each camera in named shared memory, each behind its own sequence counter
     (odd while written): the camera process writes, any process reads without making it wait.
 
     Layout: [state uint64 (1 once the cameras failed), padding], then per camera [sequence
-    uint64, time float64 [s], H·W·3 uint8, padding to 8 bytes]. ``create``: make the block (its
-    creator unlinks it); else attach to ``name``.
+    uint64, loop time float64 [s], take time float64 [s] (NaN outside a take), wall-clock time
+    float64 [s since the epoch] of the instant shown, H·W·3 uint8, padding to 8 bytes].
+    ``create``: make the block (its creator unlinks it); else attach to ``name``.
     """
 
     def __init__(
@@ -294,7 +329,7 @@ class FrameBoard:
     ) -> None:
         self.names, self.shape = tuple(names), tuple(shape)
         pixels = int(np.prod(shape))
-        self._stride = 16 + (pixels + 7) // 8 * 8
+        self._stride = _BOARD_STAMPS + (pixels + 7) // 8 * 8
         size = 16 + self._stride * len(self.names)
         self.shm = shared_memory.SharedMemory(name=name, create=create, size=size if create else 0)
         buf = self.shm.buf
@@ -304,13 +339,13 @@ class FrameBoard:
             base = 16 + k * self._stride
             self._cams[cam] = (
                 np.ndarray((1,), np.uint64, buf, base),
-                np.ndarray((1,), np.float64, buf, base + 8),
-                np.ndarray(self.shape, np.uint8, buf, base + 16),
+                np.ndarray((3,), np.float64, buf, base + 8),  # loop, take and wall time
+                np.ndarray(self.shape, np.uint8, buf, base + _BOARD_STAMPS),
             )
         if create:
             self._state[0] = 0
             for seq, stamp, _ in self._cams.values():
-                seq[0], stamp[0] = 0, math.nan
+                seq[0], stamp[:] = 0, math.nan
 
     @property
     def name(self) -> str:
@@ -324,15 +359,25 @@ class FrameBoard:
     def set_failed(self) -> None:
         self._state[0] = 1
 
-    def write(self, cam: str, time: float, image: np.ndarray) -> None:
+    def write(
+        self, cam: str, time: float, image: np.ndarray, take_time: float = math.nan, wall: float = math.nan
+    ) -> None:
+        """Camera ``cam``'s newest frame, of the instant at loop time ``time`` [s], take time
+        ``take_time`` [s] (NaN: no take) and wall-clock time ``wall`` [s since the epoch]."""
         seq, stamp, pixels = self._cams[cam]
         seq[0] += 1
-        stamp[0] = time
+        stamp[:] = (time, take_time, wall)
         pixels[...] = image
         seq[0] += 1
 
     def read(self, cam: str, timeout: float = 0.5) -> tuple[float, np.ndarray] | None:
-        """(time [s], a copy of the image) of camera ``cam``'s latest frame; None before the first."""
+        """(loop time [s], a copy of the image) of camera ``cam``'s latest frame; None before
+        the first. :meth:`read_frame` also gives its take and wall-clock time."""
+        frame = self.read_frame(cam, timeout)
+        return None if frame is None else (frame.loop_time, frame.image)
+
+    def read_frame(self, cam: str, timeout: float = 0.5) -> LiveFrame | None:
+        """Camera ``cam``'s latest frame with its stamps (:class:`LiveFrame`); None before the first."""
         seq, stamp, pixels = self._cams[cam]
         deadline = _time.monotonic() + timeout
         while True:
@@ -340,9 +385,12 @@ class FrameBoard:
             if before % 2 == 0:
                 if before == 0:
                     return None
-                t, image = float(stamp[0]), pixels.copy()
+                stamps, image = stamp.copy(), pixels.copy()
                 if int(seq[0]) == before:
-                    return t, image
+                    take = float(stamps[1])
+                    return LiveFrame(
+                        float(stamps[0]), None if math.isnan(take) else take, float(stamps[2]), image
+                    )
             if _time.monotonic() > deadline:
                 return None
             _time.sleep(0)
@@ -412,6 +460,8 @@ class FrameConsumer:
             self._open(begun)
         if request is None:
             return False
+        if take == 0 and self.ring.pending() > 0:
+            return True  # a live frame with a newer request behind it: drawing it would show the past
         if self.source is not None:
             try:
                 images = self.source.render(request[_QPOS:])
@@ -422,8 +472,11 @@ class FrameConsumer:
             if self.file is not None and take == self.opened:
                 self.file.append(float(request[_TAKE_TIME]), images)
             if self.board is not None:
+                take_time = float(request[_TAKE_TIME]) if take else math.nan
                 for cam in self.names:
-                    self.board.write(cam, float(request[_TIME]), images[cam])
+                    self.board.write(
+                        cam, float(request[_TIME]), images[cam], take_time, float(request[_WALL])
+                    )
             header[_DRAWN] += 1
         return True
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import math
 import os
 import shutil
@@ -44,7 +45,7 @@ import h5py
 import numpy as np
 
 from retouch_console.backend.store.atomic import fsync_path, temporary_path
-from retouch_console.backend.store.cameras import CAMERAS_GROUP
+from retouch_console.backend.store.cameras import CAMERAS_GROUP, sparse_warning
 from retouch_console.backend.store.paths import CAMERA_SUFFIX
 from retouch_console.errors import RecordingError
 
@@ -66,6 +67,7 @@ _LOG_MAGIC = b"RTCAM001"
 _FRAME_MAGIC = b"RTF1"
 _FRAME = struct.Struct("<4sIIdII")
 _U32 = struct.Struct("<I")
+log = logging.getLogger(__name__)
 
 
 def partial_path(path: Path) -> Path:
@@ -472,6 +474,9 @@ def put_take_cameras(
             group = f[CAMERAS_GROUP]
             names = list(group)
             dropped = max((int(group[n].attrs.get("dropped", 0)) for n in names), default=0)
+            taken = {n: int(group[n]["time"].shape[0]) for n in names}
+            rates = {n: float(group[n].attrs.get("rate", 0.0)) for n in names}
+        seconds = _take_seconds(recording, mapping.get("source_time"))
         copied = attach_cameras(recording, camera_file, first_time=0.0, **mapping)
     except (OSError, KeyError, RecordingError) as exc:
         return 0, f"saved without cameras: {exc}"
@@ -482,4 +487,22 @@ def put_take_cameras(
     late = f", {dropped} dropped (too slow)" if dropped else ""
     if cut:
         late += " (its camera process was killed: the frames it wrote)"
-    return copied, f"cameras: {copied} frames of {', '.join(names)}{late}"
+    line = f"cameras: {copied} frames of {', '.join(names)}{late}"
+    # the take's own frames against its camera's rate: said once, here (the take's line and log)
+    warnings = [sparse_warning(n, taken[n], seconds, rates[n], dropped) for n in names]
+    sparse = [w for w in warnings if w is not None]
+    if sparse:
+        log.warning("%s: %s", recording.name, "; ".join(sparse))
+        line += "; " + "; ".join(sparse)
+    return copied, line
+
+
+def _take_seconds(recording: Path, source_time: tuple[np.ndarray, np.ndarray] | None) -> float:
+    """How long [s] the take ran that the camera file is of: a segment edit's own rows (its take
+    time), else the saved recording's time."""
+    if source_time is not None:
+        take = np.asarray(source_time[0], dtype=float)
+        return float(take[-1] - take[0]) if len(take) else 0.0
+    with h5py.File(recording, "r") as f:
+        time = f["time"]
+        return float(time[-1] - time[0]) if time.shape[0] else 0.0
