@@ -5,6 +5,7 @@ dataset module); the missing-extra message is tested without it."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
 import sys
 from importlib import metadata
 
@@ -203,3 +204,56 @@ def test_cameras_as_video(store, tmp_path, lerobot):
     assert len(frames) == 30 and frames[0].shape == (48, 64, 3)
     means = np.array([f.mean() for f in frames])
     np.testing.assert_allclose(means, 4 * np.arange(30), atol=3)  # lossy, but each frame in place
+
+
+def test_bilateral_layout_read_back_and_seen_by_policies(store, tmp_path, lerobot):
+    """``--layout bilateral``: observation.state and action are (3 J,) — angle, velocity and
+    torque — the two keys LeRobot's policies take as state and action, so force reaches them."""
+    names = [store.save(_take(1000, 11), "a"), store.save(_take(600, 12, alpha=0.5), "b")]
+    out = tmp_path / "ds"
+    argv = ["export-lerobot", *names, "--out", str(out), "--fps", "50", "--layout", "bilateral"]
+    assert main([*argv, "--data-dir", str(store.root)]) == 0
+    back = lerobot.LeRobotDataset("local/ds", root=out)
+    columns = [f"{j}.{part}" for part in ("angle", "velocity", "torque") for j in JOINTS]
+    for key in ("observation.state", "action"):
+        assert back.features[key]["shape"] == (9,) and back.features[key]["names"] == columns
+    assert not {"observation.velocity", "observation.effort", "action.velocity"} & set(back.features)
+    state = np.stack([np.asarray(v) for v in back.hf_dataset["observation.state"]])
+    action = np.stack([np.asarray(v) for v in back.hf_dataset["action"]])
+    episodes, _ = load_episodes(store, names, 50)
+    follower = np.concatenate([np.hstack([ep.state, ep.velocity, ep.effort]) for ep in episodes])
+    command = np.concatenate([np.hstack([e.action, e.action_velocity, e.action_effort]) for e in episodes])
+    np.testing.assert_array_equal(state, follower.astype(np.float32))
+    np.testing.assert_array_equal(action, command.astype(np.float32))  # the same sample, not the next
+    torque = back[5]["observation.state"].numpy()[6:]  # through the loader's own __getitem__
+    np.testing.assert_array_equal(torque, episodes[0].effort[5].astype(np.float32))
+    try:  # where LeRobot's policies learn their input and output features from
+        from lerobot.datasets.utils import dataset_to_policy_features
+    except ImportError:  # LeRobot >= 0.5
+        from lerobot.utils.feature_utils import dataset_to_policy_features
+    policy = dataset_to_policy_features(back.meta.features)
+    assert policy["observation.state"].shape == (9,) and policy["action"].shape == (9,)
+
+
+def test_missing_datasets_names_the_cause_and_the_fix(store, tmp_path, lerobot):
+    """LeRobot installed, its dataset stack not: the line names the ImportError and the pip
+    command, not "LeRobot is not installed". In a process of its own, ``datasets`` blocked."""
+    from importlib import metadata as md
+
+    name = store.save(_take(100, 1), "t")
+    version = md.version("lerobot")
+    code = (
+        "import sys; sys.modules['datasets'] = None\n"
+        "from retouch_console.cli import main\n"
+        f"sys.exit(main(['export-lerobot', {name!r}, '--out', {str(tmp_path / 'ds')!r},"
+        f" '--data-dir', {str(store.root)!r}]))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    extras = md.metadata("lerobot").get_all("Provides-Extra") or []
+    fix = f"lerobot[dataset]=={version}" if "dataset" in extras else f"lerobot=={version}"  # 0.4: no extra
+    assert done.stderr == (
+        f"error: export-lerobot cannot import LeRobot {version}'s dataset module"
+        f" (import of datasets halted; None in sys.modules): pip install '{fix}'\n"
+    )
+    assert not (tmp_path / "ds").exists()
