@@ -790,7 +790,7 @@ class ConsoleApp:
     def stop(self, client: int | None = None) -> Outcome:
         """End the running mode; a Record or ReTouch take is kept (saved) as a new recording
         (as :meth:`save`: a page's Stop answers at once, the console itself waits)."""
-        return self._script_waits(self.act("stop", client, self._stop_take), client)
+        return self._script_waits(self.act("stop", client, lambda: self._stop_take(client)), client)
 
     def save(self, client: int | None = None) -> Outcome:
         """End a Record or ReTouch take and save it as a new recording (then select it).
@@ -807,7 +807,7 @@ class ConsoleApp:
                 )
             if self.state.mode not in (Mode.RECORD, Mode.RETOUCH):
                 raise RefusedError("nothing to save: Save ends a Record or ReTouch take")
-            return self._stop_take()
+            return self._stop_take(client)
 
         return self._script_waits(self.act("save", client, run), client)
 
@@ -826,7 +826,7 @@ class ConsoleApp:
         line = self.last_save_line or ""
         return Outcome(not line.startswith("take not saved: "), line)
 
-    def _stop_take(self) -> str:
+    def _stop_take(self, client: int | None = None) -> str:
         """Stop; a take the runtime saved at once is selected, one its recorder still writes is
         pending (:attr:`_saving`: the status says "saving…", a frame opens it when saved).
 
@@ -849,7 +849,8 @@ class ConsoleApp:
                 if self._saving is None:
                     self._saving = PendingSave(before, time.monotonic())
                 self._transitions(self.state)
-                return SAVING_LINE
+                # a page is told at once; the console itself waits and is told the save, once
+                return SAVING_LINE if client is not None else ""
         if saved is None:
             told = failed and self.state.message == self._last_message  # by an earlier frame
             self._transitions(self.state)
