@@ -37,10 +37,10 @@ def _run(folder, *argv) -> str:
 
 @pytest.fixture(scope="module")
 def edited(tmp_path_factory):
-    """A 2.4 s take with the scene camera and its segment edit 1.0-1.8 s at ×0.5 (pre- and
-    post-roll 0.5 s each: the window 0.5-2.3 s)."""
+    """A 2.4 s take and its segment edit 1.0-1.8 s at ×0.5 with the scene camera (pre- and
+    post-roll 0.5 s each: the window 0.5-2.3 s, all of whose frames are the edit's)."""
     folder = tmp_path_factory.mktemp("segment-frames")
-    parent = _run(folder, "record", "--seconds", "2.4", "--cameras", "scene")
+    parent = _run(folder, "record", "--seconds", "2.4")  # the child's window has the edit's frames
     child = _run(
         folder,
         "retouch",

@@ -26,14 +26,15 @@ from retouch_console.backend.tasks.task_config import load_take_bounds
 from retouch_console.cli import main
 from retouch_console.errors import ConfigError
 
-SECONDS = 3.0  # a varied press needs ≥ 2.6 s (varied_minimum_seconds)
+SCRIPT, SECONDS = "reach", 1.5  # a varied reach needs ≥ 1.4 s (varied_minimum_seconds)
 
 
 def _record(folder, *argv) -> tuple[int, str, str]:
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         status = main(
-            ["record", "--seconds", f"{SECONDS:g}", "--data-dir", str(folder), "--no-progress", *argv]
+            ["record", "--script", SCRIPT, "--seconds", f"{SECONDS:g}", "--data-dir", str(folder)]
+            + ["--no-progress", *argv]
         )
     text = out.getvalue()
     return status, text, text.split("saved '")[1].split("'")[0] if "saved '" in text else ""
@@ -89,7 +90,7 @@ def test_two_seeds_give_different_frames_and_one_seed_the_same(takes):
     frames = {k: np.concatenate(list(s.frames(index))) for k, s in (("a", a), ("again", again), ("b", b))}
     np.testing.assert_array_equal(frames["a"], frames["again"])
     last = min(len(a.time), len(b.time)) - 1
-    middle = last // 2  # the hand is down on the desk: where the seeds' paths differ most
+    middle = last // 2  # the hand is out in the loop: where the seeds' paths differ
     diff = np.abs(frames["a"][middle].astype(int) - frames["b"][middle]).mean()
     assert diff > 0.05, f"seeds 7 and 8 give the same frame at {a.time[middle]:.2f} s"
 
