@@ -48,9 +48,12 @@ class SegmentRun:
             positions = self.i0 + uniform_positions(self.i1 - self.i0, segment.edit_speed)
             factor = np.full(len(positions), segment.edit_speed)
         c = recording.command
-        follower = recording.units.get("follower")
-        # the parent's follower, which the splice fades from and back to (frame_qpos)
-        self.parent_angle = None if follower is None else np.asarray(follower.angle, dtype=float)
+        # the parent's follower, which the splice fades from and back to (frame_qpos); a track the
+        # console shares with the loop carries the command only: the angle the follower tracked
+        # (within its tracking error) stands in for it
+        units = getattr(recording, "units", None) or {}
+        follower = units.get("follower")
+        self.parent_angle = np.asarray((follower or c).angle, dtype=float)
         self.parent_duration = recording.duration
         self.positions = positions  # the parent row of every leader row (fractional)
         self.leader = RecordedLeader(
