@@ -373,6 +373,10 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     if save:
         store.check_writable()
     recording = store.load(args.name, config.joint_names)
+    # its peak velocities × k against the safety limit: a run that would trip it is not started
+    from retouch_console.commands.edit import refuse_over_speed_limit
+
+    refuse_over_speed_limit(recording, args.speed, config, args.name)
     # then the segment against the recording
     segment = segment_command(args, recording.duration) if mode == Mode.RETOUCH else None
     if push is not None and push[1] > recording.duration:

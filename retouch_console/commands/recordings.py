@@ -137,10 +137,17 @@ def run_recover(args: argparse.Namespace) -> int:
 
 def run_speed_up(args: argparse.Namespace) -> int:
     from retouch_console.backend.edits.speed_up import check_factor
+    from retouch_console.commands.edit import warn_over_speed_limit
+    from retouch_console.robot import load_robot
 
     check_name(args.name)
     check_factor(args.k)
-    name = _open(args, create=False).speed_up(args.name, args.k)
+    store = _open(args, create=False)
+    config = load_robot()
+    name = store.speed_up(args.name, args.k)  # its size is checked first
+    warning = warn_over_speed_limit(store.load(args.name, config.joint_names), args.k, config, args.name)
+    if warning is not None:  # the file is worth having; playing it is refused by the same check
+        print(terminal_text(warning), file=sys.stderr)
     print(f"wrote '{name}' (×{args.k:g} of '{args.name}')")
     return 0
 

@@ -293,6 +293,30 @@ def test_a_copy_slowed_down_beyond_the_edit_limit_is_refused_before_it_runs(data
     assert listing(data) == before
 
 
+def fast_take(data: Path) -> None:
+    """A take whose shoulder_tilt peaks at 3 rad/s: ×2 is over its 4.82 rad/s limit."""
+    store = RecordingStore(data)
+    recording = store.load("take")
+    recording.command.velocity[100, 1] = 3.0
+    store.save(recording, "fast")
+
+
+@pytest.mark.parametrize("command", ["copy", "retouch"])
+def test_a_run_sped_up_over_the_velocity_limit_is_refused_before_it_starts(data, capsys, command):
+    fast_take(data)
+    before = listing(data)
+    code = main([command, "fast", "--speed", "2", "--data-dir", str(data), "--no-progress"])
+    one_error(capsys, code, "--speed 2: 'fast'", "shoulder_tilt", "nothing was run")
+    assert listing(data) == before
+
+
+def test_a_speed_up_over_the_velocity_limit_is_written_with_a_warning(data, capsys):
+    fast_take(data)
+    assert main(["speed-up", "fast", "2", "--data-dir", str(data)]) == 0
+    captured = capsys.readouterr()
+    assert "warning: 'fast'" in captured.err and "shoulder_tilt" in captured.err and "wrote" in captured.out
+
+
 @pytest.mark.parametrize(
     ("border", "words"),
     [
