@@ -41,6 +41,7 @@ def test_sparse_frames_are_warned_once_in_the_take_line_the_log_and_inspect(tmp_
     assert [r.levelno for r in caplog.records] == [logging.WARNING]
     (inspect,) = camera_lines(store.path(name), store.load(name).duration)
     assert "scene: 4 frames" in inspect and "warning: camera 'scene' has 4 frames" in inspect
+    assert inspect in store.inspect(name)  # what `retouch-console inspect` prints
 
 
 def test_frames_at_the_cameras_rate_are_not_warned(tmp_path, caplog):

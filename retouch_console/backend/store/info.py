@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from retouch_console.backend.store.cameras import camera_lines
 from retouch_console.backend.store.recording import Recording, RecordingMeta
 
 
@@ -74,6 +75,7 @@ def summary_lines(rec: Recording, path: Path) -> list[str]:
         f"outcome     {m.outcome or 'unknown'}" + ("; INCOMPLETE (take cut short)" if m.incomplete else ""),
     ]
     lines += edit_lines(rec)
+    lines += camera_lines(path, rec.duration)  # a camera's frames, and a sparse one's warning
     if m.params:
         lines.append("params      " + ", ".join(f"{k}={_short(v)}" for k, v in m.params.items()))
     lines.append(f"{'joint':<20} {'θ_cmd min':>10} {'max':>8} [rad]  {'|τ_cmd| max':>11} [N·m]")
