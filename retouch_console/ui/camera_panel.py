@@ -24,7 +24,6 @@ import numpy as np
 import viser
 
 from retouch_console.backend.store.cameras import CameraStream, camera_streams
-from retouch_console.backend.store.resample import held_frame_index
 from retouch_console.errors import RetouchError
 from retouch_console.ui import checks
 from retouch_console.ui.host import ConsoleHost, Outcome
@@ -59,10 +58,11 @@ class Shown:
     time: float
 
 
-def frame_at(frame_time: np.ndarray, t: float) -> int:
-    """The index of the frame in effect at ``t`` [s]: the last taken at or before it (the first
-    frame before the first)."""
-    return int(held_frame_index(frame_time, np.array([t], dtype=float))[0])
+def frame_at(frame_time: np.ndarray, t: float) -> int | None:
+    """The index of the frame in effect at ``t`` [s]: the last taken at or before it; None before
+    the first (a frame taken after an instant never shows it)."""
+    index = int(np.searchsorted(frame_time, float(t), side="right")) - 1
+    return index if index >= 0 else None
 
 
 def fit(image: np.ndarray, max_width: int = MAX_WIDTH) -> np.ndarray:
@@ -222,6 +222,10 @@ class CameraPanel:
             self.recorded.visible = False
             return
         index = frame_at(stream.time, self.start + self._t)
+        if index is None:  # before the camera's first frame: nothing of that instant to show
+            self.shown = None
+            self.recorded.visible = False
+            return
         if self.shown is not None and (self.shown.camera, self.shown.index) == (stream.name, index):
             return
         try:

@@ -83,9 +83,9 @@ def test_the_page_shows_the_frame_at_the_scrubbed_instant(page, live, filmed):
     _, name, stamps, plain = filmed
     select_in_page(page, live, name)
     page.get_by_role("tab", name="Cameras").click()
-    until(lambda: shows(page, frame_colour(0, 0)), what="frame 0 of the scene camera in the page")
     start = live.loaded.time[0]
-    for t in (round(stamps[41] - start, 2), round(stamps[17] - start + 0.01, 2)):
+    # at 0 no frame is shown yet (the first is 4 ms in); from it on, the frame in effect
+    for t in (0.01, round(stamps[41] - start, 2), round(stamps[17] - start + 0.01, 2)):
         field = slider_input(page, live.controls.timeline)
         field.fill(str(t))
         field.press("Enter")

@@ -33,7 +33,8 @@ def flat(camera: int, k: int) -> np.ndarray:
 
 def test_the_frame_in_effect_is_the_last_at_or_before():
     stamps = np.array([0.1, 0.2, 0.3])
-    assert [frame_at(stamps, t) for t in (0.0, 0.1, 0.15, 0.2, 0.299, 0.3, 9.0)] == [0, 0, 0, 1, 1, 2, 2]
+    # before the first frame: none (a frame from after an instant never shows it)
+    assert [frame_at(stamps, t) for t in (0.0, 0.1, 0.15, 0.2, 0.299, 0.3, 9.0)] == [None, 0, 0, 1, 1, 2, 2]
 
 
 def test_wide_frames_are_subsampled_to_the_panel():
@@ -59,10 +60,10 @@ def test_select_and_scrub_show_the_frame_in_effect_by_index(console, filmed):
     assert console.select(name).ok
     panel = console.cameras
     start = console.loaded.time[0]
-    assert panel.camera == CAMERAS[0] and panel.shown.index == 0
-    assert np.array_equal(panel.recorded.image, flat(0, 0)) and panel.recorded.visible
+    # the timeline's 0 is before the first frame (4 ms in): no frame of a later instant shows it
+    assert panel.camera == CAMERAS[0] and panel.shown is None and not panel.recorded.visible
     instants = [stamps[7] - start, stamps[7] - start - 1e-6, 0.5 * (stamps[12] + stamps[13]) - start]
-    instants += [0.0, console.loaded.duration]
+    instants += [stamps[0] - start, console.loaded.duration]
     for t in instants:
         assert console.scrub(t).ok
         console.frame()
