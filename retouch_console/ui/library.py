@@ -31,9 +31,8 @@ QUALITY_MARK = {"accepted": "✔", "rejected": "✘", "unlabelled": "·"}
 
 
 def origin_label(meta: RecordingMeta) -> str:
-    """What made a recording: recorded, copied, retouched, re-timed ×k or imported."""
-    if meta.operation == "sped-up":
-        return "re-timed"
+    """What made a recording, by the name ``list`` and the file use (recorded, copied, sped-up,
+    retouched, re-timed, imported); a bilateral replay of a recording is "copied"."""
     if meta.operation == "copied" or (meta.operation == "recorded" and meta.controller == "motion-copying"):
         return "copied"
     return meta.operation
@@ -77,8 +76,9 @@ def _rank(quality: str) -> int:
 
 
 def _haystack(info: RecordingInfo) -> str:
-    """The text a search looks in: name, notes and tags, lower case."""
-    return " ".join((info.name, info.meta.notes, *info.meta.tags)).lower()
+    """The text a search looks in: name, origin, parent, notes and tags, lower case."""
+    m = info.meta
+    return " ".join((info.name, origin_label(m), m.parent or "", m.notes, *m.tags)).lower()
 
 
 def row_markdown(info: RecordingInfo, selected: bool = False) -> str:
@@ -134,7 +134,7 @@ class LibraryPanel:
         self.infos: list[RecordingInfo] = []
         self.shown: list[RecordingInfo] = []
         with gui.add_folder("Find"):
-            self.search = gui.add_text("Search", "", hint="name, notes or tags")
+            self.search = gui.add_text("Search", "", hint="name, origin, parent, notes or tags")
             self.quality_filter = gui.add_dropdown("Quality", ("any", *QUALITIES))
             self.sort = gui.add_dropdown("Sort", SORTS)
             self.count = gui.add_markdown("")

@@ -105,8 +105,9 @@ def test_origins_are_named_by_what_made_them(console, take):
     settle(console)
     assert console.select(take).ok and console.set_speed(2.0).ok
     assert console.speed_up().ok
-    assert "re-timed" in console.controls.info.content
-    assert "re-timed" in console.library.listing.content
+    # one name for it in the page and in `list`: the file's own
+    assert "sped-up" in console.controls.info.content and "re-timed" not in console.controls.info.content
+    assert "sped-up" in console.library.listing.content
     meta = console.store.load(take).meta
     assert origin_label(meta) == "recorded"
     assert origin_label(meta.with_(operation="recorded", controller="motion-copying")) == "copied"

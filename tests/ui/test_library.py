@@ -49,5 +49,10 @@ def test_search_and_sort_over_many_recordings(tmp_path):
     assert len(infos) == 200
     assert [i.name for i in filtered(infos, Query(quality="accepted"))] == ["take-0007"]
     assert [i.name for i in filtered(infos, Query(text="GRASP"))] == ["take-0007"]
+    middle = "2026-01-01T00:01:30Z"  # neither the newest nor the oldest
+    store.save(base.with_meta(operation="sped-up", parent="take-0003", created=middle), "fast-one")
+    infos = store.list()
+    assert [i.name for i in filtered(infos, Query(text="sped-up"))] == ["fast-one"]  # by origin
+    assert {i.name for i in filtered(infos, Query(text="take-0003"))} == {"take-0003", "fast-one"}  # parent
     assert filtered(infos, Query(sort="newest"))[0].name == "take-0199"
     assert filtered(infos, Query(sort="oldest"))[0].name == "take-0000"
