@@ -37,7 +37,8 @@ def head_markdown(
         safety = f"<span style='color:#c92a2a'>**{as_markdown_text(safety)}**</span>: {reason}"
     elif state.safety.reason:
         safety += f" (last trip: {as_markdown_text(state.safety.reason)})"
-    lines = [f"**Mode** {state.mode}{phase} · **t** {state.mode_time:.1f} s · **Safety** {safety}"]
+    # the mode's own seconds, named so (the recording's instant is its line's "at t / duration")
+    lines = [f"**Mode** {state.mode}{phase} for {state.mode_time:.1f} s · **Safety** {safety}"]
     if state.safety.state in NEXT_STEP:
         lines.append(NEXT_STEP[state.safety.state])
     if saving is not None:

@@ -95,6 +95,8 @@ def test_status_follows_the_scrub_and_names_the_take_during_record(console, take
     assert console.scrub(t).ok
     console.frame()
     assert f"at {t:.2f} / {console.loaded.duration:.2f} s" in console.status.content
+    # one time in the recording's own seconds; the mode's are named as the mode's
+    assert "**t**" not in console.status.content and "**Mode** idle for " in console.status.content
     assert console.record().ok
     console.frame()
     assert "**Take** not started" in console.status.content and take not in console.status.content
