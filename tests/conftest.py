@@ -10,6 +10,7 @@ its take first), so each check polls for a while before it fails.
 from __future__ import annotations
 
 import os
+import signal
 import threading
 
 import pytest
@@ -94,3 +95,23 @@ def _nothing_left_by_the_module(request):
         interval=0.05,
         describe=lambda: f"still running: {sorted(_left(threads, _threads).values())}",
     )
+
+
+class Blocked(Exception):
+    """A call blocked (see :func:`never_blocks`)."""
+
+
+@pytest.fixture
+def never_blocks():
+    """Interrupt a call that blocks, as opening a FIFO does; a correct refusal or listing is
+    immediate, so this guard only ever fires on the bug (the interrupted call raises Blocked
+    instead of waiting for ever)."""
+
+    def interrupt(signum, frame):
+        raise Blocked
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 20.0)
+    yield
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    signal.signal(signal.SIGALRM, previous)

@@ -105,21 +105,23 @@ def _report_skipped(skipped: dict[str, str]) -> None:
         )
 
 
+def _common(args: argparse.Namespace) -> dict:
+    """The options both exports take, by their keywords."""
+    return {
+        "fps": args.fps,
+        "accepted_only": args.accepted_only,
+        "include_incomplete": args.include_incomplete,
+        "layout": args.layout,
+    }
+
+
 def run_export_aloha(args: argparse.Namespace) -> int:
     from retouch_console.backend.store.export_aloha import export_aloha
 
     written, skipped = export_aloha(
-        _store(args),
-        args.names,
-        args.out,
-        fps=args.fps,
-        accepted_only=args.accepted_only,
-        include_incomplete=args.include_incomplete,
-        force=args.force,
-        layout=args.layout,
-        pad_state=args.pad_state,
-        equal_length=args.equal_length,
-    )
+        _store(args), args.names, args.out, **_common(args),
+        force=args.force, pad_state=args.pad_state, equal_length=args.equal_length,
+    )  # fmt: skip
     _report_skipped(skipped)
     for name, path in written:
         print(f"wrote {path} from '{name}'")
@@ -130,17 +132,9 @@ def run_export_lerobot(args: argparse.Namespace) -> int:
     from retouch_console.backend.store.export_lerobot import export_lerobot
 
     dataset, skipped = export_lerobot(
-        _store(args),
-        args.names,
-        args.out,
-        fps=args.fps,
-        accepted_only=args.accepted_only,
-        include_incomplete=args.include_incomplete,
-        task=args.task,
-        repo_id=args.repo_id,
-        videos=not args.images,
-        layout=args.layout,
-    )
+        _store(args), args.names, args.out, **_common(args),
+        task=args.task, repo_id=args.repo_id, videos=not args.images,
+    )  # fmt: skip
     _report_skipped(skipped)
     print(
         f"wrote {dataset.meta.total_episodes} episode(s), {dataset.meta.total_frames} frames at"

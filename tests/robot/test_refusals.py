@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -220,25 +219,6 @@ def test_the_shortest_take_allowed_keeps_within_the_velocity_limit(tmp_path, cap
 
 
 # ---- input checked before any work (the review's list) --------------------------------------
-
-
-class Blocked(Exception):
-    """A call waited where it should have refused at once (it opened a FIFO)."""
-
-
-@pytest.fixture
-def never_blocks():
-    """Interrupt a call that blocks, as opening a FIFO does; a correct refusal is immediate, so
-    this guard only ever fires on the bug (the interrupted open raises instead of waiting)."""
-
-    def interrupt(signum, frame):
-        raise Blocked
-
-    previous = signal.signal(signal.SIGALRM, interrupt)
-    signal.setitimer(signal.ITIMER_REAL, 20.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, previous)
 
 
 def listing(folder: Path) -> list[str]:

@@ -12,7 +12,6 @@ answers at once instead of waiting for a save that never comes). Needs the right
 from __future__ import annotations
 
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ from waiting import wait_until
 from retouch_console.backend.runtime import Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
+from tests.small_disk import mounted_tmpfs
 
 SIZE = "8m"
 #: Free space left for the take [B]: its journal's header and a few blocks, then ENOSPC.
@@ -31,19 +31,7 @@ ROOM = 256 * 1024
 
 @pytest.fixture
 def small_disk(tmp_path):
-    mount_point = tmp_path / "small"
-    mount_point.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip("mounting a small tmpfs needs root")
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", f"size={SIZE}", "tmpfs", str(mount_point)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
-        yield mount_point
-    finally:
-        subprocess.run(["umount", "-l", str(mount_point)], check=False)
+    yield from mounted_tmpfs(tmp_path, SIZE)
 
 
 def fill(disk: Path) -> Path:

@@ -8,34 +8,20 @@ touched. Needs the right to mount (root); skipped otherwise.
 
 from __future__ import annotations
 
-import os
-import subprocess
-
 import numpy as np
 import pytest
 
 from retouch_console.backend.store import RecordingMeta, RecordingStore
 from retouch_console.errors import RecordingError
 from retouch_console.tools.synthetic import synthetic_recording
+from tests.small_disk import mounted_tmpfs
 
 SIZE = "2m"
 
 
 @pytest.fixture
 def small_disk(tmp_path):
-    mount_point = tmp_path / "small"
-    mount_point.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip("mounting a small tmpfs needs root")
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", f"size={SIZE}", "tmpfs", str(mount_point)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
-        yield mount_point
-    finally:
-        subprocess.run(["umount", "-l", str(mount_point)], check=False)
+    yield from mounted_tmpfs(tmp_path, SIZE)
 
 
 def test_a_full_disk_mid_take_keeps_what_fitted_and_recovers_it_later(small_disk):

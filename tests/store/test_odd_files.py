@@ -6,7 +6,6 @@ regular file (a FIFO would block it for ever). A name given with ``.h5`` is the 
 from __future__ import annotations
 
 import os
-import signal
 
 import pytest
 
@@ -14,24 +13,6 @@ from retouch_console.backend.store import RecordingStore
 from retouch_console.backend.store.journal import JOURNAL_SUFFIX
 from retouch_console.cli import main
 from retouch_console.errors import RecordingError
-
-
-class Blocked(Exception):
-    """The listing waited on a file instead of looking at it first."""
-
-
-@pytest.fixture
-def never_blocks():
-    """Interrupt a call that blocks (opening a FIFO does); a correct listing never gets here."""
-
-    def interrupt(signum, frame):
-        raise Blocked
-
-    previous = signal.signal(signal.SIGALRM, interrupt)
-    signal.setitimer(signal.ITIMER_REAL, 20.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, previous)
 
 
 @pytest.fixture

@@ -29,18 +29,23 @@ def recorder_pid(app) -> int:
     return next(pid for pid in pids if pid != app.runtime.pid)
 
 
-def test_a_pages_save_answers_at_once_and_the_frames_open_the_take_when_saved(console, take):
-    app = console
-    settle(app)
-    assert app.select(take).ok
-    before = app.runtime.state().last_saved
-    assert before is not None  # the take a stale frame would re-open
+def take_running(app) -> None:
+    """Home, then Record with the leader's handle dragged: a take of 0.2 s and running."""
     assert app.home().ok
     wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
     assert app.record().ok
     handle = app.scene.handle
     assert app.move_hand(handle.position + np.array([0.02, 0.0, -0.01]), handle.wxyz).ok
     wait_for(app, lambda s: s.phase == "run" and s.mode_time >= 0.2, what="the take")
+
+
+def test_a_pages_save_answers_at_once_and_the_frames_open_the_take_when_saved(console, take):
+    app = console
+    settle(app)
+    assert app.select(take).ok
+    before = app.runtime.state().last_saved
+    assert before is not None  # the take a stale frame would re-open
+    take_running(app)
 
     app.arbiter.connect(PAGE)
     app.arbiter.take(PAGE)
@@ -74,12 +79,7 @@ def test_a_pages_save_answers_at_once_and_the_frames_open_the_take_when_saved(co
 def test_the_consoles_own_save_waits_without_holding_the_lock(console, take):
     app = console
     settle(app)
-    assert app.home().ok
-    wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
-    assert app.record().ok
-    handle = app.scene.handle
-    assert app.move_hand(handle.position + np.array([0.02, 0.0, -0.01]), handle.wxyz).ok
-    wait_for(app, lambda s: s.phase == "run" and s.mode_time >= 0.2, what="the take")
+    take_running(app)
     outcome = app.save()  # a script's Save returns the saved take's line
     assert outcome.ok and outcome.message.startswith("saved '"), outcome
     assert app.loaded.name == app.runtime.state().last_saved

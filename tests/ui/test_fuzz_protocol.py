@@ -200,17 +200,30 @@ def own_take_control(app, client_id: int) -> str:
     return app._client_widgets[client_id][2]._impl.uuid
 
 
-def test_a_watcher_changes_nothing_any_page_sees(pages, crashes):  # noqa: F811
-    app, holder, watcher, watcher_id, sent, who = pages
+def fuzzed_phase(app, client: Client, seed: int, exclude: set[str], who: list, name: str, *, values: bool):
+    """From idle, ``client`` fuzzes (as ``name``) until the console goes quiet; the snapshot of
+    before (:func:`snapshot`)."""
     settle(app)
     acted = counting(app)
-    before = snapshot(app, values=True)
-    who[0] = "watcher"
-    # its own Take control would make it the holder (allowed), and its e-stop is tried below
-    exclude = {own_take_control(app, watcher_id), app.estop._impl.uuid, app.push_pad.estop_command._impl.uuid}
-    fuzz(app, watcher, 7, exclude)
+    before = snapshot(app, values=values)
+    who[0] = name
+    fuzz(app, client, seed, exclude)
     quiet(app, acted)
     who[0] = "nobody"
+    return before
+
+
+def the_watchers_estop_stops(app, watcher: Client) -> None:
+    watcher.send({"type": "GuiUpdateMessage", "uuid": app.estop._impl.uuid, "updates": {"value": True}})
+    wait_until(lambda: app.runtime.state().safety.state != "ok", what="the watcher's e-stop")
+    settle(app)
+
+
+def test_a_watcher_changes_nothing_any_page_sees(pages, crashes):  # noqa: F811
+    app, holder, watcher, watcher_id, sent, who = pages
+    # its own Take control would make it the holder (allowed), and its e-stop is tried below
+    exclude = {own_take_control(app, watcher_id), app.estop._impl.uuid, app.push_pad.estop_command._impl.uuid}
+    before = fuzzed_phase(app, watcher, 7, exclude, who, "watcher", values=True)
     after = snapshot(app, values=True)
     changed = changes(before, after)
     reached = [command for sender, command in sent if sender == "watcher"]
@@ -223,21 +236,12 @@ def test_a_watcher_changes_nothing_any_page_sees(pages, crashes):  # noqa: F811
     assert changed == [] and reached == []
     assert not watcher.closed.is_set() and app.runtime.running
     assert crashes.count == 0, crashes.seen[:3]
-    # and the e-stop still works, from the watcher
-    watcher.send({"type": "GuiUpdateMessage", "uuid": app.estop._impl.uuid, "updates": {"value": True}})
-    wait_until(lambda: app.runtime.state().safety.state != "ok", what="the watcher's e-stop")
-    settle(app)
+    the_watchers_estop_stops(app, watcher)  # and the e-stop still works, from the watcher
 
 
 def test_the_holder_changes_no_callback_or_property_and_sets_only_bounded_values(pages, crashes):  # noqa: F811
     app, holder, watcher, watcher_id, sent, who = pages
-    settle(app)
-    acted = counting(app)
-    before = snapshot(app, values=False)
-    who[0] = "holder"
-    fuzz(app, holder, 11, {own_take_control(app, watcher_id)})
-    quiet(app, acted)
-    who[0] = "nobody"
+    before = fuzzed_phase(app, holder, 11, {own_take_control(app, watcher_id)}, who, "holder", values=False)
     settle(app)
     after = snapshot(app, values=False)
     changed = changes(before, after)
@@ -254,8 +258,6 @@ def test_the_holder_changes_no_callback_or_property_and_sets_only_bounded_values
     )
     assert changed == [] and out_of_bounds == []
     assert not holder.closed.is_set() and app.runtime.running and crashes.count == 0, crashes.seen[:3]
-    watcher.send({"type": "GuiUpdateMessage", "uuid": app.estop._impl.uuid, "updates": {"value": True}})
-    wait_until(lambda: app.runtime.state().safety.state != "ok", what="the watcher's e-stop")
-    settle(app)
+    the_watchers_estop_stops(app, watcher)
     assert app.select(app.latest_name()).ok and app.play().ok  # a working console still
     wait_for(app, lambda s: s.mode.name == "IDLE", what="the play to end")

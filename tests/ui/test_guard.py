@@ -15,12 +15,13 @@ import msgspec
 import pytest
 import viser
 from viser import _messages as messages
-from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from retouch_console.errors import ConfigError
 from retouch_console.ui.access import OriginCheck, check_origin, guard_of, open_server, stop_server
 from retouch_console.ui.guard import MAX_TEXT
+from tests.ui.test_fuzz import Client
 from tests.waiting import wait_until
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
@@ -28,33 +29,17 @@ CAMERA = {
     "type": "ViewerCameraMessage", "wxyz": [1.0, 0, 0, 0], "position": [1.0, 0, 0.5], "fov": 1.0,
     "near": 0.01, "far": 100.0, "image_height": 600, "image_width": 800, "look_at": [0.0, 0, 0],
     "up_direction": [0.0, 0, 1],
-}  # fmt: skip
+}  # fmt: skip  (a page's report of its view, as Client sends it first)
 
 
-class Page:
-    """A raw viser client (what the server streams to it is drained unread)."""
+class Page(Client):
+    """A raw viser client (the fuzz's) that sends widget updates and any frame."""
 
-    def __init__(self, port: int, **kwargs) -> None:
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=30, **kwargs)
-        self.closed = threading.Event()
-        threading.Thread(target=self._drain, daemon=True).start()
-        self.send(CAMERA)
-
-    def _drain(self) -> None:
-        try:
-            while True:
-                self.ws.recv()
-        except (ConnectionClosed, OSError):
-            self.closed.set()
-
-    def send(self, message: dict | bytes | str) -> None:
-        self.ws.send(message if isinstance(message, (bytes, str)) else msgspec.msgpack.encode(message))
+    def send(self, message: dict | bytes | str) -> bool:
+        return super().send(message) if isinstance(message, dict) else self.send_frame(message)
 
     def update(self, uuid: str, **updates) -> None:
         self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": updates})
-
-    def close(self) -> None:
-        self.ws.close()
 
 
 class Widgets:

@@ -25,7 +25,7 @@ from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.cameras import CameraChoice, resolve_choice
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
-from retouch_console.backend.runtime.engine import RUN, Engine
+from retouch_console.backend.runtime.engine import MIN_JERK_PEAK, RUN, Engine
 from retouch_console.backend.runtime.rig import build_sim_rig
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
@@ -93,9 +93,6 @@ def quick_lock_handover(interval: float = 1e-4):
     finally:
         sys.setswitchinterval(previous)
 
-
-#: Peak speed of a minimum-jerk blend over its mean speed (15/8).
-MIN_JERK_PEAK = 1.875
 
 
 def script_minimum_seconds(name: str, jacobian: np.ndarray, velocity_limit: np.ndarray) -> float:

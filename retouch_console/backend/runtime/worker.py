@@ -369,7 +369,7 @@ class BetweenTicks:
     recorder's replies and a look whether the console's process is still there. ``running``
     turns False at the stop sentinel or when the console's process is gone. An emergency
     stop's press (``estop``, its own line: no queue) is taken first, and again between two
-    queued commands, so it starts the safe stop in the very next tick."""
+    queued commands (:func:`drain_commands`), so it starts the safe stop in the very next tick."""
 
     def __init__(
         self,
@@ -390,7 +390,6 @@ class BetweenTicks:
     def __call__(self) -> None:
         if self.after_tick is not None:
             self.after_tick.settle()  # the world has moved on: commands see it as the next tick will
-        take_emergency_stop(self.estop, self.engine)
         if not drain_commands(self.commands, self.engine, self.publisher, self.estop):
             self.running = False
         if self.clock.ticks % POLL_EVERY == 0:
@@ -422,9 +421,9 @@ def take_emergency_stop(estop: EmergencyLine | None, engine) -> None:
 def drain_commands(commands, engine, publisher: Publisher, estop: EmergencyLine | None = None) -> bool:
     """Apply every queued command to ``engine`` (between two ticks), answering those that want a
     reply through ``publisher``; False once the stop sentinel (None) was taken. A press on the
-    e-stop's line is looked at before each command: it goes before what was queued."""
+    e-stop's line is looked at first and after each command: it goes before what was queued."""
+    take_emergency_stop(estop, engine)
     while may_hold_items(commands):
-        take_emergency_stop(estop, engine)
         try:
             envelope = commands.get_nowait()
         except queue.Empty:
@@ -441,6 +440,7 @@ def drain_commands(commands, engine, publisher: Publisher, estop: EmergencyLine 
             publisher.reply(envelope.id, ok, text)
         elif not ok:
             engine.say(f"refused: {text}")
+        take_emergency_stop(estop, engine)
     return True
 
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.plants.virtual_hand import WaypointScript
-from retouch_console.backend.runtime.headless import MIN_JERK_PEAK, SCRIPTS
+from retouch_console.backend.runtime.engine import MIN_JERK_PEAK
+from retouch_console.backend.runtime.headless import SCRIPTS
 from retouch_console.backend.tasks.scene import SceneVariation
 from retouch_console.backend.tasks.task_config import TakeBounds
 from retouch_console.errors import ConfigError
