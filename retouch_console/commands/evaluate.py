@@ -57,6 +57,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "edit) against the uniform speed-up of the same duration, copied and retouched in real time; "
         "ends with 'fast: task S s, copy N/n, realtime-retouch N/n, time-domain N/n'",
     )
+    p.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        metavar="POLICY",
+        help="instead: the trained policy (a folder from 'train') leads the follower on --trials "
+        "randomized trials; ends with 'policy: S/n (task T s)'",
+    )
     add_no_progress(p)
     add_data_dir(p)
     p.set_defaults(func=run_evaluate)
@@ -80,6 +88,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.seed + args.trials - 1 > SEED_MAX:
         raise ConfigError(f"--seed {args.seed}: the last trial's seed would pass {SEED_MAX}")
+    if args.policy is not None:
+        if args.fast or args.demos:
+            raise ConfigError("--policy runs the policy's own trials: it takes neither --fast nor --demos")
+        return _run_policy(args, load_robot(), load_task())
     replaceable_file(args.figure, f"--figure {args.figure}")
     if not args.figure.expanduser().parent.is_dir():
         raise ConfigError(f"--figure {args.figure}: no such folder")
@@ -178,4 +190,35 @@ def _run_fast(args, config, task, store, start, bar, progress, log) -> int:
     print(f"figure: {path}")
     print(f"wall time: {time.perf_counter() - start:.0f} s")
     print(fast_line(prepared, results))
+    return 0
+
+
+def _run_policy(args, config, task) -> int:
+    """``evaluate --policy POLICY``: the policy leads ``--trials`` randomized trials."""
+    from retouch_console.backend.learn.policy_leader import open_policy
+    from retouch_console.backend.tasks.policy_eval import policy_line, run_policy_trials, trial_lines
+    from retouch_console.commands.terminal import terminal_text
+
+    start = time.perf_counter()
+    policy = open_policy(args.policy, config)
+    seeds = [args.seed + i for i in range(args.trials)]
+    print(
+        f"command: retouch-console evaluate --policy {terminal_text(str(args.policy))}"
+        f" --trials {args.trials} --seed {args.seed}"
+    )
+    print(f"seeds: {', '.join(str(s) for s in seeds)}")
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(seeds), unit="trial", desc="policy", file=sys.stderr, leave=False)
+    try:
+        tick = None if bar is None else (lambda seed: bar.update(1))
+        trials = run_policy_trials(config, task, policy, seeds, tick)
+    finally:
+        if bar is not None:
+            bar.close()
+    print("\n".join(terminal_text(line) for line in trial_lines(trials)))
+    print(f"wall time: {time.perf_counter() - start:.0f} s")
+    print(policy_line(policy, trials))
     return 0

@@ -19,10 +19,16 @@ from retouch_console.errors import ConfigError
 
 @dataclass(frozen=True)
 class PolicySetup:
-    """rate: the policy's step rate [Hz]; input_noise: training noise [normalised units]."""
+    """rate: the policy's step rate [Hz]; input_noise: training noise [normalised units];
+    inference_budget: how long after a policy step its prediction is due [s] (a leader that
+    gets it later holds and counts it late); warmup_steps: policy steps a leader feeds the
+    network the follower's first state before leading (a fresh recurrent state's first
+    outputs are its worst)."""
 
     rate: float
     input_noise: float
+    inference_budget: float = 0.01
+    warmup_steps: int = 10
 
     def decimation(self, control_rate: float) -> int:
         """Control ticks per policy step (the control rate [Hz] must be a multiple of ``rate``)."""
@@ -36,7 +42,7 @@ class PolicySetup:
 
 
 #: What a robot file without a [policy] table gets: the anchors' 50 Hz and 0.1 noise.
-DEFAULT_POLICY = PolicySetup(rate=50.0, input_noise=0.1)
+DEFAULT_POLICY = PolicySetup(rate=50.0, input_noise=0.1, inference_budget=0.01, warmup_steps=10)
 
 
 def read_policy(reader: Any | None) -> PolicySetup:
@@ -47,6 +53,12 @@ def read_policy(reader: Any | None) -> PolicySetup:
     noise = reader.get("input_noise", float, DEFAULT_POLICY.input_noise)
     if not rate > 0:
         reader.fail("[policy] rate must be > 0 Hz")
+    budget = reader.get("inference_budget", float, DEFAULT_POLICY.inference_budget)
     if not 0 <= noise <= 10:
         reader.fail("[policy] input_noise must be within 0 .. 10 (normalised units)")
-    return PolicySetup(rate=rate, input_noise=noise)
+    if not 0 < budget <= 1.0 / rate:
+        reader.fail("[policy] inference_budget must be > 0 s and at most one policy step (1 / rate)")
+    warmup = reader.get("warmup_steps", int, DEFAULT_POLICY.warmup_steps)
+    if not 0 <= warmup <= 1000:
+        reader.fail("[policy] warmup_steps must be within 0 .. 1000")
+    return PolicySetup(rate=rate, input_noise=noise, inference_budget=budget, warmup_steps=warmup)

@@ -58,3 +58,58 @@ def synthetic_recording(
         params = {"period": c.period, "kp": c.kp, "kd": c.kd, "kf": c.kf, "cutoff": c.cutoff.tolist()}
         meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral", params=params)
     return Recording(time, rate, names, tracks, command, meta)
+
+
+def synthetic_policy(
+    folder, config=None, *, hidden: int = 16, layers: int = 1, seed: int = 0, duration: float = 1.0
+):
+    """A policy folder with random weights (numpy only, no training): small, seeded, loadable by
+    ``load_runner``. Its start is the robot's home pose at rest; its normalisation is unit."""
+    import json
+    from pathlib import Path
+
+    from retouch_console.backend.learn.policy_folder import FORMAT, WEIGHTS, channel_names
+
+    config = config or load_robot()
+    rng = np.random.default_rng(seed)
+    n = config.n_joints
+    channels = 3 * n
+    arrays = {}
+    for k in range(layers):
+        width = channels if k == 0 else hidden
+        arrays[f"lstm.weight_ih_l{k}"] = 0.1 * rng.standard_normal((4 * hidden, width))
+        arrays[f"lstm.weight_hh_l{k}"] = 0.1 * rng.standard_normal((4 * hidden, hidden))
+        arrays[f"lstm.bias_ih_l{k}"] = np.zeros(4 * hidden)
+        arrays[f"lstm.bias_hh_l{k}"] = np.zeros(4 * hidden)
+    arrays["head.weight"] = 0.01 * rng.standard_normal((channels, hidden))
+    arrays["head.bias"] = np.zeros(channels)
+    start = np.concatenate([config.runtime.home, np.zeros(2 * n)])
+    control_rate = 1.0 / config.control.period
+    spec = {
+        "format": FORMAT,
+        "robot": config.name,
+        "joints": list(config.joint_names),
+        "rate": config.policy.rate,
+        "decimation": config.policy.decimation(control_rate),
+        "channels": channel_names(config),
+        "model": {
+            "kind": "lstm",
+            "inputs": channels,
+            "outputs": channels,
+            "hidden": hidden,
+            "layers": layers,
+        },
+        # targets: the start pose ± small excursions (a policy that keeps near where it starts)
+        "normalisation": {
+            "inputs": {"mean": start.tolist(), "scale": [1.0] * channels},
+            "targets": {"mean": start.tolist(), "scale": [0.05] * channels},
+        },
+        "start": start.tolist(),
+        "duration": duration,
+        "lineage": [],
+    }
+    folder = Path(folder)
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps(spec), encoding="utf-8")
+    np.savez(folder / WEIGHTS, **{k: v.astype(np.float32) for k, v in arrays.items()})
+    return folder

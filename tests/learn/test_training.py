@@ -11,7 +11,12 @@ torch = pytest.importorskip("torch")
 
 from retouch_console.backend.learn import training_set  # noqa: E402
 from retouch_console.backend.learn.model import build_model  # noqa: E402
-from retouch_console.backend.learn.policy_folder import load_policy, read_config, save_policy  # noqa: E402
+from retouch_console.backend.learn.policy_folder import (  # noqa: E402
+    load_policy,
+    load_runner,
+    read_config,
+    save_policy,
+)
 from retouch_console.backend.learn.training import TrainOptions, train  # noqa: E402
 from retouch_console.backend.store import RecordingStore  # noqa: E402
 from retouch_console.cli import main  # noqa: E402
@@ -89,12 +94,29 @@ def test_a_policy_of_another_robot_or_with_code_in_its_weights_is_refused(data, 
     (folder / "config.json").write_text(json.dumps(spec))
     if os.path.exists(MARKER):
         os.remove(MARKER)
-    (folder / "weights.pt").write_bytes(pickle.dumps(Payload()))  # a file someone hands you
-    with pytest.raises(RefusedError, match="weights.pt: cannot be read"):
+    with open(folder / "weights.npz", "wb") as file:  # a file someone hands you: a pickle inside
+        np.savez(file, **{"head.bias": np.array([Payload()], dtype=object)})
+    with pytest.raises(RefusedError, match="weights.npz: cannot be read"):
         load_policy(folder, config)
-    assert not os.path.exists(MARKER)  # read weights-only: the payload never ran
+    assert not os.path.exists(MARKER)  # read without pickle: the payload never ran
+    (folder / "weights.npz").write_bytes(pickle.dumps(Payload()))
+    with pytest.raises(RefusedError, match="weights.npz: cannot be read"):
+        load_policy(folder, config)
+    assert not os.path.exists(MARKER)
     with pytest.raises(RefusedError, match="not a policy folder"):
         read_config(tmp_path)
+
+
+def test_the_numpy_runner_gives_the_torch_network_s_outputs(data, config, tmp_path):
+    trained = train(data, TrainOptions(**{**SMALL.__dict__, "layers": 2}), noise=0.1)
+    folder = save_policy(tmp_path / "p", trained, data, config, SMALL, 0.1)
+    policy, (runner, spec) = load_policy(folder, config), load_runner(folder, config)
+    follower = data.sequences[1].inputs[:40]
+    expected, _ = policy.run(follower)
+    steps = np.array([runner.step(row) for row in follower])
+    scale = data.targets.scale
+    assert np.max(np.abs((steps - expected) / scale)) < 1e-4  # float32 torch vs float64 numpy
+    assert np.allclose(spec["start"], data.start) and spec["duration"] == pytest.approx(3.0)
 
 
 def test_the_train_command(tmp_path, capsys):

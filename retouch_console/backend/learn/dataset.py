@@ -57,6 +57,14 @@ class TrainingSet:
     sources: tuple[Source, ...]
     rate: float  # policy rate [Hz]
     decimation: int  # control ticks per policy step
+    #: where the recordings start: the mean of their first command rows (3n,) [rad, rad/s, N·m]
+    #: (the policy as a leader starts there: the follower eases into its angle first)
+    start: np.ndarray | None = None
+
+    @property
+    def duration(self) -> float:
+        """The longest recording [s] (how long the policy leads by default)."""
+        return max(s.duration for s in self.sources)
 
     @property
     def n_pairs(self) -> int:
@@ -131,4 +139,5 @@ def training_set(recordings: list, config) -> TrainingSet:
         sources=tuple(source_of(r) for r in recordings),
         rate=config.policy.rate,
         decimation=decimation,
+        start=np.mean([bilateral_rows(r)[1][0] for r in recordings], axis=0),
     )

@@ -1,14 +1,17 @@
 """A trained policy on disk: one folder, written whole or not at all.
 
     POLICY/config.json   format, robot and joints, rate [Hz], channels, model shape, the
-                         normalisation, the training's options and loss curve, and the lineage
-                         of every recording it was trained on (name, operation, edited share)
-    POLICY/weights.pt    the network's weights (a torch state dict, read back weights-only: a
-                         policy folder someone hands you cannot run code when it is loaded)
+                         normalisation, where it starts and how long it leads, the training's
+                         options and loss curve, and the lineage of every recording it was
+                         trained on (name, operation, edited share)
+    POLICY/weights.npz   the network's weights, one array per state-dict entry (numpy's own
+                         format, read without pickle: a policy folder someone hands you cannot
+                         run code when it is loaded)
     POLICY/loss.png      the loss curve (when matplotlib is installed)
 
-``read_config`` needs no torch (``inspect`` and the Library read it); ``load_policy`` builds the
-network and refuses a policy of another robot with one line.
+``read_config`` and ``load_runner`` need no torch (``inspect``, the Library and the loop's
+process read them); ``load_policy`` builds the torch network. Both refuse a policy of another
+robot with one line.
 """
 
 from __future__ import annotations
@@ -25,14 +28,18 @@ import numpy as np
 from retouch_console.backend.learn.dataset import INPUT_SIGNALS, TARGET_SIGNALS, TrainingSet
 from retouch_console.backend.learn.model import ModelShape, build_model, torch_module
 from retouch_console.backend.learn.normalizer import Normalizer
+from retouch_console.backend.learn.runner import PolicyRunner
 from retouch_console.backend.learn.training import Trained, TrainOptions
 from retouch_console.backend.store.recording import now_iso
-from retouch_console.errors import RefusedError
+from retouch_console.errors import RefusedError, RetouchError
 
 #: The folder layout's version (config.json's ``format``).
 FORMAT = 1
 #: The largest config.json read [bytes] (a policy's is a few kB).
 MAX_CONFIG_BYTES = 1 << 20
+#: The largest weights.npz read [bytes] (the anchor's 2 × 400 LSTM is ≈ 8 MB in float32).
+MAX_WEIGHTS_BYTES = 1 << 30
+WEIGHTS = "weights.npz"
 
 
 def channel_names(config) -> dict[str, list[str]]:
@@ -62,6 +69,8 @@ def save_policy(
         "channels": channel_names(config),
         "model": trained.shape.to_dict(),
         "normalisation": {"inputs": data.inputs.to_dict(), "targets": data.targets.to_dict()},
+        "start": [float(v) for v in data.start],
+        "duration": data.duration,
         "training": {
             **asdict(options),
             "noise": noise,
@@ -71,11 +80,11 @@ def save_policy(
         },
         "lineage": [asdict(source) for source in data.sources],
     }
-    torch = torch_module()
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
         (tmp / "config.json").write_text(json.dumps(spec, indent=1) + "\n", encoding="utf-8")
-        torch.save(trained.weights, tmp / "weights.pt")
+        arrays = {key: value.detach().cpu().numpy() for key, value in trained.weights.items()}
+        np.savez(tmp / WEIGHTS, **arrays)
         _loss_figure(trained.losses, tmp / "loss.png")
         os.rename(tmp, folder)  # the folder appears whole
     except BaseException:
@@ -141,25 +150,68 @@ class Policy:
         return self.targets.invert(y[0].numpy().astype(float)), state
 
 
-def load_policy(folder: Path, config) -> Policy:
-    """The policy in ``folder`` for ``config``'s robot (one line when it is of another)."""
+def _checked_spec(folder: Path, config) -> dict:
     spec = read_config(folder)
     if spec.get("robot") != config.name or spec.get("joints") != list(config.joint_names):
         raise RefusedError(f"{folder}: a policy of robot '{spec.get('robot')}', not '{config.name}'")
     control_rate = 1.0 / config.control.period
-    if abs(float(spec["rate"]) * int(spec["decimation"]) - control_rate) > 1e-6 * control_rate:
+    try:
+        rate, decimation = float(spec["rate"]), int(spec["decimation"])
+        start, duration = np.asarray(spec["start"], float), float(spec["duration"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RefusedError(f"{folder}: its config lacks {exc} (made by an older version: retrain)") from None
+    if abs(rate * decimation - control_rate) > 1e-6 * control_rate:
         raise RefusedError(f"{folder}: its rate does not fit the control rate {control_rate:g} Hz")
+    if start.shape != (3 * config.n_joints,) or not np.all(np.isfinite(start)):
+        raise RefusedError(f"{folder}: its start is not {3 * config.n_joints} finite values")
+    if not 0 < duration < 3600:
+        raise RefusedError(f"{folder}: its duration {duration!r} s is not within 0 .. 3600 s")
+    return spec
+
+
+def _weights(folder: Path) -> dict[str, np.ndarray]:
+    """The weights as numpy arrays: no pickle (an object array is refused, never run)."""
+    path = Path(folder) / WEIGHTS
+    try:
+        if path.stat().st_size > MAX_WEIGHTS_BYTES:
+            raise RefusedError(f"{path}: larger than a policy's weights ({MAX_WEIGHTS_BYTES} bytes)")
+        with np.load(path, allow_pickle=False) as arrays:
+            return {key: arrays[key] for key in arrays.files}
+    except RefusedError:
+        raise
+    except Exception as exc:  # missing, truncated, foreign or pickled: one line
+        raise RefusedError(f"{path}: cannot be read as a policy's weights ({exc})") from None
+
+
+def _normalisers(spec: dict) -> tuple[Normalizer, Normalizer]:
+    norm = spec["normalisation"]
+    return Normalizer.from_dict(norm["inputs"]), Normalizer.from_dict(norm["targets"])
+
+
+def load_runner(folder: Path, config) -> tuple[PolicyRunner, dict]:
+    """The policy in ``folder`` as a numpy :class:`~.runner.PolicyRunner` and its config (no
+    torch; one line when it is of another robot or its files are not a policy's)."""
+    spec = _checked_spec(folder, config)
+    try:
+        shape = ModelShape.from_dict(spec["model"])
+        inputs, targets = _normalisers(spec)
+    except (KeyError, TypeError, ValueError, RetouchError) as exc:
+        raise RefusedError(f"{folder}: its model or normalisation cannot be read ({exc})") from None
+    return PolicyRunner(shape, _weights(folder), inputs, targets), spec
+
+
+def load_policy(folder: Path, config) -> Policy:
+    """The policy in ``folder`` for ``config``'s robot as a torch network (training, tests)."""
+    spec = _checked_spec(folder, config)
     shape = ModelShape.from_dict(spec["model"])
     torch = torch_module()
     model = build_model(shape)
     try:
-        weights = torch.load(Path(folder) / "weights.pt", weights_only=True, map_location="cpu")
-        model.load_state_dict(weights)
-    except Exception as exc:  # a missing, truncated or foreign file: one line
-        raise RefusedError(f"{folder}/weights.pt: cannot be read as this policy's weights ({exc})") from None
+        model.load_state_dict({key: torch.from_numpy(value) for key, value in _weights(folder).items()})
+    except RuntimeError as exc:  # another shape's weights
+        raise RefusedError(f"{folder}/{WEIGHTS}: not this policy's weights ({exc})") from None
     model.eval()
-    norm = spec["normalisation"]
-    return Policy(spec, model, Normalizer.from_dict(norm["inputs"]), Normalizer.from_dict(norm["targets"]))
+    return Policy(spec, model, *_normalisers(spec))
 
 
 def summary_lines(folder: Path) -> list[str]:

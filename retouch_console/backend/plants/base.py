@@ -29,6 +29,9 @@ class Plant(ABC):
     n_joints: int = 8
     #: Control period [s] this plant advances per :meth:`apply`.
     period: float = 0.002
+    #: Why the unit cannot go on (a leader whose prediction is unusable), else None: the
+    #: engine turns it into a safe stop after the tick.
+    fault: str | None = None
 
     @abstractmethod
     def read(self) -> UnitReading:

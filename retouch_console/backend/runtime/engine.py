@@ -22,6 +22,7 @@ import numpy as np
 from retouch_console.backend.control import ControlParams
 from retouch_console.backend.control.types import UnitReading, checked_alpha
 from retouch_console.backend.edits.time_warp import check_factor
+from retouch_console.backend.learn.policy_leader import LeadingPolicy, PolicyLeader
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
@@ -163,7 +164,11 @@ class Engine:
         self.segment_lead_in = False  # play the recording from its start up to the window
         self.segment_run: SegmentRun | None = None
         self.keeper: EditorKeeper | None = None
-        self.leader: RecordedLeader | None = None
+        self.leader: RecordedLeader | PolicyLeader | None = None
+        self.policy: LeadingPolicy | None = None  # a policy selected to lead (instead of a recording)
+        #: a policy leader's due tick waits for its prediction (headless: no clock to keep, the
+        #: same run on any machine); the loop's process sets False (late = held and counted)
+        self.policy_waits = True
         self.controller = None
         self.writer = None
         self.take_start = 0
@@ -367,9 +372,25 @@ class Engine:
                 f"recording '{name}' was taken at {recording.rate:g} Hz; "
                 f"the loop runs at {1 / self.period:g} Hz"
             )
-        self.recording, self.recording_name = recording, name
+        self.recording, self.recording_name, self.policy = recording, name, None
         self.text_version += 1
         return f"selected '{name}' ({recording.duration:.2f} s)"
+
+    def use_policy(self, policy: LeadingPolicy) -> str:
+        """Select a policy (``learn.open_policy``) to lead play and ReTouch instead of a recording."""
+        if self.mode.replays:
+            raise RefusedError(f"cannot select a policy during {self.mode}; stop first")
+        self.recording, self.recording_name, self.policy = None, policy.name, policy
+        self.text_version += 1
+        return f"selected policy '{policy.name}' (leads {policy.duration:.2f} s)"
+
+    def _follower_values(self) -> UnitValues:
+        return self.values["follower"]
+
+    def _drop_leader(self) -> None:
+        if self.leader is not None:
+            self.leader.close()
+        self.leader = None
 
     def _start(self, name: Mode | str) -> str:
         try:
@@ -397,10 +418,16 @@ class Engine:
             raise RefusedError(f"{mode} needs the {' and '.join(missing)}, which this runtime does not have")
         if mode == Mode.RECORD:
             return self._start_record(readings)
-        if self.recording is None:
+        if self.recording is None and self.policy is None:
             raise RefusedError(f"select a recording before {mode}")
         self.segment_run = None
-        if mode == Mode.RETOUCH and self.segment is not None:
+        if self.policy is not None:
+            if self.segment is not None and mode == Mode.RETOUCH:
+                raise RefusedError("a policy leads the whole run: clear the segment first")
+            if self.speed != 1.0:
+                raise RefusedError("a policy leads at its own pace: set the speed to ×1 first")
+            leader = self.policy.leader(self._follower_values, wait=self.policy_waits)
+        elif mode == Mode.RETOUCH and self.segment is not None:
             if self.speed != 1.0:
                 raise RefusedError("a segment edit plays at its edit speed: set the speed to ×1 first")
             self.segment_run = SegmentRun(self.recording, self.segment, self.period, self.segment_lead_in)
@@ -452,7 +479,7 @@ class Engine:
         try:
             self.safety.check_start({u: present[u].angle for u in units})
         except RefusedError as exc:
-            self.leader = None
+            self._drop_leader()
             self._to_idle()
             self.say(f"{self.mode} refused: {exc}")
             return
@@ -465,7 +492,8 @@ class Engine:
             )
         controller.reset(present)
         rec = self.recording
-        speed_factor = rec.meta.speed_factor * self.speed
+        speed_factor = 1.0 if rec is None else rec.meta.speed_factor * self.speed
+        policy = None if self.policy is None else self.policy.name
         if (self.mode == Mode.RETOUCH or self.save_play) and self.begin_take is not None:
             kind = "retouch" if self.mode == Mode.RETOUCH else "motion-copying"
             # meta.alpha: the α at the take's start; the α of every tick is the take's /alpha
@@ -473,8 +501,11 @@ class Engine:
                 kind,
                 alpha=self.alpha if self.mode == Mode.RETOUCH else None,
                 speed_factor=speed_factor,
-                parent=self.recording_name,
-                operation="retouched" if self.mode == Mode.RETOUCH else "copied",
+                parent=self.recording_name if policy is None else None,
+                operation=(
+                    "retouched" if self.mode == Mode.RETOUCH else "copied" if policy is None else "policy-run"
+                ),
+                policy=policy,
             )
             run = self.segment_run
             if run is not None:  # the store splices it into the parent when it is finished
@@ -648,7 +679,7 @@ class Engine:
     def _to_idle(self) -> None:
         self.finish_tick()
         self.controller = None
-        self.leader = None
+        self._drop_leader()
         self.segment_run = None
         if self.keeper is not None:
             self.keeper.let_go()
@@ -685,7 +716,7 @@ class Engine:
                 self._end_cameras()
                 writer.keep_for_recovery()
         self.controller = None
-        self.leader = None
+        self._drop_leader()
         self.trackers.clear()
         self._set_mode(Mode.IDLE)
         self.say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else "") + lost)
@@ -786,12 +817,16 @@ class Engine:
                 due.row = (self.writer, time_s, ())
         if not self.defer_results:
             self.finish_tick()
-        if self.leader is not None and self.phase == RUN:
-            self.leader.apply(self._zeros)
+        leader = self.leader
+        if leader is not None and self.phase == RUN:
+            leader.apply(self._zeros)
         self.ticks += 1
         self.time = self.ticks * self.period
         if self.cameras is not None:
             self._camera_tick()
+        if leader is not None and leader.fault is not None:  # a policy's prediction it cannot follow
+            self.trip(leader.fault)
+            return
         self._advance_mode(readings)
 
     def finish_tick(self) -> None:

@@ -66,6 +66,7 @@ def retime_recording(parent: Recording, profile: SpeedProfile, operation: str = 
         pre_roll=None,
         post_roll=None,
         alpha_schedule=None,
+        policy=None,
         lineage=parent.meta.child_lineage(),
     )
     return Recording(time, parent.rate, parent.joint_names, units, command, meta, alpha, source, edited)

@@ -46,7 +46,7 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # Optional metadata that is simply absent from the file when None.
 _OPTIONAL_META = ("alpha", "parent", "outcome", *LINEAGE_FIELDS, "lineage")
 # Optional text and number lineage attributes, by kind.
-_LINEAGE_TEXT = ("alpha_schedule", "speed_profile", "lineage")
+_LINEAGE_TEXT = ("alpha_schedule", "speed_profile", "lineage", "policy")
 _LINEAGE_NUMBERS = ("edit_speed", "blend", "pre_roll", "post_roll", "profile_border")
 
 

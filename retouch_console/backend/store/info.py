@@ -95,6 +95,8 @@ def edit_lines(rec: Recording) -> list[str]:
             f"segment     {m.segment[0]:g}-{m.segment[1]:g} s edited at ×{m.edit_speed:g},"
             f" blend {m.blend:g} s, pre-roll {m.pre_roll:g} s, post-roll {m.post_roll:g} s"
         )
+    if m.policy:
+        lines.append(f"led by      policy '{m.policy}'")
     if m.alpha_schedule:
         lines.append(f"alpha(t)    {m.alpha_schedule}")
     if m.speed_profile:

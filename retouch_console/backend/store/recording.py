@@ -21,7 +21,7 @@ UNIT_SIGNALS = ("angle", "velocity", "reaction_torque", "torque_ref")
 #: The follower's command values, as stored under ``/command/``.
 COMMAND_SIGNALS = ("angle", "velocity", "torque")
 #: How a recording came to be.
-OPERATIONS = ("recorded", "copied", "sped-up", "retouched", "re-timed", "imported")
+OPERATIONS = ("recorded", "copied", "sped-up", "retouched", "re-timed", "imported", "policy-run")
 #: A curator's verdict on a recording (the file's ``quality`` attribute; absent = unlabelled).
 QUALITIES = ("accepted", "rejected", "unlabelled")
 
@@ -83,6 +83,8 @@ class RecordingMeta:
     profile ``"T0-T1:K,…"`` (parent seconds) and profile_border [s] its smooth borders;
     lineage: every earlier step of the chain as JSON text (a list of objects, oldest first;
     "[]" or None for an original), so a chain's history is readable from its last file alone.
+    policy: the policy folder's name that led the take (a policy's run, a ReTouch of what a
+    policy did; its parent is then None).
     """
 
     robot: str
@@ -110,6 +112,7 @@ class RecordingMeta:
     speed_profile: str | None = None
     profile_border: float | None = None
     lineage: str | None = None
+    policy: str | None = None
 
     def __post_init__(self) -> None:
         if self.segment is not None and not isinstance(self.segment, tuple):
@@ -162,6 +165,7 @@ LINEAGE_FIELDS = (
     "pre_roll",
     "post_roll",
     "alpha_schedule",
+    "policy",
     "speed_profile",
     "profile_border",
 )

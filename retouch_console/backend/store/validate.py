@@ -149,7 +149,7 @@ def check_meta(meta: RecordingMeta, where: str) -> None:
             raise fail(
                 where, f"metadata '{key}' {value} must be {'positive' if key == 'edit_speed' else '>= 0'}"
             )
-    for key in ("alpha_schedule", "speed_profile", "lineage"):
+    for key in ("alpha_schedule", "speed_profile", "lineage", "policy"):
         if getattr(meta, key) is not None and not isinstance(getattr(meta, key), str):
             raise fail(where, f"metadata '{key}' must be text or absent")
     if meta.segment is not None:

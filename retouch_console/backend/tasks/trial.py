@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.learn.policy_leader import LeadingPolicy
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.engine import RUN
@@ -60,6 +61,9 @@ class TrialResult:
     time: np.ndarray
     angle: np.ndarray
     reaction_torque: np.ndarray
+    #: a policy's predictions used and those that came late (0, 0 for a recording)
+    policy_steps: int = 0
+    late: int = 0
 
 
 def variation_for(task: TubeTask, seed: int) -> tuple[SceneVariation, float]:
@@ -68,6 +72,15 @@ def variation_for(task: TubeTask, seed: int) -> tuple[SceneVariation, float]:
     offset = rng.uniform(-task.tube_offset, task.tube_offset, 2)
     scale = 1.0 + rng.uniform(-task.friction_scale, task.friction_scale)
     return SceneVariation((float(offset[0]), float(offset[1])), float(scale)), task.noise_std
+
+
+def select_lead(engine, lead) -> None:
+    """Select ``lead`` in ``engine``: a store ``Recording`` (motion copying) or a
+    ``LeadingPolicy`` (the policy as the leader)."""
+    if isinstance(lead, LeadingPolicy):
+        engine.use_policy(lead)
+    else:
+        engine.use_recording(lead, lead.meta.name)
 
 
 def run_trial(
@@ -84,7 +97,8 @@ def run_trial(
 
     The follower eases into the recording's first pose, copies the motion, then holds while the
     tube settles for ``settle_seconds``; the tube is judged then. observer(engine), if given,
-    is called every tick of the motion.
+    is called every tick of the motion. ``recording`` may be a ``LeadingPolicy``: the policy
+    leads instead (it starts where its training recordings started).
     """
     variation, noise = variation_for(task, seed) if randomize else (SceneVariation(), 0.0)
     builder = scene_builder or task_scene(task, variation)
@@ -92,9 +106,10 @@ def run_trial(
     for arm in engine.arms.values():
         arm.noise_std = noise
     watch = TubeWatch(task, engine.rig)
-    engine.use_recording(recording, recording.meta.name)
+    select_lead(engine, recording)
     engine.handle(c.SetMode(Mode.PLAY))
     times, angles, torques = [], [], []
+    leader = engine.leader
     limit = int(round((config.safety.ease_in_seconds + recording.duration + 1.0) / engine.period))
     for _ in range(limit):
         engine.tick()
@@ -110,7 +125,8 @@ def run_trial(
     run_engine(engine, task.settle_seconds)
     verdict = judge_rig(task, engine.rig, watch)
     note = engine.safety.reason or (engine.message if not times else None)
-    return TrialResult(seed, verdict, note, np.array(times), np.array(angles), np.array(torques))
+    steps, late = getattr(leader, "steps", 0), getattr(leader, "late", 0)
+    return TrialResult(seed, verdict, note, np.array(times), np.array(angles), np.array(torques), steps, late)
 
 
 @dataclass(frozen=True)
