@@ -25,10 +25,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
+from retouch_console.commands.terminal import terminal_text
 from retouch_console.errors import ConfigError, RefusedError
 
 PROGRESS_SECONDS = 3.0  # simulated runs longer than this get a progress bar
@@ -127,14 +129,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_record)
 
     p = subparsers.add_parser("copy", help="motion-copy a recording with the simulated follower")
-    p.add_argument("name", help="recording to replay")
+    p.add_argument("name", nargs="?", default=None, help="recording to replay")
+    _policy_option(p, "leads the follower instead of a recording (its own pace, its own length)")
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1")
     p.add_argument("--no-save", action="store_true", help="do not save the follower's run")
     _common(p)
     p.set_defaults(func=run_copy)
 
     p = subparsers.add_parser("retouch", help="Motion ReTouch of a recording in the simulation")
-    p.add_argument("name", help="recording to edit")
+    p.add_argument("name", nargs="?", default=None, help="recording to edit")
+    _policy_option(p, "leads instead of a recording: the editor corrects what the policy does")
     p.add_argument(
         "--alpha", type=float, default=None, help="internal-division ratio 0..1 (default: [control])"
     )
@@ -150,6 +154,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_segment_arguments(p)
     _common(p)
     p.set_defaults(func=run_retouch)
+
+
+def _policy_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument(
+        "--policy", type=Path, default=None, metavar="POLICY", help=f"a trained policy folder: it {what}"
+    )
 
 
 def parse_push(text: str | None, hand=None) -> tuple[np.ndarray, float, float] | None:
@@ -356,7 +366,12 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     from retouch_console.robot import load_robot
 
     # every refusal that needs no recording comes before any loading
-    check_name(args.name)
+    if (args.name is None) == (args.policy is None):
+        raise ConfigError("give the recording NAME or --policy POLICY (one of them)")
+    if args.policy is None:
+        check_name(args.name)
+    elif args.speed != 1.0 or getattr(args, "segment", None) is not None:
+        raise ConfigError("--policy leads at its own pace over its whole run: leave out --speed, --segment")
     check_speed(args.speed)
     alpha = checked_alpha(getattr(args, "alpha", None))
     config = load_robot()
@@ -366,22 +381,30 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
     store = _store(args, create=False)  # the recording must be there, so must its folder
     units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
     save = mode == Mode.RETOUCH or not args.no_save
-    info = store.info(args.name)
-    if info.error is None:  # else load says what is wrong
-        # a run at --speed k records the recording's duration / k: bounded as an edit's result
-        store.check_edit_size(info, info.duration / args.speed, f"--speed {args.speed:g}")
     if save:
         store.check_writable()
-    recording = store.load(args.name, config.joint_names)
-    # its peak velocities × k against the safety limit: a run that would trip it is not started
-    from retouch_console.commands.edit import refuse_over_speed_limit
+    segment = None
+    if args.policy is not None:
+        from retouch_console.backend.learn.policy_leader import open_policy
 
-    refuse_over_speed_limit(recording, args.speed, config, args.name)
-    # then the segment against the recording
-    segment = segment_command(args, recording.duration) if mode == Mode.RETOUCH else None
-    if push is not None and push[1] > recording.duration:
+        lead = open_policy(args.policy, config)
+        name, duration = lead.name, lead.duration
+    else:
+        info = store.info(args.name)
+        if info.error is None:  # else load says what is wrong
+            # a run at --speed k records the recording's duration / k: bounded as an edit's result
+            store.check_edit_size(info, info.duration / args.speed, f"--speed {args.speed:g}")
+        lead = store.load(args.name, config.joint_names)
+        name, duration = args.name, lead.duration
+        # its peak velocities × k against the safety limit: a run that would trip it is not started
+        from retouch_console.commands.edit import refuse_over_speed_limit
+
+        refuse_over_speed_limit(lead, args.speed, config, args.name)
+        # then the segment against the recording
+        segment = segment_command(args, lead.duration) if mode == Mode.RETOUCH else None
+    if push is not None and push[1] > duration:
         raise ConfigError(
-            f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{args.name}' ({recording.duration:.2f} s)"
+            f"--push window {push[1]:g}-{push[2]:g} s lies beyond '{terminal_text(name)}' ({duration:.2f} s)"
         )
     if cameras is not None and not save:
         raise ConfigError("--cameras with --no-save: the cameras' frames would have no recording to go into")
@@ -392,18 +415,16 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
             config, store, units, profile=args.profile, scene=scene_named(args.scene), save_play=save,
             hardware=hardware, cameras=cameras,
         )
-        played = recording.duration / max(args.speed, 1.0)
+        played = duration / max(args.speed, 1.0)
         if segment is not None:
-            played = (
-                min(segment.end + 2, recording.duration) - max(segment.start - 2, 0)
-            ) / segment.edit_speed
+            played = (min(segment.end + 2, duration) - max(segment.start - 2, 0)) / segment.edit_speed
         total = config.safety.ease_in_seconds + played
         bar = _Bar(total, "copy" if mode == Mode.PLAY else "retouch", not args.no_progress)
         summary = replay(
             engine,
             mode,
-            recording,
-            args.name,
+            lead,
+            name,
             speed=args.speed,
             alpha=alpha,
             push=push,

@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--hidden", type=count(1, MAX_HIDDEN), default=400, help="LSTM units per layer (default 400)"
     )
     p.add_argument("--layers", type=count(1, MAX_LAYERS), default=2, help="LSTM layers (default 2)")
-    add_seed(p, 0, "the weights' initialisation and the batches' order")
+    add_seed(p, 0, "the weights' initialisation and the training noise")
     add_data_dir(p)
     add_no_progress(p)
     p.set_defaults(func=run_train)

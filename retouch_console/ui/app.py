@@ -60,6 +60,7 @@ from retouch_console.ui.host import Outcome
 from retouch_console.ui.library import LibraryPanel, origin_label
 from retouch_console.ui.loop_events import make_loop_safe
 from retouch_console.ui.plots import PlotPanel
+from retouch_console.ui.policy_panel import PolicyPanel
 from retouch_console.ui.push_pad import ESTOP_KEY_NAME, PushPad
 from retouch_console.ui.scene import ConsoleScene
 from retouch_console.ui.segment_panel import SegmentPanel, edited_ranges
@@ -229,6 +230,8 @@ class ConsoleApp:
         self.events = ConsoleEvents()
         self.arbiter = ControlArbiter()
         self.loaded: Loaded | None = None
+        #: the trained policy that leads Play and ReTouch instead of a recording (None: a recording)
+        self.leading_policy: str | None = None
         self.scrub_time = 0.0
         self.gripper: float | None = None  # 0 open .. 1 closed; None leaves the gripper free
         self.holding = False  # the virtual hand holds a target (a drag, a gripper command)
@@ -291,6 +294,7 @@ class ConsoleApp:
             self.clock = server.gui.add_html("")
         with self.side.add_tab("Library", viser.Icon.BOOKS):
             self.library = LibraryPanel(server.gui, self)
+            self.policies = PolicyPanel(server.gui, self)
         self.plots_panel = server.gui.add_panel()
         with self.plots_panel.add_tab("Plots", viser.Icon.CHART_LINE) as plots_tab:
             self.plots = PlotPanel(server.gui, config.joint_names)
@@ -642,6 +646,11 @@ class ConsoleApp:
 
         return self.act("select", client, run)
 
+    def lead_with_policy(self, name: str) -> None:
+        """The loop took policy ``name`` as the leader (the Policies panel sent it): no recording
+        is selected while it leads."""
+        self.leading_policy, self.loaded = name, None
+
     def _select_in_loop(self, name: str) -> None:
         """Hand recording ``name`` to the loop; during a safe stop it takes none (it refuses
         every selection), so :meth:`reset_safety` hands over the one shown then."""
@@ -649,6 +658,7 @@ class ConsoleApp:
             self.send(SelectRecording(name))
 
     def _show_recording(self, name: str, recording) -> None:
+        self.leading_policy = None  # a recording leads again
         command = recording.command
         self.loaded = Loaded(
             name=name,
@@ -704,6 +714,7 @@ class ConsoleApp:
             self.library.set_infos(infos)
             self.controls.set_recordings(self.recording_names, self.loaded.name if self.loaded else None)
             self.compare.set_names(self.recording_names)
+            self.policies.refresh()
             return ""
 
         return self.act("refresh", client, run, anyone=True)
@@ -747,8 +758,8 @@ class ConsoleApp:
         self._draw_forces(self.state, t)
 
     def _start(self, mode: Mode, before: Callable[[], None] | None = None) -> str:
-        if mode.replays and self.loaded is None:
-            raise RefusedError(f"{mode}: select a recording first")
+        if mode.replays and self.loaded is None and self.leading_policy is None:
+            raise RefusedError(f"{mode}: select a recording (or a policy) first")
         if self.state.mode not in (Mode.IDLE, Mode.HOME):
             raise RefusedError(f"cannot start {mode} while {self.state.mode} runs; Stop first")
         if before is not None:

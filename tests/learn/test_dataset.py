@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from retouch_console.backend.learn import Normalizer, training_set
-from retouch_console.backend.learn.dataset import bilateral_rows
+from retouch_console.backend.learn.dataset import absolute, bilateral_rows
 from retouch_console.errors import RefusedError
 from retouch_console.robot import load_robot
 from retouch_console.tools.synthetic import synthetic_recording
@@ -36,7 +36,10 @@ def test_each_target_is_the_command_one_policy_step_after_its_input(config):
     for sequence in data.sequences:
         rows = np.arange(sequence.phase, recording.n_samples, d)[:-1]  # the input rows of this phase
         assert np.array_equal(sequence.inputs, inputs[rows])
-        assert np.array_equal(sequence.targets, commands[rows + d])  # t + 1 step, same recording
+        assert np.array_equal(sequence.targets[:, n:], commands[rows + d, n:])  # t + 1 step, same recording
+        # the angle: the command's at t + 1 less the follower's at t; absolute() gives it back
+        assert np.allclose(sequence.targets[:, :n], commands[rows + d, :n] - inputs[rows, :n])
+        assert np.allclose(absolute(sequence.targets, sequence.inputs), commands[rows + d])
 
 
 def test_every_phase_of_the_decimation_is_a_sequence(config):

@@ -24,7 +24,7 @@ from retouch_console.errors import RefusedError  # noqa: E402
 from retouch_console.robot import load_robot  # noqa: E402
 from retouch_console.tools.synthetic import synthetic_recording  # noqa: E402
 
-SMALL = TrainOptions(epochs=4, seed=3, hidden=16, layers=1, window=20, batch=8)
+SMALL = TrainOptions(epochs=4, seed=3, hidden=16, layers=1, window=20)
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +61,7 @@ def test_a_saved_policy_reloads_to_the_same_outputs_and_names_its_recordings(dat
     with torch.no_grad():
         x = torch.from_numpy(data.inputs.apply(follower).astype(np.float32))[None]
         expected = data.targets.invert(model(x)[0][0].numpy().astype(float))
+        expected[:, : config.n_joints] += follower[:, : config.n_joints]  # a move from the follower
     assert predicted.shape == (30, 3 * config.n_joints) and np.allclose(predicted, expected, atol=1e-5)
     # step by step with the carried state: the same as the whole sequence at once
     state, steps = None, []

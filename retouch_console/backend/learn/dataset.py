@@ -3,7 +3,11 @@
 Input at policy step t: the follower's angle θ [rad], velocity θ̇ [rad/s] and reaction torque
 τ_res [N·m] of every joint (3 n channels). Target: the command values — what the follower was
 told to track, the leader in a bilateral take, the blend in a ReTouch take, the edit in an
-edited one — θ_cmd, θ̇_cmd, τ_cmd at step t + 1 (3 n channels). The 500 Hz rows are decimated to
+edited one — θ_cmd, θ̇_cmd, τ_cmd at step t + 1 (3 n channels). The angle is learnt relative
+to the follower's angle at t (θ_cmd(t + 1) − θ(t): a step's move, hundredths of a radian, on a
+scale of its own; learnt absolute, the same network's angle error was 0.2–2 rad within 2 s of
+a run, and the run diverged); the policy adds the follower's angle back
+(:data:`TARGET_ANGLE`). The 500 Hz rows are decimated to
 the policy rate (``[policy] rate``); each of the ``decimation`` phases is a sequence of its own,
 so no row is thrown away (the CRANE-X7 anchor's augmentation).
 
@@ -24,6 +28,8 @@ from retouch_console.errors import RefusedError
 INPUT_SIGNALS = ("angle", "velocity", "reaction_torque")
 #: The command values it predicts, in channel order.
 TARGET_SIGNALS = ("angle", "velocity", "torque")
+#: How the target angle is learnt: relative to the follower's angle one step before.
+TARGET_ANGLE = "follower-relative"
 
 
 @dataclass(frozen=True)
@@ -105,11 +111,23 @@ def check_recording(recording, config) -> None:
 def sequences_of(recording, decimation: int) -> list[Sequence]:
     """Every phase of ``recording`` decimated by ``decimation``, as (input t, target t + 1)."""
     inputs, targets = bilateral_rows(recording)
+    n = len(recording.joint_names)
     out = []
     for phase in range(decimation):
         x, y = inputs[phase::decimation], targets[phase::decimation]
         if x.shape[0] >= 2:  # one step needs two rows
-            out.append(Sequence(recording.meta.name, phase, x[:-1].copy(), y[1:].copy()))
+            target = y[1:].copy()
+            target[:, :n] -= x[:-1, :n]  # TARGET_ANGLE: the move from the follower's angle
+            out.append(Sequence(recording.meta.name, phase, x[:-1].copy(), target))
+    return out
+
+
+def absolute(prediction: np.ndarray, follower: np.ndarray) -> np.ndarray:
+    """A prediction (..., 3n) in the channels' units with the follower's angle (..., 3n inputs)
+    added back to its angle (:data:`TARGET_ANGLE`)."""
+    out = np.array(prediction, dtype=float)
+    n = out.shape[-1] // 3
+    out[..., :n] += follower[..., :n]
     return out
 
 

@@ -25,7 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from retouch_console.backend.learn.dataset import INPUT_SIGNALS, TARGET_SIGNALS, TrainingSet
+from retouch_console.backend.learn.dataset import (
+    INPUT_SIGNALS,
+    TARGET_ANGLE,
+    TARGET_SIGNALS,
+    TrainingSet,
+    absolute,
+)
 from retouch_console.backend.learn.model import ModelShape, build_model, torch_module
 from retouch_console.backend.learn.normalizer import Normalizer
 from retouch_console.backend.learn.runner import PolicyRunner
@@ -69,6 +75,7 @@ def save_policy(
         "channels": channel_names(config),
         "model": trained.shape.to_dict(),
         "normalisation": {"inputs": data.inputs.to_dict(), "targets": data.targets.to_dict()},
+        "target_angle": TARGET_ANGLE,
         "start": [float(v) for v in data.start],
         "duration": data.duration,
         "training": {
@@ -147,7 +154,7 @@ class Policy:
         x = torch.from_numpy(self.inputs.apply(np.asarray(follower, float)).astype(np.float32))[None]
         with torch.no_grad():
             y, state = self.model(x, state)
-        return self.targets.invert(y[0].numpy().astype(float)), state
+        return absolute(self.targets.invert(y[0].numpy().astype(float)), np.asarray(follower, float)), state
 
 
 def _checked_spec(folder: Path, config) -> dict:
@@ -160,6 +167,8 @@ def _checked_spec(folder: Path, config) -> dict:
         start, duration = np.asarray(spec["start"], float), float(spec["duration"])
     except (KeyError, TypeError, ValueError) as exc:
         raise RefusedError(f"{folder}: its config lacks {exc} (made by an older version: retrain)") from None
+    if spec.get("target_angle") != TARGET_ANGLE:
+        raise RefusedError(f"{folder}: its angle is not learnt {TARGET_ANGLE} (an older version: retrain)")
     if abs(rate * decimation - control_rate) > 1e-6 * control_rate:
         raise RefusedError(f"{folder}: its rate does not fit the control rate {control_rate:g} Hz")
     if start.shape != (3 * config.n_joints,) or not np.all(np.isfinite(start)):
@@ -188,16 +197,29 @@ def _normalisers(spec: dict) -> tuple[Normalizer, Normalizer]:
     return Normalizer.from_dict(norm["inputs"]), Normalizer.from_dict(norm["targets"])
 
 
-def load_runner(folder: Path, config) -> tuple[PolicyRunner, dict]:
-    """The policy in ``folder`` as a numpy :class:`~.runner.PolicyRunner` and its config (no
-    torch; one line when it is of another robot or its files are not a policy's)."""
-    spec = _checked_spec(folder, config)
+def read_parts(folder: Path, config) -> tuple[dict, dict[str, np.ndarray]]:
+    """The policy's checked config and its weights as arrays (what :func:`runner_of` needs, and
+    what the console hands the loop's process, which opens no files)."""
+    spec, weights = _checked_spec(folder, config), _weights(folder)
+    runner_of(spec, weights, str(folder))  # everything checked here, where a file is read
+    return spec, weights
+
+
+def runner_of(spec: dict, weights: dict[str, np.ndarray], where: str = "policy") -> PolicyRunner:
+    """The numpy network of a checked config and its weights (one line when they do not fit)."""
     try:
         shape = ModelShape.from_dict(spec["model"])
         inputs, targets = _normalisers(spec)
     except (KeyError, TypeError, ValueError, RetouchError) as exc:
-        raise RefusedError(f"{folder}: its model or normalisation cannot be read ({exc})") from None
-    return PolicyRunner(shape, _weights(folder), inputs, targets), spec
+        raise RefusedError(f"{where}: its model or normalisation cannot be read ({exc})") from None
+    return PolicyRunner(shape, weights, inputs, targets)
+
+
+def load_runner(folder: Path, config) -> tuple[PolicyRunner, dict]:
+    """The policy in ``folder`` as a numpy :class:`~.runner.PolicyRunner` and its config (no
+    torch; one line when it is of another robot or its files are not a policy's)."""
+    spec, weights = _checked_spec(folder, config), _weights(folder)
+    return runner_of(spec, weights, str(folder)), spec
 
 
 def load_policy(folder: Path, config) -> Policy:

@@ -13,6 +13,7 @@ import copy
 
 import numpy as np
 
+from retouch_console.backend.learn.dataset import absolute
 from retouch_console.backend.learn.model import ModelShape
 from retouch_console.backend.learn.normalizer import Normalizer
 from retouch_console.errors import RefusedError
@@ -73,7 +74,8 @@ class PolicyRunner:
 
     def step(self, follower: np.ndarray) -> np.ndarray:
         """The predicted command (3n,) for the next policy step; the state moves one step."""
-        x = self.inputs.apply(np.asarray(follower, dtype=np.float64))
+        follower = np.asarray(follower, dtype=np.float64)
+        x = self.inputs.apply(follower)
         n = self.shape.hidden
         for k, (w_ih, w_hh, bias) in enumerate(self.layers):
             z = w_ih @ x + w_hh @ self.h[k] + bias
@@ -81,4 +83,4 @@ class PolicyRunner:
             g, o = np.tanh(z[2 * n : 3 * n]), _sigmoid(z[3 * n :])
             self.c[k] = f * self.c[k] + i * g
             self.h[k] = x = o * np.tanh(self.c[k])
-        return self.targets.invert(self.head_w @ x + self.head_b)
+        return absolute(self.targets.invert(self.head_w @ x + self.head_b), follower)

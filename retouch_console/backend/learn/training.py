@@ -1,14 +1,15 @@
 """Training a bilateral policy on a :class:`~.dataset.TrainingSet` (PyTorch, on the CPU).
 
-An epoch is one pass over every recording, each at one of its decimation phases drawn at random
-(the phases are the same motion shifted by a tick: over the epochs every phase is used, and an
-epoch costs one phase's pairs, not all ten). Each sequence is cut into windows of ``window``
-policy steps (truncated backpropagation through time: the state starts at zero in every window,
-as it does when the policy starts at a recording's first step); the windows are shuffled into
-batches. The loss is the mean squared
-error of the normalised targets; Gaussian noise of ``[policy] input_noise`` is added to the
-normalised inputs (robustness to a follower that drifts from the demonstrations). Seeded: the
-same data, options and seed give the same weights.
+Stateful truncated backpropagation through time: every sequence (each decimation phase of each
+recording) runs from its first step with a zero state, as the policy does when it leads, and
+the state is carried from one window of ``window`` policy steps to the next (gradients stop at
+the window's start). The sequences of an epoch run side by side as one batch, padded at the
+end and masked there. Trained on independent windows that each started from a zero state, the
+same network never saw a state older than one window, yet leading a run builds one over the
+whole run: its angle drifted 1–1.5 rad from the demonstration within 10 s. The loss is the
+mean squared error of the normalised targets; Gaussian noise of ``[policy] input_noise`` is
+added to the normalised inputs (robustness to a follower that drifts from the demonstrations).
+Seeded: the same data, options and seed give the same weights.
 """
 
 from __future__ import annotations
@@ -25,15 +26,15 @@ from retouch_console.backend.learn.model import ModelShape, build_model, torch_m
 
 @dataclass(frozen=True)
 class TrainOptions:
-    """epochs; seed; hidden units and layers; window [policy steps]; batch [windows]; learning
-    rate; noise [normalised units] (None: the robot's ``[policy] input_noise``)."""
+    """epochs; seed; hidden units and layers; window [policy steps] of the truncated
+    backpropagation (every sequence of an epoch runs in one batch); learning rate; noise
+    [normalised units] (None: the robot's ``[policy] input_noise``)."""
 
     epochs: int = 30
     seed: int = 0
     hidden: int = 400
     layers: int = 2
     window: int = 50
-    batch: int = 16
     learning_rate: float = 1e-3
     noise: float | None = None
 
@@ -48,22 +49,21 @@ class Trained:
     seconds: float = 0.0
 
 
-def windows(data: TrainingSet, sequence, length: int) -> tuple[np.ndarray, np.ndarray]:
-    """The whole windows of ``sequence``, normalised: (W, length, in), (W, length, out)."""
-    x, y = data.inputs.apply(sequence.inputs), data.targets.apply(sequence.targets)
-    usable = (x.shape[0] // length) * length
-    return (
-        x[:usable].reshape(-1, length, x.shape[1]).astype(np.float32),
-        y[:usable].reshape(-1, length, y.shape[1]).astype(np.float32),
-    )
-
-
-def by_recording(data: TrainingSet, length: int) -> list[list[tuple[np.ndarray, np.ndarray]]]:
-    """For each recording, the windows of each of its phases."""
-    grouped: dict[str, list] = {}
-    for sequence in data.sequences:
-        grouped.setdefault(sequence.recording, []).append(windows(data, sequence, length))
-    return list(grouped.values())
+def padded(data: TrainingSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every sequence normalised and padded to the longest: inputs (B, T, in), targets
+    (B, T, out) and the mask (B, T) of real steps."""
+    longest = max(s.inputs.shape[0] for s in data.sequences)
+    b, n_in, n_out = len(data.sequences), data.inputs.mean.shape[0], data.targets.mean.shape[0]
+    x = np.zeros((b, longest, n_in), np.float32)
+    y = np.zeros((b, longest, n_out), np.float32)
+    mask = np.zeros((b, longest), np.float32)
+    for i, sequence in enumerate(data.sequences):
+        t = sequence.inputs.shape[0]
+        x[i, :t] = data.inputs.apply(sequence.inputs)
+        y[i, :t] = data.targets.apply(sequence.targets)
+        x[i, t:] = x[i, t - 1]  # padding holds the last step (masked out of the loss)
+        mask[i, :t] = 1.0
+    return x, y, mask
 
 
 def train(
@@ -76,30 +76,31 @@ def train(
     torch = torch_module()
     torch.manual_seed(options.seed)
     rng = np.random.default_rng(options.seed)
-    length = min(options.window, min(s.inputs.shape[0] for s in data.sequences))
-    recordings = by_recording(data, length)
+    x_np, y_np, mask_np = padded(data)
+    x_all, y_all, mask_all = (torch.from_numpy(a) for a in (x_np, y_np, mask_np))
     shape = ModelShape(data.inputs.mean.shape[0], data.targets.mean.shape[0], options.hidden, options.layers)
     model = build_model(shape)
     optimiser = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
     started, losses = time.process_time(), []
+    length = x_np.shape[1]
     for epoch in range(options.epochs):
-        chosen = [phases[rng.integers(len(phases))] for phases in recordings]  # one phase each
-        x_all = torch.from_numpy(np.concatenate([x for x, _ in chosen]))
-        y_all = torch.from_numpy(np.concatenate([y for _, y in chosen]))
-        order = rng.permutation(x_all.shape[0])
-        total = 0.0
-        for begin in range(0, order.shape[0], options.batch):
-            index = torch.from_numpy(order[begin : begin + options.batch])
-            x, y = x_all[index], y_all[index]
+        state, total, weight = None, 0.0, 0.0
+        for begin in range(0, length, options.window):
+            x = x_all[:, begin : begin + options.window]
+            y, mask = y_all[:, begin : begin + options.window], mask_all[:, begin : begin + options.window]
             if noise > 0:
                 x = x + noise * torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
-            prediction, _ = model(x)
-            loss = torch.nn.functional.mse_loss(prediction, y)
+            prediction, state = model(x, state)
+            state = tuple(s.detach() for s in state)  # carried on, but no gradient through it
+            real = float(mask.sum())
+            if real == 0:
+                continue
+            loss = (((prediction - y) ** 2).mean(dim=2) * mask).sum() / real
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-            total += float(loss.detach()) * index.shape[0]
-        losses.append(total / order.shape[0])
+            total, weight = total + float(loss.detach()) * real, weight + real
+        losses.append(total / max(weight, 1.0))
         if progress is not None:
             progress(epoch, losses[-1])
     weights = {key: value.detach().clone() for key, value in model.state_dict().items()}

@@ -114,6 +114,14 @@ class SelectRecording:
 
 
 @dataclass(frozen=True)
+class SelectPolicy:
+    """Choose the trained policy ``name`` (a folder of the store's ``policies/``) to lead
+    ``play`` and ``retouch`` instead of a recording (loaded and checked now)."""
+
+    name: str
+
+
+@dataclass(frozen=True)
 class SetHandTarget:
     """Move the virtual hand of a simulated unit (the console's drag handle).
 
@@ -158,6 +166,15 @@ class UseTrack:
     spec: object
 
 
+@dataclass(frozen=True, eq=False)
+class UsePolicy:
+    """Internal (the door sends it for ``SelectPolicy``): a checked policy's config and weights."""
+
+    name: str
+    spec: dict
+    weights: dict
+
+
 @dataclass(frozen=True)
 class Envelope:
     """A command with the sender's sequence number, so its reply can be matched.
@@ -171,4 +188,14 @@ class Envelope:
     reply: bool = True
 
 
-Command = SetMode | Stop | SetAlpha | SetSpeed | SelectRecording | SetHandTarget | EmergencyStop | ResetSafety
+Command = (
+    SetMode
+    | Stop
+    | SetAlpha
+    | SetSpeed
+    | SelectRecording
+    | SelectPolicy
+    | SetHandTarget
+    | EmergencyStop
+    | ResetSafety
+)

@@ -254,10 +254,12 @@ class Runtime:
         """
         if self._commands is None or not self.running:
             raise RefusedError("the runtime is not running")
-        from retouch_console.backend.runtime.commands import Envelope, SelectRecording
+        from retouch_console.backend.runtime.commands import Envelope, SelectPolicy, SelectRecording
 
         if isinstance(command, SelectRecording):
             return self._select(command.name, timeout)
+        if isinstance(command, SelectPolicy):
+            return self._select_policy(command.name, timeout)
         ident = next(self._ids)
         self._commands.put(Envelope(ident, command, reply=wait))
         if not wait:
@@ -285,6 +287,18 @@ class Runtime:
             return False
         line.press(reason)
         return self.running
+
+    def _select_policy(self, name: str, timeout: float) -> Reply:
+        """Read a policy folder here (the loop opens no files) and hand its parts over."""
+        from retouch_console.backend.learn.policy_folder import read_parts
+        from retouch_console.backend.runtime.commands import UsePolicy
+        from retouch_console.backend.store import RecordingStore
+        from retouch_console.backend.store.paths import check_name
+
+        check_name(name)
+        folder = RecordingStore(self.options.data_root, recover=False).root / "policies" / name
+        spec, weights = read_parts(folder, load_robot(self.options.robot))
+        return self.send(UsePolicy(name, spec, weights), timeout=max(timeout, 5.0))
 
     def _select(self, name: str, timeout: float) -> Reply:
         """Load a recording here (the loop opens no files) and hand its track over in shared memory."""

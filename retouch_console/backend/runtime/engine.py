@@ -22,6 +22,7 @@ import numpy as np
 from retouch_console.backend.control import ControlParams
 from retouch_console.backend.control.types import UnitReading, checked_alpha
 from retouch_console.backend.edits.time_warp import check_factor
+from retouch_console.backend.learn.policy_folder import runner_of
 from retouch_console.backend.learn.policy_leader import LeadingPolicy, PolicyLeader
 from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
@@ -295,6 +296,9 @@ class Engine:
             return self.select(command.name)
         if isinstance(command, c.UseTrack):
             return self._use_track(command.spec)
+        if isinstance(command, c.UsePolicy):
+            runner = runner_of(command.spec, command.weights, command.name)
+            return self.use_policy(LeadingPolicy(command.name, runner, command.spec, self.config))
         raise RefusedError(f"unknown command {type(command).__name__}")
 
     def _hand(self, command: c.SetHandTarget) -> str:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.learn.policy_leader import LeadingPolicy
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
@@ -291,7 +292,9 @@ def replay(
 ) -> RunSummary:
     """Motion copying (Mode.PLAY) or ReTouch (Mode.RETOUCH) of a recording at ×speed, after the ease-in.
 
-    push: (force [N] (3,), t0 [s], t1 [s]) on the editor's hand, in the recording's time.
+    recording: a store ``Recording``, or a ``LeadingPolicy`` that leads instead (its run is
+    saved with the policy's name in its lineage). push: (force [N] (3,), t0 [s], t1 [s]) on the
+    editor's hand, in the recording's time.
     paced: hold real time (None: when a unit is a real arm). segment: ReTouch only that
     segment, at its edit speed; the result saved is the spliced recording.
     """
@@ -303,7 +306,11 @@ def replay(
 
 def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock, segment=None) -> RunSummary:
     start, cpu = time.perf_counter(), time.process_time()
-    engine.use_recording(recording, name)
+    if isinstance(recording, LeadingPolicy):
+        engine.use_policy(recording)
+        engine.policy_waits = clock is None  # a paced run keeps real time: late = held
+    else:
+        engine.use_recording(recording, name)
     engine.handle(c.SetSpeed(speed))
     if alpha is not None:
         engine.handle(c.SetAlpha(alpha))

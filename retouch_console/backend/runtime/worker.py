@@ -333,6 +333,7 @@ def build_engine(options, takes=None, camera_board: str | None = None):
         # recordings to replay come from the console's process through shared memory.
         store = None if takes is not None else RecordingStore(options.data_root)
         engine = Engine(rig, params, store, takes=takes)
+        engine.policy_waits = not options.paced  # real time: a late prediction is held, never waited for
         engine.camera_process = None
         if options.cameras is not None:
             from retouch_console.backend.runtime.camera_process import start_cameras

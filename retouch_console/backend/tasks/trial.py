@@ -157,7 +157,8 @@ def run_retouch_session(
     """ReTouch ``recording`` once with the scripted editor operator; the result is saved in
     ``store`` (the engine names it). The follower's scene is the task's nominal scene.
     segment: a ``SetSegment`` to edit only that segment (the result is the spliced recording);
-    alpha: the ReTouch ratio (None: the configured one)."""
+    alpha: the ReTouch ratio (None: the configured one). ``recording`` may be a
+    ``LeadingPolicy``: the operator corrects what the policy does (policy-led ReTouch)."""
     from retouch_console.backend.tasks.editor_operator import EditorOperator
 
     engine = make_engine(config, store, ("follower", "editor"), scene=task_scene(task), seed=seed)
@@ -167,7 +168,10 @@ def run_retouch_session(
         return tube_pose(engine.rig), engine.values["follower"].reaction_torque
 
     operator = EditorOperator(task, engine.arms["editor"], look, lambda: engine.time)
-    engine.use_recording(recording, name)
+    if isinstance(recording, LeadingPolicy):
+        engine.use_policy(recording)
+    else:
+        engine.use_recording(recording, name)
     if alpha is not None:
         engine.handle(c.SetAlpha(alpha))
     if segment is not None:
