@@ -26,6 +26,7 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -320,7 +321,17 @@ def runtime(argv: list[str]) -> int:
         action="store_true",
         help="then the same run with every simulated camera recording (the console's default)",
     )
+    p.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        metavar="POLICY",
+        help="then the tick with this trained policy leading against motion copying of its own run "
+        "(fresh loop processes, the same motion)",
+    )
     args = p.parse_args(argv)
+    if args.policy is not None and args.in_thread:
+        p.error("--policy runs the loop in its own process: leave out --in-thread")
     if args.cameras and args.in_thread:
         p.error("--cameras runs the loop in its own process: leave out --in-thread")
     command = "retouch-console bench runtime " + shlex.join(argv)
@@ -393,6 +404,11 @@ def runtime(argv: list[str]) -> int:
             from retouch_console.backend.runtime.cameras import CameraChoice
 
             with_cameras = paced_run(replace(options, cameras=CameraChoice()))
+        policy_figures = None
+        if args.policy is not None:
+            from retouch_console.tools.bench_policy import compare
+
+            policy_figures = compare(args.policy, options)
 
     ticks = ran
     rows = [
@@ -489,6 +505,8 @@ def runtime(argv: list[str]) -> int:
                 cam_safety.state + (f" ({cam_safety.reason})" if cam_safety.reason else ""),
             ),
         ]
+    if policy_figures is not None:
+        rows += policy_figures[0]
     if baseline is not None:
         rows.append(
             (
@@ -535,6 +553,8 @@ def runtime(argv: list[str]) -> int:
             f"{1e3 * stats.tick_cpu_p99_ms:.0f} µs); p99 period error {cam.total_p99_ms:.2f} ms, "
             f"misses {cam.misses}"
         )
+    if policy_figures is not None:
+        print(policy_figures[1])
     return 0
 
 

@@ -18,6 +18,7 @@ sets :attr:`PolicyLeader.fault`; the engine turns it into a safe stop.
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from collections.abc import Callable
@@ -29,10 +30,27 @@ from retouch_console.backend.learn.runner import PolicyRunner
 from retouch_console.backend.plants.base import Plant
 from retouch_console.errors import RefusedError
 
+#: How far below a real-time loop's priority its policy's inference thread runs.
+PRIORITY_BELOW = 10
 #: The longest a policy may lead in one run [s].
 MAX_SECONDS = 600.0
 #: How far a predicted angle may leave the joint's range before the policy counts as diverging [rad].
 RANGE_SLACK = 0.2
+
+
+def _below_the_loop() -> None:
+    """A thread made by a real-time loop inherits its SCHED_FIFO priority: at the loop's own it
+    would hold a core the loop's wake-up needs; below it, the loop preempts the network and
+    the network still preempts every normal process (a loaded machine starved it: 139 of 150
+    predictions late at load 8 on 2 cores)."""
+    if not hasattr(os, "sched_getscheduler"):
+        return
+    try:
+        if os.sched_getscheduler(0) == os.SCHED_FIFO:
+            priority = os.sched_getparam(0).sched_priority
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, priority - PRIORITY_BELOW)))
+    except OSError:  # not allowed: it runs as it was made
+        pass
 
 
 class Inference:
@@ -49,6 +67,7 @@ class Inference:
         self._thread.start()
 
     def _serve(self) -> None:
+        _below_the_loop()
         while True:
             item = self._inbox.get()
             if item is None:
@@ -91,8 +110,9 @@ class PolicyLeader(Plant):
     runner: the policy's network; start: its first leader state (3n,) [rad, rad/s, N·m] (where
     the follower eases in); duration [s]: how long it leads; decimation: control ticks per policy
     step; budget: ticks from a post to its prediction being due (1 .. decimation); warmup:
-    policy steps the network is fed the follower's first state before it leads (its recurrent
-    state settles from zeros: a fresh LSTM's first outputs are its worst); period [s];
+    policy steps the network is fed the start at rest before it leads (while the follower
+    eases in: its recurrent state settles from zeros, whose first outputs are its worst);
+    period [s];
     follower(): the follower's latest values (``angle``, ``velocity``, ``reaction_torque``);
     lower, upper, velocity_limit: (n,) [rad, rad/s], what a prediction must keep to.
     """
@@ -132,6 +152,9 @@ class PolicyLeader(Plant):
         self.fault: str | None = None
         self.prediction = start.copy()  # the latest prediction used (3n,)
         self.inference = Inference(runner.fresh())
+        at_rest = np.concatenate([self._angle, np.zeros(n), self._torque])
+        for _ in range(self.warmup):  # during the ease-in, where the follower is brought to rest
+            self.inference.post(None, at_rest)
         self._reading = self._make_reading()
 
     # -------------------------------------------------------------- the unit
@@ -157,9 +180,6 @@ class PolicyLeader(Plant):
         if self.index % self.decimation == 0:
             v = self.follower()
             state = np.concatenate([v.angle, v.velocity, v.reaction_torque]).astype(float)
-            if self.index == 0:
-                for _ in range(self.warmup):
-                    self.inference.post(None, state)
             self.inference.post(self.index // self.decimation, state)
         self.index += 1
         self._reading = self._make_reading()  # where the segment so far has brought the leader

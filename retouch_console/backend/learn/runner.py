@@ -19,6 +19,16 @@ from retouch_console.backend.learn.normalizer import Normalizer
 from retouch_console.errors import RefusedError
 
 
+def single_threaded_blas() -> None:
+    """Keep numpy's BLAS on one thread in this process. A policy's matrix-vector products are
+    small; BLAS's own threads, woken for each, cost more than the product on a loaded machine
+    and compete with the loop for its cores: a 1600 × 400 product took 2.65 ms with OpenBLAS's
+    threads and 0.44 ms on one, at load 7 on the 2-core machine (``bench runtime --policy``)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1, user_api="blas")
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * x))  # no overflow warning for large |x|
 
@@ -33,6 +43,7 @@ class PolicyRunner:
     def __init__(
         self, shape: ModelShape, weights: dict[str, np.ndarray], inputs: Normalizer, targets: Normalizer
     ) -> None:
+        single_threaded_blas()
         self.shape, self.inputs, self.targets = shape, inputs, targets
         gates = 4 * shape.hidden
         self.layers: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []

@@ -170,6 +170,7 @@ class Engine:
         #: a policy leader's due tick waits for its prediction (headless: no clock to keep, the
         #: same run on any machine); the loop's process sets False (late = held and counted)
         self.policy_waits = True
+        self.policy_counts: tuple[int, int] | None = None
         self.controller = None
         self.writer = None
         self.take_start = 0
@@ -392,9 +393,14 @@ class Engine:
         return self.values["follower"]
 
     def _drop_leader(self) -> None:
-        if self.leader is not None:
-            self.leader.close()
-        self.leader = None
+        leader, self.leader = self.leader, None
+        if leader is None:
+            return
+        leader.close()
+        if isinstance(leader, PolicyLeader) and leader.steps + leader.late:
+            #: the last policy run's predictions: (used, late), for the headless summary and benches
+            self.policy_counts = (leader.steps, leader.late)
+            self.text_version += 1
 
     def _start(self, name: Mode | str) -> str:
         try:

@@ -162,6 +162,14 @@ class StateSnapshot:
     last_saved: str | None
     replies: tuple[Reply, ...]
     wall_time: float = 0.0
+    #: the last policy-led run's predictions (used, late); None before one ran
+    policy_counts: tuple[int, int] | None = None
+
+
+def _counts(value) -> tuple[int, int] | None:
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, int) for v in value):
+        return int(value[0]), int(value[1])
+    return None
 
 
 def board_fields(n_joints: int, n_links: int) -> dict[str, tuple[int, ...]]:
@@ -406,6 +414,7 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
         safety=SafetyState(text.get("safety", "ok"), text.get("reason")),
         message=text.get("message"),
         last_saved=text.get("last_saved"),
+        policy_counts=_counts(text.get("policy_counts")),
         replies=tuple(Reply(int(i), bool(ok), str(m)) for i, ok, m in text.get("replies", [])),
         wall_time=float(sc["wall_time"]),
     )

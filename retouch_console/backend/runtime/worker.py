@@ -187,6 +187,7 @@ class Publisher:
             "reason": e.safety.reason,
             "message": e.message,
             "last_saved": e.last_saved,
+            "policy_counts": e.policy_counts,
             "replies": self.replies,
             "objects": self.object_names,
             "link_names": self.link_names,
