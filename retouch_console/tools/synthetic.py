@@ -68,6 +68,7 @@ def synthetic_policy(
     import json
     from pathlib import Path
 
+    from retouch_console.backend.learn.dataset import TARGET_ANGLE
     from retouch_console.backend.learn.policy_folder import FORMAT, WEIGHTS, channel_names
 
     config = config or load_robot()
@@ -102,8 +103,9 @@ def synthetic_policy(
         # targets: the start pose ± small excursions (a policy that keeps near where it starts)
         "normalisation": {
             "inputs": {"mean": start.tolist(), "scale": [1.0] * channels},
-            "targets": {"mean": start.tolist(), "scale": [0.05] * channels},
+            "targets": {"mean": [0.0] * n + start[n:].tolist(), "scale": [0.05] * channels},
         },
+        "target_angle": TARGET_ANGLE,
         "start": start.tolist(),
         "duration": duration,
         "lineage": [],
