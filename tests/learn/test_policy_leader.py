@@ -77,10 +77,11 @@ def test_the_leader_meets_each_prediction_at_its_step_with_a_velocity_that_is_it
         velocities.append(r.velocity.copy())
         torques.append(r.reaction_torque.copy())
     angles, velocities = np.array(angles), np.array(velocities)
-    # the prediction of step k (posted at tick 10 (k - 1)) is reached at tick 10 k + budget - 10 + 10
+    # the prediction of step k (posted at tick 10 (k - 1), due at 10 (k - 1) + 5) is reached at
+    # its own step, tick 10 k, as the recordings it learnt from have it
     for k in (1, 2, 3, 4):
-        assert np.allclose(angles[10 * (k - 1) + 5 + 10], 0.01 * k)
-        assert np.allclose(velocities[10 * (k - 1) + 5 + 10], 0.5)
+        assert np.allclose(angles[10 * k], 0.01 * k)
+        assert np.allclose(velocities[10 * k], 0.5)
     # the velocity is the angle's derivative (central differences of the cubic, 2 ms ticks)
     slope = (angles[2:] - angles[:-2]) / (2 * config.control.period)
     assert np.max(np.abs(slope[20:50] - velocities[21:51])) < 0.02

@@ -2,11 +2,13 @@
 
 Every ``decimation`` ticks (one policy step, 20 ms at 50 Hz) the leader posts the follower's
 θ, θ̇, τ_res to its inference thread and goes on; the prediction of the next step is due
-``budget`` ticks later. From then until the next one is due the leader moves from where it is to
+``budget`` ticks later (10 ms). From then to the next step the leader moves from where it is to
 the prediction along a cubic (Hermite) in angle whose derivative is the velocity it reports, so
-angle and velocity agree tick by tick and both meet the prediction at the step; the torque is
-interpolated linearly. The leader therefore lags the policy's step by the budget (10 ms), which
-the prediction's own 20 ms look-ahead covers.
+angle and velocity agree tick by tick and both meet the prediction at its own step, on time, as
+in the recordings it was trained on; until the next prediction is due the leader goes on at the
+predicted velocity. The torque is interpolated linearly. (Reaching each prediction a budget
+late instead, the policy's run fell behind the demonstration step by step: the follower it read
+was always behind the one the recordings showed.)
 
 The tick never waits for the network (``wait=False``, the real-time loop): a prediction that is
 not in when it is due is *late*; the leader holds where it is (velocity zero), counts it, and
@@ -133,8 +135,8 @@ class PolicyLeader(Plant):
         velocity_limit: np.ndarray,
         wait: bool,
     ) -> None:
-        if not 1 <= budget <= decimation:
-            raise RefusedError(f"a policy's inference budget must be 1 .. {decimation} ticks, not {budget}")
+        if not 1 <= budget < decimation:
+            raise RefusedError(f"a policy's inference budget is 1 .. {decimation - 1} ticks, not {budget}")
         self.n_joints = n = len(lower)
         self.period = float(period)
         self.decimation, self.budget, self.wait = int(decimation), int(budget), bool(wait)
@@ -145,7 +147,7 @@ class PolicyLeader(Plant):
         start = np.asarray(start, dtype=float)
         self._angle, self._velocity, self._torque = start[:n].copy(), np.zeros(n), start[2 * n :].copy()
         self._segment = (self._angle, np.zeros(n), self._torque, self._angle, np.zeros(n), self._torque)
-        self._segment_start = 0
+        self._segment_start = self._segment_end = 0
         self.index = 0
         self.steps = 0  # predictions used
         self.late = 0  # predictions not in when due (held instead)
@@ -201,22 +203,25 @@ class PolicyLeader(Plant):
             self.late += 1
             still = np.zeros(n)
             self._segment = (self._angle, still, self._torque, self._angle, still, self._torque)
-        else:
-            self.fault = self.inference.error or self._check(step, predicted)
-            if self.fault is not None:
-                predicted = np.concatenate([self._angle, np.zeros(n), self._torque])
-            self.steps += 1
-            self.prediction = predicted
-            self._segment = (*here, predicted[:n], predicted[n : 2 * n], predicted[2 * n :])
-        self._segment_start = self.index
+            self._segment_start = self._segment_end = self.index
+            return
+        self.fault = self.inference.error or self._check(step, predicted)
+        if self.fault is not None:
+            predicted = np.concatenate([self._angle, np.zeros(n), self._torque])
+        self.steps += 1
+        self.prediction = predicted
+        self._segment = (*here, predicted[:n], predicted[n : 2 * n], predicted[2 * n :])
+        self._segment_start, self._segment_end = self.index, step * self.decimation
 
     def _check(self, step: int, predicted: np.ndarray) -> str | None:
         n = self.n_joints
         if not np.all(np.isfinite(predicted)):
             return f"policy: a non-finite prediction at step {step}"
         angle, velocity = predicted[:n], predicted[n : 2 * n]
-        # the move to the prediction in one step, as a velocity: a jump the arm cannot make
-        jump = np.abs(angle - self._angle) / (self.decimation * self.period)
+        # the move to the prediction in the ticks left to its step, as a velocity: a jump the arm
+        # cannot make
+        left = step * self.decimation - self.index
+        jump = np.abs(angle - self._angle) / (max(left, 1) * self.period)
         velocity = np.where(np.abs(velocity) > jump, velocity, jump)
         outside = (angle < self.lower - RANGE_SLACK) | (angle > self.upper + RANGE_SLACK)
         if outside.any():
@@ -233,8 +238,13 @@ class PolicyLeader(Plant):
 
     def _make_reading(self) -> UnitReading:
         a0, v0, t0, a1, v1, t1 = self._segment
-        span = self.decimation * self.period
-        s = min(1.0, (self.index - self._segment_start) / self.decimation)
+        if self.index >= self._segment_end:  # at or past the prediction's step: on at its velocity
+            angle = a1 + v1 * ((self.index - self._segment_end) * self.period)
+            self._angle, self._velocity, self._torque = angle, v1, t1
+            return UnitReading(angle=angle, velocity=v1, reaction_torque=t1)
+        ticks = self._segment_end - self._segment_start
+        span = ticks * self.period
+        s = (self.index - self._segment_start) / ticks
         s2, s3 = s * s, s * s * s
         angle = (2 * s3 - 3 * s2 + 1) * a0 + (s3 - 2 * s2 + s) * span * v0 + (3 * s2 - 2 * s3) * a1
         angle = angle + (s3 - s2) * span * v1
@@ -258,7 +268,7 @@ class LeadingPolicy:
         self.start = np.asarray(spec["start"], dtype=float)
         period = config.control.period
         self.decimation = int(spec["decimation"])
-        self.budget = min(self.decimation, max(1, int(round(config.policy.inference_budget / period))))
+        self.budget = min(self.decimation - 1, max(1, int(round(config.policy.inference_budget / period))))
 
     @property
     def duration(self) -> float:
