@@ -1,13 +1,13 @@
 """Training a bilateral policy on a :class:`~.dataset.TrainingSet` (PyTorch, on the CPU).
 
-Stateful truncated backpropagation through time: every sequence (each decimation phase of each
-recording) runs from its first step with a zero state, as the policy does when it leads, and
-the state is carried from one window of ``window`` policy steps to the next (gradients stop at
-the window's start). The sequences of an epoch run side by side as one batch, padded at the
-end and masked there. Trained on independent windows that each started from a zero state, the
-same network never saw a state older than one window, yet leading a run builds one over the
-whole run: its angle drifted 1–1.5 rad from the demonstration within 10 s. The loss is the
-mean squared error of the normalised targets; Gaussian noise of ``[policy] input_noise`` is
+Stateful truncated backpropagation through time: every sequence runs from its first step with
+a zero state, as the policy does when it leads, and the state is carried from one window of
+``window`` policy steps to the next (gradients stop at the window's start). An epoch runs one
+decimation phase of every recording (drawn anew each epoch) side by side as one batch, padded
+at the end and masked there. Trained on independent windows that each started from a zero
+state, the same network never saw a state older than one window, yet leading a run builds one
+over the whole run: its angle drifted 1–1.5 rad from the demonstration within 10 s. The loss is
+the mean squared error of the normalised targets; Gaussian noise of ``[policy] input_noise`` is
 added to the normalised inputs (robustness to a follower that drifts from the demonstrations).
 Seeded: the same data, options and seed give the same weights.
 """
@@ -27,7 +27,7 @@ from retouch_console.backend.learn.model import ModelShape, build_model, torch_m
 @dataclass(frozen=True)
 class TrainOptions:
     """epochs; seed; hidden units and layers; window [policy steps] of the truncated
-    backpropagation (every sequence of an epoch runs in one batch); learning rate; noise
+    backpropagation (an epoch's sequences, one per recording, run in one batch); learning rate; noise
     [normalised units] (None: the robot's ``[policy] input_noise``)."""
 
     epochs: int = 30
@@ -83,11 +83,19 @@ def train(
     optimiser = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
     started, losses = time.process_time(), []
     length = x_np.shape[1]
+    phases: dict[str, list[int]] = {}
+    for i, sequence in enumerate(data.sequences):
+        phases.setdefault(sequence.recording, []).append(i)
     for epoch in range(options.epochs):
+        # one phase of each recording, drawn anew each epoch (the phases are the same motion a
+        # tick apart: over the epochs all are used, and an epoch costs one phase's steps)
+        rows = torch.from_numpy(np.array([each[rng.integers(len(each))] for each in phases.values()]))
+        x_epoch, y_epoch, mask_epoch = x_all[rows], y_all[rows], mask_all[rows]
         state, total, weight = None, 0.0, 0.0
         for begin in range(0, length, options.window):
-            x = x_all[:, begin : begin + options.window]
-            y, mask = y_all[:, begin : begin + options.window], mask_all[:, begin : begin + options.window]
+            x = x_epoch[:, begin : begin + options.window]
+            y = y_epoch[:, begin : begin + options.window]
+            mask = mask_epoch[:, begin : begin + options.window]
             if noise > 0:
                 x = x + noise * torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
             prediction, state = model(x, state)
