@@ -1,6 +1,8 @@
-"""``train``: a bilateral policy from recordings (the ``[learn]`` extra: PyTorch on the CPU).
+"""``train``: a bilateral policy from recordings (the ``[learn]`` extra: PyTorch on the CPU);
+``demonstrate``: a demonstration of the test-tube transfer to train on.
 
     retouch-console train NAME [NAME ...] [--out DIR] [--epochs N] [--seed S]
+    retouch-console demonstrate [--seed S] [--name NAME]
 
 prints ``trained: saved 'POLICY'``; the policy is a folder (backend/learn/policy_folder.py), by
 default ``DATA/policies/<first name>-policy`` (``-2``, ``-3`` … when taken).
@@ -9,6 +11,7 @@ default ``DATA/policies/<first name>-policy`` (``-2``, ``-3`` … when taken).
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 from retouch_console.commands.options import add_data_dir, add_no_progress, add_seed, count
@@ -36,6 +39,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_data_dir(p)
     add_no_progress(p)
     p.set_defaults(func=run_train)
+
+    p = subparsers.add_parser(
+        "demonstrate",
+        help="record the scripted demonstration of the test-tube transfer (bilateral, simulated)",
+        description="Record the test-tube transfer by bilateral control with the scripted demonstrator.",
+    )
+    add_seed(p, None, "the encoders' noise on both arms (none: the noiseless original)")
+    p.add_argument("--name", default=None, help="the recording's name (default: tube-demo-SEED)")
+    add_data_dir(p)
+    p.set_defaults(func=run_demonstrate)
+
+
+def run_demonstrate(args: argparse.Namespace) -> int:
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.store.paths import check_name
+    from retouch_console.backend.tasks.demonstrator import record_demonstration
+    from retouch_console.errors import RefusedError
+    from retouch_console.robot import load_robot
+
+    name = args.name or f"tube-demo-{'original' if args.seed is None else args.seed}"
+    check_name(name)
+    store = RecordingStore(args.data_dir)
+    if store.exists(name):
+        raise RefusedError(f"a recording named {name!r} exists already; choose another --name")
+    store.check_writable()
+    with tempfile.TemporaryDirectory() as folder:  # the demonstrator saves under its own name
+        scratch = RecordingStore(folder)
+        saved, _, verdict, _ = record_demonstration(load_robot(), scratch, noise_seed=args.seed)
+        store.save(scratch.load(saved), name)
+    take = store.info(name)
+    print(f"demonstrated: saved '{name}' ({take.duration:.2f} s, {verdict.outcome})")
+    return 0 if verdict.success else 1
 
 
 def _free_folder(root: Path, stem: str) -> Path:

@@ -70,3 +70,12 @@ def test_evaluate_policy_prints_each_trial_and_the_policy_line(world, capsys):
     assert len(re.findall(r"^policy seed [56] ", out, re.M)) == 2
     assert re.search(r"late 0/\d+", out)  # headless: every prediction in time
     assert re.search(r"^policy: [0-2]/2 \(task 0\.60 s\)$", out, re.M)
+
+
+def test_demonstrate_records_the_tube_transfer_under_its_seed(tmp_path, capsys):
+    data = ["--data-dir", str(tmp_path)]
+    assert main(["demonstrate", "--seed", "3", *data]) == 0
+    assert capsys.readouterr().out.strip() == "demonstrated: saved 'tube-demo-3' (24.00 s, success)"
+    assert RecordingStore(tmp_path).names() == ["tube-demo-3"]  # nothing else lands in the folder
+    assert main(["demonstrate", "--seed", "3", *data]) == 2  # refused before any work
+    assert "exists already" in capsys.readouterr().err
