@@ -33,5 +33,6 @@ def test_a_policy_leads_play_and_retouch_and_a_recording_leads_again(console):
     meta = console.store.info(take).meta
     assert (meta.operation, meta.policy, meta.parent) == ("retouched", "wander", None)
 
-    wait_for(console, lambda s: console.loaded is not None and console.loaded.name == take, what="the take shown")
+    shown = lambda s: console.loaded is not None and console.loaded.name == take  # noqa: E731
+    wait_for(console, shown, what="the take shown")
     assert console.leading_policy is None  # the saved take is selected: a recording leads again
