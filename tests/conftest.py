@@ -5,6 +5,9 @@ and a later test then fails on a busy machine where it passes alone. After each 
 processes it started must have ended; after each module (its fixtures torn down), the processes
 and Python threads started in it must have ended. Ending takes a moment (a loop process saves
 its take first), so each check polls for a while before it fails.
+
+What a fixture keeps running on purpose for later modules (one Chromium for the browser modules)
+is registered in :data:`KEPT` while it runs, and the checks leave it out.
 """
 
 from __future__ import annotations
@@ -22,6 +25,27 @@ GRACE_S = 20.0
 LIFELONG = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
 
 
+class Kept:
+    """Process trees and threads kept running past the module that started them, for later
+    ones. ``trees``: a kept process's id -> the command-line marks of the processes below it
+    that are still checked (a browser's pages' renderers: a page left open is a leftover; its
+    own helpers, started when it needs them, are not). ``threads``: thread idents. Whoever
+    keeps them removes them when it ends them."""
+
+    def __init__(self) -> None:
+        self.trees: dict[int, tuple[str, ...]] = {}
+        self.threads: set[int] = set()
+
+
+KEPT = Kept()
+
+
+@pytest.fixture(scope="session")
+def kept() -> Kept:
+    """The registry of what is kept running on purpose (see :class:`Kept`)."""
+    return KEPT
+
+
 def _children(pid: int) -> dict[int, str]:
     """Live descendants of ``pid``: pid -> command line (zombies, already dead, are left out)."""
     found: dict[int, str] = {}
@@ -36,22 +60,29 @@ def _children(pid: int) -> dict[int, str]:
             continue
         if fields[0] != "Z":
             parents.setdefault(int(fields[1]), []).append(int(entry))
-    todo = [pid]
+    todo: list[tuple[int, tuple[str, ...] | None]] = [(pid, None)]  # (pid, its kept tree's marks)
     while todo:
-        for child in parents.get(todo.pop(), []):
+        parent, inherited = todo.pop()
+        for child in parents.get(parent, []):
             try:
                 with open(f"/proc/{child}/cmdline", "rb") as f:
                     command = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
             except OSError:
                 continue
-            if not any(name in command for name in LIFELONG):
+            marks = KEPT.trees.get(child, inherited)
+            kept = child in KEPT.trees or (marks is not None and not any(m in command for m in marks))
+            if not kept and not any(name in command for name in LIFELONG):
                 found[child] = command
-            todo.append(child)
+            todo.append((child, marks))
     return found
 
 
 def _threads() -> dict[int, str]:
-    return {t.ident: t.name for t in threading.enumerate() if t.is_alive() and t.ident is not None}
+    return {
+        t.ident: t.name
+        for t in threading.enumerate()
+        if t.is_alive() and t.ident is not None and t.ident not in KEPT.threads
+    }
 
 
 def _left(before: dict, now) -> dict:

@@ -21,6 +21,7 @@ from retouch_console.robot import load_robot
 from retouch_console.ui.access import open_server
 from retouch_console.ui.app import ConsoleApp
 from retouch_console.ui.session import TASK_SCENE
+from tests.ui.chromium import CHROMIUM
 
 
 def free_port() -> int:
@@ -154,3 +155,29 @@ def console(tmp_path_factory):
 def take(console) -> str:
     """A bilateral take recorded through the console."""
     return record_take(console)
+
+
+@pytest.fixture(scope="module")
+def browser(kept):
+    """The headless Chromium of the browser modules (see tests/ui/chromium.py)."""
+    return CHROMIUM.open(kept)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item, nextitem):
+    """After a test's teardown: close the shared browser unless the next test, in this module
+    (whose pages may still be open) or in the next, uses it."""
+    try:
+        return (yield)
+    finally:
+        if nextitem is None or (
+            nextitem.getparent(pytest.Module) is not item.getparent(pytest.Module)
+            and "browser" not in nextitem.fixturenames
+        ):
+            CHROMIUM.close()
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session):
+    """A run that stopped early (``-x``, Ctrl-C) skipped the close above: close it here."""
+    CHROMIUM.close()

@@ -7,7 +7,6 @@ goes through the scene's own handle API, which runs the same callbacks a drag ru
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
@@ -15,20 +14,10 @@ import pytest
 
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.ui.loop_events import is_loop_safe
+from tests.ui.chromium import HIDE_CANVAS
 from tests.ui.conftest import record_take, running_console, settle
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-
 
 #: Generous limits: on a loaded 2-core machine a software-rendered page answers slowly (hang guards only).
 TIMEOUT_S = 240.0
@@ -48,18 +37,6 @@ def until(predicate, timeout: float = TIMEOUT_S, what: str = "condition"):
         time.sleep(0.02)
     said = CONSOLE[0].events.items[-4:] if CONSOLE else []
     raise AssertionError(f"timed out waiting for {what}; the console last said {said}")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"{CHROMIUM} is not installed")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
-        yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")
@@ -97,9 +74,13 @@ def live(paced, take):
     paced.close()
 
 
-def open_page(browser, app):
+def open_page(browser, app, *, canvas: bool = True):
+    """The console's page, loaded and connected; ``canvas=False`` for a page whose test looks at
+    neither the 3D view nor the plots (see HIDE_CANVAS)."""
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.set_default_timeout(TIMEOUT_S * 1000)
+    if not canvas:
+        page.add_init_script(HIDE_CANVAS)
     page.goto(f"http://127.0.0.1:{app.server.get_port()}")
     page.wait_for_function("() => !document.body.innerText.includes('Connecting')")
     page.get_by_role("button", name="EMERGENCY STOP").wait_for()
@@ -241,7 +222,7 @@ def test_emergency_stop(operator, live):
 def test_a_second_client_acts_only_after_taking_control(browser, operator, live, take):
     page, cid = operator
     settle_live(live)
-    watcher = open_page(browser, live)
+    watcher = open_page(browser, live, canvas=False)  # the operator's page draws the scene
     try:
         other = client_of(live, {cid})
         assert live.arbiter.holder == cid

@@ -17,14 +17,7 @@ from retouch_console.backend.store import RecordingStore
 from retouch_console.tools.synthetic import synthetic_recording
 from retouch_console.ui.camera_panel import NO_CAMERAS
 from tests.ui.conftest import add_cameras, frame_colour, held, running_console
-from tests.ui.test_browser import (  # noqa: F401 (the browser fixture)
-    CONSOLE,
-    browser,
-    client_of,
-    open_page,
-    slider_input,
-    until,
-)
+from tests.ui.test_browser import CONSOLE, client_of, open_page, slider_input, until
 from tests.ui.test_browser_workbench import choose, select_in_page
 
 pytestmark = pytest.mark.browser
@@ -57,8 +50,9 @@ def live(filmed):
 
 
 @pytest.fixture(scope="module")
-def page(browser, live):  # noqa: F811 (the imported fixture)
-    page = open_page(browser, live)
+def page(browser, live):
+    # The test looks at the Cameras tab's image alone: the scene is not redrawn on every scrub.
+    page = open_page(browser, live, canvas=False)
     live.arbiter.take(client_of(live, set()))
     yield page
     page.close()

@@ -24,14 +24,9 @@ from retouch_console.backend.store import RecordingStore
 from retouch_console.backend.store.camera_file import CameraFileWriter, attach_cameras
 from retouch_console.tools.synthetic import synthetic_recording
 from retouch_console.ui.text import as_markdown_code, as_markdown_text, plain_text
+from tests.ui.chromium import HIDE_CANVAS
 from tests.ui.conftest import running_console
-from tests.ui.test_browser import (  # noqa: F401 (the browser fixture)
-    CONSOLE,
-    TIMEOUT_S,
-    browser,
-    client_of,
-    until,
-)
+from tests.ui.test_browser import CONSOLE, TIMEOUT_S, client_of, until
 from tests.ui.test_text import SYNTAX
 
 pytestmark = pytest.mark.browser
@@ -57,12 +52,6 @@ INJECTED = """() => ({
   handlers: document.querySelectorAll('[onerror], [onload]').length,
   pwned: typeof window.__pwned,
 })"""
-#: A style sheet, from the document's start, that takes the 3D view's canvas out of the layout.
-HIDE_CANVAS = """document.addEventListener('DOMContentLoaded', () => {
-  const style = document.createElement('style');
-  style.textContent = 'canvas { display: none !important; }';
-  document.head.appendChild(style);
-});"""
 CLEAN = {"iframes": 0, "images": 0, "scripts": 0, "links": 0, "bold": 0, "handlers": 0, "pwned": "undefined"}
 
 
@@ -106,15 +95,16 @@ def store_root(tmp_path_factory):
 @pytest.fixture(scope="module")
 def live(store_root):
     """A console whose page gets what its actions show. No update thread: no motion runs here,
-    and a page without a stream of poses to draw answers sooner on a loaded machine."""
-    with running_console(store_root, paced=False) as app:
+    and a page without a stream of poses to draw answers sooner on a loaded machine. Paced: an
+    idle unpaced loop still ticks as fast as it can, on a core the page could use."""
+    with running_console(store_root, paced=True) as app:
         assert app.select("base").ok
         CONSOLE[:] = [app]
         yield app
 
 
 @pytest.fixture(scope="module")
-def operator(browser, live):  # noqa: F811 (the imported fixture)
+def operator(browser, live):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.set_default_timeout(TIMEOUT_S * 1000)
     # Nothing here is in the 3D view: without its canvas a software-rendered page spends its

@@ -10,19 +10,17 @@ from __future__ import annotations
 
 import http.server
 import logging
-import os
 import threading
 import time
 
 import pytest
 import viser
 
-from retouch_console.tools.browser import CHROMIUM_ARGS, chromium_path
 from retouch_console.ui.access import open_server, stop_server
+from tests.ui.chromium import REBOUND  # the shared browser resolves it to 127.0.0.1
 
 pytestmark = pytest.mark.slow
 
-REBOUND = "rebind.example"  # a site's name that the attacker's DNS points at 127.0.0.1
 TIMEOUT_MS = 60_000
 
 ATTACK = """<!doctype html><html><body><script>
@@ -65,23 +63,6 @@ def attacker(console_server):
         yield f"http://127.0.0.1:{httpd.server_address[1]}/"
     finally:
         httpd.shutdown()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    try:
-        path = chromium_path()
-    except Exception as exc:
-        pytest.skip(str(exc))
-    if not os.path.exists(path):
-        pytest.skip(f"{path} is not installed")
-    from playwright.sync_api import sync_playwright
-
-    rules = f"--host-resolver-rules=MAP {REBOUND} 127.0.0.1"
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=path, args=[*CHROMIUM_ARGS, rules], headless=True)
-        yield b
-        b.close()
 
 
 def test_another_sites_page_can_neither_open_the_websocket_nor_frame_the_console(

@@ -17,10 +17,9 @@ from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.store import RecordingStore
 from retouch_console.ui.compare import NONE
 from tests.ui.conftest import record_take, running_console
-from tests.ui.test_browser import (  # noqa: F401 (the browser fixture)
+from tests.ui.test_browser import (
     CONSOLE,
     TIMEOUT_S,
-    browser,
     client_of,
     open_page,
     settle_live,
@@ -56,7 +55,7 @@ def live(family):
 
 
 @pytest.fixture(scope="module")
-def operator(browser, live):  # noqa: F811 (the imported fixture)
+def operator(browser, live):
     page = open_page(browser, live)
     cid = client_of(live, set())
     until(lambda: live.arbiter.holder is not None, what="a holder")

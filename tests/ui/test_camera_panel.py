@@ -44,6 +44,51 @@ def test_wide_frames_are_subsampled_to_the_panel():
     assert fit(image[:, :400], 400).shape == (480, 400, 3)  # narrow enough: as it is
 
 
+# Before the tests of the module's console: that one's loop, unpaced, keeps a core busy even
+# while idle, and this take's paced loop and camera process need both.
+@pytest.mark.slow
+def test_a_take_with_the_runtimes_cameras_shows_them_live_then_recorded(tmp_path):
+    """The real door: the wrist camera drawn by the runtime's camera process (skipped where it
+    cannot draw), live during a Record take, then in the saved take, by index."""
+    from retouch_console.backend.runtime.cameras import CameraChoice
+    from retouch_console.backend.store.cameras import camera_streams
+
+    with running_console(tmp_path, paced=True, cameras=CameraChoice(("wrist",))) as app:
+        if not app.runtime.camera_names():
+            pytest.skip(app.runtime.state().message or "cameras off")
+        panel = app.cameras
+        settle(app)
+        assert app.home().ok
+        wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
+        assert app.record().ok
+        position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
+        assert app.move_hand(position + np.array([0.02, 0.0, -0.02]), wxyz).ok
+        state = wait_for(app, lambda s: s.phase == "run", what="the take to start")
+        began = state.time - state.mode_time  # the take's first tick on the loop's clock [s]
+
+        def drawn_in_the_take(s) -> bool:  # a frame of the take itself, not one drawn before it
+            if not app.runtime.camera_names():
+                return True  # they failed: skipped below
+            return panel.live_shown is not None and panel.live_shown[1] >= began
+
+        wait_for(app, drawn_in_the_take, timeout=240.0, what="a live frame of the take in the panel")
+        if not app.runtime.camera_names():  # the camera process failed: the message says why
+            pytest.skip(app.runtime.state().message or "cameras off")
+        assert panel.camera == "wrist" and panel.live.visible
+        assert panel.live.image.shape == (240, 320, 3) and panel.live.image.dtype == np.uint8
+        assert app.save().ok
+        name = app.loaded.name
+        streams = camera_streams(app.store.path(name))
+        assert "wrist" in streams, app.runtime.state().message
+        stamps = streams["wrist"].time
+        start = app.loaded.time[0]
+        k = len(stamps) // 2
+        assert app.scrub(stamps[k] - start).ok
+        app.frame()
+        assert not panel.live.visible and panel.shown == camera_panel.Shown("wrist", k, float(stamps[k]))
+        assert panel.summary.content.startswith(f"**wrist** frame {k + 1} / {len(stamps)}")
+
+
 @pytest.fixture(scope="module")
 def filmed(console, tmp_path_factory) -> tuple[str, np.ndarray]:
     """A take given two cameras at 30 Hz, long enough that its replay shows many frames:
@@ -262,46 +307,3 @@ def test_the_live_names_reach_the_selector(server):
     assert tuple(panel.dropdown.options) == ("scene", "wrist") and panel.dropdown.visible
     assert panel.choose("wrist").ok and panel.live_shown == ("wrist", 2.0)
     assert camera_panel.live_frame(door, "scene") is None
-
-
-@pytest.mark.slow
-def test_a_take_with_the_runtimes_cameras_shows_them_live_then_recorded(tmp_path):
-    """The real door: the wrist camera drawn by the runtime's camera process (skipped where it
-    cannot draw), live during a Record take, then in the saved take, by index."""
-    from retouch_console.backend.runtime.cameras import CameraChoice
-    from retouch_console.backend.store.cameras import camera_streams
-
-    with running_console(tmp_path, paced=True, cameras=CameraChoice(("wrist",))) as app:
-        if not app.runtime.camera_names():
-            pytest.skip(app.runtime.state().message or "cameras off")
-        panel = app.cameras
-        settle(app)
-        assert app.home().ok
-        wait_for(app, lambda s: s.mode == Mode.IDLE, what="home")
-        assert app.record().ok
-        position, wxyz = app.scene.handle.position.copy(), app.scene.handle.wxyz.copy()
-        assert app.move_hand(position + np.array([0.02, 0.0, -0.02]), wxyz).ok
-        state = wait_for(app, lambda s: s.phase == "run", what="the take to start")
-        began = state.time - state.mode_time  # the take's first tick on the loop's clock [s]
-
-        def drawn_in_the_take(s) -> bool:  # a frame of the take itself, not one drawn before it
-            if not app.runtime.camera_names():
-                return True  # they failed: skipped below
-            return panel.live_shown is not None and panel.live_shown[1] >= began
-
-        wait_for(app, drawn_in_the_take, timeout=240.0, what="a live frame of the take in the panel")
-        if not app.runtime.camera_names():  # the camera process failed: the message says why
-            pytest.skip(app.runtime.state().message or "cameras off")
-        assert panel.camera == "wrist" and panel.live.visible
-        assert panel.live.image.shape == (240, 320, 3) and panel.live.image.dtype == np.uint8
-        assert app.save().ok
-        name = app.loaded.name
-        streams = camera_streams(app.store.path(name))
-        assert "wrist" in streams, app.runtime.state().message
-        stamps = streams["wrist"].time
-        start = app.loaded.time[0]
-        k = len(stamps) // 2
-        assert app.scrub(stamps[k] - start).ok
-        app.frame()
-        assert not panel.live.visible and panel.shown == camera_panel.Shown("wrist", k, float(stamps[k]))
-        assert panel.summary.content.startswith(f"**wrist** frame {k + 1} / {len(stamps)}")
