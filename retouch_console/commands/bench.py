@@ -24,6 +24,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "tube-pd": ("retouch_console.tools.physics_proof", "run"),
     "edits": ("retouch_console.tools.bench_edits", "run"),
     "soak": ("retouch_console.tools.soak", "run"),
+    "cluster": ("retouch_console.tools.bench_cluster", "run"),
 }
 
 

@@ -8,7 +8,9 @@ and the parser that turns every bad flag into one ``error:`` line with exit stat
   (:func:`add_force`);
 - ``--robot NAME``: the robot folder (:func:`add_robot`);
 - ``--profile NAME|PATH``: the nominal-model plant profile, checked before anything starts
-  (:func:`add_profile`, :func:`check_profile_flag`).
+  (:func:`add_profile`, :func:`check_profile_flag`);
+- ``--workers N`` / ``--ray-address ADDR``: independent work as Ray tasks (:func:`add_fanout`,
+  :func:`fanout_of`).
 
 Counts (``--trials``, ``--demos``, ``--cycles``) are whole numbers within stated bounds
 (:func:`count`); register values are bytes (:func:`byte`).
@@ -113,3 +115,24 @@ def check_profile_flag(config, profile: str | None) -> None:
     except ConfigError as exc:
         text = str(exc).removeprefix(f"{profile}: ")  # the path once, when it is what was given
         raise ConfigError(f"--profile {profile}: {text}") from None
+
+
+
+def add_fanout(p: argparse.ArgumentParser, what: str) -> None:
+    """``--workers N`` / ``--ray-address ADDR``: where ``what`` runs (the fan-out room's own
+    definition; :func:`fanout_of` opens what they ask for)."""
+    from retouch_console.backend.fanout import add_fanout_arguments
+
+    add_fanout_arguments(p, what, count(1, MAX_WORKERS))
+
+
+def fanout_of(args: argparse.Namespace):
+    """The fan-out ``--workers`` / ``--ray-address`` ask for (serial for neither); a context
+    manager that stops what it started."""
+    from retouch_console.backend.fanout import fanout_of_flags
+
+    return fanout_of_flags(args.workers, args.ray_address)
+
+
+#: Most workers of a local Ray: a count past the cores of a large workstation is a typo.
+MAX_WORKERS = 512

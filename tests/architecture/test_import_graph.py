@@ -17,6 +17,7 @@ PACKAGE = pathlib.Path(retouch_console.__file__).parent
 #: The rooms from the bottom up: a room may import only rooms before it in this list.
 ROOM_ORDER = [
     "errors",
+    "fanout",
     "robot",
     "control",
     "edits",

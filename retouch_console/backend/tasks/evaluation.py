@@ -17,10 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
+from retouch_console.backend.fanout import Fanout, SerialFanout
 from retouch_console.backend.tasks.demonstrator import DEMO_NAME, ensure_demo_recording
 from retouch_console.backend.tasks.detector import OUTCOMES, SUCCESS
 from retouch_console.backend.tasks.task_config import TubeTask
-from retouch_console.backend.tasks.trial import SessionResult, TrialResult, run_retouch_session, run_trial
+from retouch_console.backend.tasks.trial import (
+    SessionResult,
+    TrialResult,
+    copy_trial,
+    run_retouch_session,
+)
 from retouch_console.robot.config import RobotConfig
 
 #: Table rows: (key, label); the key names the condition in the last line.
@@ -74,6 +80,49 @@ def prepare(
     return {"1x": demo, "3x": fast, "3x+retouch": session.name}, session
 
 
+def run_copies(
+    config: RobotConfig,
+    task: TubeTask,
+    conditions: list[tuple[str, str, object]],
+    seeds: list[int],
+    progress: Callable[[str, int], None] | None = None,
+    tag: str = "",
+    fanout: Fanout | None = None,
+) -> list[ConditionResult]:
+    """Every condition's recording, ``(key, label, (name, recording))``, copied once per seed, on
+    ``fanout`` (serial by default: the same trials and verdicts either way, each trial's seed
+    its own). ``progress(tag + key, seed)`` as each trial ends. A condition whose recording is
+    None (nothing was saved to copy) counts every trial failed, run nowhere."""
+    fanout = fanout or SerialFanout()
+    results, calls, slots = [], [], []
+    for key, label, (name, recording) in conditions:
+        result = ConditionResult(key, label, name or "-")
+        results.append(result)
+        if recording is None:
+            result.trials.extend(nothing_to_copy(config, s) for s in seeds)
+            continue
+        shared = fanout.put(recording)  # once per recording, not once per trial
+        calls.extend((config, task, shared, s) for s in seeds)
+        slots.extend((result, s) for s in seeds)
+
+    def done(index: int, trial: TrialResult) -> None:
+        if progress is not None:
+            progress(tag + slots[index][0].key, slots[index][1])
+
+    for (result, _), trial in zip(slots, fanout.map(copy_trial, calls, done)):
+        result.trials.append(trial)
+    return results
+
+
+def nothing_to_copy(config: RobotConfig, seed: int) -> TrialResult:
+    """A failed trial of a condition that saved no recording."""
+    from retouch_console.backend.tasks.detector import Verdict
+
+    empty = np.zeros((0, config.n_joints))
+    verdict = Verdict("missed", 0.0, 0.0, 0.0, None)
+    return TrialResult(seed, verdict, "no recording to copy", np.zeros(0), empty, empty)
+
+
 def run_conditions(
     config: RobotConfig,
     task: TubeTask,
@@ -82,18 +131,11 @@ def run_conditions(
     seeds: list[int],
     progress: Callable[[str, int], None] | None = None,
     tag: str = "",
+    fanout: Fanout | None = None,
 ) -> list[ConditionResult]:
     """Every condition's recording copied once per seed; ``progress(tag + condition, seed)``."""
-    results = []
-    for key, label in CONDITIONS:
-        result = ConditionResult(key, label, names[key])
-        recording = store.load(names[key])
-        for s in seeds:
-            result.trials.append(run_trial(config, task, recording, seed=s))
-            if progress is not None:
-                progress(tag + key, s)
-        results.append(result)
-    return results
+    conditions = [(key, label, (names[key], store.load(names[key]))) for key, label in CONDITIONS]
+    return run_copies(config, task, conditions, seeds, progress, tag, fanout)
 
 
 def evaluate(
@@ -104,12 +146,14 @@ def evaluate(
     seed: int,
     progress: Callable[[str, int], None] | None = None,
     log: Callable[[str], None] = print,
+    fanout: Fanout | None = None,
 ) -> list[ConditionResult]:
-    """Run the experiment; ``progress(condition, trial)`` after every trial."""
+    """Run the experiment; ``progress(condition, trial)`` after every trial. The recordings are
+    made here; the trials run on ``fanout``."""
     names, _ = prepare(config, task, store, log)
     seeds = [seed + i for i in range(trials)]
     log(f"seeds: {', '.join(str(s) for s in seeds)}")
-    return run_conditions(config, task, store, names, seeds, progress)
+    return run_conditions(config, task, store, names, seeds, progress, fanout=fanout)
 
 
 @dataclass
@@ -130,31 +174,46 @@ def each_demonstration(
     run_one: Callable[[object, int, object], object],
     line: Callable[[object], str],
     log: Callable[[str], None] = print,
+    fanout: Fanout | None = None,
+    finished: Callable[[object], None] | None = None,
 ) -> list:
     """A study repeated on independently recorded demonstrations: for each encoder-noise seed a
     demonstration recorded in a scratch store, ``prepare_one(store)`` (a RecordingError there is
-    logged and that demonstration left out), ``run_one(store, noise_seed, prepared)``; each
-    result is logged as ``line(result)`` as it comes. Returns the results in seed order."""
+    logged and that demonstration left out), ``run_one(store, noise_seed, prepared)``. Each
+    demonstration is one call of ``fanout`` (its scratch store on the worker that runs it);
+    each result is logged as ``line(result)`` in seed order as soon as it and those before it
+    are done, then ``finished(result)``. Returns the results in seed order."""
+    fanout = fanout or SerialFanout()
+    calls = [(config, task, noise_seed, prepare_one, run_one) for noise_seed in noise_seeds]
+    out = []
+    for _, (result, refused) in fanout.in_order(one_demonstration, calls):
+        if refused is not None:
+            log(refused)
+            continue
+        log(line(result))
+        if finished is not None:
+            finished(result)
+        out.append(result)
+    return out
+
+
+def one_demonstration(config: RobotConfig, task: TubeTask, noise_seed: int, prepare_one, run_one):
+    """One demonstration of :func:`each_demonstration` in a scratch store of its own:
+    ``(result, None)``, or ``(None, why)`` when ``prepare_one`` refused it."""
     import tempfile
 
     from retouch_console.backend.store import RecordingStore
     from retouch_console.backend.tasks.demonstrator import record_demonstration
     from retouch_console.errors import RecordingError
 
-    out = []
-    for noise_seed in noise_seeds:
-        with tempfile.TemporaryDirectory() as scratch:
-            store = RecordingStore(scratch)
-            record_demonstration(config, store, task, noise_seed=noise_seed)
-            try:
-                prepared = prepare_one(store)
-            except RecordingError as exc:
-                log(f"demonstration {noise_seed}: {exc}")
-                continue
-            result = run_one(store, noise_seed, prepared)
-        log(line(result))
-        out.append(result)
-    return out
+    with tempfile.TemporaryDirectory() as scratch:
+        store = RecordingStore(scratch)
+        record_demonstration(config, store, task, noise_seed=noise_seed)
+        try:
+            prepared = prepare_one(store)
+        except RecordingError as exc:
+            return None, f"demonstration {noise_seed}: {exc}"
+        return run_one(store, noise_seed, prepared), None
 
 
 def evaluate_demonstrations(
@@ -165,22 +224,34 @@ def evaluate_demonstrations(
     seed: int,
     progress: Callable[[str, int], None] | None = None,
     log: Callable[[str], None] = print,
+    fanout: Fanout | None = None,
 ) -> list[DemoResult]:
     """The experiment repeated on independently recorded demonstrations (each with its own
     encoder-noise seed, in a scratch store): a table that rests on one demonstration and one
-    ReTouch session is one sample; this shows how much it depends on them."""
+    ReTouch session is one sample; this shows how much it depends on them. On a fan-out each
+    demonstration is one call (its trials serial in it)."""
     seeds = list(range(seed, seed + trials))
+    serial = fanout is None or isinstance(fanout, SerialFanout)
+    live = progress if serial else None  # a worker cannot reach this process's bar
 
     def run_one(store, noise_seed: int, prepared) -> DemoResult:
         names, session = prepared
         demo_outcome = store.info(names["1x"]).meta.outcome
-        conditions = run_conditions(config, task, store, names, seeds, progress, f"demo {noise_seed} ")
+        conditions = run_conditions(config, task, store, names, seeds, live, f"demo {noise_seed} ")
         return DemoResult(noise_seed, demo_outcome, session.verdict.outcome, conditions)
 
     def prepare_one(store):
         return prepare(config, task, store, lambda text: None)
 
-    return each_demonstration(config, task, noise_seeds, prepare_one, run_one, demo_line, log)
+    def finished(result: DemoResult) -> None:
+        if progress is not None and not serial:
+            for condition in result.conditions:
+                for trial in condition.trials:
+                    progress(f"demo {result.noise_seed} {condition.key}", trial.seed)
+
+    return each_demonstration(
+        config, task, noise_seeds, prepare_one, run_one, demo_line, log, fanout, finished
+    )
 
 
 def demo_line(result: DemoResult) -> str:
@@ -270,6 +341,54 @@ def figure(results: list[ConditionResult], path: Path, joint: int = 3) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path
+
+
+def trial_record(condition: str, trial: TrialResult) -> dict:
+    """One trial as saved by ``evaluate --results``: its condition, seed, verdict and figures
+    (floats exact: JSON writes the shortest repr that reads back to the same bits), and a
+    SHA-256 of its traces (time, angle, reaction torque), so two runs compare bit for bit."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for array in (trial.time, trial.angle, trial.reaction_torque):
+        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    v = trial.verdict
+    return {
+        "condition": condition,
+        "seed": trial.seed,
+        "outcome": v.outcome,
+        "tilt": float(v.tilt),
+        "bottom_height": float(v.bottom_height),
+        "offset": float(v.offset),
+        "hole": v.hole,
+        "note": trial.note,
+        "policy_steps": int(trial.policy_steps),
+        "late": int(trial.late),
+        "traces_sha256": digest.hexdigest(),
+    }
+
+
+def condition_records(results: list[ConditionResult], tag: str = "") -> list[dict]:
+    """Every trial of ``results`` as :func:`trial_record` rows (condition ``tag + key``)."""
+    return [trial_record(tag + r.key, t) for r in results for t in r.trials]
+
+
+def save_records(path: Path, command: str, records: list[dict]) -> Path:
+    """The per-trial records as one JSON file, replaced whole (a reader never sees half)."""
+    import json
+    import os
+
+    from retouch_console.backend.store.atomic import temporary_path
+
+    path = Path(path).expanduser()
+    text = json.dumps({"command": command, "trials": records}, indent=1, ensure_ascii=False) + "\n"
+    scratch = temporary_path(path.parent, path.name)
+    try:
+        scratch.write_text(text, encoding="utf-8")
+        os.replace(scratch, path)
+    finally:
+        scratch.unlink(missing_ok=True)
     return path
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from retouch_console.backend.tasks.demonstrator import ensure_demo_recording
 from retouch_console.backend.tasks.evaluation import ConditionResult, each_demonstration
 from retouch_console.backend.tasks.task_config import TASK_FILE, TubeTask
-from retouch_console.backend.tasks.trial import SessionResult, run_retouch_session, run_trial
+from retouch_console.backend.tasks.trial import SessionResult, run_retouch_session
 from retouch_console.errors import ConfigError, RecordingError
 from retouch_console.robot.config import RobotConfig, read_toml
 
@@ -155,30 +155,19 @@ def run_fast_conditions(
     prepared: FastPrepared,
     seeds: list[int],
     progress: Callable[[str, int], None] | None = None,
+    fanout=None,
+    tag: str = "",
 ) -> list[ConditionResult]:
-    """Every condition's recording copied once per seed (a condition with no recording, e.g. a
-    real-time session a safe stop ended before anything was saved, counts every trial failed)."""
-    from retouch_console.backend.tasks.detector import Verdict
-    from retouch_console.backend.tasks.trial import TrialResult
+    """Every condition's recording copied once per seed, on ``fanout`` (a condition with no
+    recording, e.g. a real-time session a safe stop ended before anything was saved, counts
+    every trial failed)."""
+    from retouch_console.backend.tasks.evaluation import run_copies
 
-    results = []
+    conditions = []
     for key, label in FAST_CONDITIONS:
         name = prepared.names.get(key)
-        result = ConditionResult(key, label, name or "-")
-        recording = store.load(name) if name else None
-        for s in seeds:
-            if recording is None:
-                verdict = Verdict("missed", 0.0, 0.0, 0.0, None)  # nothing to copy: a failed trial
-                empty = np.zeros((0, config.n_joints))
-                result.trials.append(
-                    TrialResult(s, verdict, "no recording to copy", np.zeros(0), empty, empty)
-                )
-            else:
-                result.trials.append(run_trial(config, task, recording, seed=s))
-            if progress is not None:
-                progress(key, s)
-        results.append(result)
-    return results
+        conditions.append((key, label, (name, store.load(name) if name else None)))
+    return run_copies(config, task, conditions, seeds, progress, tag, fanout)
 
 
 def fast_line(prepared: FastPrepared, results: list[ConditionResult]) -> str:
@@ -199,13 +188,26 @@ def evaluate_fast_demonstrations(
     seed: int,
     progress: Callable[[str, int], None] | None = None,
     log: Callable[[str], None] = print,
+    fanout=None,
 ) -> list[tuple[int, FastPrepared, list[ConditionResult]]]:
     """``--fast`` repeated on independently recorded demonstrations (scratch stores), the same
-    schedule for each: does the schedule found on one demonstration hold on others?"""
+    schedule for each: does the schedule found on one demonstration hold on others? On a
+    fan-out each demonstration is one call."""
+    from retouch_console.backend.fanout import SerialFanout
+
     seeds = list(range(seed, seed + trials))
+    serial = fanout is None or isinstance(fanout, SerialFanout)
+    live = progress if serial else None  # a worker cannot reach this process's bar
 
     def run_one(store, noise_seed: int, prepared: FastPrepared):
-        return noise_seed, prepared, run_fast_conditions(config, task, store, prepared, seeds, progress)
+        return noise_seed, prepared, run_fast_conditions(config, task, store, prepared, seeds, live)
+
+    def finished(study) -> None:
+        noise_seed, _, results = study
+        if progress is not None and not serial:
+            for result in results:
+                for trial in result.trials:
+                    progress(f"demo {noise_seed} {result.key}", trial.seed)
 
     def line(study) -> str:
         noise_seed, prepared, results = study
@@ -214,7 +216,7 @@ def evaluate_fast_demonstrations(
     def prepare_one(store) -> FastPrepared:
         return prepare_fast(config, task, store, lambda text: None)
 
-    return each_demonstration(config, task, noise_seeds, prepare_one, run_one, line, log)
+    return each_demonstration(config, task, noise_seeds, prepare_one, run_one, line, log, fanout, finished)
 
 
 def pooled_fast_line(studies: list[tuple[int, FastPrepared, list[ConditionResult]]]) -> str:

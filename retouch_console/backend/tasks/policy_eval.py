@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retouch_console.backend.fanout import Fanout, SerialFanout
 from retouch_console.backend.learn.policy_leader import LeadingPolicy
 from retouch_console.backend.tasks.detector import SUCCESS
 from retouch_console.backend.tasks.task_config import TubeTask
-from retouch_console.backend.tasks.trial import TrialResult, run_trial
+from retouch_console.backend.tasks.trial import TrialResult, copy_trial
 from retouch_console.robot.config import RobotConfig
 
 SAFE_STOP = "safe stop"
@@ -45,14 +46,19 @@ def run_policy_trials(
     policy: LeadingPolicy,
     seeds: list[int],
     progress: Callable[[int], None] | None = None,
+    fanout: Fanout | None = None,
 ) -> list[PolicyTrial]:
-    """One trial per seed with ``policy`` leading; ``progress(seed)`` after each."""
-    out = []
-    for seed in seeds:
-        out.append(PolicyTrial(run_trial(config, task, policy, seed=seed)))
+    """One trial per seed with ``policy`` leading, on ``fanout`` (serial by default; the policy
+    sent to the workers once); ``progress(seed)`` as each ends."""
+    fanout = fanout or SerialFanout()
+    shared = fanout.put(policy)
+    calls = [(config, task, shared, seed) for seed in seeds]
+
+    def done(index: int, trial: TrialResult) -> None:
         if progress is not None:
-            progress(seed)
-    return out
+            progress(seeds[index])
+
+    return [PolicyTrial(trial) for trial in fanout.map(copy_trial, calls, done)]
 
 
 def trial_lines(trials: list[PolicyTrial]) -> list[str]:

@@ -129,6 +129,23 @@ def run_trial(
     return TrialResult(seed, verdict, note, np.array(times), np.array(angles), np.array(torques), steps, late)
 
 
+def warm_worker() -> None:
+    """What a fan-out's worker does before its first trial: import what a trial runs and build
+    and tick a follower once (its compiled kernels loaded), so no trial's time includes it."""
+    from retouch_console.backend.tasks.task_config import load_task
+    from retouch_console.robot import load_robot
+
+    config, task = load_robot(), load_task()
+    engine = make_engine(config, None, ("follower",), scene=task_scene(task, SceneVariation()), seed=0)
+    engine.tick()
+
+
+def copy_trial(config: RobotConfig, task: TubeTask, recording, seed: int) -> TrialResult:
+    """One randomized trial of ``recording`` (or a ``LeadingPolicy``) by its seed: what a worker
+    of a fan-out runs (module-level, so a Ray task names it instead of shipping it)."""
+    return run_trial(config, task, recording, seed=seed)
+
+
 @dataclass(frozen=True)
 class SessionResult:
     """A ReTouch session: the saved recording's name, the tube's verdict in the session itself,

@@ -1,0 +1,71 @@
+"""``retouch-console bench cluster``: Table I's trials serially and on Ray workers, same verdicts?
+
+The paper's three conditions (×1, ×3, ×3 retouched) are made once in a scratch store, then
+``--trials`` randomized trials of each are copied twice: serially in this process, then as Ray
+tasks (a local Ray of ``--workers`` CPUs, or the cluster at ``--ray-address``). The Ray time
+counts everything a user waits for: starting Ray, the workers' imports and first kernels, the
+recordings sent once. The verdicts and a hash of every trial's traces are compared bit for bit.
+Last line: ``cluster: trials T, serial S s, workers N W s (speed-up X), same verdicts yes|no``.
+
+Wall time is what a cluster buys, so the figures are wall seconds; beside them the serial
+run's CPU seconds (a ratio under 1 means this machine stalled the run) and the load average
+before the run, the machine's own baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+
+def run(argv: list[str]) -> int:
+    from retouch_console.backend.fanout import SerialFanout, add_fanout_arguments, fanout_of_flags
+    from retouch_console.backend.store import RecordingStore
+    from retouch_console.backend.tasks.evaluation import condition_records, prepare, run_conditions
+    from retouch_console.backend.tasks.task_config import load_task
+    from retouch_console.backend.tasks.trial import warm_worker
+    from retouch_console.robot import load_robot
+
+    p = argparse.ArgumentParser(prog="retouch-console bench cluster", description=__doc__)
+    p.add_argument("--trials", type=int, choices=range(1, 201), default=8, metavar="T",
+                   help="trials per condition (1 .. 200, default 8)")
+    p.add_argument("--seed", type=int, default=1000, help="the first trial's seed (default 1000)")
+    add_fanout_arguments(p, "the second pass", lambda text: int(text))
+    args = p.parse_args(argv)
+    if args.workers is None and not args.ray_address:
+        args.workers = 2
+    config, task = load_robot(), load_task()
+    seeds = [args.seed + i for i in range(args.trials)]
+    flags = f"--ray-address {args.ray_address}" if args.ray_address else f"--workers {args.workers}"
+    print(f"command: retouch-console bench cluster --trials {args.trials} --seed {args.seed} {flags}")
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} before the run")
+    with tempfile.TemporaryDirectory() as scratch:
+        store = RecordingStore(scratch)
+        names, _ = prepare(config, task, store, lambda text: None)
+        total = args.trials * len(names)
+
+        start, cpu = time.perf_counter(), time.process_time()
+        serial = run_conditions(config, task, store, names, seeds, fanout=SerialFanout())
+        serial_s, serial_cpu = time.perf_counter() - start, time.process_time() - cpu
+
+        start = time.perf_counter()
+        with fanout_of_flags(args.workers, args.ray_address) as fanout:
+            started = time.perf_counter() - start
+            fanout.warm_up(warm_worker)
+            spread = run_conditions(config, task, store, names, seeds, fanout=fanout)
+            where, workers = fanout.describe(), fanout.workers
+        spread_s = time.perf_counter() - start
+    same = condition_records(serial) == condition_records(spread)
+    print(f"serial: {serial_s:.1f} s wall, {serial_cpu:.1f} s CPU ({total} trials, one core)")
+    print(f"ray: {spread_s:.1f} s wall on {where}, of which {started:.1f} s starting Ray")
+    per_core = total / serial_s * 60.0
+    print(f"throughput: {per_core:.1f} trials/min on one core, {total / spread_s * 60.0:.1f} with {workers}")
+    for s, r in zip(serial, spread):
+        print(f"  {r.key:<11} serial {s.successes}/{len(s.trials)}  workers {r.successes}/{len(r.trials)}")
+    print(
+        f"cluster: trials {total}, serial {serial_s:.1f} s, workers {workers} {spread_s:.1f} s "
+        f"(speed-up {serial_s / spread_s:.2f}), same verdicts {'yes' if same else 'no'}"
+    )
+    return 0 if same else 1
