@@ -128,8 +128,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(p)
     p.set_defaults(func=run_record)
 
+    from retouch_console.commands.batch import add_selection_arguments
+
     p = subparsers.add_parser("copy", help="motion-copy a recording with the simulated follower")
-    p.add_argument("name", nargs="?", default=None, help="recording to replay")
+    p.add_argument("names", nargs="*", metavar="NAME", help="recording(s) to replay (several: one run each)")
+    add_selection_arguments(p, "copy")
     _policy_option(p, "leads the follower instead of a recording (its own pace, its own length)")
     p.add_argument("--speed", type=float, default=1.0, help="speed-up factor k >= 1")
     p.add_argument("--no-save", action="store_true", help="do not save the follower's run")
@@ -137,7 +140,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_copy)
 
     p = subparsers.add_parser("retouch", help="Motion ReTouch of a recording in the simulation")
-    p.add_argument("name", nargs="?", default=None, help="recording to edit")
+    p.add_argument("names", nargs="*", metavar="NAME", help="recording(s) to edit (several: one run each)")
+    add_selection_arguments(p, "retouch")
     _policy_option(p, "leads instead of a recording: the editor corrects what the policy does")
     p.add_argument(
         "--alpha", type=float, default=None, help="internal-division ratio 0..1 (default: [control])"
@@ -441,8 +445,32 @@ def _replay(args: argparse.Namespace, mode: Mode) -> int:
 
 
 def run_copy(args: argparse.Namespace) -> int:
-    return _replay(args, Mode.PLAY)
+    return _one_or_batch(args, copy_one, "copy")
 
 
 def run_retouch(args: argparse.Namespace) -> int:
+    return _one_or_batch(args, retouch_one, "retouch")
+
+
+def copy_one(args: argparse.Namespace, name: str | None) -> int:
+    """``copy`` of one recording (or of ``--policy`` when ``name`` is None)."""
+    args.name = name
+    return _replay(args, Mode.PLAY)
+
+
+def retouch_one(args: argparse.Namespace, name: str | None) -> int:
+    """``retouch`` of one recording (or of ``--policy`` when ``name`` is None)."""
+    args.name = name
     return _replay(args, Mode.RETOUCH)
+
+
+def _one_or_batch(args: argparse.Namespace, one, verb: str) -> int:
+    """One recording (or the policy) as before; several, a tag or fan-out flags: a batch."""
+    from retouch_console.commands.batch import is_batch, run_batch
+
+    names = list(args.names)
+    if args.policy is not None or not is_batch(args, names):
+        if len(names) > 1:
+            raise ConfigError("--policy leads one run: give no recording NAME with it")
+        return one(args, names[0] if names else None)
+    return run_batch(args, names, one, verb)

@@ -21,6 +21,7 @@ from retouch_console.backend.store.info import LIST_HEADER, list_line, summary_l
 from retouch_console.backend.store.paths import DATA_DIR_ENV, SUFFIX, check_name, resolve_data_dir
 from retouch_console.commands.options import add_data_dir, add_force, add_robot
 from retouch_console.commands.terminal import terminal_text
+from retouch_console.errors import ConfigError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,8 +39,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_recover)
 
     p = subparsers.add_parser("speed-up", help="make a new recording played k times faster")
-    p.add_argument("name", help="recording to speed up (left unchanged)")
+    p.add_argument("names", nargs="*", metavar="NAME", help="recording(s) to speed up (left unchanged)")
     p.add_argument("k", type=float, help="speed factor, e.g. 3 (non-integer k resamples)")
+    from retouch_console.commands.batch import add_selection_arguments
+
+    add_selection_arguments(p, "speed up")
     add_data_dir(p)
     p.set_defaults(func=run_speed_up)
 
@@ -137,9 +141,23 @@ def run_recover(args: argparse.Namespace) -> int:
 
 def run_speed_up(args: argparse.Namespace) -> int:
     from retouch_console.backend.edits.speed_up import check_factor
+    from retouch_console.commands.batch import is_batch, run_batch
+
+    check_factor(args.k)
+    if not args.names and args.tag is None:
+        raise ConfigError("give the recording NAME (or several, or --tag TAG)")
+    if is_batch(args, args.names):
+        return run_batch(args, list(args.names), speed_up_one, "speed-up")
+    return speed_up_one(args, args.names[0])
+
+
+def speed_up_one(args: argparse.Namespace, name: str) -> int:
+    """``speed-up`` of one recording."""
+    from retouch_console.backend.edits.speed_up import check_factor
     from retouch_console.commands.edit import warn_over_speed_limit
     from retouch_console.robot import load_robot
 
+    args.name = name
     check_name(args.name)
     check_factor(args.k)
     store = _open(args, create=False)
