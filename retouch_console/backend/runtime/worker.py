@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from retouch_console.backend.runtime.after_tick import AfterTickThread, after_tick_thread
+from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.estop import EmergencyLine
 from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, SCALARS, STATS, UNITS, StateBoard
@@ -513,6 +514,9 @@ def run_worker(
     # Made after the priority was granted, so the after-tick thread inherits it.
     after = hand_over_after_tick(engine, publisher) if options.after_tick_thread else None
     between = BetweenTicks(commands, engine, publisher, recorder, clock, after, estop)
+    # Unpaced, a loop with no motion to run as fast as it can still ticks the world: it rests
+    # one period per tick then (about real time), instead of spinning a whole core for nothing.
+    rest = 0.0 if options.paced else engine.period
     try:
         while between.running and not stop.requested:
             clock.wait(idle=lambda: _housekeeping(house, publisher), before=between)
@@ -522,6 +526,8 @@ def run_worker(
             else:
                 publisher.publish()
             clock.done()
+            if rest and engine.mode == Mode.IDLE:
+                time.sleep(rest)
     finally:
         # Every step runs whatever the one before raised: torque off, the take, the recorder.
         try:
