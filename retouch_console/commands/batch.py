@@ -71,7 +71,8 @@ def run_batch(
         if fanout.workers > 1:
             print(f"workers: {fanout.describe()}")
         calls = [(one, args, name) for name in chosen_names]
-        for index, (status, text) in fanout.in_order(captured_run, calls):
+        # no retry: a run whose worker died after it saved would save its result twice
+        for index, (status, text) in fanout.in_order(captured_run, calls, retry=False):
             print(f"== {terminal_text(chosen_names[index])}")
             sys.stdout.write(text)
             worst = max(worst, status)

@@ -20,7 +20,7 @@ def refuse_three(x):
 class Reversed(Fanout):
     """A backend that finishes its calls last to first (as workers may)."""
 
-    def completed(self, fn, calls):
+    def completed(self, fn, calls, retry=True):
         for index in reversed(range(len(calls))):
             yield index, fn(*calls[index])
 

@@ -27,30 +27,37 @@ class Fanout(abc.ABC):
         so the first real call does not pay for them. Here: nothing (this process is warm)."""
 
     @abc.abstractmethod
-    def completed(self, fn: Callable[..., Any], calls: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+    def completed(
+        self, fn: Callable[..., Any], calls: Sequence[tuple], retry: bool = True
+    ) -> Iterator[tuple[int, Any]]:
         """``(index, fn(*calls[index]))`` for every call, in the order they finish. An exception
-        a call raised is raised here, with its own type."""
+        a call raised is raised here, with its own type. ``retry``: a call whose worker died may
+        run again (a trial: it writes nothing); False for a call that writes (an edit saved
+        before its worker died would be saved twice)."""
 
     def map(
         self,
         fn: Callable[..., Any],
         calls: Sequence[tuple],
         done: Callable[[int, Any], None] | None = None,
+        retry: bool = True,
     ) -> list[Any]:
         """Every call's result, in the calls' order; ``done(index, result)`` as each finishes."""
         results: list[Any] = [None] * len(calls)
-        for index, result in self.completed(fn, calls):
+        for index, result in self.completed(fn, calls, retry):
             results[index] = result
             if done is not None:
                 done(index, result)
         return results
 
-    def in_order(self, fn: Callable[..., Any], calls: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+    def in_order(
+        self, fn: Callable[..., Any], calls: Sequence[tuple], retry: bool = True
+    ) -> Iterator[tuple[int, Any]]:
         """``(index, result)`` in the calls' order, each as soon as it and every call before it
         have finished: what is printed as it comes reads the same however the work was spread."""
         waiting: dict[int, Any] = {}
         following = 0
-        for index, result in self.completed(fn, calls):
+        for index, result in self.completed(fn, calls, retry):
             waiting[index] = result
             while following in waiting:
                 yield following, waiting.pop(following)

@@ -37,6 +37,10 @@ WORKER_ENV = {
 INSTALL = "pip install 'retouch-console[cluster]'"
 
 
+class WorkerDied(RetouchError):
+    """A call's worker died (every try, or the one try of a call that writes)."""
+
+
 def _call(fn: Callable[..., Any], *args: Any) -> Any:
     """What a Ray task runs: ``fn(*args)`` (Ray resolved the shared arguments already)."""
     return fn(*args)
@@ -131,9 +135,12 @@ class RayFanout(Fanout):
         # prepares (a worker's first trial would otherwise pay 1.5 s of it)
         self._warming = [self._task.remote(fn) for _ in range(self.workers)]
 
-    def completed(self, fn: Callable[..., Any], calls: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+    def completed(
+        self, fn: Callable[..., Any], calls: Sequence[tuple], retry: bool = True
+    ) -> Iterator[tuple[int, Any]]:
         ray = self._ray
-        pending = {self._task.remote(fn, *call): index for index, call in enumerate(calls)}
+        task = self._task if retry else self._task.options(max_retries=0)
+        pending = {task.remote(fn, *call): index for index, call in enumerate(calls)}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
@@ -156,9 +163,7 @@ class RayFanout(Fanout):
                 raise cause from None  # the call's own error, with its own one line
             raise RetouchError(f"call {index} failed on a worker: {str(exc).splitlines()[0]}") from None
         except (exceptions.WorkerCrashedError, exceptions.NodeDiedError, exceptions.ObjectLostError) as exc:
-            raise RetouchError(
-                f"call {index}: its worker died {RETRIES + 1} times ({type(exc).__name__})"
-            ) from None
+            raise WorkerDied(f"call {index}: its worker died ({type(exc).__name__})") from None
 
     def describe(self) -> str:
         where = f"the Ray cluster at {self.address}" if self.address else "a local Ray"

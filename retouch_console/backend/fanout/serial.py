@@ -13,6 +13,8 @@ class SerialFanout(Fanout):
 
     workers = 1
 
-    def completed(self, fn: Callable[..., Any], calls: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
+    def completed(
+        self, fn: Callable[..., Any], calls: Sequence[tuple], retry: bool = True
+    ) -> Iterator[tuple[int, Any]]:
         for index, call in enumerate(calls):
             yield index, fn(*call)
