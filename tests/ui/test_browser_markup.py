@@ -38,6 +38,8 @@ LINK = "[x](javascript:window.__pwned=1)"
 SCRIPT = "<script>window.__pwned=1</script>"
 #: A camera's name is an HDF5 group's: no "/" in it.
 CAMERA = "<img src=x onerror=window.__pwned=1>"
+#: A policy's folder name (no "/" in it) and what its config says it was made of.
+POLICY = '<img src=x onerror="window.__pwned=2">'
 #: A typed tag longer than the store takes (40 characters): its refusal quotes it.
 LONG_TAG = IFRAME
 
@@ -89,6 +91,19 @@ def store_root(tmp_path_factory):
         f.attrs["operation"] = np.bytes_(IMG.encode())
     with h5py.File(store.path("broken"), "r+") as f:
         f.attrs["format_version"] = np.bytes_(IFRAME.encode())
+    # a policy folder named by a payload whose config's texts are payloads too
+    import json
+
+    from retouch_console.tools.synthetic import synthetic_policy
+
+    folder = synthetic_policy(root / "policies" / POLICY, duration=0.5)
+    spec = json.loads((folder / "config.json").read_text(encoding="utf-8"))
+    spec.update(
+        created=SCRIPT,
+        lineage=[{"name": IFRAME, "operation": LINK, "duration": 1.0}],
+        training={"seed": BOLD, "epochs": IMG},
+    )
+    (folder / "config.json").write_text(json.dumps(spec), encoding="utf-8")
     return root
 
 
@@ -183,6 +198,26 @@ def test_file_and_typed_markup_shows_as_text_and_runs_nothing(operator, live):
     page.locator('[data-compare="base"] img[data-lane="angle"]').wait_for()
     page.get_by_role("tab", name="Cameras").click()
     shows(page, f"{CAMERA} frame 1 / 5")
+    assert_clean(page)
+
+
+def test_a_policy_of_markup_shows_as_text_leads_and_runs_nothing(operator, live):
+    """A policy folder named by a payload, its config's texts payloads: the Policies panel shows
+    them literally; leading by that name is refused in one notice that quotes it (the door takes
+    only the names a recording may have); the page holds nothing they could have made."""
+    page, cid = operator
+    page.get_by_role("tab", name="Library").click()
+    page.get_by_text("Policies", exact=True).click()
+    assert live.policies.names == [POLICY]
+    shown = "(name) => [...document.querySelectorAll('input')].some((i) => i.value === name)"
+    until(lambda: page.evaluate(shown, POLICY), what="the dropdown showing the policy's name as text")
+    shows(page, f"{POLICY} ({SCRIPT})")  # the summary: its name and when it was made
+    shows(page, f"{IFRAME} {LINK}, 1.00 s")  # what it was trained on
+    shows(page, f"{IMG} epochs, seed {BOLD}")
+    assert_clean(page)
+    page.get_by_role("button", name="Lead with this policy", exact=True).click()
+    notice(page, POLICY, "not a valid recording name")
+    assert live.leading_policy is None
     assert_clean(page)
 
 
