@@ -1,10 +1,12 @@
 """Render the simulated CRANE-X7 with MuJoCo's offscreen renderer: ``docs/crane_x7.png``.
 
-Run from the repository: ``MUJOCO_GL=egl python3 examples/01_render_arm.py``.
+Run from the repository: ``MUJOCO_GL=egl python3 examples/01_render_arm.py [--out PNG]`` (the
+picture goes to ``--out``, by default ``docs/crane_x7.png``).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 from pathlib import Path
 
@@ -39,9 +41,12 @@ def render(config, q: np.ndarray, width: int = 480, height: int = 560) -> np.nda
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    default = Path(__file__).resolve().parents[1] / "docs" / "crane_x7.png"
+    parser.add_argument("--out", type=Path, default=default, help="the picture (PNG)")
+    out = parser.parse_args().out
     config = load_robot()
     images = [render(config, q) for q in POSES.values()]
-    out = Path(__file__).resolve().parents[1] / "docs" / "crane_x7.png"
     Image.fromarray(np.concatenate(images, axis=1)).save(out)
     print(f"wrote {out}")
 
