@@ -92,13 +92,17 @@ RESET_NEXT = (
 def page_style(estop_uuid: str) -> str:
     """The console's CSS (one ``<style>`` in the page): the e-stop's dock region above viser's
     popups (a plot's or image's full view: Mantine modals at z-index 200; lists and tooltips at
-    300 and up stay above the dock; the command palette, Ctrl+K, still covers it), those
-    popups beside the left dock rather than across it, and the stale-state line that shows
-    itself after :data:`STALE_SECONDS`."""
+    300 and up stay above the dock), and above the command palette while it is open (Ctrl+K:
+    its overlay is at 9999, and nothing else can be open then), those popups beside the left
+    dock rather than across it, and the stale-state line that shows itself after
+    :data:`STALE_SECONDS`."""
     button = f'[id="{estop_uuid}"]'
+    dock = f"[data-dock-region]:has({button}),[data-floating-window]:has({button})"
+    palette_open = "body:has(.mantine-Spotlight-root)"
     return (
         "<style>"
-        f"[data-dock-region]:has({button}),[data-floating-window]:has({button}){{z-index:250 !important}}"
+        f"{dock}{{z-index:250 !important}}"
+        f"{palette_open} :is({dock}){{z-index:10000 !important}}"
         ".mantine-Modal-inner{justify-content:flex-end !important}"
         "@keyframes retouch-stale{to{visibility:visible}}"
         ".retouch-stale{visibility:hidden;color:#c92a2a;font-weight:600;font-size:12px;"

@@ -307,6 +307,30 @@ def test_escape_closes_a_plots_full_view_without_stopping_and_the_estop_stays_on
     settle_live(live)
 
 
+PALETTE = """() => {
+  const found = [...document.querySelectorAll('input')].find(
+    (i) => i.closest('[class*="Spotlight"], [class*="spotlight"]'));
+  return found ? getComputedStyle(found.closest('[class*="Spotlight-root"], [class*="Modal-root"],'
+    + ' [class*="Spotlight"]')).zIndex || 'auto' : null;
+}"""
+
+
+def test_the_command_palette_leaves_the_estop_on_top_and_clickable(operator, live):
+    """Ctrl+K opens viser's command palette over the page; the E-STOP button stays above it,
+    and a click on it stops the loop with the palette open."""
+    page, _ = operator
+    settle_live(live)
+    uid = live.estop._impl.uuid
+    page.locator("body").click(position={"x": 640, "y": 400})  # the page has the keyboard
+    page.keyboard.press("Control+k")
+    until(lambda: page.evaluate(PALETTE) is not None, what="the command palette to open")
+    assert page.evaluate(ESTOP_ON_TOP, uid)
+    page.locator(f'[id="{uid}"]').click(timeout=10_000)  # the button (the palette lists one too)
+    until(lambda: live.runtime.state().safety.state != "ok", what="the button's stop")
+    page.keyboard.press("Escape")
+    settle_live(live)
+
+
 def test_the_keys_line_and_the_hint_name_the_estop_key(operator, live):
     page, _ = operator
     page.get_by_text("Shift+Space emergency stop").first.wait_for()
