@@ -2,13 +2,13 @@
 
 The console never calls the loop directly: it starts a :class:`Runtime` (which spawns the loop
 process, simulated arms included), sends it commands and reads state snapshots from shared
-memory. This script does the same without a browser: it records a take of about 1.5 s while
+memory. This script does the same without a browser: it records a take of about 1.3 s while
 moving the leader's virtual hand 3 cm sideways (the follower follows by bilateral control),
 stops the take (the runtime saves it), reads a snapshot and stops the loop. ``with Runtime(...)``
 stops the loop process and releases its shared memory on every exit path, so nothing is left
 running when the script ends.
 
-Run from the repository: ``python examples/04_runtime_door.py [--data-dir DIR]`` (about 10 s:
+Run from the repository: ``python examples/04_runtime_door.py [--data-dir DIR]`` (about 6 s:
 most of it the loop process's start; the take goes into DIR, by default a temporary folder).
 """
 
@@ -25,7 +25,7 @@ import numpy as np
 from retouch_console.backend.runtime import Mode, Runtime, RuntimeOptions, SetHandTarget, SetMode, Stop
 
 #: How far the leader's hand is moved [m] (world y, sideways) and over how long [s].
-SHIFT, SECONDS = 0.03, 1.5
+SHIFT, SECONDS = 0.03, 1.0
 
 
 def wait_for(check, seconds: float = 30.0):

@@ -12,7 +12,7 @@ needs no Ray.
 The recording is a 0.4 s hold of the home pose (the tube is never touched), so every verdict is
 "missed"; what differs between seeds is where the randomized tube ends up.
 
-Run from the repository: ``python examples/08_fanout_trials.py`` (about 10 s; writes nothing).
+Run from the repository: ``python examples/08_fanout_trials.py`` (a few seconds; writes nothing).
 """
 
 from __future__ import annotations
