@@ -51,8 +51,9 @@ def main() -> None:
           "(the follower is pulled towards the leader, the leader back)")
     print(f"  command to the follower: angle {result.command.angle[shoulder]:.4f} rad, "
           f"velocity {result.command.velocity[shoulder]:+.3f} rad/s (the leader's responses)")
-    # Gravity compensation sits in both references too (the disturbance observer's share);
-    # the position channel's part is the difference between the two.
+    # The two references are not exactly opposite: each also holds its unit's disturbance
+    # observer estimate (gravity, friction, and here the leader's sudden step); the position
+    # and force channels' share shows in their difference.
     assert tau_f - tau_l > 0, "the follower should be pushed towards the leader"
     print(f"controller step done: follower - leader torque {tau_f - tau_l:+.3f} N·m on '{joint}'")
 
