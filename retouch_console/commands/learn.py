@@ -1,5 +1,6 @@
 """``train``: a bilateral policy from recordings (the ``[learn]`` extra: PyTorch on the CPU);
-``demonstrate``: a demonstration of the test-tube transfer to train on.
+``demonstrate``: a demonstration of the test-tube transfer to train on (``--seed``: varied as a
+person's repeats and a trial's scene are, the seed's variation printed).
 
     retouch-console train NAME [NAME ...] [--out DIR] [--epochs N] [--seed S]
     retouch-console demonstrate [--seed S] [--name NAME]
@@ -35,6 +36,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--hidden", type=count(1, MAX_HIDDEN), default=400, help="LSTM units per layer (default 400)"
     )
     p.add_argument("--layers", type=count(1, MAX_LAYERS), default=2, help="LSTM layers (default 2)")
+    p.add_argument(
+        "--learning-rate", type=float, default=1e-3, metavar="R", help="Adam's learning rate (default 1e-3)"
+    )
+    p.add_argument("--noise", type=float, default=None, help="input noise (default: [policy] input_noise)")
+    p.add_argument(
+        "--gripper-weight",
+        type=float,
+        default=None,
+        help="the gripper's loss weight (default: [policy] gripper_weight)",
+    )
+    p.add_argument(
+        "--angle-noise", type=float, default=None, metavar="RAD", help="[policy] angle_noise, in rad"
+    )
+    p.add_argument(
+        "--velocity-noise", type=float, default=None, help="[policy] velocity_noise (normalised units)"
+    )
     add_seed(p, 0, "the weights' initialisation and the training noise")
     add_data_dir(p)
     add_no_progress(p)
@@ -45,7 +62,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="record the scripted demonstration of the test-tube transfer (bilateral, simulated)",
         description="Record the test-tube transfer by bilateral control with the scripted demonstrator.",
     )
-    add_seed(p, None, "the encoders' noise on both arms (none: the noiseless original)")
+    add_seed(
+        p,
+        None,
+        "the demonstration's variation: the tube's start and the frictions within a trial's"
+        " randomization, the hand's timing, the encoders' noise (none: the noiseless original)",
+    )
     p.add_argument("--name", default=None, help="the recording's name (default: tube-demo-SEED)")
     add_data_dir(p)
     p.set_defaults(func=run_demonstrate)
@@ -54,7 +76,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_demonstrate(args: argparse.Namespace) -> int:
     from retouch_console.backend.store import RecordingStore
     from retouch_console.backend.store.paths import check_name
-    from retouch_console.backend.tasks.demonstrator import record_demonstration
+    from retouch_console.backend.tasks.demonstrator import (
+        demo_variation,
+        demonstration_waypoints,
+        record_demonstration,
+    )
+    from retouch_console.backend.tasks.task_config import load_task
     from retouch_console.errors import RefusedError
     from retouch_console.robot import load_robot
 
@@ -64,9 +91,17 @@ def run_demonstrate(args: argparse.Namespace) -> int:
     if store.exists(name):
         raise RefusedError(f"a recording named {name!r} exists already; choose another --name")
     store.check_writable()
+    config, task = load_robot(), load_task()
+    variation = None
+    if args.seed is not None:
+        segments = len(demonstration_waypoints(config, task).times) - 1
+        variation = demo_variation(task, args.seed, segments)
+        print(variation.describe())
     with tempfile.TemporaryDirectory() as folder:  # the demonstrator saves under its own name
         scratch = RecordingStore(folder)
-        saved, _, verdict, _ = record_demonstration(load_robot(), scratch, noise_seed=args.seed)
+        saved, _, verdict, _ = record_demonstration(
+            config, scratch, task, noise_seed=args.seed, variation=variation
+        )
         store.save(scratch.load(saved), name)
     take = store.info(name)
     print(f"demonstrated: saved '{name}' ({take.duration:.2f} s, {verdict.outcome})")
@@ -103,8 +138,22 @@ def run_train(args: argparse.Namespace) -> int:
         raise RefusedError(f"no recording named {missing[0]!r} in {store.root}")
     torch_module()  # say how to install it before loading anything
     data = training_set([store.load(name) for name in args.names], config)
-    options = TrainOptions(epochs=args.epochs, seed=args.seed, hidden=args.hidden, layers=args.layers)
-    noise = config.policy.input_noise
+    policy = config.policy
+    options = TrainOptions(
+        epochs=args.epochs,
+        seed=args.seed,
+        hidden=args.hidden,
+        layers=args.layers,
+        learning_rate=args.learning_rate,
+        noise=args.noise,
+        gripper_weight=args.gripper_weight,
+        angle_noise=args.angle_noise,
+        velocity_noise=args.velocity_noise,
+    )
+    noise = policy.input_noise if args.noise is None else args.noise
+    gripper_weight = policy.gripper_weight if args.gripper_weight is None else args.gripper_weight
+    angle_noise = policy.angle_noise if args.angle_noise is None else args.angle_noise
+    velocity_noise = policy.velocity_noise if args.velocity_noise is None else args.velocity_noise
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -117,7 +166,17 @@ def run_train(args: argparse.Namespace) -> int:
             bar.set_postfix(loss=f"{loss:.4f}")
 
     try:
-        trained = train(data, options, noise, progress)
+        trained = train(
+            data,
+            options,
+            noise,
+            progress,
+            gripper=config.gripper_index,
+            gripper_weight=gripper_weight,
+            angle_noise=angle_noise,
+            warmup=policy.warmup_steps,
+            velocity_noise=velocity_noise,
+        )
     finally:
         if bar is not None:
             bar.close()

@@ -29,6 +29,9 @@ class PolicySetup:
     input_noise: float
     inference_budget: float = 0.01
     warmup_steps: int = 10
+    gripper_weight: float = 1.0
+    angle_noise: float = 0.0
+    velocity_noise: float | None = None
 
     def decimation(self, control_rate: float) -> int:
         """Control ticks per policy step (the control rate [Hz] must be a multiple of ``rate``)."""
@@ -61,4 +64,21 @@ def read_policy(reader: Any | None) -> PolicySetup:
     warmup = reader.get("warmup_steps", int, DEFAULT_POLICY.warmup_steps)
     if not 0 <= warmup <= 1000:
         reader.fail("[policy] warmup_steps must be within 0 .. 1000")
-    return PolicySetup(rate=rate, input_noise=noise, inference_budget=budget, warmup_steps=warmup)
+    gripper_weight = reader.get("gripper_weight", float, DEFAULT_POLICY.gripper_weight)
+    if not 0 < gripper_weight <= 1000:
+        reader.fail("[policy] gripper_weight must be > 0 and at most 1000")
+    angle_noise = reader.get("angle_noise", float, DEFAULT_POLICY.angle_noise)
+    if not 0 <= angle_noise <= 0.1:
+        reader.fail("[policy] angle_noise must be within 0 .. 0.1 rad")
+    velocity_noise = reader.get("velocity_noise", float, None)
+    if velocity_noise is not None and not 0 <= velocity_noise <= 10:
+        reader.fail("[policy] velocity_noise must be within 0 .. 10 (normalised units)")
+    return PolicySetup(
+        rate=rate,
+        input_noise=noise,
+        inference_budget=budget,
+        warmup_steps=warmup,
+        gripper_weight=gripper_weight,
+        angle_noise=angle_noise,
+        velocity_noise=velocity_noise,
+    )

@@ -3,6 +3,7 @@ and ``evaluate --policy`` (no torch: a ``synthetic_policy`` leads)."""
 
 import re
 
+import numpy as np
 import pytest
 
 from retouch_console.backend.store import RecordingStore
@@ -75,7 +76,53 @@ def test_evaluate_policy_prints_each_trial_and_the_policy_line(world, capsys):
 def test_demonstrate_records_the_tube_transfer_under_its_seed(tmp_path, capsys):
     data = ["--data-dir", str(tmp_path)]
     assert main(["demonstrate", "--seed", "3", *data]) == 0
-    assert capsys.readouterr().out.strip() == "demonstrated: saved 'tube-demo-3' (24.00 s, success)"
+    said, saved = capsys.readouterr().out.strip().splitlines()
+    assert re.fullmatch(
+        r"seed 3: tube \([+-]\d\.\d\d, [+-]\d\.\d\d\) mm, friction ×\d\.\d{3}, segment times"
+        r" ×\d\.\d{3}\.\.×\d\.\d{3}, encoder noise 0\.5 mrad",
+        said,
+    )
+    assert saved == "demonstrated: saved 'tube-demo-3' (24.00 s, success)"
     assert RecordingStore(tmp_path).names() == ["tube-demo-3"]  # nothing else lands in the folder
     assert main(["demonstrate", "--seed", "3", *data]) == 2  # refused before any work
     assert "exists already" in capsys.readouterr().err
+
+
+def test_a_demonstration_seed_varies_the_scene_and_the_timing_within_the_trials_bounds():
+    from retouch_console.backend.tasks.demonstrator import (
+        demo_variation,
+        demonstration_waypoints,
+        varied_waypoints,
+    )
+    from retouch_console.backend.tasks.task_config import load_task
+    from retouch_console.robot import load_robot
+
+    task = load_task()
+    nominal = demonstration_waypoints(load_robot(), task)
+    segments = len(nominal.times) - 1
+    draws = [demo_variation(task, k, segments) for k in range(1, 21)]
+    for v in draws:
+        assert max(abs(c) for c in v.tube_offset) <= task.tube_offset
+        assert abs(v.friction_scale - 1.0) <= task.friction_scale
+        assert v.segment_factors.shape == (segments,) and abs(v.segment_factors - 1.0).max() <= 0.03
+        assert v.noise_std == task.noise_std
+    assert len({v.tube_offset for v in draws}) == len(draws)  # every seed another scene
+    again = demo_variation(task, 7, segments)
+    assert again.tube_offset == draws[6].tube_offset
+    assert (again.segment_factors == draws[6].segment_factors).all()
+    varied = varied_waypoints(nominal, draws[0])
+    assert varied.duration == nominal.duration and (np.diff(varied.times) > 0).all()
+    assert not np.allclose(varied.times, nominal.times)
+    moved = varied.positions - nominal.positions
+    assert np.allclose(moved[1:5, :2], draws[0].tube_offset)  # the hand reaches for the tube where it is
+    assert np.allclose(moved[5:], 0.0) and np.allclose(moved[:, 2], 0.0)
+    assert varied_waypoints(nominal, None) is nominal
+
+
+def test_the_same_demonstration_seed_gives_the_same_recording_bit_for_bit(tmp_path, capsys):
+    for folder in ("a", "b"):
+        assert main(["demonstrate", "--seed", "4", "--data-dir", str(tmp_path / folder)]) == 0
+    capsys.readouterr()
+    a, b = (RecordingStore(tmp_path / f).load("tube-demo-4") for f in ("a", "b"))
+    assert np.array_equal(a.units["follower"].angle, b.units["follower"].angle)
+    assert np.array_equal(a.command.torque, b.command.torque)

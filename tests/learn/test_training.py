@@ -136,3 +136,36 @@ def test_the_train_command(tmp_path, capsys):
     assert main(["train", "no-such", "--data-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "data folder" in err and "no recording named 'no-such'" in err
+
+
+def test_the_gripper_s_channels_weigh_in_the_loss_as_asked():
+    from retouch_console.backend.learn.training import channel_weights
+
+    w = channel_weights(24, 7, 10.0)
+    assert w.mean() == pytest.approx(1.0)
+    assert w[[7, 15, 23]] == pytest.approx([w[7]] * 3) and w[7] / w[0] == pytest.approx(10.0)
+    assert np.allclose(np.delete(w, [7, 15, 23]), w[0])
+    assert np.allclose(channel_weights(24, None, 10.0), 1.0)
+
+
+def test_the_warm_up_steps_read_the_start_at_rest_and_are_out_of_the_loss(data):
+    from retouch_console.backend.learn.training import padded
+
+    x0, y0, m0 = padded(data)
+    x, y, m = padded(data, warmup=5)
+    n = data.inputs.mean.shape[0] // 3
+    assert x.shape[1] == x0.shape[1] + 5 and (m[:, :5] == 0).all() and np.array_equal(m[:, 5:], m0)
+    assert np.array_equal(x[:, 5:], x0) and np.array_equal(y[:, 5:], y0)
+    rest = data.inputs.invert(x[0, 0].astype(float))
+    assert np.allclose(rest[:n], data.start[:n], atol=1e-5) and np.allclose(rest[n : 2 * n], 0.0, atol=1e-5)
+    assert np.allclose(rest[2 * n :], data.start[2 * n :], atol=1e-5)
+    assert (x[:, :5] == x[:1, :1]).all()  # every sequence, every warm-up step the same rest
+
+
+def test_the_weighted_warm_started_angle_noised_training_is_seeded(data, config):
+    extra = {"gripper": config.gripper_index, "gripper_weight": 5.0, "angle_noise": 0.003, "warmup": 3}
+    first = train(data, SMALL, noise=0.1, **extra)
+    again = train(data, SMALL, noise=0.1, **extra)
+    assert all(torch.equal(first.weights[k], again.weights[k]) for k in first.weights)
+    plain = train(data, SMALL, noise=0.1)
+    assert first.losses != plain.losses

@@ -37,6 +37,16 @@ class TrainOptions:
     window: int = 50
     learning_rate: float = 1e-3
     noise: float | None = None
+    #: the loss's weight of the gripper's three target channels (θ, θ̇, τ) against 1 for every
+    #: other channel (None: the robot's ``[policy] gripper_weight``)
+    gripper_weight: float | None = None
+    #: noise [rad] on the input angles whose target is the move from the noisy angle (the
+    #: follower put off its path, the command bringing it back; None: ``[policy] angle_noise``)
+    angle_noise: float | None = None
+    #: noise [normalised units] on the input velocities instead of ``noise`` (None: the same):
+    #: a network that can read the follower's velocity learns to copy it into the next move, and
+    #: leading, the follower it speeds up speeds it up
+    velocity_noise: float | None = None
 
 
 @dataclass
@@ -49,21 +59,38 @@ class Trained:
     seconds: float = 0.0
 
 
-def padded(data: TrainingSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def padded(data: TrainingSet, warmup: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every sequence normalised and padded to the longest: inputs (B, T, in), targets
-    (B, T, out) and the mask (B, T) of real steps."""
-    longest = max(s.inputs.shape[0] for s in data.sequences)
+    (B, T, out) and the mask (B, T) of real steps. warmup: steps put before every sequence,
+    masked out of the loss, that read the start at rest as a leading policy's warm-up does
+    (the angle and torque of ``data.start``, no velocity): the state a run leads from is the
+    state the network was trained from."""
+    longest = max(s.inputs.shape[0] for s in data.sequences) + warmup
     b, n_in, n_out = len(data.sequences), data.inputs.mean.shape[0], data.targets.mean.shape[0]
     x = np.zeros((b, longest, n_in), np.float32)
     y = np.zeros((b, longest, n_out), np.float32)
     mask = np.zeros((b, longest), np.float32)
+    if warmup:
+        n = n_in // 3
+        at_rest = np.concatenate([data.start[:n], np.zeros(n), data.start[2 * n :]])
+        x[:, :warmup] = data.inputs.apply(at_rest)
     for i, sequence in enumerate(data.sequences):
-        t = sequence.inputs.shape[0]
-        x[i, :t] = data.inputs.apply(sequence.inputs)
-        y[i, :t] = data.targets.apply(sequence.targets)
+        t = warmup + sequence.inputs.shape[0]
+        x[i, warmup:t] = data.inputs.apply(sequence.inputs)
+        y[i, warmup:t] = data.targets.apply(sequence.targets)
         x[i, t:] = x[i, t - 1]  # padding holds the last step (masked out of the loss)
-        mask[i, :t] = 1.0
+        mask[i, warmup:t] = 1.0
     return x, y, mask
+
+
+def channel_weights(n_out: int, gripper: int | None, weight: float) -> np.ndarray:
+    """The loss's weight of every target channel (n_out,): ``weight`` on the three channels of
+    joint ``gripper`` (θ, θ̇, τ; None: no gripper), 1 elsewhere; scaled to a mean of 1."""
+    w = np.ones(n_out, np.float32)
+    if gripper is not None:
+        n = n_out // 3
+        w[[gripper, n + gripper, 2 * n + gripper]] = weight
+    return w / w.mean()
 
 
 def train(
@@ -71,16 +98,35 @@ def train(
     options: TrainOptions,
     noise: float,
     progress: Callable[[int, float], None] | None = None,
+    gripper: int | None = None,
+    gripper_weight: float = 1.0,
+    angle_noise: float = 0.0,
+    warmup: int = 0,
+    velocity_noise: float | None = None,
 ) -> Trained:
-    """Train a fresh model on ``data``; ``progress(epoch, loss)`` after each epoch."""
+    """Train a fresh model on ``data``; ``progress(epoch, loss)`` after each epoch. gripper: the
+    gripper's joint index, its channels weighted ``gripper_weight`` in the loss; angle_noise [rad]:
+    noise on the input angles, taken off the angle's target too (:class:`TrainOptions`); warmup:
+    the leading policy's warm-up steps, put before every sequence (:func:`padded`);
+    velocity_noise: the input velocities' noise instead of ``noise`` (None: ``noise``)."""
     torch = torch_module()
     torch.manual_seed(options.seed)
     rng = np.random.default_rng(options.seed)
-    x_np, y_np, mask_np = padded(data)
+    x_np, y_np, mask_np = padded(data, warmup)
     x_all, y_all, mask_all = (torch.from_numpy(a) for a in (x_np, y_np, mask_np))
     shape = ModelShape(data.inputs.mean.shape[0], data.targets.mean.shape[0], options.hidden, options.layers)
     model = build_model(shape)
     optimiser = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
+    n_out = y_np.shape[2]
+    n = n_out // 3
+    weights = torch.from_numpy(channel_weights(n_out, gripper, gripper_weight))
+    # an angle put off by e [rad] is e / scale in the input's units and, the target being the
+    # move from that angle, −e / scale in the target's
+    in_scale = torch.from_numpy(data.inputs.scale[:n].astype(np.float32))
+    out_scale = torch.from_numpy(data.targets.scale[:n].astype(np.float32))
+    spread = torch.full((x_np.shape[2],), float(noise))  # each input channel's noise
+    if velocity_noise is not None:
+        spread[n : 2 * n] = float(velocity_noise)
     started, losses = time.process_time(), []
     length = x_np.shape[1]
     phases: dict[str, list[int]] = {}
@@ -96,14 +142,19 @@ def train(
             x = x_epoch[:, begin : begin + options.window]
             y = y_epoch[:, begin : begin + options.window]
             mask = mask_epoch[:, begin : begin + options.window]
-            if noise > 0:
-                x = x + noise * torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
+            if noise > 0 or velocity_noise:
+                x = x + spread * torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
+            if angle_noise > 0:
+                draw = rng.standard_normal((*x.shape[:2], n)).astype(np.float32)
+                off = angle_noise * torch.from_numpy(draw)
+                x = torch.cat([x[..., :n] + off / in_scale, x[..., n:]], dim=2)
+                y = torch.cat([y[..., :n] - off / out_scale, y[..., n:]], dim=2)
             prediction, state = model(x, state)
             state = tuple(s.detach() for s in state)  # carried on, but no gradient through it
             real = float(mask.sum())
             if real == 0:
                 continue
-            loss = (((prediction - y) ** 2).mean(dim=2) * mask).sum() / real
+            loss = ((((prediction - y) ** 2) * weights).mean(dim=2) * mask).sum() / real
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

@@ -10,6 +10,7 @@ tube through the bilateral force channel.
 from __future__ import annotations
 
 import tempfile
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -20,8 +21,9 @@ from retouch_console.backend.runtime.rig import home_pose
 from retouch_console.backend.tasks.detector import axis_at_height
 from retouch_console.backend.tasks.ik import SiteIK
 from retouch_console.backend.tasks.plan import TransferPlan, Waypoints
+from retouch_console.backend.tasks.scene import SceneVariation
 from retouch_console.backend.tasks.scenes import task_scene
-from retouch_console.backend.tasks.task_config import TubeTask, load_task
+from retouch_console.backend.tasks.task_config import TubeTask, load_take_bounds, load_task
 from retouch_console.backend.tasks.trial import TubeWatch, judge_rig, tube_pose
 from retouch_console.robot.config import RobotConfig
 from retouch_console.robot.description import arm_model
@@ -34,6 +36,65 @@ POSTURE_STIFFNESS, POSTURE_DAMPING = 1.0, 0.05
 GRIP_TORQUE = 0.6
 #: The demonstrator's alignment: reaction delay [s], integral gain [1/s], top correction rate [m/s].
 ALIGN_DELAY, ALIGN_GAIN, ALIGN_MAX_RATE = 0.2, 2.0, 0.01
+#: Mixed into a seeded demonstration's seed so its draws never repeat the encoders' noise.
+_STREAM = 0xDE30
+#: The waypoints the hand aims at where it sees the tube (approach, reach, grasp, lift: the tube's
+#: start moved, the hand goes there; from the carry on it aims at the target hole as nominal).
+_AT_THE_TUBE = slice(1, 5)
+
+
+@dataclass(frozen=True)
+class DemoVariation:
+    """One seeded demonstration: the scene as a trial randomizes it (the tube and rack A moved
+    by tube_offset (x, y) [m], every friction × friction_scale, within ``[randomization]``), the
+    hand's segment durations × segment_factors (K − 1,) (``[takes] timing_jitter``, the motion's
+    total kept), and the encoders' noise [rad] on both arms."""
+
+    seed: int
+    tube_offset: tuple[float, float]
+    friction_scale: float
+    segment_factors: np.ndarray
+    noise_std: float
+
+    def scene_variation(self) -> SceneVariation:
+        return SceneVariation(self.tube_offset, self.friction_scale)
+
+    def describe(self) -> str:
+        x, y = self.tube_offset
+        f = self.segment_factors
+        return (
+            f"seed {self.seed}: tube ({x * 1e3:+.2f}, {y * 1e3:+.2f}) mm,"
+            f" friction ×{self.friction_scale:.3f},"
+            f" segment times ×{f.min():.3f}..×{f.max():.3f}, encoder noise {self.noise_std * 1e3:g} mrad"
+        )
+
+
+def demo_variation(task: TubeTask, seed: int, segments: int) -> DemoVariation:
+    """The variation of demonstration seed ``seed`` for a script of ``segments`` segments: every
+    draw uniform within the trials' randomization (tube, friction) and the takes' timing jitter,
+    in a fixed order (the same seed, the same demonstration bit for bit)."""
+    rng = np.random.default_rng([_STREAM, int(seed)])
+    offset = rng.uniform(-task.tube_offset, task.tube_offset, 2)
+    scale = 1.0 + rng.uniform(-task.friction_scale, task.friction_scale)
+    jitter = load_take_bounds().timing_jitter
+    factors = 1.0 + rng.uniform(-jitter, jitter, segments)
+    tube = (float(offset[0]), float(offset[1]))
+    return DemoVariation(int(seed), tube, float(scale), factors, task.noise_std)
+
+
+def varied_waypoints(waypoints: Waypoints, variation: DemoVariation | None) -> Waypoints:
+    """``waypoints`` as the varied demonstration's hand goes through them: the segments re-timed
+    (each × its factor, scaled back to the whole's length) and the poses at the tube moved with
+    it. None: the waypoints as they are."""
+    if variation is None:
+        return waypoints
+    durations = np.diff(waypoints.times) * variation.segment_factors
+    durations *= waypoints.duration / durations.sum()
+    times = np.concatenate([[0.0], np.cumsum(durations)])
+    times[-1] = waypoints.duration  # the sum's rounding: the take ends where the nominal does
+    positions = waypoints.positions.copy()
+    positions[_AT_THE_TUBE, :2] += np.asarray(variation.tube_offset)
+    return Waypoints(times, positions, waypoints.quaternions, waypoints.fingers, waypoints.phases)
 
 
 def home_hand_pose(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -162,9 +223,12 @@ def demonstration_waypoints(config: RobotConfig, task: TubeTask) -> Waypoints:
     return waypoints
 
 
-def demonstration_script(config: RobotConfig, task: TubeTask) -> tuple[WaypointScript, Waypoints]:
-    """The leader hand's script (positions, orientations, gripper commands) and its waypoints."""
-    w = demonstration_waypoints(config, task)
+def demonstration_script(
+    config: RobotConfig, task: TubeTask, variation: DemoVariation | None = None
+) -> tuple[WaypointScript, Waypoints]:
+    """The leader hand's script (positions, orientations, gripper commands) and its waypoints
+    (varied by ``variation``, if given)."""
+    w = varied_waypoints(demonstration_waypoints(config, task), variation)
     commands = gripper_command(config.virtual_hand, w.fingers)
     # A hand that squeezes a tube closes fully: the tube, not the hand, stops the fingers.
     squeeze = w.fingers <= TransferPlan(config, task).finger_squeeze + 1e-9
@@ -179,31 +243,34 @@ def record_demonstration(
     progress=None,
     observer=None,
     noise_seed: int | None = None,
+    variation: DemoVariation | None = None,
 ):
     """Record the demonstration by bilateral control into ``store`` as :data:`DEMO_NAME`.
 
     noise_seed: None (the original: noiseless encoders), or the seed of the task's encoder noise
     on both arms: another take of the same script, as a person never repeats a demonstration to
-    the encoder tick. observer(engine), if given, is called with the progress (every 0.5 s of
-    the take). Returns (name, summary, verdict, engine). The take is recorded in a scratch store
-    first, so only the named recording lands in ``store``.
+    the encoder tick. variation (:func:`demo_variation`), if given: the scene, the hand's timing
+    and its reach for the tube varied as a person's repeats and a trial's scene are (the
+    encoders' noise still seeded by ``noise_seed``). observer(engine), if given, is called with
+    the progress (every 0.5 s of the take). Returns (name, summary, verdict, engine). The take
+    is recorded in a scratch store first, so only the named recording lands in ``store``.
     """
     from retouch_console.backend.store import RecordingStore
 
     task = task or load_task()
-    script, waypoints = demonstration_script(config, task)
+    script, waypoints = demonstration_script(config, task, variation)
     with tempfile.TemporaryDirectory() as scratch:
         scratch_store = RecordingStore(scratch)
         engine = make_engine(
             config,
             scratch_store,
             ("leader", "follower"),
-            scene=task_scene(task),
+            scene=task_scene(task, variation.scene_variation() if variation is not None else None),
             seed=noise_seed,
         )
         if noise_seed is not None:
             for arm in engine.arms.values():
-                arm.noise_std = task.noise_std
+                arm.noise_std = task.noise_std if variation is None else variation.noise_std
         watch = TubeWatch(task, engine.rig)
         leader = engine.arms["leader"]
         start = leader.time
