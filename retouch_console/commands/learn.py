@@ -50,6 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--angle-noise", type=float, default=None, metavar="RAD", help="[policy] angle_noise, in rad"
     )
     p.add_argument(
+        "--angle-drift", type=float, default=None, metavar="S", help="[policy] angle_drift, in s"
+    )
+    p.add_argument(
         "--velocity-noise", type=float, default=None, help="[policy] velocity_noise (normalised units)"
     )
     add_seed(p, 0, "the weights' initialisation and the training noise")
@@ -149,11 +152,13 @@ def run_train(args: argparse.Namespace) -> int:
         gripper_weight=args.gripper_weight,
         angle_noise=args.angle_noise,
         velocity_noise=args.velocity_noise,
+        angle_drift=args.angle_drift,
     )
     noise = policy.input_noise if args.noise is None else args.noise
     gripper_weight = policy.gripper_weight if args.gripper_weight is None else args.gripper_weight
     angle_noise = policy.angle_noise if args.angle_noise is None else args.angle_noise
     velocity_noise = policy.velocity_noise if args.velocity_noise is None else args.velocity_noise
+    angle_drift = policy.angle_drift if args.angle_drift is None else args.angle_drift
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -176,6 +181,7 @@ def run_train(args: argparse.Namespace) -> int:
             angle_noise=angle_noise,
             warmup=policy.warmup_steps,
             velocity_noise=velocity_noise,
+            angle_drift=angle_drift,
         )
     finally:
         if bar is not None:

@@ -32,6 +32,7 @@ class PolicySetup:
     gripper_weight: float = 1.0
     angle_noise: float = 0.0
     velocity_noise: float | None = None
+    angle_drift: float = 0.0
 
     def decimation(self, control_rate: float) -> int:
         """Control ticks per policy step (the control rate [Hz] must be a multiple of ``rate``)."""
@@ -73,6 +74,9 @@ def read_policy(reader: Any | None) -> PolicySetup:
     velocity_noise = reader.get("velocity_noise", float, None)
     if velocity_noise is not None and not 0 <= velocity_noise <= 10:
         reader.fail("[policy] velocity_noise must be within 0 .. 10 (normalised units)")
+    angle_drift = reader.get("angle_drift", float, DEFAULT_POLICY.angle_drift)
+    if not 0 <= angle_drift <= 60:
+        reader.fail("[policy] angle_drift must be within 0 .. 60 s")
     return PolicySetup(
         rate=rate,
         input_noise=noise,
@@ -81,4 +85,5 @@ def read_policy(reader: Any | None) -> PolicySetup:
         gripper_weight=gripper_weight,
         angle_noise=angle_noise,
         velocity_noise=velocity_noise,
+        angle_drift=angle_drift,
     )

@@ -162,10 +162,26 @@ def test_the_warm_up_steps_read_the_start_at_rest_and_are_out_of_the_loss(data):
     assert (x[:, :5] == x[:1, :1]).all()  # every sequence, every warm-up step the same rest
 
 
-def test_the_weighted_warm_started_angle_noised_training_is_seeded(data, config):
+@pytest.mark.parametrize("angle_drift", [0.0, 0.5])
+def test_the_weighted_warm_started_angle_noised_training_is_seeded(data, config, angle_drift):
     extra = {"gripper": config.gripper_index, "gripper_weight": 5.0, "angle_noise": 0.003, "warmup": 3}
+    extra.update(angle_drift=angle_drift, velocity_noise=0.5)
     first = train(data, SMALL, noise=0.1, **extra)
     again = train(data, SMALL, noise=0.1, **extra)
     assert all(torch.equal(first.weights[k], again.weights[k]) for k in first.weights)
     plain = train(data, SMALL, noise=0.1)
     assert first.losses != plain.losses
+
+
+def test_a_drifting_angle_offset_wanders_slowly_at_its_spread():
+    from retouch_console.backend.learn.training import drift
+
+    off = drift(np.random.default_rng(0), (40, 2000, 3), 0.02, 50.0)
+    assert off.shape == (40, 2000, 3) and off.dtype == np.float32
+    assert off.std() == pytest.approx(0.02, rel=0.1)
+    step = np.diff(off, axis=1).std()
+    assert step < 0.2 * off.std()  # a step moves it little: an offset, not white noise
+    lag = np.mean(off[:, 50:] * off[:, :-50]) / np.mean(off**2)
+    assert lag == pytest.approx(np.exp(-1.0), abs=0.1)  # correlated over its time constant
+    again = drift(np.random.default_rng(0), (40, 2000, 3), 0.02, 50.0)
+    assert np.array_equal(off, again)

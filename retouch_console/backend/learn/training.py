@@ -6,9 +6,13 @@ a zero state, as the policy does when it leads, and the state is carried from on
 decimation phase of every recording (drawn anew each epoch) side by side as one batch, padded
 at the end and masked there. Trained on independent windows that each started from a zero
 state, the same network never saw a state older than one window, yet leading a run builds one
-over the whole run: its angle drifted 1–1.5 rad from the demonstration within 10 s. The loss is
-the mean squared error of the normalised targets; Gaussian noise of ``[policy] input_noise`` is
-added to the normalised inputs (robustness to a follower that drifts from the demonstrations).
+over the whole run: its angle drifted 1–1.5 rad from the demonstration within 10 s. Every
+sequence starts with the leading policy's warm-up (``[policy] warmup_steps`` steps at rest, out
+of the loss), so the state a run leads from is the one trained from. The loss is the mean
+squared error of the normalised targets, the gripper's channels weighted ``[policy]
+gripper_weight`` (its open and close are short, rare moves); Gaussian noise of ``[policy]
+input_noise`` is added to the normalised inputs (robustness to a follower that drifts from the
+demonstrations), optionally other noise on the velocities and a pull-back angle noise.
 Seeded: the same data, options and seed give the same weights.
 """
 
@@ -43,6 +47,8 @@ class TrainOptions:
     #: noise [rad] on the input angles whose target is the move from the noisy angle (the
     #: follower put off its path, the command bringing it back; None: ``[policy] angle_noise``)
     angle_noise: float | None = None
+    #: the angle noise's time constant [s] (0: white; None: ``[policy] angle_drift``)
+    angle_drift: float | None = None
     #: noise [normalised units] on the input velocities instead of ``noise`` (None: the same):
     #: a network that can read the follower's velocity learns to copy it into the next move, and
     #: leading, the follower it speeds up speeds it up
@@ -93,6 +99,19 @@ def channel_weights(n_out: int, gripper: int | None, weight: float) -> np.ndarra
     return w / w.mean()
 
 
+def drift(rng, shape: tuple[int, int, int], std: float, steps: float) -> np.ndarray:
+    """Offsets (B, T, n) that wander along T: per sequence and joint an Ornstein-Uhlenbeck
+    process of stationary std ``std`` and time constant ``steps`` (policy steps), from ``rng``."""
+    decay = float(np.exp(-1.0 / steps))
+    kicks = rng.standard_normal(shape) * std
+    out = np.empty(shape, np.float32)
+    out[:, 0] = kicks[:, 0]
+    spread = np.sqrt(1.0 - decay**2)
+    for t in range(1, shape[1]):
+        out[:, t] = decay * out[:, t - 1] + spread * kicks[:, t]
+    return out
+
+
 def train(
     data: TrainingSet,
     options: TrainOptions,
@@ -103,12 +122,15 @@ def train(
     angle_noise: float = 0.0,
     warmup: int = 0,
     velocity_noise: float | None = None,
+    angle_drift: float = 0.0,
 ) -> Trained:
     """Train a fresh model on ``data``; ``progress(epoch, loss)`` after each epoch. gripper: the
     gripper's joint index, its channels weighted ``gripper_weight`` in the loss; angle_noise [rad]:
     noise on the input angles, taken off the angle's target too (:class:`TrainOptions`); warmup:
     the leading policy's warm-up steps, put before every sequence (:func:`padded`);
-    velocity_noise: the input velocities' noise instead of ``noise`` (None: ``noise``)."""
+    velocity_noise: the input velocities' noise instead of ``noise`` (None: ``noise``);
+    angle_drift [s]: the angle noise's time constant (0: a fresh draw every step; else an
+    offset that wanders as a follower drifting off its path does, :func:`drift`)."""
     torch = torch_module()
     torch.manual_seed(options.seed)
     rng = np.random.default_rng(options.seed)
@@ -138,6 +160,9 @@ def train(
         rows = torch.from_numpy(np.array([each[rng.integers(len(each))] for each in phases.values()]))
         x_epoch, y_epoch, mask_epoch = x_all[rows], y_all[rows], mask_all[rows]
         state, total, weight = None, 0.0, 0.0
+        if angle_noise > 0 and angle_drift > 0:
+            steps = angle_drift * data.rate
+            wander = torch.from_numpy(drift(rng, (len(rows), length, n), angle_noise, steps))
         for begin in range(0, length, options.window):
             x = x_epoch[:, begin : begin + options.window]
             y = y_epoch[:, begin : begin + options.window]
@@ -145,8 +170,11 @@ def train(
             if noise > 0 or velocity_noise:
                 x = x + spread * torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
             if angle_noise > 0:
-                draw = rng.standard_normal((*x.shape[:2], n)).astype(np.float32)
-                off = angle_noise * torch.from_numpy(draw)
+                if angle_drift > 0:
+                    off = wander[:, begin : begin + options.window]
+                else:
+                    draw = rng.standard_normal((*x.shape[:2], n)).astype(np.float32)
+                    off = angle_noise * torch.from_numpy(draw)
                 x = torch.cat([x[..., :n] + off / in_scale, x[..., n:]], dim=2)
                 y = torch.cat([y[..., :n] - off / out_scale, y[..., n:]], dim=2)
             prediction, state = model(x, state)
