@@ -8,8 +8,10 @@ recordings sent once. The verdicts and a hash of every trial's traces are compar
 Last line: ``cluster: trials T, serial S s, workers N W s (speed-up X), same verdicts yes|no``.
 
 Wall time is what a cluster buys, so the figures are wall seconds; beside them the serial
-run's CPU seconds (a ratio under 1 means this machine stalled the run) and the load average
-before the run, the machine's own baseline.
+run's CPU seconds (a ratio under 1 means this machine stalled the run), the load average
+before the run, and the machine's own bound: the same few trials in one plain process, then
+in two at once (no Ray), whose ratio is the most any scheduler could get from two of this
+machine's cores for this work (memory and caches are shared).
 """
 
 from __future__ import annotations
@@ -18,6 +20,50 @@ import argparse
 import os
 import tempfile
 import time
+
+#: Trials each plain process runs for the machine's own bound (the ×3 recording's: ≈ 1 s each).
+BOUND_TRIALS = 4
+
+
+def _bound_process(config, task, recording, seeds, start, conn) -> None:
+    """One plain process of the bound: load, wait for the start, time ``seeds``' trials."""
+    from retouch_console.backend.tasks.trial import copy_trial, warm_worker
+
+    warm_worker()
+    conn.send("ready")
+    start.wait()
+    began = time.perf_counter()
+    for seed in seeds:
+        copy_trial(config, task, recording, seed)
+    conn.send(time.perf_counter() - began)
+
+
+def machine_bound(config, task, recording, seeds: list[int]) -> float:
+    """2 × (one process's time) / (the slower of two at once): this machine's parallel bound."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+
+    def at_once(k: int) -> float:
+        start = context.Event()
+        pipes = [context.Pipe() for _ in range(k)]
+        procs = [
+            context.Process(target=_bound_process, args=(config, task, recording, seeds, start, child))
+            for _, child in pipes
+        ]
+        for proc in procs:
+            proc.start()
+        try:
+            for parent, _ in pipes:
+                parent.recv()  # every process loaded: the clock starts for all at once
+            start.set()
+            return max(parent.recv() for parent, _ in pipes)
+        finally:
+            for proc in procs:
+                proc.join()
+
+    alone = at_once(1)
+    return 2.0 * alone / at_once(2)
 
 
 def run(argv: list[str]) -> int:
@@ -57,11 +103,16 @@ def run(argv: list[str]) -> int:
             spread = run_conditions(config, task, store, names, seeds, fanout=fanout)
             where, workers = fanout.describe(), fanout.workers
         spread_s = time.perf_counter() - start
+        bound = machine_bound(config, task, store.load(names["3x"]), seeds[:BOUND_TRIALS])
     same = condition_records(serial) == condition_records(spread)
     print(f"serial: {serial_s:.1f} s wall, {serial_cpu:.1f} s CPU ({total} trials, one core)")
     print(f"ray: {spread_s:.1f} s wall on {where}, of which {started:.1f} s starting Ray")
     per_core = total / serial_s * 60.0
     print(f"throughput: {per_core:.1f} trials/min on one core, {total / spread_s * 60.0:.1f} with {workers}")
+    print(
+        f"machine's bound: {BOUND_TRIALS} trials in one plain process, then in two at once (no Ray):"
+        f" speed-up at most {bound:.2f} from two cores; Ray reached {serial_s / spread_s / bound:.0%} of it"
+    )
     for s, r in zip(serial, spread):
         print(f"  {r.key:<11} serial {s.successes}/{len(s.trials)}  workers {r.successes}/{len(r.trials)}")
     print(

@@ -130,14 +130,29 @@ def run_trial(
 
 
 def warm_worker() -> None:
-    """What a fan-out's worker does before its first trial: import what a trial runs and build
-    and tick a follower once (its compiled kernels loaded), so no trial's time includes it."""
+    """What a fan-out's worker does before its first trial: import what a trial runs and run a
+    short trial (a tenth of a second holding the home pose), so its scene, controller and
+    compiled kernels are loaded and no real trial's time includes them."""
     from retouch_console.backend.tasks.task_config import load_task
     from retouch_console.robot import load_robot
 
-    config, task = load_robot(), load_task()
-    engine = make_engine(config, None, ("follower",), scene=task_scene(task, SceneVariation()), seed=0)
-    engine.tick()
+    config = load_robot()
+    run_trial(config, load_task(), still_recording(config, 0.1), seed=0)
+
+
+def still_recording(config: RobotConfig, seconds: float):
+    """A recording of ``seconds`` [s] that holds the robot's home pose at rest."""
+    from retouch_console.backend.store import CommandTrack, Recording, RecordingMeta, UnitTrack
+
+    period = config.control.period
+    n = max(2, int(round(seconds / period)))
+    angle = np.tile(np.asarray(config.runtime.home, dtype=float), (n, 1))
+    zeros = np.zeros_like(angle)
+    track = UnitTrack(angle, zeros, zeros, zeros)
+    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral", name="still")
+    units = {"leader": track, "follower": track}
+    return Recording(np.arange(n) * period, 1.0 / period, tuple(config.joint_names), units,
+                     CommandTrack(angle, zeros, zeros), meta)
 
 
 def copy_trial(config: RobotConfig, task: TubeTask, recording, seed: int) -> TrialResult:
