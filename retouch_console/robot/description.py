@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
-import yourdfpy
 
 from retouch_console.errors import ConfigError
 from retouch_console.robot.config import GeometryConfig, JointConfig, LinkConfig, RobotConfig
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 # Collision masks: the arm collides with the world but not with itself (its simple shapes
 # overlap at the joints); world objects collide with the arm and with each other.
@@ -124,7 +127,11 @@ def urdf_string(config: RobotConfig) -> str:
 
 
 def load_urdf(config: RobotConfig) -> yourdfpy.URDF:
-    """The robot's URDF file parsed by yourdfpy; a missing or broken file is a one-line error."""
+    """The robot's URDF file parsed by yourdfpy; a missing or broken file is a one-line error.
+    yourdfpy (and trimesh under it: 0.6 s) is imported here, not with the module: a simulation
+    or a trial never reads the URDF."""
+    import yourdfpy
+
     path = config.urdf_path
     if not path.is_file():
         raise ConfigError(f"{path}: file not found (run 'retouch-console describe --write')")
