@@ -93,12 +93,12 @@ def page_style(estop_uuid: str) -> str:
     """The console's CSS (one ``<style>`` in the page): the e-stop's dock region above viser's
     popups (a plot's or image's full view: Mantine modals at z-index 200; lists and tooltips at
     300 and up stay above the dock), and above the command palette while it is open (Ctrl+K:
-    its overlay is at 9999, and nothing else can be open then), those popups beside the left
+    its overlay, there only while it is open, is at 9999), those popups beside the left
     dock rather than across it, and the stale-state line that shows itself after
     :data:`STALE_SECONDS`."""
     button = f'[id="{estop_uuid}"]'
     dock = f"[data-dock-region]:has({button}),[data-floating-window]:has({button})"
-    palette_open = "body:has(.mantine-Spotlight-root)"
+    palette_open = "body:has(.mantine-Spotlight-overlay)"  # the root is always there; this only when open
     return (
         "<style>"
         f"{dock}{{z-index:250 !important}}"

@@ -8,7 +8,8 @@ from retouch_console.cli import main
 from retouch_console.commands.bench import BENCHMARKS
 
 NAMES = (
-    "bus", "console", "control", "edits", "free-arm", "headless", "recordings", "runtime", "soak", "tube-pd"
+    "bus", "cluster", "console", "control", "edits", "free-arm", "headless", "recordings", "runtime", "soak",
+    "tube-pd",
 )
 
 

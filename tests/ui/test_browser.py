@@ -315,19 +315,27 @@ PALETTE = """() => {
 }"""
 
 
+#: The z-index of the dock region (or floating window) that holds the e-stop button.
+DOCK_Z = """(uid) => getComputedStyle(document.getElementById(uid)
+  .closest('[data-dock-region], [data-floating-window]')).zIndex"""
+
+
 def test_the_command_palette_leaves_the_estop_on_top_and_clickable(operator, live):
     """Ctrl+K opens viser's command palette over the page; the E-STOP button stays above it,
-    and a click on it stops the loop with the palette open."""
+    and a click on it stops the loop with the palette open. Closed, the dock is back under the
+    page's lists (a dropdown opened over it stays clickable)."""
     page, _ = operator
     settle_live(live)
     uid = live.estop._impl.uuid
     page.locator("body").click(position={"x": 640, "y": 400})  # the page has the keyboard
+    assert page.evaluate(DOCK_Z, uid) == "250"  # below the lists and tooltips (300 and up)
     page.keyboard.press("Control+k")
     until(lambda: page.evaluate(PALETTE) is not None, what="the command palette to open")
     assert page.evaluate(ESTOP_ON_TOP, uid)
     page.locator(f'[id="{uid}"]').click(timeout=10_000)  # the button (the palette lists one too)
     until(lambda: live.runtime.state().safety.state != "ok", what="the button's stop")
     page.keyboard.press("Escape")
+    until(lambda: page.evaluate(DOCK_Z, uid) == "250", what="the dock back below the lists once closed")
     settle_live(live)
 
 
