@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 import uuid
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -86,27 +87,73 @@ def test_every_numbered_example_is_tested():
     assert numbered == sorted(CASES)
 
 
+#: Examples run at once (each is one process on one core: two use this machine's two).
+AT_ONCE = 2
+
+
+@dataclass
+class Run:
+    """One example's run: its folder, exit status, output and the processes it left."""
+
+    folder: Path
+    mark: str
+    process: subprocess.Popen | None = None
+    returncode: int | None = None
+    stdout: str = ""
+    stderr: str = ""
+    left: list[int] = field(default_factory=list)
+
+
+def start(name: str, folder: Path) -> Run:
+    arguments = CASES[name][0]
+    (folder / "tmp").mkdir(parents=True)
+    run = Run(folder, uuid.uuid4().hex)
+    env = {**os.environ, "MUJOCO_GL": "egl", "TMPDIR": str(folder / "tmp"), MARK: run.mark}
+    env.pop("DISPLAY", None)
+    command = [sys.executable, str(EXAMPLES / name), *(a.format(tmp=folder) for a in arguments)]
+    run.process = subprocess.Popen(
+        command, cwd=folder, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    return run
+
+
+def finish(run: Run) -> None:
+    try:
+        run.stdout, run.stderr = run.process.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        run.process.kill()
+        run.stdout, run.stderr = run.process.communicate()
+    run.returncode = run.process.returncode
+    deadline = time.monotonic() + GRACE_S
+    while (left := marked_processes(run.mark)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    run.left = left
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Run]:
+    """Every example, run as a user runs it, ``AT_ONCE`` at a time, each in a folder of its own."""
+    base = tmp_path_factory.mktemp("examples")
+    waiting, running, done = sorted(CASES), [], {}
+    while waiting or running:
+        while waiting and len(running) < AT_ONCE:
+            name = waiting.pop(0)
+            running.append((name, start(name, base / name.removesuffix(".py"))))
+        name, run = running.pop(0)
+        finish(run)
+        done[name] = run
+    return done
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_example_runs_and_does_its_job(name, tmp_path):
-    arguments, final, leaves = CASES[name]
-    (tmp_path / "tmp").mkdir()
-    mark = uuid.uuid4().hex
-    env = {**os.environ, "MUJOCO_GL": "egl", "TMPDIR": str(tmp_path / "tmp"), MARK: mark}
-    env.pop("DISPLAY", None)
-    command = [sys.executable, str(EXAMPLES / name), *(a.format(tmp=tmp_path) for a in arguments)]
-    try:
-        done = subprocess.run(
-            command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT_S
-        )
-    finally:
-        deadline = time.monotonic() + GRACE_S
-        while (left := marked_processes(mark)) and time.monotonic() < deadline:
-            time.sleep(0.2)
-    assert done.returncode == 0, f"{name} exited {done.returncode}:\n{done.stdout}\n{done.stderr}"
-    lines = [line for line in done.stdout.splitlines() if line.strip()]
+def test_example_runs_and_does_its_job(name, runs):
+    _, final, leaves = CASES[name]
+    run = runs[name]
+    assert run.returncode == 0, f"{name} exited {run.returncode}:\n{run.stdout}\n{run.stderr}"
+    lines = [line for line in run.stdout.splitlines() if line.strip()]
     assert lines, f"{name} printed nothing"
-    assert re.match(final, lines[-1]), f"{name}'s last line: {lines[-1]!r}\n{done.stdout}"
+    assert re.match(final, lines[-1]), f"{name}'s last line: {lines[-1]!r}\n{run.stdout}"
     if leaves is not None:
-        assert list(tmp_path.glob(leaves)), f"{name} left no {leaves} in {tmp_path}"
-    assert not left, f"{name} left processes running: {left}"
+        assert list(run.folder.glob(leaves)), f"{name} left no {leaves} in {run.folder}"
+    assert not run.left, f"{name} left processes running: {run.left}"
