@@ -181,18 +181,21 @@ def test_workers_and_an_address_together_are_refused(monkeypatch):
 
 
 def test_ctrl_c_stops_the_trials_and_leaves_no_ray_process(tmp_path):
+    from retouch_console.tools.synthetic import synthetic_policy
+
     before = ray_pids()
+    policy = synthetic_policy(tmp_path / "policies" / "wander", duration=20.0)  # trials of 20 s
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "retouch_console.cli", "evaluate", "--trials", "3", "--no-progress",
-         "--workers", "2", "--data-dir", str(tmp_path / "data"), "--figure", str(tmp_path / "f.png")],
+        [sys.executable, "-m", "retouch_console.cli", "evaluate", "--policy", str(policy), "--trials", "4",
+         "--no-progress", "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
     )
     lines = []
     try:
         for line in proc.stdout:
             lines.append(line)
-            if line.startswith("seeds:"):  # the recordings are made: the trials run on Ray now
+            if line.startswith("seeds:"):  # Ray runs, the trials are submitted now
                 break
         started = ray_pids() - before
         time.sleep(1.0)
