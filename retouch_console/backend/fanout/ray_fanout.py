@@ -109,9 +109,12 @@ class RayFanout(Fanout):
             # machine (Ray would join it): --workers asked for one of its own. Its workers
             # inherit the environment Ray starts with, so they need no runtime_env (which would
             # make Ray start fresh workers at the first task: 1.2 s more, measured)
-            saved = {name: os.environ.get(name) for name in (*env, "RAY_ADDRESS")}
+            saved = {name: os.environ.get(name) for name in (*env, "RAY_ADDRESS", "RAY_AUTH_MODE")}
             os.environ.pop("RAY_ADDRESS", None)
             os.environ.update(env)
+            # Ray's servers listen on every interface, and whoever reaches them runs code here:
+            # the Ray this command starts requires its token (written to ~/.ray, mode 0600)
+            os.environ["RAY_AUTH_MODE"] = "token"
             try:
                 ray.init(address="local", num_cpus=workers, include_dashboard=False, **options)
             except (ConnectionError, RuntimeError, ValueError) as exc:
