@@ -10,15 +10,12 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from retouch_console.backend.fanout import SerialFanout, open_fanout
-from retouch_console.backend.runtime.rig import home_pose
-from retouch_console.backend.store import CommandTrack, Recording, RecordingMeta, UnitTrack
 from retouch_console.backend.tasks.evaluation import trial_record
 from retouch_console.backend.tasks.task_config import load_task
-from retouch_console.backend.tasks.trial import copy_trial, warm_worker
+from retouch_console.backend.tasks.trial import copy_trial, still_recording, warm_worker
 from retouch_console.robot import load_robot
 
 ray = pytest.importorskip("ray")
@@ -30,15 +27,7 @@ SEEDS = [11, 12, 13]
 
 def hold(config, seconds=0.4):
     """A short recording that holds the home pose: a trial of it is about a second."""
-    n = int(round(seconds / config.control.period))
-    angle = np.tile(home_pose(config), (n, 1))
-    zeros = np.zeros_like(angle)
-    track = UnitTrack(angle, zeros, zeros, zeros)
-    meta = RecordingMeta(robot=config.name, backend="simulation", controller="bilateral", name="hold")
-    time_ = np.arange(n) * config.control.period
-    units = {"leader": track, "follower": track}
-    return Recording(time_, 1.0 / config.control.period, tuple(config.joint_names), units,
-                     CommandTrack(angle, zeros, zeros), meta)
+    return still_recording(config, seconds)
 
 
 def ray_pids() -> set[int]:
