@@ -67,8 +67,10 @@ def run_batch(
     if getattr(args, "camera", None):
         raise ConfigError(f"{verb} of several recordings: a USB camera cannot be in several runs at once")
     worst = 0
+    from retouch_console.backend.fanout import SerialFanout
+
     with fanout_of(args) as fanout:
-        if fanout.workers > 1:
+        if not isinstance(fanout, SerialFanout):  # as evaluate says where its trials run
             print(f"workers: {fanout.describe()}")
         calls = [(one, args, name) for name in chosen_names]
         # no retry: a run whose worker died after it saved would save its result twice

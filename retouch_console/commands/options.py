@@ -123,7 +123,7 @@ def add_fanout(p: argparse.ArgumentParser, what: str) -> None:
     definition; :func:`fanout_of` opens what they ask for)."""
     from retouch_console.backend.fanout import add_fanout_arguments
 
-    add_fanout_arguments(p, what, count(1, MAX_WORKERS))
+    add_fanout_arguments(p, what)
 
 
 def fanout_of(args: argparse.Namespace):
@@ -133,6 +133,3 @@ def fanout_of(args: argparse.Namespace):
 
     return fanout_of_flags(args.workers, args.ray_address)
 
-
-#: Most workers of a local Ray: a count past the cores of a large workstation is a typo.
-MAX_WORKERS = 512

@@ -75,11 +75,14 @@ def run(argv: list[str]) -> int:
     from retouch_console.robot import load_robot
 
     p = argparse.ArgumentParser(prog="retouch-console bench cluster", description=__doc__)
-    p.add_argument("--trials", type=int, choices=range(1, 201), default=8, metavar="T",
-                   help="trials per condition (1 .. 200, default 8)")
+    p.add_argument(
+        "--trials", type=int, default=8, metavar="T", help="trials per condition (1 .. 200, default 8)"
+    )
     p.add_argument("--seed", type=int, default=1000, help="the first trial's seed (default 1000)")
-    add_fanout_arguments(p, "the second pass", lambda text: int(text))
+    add_fanout_arguments(p, "the second pass")
     args = p.parse_args(argv)
+    if not 1 <= args.trials <= 200:
+        p.error(f"--trials {args.trials} is not within 1 .. 200")
     if args.workers is None and not args.ray_address:
         args.workers = 2
     config, task = load_robot(), load_task()

@@ -4,19 +4,32 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Callable
 
 from retouch_console.backend.fanout.base import Fanout
 from retouch_console.backend.fanout.opening import open_fanout
 from retouch_console.errors import ConfigError
 
+#: Most workers of a local Ray: a count past the cores of a large workstation is a typo.
+MAX_WORKERS = 512
 
-def add_fanout_arguments(p: argparse.ArgumentParser, what: str, workers: Callable[[str], int]) -> None:
-    """``--workers N`` (a local Ray of N CPUs; ``workers`` parses N) and ``--ray-address ADDR``
-    (a running Ray cluster; default ``RAY_ADDRESS``): where ``what`` runs. Neither: serially."""
+
+def worker_count(text: str) -> int:
+    """An argparse type: ``--workers`` is a whole number in 1 .. :data:`MAX_WORKERS`."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 1 <= value <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"{value} is not within 1 .. {MAX_WORKERS}")
+    return value
+
+
+def add_fanout_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """``--workers N`` (a local Ray of N CPUs) and ``--ray-address ADDR`` (a running Ray
+    cluster; default ``RAY_ADDRESS``): where ``what`` runs. Neither: serially."""
     p.add_argument(
         "--workers",
-        type=workers,
+        type=worker_count,
         default=None,
         metavar="N",
         help=f"run {what} as tasks of a local Ray with N CPUs (pip install 'retouch-console[cluster]')",
