@@ -91,7 +91,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_evaluate(args: argparse.Namespace) -> int:
     from retouch_console.backend.fanout import SerialFanout
     from retouch_console.backend.store import RecordingStore
-    from retouch_console.backend.store.files import replaceable_file
+    from retouch_console.backend.store.files import refuse_inside, replaceable_file
+    from retouch_console.backend.store.paths import resolve_data_dir
     from retouch_console.backend.tasks.evaluation import (
         CONDITIONS,
         condition_records,
@@ -109,7 +110,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     if args.seed + args.trials - 1 > SEED_MAX:
         raise ConfigError(f"--seed {args.seed}: the last trial's seed would pass {SEED_MAX}")
+    data = resolve_data_dir(args.data_dir)
     if args.results is not None:
+        refuse_inside(args.results, data, "--results")  # a recording's file is never an output
         replaceable_file(args.results, f"--results {args.results}")
         if not args.results.expanduser().parent.is_dir():
             raise ConfigError(f"--results {args.results}: no such folder")
@@ -120,6 +123,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         with fanout_of(args) as fanout:
             fanout.warm_up(warm_worker)
             return _run_policy(args, config, task, fanout)
+    refuse_inside(args.figure, data, "--figure")
     replaceable_file(args.figure, f"--figure {args.figure}")
     if not args.figure.expanduser().parent.is_dir():
         raise ConfigError(f"--figure {args.figure}: no such folder")

@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 
 from retouch_console.commands.options import add_data_dir, add_no_progress, add_seed, count
+from retouch_console.errors import ConfigError
 
 #: Training options' bounds: a few epochs to check, a few hundred to converge; the anchor's size.
 MAX_EPOCHS, MAX_HIDDEN, MAX_LAYERS = 10_000, 2048, 8
@@ -111,6 +112,28 @@ def run_demonstrate(args: argparse.Namespace) -> int:
     return 0 if verdict.success else 1
 
 
+#: train's flags for the training knobs: flag -> the knob whose bounds it takes.
+TRAINING_FLAGS = {
+    "learning_rate": "learning_rate",
+    "noise": "input_noise",
+    "gripper_weight": "gripper_weight",
+    "angle_noise": "angle_noise",
+    "velocity_noise": "velocity_noise",
+    "angle_drift": "angle_drift",
+}
+
+
+def _check_training_flags(args: argparse.Namespace) -> None:
+    """Each given training knob within the bounds the robot file's [policy] has (one line)."""
+    from retouch_console.robot.policy import training_value_problem
+
+    for flag, key in TRAINING_FLAGS.items():
+        value = getattr(args, flag)
+        problem = None if value is None else training_value_problem(key, value)
+        if problem is not None:
+            raise ConfigError(f"--{flag.replace('_', '-')} {value:g}: {problem}")
+
+
 def _free_folder(root: Path, stem: str) -> Path:
     folder, k = root / f"{stem}-policy", 2
     while folder.exists():
@@ -127,6 +150,7 @@ def run_train(args: argparse.Namespace) -> int:
     from retouch_console.errors import RefusedError
     from retouch_console.robot import load_robot
 
+    _check_training_flags(args)  # before any file is opened
     config = load_robot()
     store = RecordingStore(args.data_dir, create=False)
     policies = store.root / "policies"  # the data folder's own place for policies

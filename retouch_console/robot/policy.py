@@ -49,34 +49,53 @@ class PolicySetup:
 DEFAULT_POLICY = PolicySetup(rate=50.0, input_noise=0.1, inference_budget=0.01, warmup_steps=10)
 
 
+#: The training knobs' bounds, for the robot file's [policy] and ``train``'s flags alike:
+#: key -> (low, high, whether low itself is allowed, how the bound is said).
+TRAINING_BOUNDS: dict[str, tuple[float, float, bool, str]] = {
+    "input_noise": (0.0, 10.0, True, "within 0 .. 10 (normalised units)"),
+    "gripper_weight": (0.0, 1000.0, False, "> 0 and at most 1000"),
+    "angle_noise": (0.0, 0.1, True, "within 0 .. 0.1 rad"),
+    "velocity_noise": (0.0, 10.0, True, "within 0 .. 10 (normalised units)"),
+    "angle_drift": (0.0, 60.0, True, "within 0 .. 60 s"),
+    "learning_rate": (0.0, 1.0, False, "> 0 and at most 1"),
+}
+
+
+def training_value_problem(key: str, value: float) -> str | None:
+    """What is wrong with training knob ``key`` = ``value`` ("must be …"), or None (NaN never
+    passes)."""
+    low, high, low_allowed, said = TRAINING_BOUNDS[key]
+    if (low <= value if low_allowed else low < value) and value <= high:
+        return None
+    return f"must be {said}"
+
+
+def _training_value(reader: Any, key: str, default: float | None) -> float | None:
+    value = reader.get(key, float, default)
+    problem = None if value is None else training_value_problem(key, value)
+    if problem is not None:
+        reader.fail(f"[policy] {key} {problem}")
+    return value
+
+
 def read_policy(reader: Any | None) -> PolicySetup:
     """The [policy] table (a robot-file reader, or None for the default)."""
     if reader is None:
         return DEFAULT_POLICY
     rate = reader.get("rate", float, DEFAULT_POLICY.rate)
-    noise = reader.get("input_noise", float, DEFAULT_POLICY.input_noise)
+    noise = _training_value(reader, "input_noise", DEFAULT_POLICY.input_noise)
     if not rate > 0:
         reader.fail("[policy] rate must be > 0 Hz")
     budget = reader.get("inference_budget", float, DEFAULT_POLICY.inference_budget)
-    if not 0 <= noise <= 10:
-        reader.fail("[policy] input_noise must be within 0 .. 10 (normalised units)")
     if not 0 < budget <= 1.0 / rate:
         reader.fail("[policy] inference_budget must be > 0 s and at most one policy step (1 / rate)")
     warmup = reader.get("warmup_steps", int, DEFAULT_POLICY.warmup_steps)
     if not 0 <= warmup <= 1000:
         reader.fail("[policy] warmup_steps must be within 0 .. 1000")
-    gripper_weight = reader.get("gripper_weight", float, DEFAULT_POLICY.gripper_weight)
-    if not 0 < gripper_weight <= 1000:
-        reader.fail("[policy] gripper_weight must be > 0 and at most 1000")
-    angle_noise = reader.get("angle_noise", float, DEFAULT_POLICY.angle_noise)
-    if not 0 <= angle_noise <= 0.1:
-        reader.fail("[policy] angle_noise must be within 0 .. 0.1 rad")
-    velocity_noise = reader.get("velocity_noise", float, None)
-    if velocity_noise is not None and not 0 <= velocity_noise <= 10:
-        reader.fail("[policy] velocity_noise must be within 0 .. 10 (normalised units)")
-    angle_drift = reader.get("angle_drift", float, DEFAULT_POLICY.angle_drift)
-    if not 0 <= angle_drift <= 60:
-        reader.fail("[policy] angle_drift must be within 0 .. 60 s")
+    gripper_weight = _training_value(reader, "gripper_weight", DEFAULT_POLICY.gripper_weight)
+    angle_noise = _training_value(reader, "angle_noise", DEFAULT_POLICY.angle_noise)
+    velocity_noise = _training_value(reader, "velocity_noise", None)
+    angle_drift = _training_value(reader, "angle_drift", DEFAULT_POLICY.angle_drift)
     return PolicySetup(
         rate=rate,
         input_noise=noise,

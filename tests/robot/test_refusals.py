@@ -244,11 +244,15 @@ def listing(folder: Path) -> list[str]:
         (["hw", "emulate", "--firmware", "300"], ["--firmware", "0 .. 255"]),
         (["identify", "--sim", "--seconds", "1e9"], ["--seconds 1e+09", "at most 3600"]),
         (["demo", "--seconds", "nan"], ["--seconds nan"]),
+        (["train", "x", "--learning-rate", "nan"], ["--learning-rate nan", "must be > 0"]),
+        (["train", "x", "--noise", "-1"], ["--noise -1", "within 0 .. 10"]),
+        (["train", "x", "--angle-drift", "1e9"], ["--angle-drift 1e+09", "within 0 .. 60 s"]),
+        (["evaluate", "--workers", "0"], ["--workers", "1 .. 512"]),
     ],
 )
 def test_out_of_bounds_values_are_refused_before_any_work(tmp_path, capsys, argv, words):
     missing = tmp_path / "missing"
-    stored = argv[0] in ("retouch", "record", "evaluate")  # the others take no data folder
+    stored = argv[0] in ("retouch", "record", "evaluate", "train")  # the others take no data folder
     one_error(capsys, main([*argv, "--data-dir", str(missing)] if stored else argv), *words)
     assert not missing.exists()
 
@@ -408,6 +412,9 @@ def test_an_export_never_writes_over_the_stores_files(data, tmp_path, capsys):
     for out in (data, link, data / ".takes"):
         code = main(["export-aloha", "take", "--out", str(out), "--force", "--data-dir", str(data)])
         one_error(capsys, code, "--out", "lies in the data folder")
+    for flag in ("--results", "--figure"):  # evaluate's outputs: refused before any trial
+        code = main(["evaluate", flag, str(link / "take.h5"), "--no-progress", "--data-dir", str(data)])
+        one_error(capsys, code, flag, "lies in the data folder")
     assert (data / "take.h5").read_bytes() == original
     assert main(["list", "--data-dir", str(data)]) == 0
     assert "1 recordings in" in capsys.readouterr().out

@@ -68,3 +68,14 @@ def is_within(path: str | os.PathLike, folder: str | os.PathLike) -> bool:
     """True when ``path`` is ``folder`` or lies anywhere inside it, once both are resolved."""
     inner, outer = real(path), real(folder)
     return inner == outer or outer in inner.parents
+
+
+def refuse_inside(path: str | os.PathLike, root: str | os.PathLike, what: str) -> None:
+    """Refuse an output ``path`` that resolves to the data folder ``root`` or anything inside it:
+    recordings, journals, ``.takes``, the trash are the store's, never a command's output,
+    whatever ``--force`` says (links and ``..`` are resolved first). The folder need not exist."""
+    if is_within(path, root):
+        raise RecordingError(
+            f"{what} {path}: lies in the data folder {real(root)}, whose files are the"
+            " store's; write it elsewhere"
+        )

@@ -23,9 +23,8 @@ from retouch_console.backend.store import csv_io, labels
 from retouch_console.backend.store.atomic import write_new
 from retouch_console.backend.store.derive import retime_recording, splice_recording
 from retouch_console.backend.store.files import (
-    is_within,
     kind_of,
-    real,
+    refuse_inside,
     regular_file,
     replaceable_file,
 )
@@ -344,11 +343,7 @@ class RecordingStore:
         """Refuse an output ``path`` that resolves to the data folder or anything inside it:
         recordings, journals, ``.takes``, the trash are the store's, never an export's, whatever
         ``--force`` says (links and ``..`` are resolved first)."""
-        if is_within(path, self.root):
-            raise RecordingError(
-                f"{what} {path}: lies in the data folder {real(self.root)}, whose files are the"
-                " store's; write it elsewhere"
-            )
+        refuse_inside(path, self.root, what)
 
     # ---- CSV ------------------------------------------------------------------------------
 
