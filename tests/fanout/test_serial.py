@@ -81,7 +81,9 @@ def test_addresses_name_their_head(address, head):
     assert head_of(address) == head
 
 
-@pytest.mark.parametrize("address", ["127.0.0.1:port", "host:0", ":6379", "http://x/y:1", "h:70000"])
+@pytest.mark.parametrize(
+    "address", ["127.0.0.1:port", "host:0", ":6379", "http://x/y:1", "h:70000", "h\x1b[2J:6379", "a b:1"]
+)
 def test_a_malformed_address_is_one_line(address):
     from retouch_console.backend.fanout.ray_fanout import head_of
 

@@ -63,8 +63,9 @@ def head_of(address: str) -> tuple[str, int] | None:
     client = address.startswith("ray://")
     rest = address[len("ray://") :] if client else address
     host, _, port = rest.rpartition(":") if ":" in rest else (rest, "", "")
-    if not host or "/" in host:
-        raise ConfigError(f"--ray-address {address}: not host:port or ray://host:port")
+    if not host or "/" in host or not rest.isprintable() or any(c.isspace() for c in rest):
+        # (printable, no spaces: the address is printed with the figures, never a terminal escape)
+        raise ConfigError(f"--ray-address {address!r}: not host:port or ray://host:port")
     try:
         number = int(port) if port else (CLIENT_PORT if client else HEAD_PORT)
     except ValueError:
