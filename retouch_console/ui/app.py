@@ -12,6 +12,10 @@ itself: scripts and headless tests drive the console through these methods). An 
 cannot be done now is refused with a one-line message, shown to that client as a
 notification and written to the log; nothing an action raises stops the console.
 
+The console decides on the loop's typed events (``StateSnapshot.events``, ``Reply.events``:
+a take saved, a refusal no reply told, a safe stop), never on the words of its messages, which
+it only shows and logs.
+
 The UI renders state and sends commands; it never computes control and never reaches inside
 the loop (the loop runs in its own process behind :class:`Runtime`).
 """
@@ -32,7 +36,12 @@ import numpy as np
 import viser
 
 from retouch_console.backend.runtime import (
+    Command,
+    EventKind,
+    LoopEvent,
     Mode,
+    Phase,
+    Reply,
     ResetSafety,
     Runtime,
     SelectRecording,
@@ -170,19 +179,22 @@ class FrameTiming:
     python_seconds: float  #: the frame's own Python time [s]
 
 
-def _saved_name(message: str) -> str | None:
-    """The recording name in the runtime's "...; saved as 'NAME'" reply, or None."""
-    marker = "saved as '"
-    if marker not in message:
-        return None
-    return message.split(marker, 1)[1].split("'", 1)[0]
+#: What became of a take that ended (the newest of these tells a Stop that found it ended).
+TAKE_OUTCOMES = (EventKind.TAKE_SAVED, EventKind.SAVING, EventKind.TAKE_NOT_SAVED)
+#: Events whose line the console tells by itself (a save, a safe stop): the loop's is only logged.
+QUIET = (EventKind.TAKE_SAVED, EventKind.SAVING, EventKind.SAFE_STOP)
 
 
-def loop_error(message: str) -> bool:
-    """The loop's own message says something was refused or lost that no reply reports (a mode
-    refused at the end of its ease-in, a fire-and-forget command, a take the recorder could not
-    save): the console must tell it as an error, not only log it."""
-    return message.startswith(("refused: ", "take not saved: ")) or " refused: " in message
+def loop_error(event: LoopEvent) -> bool:
+    """The loop says something was refused or lost that no reply reports (a mode refused at
+    the end of its ease-in, a fire-and-forget command, a take the recorder could not save):
+    the console must tell it as an error, not only log it."""
+    return event.kind in (EventKind.REFUSED, EventKind.TAKE_NOT_SAVED)
+
+
+def first(events: tuple[LoopEvent, ...], kind: EventKind) -> LoopEvent | None:
+    """The first of ``events`` of ``kind``, or None."""
+    return next((e for e in events if e.kind == kind), None)
 
 
 def compose(pos_a, quat_a, pos_b, quat_b) -> tuple[np.ndarray, np.ndarray]:
@@ -256,7 +268,7 @@ class ConsoleApp:
         self._client_widgets: dict[int, tuple] = {}
         self._folder_lock = threading.Lock()  # clients connecting at once add widgets one by one
         self._last_mode = Mode.IDLE
-        self._last_phase = ""
+        self._last_phase = Phase.NONE
         self._stop_pending: tuple[str, float] | None = None  # a safe stop's line, until [monotonic s]
         self._last_saved: str | None = None
         self._last_safety: tuple[str, str | None] = ("ok", None)
@@ -264,6 +276,7 @@ class ConsoleApp:
         self._unit_base: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._saving: PendingSave | None = None  # a take being saved (Save answered "saving…")
         self.last_save_line: str | None = None  # what the last save told (a script's Save returns it)
+        self._last_save_ok = True  # the last save's outcome: saved (else its take was not saved)
         self._take_t0: float | None = None  # mode time [s] at which the Record take began
 
         server.gui.configure_theme(
@@ -275,6 +288,8 @@ class ConsoleApp:
         state = runtime.state()
         self.state = state
         self._last_saved = state.last_saved
+        # the newest loop event acted on: those before the console started are not its own
+        self._seen_event = state.events[-1].number if state.events else 0
         self._read_bases(state)
         base_pos, base_quat = self._unit_base.get("follower", (np.zeros(3), np.array([1.0, 0, 0, 0])))
         self.scene = ConsoleScene(server, config, base_position=tuple(base_pos), base_wxyz=tuple(base_quat))
@@ -416,7 +431,7 @@ class ConsoleApp:
     def _take_seconds(self, state: StateSnapshot) -> float | None:
         """Seconds of the Record take so far (not the wait for the leader to be held); None
         outside a running take."""
-        if state.mode != Mode.RECORD or state.phase != "run" or self._take_t0 is None:
+        if state.mode != Mode.RECORD or state.phase != Phase.RUN or self._take_t0 is None:
             return None
         return max(0.0, state.mode_time - self._take_t0)
 
@@ -502,10 +517,20 @@ class ConsoleApp:
         self.frame()
 
     # --------------------------------------------------------------------- transitions
+    def _new_events(self, state: StateSnapshot) -> tuple[LoopEvent, ...]:
+        """The loop's events in ``state`` this console has not acted on yet (then marked seen)."""
+        new = tuple(e for e in state.events if e.number > self._seen_event)
+        if new:
+            if new[0].number > self._seen_event + 1:  # the state keeps the newest only
+                log.warning("missed %d of the loop's events", new[0].number - self._seen_event - 1)
+            self._seen_event = new[-1].number
+        return new
+
     def _transitions(self, state: StateSnapshot) -> None:
+        events = self._new_events(state)
         # A take was being written: a safe stop now is followed by the save of the take so far.
-        had_take = self._last_mode in (Mode.RECORD, Mode.RETOUCH) and self._last_phase == "run"
-        if state.mode == Mode.RECORD and state.phase == "run" and self._last_phase != "run":
+        had_take = self._last_mode in (Mode.RECORD, Mode.RETOUCH) and self._last_phase == Phase.RUN
+        if state.mode == Mode.RECORD and state.phase == Phase.RUN and self._last_phase != Phase.RUN:
             self._take_t0 = state.mode_time  # the leader is held: the take begins now
         if state.mode != self._last_mode:
             log.debug("mode %s -> %s", self._last_mode, state.mode)
@@ -527,11 +552,10 @@ class ConsoleApp:
             self.scene.show_handle(unit, state.units[unit].angle if unit in state.units else None)
             self._last_mode = state.mode
         self._last_phase = state.phase
-        self._safety_change(state, had_take)  # first: a safe stop's take is told with it
-        new_message = bool(state.message) and state.message != self._last_message
+        self._safety_change(state, had_take, events)  # first: a safe stop's take is told with it
         if (
-            new_message
-            and "saving the take" in state.message
+            first(events, EventKind.SAVING) is not None
+            and state.safety.state == "ok"  # a safe stop's take is told with the safe stop
             and state.last_saved == self._last_saved
             and self._saving is None
         ):
@@ -543,26 +567,32 @@ class ConsoleApp:
             try:
                 self._open_saved(state.last_saved)
                 level, line = self._take_ended(state.last_saved)
-                self.last_save_line = line
+                self.last_save_line, self._last_save_ok = line, True
                 self._announce(level, line)
             except RetouchError as exc:
                 self._announce("error", str(exc))
-        if new_message and state.message.startswith("take not saved: "):
+        lost = first(events, EventKind.TAKE_NOT_SAVED)
+        if lost is not None:
             self._saving = None  # told once, below, as any loop error
-            self.last_save_line = state.message
+            self.last_save_line, self._last_save_ok = lost.text, False
+            if self._stop_pending is not None:  # the safe stop's take will not open: say the stop now
+                line, self._stop_pending = self._stop_pending[0], None
+                self._announce("stop", line)
         if self._stop_pending is not None and time.monotonic() > self._stop_pending[1]:
             line, self._stop_pending = self._stop_pending[0], None
             self._announce("stop", f"{line}; the take so far is not saved yet (it opens here once it is)")
-        if new_message:
-            if loop_error(state.message):
-                self._announce("error", state.message)
-            else:
-                # saves and safe stops are reported by the console itself, once
-                quiet = "sav" in state.message or state.message.startswith("safe stop")
-                (log.debug if quiet else log.info)("runtime: %s", state.message)
+        told = False
+        for event in events:
+            if loop_error(event):
+                self._announce("error", event.text)
+                told = True
+        if state.message and state.message != self._last_message and not told:
+            # saves and safe stops are reported by the console itself, once: the loop's line is logged
+            quiet = any(e.kind in QUIET for e in events)
+            (log.debug if quiet else log.info)("runtime: %s", state.message)
         self._last_message = state.message
 
-    def _safety_change(self, state: StateSnapshot, had_take: bool) -> None:
+    def _safety_change(self, state: StateSnapshot, had_take: bool, events: tuple[LoopEvent, ...]) -> None:
         """Tell a new safe stop; if it cut a take short, hold the line until that take is saved
         (:meth:`_take_ended` says both), at most :data:`STOP_SAVE_WAIT`."""
         safety = (state.safety.state, state.safety.reason)
@@ -571,7 +601,8 @@ class ConsoleApp:
         if state.safety.state != "ok" and self._last_safety[0] == "ok":
             self.scene.show_handle(None)
             line = f"safe stop: {state.safety.reason}"
-            if had_take and "discarded" not in (state.safety.reason or ""):  # a segment edit saves nothing
+            # a take the safe stop discarded (a segment edit cut short) is saved by nobody
+            if had_take and first(events, EventKind.TAKE_DISCARDED) is None:
                 self._stop_pending = (line, time.monotonic() + STOP_SAVE_WAIT)
             else:
                 self._announce("stop", line)
@@ -632,7 +663,7 @@ class ConsoleApp:
 
         return self.act(action, client, run, anyone=True)
 
-    def send(self, command: object, **kwargs):
+    def send(self, command: Command, **kwargs) -> Reply | None:
         return self.runtime.send(command, **kwargs)
 
     def select(self, name: str, client: int | None = None) -> Outcome:
@@ -772,7 +803,8 @@ class ConsoleApp:
         self.state = self.runtime.state()
         self._transitions(self.state)
         # Record waits for the leader to be held: say so (the take has not started yet).
-        return reply.message if reply is not None and "starts when" in reply.message else ""
+        waits = reply is not None and first(reply.events, EventKind.WAITING) is not None
+        return reply.message if waits else ""
 
     def record(self, client: int | None = None) -> Outcome:
         """Start four-channel bilateral recording (drag the leader's handle; Stop/Save keeps the take)."""
@@ -838,26 +870,32 @@ class ConsoleApp:
                 time.sleep(0.01)
         if self._saving is not None:
             return Outcome(False, f"the take is still being saved after {SCRIPT_SAVE_WAIT:g} s")
-        line = self.last_save_line or ""
-        return Outcome(not line.startswith("take not saved: "), line)
+        return Outcome(self._last_save_ok, self.last_save_line or "")
 
     def _stop_take(self, client: int | None = None) -> str:
         """Stop; a take the runtime saved at once is selected, one its recorder still writes is
         pending (:attr:`_saving`: the status says "saving…", a frame opens it when saved).
 
-        A take the loop could not save ("take not saved: ...", e.g. its journal on a full disk)
-        is told once, to everyone (by ``_transitions``, as any loop error), and a Stop that found
-        the take already ended so says."""
+        A take the loop could not save (TAKE_NOT_SAVED, e.g. its journal on a full disk) is told
+        once, to everyone (by ``_transitions``, as any loop error), and a Stop that found the take
+        already ended so says."""
         before = self.runtime.state().last_saved
         reply = self.runtime.send(Stop())
         message = reply.message if reply is not None else ""
-        ended = message == Mode.IDLE
-        if ended:  # the take had just ended by itself: its save is under way, done, or failed
-            message = self.runtime.state().message or ""
-        saved = _saved_name(message)
-        failed = message.startswith("take not saved: ")
+        caused = reply.events if reply is not None else ()
         self.state = self.runtime.state()
-        if saved is None and not failed and ("saving" in message or self._saving is not None):
+        # Stop ended no mode (no phase changed) and none runs: the take had just ended by itself;
+        # its save is under way, done, or failed, as the loop's newest event says
+        ended = first(caused, EventKind.PHASE) is None and self.state.mode == Mode.IDLE
+        if ended:
+            message = self.state.message or ""
+            newest = self.state.events[-1] if self.state.events else None
+            caused = (newest,) if newest is not None and newest.kind in TAKE_OUTCOMES else ()
+        saved_event, failure = first(caused, EventKind.TAKE_SAVED), first(caused, EventKind.TAKE_NOT_SAVED)
+        saved = saved_event.name if saved_event is not None else None
+        failed = failure is not None
+        saving = first(caused, EventKind.SAVING) is not None
+        if saved is None and not failed and (saving or self._saving is not None):
             if self.state.last_saved and self.state.last_saved != before:
                 saved = self.state.last_saved  # written meanwhile
             else:
@@ -867,15 +905,15 @@ class ConsoleApp:
                 # a page is told at once; the console itself waits and is told the save, once
                 return SAVING_LINE if client is not None else ""
         if saved is None:
-            told = failed and self.state.message == self._last_message  # by an earlier frame
+            told = failed and failure.number <= self._seen_event  # by an earlier frame
             self._transitions(self.state)
             if failed and ended and told:
-                raise RefusedError(f"nothing to stop; {message}")
+                raise RefusedError(f"nothing to stop; {failure.text}")
             return "" if failed else message
         self._saving = None
         self._open_saved(saved)
         self._transitions(self.state)
-        self.last_save_line = self._saved_line(saved)
+        self.last_save_line, self._last_save_ok = self._saved_line(saved), True
         return self.last_save_line
 
     def _saved_line(self, name: str) -> str:
@@ -1087,8 +1125,8 @@ class ConsoleApp:
             reply = self.send(ResetSafety())
             if self.loaded is not None and self.runtime.state().recording != self.loaded.name:
                 self.send(SelectRecording(self.loaded.name))  # shown during the safe stop
-            if reply is not None and reply.message != "safety reset":
-                return reply.message
+            if reply is not None and first(reply.events, EventKind.SAFETY_RESET) is None:
+                return reply.message  # nothing was reset (safety was ok by then)
             return RESET_NEXT
 
         return self.act("reset safety", client, run)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import viser
 
+from retouch_console.backend.runtime import Mode
 from retouch_console.backend.store.labels import lineage, parse_tags
 from retouch_console.backend.store.recording import QUALITIES, RecordingMeta
 from retouch_console.errors import RefusedError
@@ -183,7 +184,7 @@ class LibraryPanel:
 
     def _idle(self) -> None:
         mode = self.app.state.mode
-        if mode != "idle":
+        if mode != Mode.IDLE:
             raise RefusedError(f"the library is editable when no motion runs ({mode} runs)")
 
     def set_quality(self, quality: str, client: int | None = None) -> Outcome:

@@ -4,7 +4,7 @@ so the bars of every joint stay in view above the fold."""
 
 from __future__ import annotations
 
-from retouch_console.backend.runtime import Mode, StateSnapshot
+from retouch_console.backend.runtime import Mode, Phase, StateSnapshot
 from retouch_console.ui.text import as_markdown_text
 
 #: The next step the status names during and after a safe stop (the arms lie where they fell).
@@ -30,7 +30,7 @@ def head_markdown(
     take's own seconds so far (None: it has not begun, the leader not held yet).
     """
     # The loop's words (a phase, a safe stop's reason) may quote a recording's: escaped as text.
-    phase = f" ({as_markdown_text(state.phase)})" if state.phase and state.phase != "run" else ""
+    phase = f" ({as_markdown_text(state.phase)})" if state.phase not in (Phase.NONE, Phase.RUN) else ""
     safety = state.safety.state.upper()
     if state.safety.state != "ok":
         reason = as_markdown_text(state.safety.reason or "")

@@ -1,11 +1,14 @@
 """The runtime: the control loop, its process boundary and shared state, the safety monitor.
 
 The console talks to the loop only through this door (:class:`Runtime`): commands in
-(:mod:`.commands`), state snapshots out (:mod:`.state`). Headless commands and tests may run the
-same loop in their own process with :class:`~retouch_console.backend.runtime.engine.Engine`.
+(:mod:`.commands`), state snapshots out (:mod:`.state`), what happened as typed events in them
+(:mod:`.events`: a reader acts on their kinds; the state's message is for people). Headless
+commands and tests may run the same loop in their own process with
+:class:`~retouch_console.backend.runtime.engine.Engine`.
 """
 
 from retouch_console.backend.runtime.commands import (
+    Command,
     EmergencyStop,
     Mode,
     ResetSafety,
@@ -19,10 +22,12 @@ from retouch_console.backend.runtime.commands import (
     Stop,
 )
 from retouch_console.backend.runtime.door import Runtime, RuntimeOptions
+from retouch_console.backend.runtime.events import EventKind, LoopEvent
 from retouch_console.backend.runtime.state import (
     CommandState,
     HandTarget,
     LoopStats,
+    Phase,
     Reply,
     SafetyState,
     StateSnapshot,
@@ -30,11 +35,15 @@ from retouch_console.backend.runtime.state import (
 )
 
 __all__ = [
+    "Command",
     "CommandState",
     "EmergencyStop",
+    "EventKind",
     "HandTarget",
+    "LoopEvent",
     "LoopStats",
     "Mode",
+    "Phase",
     "Reply",
     "ResetSafety",
     "Runtime",

@@ -175,27 +175,31 @@ class UsePolicy:
     weights: dict
 
 
-@dataclass(frozen=True)
-class Envelope:
-    """A command with the sender's sequence number, so its reply can be matched.
-
-    reply: False for fire-and-forget commands (drag-handle targets at 30 Hz): no reply is
-    published; a refusal shows as the state's message instead.
-    """
-
-    id: int
-    command: object = field(default=None)
-    reply: bool = True
-
-
 Command = (
     SetMode
     | Stop
     | SetAlpha
     | SetSpeed
+    | SetSegment
     | SelectRecording
     | SelectPolicy
     | SetHandTarget
     | EmergencyStop
     | ResetSafety
+    | UseTrack
+    | UsePolicy
 )
+"""Every command the runtime accepts (``UseTrack`` and ``UsePolicy``: the door's own)."""
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A command with the sender's sequence number, so its reply can be matched.
+
+    reply: False for fire-and-forget commands (drag-handle targets at 30 Hz): no reply is
+    published; a refusal is published as a ``REFUSED`` event (and the state's message) instead.
+    """
+
+    id: int
+    command: Command | None = field(default=None)
+    reply: bool = True

@@ -9,6 +9,7 @@ This is the only thing the console imports from the backend besides the store::
         runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
         state = runtime.state()                    # StateSnapshot, never blocks the loop
         runtime.send(Stop())                       # saves the take; state.last_saved names it
+        runtime.state().events                     # LoopEvents: TAKE_SAVED, REFUSED, SAFE_STOP, …
         runtime.emergency_stop("by the console")   # a safe stop at the next tick; never waits
         runtime.camera_names()                     # the cameras drawn (RuntimeOptions.cameras)
         runtime.latest_camera_frame("wrist")       # (time [s], (H, W, 3) uint8) or None
@@ -45,6 +46,7 @@ from retouch_console.errors import RefusedError, RetouchError
 from retouch_console.robot import load_robot
 
 if TYPE_CHECKING:  # the description imports MuJoCo, which this side of the door does not need
+    from retouch_console.backend.runtime.commands import Command
     from retouch_console.robot.description import SceneBuilder
 
 
@@ -245,12 +247,13 @@ class Runtime:
         """The loop process's id while it runs (to measure its CPU time), else None."""
         return self._process.pid if self.running else None
 
-    def send(self, command: object, *, wait: bool = True, timeout: float = 2.0) -> Reply | None:
+    def send(self, command: Command, *, wait: bool = True, timeout: float = 2.0) -> Reply | None:
         """Queue a command for the loop (applied between two ticks).
 
         wait: block until the loop answers (at most ``timeout`` s) and raise
         :class:`RefusedError` with its reason if it refused; else return None at once (for
-        frequent commands such as hand targets).
+        frequent commands such as hand targets; a refusal is then the state's ``REFUSED``
+        event). The reply's ``events`` are what the command made happen.
         """
         if self._commands is None or not self.running:
             raise RefusedError("the runtime is not running")

@@ -4,6 +4,8 @@ No clock and no process here: :meth:`Engine.tick` advances exactly one control p
 same engine runs paced in the loop's process (:mod:`.worker`) and as fast as possible in
 headless commands and tests. Commands (:mod:`.commands`) are applied between ticks by
 :meth:`Engine.handle`, which either does the whole thing or refuses with a one-line reason.
+What happens (a take saved, a mode's phase, a safe stop) is published as numbered, typed events
+(:mod:`.events`, :attr:`Engine.log`) besides the message for people; only when it happens.
 
 Every simulated unit is driven at every tick: by the mode's controller when it takes part
 (bilateral: leader and follower; motion copying: follower; ReTouch: follower and editor), else by
@@ -28,6 +30,7 @@ from retouch_console.backend.plants.recorded import RecordedLeader
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
+from retouch_console.backend.runtime.events import EventKind, EventLog, LoopEvent
 from retouch_console.backend.runtime.rig import SimRig
 from retouch_console.backend.runtime.safety import OFF, OK, SafetyMonitor
 from retouch_console.backend.runtime.segment_edit import (
@@ -37,11 +40,12 @@ from retouch_console.backend.runtime.segment_edit import (
     SegmentRun,
     keeps_editor,
 )
+from retouch_console.backend.runtime.state import Phase
 from retouch_console.backend.runtime.tracks import open_track
 from retouch_console.backend.store import RecordingMeta
 from retouch_console.errors import HardwareError, RecordingError, RefusedError, RetouchError
 
-EASE_IN, RUN = "ease-in", "run"
+EASE_IN, RUN = Phase.EASE_IN, Phase.RUN
 #: The units each motion mode drives (the leader of play and retouch is the recording).
 UNITS_NEEDED = {
     Mode.RECORD: ("leader", "follower"),
@@ -49,13 +53,13 @@ UNITS_NEEDED = {
     Mode.RETOUCH: ("follower", "editor"),
 }
 #: Home's first phase: the grippers open where the arms are, so nothing held is dragged along.
-RELEASE = "release"
+RELEASE = Phase.RELEASE
 #: Record's first phase while nobody holds the simulated leader: both arms are held where they
 #: are and no take is written; the take starts at the tick the leader's hand takes hold. A
 #: bilateral pair left alone is not held by anything in its common mode (force control with a
 #: zero reference): the DOB's lag on gravity is a negative damping there, and the pair falls
 #: (docs/runtime.md, "Record: why a pair left alone falls").
-WAIT_HAND = "waiting for the leader to be held"
+WAIT_HAND = Phase.WAIT_HAND
 #: Home plans each move so that no joint's reference exceeds this share of the velocity limit
 #: ([safety] velocity_limit). Home recovers from a safe stop, with the arms wherever they fell,
 #: and must never trip the limit it recovers from: a fixed-time Home from a fallen pose tripped
@@ -153,7 +157,9 @@ class Engine:
         self.track = None  # a shared track in use (closed when replaced)
         self.safety = SafetyMonitor(self.config, self.period)
         self.n = self.config.n_joints
-        self.mode, self.phase = Mode.IDLE, ""
+        self.mode, self.phase = Mode.IDLE, Phase.NONE
+        #: what happened, numbered (published with the state; a command's reply carries its own)
+        self.log = EventLog()
         self.time = 0.0
         self.ticks = 0
         self.mode_start = 0.0
@@ -212,14 +218,60 @@ class Engine:
         return {u: arm.read() for u, arm in self.arms.items()}
 
     def say(self, message: str | None) -> None:
-        """Show ``message`` as the state's message (the loop's process says refusals with it too)."""
+        """Show ``message`` as the state's message (a line for people; readers act on events)."""
         self.message = message
         self.text_version += 1
 
-    def _set_mode(self, mode: Mode, phase: str = "") -> None:
+    @property
+    def events(self) -> tuple[LoopEvent, ...]:
+        """The newest events (increasing numbers)."""
+        return self.log.events
+
+    def event(
+        self,
+        kind: EventKind,
+        text: str = "",
+        *,
+        say: bool = True,
+        name: str = "",
+        reason: str = "",
+        mode: str = "",
+    ) -> LoopEvent:
+        """Publish an event of ``kind`` with the line ``text`` for people, also said as the
+        state's message unless ``say`` is False (it comes with another line)."""
+        event = self.log.add(kind, name=name, reason=reason, mode=mode, text=text)
+        if say and text:
+            self.message = text
+        self.text_version += 1
+        return event
+
+    def refused(self, what: str, reason: str, text: str | None = None) -> None:
+        """Tell a refusal that no reply tells (a fire-and-forget command, a mode refused in a
+        tick): said, and published as a REFUSED event of ``what``. The same refusal again (a
+        drag's every move) is said again but is one event."""
+        text = f"refused: {reason}" if text is None else text
+        last = self.log.newest
+        if last is not None and last.kind == EventKind.REFUSED and (last.name, last.reason) == (what, reason):
+            self.say(text)
+            return
+        self.event(EventKind.REFUSED, text, name=what, reason=reason)
+
+    def not_saved(self, reason: str) -> None:
+        """A take that ended could not be saved (the recorder's answer): said, and published."""
+        self.event(EventKind.TAKE_NOT_SAVED, f"take not saved: {reason}", reason=reason)
+
+    def _set_mode(self, mode: Mode, phase: Phase = Phase.NONE) -> None:
+        changed = (mode, phase) != (self.mode, self.phase)
         self.mode, self.phase = mode, phase
         self.mode_start = self.time
         self.text_version += 1
+        if changed:
+            self.event(EventKind.PHASE, name=phase, mode=mode)
+
+    def _set_phase(self, phase: Phase) -> None:
+        """The running mode's next phase."""
+        self.phase = phase
+        self.event(EventKind.PHASE, name=phase, mode=self.mode)
 
     def _home_seconds(self, start: np.ndarray, goal: np.ndarray) -> float:
         """How long Home's move from ``start`` to ``goal`` [rad] takes: the configured ease-in,
@@ -269,7 +321,7 @@ class Engine:
 
     # ------------------------------------------------------------------ commands
 
-    def handle(self, command: object) -> str:
+    def handle(self, command: c.Command) -> str:
         """Apply one command between ticks; returns a one-line confirmation, raises RefusedError."""
         self.finish_tick()
         if self.take_failure is not None:  # ended before the command: a Stop finds nothing running
@@ -465,10 +517,12 @@ class Engine:
         if hand is not None and hand.target is None:
             self._hold_all()
             self._set_mode(Mode.RECORD, WAIT_HAND)
-            return (
+            text = (
                 "record: the take starts when the leader is held (drag its handle); "
                 "until then both arms hold still"
             )
+            self.event(EventKind.WAITING, text, say=False, name="leader", mode=Mode.RECORD)
+            return text
         return self._begin_record(readings)
 
     def _begin_record(self, readings: Mapping[str, UnitReading]) -> str:
@@ -489,9 +543,10 @@ class Engine:
         try:
             self.safety.check_start({u: present[u].angle for u in units})
         except RefusedError as exc:
+            mode = self.mode  # the one refused (idle once it is told)
             self._drop_leader()
             self._to_idle()
-            self.say(f"{self.mode} refused: {exc}")
+            self.refused(mode, str(exc), f"{mode} refused: {exc}")
             return
         if self.mode == Mode.PLAY:
             controller = make_controller("motion-copying", self.params)
@@ -536,9 +591,8 @@ class Engine:
         self.controller, self.take_start = controller, self.ticks
         for unit in controller.driven:
             self.trackers.pop(unit, None)
-        self.phase = RUN
         self.mode_start = self.time
-        self.text_version += 1
+        self._set_phase(RUN)
 
     def _open_take(self, meta, units, scalars: tuple[str, ...] = ()) -> None:
         """Start writing a take now (and its cameras, whose first frame is of this instant)."""
@@ -619,7 +673,7 @@ class Engine:
             writer.abort()
         self._to_idle()
         text = f"segment edit discarded ({why}); the recording is unchanged"
-        self.say(text)
+        self.event(EventKind.TAKE_DISCARDED, text, reason=why, mode=Mode.RETOUCH)
         return text
 
     def stop(self) -> str:
@@ -632,34 +686,37 @@ class Engine:
             return self._take_failed()
         if self.mode == Mode.IDLE:
             return "idle"
-        had_take = self.writer is not None
         try:
-            saved = self._finish_take()
+            saved, saving = self._finish_take()
         except RetouchError as exc:
             self.take_failure = str(exc)
             return self._take_failed()
         mode = self.mode
         self._to_idle()
-        text = f"{mode} stopped" + (
-            f"; saved as '{saved}'" if saved else "; saving the take" if had_take else ""
-        )
-        self.say(text)
+        said = f"; saved as '{saved}'" if saved else "; saving the take" if saving else ""
+        text = f"{mode} stopped{said}"
+        if saving:
+            self.event(EventKind.SAVING, text, mode=mode)
+        else:
+            self.say(text)
         return text
 
-    def _finish_take(self, stopped: str | None = None) -> str | None:
-        """Save the take in progress (``stopped``: the safe stop's reason, marked in the take)."""
+    def _finish_take(self, stopped: str | None = None) -> tuple[str | None, bool]:
+        """Save the take in progress (``stopped``: the safe stop's reason, marked in the take):
+        (the name it was saved as now, or None; whether the recorder saves it later)."""
         writer, self.writer = self.writer, None
         if writer is None:
-            return None
+            return None, False
         if writer.n_rows == 0:
             self._end_cameras(discard=True)
             writer.abort()
-            return None
+            self.event(EventKind.TAKE_DISCARDED, reason="the take ended before its first row", mode=self.mode)
+            return None, False
         self._end_cameras()
         name = writer.finish() if stopped is None else writer.finish(stopped)
         if name is not None:
             self.saved(name, getattr(writer, "camera_note", None))
-        return name
+        return name, name is None
 
     def _take_failed(self) -> str:
         """The take's journal cannot be written (a full disk): its mode ends now, as a take that
@@ -675,7 +732,7 @@ class Engine:
         if mode != Mode.IDLE:
             self._to_idle()
         text = f"take not saved: {failure}" + (f"; {mode} stopped" if mode != Mode.IDLE else "")
-        self.say(text)
+        self.event(EventKind.TAKE_NOT_SAVED, text, reason=failure, mode=mode)
         return text
 
     def saved(self, name: str, note: str | None = None) -> None:
@@ -684,7 +741,7 @@ class Engine:
         self.last_saved = name
         if note:
             self.camera_lines.append(note)
-        self.say(f"saved as '{name}'" + (f"; {note}" if note else ""))
+        self.event(EventKind.TAKE_SAVED, f"saved as '{name}'" + (f"; {note}" if note else ""), name=name)
 
     def _to_idle(self) -> None:
         self.finish_tick()
@@ -705,11 +762,13 @@ class Engine:
         if self.safety.state != OK:
             return
         self.safety.trip(reason)
+        cause, mode = reason, self.mode
         if self.segment_run is not None and self.writer is not None:
             self._end_cameras(discard=True)
             self.writer.abort()  # a segment edit cut short is discarded, never spliced half-done
             self.writer, self.take_failure = None, None
             reason = f"{reason}; the segment edit was discarded"
+            self.event(EventKind.TAKE_DISCARDED, reason="a safe stop cut the segment edit short", mode=mode)
         self.segment_run = None
         if self.keeper is not None:
             self.keeper.let_go()
@@ -718,18 +777,23 @@ class Engine:
         try:
             if self.take_failure is not None:
                 raise RecordingError(self.take_failure)
-            saved = self._finish_take(stopped=reason)
+            saved, saving = self._finish_take(stopped=reason)
         except RetouchError as exc:  # said with the safe stop, in its one message
-            saved, lost = None, f"; the take could not be saved ({exc})"
+            saved, saving, lost = None, False, f"; the take could not be saved ({exc})"
+            line = f"take not saved: {exc}"
+            self.event(EventKind.TAKE_NOT_SAVED, line, say=False, reason=str(exc), mode=mode)
             writer, self.writer, self.take_failure = self.writer, None, None
             if writer is not None:  # its journal failed: what fitted stays, for recovery
                 self._end_cameras()
                 writer.keep_for_recovery()
+        if saving:
+            self.event(EventKind.SAVING, mode=mode)
         self.controller = None
         self._drop_leader()
         self.trackers.clear()
         self._set_mode(Mode.IDLE)
-        self.say(f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else "") + lost)
+        text = f"safe stop: {reason}" + (f"; take so far saved as '{saved}'" if saved else "") + lost
+        self.event(EventKind.SAFE_STOP, text, reason=cause, name=saved or "")
 
     def _reset_safety(self) -> str:
         if self.safety.state == OK:
@@ -739,7 +803,8 @@ class Engine:
         self.safety.reset()
         self._limp.clear()
         self._hold_all()
-        self.say("safety reset; holding where they are (Home brings the arms up slowly)")
+        text = "safety reset; holding where they are (Home brings the arms up slowly)"
+        self.event(EventKind.SAFETY_RESET, text)
         return "safety reset"
 
     # ------------------------------------------------------------------ the tick
@@ -774,7 +839,7 @@ class Engine:
                 self.say(self._begin_record(readings))
             except RetouchError as exc:
                 self._to_idle()
-                self.say(f"record refused: {exc}")
+                self.refused(Mode.RECORD, str(exc), f"record refused: {exc}")
         torques: dict[str, np.ndarray] = {}
         velocities: dict[str, np.ndarray] = {}
         reason = safety.check_overruns(consecutive_misses) if consecutive_misses else None
@@ -930,8 +995,7 @@ class Engine:
             for unit in self.arms:
                 seconds = self._home_seconds(now[unit].angle, self.rig.home)
                 self._track(unit, now[unit], self.rig.home, seconds)
-            self.phase = EASE_IN
-            self.text_version += 1
+            self._set_phase(EASE_IN)
         elif self.phase == EASE_IN:
             if self.mode == Mode.HOME:
                 units = list(self.arms)

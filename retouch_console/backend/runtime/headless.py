@@ -26,8 +26,9 @@ from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.cameras import CameraChoice, resolve_choice
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
-from retouch_console.backend.runtime.engine import MIN_JERK_PEAK, RUN, Engine
+from retouch_console.backend.runtime.engine import MIN_JERK_PEAK, Engine
 from retouch_console.backend.runtime.rig import build_sim_rig
+from retouch_console.backend.runtime.state import Phase
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
 
@@ -331,7 +332,7 @@ def _replay(engine, mode, recording, name, speed, alpha, push, progress, clock, 
         _tick(engine, clock)
         if engine.mode == Mode.IDLE:
             break
-        if engine.phase == RUN and engine.last_result is not None:
+        if engine.phase == Phase.RUN and engine.last_result is not None:
             command.append(engine.last_result.command.angle)
             follower.append(engine.values["follower"].angle)
         if progress is not None and k % 250 == 0:

@@ -12,7 +12,8 @@ stores in order, which x86-64 keeps in order.
 
 Layout: two uint64 counters and the uint64 index of the newest slot, then per slot a float64
 region of named fields (shapes fixed by the robot: joint count, link count) and a JSON region
-for text (mode, safety reason, messages, command replies), copied only when it changed.
+for text (mode, safety reason, messages, the loop's events, command replies), copied only when
+it changed.
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
+from enum import StrEnum
 from multiprocessing import shared_memory
 
 import numpy as np
 
 from retouch_console.backend.runtime.commands import Mode
+from retouch_console.backend.runtime.events import LoopEvent, events_of
 
 UNITS: tuple[str, ...] = ("leader", "follower", "editor")
 HAND_UNITS: tuple[str, ...] = ("leader", "editor")
@@ -33,6 +36,18 @@ TEXT_BYTES = 16384
 #: Slots the writer alternates between (two: one readers read, one it writes).
 SLOTS = 2
 _HEADER_BYTES = 8 * SLOTS + 8  # the slots' counters and the newest slot's index
+
+
+class Phase(StrEnum):
+    """A mode's phase; a ``str``, so the state's text and what prints it stay the same words."""
+
+    NONE = ""  #: idle (no mode runs)
+    #: Home's first phase: the grippers open where the arms are, so nothing held is dragged along
+    RELEASE = "release"
+    EASE_IN = "ease-in"  #: units ease into a recording's first pose (or home)
+    RUN = "run"  #: the mode's motion runs
+    #: Record until the leader is held: both arms hold still, no take is written yet
+    WAIT_HAND = "waiting for the leader to be held"
 
 
 @dataclass(frozen=True)
@@ -114,34 +129,40 @@ class SafetyState:
 
 @dataclass(frozen=True)
 class Reply:
-    """The runtime's answer to a command: ok, and a one-line message (the reason if refused)."""
+    """The runtime's answer to a command: ok, a one-line message for people (the reason if
+    refused), and the events the command made (a saved take, a mode started or ended, a
+    safe stop), what a reader acts on."""
 
     id: int
     ok: bool
     message: str
+    events: tuple[LoopEvent, ...] = ()
 
 
 @dataclass(frozen=True)
 class StateSnapshot:
     """Everything the console shows, at one tick.
 
-    running: the loop is alive. mode: idle / record / play / retouch / home; phase: "ease-in"
-    while a unit eases into a recording's first pose, "run" while the mode's motion runs, "" when
-    idle. time [s]: since the loop started; mode_time [s]: since the mode started. recording:
-    the selected recording's name; recording_time / recording_duration [s]: position in it.
+    running: the loop is alive. mode: idle / record / play / retouch / home; phase
+    (:class:`Phase`): "ease-in" while a unit eases into a recording's first pose, "run" while the
+    mode's motion runs, "" when idle. time [s]: since the loop started; mode_time [s]: since the
+    mode started. recording: the selected recording's name; recording_time /
+    recording_duration [s]: position in it.
     units: present units' :class:`UnitState`. command: the follower's command values.
     link_names: the links in order; link_poses[unit] = (positions (n_links, 3) [m],
     quaternions (n_links, 4)) for every simulated unit, world frame. hands[unit]: the hand
     site's position [m]; hand_targets[unit]: the virtual hand's target or None. objects[name] =
     (position (3,), quaternion (4,)) of free bodies in the follower's scene (the tube).
     wall_time [s since the Unix epoch]: the loop's wall clock when it published this state, to
-    measure how late a reader (the console, a browser on this machine) shows it.
+    measure how late a reader (the console, a browser on this machine) shows it. message: the
+    loop's latest line, for people; events: its newest :class:`LoopEvent` (increasing numbers),
+    what a reader acts on.
     """
 
     running: bool
     backend: str
     mode: Mode
-    phase: str
+    phase: Phase
     time: float
     mode_time: float
     recording: str | None
@@ -164,6 +185,13 @@ class StateSnapshot:
     wall_time: float = 0.0
     #: the last policy-led run's predictions (used, late); None before one ran
     policy_counts: tuple[int, int] | None = None
+    events: tuple[LoopEvent, ...] = ()
+
+
+def _reply(row) -> Reply:
+    """A reply's JSON row: [id, ok, message, event rows]."""
+    ident, ok, message, *rest = row
+    return Reply(int(ident), bool(ok), str(message), events_of(rest[0] if rest else ()))
 
 
 def _counts(value) -> tuple[int, int] | None:
@@ -300,10 +328,10 @@ class StateBoard:
     def write_text(self, payload: dict) -> None:
         """Replace the JSON region (call between :meth:`begin` and :meth:`end`)."""
         data = json.dumps(payload, separators=(",", ":")).encode()
-        if len(data) > TEXT_BYTES:
-            data = json.dumps({**payload, "replies": [], "message": "(state text truncated)"}).encode()[
-                :TEXT_BYTES
-            ]
+        if len(data) > TEXT_BYTES:  # the events stay (readers act on them), their lines go
+            events = [[*row[:5], ""] for row in payload.get("events", [])]
+            short = {**payload, "replies": [], "events": events, "message": "(state text truncated)"}
+            data = json.dumps(short, separators=(",", ":")).encode()[:TEXT_BYTES]
         self._staged_text = data
         self._text_version += 1
 
@@ -372,7 +400,7 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
         running=running,
         backend=text.get("backend", "simulation"),
         mode=Mode(text.get("mode", Mode.IDLE)),
-        phase=text.get("phase", ""),
+        phase=Phase(text.get("phase", Phase.NONE)),
         time=float(sc["time"]),
         mode_time=float(sc["mode_time"]),
         recording=text.get("recording"),
@@ -415,6 +443,7 @@ def snapshot(arrays: dict[str, np.ndarray], text: dict, running: bool) -> StateS
         message=text.get("message"),
         last_saved=text.get("last_saved"),
         policy_counts=_counts(text.get("policy_counts")),
-        replies=tuple(Reply(int(i), bool(ok), str(m)) for i, ok, m in text.get("replies", [])),
+        replies=tuple(_reply(row) for row in text.get("replies", [])),
+        events=events_of(text.get("events")),
         wall_time=float(sc["wall_time"]),
     )

@@ -33,6 +33,7 @@ import numpy as np
 from retouch_console.backend.runtime.after_tick import AfterTickThread, after_tick_thread
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.estop import EmergencyLine
+from retouch_console.backend.runtime.events import LoopEvent
 from retouch_console.backend.runtime.recorder import Recorder, may_hold_items
 from retouch_console.backend.runtime.state import HAND_UNITS, MAX_OBJECTS, SCALARS, STATS, UNITS, StateBoard
 from retouch_console.backend.runtime.timing import LoopClock, try_realtime_priority
@@ -100,7 +101,7 @@ class Publisher:
 
     def __init__(self, board: StateBoard, engine, clock: LoopClock, fifo: bool) -> None:
         self.board, self.engine, self.clock, self.fifo = board, engine, clock, fifo
-        self.replies: list[tuple[int, bool, str]] = []
+        self.replies: list[tuple[int, bool, str, list]] = []  # (id, ok, message, event rows)
         self._text_version = -1
         self._window = (0.0, 0.0, 0.0)
         self._totals = (0.0, 0.0, 0.0)
@@ -173,8 +174,10 @@ class Publisher:
             v["objects_pos"][:k] = positions[:k]
             v["objects_quat"][:k] = quats[:k]
 
-    def reply(self, ident: int, ok: bool, message: str) -> None:
-        self.replies = [*self.replies[-(REPLIES_KEPT - 1) :], (ident, ok, message)]
+    def reply(self, ident: int, ok: bool, message: str, events: tuple[LoopEvent, ...] = ()) -> None:
+        """Answer command ``ident``; ``events``: what it made happen."""
+        row = (ident, ok, message, [e.row() for e in events])
+        self.replies = [*self.replies[-(REPLIES_KEPT - 1) :], row]
         self._text_version = -1
 
     def text(self) -> dict:
@@ -187,6 +190,7 @@ class Publisher:
             "safety": e.safety.state,
             "reason": e.safety.reason,
             "message": e.message,
+            "events": e.log.rows(),
             "last_saved": e.last_saved,
             "policy_counts": e.policy_counts,
             "replies": self.replies,
@@ -433,6 +437,7 @@ def drain_commands(commands, engine, publisher: Publisher, estop: EmergencyLine 
             break
         if envelope is None:
             return False
+        before = engine.log.number
         try:
             text, ok = engine.handle(envelope.command), True
         except RetouchError as exc:
@@ -440,9 +445,9 @@ def drain_commands(commands, engine, publisher: Publisher, estop: EmergencyLine 
         except Exception as exc:  # a bad command never ends the loop
             text, ok = f"{type(exc).__name__}: {exc}", False
         if envelope.reply:
-            publisher.reply(envelope.id, ok, text)
-        elif not ok:
-            engine.say(f"refused: {text}")
+            publisher.reply(envelope.id, ok, text, engine.log.since(before))
+        elif not ok:  # no reply tells it: the state's event does
+            engine.refused(type(envelope.command).__name__, text)
         take_emergency_stop(estop, engine)
     return True
 
@@ -583,4 +588,4 @@ def _collect(engine, replies: list[tuple]) -> None:
         elif kind == "note":
             engine.say(f"{engine.message}; {value}" if engine.message else value)
         elif kind == "error":
-            engine.say(f"take not saved: {value}")
+            engine.not_saved(value)
