@@ -16,7 +16,7 @@ import pytest
 from retouch_console.backend.runtime import SetHandTarget, StateSnapshot
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.ui.app import RESET_NEXT
-from tests.ui.conftest import settle, wait_for
+from tests.ui.conftest import record_take, settle, wait_for
 
 
 def reword(text: str | None) -> str | None:
@@ -73,3 +73,27 @@ def test_rewording_the_loops_lines_changes_nothing_the_console_does(rewording):
     wait_for(app, lambda s: s.safety.state == "off", what="the safe stop")
     outcome = app.reset_safety()
     assert outcome.ok and outcome.message == RESET_NEXT, outcome
+
+
+def test_a_safe_stop_that_discards_a_segment_edit_is_told_at_once(console):
+    """Nothing of a segment edit cut short is saved (TAKE_DISCARDED comes with the safe stop):
+    the stop is told in the frame that sees it, not after a wait for a save that never comes."""
+    name = record_take(console, seconds=2.0)
+    settle(console)
+    assert console.select(name).ok
+    panel = console.segment
+    panel.enabled.value, panel.range.value = True, (0.6, 1.8)
+    panel.edit_speed.value, panel.blend.value = 0.25, 0.2  # slow: Stop comes inside the segment
+    before = set(console.store.names())
+    try:
+        assert console.retouch().ok
+        wait_for(console, lambda s: s.mode == Mode.RETOUCH and s.recording_time > 0.9, what="the segment")
+        told = len(console.events.items)
+        assert console.emergency_stop().ok
+        wait_for(console, lambda s: s.safety.state != "ok", what="the safe stop")
+        stops = [m for lv, m in console.events.items[told:] if lv == "stop"]
+        assert len(stops) == 1 and "not saved yet" not in stops[0], console.events.items[told:]
+        assert set(console.store.names()) == before  # nothing saved
+    finally:
+        panel.enabled.value = False
+        settle(console)
