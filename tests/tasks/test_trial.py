@@ -33,3 +33,25 @@ def test_variation_is_seeded_and_bounded(task):
         v, _ = variation_for(task, seed)
         assert max(abs(x) for x in v.tube_offset) <= task.tube_offset
         assert abs(v.friction_scale - 1.0) <= task.friction_scale
+
+
+def test_a_fanned_out_trial_sends_thinned_traces_with_the_digest_of_every_tick(config, task, hold_recording):
+    from retouch_console.backend.tasks.trial import copy_trial
+
+    config = replace(config, safety=replace(config.safety, ease_in_seconds=0.2))
+    task = replace(task, settle_seconds=0.2, trace_rate=100.0)
+    recording = hold_recording(config)
+    full = run_trial(config, task, recording, seed=7)
+    sent = copy_trial(config, task, recording, 7)
+    every = int(round(1.0 / (config.control.period * task.trace_rate)))
+    assert every == 5
+    np.testing.assert_array_equal(sent.time, full.time[::every])
+    np.testing.assert_array_equal(sent.angle, full.angle[::every])
+    np.testing.assert_array_equal(sent.reaction_torque, full.reaction_torque[::every])
+    assert sent.verdict == full.verdict
+    # the digest is of every tick: it tells two full paths apart, not only the rows sent
+    assert sent.digest() == full.digest()
+    between = np.arange(len(full.time))[:, None] % every == 1  # rows that are not sent
+    nudged = replace(full, angle=full.angle + np.where(between, 1e-12, 0.0))
+    assert nudged.digest() != full.digest()
+    assert nudged.thinned(every).digest() != sent.digest()

@@ -347,12 +347,8 @@ def figure(results: list[ConditionResult], path: Path, joint: int = 3) -> Path:
 def trial_record(condition: str, trial: TrialResult) -> dict:
     """One trial as saved by ``evaluate --results``: its condition, seed, verdict and figures
     (floats exact: JSON writes the shortest repr that reads back to the same bits), and a
-    SHA-256 of its traces (time, angle, reaction torque), so two runs compare bit for bit."""
-    import hashlib
-
-    digest = hashlib.sha256()
-    for array in (trial.time, trial.angle, trial.reaction_torque):
-        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    SHA-256 of its traces at every tick (time, angle, reaction torque), so two runs compare
+    bit for bit."""
     v = trial.verdict
     return {
         "condition": condition,
@@ -365,7 +361,7 @@ def trial_record(condition: str, trial: TrialResult) -> dict:
         "note": trial.note,
         "policy_steps": int(trial.policy_steps),
         "late": int(trial.late),
-        "traces_sha256": digest.hexdigest(),
+        "traces_sha256": trial.digest(),
     }
 
 

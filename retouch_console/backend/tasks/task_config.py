@@ -70,6 +70,8 @@ class TubeTask:
     noise_std: float
     tube_offset: float
     friction_scale: float
+    #: the rate [Hz] of the follower's traces a trial sends back (``[results] trace_rate``)
+    trace_rate: float
 
     @property
     def clearance(self) -> float:
@@ -173,7 +175,10 @@ def load_task(path: Path | None = None) -> TubeTask:
         noise_std=number(rnd, "randomization", "noise_std"),
         tube_offset=number(rnd, "randomization", "tube_offset"),
         friction_scale=number(rnd, "randomization", "friction_scale"),
+        trace_rate=number(section("results"), "results", "trace_rate"),
     )
+    if not task.trace_rate > 0:
+        raise ConfigError(f"{path}: [results] trace_rate must be > 0 Hz")
     if task.clearance <= 0 or task.tube_length <= 2 * task.tube_radius or task.tube_mass <= 0:
         raise ConfigError(f"{path}: the tube must be thinner than the hole, longer than wide, and have mass")
     widest = max(task.hole_diameter + 2 * task.top_chamfer, task.base_hole_diameter + 2 * task.base_chamfer)

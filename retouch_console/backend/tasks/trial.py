@@ -4,7 +4,8 @@ let the tube settle, and judge it. Also the watch that tells whether the tube wa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,6 +65,31 @@ class TrialResult:
     #: a policy's predictions used and those that came late (0, 0 for a recording)
     policy_steps: int = 0
     late: int = 0
+    #: the SHA-256 of the traces at every tick, kept when they are thinned ("": not yet taken)
+    traces_sha256: str = ""
+
+    def digest(self) -> str:
+        """The SHA-256 (hex) of the traces at every tick (time, angle, reaction torque as
+        float64): two runs whose digests agree followed the same path to the bit."""
+        if self.traces_sha256:
+            return self.traces_sha256
+        digest = hashlib.sha256()
+        for array in (self.time, self.angle, self.reaction_torque):
+            digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+        return digest.hexdigest()
+
+    def thinned(self, every: int) -> TrialResult:
+        """The same trial with every ``every``-th row of its traces (what the figures need),
+        its digest taken of all of them first."""
+        if every <= 1:
+            return replace(self, traces_sha256=self.digest())
+        return replace(
+            self,
+            time=self.time[::every].copy(),
+            angle=self.angle[::every].copy(),
+            reaction_torque=self.reaction_torque[::every].copy(),
+            traces_sha256=self.digest(),
+        )
 
 
 def variation_for(task: TubeTask, seed: int) -> tuple[SceneVariation, float]:
@@ -157,8 +183,11 @@ def still_recording(config: RobotConfig, seconds: float):
 
 def copy_trial(config: RobotConfig, task: TubeTask, recording, seed: int) -> TrialResult:
     """One randomized trial of ``recording`` (or a ``LeadingPolicy``) by its seed: what a worker
-    of a fan-out runs (module-level, so a Ray task names it instead of shipping it)."""
-    return run_trial(config, task, recording, seed=seed)
+    of a fan-out runs (module-level, so a Ray task names it instead of shipping it). Its traces
+    come back at ``task.trace_rate`` (a 24 s trial pickles to 1.6 MB at every tick, 0.33 MB at
+    100 Hz), their digest of every tick, so a serial run and a fan-out return the same."""
+    every = max(1, int(round(1.0 / (config.control.period * task.trace_rate))))
+    return run_trial(config, task, recording, seed=seed).thinned(every)
 
 
 @dataclass(frozen=True)
