@@ -44,7 +44,6 @@ from retouch_console.backend.runtime import (
     Reply,
     ResetSafety,
     Runtime,
-    SelectRecording,
     SetAlpha,
     SetHandTarget,
     SetMode,
@@ -146,6 +145,8 @@ class Loaded:
 
     The command values are what motion copying and ReTouch replay as the leader, so they are
     "the recorded leader": angle (N, n) [rad] and torque τ_cmd (N, n) [N·m] at ``time`` (N,) [s].
+    ``recording``: the store's ``Recording`` as it was loaded, which the loop is handed again
+    after a safe stop (the file is not read twice).
     """
 
     name: str
@@ -154,6 +155,7 @@ class Loaded:
     torque: np.ndarray
     meta: object
     duration: float
+    recording: object = None
 
     def index(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.time, t), 0, len(self.time) - 1))
@@ -674,8 +676,8 @@ class ConsoleApp:
                 raise RefusedError(f"cannot change the recording while {self.state.mode} runs; Stop first")
             if client is not None:
                 checks.choice(name, self.recording_names, "recording")
-            recording = self.store.load(name)
-            self._select_in_loop(name)
+            recording = self.store.load(name)  # the one read of the file: the loop gets this one
+            self._select_in_loop(name, recording)
             self._show_recording(name, recording)
             return ""
 
@@ -686,11 +688,12 @@ class ConsoleApp:
         is selected while it leads."""
         self.leading_policy, self.loaded = name, None
 
-    def _select_in_loop(self, name: str) -> None:
-        """Hand recording ``name`` to the loop; during a safe stop it takes none (it refuses
-        every selection), so :meth:`reset_safety` hands over the one shown then."""
+    def _select_in_loop(self, name: str, recording) -> None:
+        """Hand ``recording`` (loaded here, as ``name``) to the loop, which reads no file; during a
+        safe stop it takes none (it refuses every selection), so :meth:`reset_safety` hands over
+        the one shown then."""
         if self.state.safety.state == "ok":
-            self.send(SelectRecording(name))
+            self.runtime.use_recording(recording, name)
 
     def _show_recording(self, name: str, recording) -> None:
         self.leading_policy = None  # a recording leads again
@@ -702,6 +705,7 @@ class ConsoleApp:
             torque=np.asarray(command.torque, dtype=float),
             meta=recording.meta,
             duration=float(recording.duration),
+            recording=recording,
         )
         self.scrub_time = 0.0
         self.plots.set_recording(self.loaded.time, self.loaded.angle, self.loaded.torque)
@@ -930,7 +934,7 @@ class ConsoleApp:
         self._last_saved = name
         self.refresh_recordings(None)
         recording = self.store.load(name)
-        self._select_in_loop(name)
+        self._select_in_loop(name, recording)
         self._show_recording(name, recording)
 
     def speed_up(self, client: int | None = None) -> Outcome:
@@ -945,7 +949,7 @@ class ConsoleApp:
             name = self.store.speed_up(self.loaded.name, k)
             self.refresh_recordings(None)
             recording = self.store.load(name)
-            self.send(SelectRecording(name))
+            self.runtime.use_recording(recording, name)
             self._show_recording(name, recording)
             self.controls.speed.value = self.speed_factor = 1.0  # the new recording is already ×k
             self.send(SetSpeed(1.0))
@@ -1123,8 +1127,9 @@ class ConsoleApp:
             if self.state.safety.state == "ok":
                 return "safety is ok: nothing to reset"
             reply = self.send(ResetSafety())
-            if self.loaded is not None and self.runtime.state().recording != self.loaded.name:
-                self.send(SelectRecording(self.loaded.name))  # shown during the safe stop
+            loaded = self.loaded
+            if loaded is not None and self.runtime.state().recording != loaded.name:
+                self.runtime.use_recording(loaded.recording, loaded.name)  # shown during the safe stop
             if reply is not None and first(reply.events, EventKind.SAFETY_RESET) is None:
                 return reply.message  # nothing was reset (safety was ok by then)
             return RESET_NEXT

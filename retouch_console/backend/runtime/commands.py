@@ -161,7 +161,8 @@ class ResetSafety:
 
 @dataclass(frozen=True)
 class UseTrack:
-    """Internal (the door sends it for ``SelectRecording``): replay a track in shared memory."""
+    """Internal (the door sends it for ``SelectRecording`` and ``Runtime.use_recording``): replay
+    a checked track in shared memory (``spec``: a ``tracks.TrackSpec``)."""
 
     spec: object
 

@@ -6,6 +6,7 @@ This is the only thing the console imports from the backend besides the store::
 
     with Runtime(RuntimeOptions()) as runtime:     # spawns the loop process (simulation)
         runtime.send(SetMode(Mode.RECORD))         # raises RefusedError if it cannot be done now
+        runtime.use_recording(recording, "take-1")  # a Recording loaded here: Play replays it
         runtime.send(SetHandTarget("leader", (0.25, 0.0, 0.35)), wait=False)
         state = runtime.state()                    # StateSnapshot, never blocks the loop
         runtime.send(Stop())                       # saves the take; state.last_saved names it
@@ -42,11 +43,12 @@ import numpy as np
 
 from retouch_console.backend.runtime.cameras import CameraChoice, FrameBoard, resolve_choice
 from retouch_console.backend.runtime.state import Reply, StateBoard, StateSnapshot, snapshot
-from retouch_console.errors import RefusedError, RetouchError
+from retouch_console.errors import RecordingError, RefusedError, RetouchError
 from retouch_console.robot import load_robot
 
 if TYPE_CHECKING:  # the description imports MuJoCo, which this side of the door does not need
     from retouch_console.backend.runtime.commands import Command
+    from retouch_console.backend.store import Recording
     from retouch_console.robot.description import SceneBuilder
 
 
@@ -136,6 +138,7 @@ class Runtime:
         self.options = options or RuntimeOptions()
         config = load_robot(self.options.robot)
         self._n_joints, self._n_links = config.n_joints, len(config.links)
+        self._joint_names = tuple(config.joint_names)
         self._camera_names: tuple[str, ...] = ()
         self._camera_shape = (config.cameras.height, config.cameras.width, 3)
         if self.options.cameras is not None:  # an unknown name is refused here, before any start
@@ -304,14 +307,32 @@ class Runtime:
         return self.send(UsePolicy(name, spec, weights), timeout=max(timeout, 5.0))
 
     def _select(self, name: str, timeout: float) -> Reply:
-        """Load a recording here (the loop opens no files) and hand its track over in shared memory."""
-        from retouch_console.backend.runtime.commands import UseTrack
-        from retouch_console.backend.runtime.tracks import share_recording
+        """Load a recording here (the loop opens no files) and hand it over (:meth:`use_recording`)."""
         from retouch_console.backend.store import RecordingStore
 
         store = RecordingStore(self.options.data_root, recover=False)
-        recording = store.load(name, load_robot(self.options.robot).joint_names)
-        block, spec = share_recording(recording, name)
+        return self.use_recording(store.load(name, self._joint_names), name, timeout=timeout)
+
+    def use_recording(self, recording: Recording, name: str, *, timeout: float = 2.0) -> Reply:
+        """Hand a recording loaded in this process (the console's, which shows it) to the loop
+        as recording ``name``: Play and ReTouch replay it. Its track is made and checked here
+        (``plants.recorded.track_of``: one shape, finite rows), so a bad one is refused with its
+        one line before the loop sees anything; the loop maps the rows from shared memory and
+        replays them where they are. Raises :class:`RetouchError` when it is refused.
+        """
+        from retouch_console.backend.plants.recorded import track_of
+        from retouch_console.backend.runtime.commands import UseTrack
+        from retouch_console.backend.runtime.tracks import share_track
+
+        joints = tuple(getattr(recording, "joint_names", self._joint_names))
+        if joints != self._joint_names:
+            raise RecordingError(
+                f"recording '{name}' was recorded for joints {list(joints)}, not {list(self._joint_names)}"
+            )
+        track = track_of(recording, name)
+        if not self.running:  # the track is checked first: a bad one is told as what it is
+            raise RefusedError("the runtime is not running")
+        block, spec = share_track(track, name)
         try:
             return self.send(UseTrack(spec), timeout=max(timeout, 5.0))
         finally:

@@ -26,7 +26,7 @@ from retouch_console.backend.control.types import UnitReading, checked_alpha
 from retouch_console.backend.edits.time_warp import check_factor
 from retouch_console.backend.learn.policy_folder import runner_of
 from retouch_console.backend.learn.policy_leader import LeadingPolicy, PolicyLeader
-from retouch_console.backend.plants.recorded import RecordedLeader
+from retouch_console.backend.plants.recorded import RecordedLeader, Track, track_of
 from retouch_console.backend.runtime import commands as c
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import Tracker, make_controller
@@ -42,7 +42,7 @@ from retouch_console.backend.runtime.segment_edit import (
 )
 from retouch_console.backend.runtime.state import Phase
 from retouch_console.backend.runtime.tracks import open_track
-from retouch_console.backend.store import RecordingMeta
+from retouch_console.backend.store import Recording, RecordingMeta
 from retouch_console.errors import HardwareError, RecordingError, RefusedError, RetouchError
 
 EASE_IN, RUN = Phase.EASE_IN, Phase.RUN
@@ -154,7 +154,6 @@ class Engine:
         self.store = store
         self.begin_take = takes if takes is not None else (store.begin_take if store is not None else None)
         self.save_play = save_play
-        self.track = None  # a shared track in use (closed when replaced)
         self.safety = SafetyMonitor(self.config, self.period)
         self.n = self.config.n_joints
         self.mode, self.phase = Mode.IDLE, Phase.NONE
@@ -165,7 +164,7 @@ class Engine:
         self.mode_start = 0.0
         self.alpha = float(params.alpha)
         self.speed = 1.0
-        self.recording = None
+        self.recording: Track | None = None  # what Play and ReTouch replay (checked where made)
         self.recording_name: str | None = None
         self.segment = None  # the Segment the next ReTouch edits (None: the whole recording)
         self.segment_lead_in = False  # play the recording from its start up to the window
@@ -409,29 +408,23 @@ class Engine:
         return self.use_recording(recording, name)
 
     def _use_track(self, spec) -> str:
+        """The console's process shared a checked track: replay its rows where they are."""
         if self.mode.replays:
             raise RefusedError(f"cannot select a recording during {self.mode}; stop first")
-        track = open_track(spec)
-        try:
-            text = self.use_recording(track, spec.name)
-        except RetouchError:
-            track.close()
-            raise
-        if self.track is not None:
-            self.track.close()
-        self.track = track
-        return text
+        return self.use_recording(open_track(spec), spec.name)
 
-    def use_recording(self, recording, name: str | None = None) -> str:
-        """Select an in-memory recording (headless commands, tests)."""
-        if abs(recording.rate * self.period - 1.0) > 1e-6:
+    def use_recording(self, recording: Recording | Track, name: str | None = None) -> str:
+        """Select what Play and ReTouch replay: a store ``Recording`` in memory (headless
+        commands, tests; its track is made and checked here) or a checked :class:`Track`."""
+        track = track_of(recording, name)
+        if abs(track.rate * self.period - 1.0) > 1e-6:
             raise RefusedError(
-                f"recording '{name}' was taken at {recording.rate:g} Hz; "
+                f"recording '{name}' was taken at {track.rate:g} Hz; "
                 f"the loop runs at {1 / self.period:g} Hz"
             )
-        self.recording, self.recording_name, self.policy = recording, name, None
+        self.recording, self.recording_name, self.policy = track, name, None
         self.text_version += 1
-        return f"selected '{name}' ({recording.duration:.2f} s)"
+        return f"selected '{name}' ({track.duration:.2f} s)"
 
     def use_policy(self, policy: LeadingPolicy) -> str:
         """Select a policy (``learn.open_policy``) to lead play and ReTouch instead of a recording."""
@@ -495,7 +488,7 @@ class Engine:
             self.segment_run = SegmentRun(self.recording, self.segment, self.period, self.segment_lead_in)
             leader = self.segment_run.leader
         else:
-            leader = RecordedLeader.from_recording(self.recording, self.speed)
+            leader = RecordedLeader.from_track(self.recording, self.speed)
         first = leader.read().angle
         ease = self.config.safety.ease_in_seconds
         units = ("follower",) if mode == Mode.PLAY else ("follower", "editor")
@@ -557,7 +550,7 @@ class Engine:
             )
         controller.reset(present)
         rec = self.recording
-        speed_factor = 1.0 if rec is None else rec.meta.speed_factor * self.speed
+        speed_factor = 1.0 if rec is None else rec.speed_factor * self.speed
         policy = None if self.policy is None else self.policy.name
         if (self.mode == Mode.RETOUCH or self.save_play) and self.begin_take is not None:
             kind = "retouch" if self.mode == Mode.RETOUCH else "motion-copying"
@@ -576,7 +569,7 @@ class Engine:
             if run is not None:  # the store splices it into the parent when it is finished
                 seg = run.segment
                 meta = meta.with_(
-                    speed_factor=rec.meta.speed_factor,
+                    speed_factor=rec.speed_factor,
                     segment=(seg.start, seg.end),
                     edit_speed=seg.edit_speed,
                     blend=seg.blend,
@@ -1062,3 +1055,58 @@ class Engine:
 
     def is_off(self) -> bool:
         return self.safety.state == OFF
+
+
+def assemble_engine(
+    config,
+    params: ControlParams,
+    *,
+    store=None,
+    takes=None,
+    units: tuple[str, ...] | None = None,
+    scene=None,
+    seed: int | None = None,
+    noise_std: float | None = None,
+    hardware: Mapping | None = None,
+    cameras=None,
+    camera_folder=None,
+    camera_paced: bool | None = None,
+    camera_board: str | None = None,
+    save_play: bool = False,
+) -> Engine:
+    """The one way an engine is built, for the loop's process (``worker.build_engine``) and for
+    headless runs (``headless.make_engine``): the rig (``build_sim_rig``: ``units``, None = all
+    three; ``hardware``: the units on real arms, opened by the caller), the engine over it, and
+    with ``cameras`` (a ``CameraChoice``) their process (``engine.camera_process``; stop it with
+    ``headless.close_cameras``), writing into ``camera_folder``, paced when ``camera_paced``
+    (None: when a unit is a real arm), keeping its latest frames on the board ``camera_board``.
+    """
+    from retouch_console.backend.runtime.cameras import resolve_choice
+    from retouch_console.backend.runtime.rig import build_sim_rig
+
+    hardware = dict(hardware or {})
+    sim = devices = None
+    if cameras is not None:
+        sim, devices = resolve_choice(config.cameras, cameras, "follower" not in hardware)
+    chosen = {} if units is None else {"units": units}
+    rig = build_sim_rig(
+        config,
+        scene=scene,
+        seed=seed,
+        noise_std=noise_std,
+        period=params.period,
+        hardware=hardware,
+        cameras=sim,
+        **chosen,
+    )
+    engine = Engine(rig, params, store, takes=takes, save_play=save_play)
+    engine.camera_process = None
+    if cameras is not None:
+        from retouch_console.backend.runtime.camera_process import start_cameras
+
+        paced = not rig.simulated if camera_paced is None else camera_paced
+        process = start_cameras(
+            config, rig, sim, devices, camera_folder, paced=paced, board_name=camera_board
+        )
+        engine.camera_process, engine.cameras = process, process.feed
+    return engine

@@ -23,11 +23,10 @@ from retouch_console.backend.learn.policy_leader import LeadingPolicy
 from retouch_console.backend.plants.hardware_arm import HardwareArm
 from retouch_console.backend.plants.virtual_hand import HandPush, WaypointScript
 from retouch_console.backend.runtime import commands as c
-from retouch_console.backend.runtime.cameras import CameraChoice, resolve_choice
+from retouch_console.backend.runtime.cameras import CameraChoice
 from retouch_console.backend.runtime.commands import Mode
 from retouch_console.backend.runtime.controllers import load_params
-from retouch_console.backend.runtime.engine import MIN_JERK_PEAK, Engine
-from retouch_console.backend.runtime.rig import build_sim_rig
+from retouch_console.backend.runtime.engine import MIN_JERK_PEAK, Engine, assemble_engine
 from retouch_console.backend.runtime.state import Phase
 from retouch_console.backend.runtime.timing import LoopClock
 from retouch_console.errors import ConfigError, RefusedError
@@ -163,21 +162,18 @@ def make_engine(
     with :func:`close_cameras`, which the caller calls.
     """
     params, _ = load_params(config, profile)
-    hardware = hardware or {}
-    sim = devices = None
-    if cameras is not None:
-        sim, devices = resolve_choice(config.cameras, cameras, "follower" not in hardware)
-    rig = build_sim_rig(
-        config, scene=scene, seed=seed, period=params.period, units=units, hardware=hardware, cameras=sim
+    return assemble_engine(
+        config,
+        params,
+        store=store,
+        units=units,
+        scene=scene,
+        seed=seed,
+        hardware=hardware,
+        cameras=cameras,
+        camera_folder=None if cameras is None else store.journal_dir,
+        save_play=save_play,
     )
-    engine = Engine(rig, params, store, save_play=save_play)
-    engine.camera_process = None
-    if cameras is not None:
-        from retouch_console.backend.runtime.camera_process import start_cameras
-
-        process = start_cameras(config, rig, sim, devices, store.journal_dir, paced=not rig.simulated)
-        engine.camera_process, engine.cameras = process, process.feed
-    return engine
 
 
 def close_cameras(engine: Engine) -> str | None:

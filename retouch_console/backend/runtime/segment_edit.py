@@ -27,39 +27,37 @@ import numpy as np
 
 from retouch_console.backend.edits.segment import Segment, lead_in_positions, raised_cosine
 from retouch_console.backend.edits.time_warp import uniform_positions, warp
-from retouch_console.backend.plants.recorded import RecordedLeader
+from retouch_console.backend.plants.recorded import RecordedLeader, Track
 
 #: What a Stop does, by where the edit is.
 DISCARD, FALL, FINISH = "discard", "fall", "finish"
 
 
 class SegmentRun:
-    """One segment edit of ``recording`` (its command rows) by ``segment``, at ``period`` [s]."""
+    """One segment edit of ``track`` (a recording's checked command rows) by ``segment``, at
+    ``period`` [s]."""
 
-    def __init__(self, recording, segment: Segment, period: float, lead_in: bool = False) -> None:
+    def __init__(self, track: Track, segment: Segment, period: float, lead_in: bool = False) -> None:
         self.segment = segment
         self.period = float(period)
-        segment.check_within(recording.duration)
-        n = recording.n_samples
+        segment.check_within(track.duration)
+        n = track.n_samples
         self.i0, self.i1 = segment.window_rows(n, self.period)
         if lead_in:  # from the recording's start at its own speed, slowing into the window
             positions, factor = lead_in_positions(segment, n, self.period)
         else:
             positions = self.i0 + uniform_positions(self.i1 - self.i0, segment.edit_speed)
             factor = np.full(len(positions), segment.edit_speed)
-        c = recording.command
         # the parent's follower, which the splice fades from and back to (frame_qpos); a track the
         # console shares with the loop carries the command only: the angle the follower tracked
         # (within its tracking error) stands in for it
-        units = getattr(recording, "units", None) or {}
-        follower = units.get("follower")
-        self.parent_angle = np.asarray((follower or c).angle, dtype=float)
-        self.parent_duration = recording.duration
+        self.parent_angle = track.angle if track.follower is None else track.follower
+        self.parent_duration = track.duration
         self.positions = positions  # the parent row of every leader row (fractional)
         self.leader = RecordedLeader(
-            warp(c.angle, positions, None),
-            warp(c.velocity, positions, factor),
-            warp(c.torque, positions, None),
+            warp(track.angle, positions, None),
+            warp(track.velocity, positions, factor),
+            warp(track.torque, positions, None),
             self.period,
         )
         self.lead_in = lead_in

@@ -1,9 +1,10 @@
 """A recording's command track handed to the loop through shared memory (no file I/O in the loop).
 
-The console's process loads a recording from the store (it shows it anyway) and copies its
-command values (θ_cmd, θ̇_cmd, τ_cmd, (N, n_joints) each) into a shared block; the loop maps the
-block without copying and replays it as the recorded leader. Loading and checking a file would
-hold the interpreter lock in the loop for tens of milliseconds.
+The console's process loads a recording from the store (it shows it anyway), makes its checked
+:class:`~retouch_console.backend.plants.recorded.Track` (``track_of``: shapes and finiteness,
+once, here) and copies the command rows (θ_cmd, θ̇_cmd, τ_cmd, (N, n_joints) each) into a shared
+block; the loop maps the block and replays the rows where they are: no copy and no scan in the
+loop's process, whose interpreter lock a load and a check would hold for tens of milliseconds.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 from multiprocessing import shared_memory
 
 import numpy as np
+
+from retouch_console.backend.plants.recorded import Track
 
 
 @dataclass(frozen=True)
@@ -27,55 +30,33 @@ class TrackSpec:
     speed_factor: float
 
 
-@dataclass(frozen=True)
-class SharedCommand:
-    angle: np.ndarray
-    velocity: np.ndarray
-    torque: np.ndarray
-
-
-@dataclass(frozen=True)
-class SharedMeta:
-    speed_factor: float
-
-
-class SharedTrack:
-    """Recording-like view of a shared block: ``command``, ``rate``, ``duration``, ``meta``."""
-
-    def __init__(self, spec: TrackSpec, block: shared_memory.SharedMemory) -> None:
-        self.spec, self.block = spec, block
-        data = np.ndarray((3, spec.rows, spec.joints), np.float64, block.buf)
-        data.flags.writeable = False
-        self.command = SharedCommand(data[0], data[1], data[2])
-        self.rate = spec.rate
-        self.meta = SharedMeta(spec.speed_factor)
-
-    @property
-    def n_samples(self) -> int:
-        return self.spec.rows
-
-    @property
-    def duration(self) -> float:
-        return self.spec.rows / self.spec.rate
-
-    def close(self) -> None:
-        self.command = None  # type: ignore[assignment]
-        self.block.close()
-
-
-def share_recording(recording, name: str) -> tuple[shared_memory.SharedMemory, TrackSpec]:
-    """Copy a store recording's command track into a new shared block (the caller unlinks it)."""
-    c = recording.command
-    rows, joints = c.angle.shape
+def share_track(track: Track, name: str) -> tuple[shared_memory.SharedMemory, TrackSpec]:
+    """Copy a checked track's command rows into a new shared block (the caller unlinks it)."""
+    rows, joints = track.angle.shape
     block = shared_memory.SharedMemory(create=True, size=max(8, 3 * rows * joints * 8))
     data = np.ndarray((3, rows, joints), np.float64, block.buf)
-    data[0], data[1], data[2] = c.angle, c.velocity, c.torque
-    del data
-    return block, TrackSpec(
-        block.name, rows, joints, float(recording.rate), name, float(recording.meta.speed_factor)
-    )
+    data[0], data[1], data[2] = track.angle, track.velocity, track.torque
+    del data  # no view may outlive the block's close
+    return block, TrackSpec(block.name, rows, joints, float(track.rate), name, float(track.speed_factor))
 
 
-def open_track(spec: TrackSpec) -> SharedTrack:
-    """Map a shared track (the loop's side)."""
-    return SharedTrack(spec, shared_memory.SharedMemory(name=spec.block))
+def open_track(spec: TrackSpec) -> Track:
+    """Map a shared track (the loop's side): its rows are views of the block, read-only.
+
+    The mapping lives as long as any of those views does and goes with the last of them: the
+    loop hands rows on (a reading in the published values, a controller's last step), so there
+    is no moment at which closing it under them would be safe (``SharedMemory.close`` refuses
+    then). Nothing is copied or checked here: the console's process checked the track.
+    """
+    block = shared_memory.SharedMemory(name=spec.block)
+    data = np.ndarray((3, spec.rows, spec.joints), np.float64, block.buf)
+    data.flags.writeable = False
+    _leave_mapping_to_views(block)
+    return Track(data[0], data[1], data[2], rate=spec.rate, speed_factor=spec.speed_factor)
+
+
+def _leave_mapping_to_views(block: shared_memory.SharedMemory) -> None:
+    """Drop ``block``'s own hold on its mapping and close its file descriptor: the memoryview
+    the arrays were made from keeps the mapping, until the last array made of it is gone."""
+    block._buf = block._mmap = None  # the arrays' memoryview holds the mapping from now on
+    block.close()  # only the file descriptor is left to close (the mapping has its own)

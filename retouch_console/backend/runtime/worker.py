@@ -311,46 +311,41 @@ def build_engine(options, takes=None, camera_board: str | None = None):
     from retouch_console.backend.plants.hardware_arm import open_hardware_units
     from retouch_console.backend.runtime.cameras import resolve_choice
     from retouch_console.backend.runtime.controllers import load_params
-    from retouch_console.backend.runtime.engine import Engine
-    from retouch_console.backend.runtime.rig import build_sim_rig
+    from retouch_console.backend.runtime.engine import assemble_engine
     from retouch_console.backend.store import RecordingStore
     from retouch_console.robot import load_robot
 
     config = load_robot(options.robot)
     period = None if options.rate is None else 1.0 / options.rate
     params, note = load_params(config, options.profile, period)
-    sim = devices = None
     if options.cameras is not None:  # checked before any arm is opened
-        sim, devices = resolve_choice(
-            config.cameras, options.cameras, not (options.ports or {}).get("follower")
-        )
+        resolve_choice(config.cameras, options.cameras, not (options.ports or {}).get("follower"))
     hardware = open_hardware_units(config, options.ports or {}, latency_timer_ms=options.latency_ms)
     try:
-        rig = build_sim_rig(
-            config,
-            scene=options.scene,
-            seed=options.seed,
-            noise_std=options.noise_std,
-            period=params.period,
-            hardware=hardware,
-            cameras=sim,
-        )
         # The loop's own process never opens recording files: takes go to the recorder process,
         # recordings to replay come from the console's process through shared memory.
         store = None if takes is not None else RecordingStore(options.data_root)
-        engine = Engine(rig, params, store, takes=takes)
-        engine.policy_waits = not options.paced  # real time: a late prediction is held, never waited for
-        engine.camera_process = None
-        if options.cameras is not None:
-            from retouch_console.backend.runtime.camera_process import start_cameras
+        folder = None
+        if options.cameras is not None:  # the camera files go beside the takes' journals
             from retouch_console.backend.store.paths import resolve_data_dir
             from retouch_console.backend.store.store import JOURNAL_DIR
 
-            folder = resolve_data_dir(options.data_root) / JOURNAL_DIR  # beside the takes' journals
-            process = start_cameras(
-                config, rig, sim, devices, folder, paced=options.paced, board_name=camera_board
-            )
-            engine.camera_process, engine.cameras = process, process.feed
+            folder = resolve_data_dir(options.data_root) / JOURNAL_DIR
+        engine = assemble_engine(
+            config,
+            params,
+            store=store,
+            takes=takes,
+            scene=options.scene,
+            seed=options.seed,
+            noise_std=options.noise_std,
+            hardware=hardware,
+            cameras=options.cameras,
+            camera_folder=folder,
+            camera_paced=options.paced,
+            camera_board=camera_board,
+        )
+        engine.policy_waits = not options.paced  # real time: a late prediction is held, never waited for
     except BaseException:
         for unit in hardware.values():
             unit.close()
