@@ -7,11 +7,19 @@ drawn as a vertical line (the other series are interpolated there so their lines
 Samples a series does not have (live data ahead of now) are NaN, which the canvas leaves
 undrawn; uPlot's own autoscale would turn NaN into a NaN range, so the y range is computed here
 (rounded outward, resent only when it changes).
+
+The y range follows what a chart shows (:class:`FollowedRange`): the recording's traces and the
+live ones together, with headroom. It widens at the next send once a trace would leave it (the
+plots' rate, 5 Hz) and narrows only when what it shows would fill less than half of it, at most
+every :data:`NARROW_AFTER_S` seconds, so the axis does not jitter: every change of the scales
+rebuilds the chart in the page.
 """
 
 from __future__ import annotations
 
+import math
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +61,60 @@ def y_range(series: list[np.ndarray], margin: float = 0.08) -> tuple[float, floa
     step = 10.0 ** np.floor(np.log10(span)) / 2.0
     low, high = low - margin * span, high + margin * span
     return (float(np.floor(low / step) * step), float(np.ceil(high / step) * step))
+
+
+#: The y range of a chart with nothing to show yet (not kept: the first data replaces it).
+EMPTY_RANGE = (-1.0, 1.0)
+#: Headroom of a fresh or widened y range beyond what it shows, in spans of the data each side:
+#: room for a live trace to grow before the chart is rebuilt again.
+HEADROOM = 0.3
+#: A trace nearer the axis's end than this share of the data's span widens the range.
+EDGE = 0.02
+#: Narrowest y range [rad or N·m]: a joint at rest does not magnify its encoder's ticks.
+MIN_SPAN = 0.1
+#: The range narrows only when what it shows, with headroom, would fill less than this share ...
+NARROW_FILL = 0.5
+#: ... and no sooner than this many seconds [s] after its last change.
+NARROW_AFTER_S = 2.0
+
+
+@dataclass
+class FollowedRange:
+    """One chart's y range, following what the chart shows (see the module's text).
+
+    ``shown`` is the range in force, None before the chart had data; ``changed_at`` [s, a
+    monotonic clock] when it last changed.
+    """
+
+    shown: tuple[float, float] | None = None
+    changed_at: float = -math.inf
+
+    def fit(self, series: list[np.ndarray]) -> tuple[float, float]:
+        """What ``series`` need: :func:`y_range` with :data:`HEADROOM`, at least :data:`MIN_SPAN`."""
+        low, high = y_range(series, margin=HEADROOM)
+        pad = max(MIN_SPAN - (high - low), 0.0) / 2.0
+        return (low - pad, high + pad)
+
+    def follow(self, series: list[np.ndarray], now: float) -> tuple[float, float]:
+        """The range for ``series`` (what the chart shows now) at time ``now`` [s]."""
+        finite = np.concatenate([s[np.isfinite(s)] for s in series] + [np.zeros(0)])
+        if finite.size == 0:
+            return self.shown or EMPTY_RANGE
+        fit = self.fit(series)
+        if self.shown is None:
+            return self._set(fit, now)
+        low, high = self.shown
+        lo, hi = float(finite.min()), float(finite.max())
+        edge = EDGE * max(hi - lo, MIN_SPAN)
+        if lo - edge < low or hi + edge > high:  # a trace would leave the axis: widen now
+            return self._set((min(low, fit[0]), max(high, fit[1])), now)
+        if now - self.changed_at >= NARROW_AFTER_S and fit[1] - fit[0] < NARROW_FILL * (high - low):
+            return self._set(fit, now)
+        return self.shown
+
+    def _set(self, shown: tuple[float, float], now: float) -> tuple[float, float]:
+        self.shown, self.changed_at = shown, now
+        return shown
 
 
 def x_range(x: np.ndarray) -> tuple[float, float]:
@@ -146,7 +208,9 @@ class PlotPanel:
         self.cursor: float | None = None
         self._dirty = True
         self.sends = 0
-        self._ranges: dict[str, tuple[float, float]] = {}
+        # per chart: its y range's follower and the (y, x) ranges last sent
+        self._followed: dict[str, FollowedRange] = {}
+        self._ranges: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
         empty = (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 3)))
         self.handles = {
             signal: gui.add_uplot(
@@ -171,6 +235,12 @@ class PlotPanel:
             "y": viser.uplot.Scale(auto=False, range=y),
         }
 
+    def _restart_ranges(self) -> None:
+        """Other data (recording, joint, comparison, a new motion): the ranges start afresh."""
+        self._followed.clear()
+        self._ranges.clear()
+        self._dirty = True
+
     def set_recording(
         self, time: np.ndarray | None, angle: np.ndarray | None, torque: np.ndarray | None
     ) -> None:
@@ -180,28 +250,24 @@ class PlotPanel:
                 self._recorded = None
             else:
                 self._recorded = (np.asarray(time), np.asarray(angle), np.asarray(torque))
-            self._ranges.clear()
-            self._dirty = True
+            self._restart_ranges()
 
     def set_compare(self, angle: np.ndarray | None, torque: np.ndarray | None, label: str = "") -> None:
         """A second recording's angle and torque (N, n), on the recorded traces' rows (NaN where
         it has none); None clears it."""
         with self._lock:
             self._compared = None if angle is None else (np.asarray(angle), np.asarray(torque))
-            self._ranges.clear()
-            self._dirty = True
+            self._restart_ranges()
 
     def set_joint(self, joint: int) -> None:
         with self._lock:
             self.joint = int(joint)
-            self._ranges.clear()
-            self._dirty = True
+            self._restart_ranges()
 
     def clear_live(self) -> None:
         with self._lock:
             self.live = LiveTrace()
-            self._ranges.clear()
-            self._dirty = True
+            self._restart_ranges()
 
     def add_live(self, t: float, angles: dict[str, np.ndarray], torques: dict[str, np.ndarray]) -> None:
         with self._lock:
@@ -243,26 +309,25 @@ class PlotPanel:
             return (np.zeros(2), *(np.full(2, np.nan) for _ in range(len(LIVE_UNITS) + 3)))
         return with_cursor(grid, [recorded, compared, *live], self.cursor)
 
-    def refresh(self) -> bool:
-        """Send the charts if anything changed since the last send; True when sent."""
+    def refresh(self, now: float | None = None) -> bool:
+        """Send the charts if anything changed since the last send; True when sent. ``now`` [s]:
+        a monotonic clock's time (default: now), which paces a narrowing of the y range."""
+        now = time.monotonic() if now is None else now
         with self._lock:
             if not self._dirty:
                 return False
             self._dirty = False
             data = {signal: self.arrays(signal) for signal, _ in self.SIGNALS}
+            ranges = {}
+            for signal, arrays in data.items():
+                followed = self._followed.setdefault(signal, FollowedRange())
+                ranges[signal] = (followed.follow(list(arrays[1:-1]), now), x_range(arrays[0]))
+            changed = {s: r for s, r in ranges.items() if self._ranges.get(s) != r}
+            self._ranges.update(changed)
         for signal, handle in self.handles.items():
-            arrays = data[signal]
-            current = self._ranges.get(signal)
-            # A fresh range leaves room for live data beside the recording, so it rarely widens.
-            y = y_range(list(arrays[1:-1]), margin=0.08 if current is not None else 0.3)
-            x = x_range(arrays[0])
-            # Changing the scales rebuilds the chart in the page: only widen while a motion runs
-            # (set_recording / set_joint / clear_live start afresh).
-            if current is None or y[0] < current[0][0] or y[1] > current[0][1] or x != current[1]:
-                if current is not None:
-                    y = (min(y[0], current[0][0]), max(y[1], current[0][1]))
-                self._ranges[signal] = (y, x)
+            if signal in changed:  # a change of the scales rebuilds the chart in the page
+                y, x = changed[signal]
                 handle.scales = self._scales(x, y)
-            handle.data = arrays
+            handle.data = data[signal]
         self.sends += 1
         return True
