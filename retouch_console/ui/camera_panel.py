@@ -6,7 +6,9 @@ last frame taken at or before it, as the exports hold a frame (``docs/recording-
 (a minute of two cameras is 14.7 MB compressed, 829 MB raw: never the whole stream). While a
 motion runs, the follower's live frame of the same camera is shown below it, from the runtime's
 door (``camera_names()``, ``latest_camera_frame(name)``); a door without these methods, or
-without cameras, shows "no cameras".
+without cameras, shows "no cameras". The line above the images says how old the live frame is:
+the state's loop time minus the frame's stamp on the same clock (:func:`live_line`), in red from
+:data:`STALE_S` on (the cameras lag behind the arms, or stopped drawing).
 
 The console calls :meth:`CameraPanel.update` at the bars' rate (10 Hz), so a scrub or a replay
 sends at most that many frames a second per image, whatever the camera's rate, and only frames
@@ -37,6 +39,10 @@ MAX_WIDTH = 400
 JPEG_QUALITY = 80
 #: What the panel says when there is nothing to show.
 NO_CAMERAS = "no cameras"
+#: A live frame this old [s] or older is told in red: the picture no longer shows the arms now.
+STALE_S = 1.0
+#: The colour of a stale live frame's line (the status's warning red).
+STALE_COLOUR = "#c92a2a"
 #: The image both elements hold while hidden (viser's image element needs one).
 _BLANK = np.zeros((8, 8, 3), dtype=np.uint8)
 
@@ -110,6 +116,22 @@ def live_frame(door: object, name: str) -> tuple[float, np.ndarray] | None:
     except Exception as exc:
         log.debug("live camera %s: %s", name, exc)
         return None
+
+
+def live_line(camera: object, stamp: float, now: float | None) -> str:
+    """The panel's markdown line for the live frame of ``camera`` stamped ``stamp`` [s] on the
+    loop's clock, at the state's loop time ``now`` [s] (None: unknown, the age is not told).
+    The camera's name is data (escaped: it shows as text)."""
+    name = as_markdown_text(camera)
+    if now is None or not math.isfinite(now) or not math.isfinite(stamp):
+        return f"live **{name}**, loop t {stamp:.2f} s"
+    age = max(0.0, now - stamp)  # a frame read after the state may be a little newer than it
+    if age < STALE_S:
+        return f"live **{name}** · {age:.2f} s old (loop t {stamp:.2f} s)"
+    return (
+        f"<span style='color:{STALE_COLOUR}'>**live {name} · {age:.1f} s old**</span>:"
+        " no newer frame, the cameras lag behind or stopped"
+    )
 
 
 def read_frame(stream: CameraStream, index: int) -> np.ndarray:
@@ -283,4 +305,10 @@ class CameraPanel:
             return f"{recorded}  \nlive: {NO_CAMERAS}"
         if self.live_shown is None:
             return f"{recorded}  \nlive: no frame of '{camera}' yet"
-        return f"{recorded}  \nlive **{camera}**, loop t {self.live_shown[1]:.2f} s"
+        return f"{recorded}  \n{live_line(self.camera, self.live_shown[1], self._loop_time())}"
+
+    def _loop_time(self) -> float | None:
+        """The loop time [s] of the state the console draws (None: a host without one)."""
+        state = getattr(self.host, "state", None)
+        now = getattr(state, "time", None)
+        return None if now is None else float(now)

@@ -232,7 +232,9 @@ def test_while_a_motion_runs_the_followers_live_frame_is_shown(console, take, mo
     door.frames["scene"] = (1.25, flat(0, 3))
     wait_for(console, lambda s: panel.live_shown == ("scene", 1.25), what="the live frame")
     assert panel.live.visible and np.array_equal(panel.live.image, flat(0, 3))
-    assert "live **scene**, loop t 1.25 s" in panel.summary.content
+    # its age, on the loop's clock: the console's state is past 1.25 s by now
+    line = panel.summary.content.splitlines()[-1]
+    assert "live" in line and "scene" in line and " s old" in line
     assert panel.choose("wrist").ok
     door.frames["wrist"] = (1.5, flat(1, 4))
     wait_for(console, lambda s: panel.live_shown == ("wrist", 1.5), what="the wrist's frame")
