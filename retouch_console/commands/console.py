@@ -5,7 +5,9 @@ loop in its own process, the recording store, the page), then prints its URL. Th
 127.0.0.1 unless told otherwise; bound to any other address it requires a token (printed in the
 URL, or set with ``--token``; see :mod:`retouch_console.ui.access`). Takes record the robot's
 simulated cameras by default (``--no-cameras``: none; ``--cameras NAME,…``: those;
-``--camera NAME=DEVICE``: a USB camera). Every flag is checked before
+``--camera NAME=DEVICE``: a USB camera). A first run records the task's demonstration, filmed by
+the same simulated cameras (:func:`~retouch_console.commands.demo.record_first_demo`; ``--no-demo``:
+none). Every flag is checked before
 anything starts: an address that cannot be bound, a port in use, a data folder that cannot be
 written or a ``--profile`` that is not a plant profile is one ``error:`` line.
 """
@@ -152,13 +154,21 @@ def _serve(args: argparse.Namespace, log: logging.Logger, token: str | None) -> 
     from retouch_console.commands.hw import unit_ports
     from retouch_console.ui.session import ConsoleSession
 
+    if not args.no_demo:  # here, not in the session: the demonstration is filmed as takes are
+        from retouch_console.backend.store import RecordingStore
+        from retouch_console.commands.demo import record_first_demo
+        from retouch_console.robot import load_robot
+
+        store = RecordingStore(args.data_dir)
+        store.check_writable()
+        record_first_demo(store, load_robot(), args.camera_choice)
     with ConsoleSession(
         args.host,
         args.port,
         args.data_dir,
         profile=args.profile,
         ports=unit_ports(args),
-        demo=not args.no_demo,
+        demo=False,
         token=token,
         cameras=args.camera_choice,
         allow_origins=tuple(args.allow_origin),
