@@ -21,6 +21,7 @@ from retouch_console.backend.tasks.evaluation import trial_record
 from retouch_console.backend.tasks.task_config import load_task
 from retouch_console.backend.tasks.trial import copy_trial, still_recording
 from retouch_console.robot import load_robot
+from tests.fanout.test_ray_fanout import gone, processes_with, ray_pids
 
 ray = pytest.importorskip("ray")
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -40,20 +41,6 @@ def ray_command(*args: str) -> None:
     assert done.returncode == 0, done.stderr[-2000:]
 
 
-def processes_with(mark: bytes) -> list[int]:
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
-        except OSError:
-            continue
-        if mark in command:
-            found.append(int(entry.name))
-    return found
-
-
 def report_then_trial(folder, config, task, recording, seed):
     """A trial that first says which worker on which node runs it (a file named by them)."""
     import ray as worker_ray
@@ -68,8 +55,6 @@ def report_then_trial(folder, config, task, recording, seed):
 def two_nodes():
     """A head (1 CPU) and a second node (1 CPU, its raylet told apart by its port); yields
     (address, the second node's raylet mark); stops both, whatever the test did."""
-    from tests.fanout.test_ray_fanout import gone, ray_pids
-
     before = ray_pids()
     port, node_port = free_port(), free_port()
     try:

@@ -30,8 +30,8 @@ def hold(config, seconds=0.4):
     return still_recording(config, seconds)
 
 
-def ray_pids() -> set[int]:
-    """Processes of Ray's on this machine (its daemons and workers), by their command lines."""
+def processes_with(*marks: bytes) -> set[int]:
+    """Processes on this machine whose command line holds any of ``marks``."""
     found = set()
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -40,9 +40,14 @@ def ray_pids() -> set[int]:
             command = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
         except OSError:
             continue
-        if b"ray/core/src" in command or b"default_worker.py" in command or b"raylet" in command:
+        if any(mark in command for mark in marks):
             found.add(int(entry.name))
     return found
+
+
+def ray_pids() -> set[int]:
+    """Processes of Ray's on this machine (its daemons and workers), by their command lines."""
+    return processes_with(b"ray/core/src", b"default_worker.py", b"raylet")
 
 
 def gone(pids: set[int], seconds: float = 20.0) -> set[int]:
